@@ -1,0 +1,343 @@
+"""Robot descriptions: xacro to URDF (cached, atomic) and the bipedknee semantics they declare.
+
+A bipedknee description is a URDF whose tree is rooted at the trunk, with an extra top-level
+``<bipedknee>`` element that URDF parsers ignore::
+
+    <bipedknee version="1" trunk="trunk" hip="hip" trunk_top="trunk_top">
+      <leg side="left" thigh="left_thigh" shin="left_shin" foot="left_foot"
+           knee_actuator="left_knee" knee_lower="-1.5" knee_upper="0.0"/>
+      ...
+      <loop_closure name="left_knee_loop" frame1="left_bar_b_tip" frame2="left_thigh_pivot_b"
+                    axes="xz">
+        <reference joint="left_bar_d" position="1.14"/>   <!-- an assembled configuration -->
+        <four_bar .../>                                     <!-- optional: knee geometry -->
+      </loop_closure>
+    </bipedknee>
+
+yourdfpy drops unknown elements when it writes a URDF, so bipedknee reads this element itself from
+the URDF text and never round-trips a description through yourdfpy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from .exceptions import DescriptionError, RobotNotFound, UnknownParameter
+
+#: Built-in robots and their top-level xacro files in ``robots/``.
+ROBOT_FILES: Mapping[str, str] = MappingProxyType(
+    {"fourbar": "fourbar.urdf.xacro", "revolute": "revolute.urdf.xacro"}
+)
+
+_XACRO_NS = "http://www.ros.org/wiki/xacro"
+
+
+@dataclass(frozen=True)
+class LegSpec:
+    """Names of one leg's parts in the URDF.
+
+    Attributes:
+        side: Leg name, ``"left"`` or ``"right"``.
+        thigh: Thigh link.
+        shin: Shin link.
+        foot: Point-foot frame.
+        knee_actuator: Joint driven by the knee motor (the knee joint itself for a revolute knee,
+            the thigh end of bar d for the four-bar knee).
+        knee_lower: Knee stop on theta = q_shin - q_thigh, flexion side [rad].
+        knee_upper: Knee stop on theta, extension side [rad].
+    """
+
+    side: str
+    thigh: str
+    shin: str
+    foot: str
+    knee_actuator: str
+    knee_lower: float
+    knee_upper: float
+
+
+@dataclass(frozen=True)
+class LoopClosure:
+    """A loop cut in the URDF tree, closed by making two frames coincide in the sagittal plane.
+
+    Attributes:
+        name: Name of the closure.
+        frame1: First frame (on one side of the cut).
+        frame2: Second frame (on the other side).
+        reference: Joint positions of an assembled configuration, used to start the solver [rad].
+        four_bar: Geometry attributes of a four-bar knee (pivot frame names, lengths [m], offset
+            angles [rad]) when the loop is one; empty otherwise.
+    """
+
+    name: str
+    frame1: str
+    frame2: str
+    reference: Mapping[str, float] = field(default_factory=dict)
+    four_bar: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """A URDF and the bipedknee semantics it declares.
+
+    Attributes:
+        name: Robot name (a built-in name, or the URDF's robot name).
+        urdf: The URDF text.
+        source: The file it came from.
+        arguments: Xacro arguments used (defaults merged with the user's), as strings.
+        legs: Leg specifications by side.
+        closures: Loop closures (empty for a tree robot).
+        trunk: Trunk link.
+        hip: Hip frame.
+        trunk_top: Trunk-top frame.
+    """
+
+    name: str
+    urdf: str
+    source: Path | None
+    arguments: Mapping[str, str]
+    legs: Mapping[str, LegSpec]
+    closures: tuple[LoopClosure, ...]
+    trunk: str
+    hip: str
+    trunk_top: str
+
+
+def robots_directory() -> Path:
+    """Folder holding the xacro sources and generated URDFs of the built-in robots."""
+    try:
+        from importlib.resources import files
+
+        path = Path(str(files("bipedknee.robots")))
+        if (path / "common.xacro").exists():
+            return path
+    except (ModuleNotFoundError, TypeError):  # pragma: no cover - non-standard installs
+        pass
+    return Path(__file__).resolve().parent.parent / "robots"
+
+
+def robot_names() -> tuple[str, ...]:
+    """Names of the built-in robots, sorted."""
+    return tuple(sorted(ROBOT_FILES))
+
+
+def xacro_arguments(path: str | os.PathLike) -> dict[str, str]:
+    """Arguments declared by a xacro file and their defaults.
+
+    Args:
+        path: Path of a xacro file.
+
+    Returns:
+        Mapping from argument name to its default value (as written in the file).
+    """
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise DescriptionError(f"cannot read xacro file: {exc}", path) from exc
+    out = {}
+    for element in root.iter(f"{{{_XACRO_NS}}}arg"):
+        out[element.get("name")] = element.get("default", "")
+    return out
+
+
+def resolve_source(robot: str | os.PathLike) -> tuple[str, Path]:
+    """The name and file of a built-in robot or of a user's xacro/URDF file.
+
+    Raises:
+        RobotNotFound: ``robot`` is neither a built-in name nor an existing file.
+    """
+    text = os.fspath(robot)
+    if text in ROBOT_FILES:
+        return text, robots_directory() / ROBOT_FILES[text]
+    path = Path(text)
+    if path.suffix in (".urdf", ".xacro") or path.exists():
+        if not path.is_file():
+            raise DescriptionError("file does not exist", path)
+        name = path.name.split(".")[0]
+        return name, path
+    raise RobotNotFound(text, robot_names())
+
+
+def generate_urdf(robot: str | os.PathLike = "revolute", **arguments: Any) -> str:
+    """Run xacro on a robot's description and return the URDF text.
+
+    Args:
+        robot: Built-in robot name or path to a ``.xacro``/``.urdf`` file.
+        arguments: Xacro arguments (``shin_length=0.5``); each must be declared by the file.
+
+    Returns:
+        The URDF as a string.
+
+    Raises:
+        UnknownParameter: An argument the xacro file does not declare.
+        DescriptionError: xacro fails on the file.
+    """
+    name, path = resolve_source(robot)
+    if path.suffix != ".xacro":
+        if arguments:
+            raise UnknownParameter(next(iter(arguments)), (), context=f"plain URDF {path}")
+        return path.read_text()
+    declared = xacro_arguments(path)
+    for key in arguments:
+        if key not in declared:
+            raise UnknownParameter(key, declared, context=f"robot {name!r}")
+    import xacro
+
+    mappings = {key: _format_argument(value) for key, value in arguments.items()}
+    try:
+        document = xacro.process_file(str(path), mappings=mappings)
+    except Exception as exc:  # xacro raises bare XacroException and friends
+        raise DescriptionError(f"xacro failed: {exc}", path) from exc
+    return document.toprettyxml(indent="  ")
+
+
+def urdf_path(robot: str | os.PathLike = "revolute", cache_dir: Path | None = None, **arguments) -> Path:
+    """Generated URDF of a robot in the cache, written atomically on first use.
+
+    The cache key hashes the xacro sources and the arguments, so editing a xacro file or changing an
+    argument produces a new file.
+
+    Args:
+        robot: Built-in robot name or path to a xacro/URDF file.
+        cache_dir: Cache folder; defaults to ``$BIPEDKNEE_CACHE`` or ``~/.cache/bipedknee``.
+        arguments: Xacro arguments.
+
+    Returns:
+        Path of the URDF file.
+    """
+    name, path = resolve_source(robot)
+    if path.suffix != ".xacro":
+        return path
+    digest = hashlib.sha256()
+    for source in sorted(path.parent.glob("*.xacro")):
+        digest.update(source.name.encode() + b"\0" + source.read_bytes())
+    digest.update(repr(sorted((k, _format_argument(v)) for k, v in arguments.items())).encode())
+    cache_dir = Path(cache_dir or os.environ.get("BIPEDKNEE_CACHE", Path.home() / ".cache/bipedknee"))
+    target = cache_dir / "urdf" / f"{name}-{digest.hexdigest()[:16]}.urdf"
+    if not target.exists():
+        atomic_write_text(target, generate_urdf(robot, **arguments))
+    return target
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a text file atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_description(robot: str | os.PathLike = "revolute", **arguments: Any) -> RobotDescription:
+    """Load a robot description and parse its bipedknee semantics.
+
+    Args:
+        robot: Built-in robot name (see :func:`robot_names`) or path to a xacro/URDF file.
+        arguments: Xacro arguments.
+
+    Returns:
+        The description.
+    """
+    name, path = resolve_source(robot)
+    urdf = generate_urdf(robot, **arguments)
+    merged = xacro_arguments(path) if path.suffix == ".xacro" else {}
+    merged.update({k: _format_argument(v) for k, v in arguments.items()})
+    return parse_semantics(urdf, name=name, source=path, arguments=merged)
+
+
+def parse_semantics(
+    urdf: str,
+    name: str | None = None,
+    source: Path | None = None,
+    arguments: Mapping[str, str] | None = None,
+) -> RobotDescription:
+    """Read the ``<bipedknee>`` element of a URDF.
+
+    Raises:
+        DescriptionError: The element is missing or malformed.
+    """
+    try:
+        root = ET.fromstring(urdf)
+    except ET.ParseError as exc:
+        raise DescriptionError(f"invalid URDF XML: {exc}", source) from exc
+    semantics = root.find("bipedknee")
+    if semantics is None:
+        raise DescriptionError(
+            "URDF has no <bipedknee> element declaring legs (and loop closures); "
+            "see robots/README.md for its format",
+            source,
+        )
+    legs = {}
+    for element in semantics.findall("leg"):
+        try:
+            leg = LegSpec(
+                side=element.attrib["side"],
+                thigh=element.attrib["thigh"],
+                shin=element.attrib["shin"],
+                foot=element.attrib["foot"],
+                knee_actuator=element.attrib["knee_actuator"],
+                knee_lower=float(element.get("knee_lower", "-1.5")),
+                knee_upper=float(element.get("knee_upper", "0.0")),
+            )
+        except KeyError as exc:
+            raise DescriptionError(f"<leg> element misses attribute {exc}", source) from exc
+        legs[leg.side] = leg
+    if set(legs) != {"left", "right"}:
+        raise DescriptionError(f"expected legs 'left' and 'right', found {sorted(legs)}", source)
+    closures = []
+    for element in semantics.findall("loop_closure"):
+        if element.get("axes", "xz") != "xz":
+            raise DescriptionError("only sagittal (axes='xz') loop closures are supported", source)
+        reference = {r.attrib["joint"]: float(r.attrib["position"]) for r in element.findall("reference")}
+        four_bar = element.find("four_bar")
+        attributes: dict[str, Any] = {}
+        if four_bar is not None:
+            for key, value in four_bar.attrib.items():
+                try:
+                    attributes[key] = float(value)
+                except ValueError:
+                    attributes[key] = value
+        closures.append(
+            LoopClosure(
+                name=element.attrib["name"],
+                frame1=element.attrib["frame1"],
+                frame2=element.attrib["frame2"],
+                reference=MappingProxyType(reference),
+                four_bar=MappingProxyType(attributes),
+            )
+        )
+    return RobotDescription(
+        name=name or root.get("name", "robot"),
+        urdf=urdf,
+        source=source,
+        arguments=MappingProxyType(dict(arguments or {})),
+        legs=MappingProxyType(legs),
+        closures=tuple(closures),
+        trunk=semantics.get("trunk", "trunk"),
+        hip=semantics.get("hip", "hip"),
+        trunk_top=semantics.get("trunk_top", "trunk_top"),
+    )
+
+
+def _format_argument(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

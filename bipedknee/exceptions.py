@@ -1,0 +1,140 @@
+"""Exception hierarchy of bipedknee.
+
+Every exception carries the data that explains it as attributes, so that calling code (and tests)
+can react to the values rather than parse messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+
+class BipedKneeError(Exception):
+    """Base class of every error raised by bipedknee."""
+
+
+class RobotNotFound(BipedKneeError, KeyError):
+    """A robot name that bipedknee does not know.
+
+    Attributes:
+        name: The requested name.
+        valid: The names that exist.
+    """
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = tuple(valid)
+        super().__init__(f"unknown robot {name!r}; valid robots are {', '.join(self.valid)}")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class UnknownParameter(BipedKneeError, KeyError):
+    """A robot parameter (xacro argument) or option that does not exist.
+
+    Attributes:
+        name: The offending parameter name.
+        valid: The parameter names that exist.
+        context: What the parameter was given to (a robot, a function).
+    """
+
+    def __init__(self, name: str, valid: Sequence[str], context: str = ""):
+        self.name = name
+        self.valid = tuple(sorted(valid))
+        self.context = context
+        where = f" of {context}" if context else ""
+        super().__init__(
+            f"unknown parameter {name!r}{where}; valid parameters are {', '.join(self.valid)}"
+        )
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class FrameNotFound(BipedKneeError, KeyError):
+    """A frame, link or joint name that the model does not contain.
+
+    Attributes:
+        name: The requested name.
+        valid: The names that exist.
+    """
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = tuple(valid)
+        super().__init__(f"no frame {name!r} in the model; valid frames are {', '.join(self.valid)}")
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class DescriptionError(BipedKneeError):
+    """A robot description (xacro or URDF) that cannot be processed.
+
+    Attributes:
+        path: The file concerned, if any.
+        reason: What is wrong.
+    """
+
+    def __init__(self, reason: str, path: Any = None):
+        self.path = path
+        self.reason = reason
+        where = f"{path}: " if path is not None else ""
+        super().__init__(f"{where}{reason}")
+
+
+class InvalidInput(BipedKneeError, ValueError):
+    """An argument with a wrong shape, type or value (NaN, infinite, out of range).
+
+    Attributes:
+        name: The argument name.
+        value: The value received.
+        expected: A description of what was expected.
+    """
+
+    def __init__(self, name: str, value: Any, expected: str):
+        self.name = name
+        self.value = value
+        self.expected = expected
+        shown = _short_repr(value)
+        super().__init__(f"invalid {name}: got {shown}, expected {expected}")
+
+
+class AssemblyError(BipedKneeError):
+    """A closed-loop mechanism that cannot be assembled at the requested configuration.
+
+    Attributes:
+        theta: The requested generalised coordinates.
+        residual: The loop-closure residual norm reached [m].
+        reason: Why the assembly failed.
+    """
+
+    def __init__(self, reason: str, theta: Any = None, residual: float = float("nan")):
+        self.reason = reason
+        self.theta = theta
+        self.residual = residual
+        super().__init__(f"cannot assemble the loop closures: {reason} (residual {residual:.3g} m)")
+
+
+class SingularConfiguration(BipedKneeError):
+    """The constraint Jacobian is singular (a four-bar at a toggle position, or a pinned chain).
+
+    Attributes:
+        theta: The configuration.
+        condition_number: Condition number of the matrix that could not be inverted.
+    """
+
+    def __init__(self, theta: Any, condition_number: float):
+        self.theta = theta
+        self.condition_number = condition_number
+        super().__init__(
+            f"singular constraint Jacobian at theta={_short_repr(theta)} "
+            f"(condition number {condition_number:.3g})"
+        )
+
+
+def _short_repr(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 200 else text[:197] + "..."
