@@ -24,10 +24,11 @@ import hashlib
 import os
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 from .exceptions import DescriptionError, RobotNotFound, UnknownParameter
 
@@ -199,7 +200,9 @@ def generate_urdf(robot: str | os.PathLike = "revolute", **arguments: Any) -> st
     return document.toprettyxml(indent="  ")
 
 
-def urdf_path(robot: str | os.PathLike = "revolute", cache_dir: Path | None = None, **arguments) -> Path:
+def urdf_path(
+    robot: str | os.PathLike = "revolute", cache_dir: Path | None = None, **arguments
+) -> Path:
     """Generated URDF of a robot in the cache, written atomically on first use.
 
     The cache key hashes the xacro sources and the arguments, so editing a xacro file or changing an
@@ -220,7 +223,9 @@ def urdf_path(robot: str | os.PathLike = "revolute", cache_dir: Path | None = No
     for source in sorted(path.parent.glob("*.xacro")):
         digest.update(source.name.encode() + b"\0" + source.read_bytes())
     digest.update(repr(sorted((k, _format_argument(v)) for k, v in arguments.items())).encode())
-    cache_dir = Path(cache_dir or os.environ.get("BIPEDKNEE_CACHE", Path.home() / ".cache/bipedknee"))
+    cache_dir = Path(
+        cache_dir or os.environ.get("BIPEDKNEE_CACHE", Path.home() / ".cache/bipedknee")
+    )
     target = cache_dir / "urdf" / f"{name}-{digest.hexdigest()[:16]}.urdf"
     if not target.exists():
         atomic_write_text(target, generate_urdf(robot, **arguments))
@@ -304,7 +309,9 @@ def parse_semantics(
     for element in semantics.findall("loop_closure"):
         if element.get("axes", "xz") != "xz":
             raise DescriptionError("only sagittal (axes='xz') loop closures are supported", source)
-        reference = {r.attrib["joint"]: float(r.attrib["position"]) for r in element.findall("reference")}
+        reference = {
+            r.attrib["joint"]: float(r.attrib["position"]) for r in element.findall("reference")
+        }
         four_bar = element.find("four_bar")
         attributes: dict[str, Any] = {}
         if four_bar is not None:

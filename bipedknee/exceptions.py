@@ -64,7 +64,9 @@ class FrameNotFound(BipedKneeError, KeyError):
     def __init__(self, name: str, valid: Sequence[str]):
         self.name = name
         self.valid = tuple(valid)
-        super().__init__(f"no frame {name!r} in the model; valid frames are {', '.join(self.valid)}")
+        super().__init__(
+            f"no frame {name!r} in the model; valid frames are {', '.join(self.valid)}"
+        )
 
     def __str__(self) -> str:
         return str(self.args[0])
@@ -138,3 +140,37 @@ class SingularConfiguration(BipedKneeError):
 def _short_repr(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 200 else text[:197] + "..."
+
+
+class GaitNotFound(BipedKneeError):
+    """No cyclic gait satisfies the constraints at the requested speed.
+
+    Attributes:
+        robot: Robot name.
+        speed: Requested walking speed [m/s].
+        reason: Why (the optimiser's message and the most violated constraint).
+        best: The least-violating gait found (its constraints are violated), or ``None``.
+        result: SciPy's ``OptimizeResult`` of the last attempt, or ``None``.
+    """
+
+    def __init__(self, robot: str, speed: float, reason: str, best: Any = None, result: Any = None):
+        self.robot = robot
+        self.speed = speed
+        self.reason = reason
+        self.best = best
+        self.result = result
+        super().__init__(f"no gait for robot {robot!r} at {speed:g} m/s: {reason}")
+
+
+class GaitFileError(BipedKneeError):
+    """A gait file that cannot be read: missing, corrupt, or of another format version.
+
+    Attributes:
+        path: The file.
+        reason: What is wrong.
+    """
+
+    def __init__(self, path: Any, reason: str):
+        self.path = path
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")

@@ -21,8 +21,9 @@ counterclockwise positive; ``Theta = (theta1, theta2, theta3, theta4, q1)`` with
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -87,7 +88,9 @@ class Biped:
         try:
             tree = pin.buildModelFromXML(description.urdf)
         except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
-            raise DescriptionError(f"Pinocchio cannot parse the URDF: {exc}", description.source) from exc
+            raise DescriptionError(
+                f"Pinocchio cannot parse the URDF: {exc}", description.source
+            ) from exc
         self.model = _mount_on_planar_base(tree, description)
         self.model.gravity.linear = np.array([0.0, 0.0, -GRAVITY])
         self.data = self.model.createData()
@@ -97,9 +100,7 @@ class Biped:
         self.nx = self.model.nq
         self._frame_ids: dict[str, int] = {}
         self._check_planar()
-        self._angle_rows = {
-            link: self._absolute_angle_row(link) for link in self._angle_links()
-        }
+        self._angle_rows = {link: self._absolute_angle_row(link) for link in self._angle_links()}
         self._reductions: dict[tuple[str, str], Reduction] = {}
         self.x_reference = self._reference_configuration()
 
@@ -165,7 +166,11 @@ class Biped:
             closure = self._closure_of(side)
             bar_b = self.model.frames[self.frame_id(closure.frame1)].parentJoint
             rows.append(self._joint_angle_row(bar_b))
-            rows.append(self._joint_angle_row(self.model.getJointId(self.description.legs[side].knee_actuator)))
+            rows.append(
+                self._joint_angle_row(
+                    self.model.getJointId(self.description.legs[side].knee_actuator)
+                )
+            )
         return np.array(rows)
 
     def actuator_rows(self, stance: str = "left") -> np.ndarray:
@@ -211,7 +216,9 @@ class Biped:
         if phase == "free":
             rows = np.zeros((2, self.nx))
             rows[0, 0] = rows[1, 1] = 1.0
-            return Reduction(self, np.vstack([E, rows]), loops, THETA_NAMES + ("x_h", "z_h"), stance)
+            return Reduction(
+                self, np.vstack([E, rows]), loops, THETA_NAMES + ("x_h", "z_h"), stance
+            )
         raise InvalidInput("phase", phase, "'single_support', 'tree' or 'free'")
 
     # ------------------------------------------------------------------ single-support API
@@ -250,7 +257,9 @@ class Biped:
         """Generalised forces Q = A ddTheta + C dTheta + G that realise a motion, shape (5,) [N m]."""
         return self.state(theta, dtheta, ddtheta, stance=stance).generalized_forces
 
-    def actuator_torques(self, theta, dtheta, ddtheta, stance: str = "left") -> tuple[np.ndarray, float]:
+    def actuator_torques(
+        self, theta, dtheta, ddtheta, stance: str = "left"
+    ) -> tuple[np.ndarray, float]:
         """Motor torques Gamma that realise a motion, and the unactuated residual.
 
         Returns:
@@ -334,7 +343,9 @@ class Biped:
         if name == "JointModelRevoluteUnaligned":
             axis = np.asarray(joint.extract().axis).ravel()
             if abs(abs(axis[1]) - 1.0) > 1e-9:
-                raise DescriptionError(f"joint {self.model.names[joint_id]} is not sagittal (axis {axis})")
+                raise DescriptionError(
+                    f"joint {self.model.names[joint_id]} is not sagittal (axis {axis})"
+                )
             return -float(np.sign(axis[1]))
         if name == "JointModelRY":
             return -1.0
@@ -355,7 +366,9 @@ class Biped:
 
     def _absolute_angle_row(self, link: str) -> np.ndarray:
         if not self.model.existBodyName(link):
-            raise FrameNotFound(link, [f.name for f in self.model.frames if f.type == pin.FrameType.BODY])
+            raise FrameNotFound(
+                link, [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
+            )
         return self._joint_angle_row(self.model.frames[self.model.getBodyId(link)].parentJoint)
 
     def _actuator_row(self, joint: str) -> np.ndarray:
@@ -413,7 +426,9 @@ def _mount_on_planar_base(tree: pin.Model, description: RobotDescription) -> pin
         raise FrameNotFound(description.hip, [f.name for f in tree.frames])
     hip_in_tree = tree.frames[tree.getFrameId(description.hip)].placement
     if tree.frames[tree.getFrameId(description.hip)].parentJoint != 0:
-        raise DescriptionError("the hip frame must be fixed to the trunk (the URDF root)", description.source)
+        raise DescriptionError(
+            "the hip frame must be fixed to the trunk (the URDF root)", description.source
+        )
     return pin.appendModel(base, tree, base_frame, hip_in_tree.inverse())
 
 
@@ -435,7 +450,11 @@ def load_biped(robot: str | os.PathLike = "revolute", **arguments: Any) -> Biped
         66.51
     """
     for key, value in arguments.items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and not np.isfinite(value):
+        if (
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and not np.isfinite(value)
+        ):
             raise InvalidInput(key, value, "a finite number")
     return Biped(load_description(robot, **arguments))
 

@@ -1,0 +1,252 @@
+"""Solving the gait problem with SciPy, and turning its solution into a :class:`Gait`."""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+from scipy import optimize as sciopt
+
+from .exceptions import GaitNotFound, InvalidInput
+from .gait import ACTUATORS, Gait, GaitSamples
+from .model import Biped, load_biped
+from .optimize import GaitProblem
+from .options import GaitOptions
+from .validation import as_positive
+
+
+def _minimize(problem: GaitProblem, x0: np.ndarray, method: str, max_iterations: int):
+    bounds = problem.bounds()
+    if method == "SLSQP":
+        constraints = [
+            {"type": "ineq", "fun": problem.inequalities, "jac": problem.inequality_jacobian},
+            {"type": "eq", "fun": problem.equalities, "jac": problem.equality_jacobian},
+        ]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return sciopt.minimize(
+                problem.objective,
+                x0,
+                jac=problem.objective_gradient,
+                method="SLSQP",
+                bounds=bounds,
+                constraints=constraints,
+                options={"maxiter": max_iterations, "ftol": problem.options.tolerance},
+            )
+    constraints = [
+        sciopt.NonlinearConstraint(
+            problem.inequalities, 0.0, np.inf, jac=problem.inequality_jacobian
+        ),
+        sciopt.NonlinearConstraint(problem.equalities, 0.0, 0.0, jac=problem.equality_jacobian),
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return sciopt.minimize(
+            problem.objective,
+            x0,
+            jac=problem.objective_gradient,
+            method="trust-constr",
+            bounds=sciopt.Bounds(*np.array(bounds).T),
+            constraints=constraints,
+            options={
+                "maxiter": 5 * max_iterations,
+                "gtol": problem.options.tolerance,
+                "xtol": 1e-10,
+            },
+        )
+
+
+def _feasibility_phase(problem: GaitProblem, x0: np.ndarray) -> np.ndarray:
+    """Minimise the squared scaled violations from x0 (a start the optimiser can work from)."""
+
+    def residuals(p):
+        ineq, eq = problem.inequalities(p), problem.equalities(p)
+        return np.concatenate([np.minimum(ineq, 0.0), eq])
+
+    lo, hi = np.array(problem.bounds()).T
+    result = sciopt.least_squares(
+        residuals, np.clip(x0, lo, hi), bounds=(lo, hi), max_nfev=60, diff_step=1e-6
+    )
+    return result.x
+
+
+def solve_problem(
+    problem: GaitProblem, x0: np.ndarray | None = None, warm_start: bool = False
+) -> tuple[np.ndarray, Any, str]:
+    """Solve a gait problem, with a feasibility phase and deterministic restarts.
+
+    Args:
+        problem: The problem.
+        x0: Starting parameters (default: :meth:`GaitProblem.initial_guess`).
+        warm_start: ``x0`` comes from a neighbouring gait: try it before the default guess.
+
+    Returns:
+        ``(parameters, scipy_result, start)`` of the best feasible solution, where ``start``
+        names the start that won; if none is feasible, the least-violating one.
+    """
+    opt = problem.options
+    starts: list[tuple[str, np.ndarray]] = []
+    if x0 is not None:
+        starts.append(("warm" if warm_start else "given", np.asarray(x0, dtype=float)))
+    starts.append(("default", problem.initial_guess()))
+    starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 1)]
+    best = None
+    tol = opt.feasibility_tolerance
+    for name, start in starts:
+        candidates = [start]
+        if problem.violation(start) > 0.5:
+            candidates = [_feasibility_phase(problem, start)]
+        for candidate in candidates:
+            result = _minimize(problem, candidate, opt.method, opt.max_iterations)
+            p = result.x
+            violation = problem.violation(p)
+            ev = problem.evaluate(p)
+            feasible = violation <= tol and ev.ok
+            score = (0 if feasible else 1, problem.objective(p) if feasible else violation)
+            if best is None or score < best[0]:
+                best = (score, p, result, name)
+        if best[0][0] == 0 and name in ("warm", "given", "default"):
+            # a feasible optimum from a good start: restarts only guard against failures
+            if name != "default" or opt.restarts == 0:
+                break
+    return best[1], best[2], best[3]
+
+
+def build_gait(
+    problem: GaitProblem,
+    p: np.ndarray,
+    result: Any = None,
+    start: str = "",
+    wall_time: float = np.nan,
+) -> Gait:
+    """Evaluate a solution on the output grid and collect its samples and metrics."""
+    opt = problem.options
+    ev = problem.evaluate(p, nodes=opt.output_nodes)
+    zd = ev.zero_dynamics
+    if zd is None:
+        raise GaitNotFound(
+            problem.biped.name, problem.speed, f"step cannot be built: {ev.reason}", result=result
+        )
+    samples = GaitSamples(
+        t=zd.t.copy(),
+        q=ev.theta,
+        dq=ev.dtheta,
+        ddq=ev.ddtheta,
+        torque=ev.torques,
+        actuated_velocity=ev.actuated_velocity,
+        ground_reaction=ev.ground_reaction,
+    )
+    energies = dict(zip(ACTUATORS, ev.energies.tolist()))
+    total = float(ev.energies.sum())
+    com = ev.profile.com
+    constraints = {}
+    for name, spec in problem.specs.items():
+        margin = ev.margins[name]
+        value = float(np.max(np.abs(margin))) if spec.kind == "eq" else float(np.min(margin))
+        if spec.kind == "eq":
+            value = float(margin[np.argmax(np.abs(margin))])
+        constraints[name] = {
+            "margin": value,
+            "scale": spec.scale,
+            "unit": spec.unit,
+            "type": spec.kind,
+        }
+    metrics = {
+        "energy": energies,
+        "psi": {k: v / total if total > 0 else 0.0 for k, v in energies.items()},
+        "delta_h": float(com[:, 1].max() - com[:, 1].min()),
+        "impulse_norm": float(np.linalg.norm(ev.impulse)),
+        "max_torque": dict(zip(ACTUATORS, np.abs(ev.torques).max(axis=0).tolist())),
+        "sigma_minus": -float(np.sqrt(max(zd.sigma_minus_squared, 0.0))),
+        "q1_rate_end": ev.q1_rate_end,
+        "theta_end": ev.theta_end.tolist(),
+        "parameters": dict(zip(problem.parameter_names, np.asarray(p).tolist())),
+        "constraints": constraints,
+        "start": start,
+        "wall_time": wall_time,
+        "optimizer": _result_summary(result),
+        "rear_foot_velocity": ev.rear_foot_velocity.tolist(),
+        "landing_velocity": ev.landing_velocity.tolist(),
+    }
+    options = opt.to_dict()
+    return Gait(
+        robot=problem.biped.name,
+        robot_parameters=dict(getattr(problem.biped, "user_arguments", {})),
+        speed=float(ev.speed),
+        step_length=float(ev.step_length),
+        period=float(ev.period),
+        cost=float(ev.cost),
+        delta=float(ev.delta),
+        friction_coefficient=opt.friction_coefficient,
+        virtual_constraints=ev.virtual_constraints,
+        samples=samples,
+        impulse=ev.impulse,
+        metrics=metrics,
+        options=options,
+        result=result,
+    )
+
+
+def _result_summary(result: Any) -> dict[str, Any]:
+    if result is None:
+        return {}
+    return {
+        "method": "SLSQP"
+        if hasattr(result, "status") and not hasattr(result, "constr")
+        else "trust-constr",
+        "success": bool(result.success),
+        "status": int(result.status),
+        "message": str(result.message),
+        "nit": int(getattr(result, "nit", -1)),
+        "nfev": int(getattr(result, "nfev", -1)),
+    }
+
+
+def optimize_gait(
+    robot: Biped | str | os.PathLike = "revolute",
+    speed: float = 1.0,
+    x0: np.ndarray | None = None,
+    **options: Any,
+) -> Gait:
+    """The energy-optimal cyclic gait of a robot at a walking speed (seed section IV).
+
+    Args:
+        robot: A :class:`Biped` or a robot name for :func:`~bipedknee.load_biped`.
+        speed: Walking speed [m/s], > 0.
+        x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``).
+        options: :class:`~bipedknee.options.GaitOptions` fields, e.g. ``friction_coefficient=0.6``,
+            ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``.
+
+    Returns:
+        The gait; ``gait.is_feasible()`` holds.
+
+    Raises:
+        InvalidInput: A bad speed or option value.
+        UnknownParameter: An option that does not exist.
+        GaitNotFound: No gait satisfies the constraints at this speed (carries the best attempt
+            and SciPy's result).
+    """
+    speed = as_positive(speed, "speed")
+    opts = GaitOptions.from_kwargs(**options)
+    biped = robot if isinstance(robot, Biped) else load_biped(robot)
+    if isinstance(x0, dict):
+        x0 = np.array(list(x0.values()), dtype=float)
+    problem = GaitProblem(biped, speed, opts)
+    if x0 is not None and np.asarray(x0).shape != (problem.size,):
+        raise InvalidInput("x0", x0, f"{problem.size} parameters {problem.parameter_names}")
+    tic = time.perf_counter()
+    p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
+    gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)
+    if not gait.is_feasible(opts.feasibility_tolerance * 10):
+        worst = min(
+            gait.constraint_margins.items(),
+            key=lambda kv: (
+                kv[1] if gait.metrics["constraints"][kv[0]]["type"] == "ineq" else -abs(kv[1])
+            ),
+        )
+        reason = f"{result.message} (most violated: {worst[0]}, normalised margin {worst[1]:.3g})"
+        raise GaitNotFound(biped.name, speed, reason, best=gait, result=result)
+    return gait

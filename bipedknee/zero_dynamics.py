@@ -1,0 +1,170 @@
+"""Zero dynamics of a step under virtual constraints (seed eqs. 14-29).
+
+Along the virtual constraints ``Theta(q1)`` the angular momentum about the stance foot is
+``sigma = f(q1) dq1`` with ``f = A_5 Theta'`` (eq. 15), and gravity alone changes it:
+``d sigma/dt = -m g x_G`` (eq. 17), so ``sigma^2(q1) = sigma+^2 + Phi(q1)`` with
+
+    Phi(q1) = -2 m g int_{q1_start}^{q1} x_G f dq1                                  (20-21)
+
+The impact maps ``sigma-`` to ``sigma+ = delta sigma-``, with delta depending only on the
+configuration and slopes at impact, so the periodic orbit has ``sigma-^2 = Phi_end / (1 - delta^2)``
+(eqs. 28-29, solved in closed form). ``dq1`` follows from sigma and ``ddq1`` from the unactuated
+fifth row of the dynamics (eqs. 24-27); the torques from inverse dynamics.
+
+Integrals over q1 use Chebyshev-Gauss-Lobatto nodes and spectral (Clenshaw-Curtis) cumulative
+integration, accurate to near machine precision for the smooth integrands of a step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import chebyshev as cheb
+
+from .reduction import PathProfile
+
+
+@lru_cache(maxsize=16)
+def chebyshev_nodes(n: int) -> np.ndarray:
+    """Chebyshev-Gauss-Lobatto nodes on [-1, 1], from +1 down to -1 (n >= 3)."""
+    return np.cos(np.pi * np.arange(n) / (n - 1))
+
+
+@lru_cache(maxsize=16)
+def cumulative_integration_matrix(n: int) -> np.ndarray:
+    """Matrix W with ``(W g)_j = int_{+1}^{s_j} g(s) ds`` for values g at :func:`chebyshev_nodes`."""
+    s = chebyshev_nodes(n)
+    vander = cheb.chebvander(s, n - 1)
+    coefficients = np.linalg.inv(vander)  # values -> Chebyshev coefficients
+    W = np.empty((n, n))
+    for k in range(n):
+        integral = cheb.chebint(coefficients[:, k], lbnd=1.0)
+        W[:, k] = cheb.chebval(s, integral)
+    return W
+
+
+@lru_cache(maxsize=32)
+def interpolation_matrix(n: int, m: int) -> np.ndarray:
+    """Matrix mapping values at n Chebyshev-Lobatto nodes to m equally spaced points of [-1, 1]
+    (from +1 down to -1), by the nodes' interpolating polynomial (barycentric formula)."""
+    s = chebyshev_nodes(n)
+    t = np.linspace(1.0, -1.0, m)
+    w = (-1.0) ** np.arange(n)
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    diff = t[:, None] - s[None, :]
+    exact = np.isclose(diff, 0.0, atol=1e-14)
+    diff[exact] = 1.0
+    L = w / diff
+    L /= L.sum(axis=1, keepdims=True)
+    rows = np.where(exact.any(axis=1))[0]
+    for r in rows:
+        L[r] = exact[r].astype(float)
+    return L
+
+
+def q1_grid(q1_start: float, q1_end: float, n: int) -> np.ndarray:
+    """q1 at the Chebyshev nodes of the step, from q1_start down to q1_end [rad]."""
+    s = chebyshev_nodes(n)
+    return q1_end + 0.5 * (s + 1.0) * (q1_start - q1_end)
+
+
+def integrate_cumulative(values: np.ndarray, q1_start: float, q1_end: float) -> np.ndarray:
+    """``int_{q1_start}^{q1_j} values dq1`` at each node (values at :func:`q1_grid` nodes)."""
+    W = cumulative_integration_matrix(values.shape[0])
+    return 0.5 * (q1_start - q1_end) * (W @ values)
+
+
+def integrate(values: np.ndarray, q1_start: float, q1_end: float) -> np.ndarray:
+    """``int |dq1|`` of values over the whole step (positive measure), Clenshaw-Curtis."""
+    W = cumulative_integration_matrix(values.shape[0])
+    return -0.5 * (q1_start - q1_end) * (W[-1] @ values)
+
+
+def integrate_abs(
+    values: np.ndarray, q1_start: float, q1_end: float, oversampling: int = 20
+) -> np.ndarray:
+    """``int |v| |dq1|`` over the step for smooth v given at the nodes (each column separately).
+
+    ``|v|`` has kinks where v changes sign, which spoil spectral quadrature; the nodes'
+    interpolant of v (spectrally accurate) is sampled on a fine uniform grid and ``|.|``
+    integrated with the trapezoidal rule there (error O(h^2) with h = step / (20 n)).
+    """
+    n = values.shape[0]
+    m = oversampling * n + 1
+    fine = interpolation_matrix(n, m) @ values
+    h = abs(q1_start - q1_end) / (m - 1)
+    a = np.abs(fine)
+    return h * (a.sum(axis=0) - 0.5 * (a[0] + a[-1]))
+
+
+@dataclass(frozen=True)
+class ZeroDynamics:
+    """The periodic motion along a step's virtual constraints.
+
+    Attributes:
+        q1: Grid of q1, from start to end [rad].
+        f: f(q1) of eq. (15) [kg m^2].
+        phi: Phi(q1) of eq. (21) [(kg m^2/s)^2].
+        delta: sigma+ / sigma- of the impact (eq. 29).
+        sigma_minus_squared: sigma-^2 of the periodic orbit [(kg m^2/s)^2] (negative: no orbit).
+        sigma_squared: sigma^2(q1) along the step.
+        dq1: q1 rate [rad/s] (NaN where sigma^2 <= 0).
+        ddq1: q1 acceleration [rad/s^2].
+        t: Time from the start of the step [s].
+        period: Duration of the step [s].
+    """
+
+    q1: np.ndarray
+    f: np.ndarray
+    phi: np.ndarray
+    delta: float
+    sigma_minus_squared: float
+    sigma_squared: np.ndarray
+    dq1: np.ndarray
+    ddq1: np.ndarray
+    t: np.ndarray
+    period: float
+
+    @property
+    def exists(self) -> bool:
+        """Whether the periodic orbit exists (sigma^2 > 0 all along, f > 0)."""
+        return bool(np.all(self.sigma_squared > 0) and np.all(self.f > 0))
+
+
+def zero_dynamics(
+    profile: PathProfile, q1: np.ndarray, delta: float, mass: float, gravity: float
+) -> ZeroDynamics:
+    """Periodic zero dynamics on a grid (see the module docstring).
+
+    Args:
+        profile: Path profile at the grid, the path parameter being q1.
+        q1: The grid (:func:`q1_grid`).
+        delta: Impact ratio sigma+/sigma-.
+        mass: Total mass [kg].
+        gravity: Gravity [m/s^2].
+    """
+    q1_start, q1_end = float(q1[0]), float(q1[-1])
+    f = profile.q1_force[:, 4]
+    phi = integrate_cumulative(-2.0 * mass * gravity * profile.com[:, 0] * f, q1_start, q1_end)
+    one_minus = 1.0 - delta**2
+    sigma_minus_sq = phi[-1] / one_minus if abs(one_minus) > 1e-12 else -np.inf
+    sigma_sq = delta**2 * sigma_minus_sq + phi
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dq1 = np.where(sigma_sq > 0, -np.sqrt(np.maximum(sigma_sq, 0.0)) / f, np.nan)
+        ddq1 = -(profile.q2_force[:, 4] * dq1**2 + profile.gravity[:, 4]) / f
+        t = integrate_cumulative(1.0 / dq1, q1_start, q1_end)
+    return ZeroDynamics(
+        q1=q1,
+        f=f,
+        phi=phi,
+        delta=float(delta),
+        sigma_minus_squared=float(sigma_minus_sq),
+        sigma_squared=sigma_sq,
+        dq1=dq1,
+        ddq1=ddq1,
+        t=t,
+        period=float(t[-1]),
+    )
