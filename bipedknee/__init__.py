@@ -14,36 +14,60 @@ from .exceptions import (
     BipedKneeError,
     DescriptionError,
     FrameNotFound,
+    GaitFileError,
+    GaitNotFound,
     InvalidInput,
     RobotNotFound,
     SingularConfiguration,
     UnknownParameter,
 )
+from .gait import ACTUATORS, GAIT_FORMAT, Gait, GaitSamples
+from .impact import ImpactResult, impact
 from .model import GRAVITY, LEG_EXCHANGE, THETA_NAMES, Biped, JointLimits, describe, load_biped
+from .optimize import GaitProblem
+from .options import GaitOptions, MotorTemplate
+from .simulate import SimulationResult, simulate
+from .solve import optimize_gait
+from .trajectory import VirtualConstraints
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "GRAVITY",
-    "LEG_EXCHANGE",
-    "THETA_NAMES",
+    "ACTUATORS",
     "AssemblyError",
     "Biped",
     "BipedKneeError",
     "DescriptionError",
     "FrameNotFound",
+    "GAIT_FORMAT",
+    "GRAVITY",
+    "Gait",
+    "GaitFileError",
+    "GaitNotFound",
+    "GaitOptions",
+    "GaitProblem",
+    "GaitSamples",
+    "ImpactResult",
     "InvalidInput",
     "JointLimits",
+    "LEG_EXCHANGE",
     "LegSpec",
     "LoopClosure",
+    "MotorTemplate",
     "RobotDescription",
     "RobotNotFound",
+    "SimulationResult",
     "SingularConfiguration",
+    "THETA_NAMES",
     "UnknownParameter",
+    "VirtualConstraints",
     "describe",
     "generate_urdf",
+    "impact",
     "load_biped",
     "load_description",
+    "optimize_gait",
     "robot_names",
+    "simulate",
     "urdf_path",
 ]

@@ -68,8 +68,14 @@ class KneeMap:
             x = reduction.solve(np.array([knees[i], 0.0, 0.0, 0.0, 0.0]))
             values[i] = x[self.joints]
         self.coefficients = cheb.chebfit(nodes, values, degree)
-        self._d1 = cheb.chebder(self.coefficients, 1) * (2.0 / (self.upper - self.lower))
-        self._d2 = cheb.chebder(self.coefficients, 2) * (2.0 / (self.upper - self.lower)) ** 2
+        scale = 2.0 / (self.upper - self.lower)
+        d1 = cheb.chebder(self.coefficients, 1) * scale
+        d2 = cheb.chebder(self.coefficients, 2) * scale**2
+        pad = np.zeros_like(self.coefficients)
+        # columns: values, first and second derivatives of every knee joint, in one matrix so that
+        # one evaluation of the Chebyshev basis T_k(s) = cos(k arccos s) serves all of them
+        self._stacked = np.hstack([self.coefficients, _padded(d1, pad), _padded(d2, pad)])
+        self._orders = np.arange(degree + 1)
 
     def evaluate(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Knee joint values and their first and second theta-derivatives, each (n, joints)."""
@@ -78,15 +84,20 @@ class KneeMap:
             ones = np.ones((theta.size, 1))
             return self.sign * theta[:, None], self.sign * ones, 0.0 * ones
         s = (2.0 * theta - self.lower - self.upper) / (self.upper - self.lower)
-        return (
-            cheb.chebval(s, self.coefficients).T,
-            cheb.chebval(s, self._d1).T,
-            cheb.chebval(s, self._d2).T,
-        )
+        basis = np.cos(np.arccos(np.clip(s, -1.0, 1.0))[:, None] * self._orders[None, :])
+        out = basis @ self._stacked
+        k = len(self.joints)
+        return out[:, :k], out[:, k : 2 * k], out[:, 2 * k :]
 
     def in_range(self, theta: float) -> bool:
         """Whether theta lies inside the interpolated range."""
         return self.linear or self.lower <= theta <= self.upper
+
+
+def _padded(coefficients: np.ndarray, like: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(like)
+    out[: coefficients.shape[0]] = coefficients
+    return out
 
 
 class FastSingleSupport:

@@ -137,7 +137,7 @@ class Gait:
                 worst = max(worst, -margin)
         return worst
 
-    def is_feasible(self, tol: float = 1e-4) -> bool:
+    def is_feasible(self, tol: float = 1e-3) -> bool:
         """Whether every constraint holds within ``tol`` (normalised) and the orbit exists."""
         return bool(self.max_violation() <= tol and np.isfinite(self.cost))
 

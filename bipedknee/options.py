@@ -62,7 +62,8 @@ class GaitOptions:
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser.
         tolerance: Optimiser tolerance (on the scaled problem).
-        feasibility_tolerance: Largest normalised constraint violation accepted.
+        feasibility_tolerance: Largest normalised constraint violation accepted on the output grid
+            (1e-3: 10 micrometres of clearance, 0.66 N of friction margin, 0.25 N m of torque).
         restarts: Deterministic restarts (perturbed initial guesses) tried after the first start.
     """
 
@@ -80,7 +81,7 @@ class GaitOptions:
     method: str = "SLSQP"
     max_iterations: int = 200
     tolerance: float = 1e-7
-    feasibility_tolerance: float = 1e-4
+    feasibility_tolerance: float = 1e-3
     restarts: int = 0
 
     def __post_init__(self):

@@ -132,28 +132,47 @@ def simulate(
     ts, zs, idx, impacts, sig = [], [], [], [], []
     t0, fell = 0.0, False
     stance = []
+    q1_near = vc.q1_end + 0.05 * (vc.q1_start - vc.q1_end)
+
+    def near_end(_t, z):
+        return z[4] - q1_near
+
+    near_end.terminal = True
+    near_end.direction = -1
     for k in range(steps):
         stance.append("left" if k % 2 == 0 else "right")
-        sol = solve_ivp(
-            rhs,
-            (t0, t0 + 5.0 * gait.period),
-            z,
-            method="DOP853",
-            rtol=rtol,
-            atol=rtol,
-            events=(touchdown, reversed_),
-            dense_output=False,
-            max_step=gait.period / 20,
-        )
-        ts.append(sol.t)
-        zs.append(sol.y.T)
-        idx.append(np.full(sol.t.size, k))
-        if sol.t_events[0].size == 0:
+        # coarse steps until q1 nears the end of the step, then short steps: the foot of an
+        # optimal gait lands with a small downward speed and would rise again if it missed the
+        # ground, so the integrator must not step over the crossing
+        pieces = []
+        landed = None
+        for events, max_step in (
+            ((near_end, reversed_), gait.period / 30),
+            ((touchdown, reversed_), gait.period / 600),
+        ):
+            sol = solve_ivp(
+                rhs,
+                (t0, t0 + 5.0 * gait.period),
+                z,
+                method="DOP853",
+                rtol=rtol,
+                atol=rtol,
+                events=events,
+                max_step=max_step,
+            )
+            pieces.append((sol.t, sol.y.T))
+            if sol.t_events[0].size == 0:
+                break
+            t0, z = float(sol.t_events[0][0]), sol.y_events[0][0]
+            landed = events[0] is touchdown
+        for tp, zp in pieces:
+            ts.append(tp)
+            zs.append(zp)
+            idx.append(np.full(tp.size, k))
+        if not landed:
             fell = True
             break
-        t0 = float(sol.t_events[0][0])
-        z_minus = sol.y_events[0][0]
-        res = impact(biped, z_minus[:5], z_minus[5:])
+        res = impact(biped, z[:5], z[5:])
         sig.append(res.sigma_minus**2)
         impacts.append(t0)
         z = np.concatenate([res.theta_next, res.dtheta_next])
@@ -163,7 +182,8 @@ def simulate(
     dev = sig - sigma_star_sq
     ratios = dev[1:] / dev[:-1] if dev.size >= 2 else np.array([])
     later = ratios[len(ratios) // 3 :] if ratios.size else ratios
-    last = Z[np.concatenate(idx) == (len(ts) - 1)]
+    step_index = np.concatenate(idx)
+    last = Z[step_index == step_index.max()]
     hd = vc.evaluate(last[:, 4])[0]
     return SimulationResult(
         t=t,

@@ -131,7 +131,7 @@ def build_gait(
             problem.biped.name, problem.speed, f"step cannot be built: {ev.reason}", result=result
         )
     samples = GaitSamples(
-        t=zd.t.copy(),
+        t=zd.t - zd.t[0],
         q=ev.theta,
         dq=ev.dtheta,
         ddq=ev.ddtheta,
@@ -240,7 +240,7 @@ def optimize_gait(
     tic = time.perf_counter()
     p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
     gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)
-    if not gait.is_feasible(opts.feasibility_tolerance * 10):
+    if not gait.is_feasible(opts.feasibility_tolerance):
         worst = min(
             gait.constraint_margins.items(),
             key=lambda kv: (

@@ -1,0 +1,25 @@
+"""Shared fixtures of the bipedknee test suite."""
+
+from __future__ import annotations
+
+import pytest
+
+import bipedknee
+
+
+@pytest.fixture(scope="session")
+def revolute() -> bipedknee.Biped:
+    """The biped with single-axis knees, default (seed) parameters."""
+    return bipedknee.load_biped("revolute")
+
+
+@pytest.fixture(scope="session")
+def fourbar() -> bipedknee.Biped:
+    """The biped with four-bar knees, default (seed) parameters."""
+    return bipedknee.load_biped("fourbar")
+
+
+@pytest.fixture(scope="session", params=["revolute", "fourbar"])
+def biped(request) -> bipedknee.Biped:
+    """Each of the two bipeds in turn."""
+    return request.getfixturevalue(request.param)

@@ -1,0 +1,30 @@
+"""Helpers shared by the test modules (random walking configurations, finite differences)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Bounds of the random walking configurations: knees flexed (negative theta1, theta4), hips and
+#: stance-shin angle moderate [rad].
+THETA_LOW = np.array([-1.0, -0.5, -0.5, -1.0, -0.4])
+THETA_HIGH = np.array([-0.05, 0.5, 0.5, -0.05, 0.4])
+
+
+def random_theta(rng: np.random.Generator) -> np.ndarray:
+    """A configuration Theta = (theta1, theta2, theta3, theta4, q1) in the walking range [rad]."""
+    return rng.uniform(THETA_LOW, THETA_HIGH)
+
+
+def random_rate(rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
+    """A Theta rate with entries uniform in [-scale, scale] [rad/s]."""
+    return rng.uniform(-scale, scale, size=5)
+
+
+def central_difference(f, x: np.ndarray, direction: np.ndarray, h: float) -> np.ndarray:
+    """Directional derivative (f(x + h d) - f(x - h d)) / 2h of a vector/matrix function."""
+    return (np.asarray(f(x + h * direction)) - np.asarray(f(x - h * direction))) / (2.0 * h)
+
+
+def perp(r: np.ndarray) -> np.ndarray:
+    """The planar vector r turned by +90 degrees (counterclockwise in the x-z view)."""
+    return np.array([-r[1], r[0]])

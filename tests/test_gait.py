@@ -1,0 +1,95 @@
+"""Gait files: exact round trip and clear errors."""
+
+import json
+
+import numpy as np
+import pytest
+from _gaits import gait
+
+import bipedknee as bk
+
+
+def test_round_trip_is_exact(tmp_path):
+    g = gait("revolute")
+    path = g.save(tmp_path / "gait.json")
+    loaded = bk.Gait.load(path)
+    assert loaded == g
+    assert loaded.to_dict() == g.to_dict()
+    np.testing.assert_array_equal(loaded.samples.torque, g.samples.torque)
+    np.testing.assert_array_equal(
+        loaded.virtual_constraints.coefficients, g.virtual_constraints.coefficients
+    )
+    assert loaded.cost == g.cost and loaded.delta == g.delta
+
+
+def test_file_layout(tmp_path):
+    g = gait("fourbar")
+    data = json.loads(g.save(tmp_path / "g.json").read_text())
+    assert data["format"] == "bipedknee-gait/1"
+    assert set(data) == {
+        "format",
+        "robot",
+        "robot_parameters",
+        "speed",
+        "step_length",
+        "period",
+        "cost",
+        "delta",
+        "friction_coefficient",
+        "virtual_constraints",
+        "samples",
+        "impact",
+        "metrics",
+        "options",
+    }
+    assert set(data["samples"]) == {
+        "t",
+        "q",
+        "dq",
+        "ddq",
+        "torque",
+        "actuated_velocity",
+        "ground_reaction",
+    }
+    assert np.asarray(data["virtual_constraints"]["coefficients"]).shape == (4, 4)
+    assert np.asarray(data["samples"]["q"]).shape[1] == 5
+    assert len(data["impact"]["impulse"]) == 2
+
+
+def test_other_format_version(tmp_path):
+    data = gait("revolute").to_dict()
+    data["format"] = "bipedknee-gait/2"
+    path = tmp_path / "v2.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(bk.GaitFileError) as info:
+        bk.Gait.load(path)
+    assert "bipedknee-gait/2" in str(info.value) and info.value.path == path
+
+
+@pytest.mark.parametrize("text", ["{not json", "[]", '{"format": "bipedknee-gait/1"}'])
+def test_corrupt_file(tmp_path, text):
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    with pytest.raises(bk.GaitFileError):
+        bk.Gait.load(path)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(bk.GaitFileError):
+        bk.Gait.load(tmp_path / "nope.json")
+
+
+def test_wrong_sample_shape(tmp_path):
+    data = gait("revolute").to_dict()
+    data["samples"]["q"] = [row[:4] for row in data["samples"]["q"]]
+    path = tmp_path / "shape.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(bk.GaitFileError, match="samples.q"):
+        bk.Gait.load(path)
+
+
+def test_self_checks():
+    g = gait("revolute")
+    assert g.max_violation() <= 1e-3 and g.is_feasible()
+    assert set(g.constraint_margins) >= {"friction", "clearance", "speed"}
+    assert "C_W" in g.summary()
