@@ -85,6 +85,34 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import run_study, speed_range
+
+    speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
+    result = run_study(
+        robots=args.robots,
+        speeds=speeds,
+        out=args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        probe=not args.no_probe,
+        restarts=args.restarts,
+        progress=not args.quiet,
+        **_parse_options(args.option),
+    )
+    failed = [r for r in result.rows if r["status"] != "ok"]
+    print(
+        f"{len(result.rows)} points in {result.out} ({result.computed} computed now, "
+        f"{len(failed)} without a gait) in {result.wall_time:.1f} s"
+    )
+    for robot, span in result.feasible_range.items():
+        text = "none" if span is None else f"{span[0]:.2f}-{span[1]:.2f} m/s"
+        print(f"  feasible speeds of {robot}: {text}")
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``bipedknee`` command."""
     parser = argparse.ArgumentParser(prog="bipedknee", description=__doc__)
@@ -103,6 +131,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--arg", nargs="*", help="xacro arguments name=value")
     p.add_argument("--out", help="write the gait file (JSON) here")
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("study", help="both robots over walking speed: table, figures, report")
+    p.add_argument("--robots", nargs="+", default=["revolute", "fourbar"])
+    p.add_argument("--speed-min", type=float, default=0.4, help="[m/s]")
+    p.add_argument("--speed-max", type=float, default=1.4, help="[m/s]")
+    p.add_argument("--speed-step", type=float, default=0.1, help="[m/s]")
+    p.add_argument("--out", default="results", help="output folder (resumable)")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: all)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
+    p.add_argument("--no-probe", action="store_true", help="skip probing beyond the range")
+    p.add_argument("--option", nargs="*", help="gait options name=value (see GaitOptions)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
 
     p = sub.add_parser("urdf", help="generate the URDF of a robot from its xacro description")
     p.add_argument("--robot", default="fourbar")

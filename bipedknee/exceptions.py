@@ -174,3 +174,18 @@ class GaitFileError(BipedKneeError):
         self.path = path
         self.reason = reason
         super().__init__(f"{path}: {reason}")
+
+
+class StudyError(BipedKneeError):
+    """A study that cannot run as asked (bad output folder, results of another configuration).
+
+    Attributes:
+        path: The output folder concerned.
+        reason: What is wrong.
+    """
+
+    def __init__(self, reason: str, path: Any = None):
+        self.path = path
+        self.reason = reason
+        where = f"{path}: " if path is not None else ""
+        super().__init__(f"{where}{reason}")

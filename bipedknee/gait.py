@@ -129,7 +129,7 @@ class Gait:
     def max_violation(self) -> float:
         """Largest normalised constraint violation (0 when every constraint holds)."""
         worst = 0.0
-        for name, entry in self.metrics["constraints"].items():
+        for entry in self.metrics["constraints"].values():
             margin = entry["margin"] / entry["scale"]
             if entry.get("type", "ineq") == "eq":
                 worst = max(worst, abs(margin))

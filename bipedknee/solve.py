@@ -240,6 +240,21 @@ def optimize_gait(
     tic = time.perf_counter()
     p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
     gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)
+    if (
+        not gait.is_feasible(opts.feasibility_tolerance)
+        and problem.violation(p) <= opts.feasibility_tolerance
+    ):
+        # feasible on the optimiser's nodes but not on the output grid: the nodes under-resolve
+        # the step; polish on twice as many nodes from the solution found
+        fine = GaitProblem(biped, speed, opts.with_changes(nodes=2 * opts.nodes))
+        polished = _minimize(fine, p, opts.method, opts.max_iterations)
+        candidate = build_gait(
+            fine, polished.x, polished, start + "+refined", wall_time=time.perf_counter() - tic
+        )
+        if candidate.is_feasible(opts.feasibility_tolerance) or (
+            candidate.max_violation() < gait.max_violation()
+        ):
+            gait, result = candidate, polished
     if not gait.is_feasible(opts.feasibility_tolerance):
         worst = min(
             gait.constraint_margins.items(),

@@ -1,0 +1,622 @@
+"""The knee study: both robots over walking speed, resumable, on local processes or Dask.
+
+Each (robot, speed) point is an optimisation (:func:`~bipedknee.solve.optimize_gait`) warm-started
+from its neighbour on the speed axis: the speeds of a robot form chains that start next to the
+middle of the range and walk outwards, and a point is submitted when its predecessor is done. Every
+finished point is written at once, atomically: its gait file (``gaits/``), its row (``rows/``) and
+the whole table (``table.csv``, ``table.json``). A rerun of the same study skips finished points; a
+point that fails is recorded with its reason and the study goes on.
+
+Beyond the main range the study probes where gaits stop existing (down to 0.2 and up to 2.0 m/s by
+default), walking outwards from the range's ends until the first speed without a gait.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .description import atomic_write_text, robot_names
+from .exceptions import BipedKneeError, GaitNotFound, InvalidInput, RobotNotFound, StudyError
+from .gait import ACTUATORS, Gait
+from .options import GaitOptions
+
+#: Columns of ``table.csv``, in order.
+COLUMNS = (
+    "robot",
+    "speed",
+    "status",
+    "reason",
+    "probe",
+    "start",
+    "feasible",
+    "cost",
+    "delta",
+    "step_length",
+    "period",
+    *(f"psi_{a}" for a in ACTUATORS),
+    *(f"energy_{a}" for a in ACTUATORS),
+    "delta_h",
+    "impulse_norm",
+    "max_torque",
+    *(f"max_torque_{a}" for a in ACTUATORS),
+    "max_violation",
+    "wall_time",
+    "gait_file",
+)
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What a study computes.
+
+    Attributes:
+        robots: Robot names.
+        speeds: Main walking speeds [m/s], increasing.
+        probe_low: Probe speeds below the range, walked downwards [m/s].
+        probe_high: Probe speeds above the range, walked upwards [m/s].
+        options: Gait options (``GaitOptions`` fields) shared by every point.
+        restarts: Deterministic restarts per point (besides the warm and default starts).
+    """
+
+    robots: tuple[str, ...]
+    speeds: tuple[float, ...]
+    probe_low: tuple[float, ...] = ()
+    probe_high: tuple[float, ...] = ()
+    options: Mapping[str, Any] = field(default_factory=dict)
+    restarts: int = 2
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "robots": list(self.robots),
+            "speeds": list(self.speeds),
+            "probe_low": list(self.probe_low),
+            "probe_high": list(self.probe_high),
+            "options": dict(self.options),
+            "restarts": self.restarts,
+        }
+
+    def digest(self) -> str:
+        """Hash identifying the computation (the folder can only resume the same study)."""
+        text = json.dumps(
+            {"options": dict(self.options), "restarts": self.restarts}, sort_keys=True, default=str
+        )
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def speed_range(start: float = 0.4, stop: float = 1.4, step: float = 0.1) -> tuple[float, ...]:
+    """Speeds from start to stop inclusive by step [m/s], rounded to 1e-9.
+
+    Raises:
+        InvalidInput: A non-positive or non-finite bound or step, or stop < start.
+    """
+    for name, value in (("speed_min", start), ("speed_max", stop), ("speed_step", step)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
+            raise InvalidInput(name, value, "a finite number [m/s]")
+    if start <= 0:
+        raise InvalidInput("speed_min", start, "a speed > 0 [m/s]")
+    if step <= 0:
+        raise InvalidInput("speed_step", step, "a step > 0 [m/s]")
+    if stop < start:
+        raise InvalidInput(
+            "speed range", (start, stop), "speed_max >= speed_min (a non-empty range)"
+        )
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    return tuple(round(start + k * step, 9) for k in range(count))
+
+
+def point_name(robot: str, speed: float) -> str:
+    """File stem of a point: ``fourbar_v1.000``."""
+    return f"{robot}_v{speed:.3f}"
+
+
+# ---------------------------------------------------------------------------------------- worker
+@lru_cache(maxsize=8)
+def _biped(robot: str):
+    from .model import load_biped
+
+    return load_biped(robot)
+
+
+def solve_point(
+    robot: str, speed: float, options: Mapping[str, Any], restarts: int, x0: Sequence[float] | None
+) -> dict[str, Any]:
+    """Optimise one point (runs in a worker process). Never raises for an infeasible point.
+
+    Returns:
+        ``{"row": ..., "gait": gait dict or None, "parameters": list or None}``.
+    """
+    from .solve import optimize_gait
+
+    tic = time.perf_counter()
+    try:
+        gait = optimize_gait(
+            _biped(robot),
+            speed,
+            x0=None if x0 is None else np.asarray(x0),
+            restarts=restarts,
+            **options,
+        )
+    except GaitNotFound as exc:
+        return {
+            "row": _failed_row(robot, speed, exc.reason, time.perf_counter() - tic),
+            "gait": None,
+            "parameters": None,
+        }
+    except BipedKneeError as exc:
+        return {
+            "row": _failed_row(
+                robot, speed, f"{type(exc).__name__}: {exc}", time.perf_counter() - tic
+            ),
+            "gait": None,
+            "parameters": None,
+        }
+    row = gait_row(gait, robot, speed, time.perf_counter() - tic)
+    return {
+        "row": row,
+        "gait": gait.to_dict(),
+        "parameters": list(gait.metrics["parameters"].values()),
+    }
+
+
+def gait_row(gait: Gait, robot: str, speed: float, wall_time: float) -> dict[str, Any]:
+    """The table row of a gait."""
+    row: dict[str, Any] = {
+        "robot": robot,
+        "speed": speed,
+        "status": "ok",
+        "reason": "",
+        "probe": False,
+        "start": gait.metrics.get("start", ""),
+        "feasible": gait.is_feasible(),
+        "cost": gait.cost,
+        "delta": gait.delta,
+        "step_length": gait.step_length,
+        "period": gait.period,
+        "delta_h": gait.delta_h,
+        "impulse_norm": gait.impulse_norm,
+        "max_torque": max(gait.metrics["max_torque"].values()),
+        "max_violation": gait.max_violation(),
+        "wall_time": wall_time,
+        "gait_file": f"gaits/{point_name(robot, speed)}.json",
+    }
+    for a in ACTUATORS:
+        row[f"psi_{a}"] = gait.psi[a]
+        row[f"energy_{a}"] = gait.energies[a]
+        row[f"max_torque_{a}"] = gait.metrics["max_torque"][a]
+    return row
+
+
+def _failed_row(robot: str, speed: float, reason: str, wall_time: float) -> dict[str, Any]:
+    row = {c: float("nan") for c in COLUMNS}
+    row.update(
+        robot=robot,
+        speed=speed,
+        status="failed",
+        reason=reason,
+        probe=False,
+        start="",
+        feasible=False,
+        wall_time=wall_time,
+        gait_file="",
+    )
+    return row
+
+
+# ---------------------------------------------------------------------------------------- runner
+@dataclass
+class _Chain:
+    """Speeds of one robot walked in order, each warm-started from the previous success; the
+    probe part (beyond the main range) stops at its first failure."""
+
+    robot: str
+    speeds: list[float]
+    probes: list[bool]
+    position: int = 0
+    x0: list[float] | None = None
+
+    def next_speed(self) -> float | None:
+        return self.speeds[self.position] if self.position < len(self.speeds) else None
+
+    @property
+    def probe(self) -> bool:
+        return self.probes[self.position]
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """What a study produced.
+
+    Attributes:
+        out: Output folder.
+        rows: Table rows (main range and probes), sorted by robot and speed.
+        feasible_range: Per robot, (lowest, highest) speed with a gait, contiguous with the main
+            range, or None when no point succeeded [m/s].
+        figures: Figure files by name.
+        report: Paths of report.md and report.html (empty if not written).
+        wall_time: Duration of this run [s].
+        computed: Points computed by this run (others were resumed from the folder).
+    """
+
+    out: Path
+    rows: list[dict[str, Any]]
+    feasible_range: dict[str, tuple[float, float] | None]
+    figures: dict[str, list[Path]]
+    report: tuple[Path, ...]
+    wall_time: float
+    computed: int
+
+
+def _check_output(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise StudyError("output path exists and is not a folder", out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise StudyError(f"output folder is not writable ({exc.strerror or exc})", out) from exc
+
+
+def run_study(
+    robots: Sequence[str] = ("revolute", "fourbar"),
+    speeds: Sequence[float] | None = None,
+    out: str | os.PathLike = "results",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    probe: bool = True,
+    probe_min: float = 0.2,
+    probe_max: float = 2.0,
+    restarts: int = 2,
+    progress: bool = True,
+    figures: bool = True,
+    max_points: int | None = None,
+    **options: Any,
+) -> StudyResult:
+    """Run (or resume) the knee study.
+
+    Args:
+        robots: Robot names.
+        speeds: Main speeds [m/s] (default 0.4 to 1.4 by 0.1).
+        out: Output folder.
+        workers: Local worker processes (default: all cores); 1 runs in this process.
+        scheduler: Address ``tcp://HOST:PORT`` of a Dask distributed scheduler to run on instead.
+        probe: Probe below and above the range for where gaits stop existing.
+        probe_min: Lowest probe speed [m/s].
+        probe_max: Highest probe speed [m/s].
+        restarts: Deterministic restarts per point.
+        progress: Show a progress bar.
+        figures: Write the figures and the report at the end.
+        max_points: Stop after computing this many points (for tests of interruption).
+        options: Gait options (fields of :class:`~bipedknee.options.GaitOptions`).
+
+    Returns:
+        The study result.
+
+    Raises:
+        InvalidInput, UnknownParameter, RobotNotFound, StudyError: before anything is written.
+    """
+    tic = time.perf_counter()
+    robots = tuple(robots)
+    if not robots:
+        raise InvalidInput("robots", robots, "at least one robot name")
+    for robot in robots:
+        if robot not in robot_names():
+            raise RobotNotFound(robot, robot_names())
+    speeds = speed_range() if speeds is None else tuple(float(s) for s in speeds)
+    if not speeds:
+        raise InvalidInput("speeds", speeds, "a non-empty list of speeds [m/s]")
+    for s in speeds:
+        if not math.isfinite(s) or s <= 0:
+            raise InvalidInput("speed", s, "speeds > 0 [m/s]")
+    if list(speeds) != sorted(set(speeds)):
+        raise InvalidInput("speeds", speeds, "increasing, distinct speeds [m/s]")
+    restarts = options.pop("restarts", restarts)
+    GaitOptions.from_kwargs(**options)  # validate before writing anything
+    if not isinstance(restarts, int) or restarts < 0:
+        raise InvalidInput("restarts", restarts, "an integer >= 0")
+    step = speeds[1] - speeds[0] if len(speeds) > 1 else 0.1
+    low = (
+        tuple(
+            round(speeds[0] - k * step, 9)
+            for k in range(1, 100)
+            if speeds[0] - k * step >= probe_min - 1e-9
+        )
+        if probe
+        else ()
+    )
+    high = (
+        tuple(
+            round(speeds[-1] + k * step, 9)
+            for k in range(1, 100)
+            if speeds[-1] + k * step <= probe_max + 1e-9
+        )
+        if probe
+        else ()
+    )
+    config = StudyConfig(robots, speeds, low, high, dict(options), restarts)
+    out = Path(out)
+    _check_output(out)
+    _check_manifest(out, config)
+    (out / "gaits").mkdir(exist_ok=True)
+    (out / "rows").mkdir(exist_ok=True)
+
+    done = _load_rows(out)
+    chains = _make_chains(config)
+    total = sum(len(c.speeds) for c in chains)
+    executor, shutdown = _executor(workers, scheduler)
+    bar = _progress(total, progress)
+    computed, failures = 0, 0
+    pending: dict[Future, _Chain] = {}
+    try:
+
+        def advance(chain: _Chain) -> None:
+            nonlocal failures
+            while (speed := chain.next_speed()) is not None:
+                key = (chain.robot, speed)
+                if key not in done:
+                    if max_points is not None and computed + len(pending) >= max_points:
+                        return
+                    fut = executor.submit(
+                        solve_point, chain.robot, speed, config.options, config.restarts, chain.x0
+                    )
+                    pending[fut] = chain
+                    return
+                row = done[key]
+                bar.update(1)
+                failures += row["status"] != "ok"
+                was_probe = chain.probe
+                chain.position += 1
+                if row["status"] == "ok":
+                    chain.x0 = _parameters(out, row) or chain.x0
+                elif was_probe:
+                    bar.total -= len(chain.speeds) - chain.position
+                    chain.position = len(chain.speeds)
+
+        for chain in chains:
+            advance(chain)
+        while pending:
+            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                chain = pending.pop(fut)
+                result = fut.result()
+                row = result["row"]
+                row["probe"] = chain.probe
+                speed = chain.next_speed()
+                row["speed"] = speed
+                if result["gait"] is not None:
+                    Gait.from_dict(result["gait"]).save(out / row["gait_file"])
+                atomic_write_text(
+                    out / "rows" / f"{point_name(chain.robot, speed)}.json",
+                    json.dumps(_jsonable_row(row)),
+                )
+                done[(chain.robot, speed)] = row
+                computed += 1
+                write_table(out, sorted(done.values(), key=_row_key))
+                failures += row["status"] != "ok"
+                bar.update(1)
+                bar.set_postfix(failures=failures)
+                was_probe = chain.probe
+                chain.position += 1
+                if row["status"] == "ok":
+                    chain.x0 = result["parameters"]
+                elif was_probe:  # gaits stop existing here: no need to probe further out
+                    bar.total -= len(chain.speeds) - chain.position
+                    chain.position = len(chain.speeds)
+                    bar.refresh()
+                advance(chain)
+    finally:
+        bar.close()
+        shutdown()
+    rows = sorted(done.values(), key=_row_key)
+    write_table(out, rows)
+    ranges = feasible_ranges(rows, config)
+    figure_files: dict[str, list[Path]] = {}
+    report: tuple[Path, ...] = ()
+    if figures and max_points is None:
+        figure_files, report = _write_outputs(out, rows, config, ranges)
+    return StudyResult(out, rows, ranges, figure_files, report, time.perf_counter() - tic, computed)
+
+
+def _make_chains(config: StudyConfig) -> list[_Chain]:
+    """Two chains per robot, from the speed nearest 1 m/s upwards and downwards, each continued
+    by its probes."""
+    chains = []
+    speeds = list(config.speeds)
+    middle = min(range(len(speeds)), key=lambda i: abs(speeds[i] - 1.0))
+    for robot in config.robots:
+        up = speeds[middle:]
+        down = speeds[:middle][::-1]
+        high, low = list(config.probe_high), list(config.probe_low)
+        chains.append(_Chain(robot, up + high, [False] * len(up) + [True] * len(high)))
+        if down or low:
+            chains.append(_Chain(robot, down + low, [False] * len(down) + [True] * len(low)))
+    return chains
+
+
+def _check_manifest(out: Path, config: StudyConfig) -> None:
+    manifest = out / "study.json"
+    record = {"format": "bipedknee-study/1", "digest": config.digest(), "config": config.to_dict()}
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise StudyError(f"study.json is unreadable ({exc}); use another folder", out) from exc
+        if old.get("digest") != config.digest():
+            raise StudyError(
+                "the folder holds a study with other gait options or restarts "
+                f"({old.get('config', {}).get('options')}); use another --out folder",
+                out,
+            )
+        merged = old.get("config", {})
+        record["config"]["robots"] = sorted(set(merged.get("robots", [])) | set(config.robots))
+    atomic_write_text(manifest, json.dumps(record, indent=1))
+
+
+def _load_rows(out: Path) -> dict[tuple[str, float], dict[str, Any]]:
+    done = {}
+    for path in sorted((out / "rows").glob("*.json")):
+        try:
+            row = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue  # a damaged row is recomputed
+        if row.get("status") == "ok" and not (out / row.get("gait_file", "")).is_file():
+            continue  # its gait file is missing: recompute
+        row = {
+            c: (
+                float("nan")
+                if row.get(c) is None and c not in ("reason", "start", "gait_file")
+                else row.get(c)
+            )
+            for c in COLUMNS
+        }
+        done[(row["robot"], round(float(row["speed"]), 9))] = row
+    return done
+
+
+def _parameters(out: Path, row: Mapping[str, Any]) -> list[float] | None:
+    try:
+        gait = Gait.load(out / row["gait_file"])
+    except BipedKneeError:
+        return None
+    return list(gait.metrics["parameters"].values())
+
+
+def _executor(workers: int | None, scheduler: str | None):
+    if scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError(
+                "--scheduler needs dask.distributed: pip install bipedknee[distributed]"
+            ) from exc
+        client = Client(scheduler)
+        return client.get_executor(pure=False), client.close
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InvalidInput("workers", workers, "an integer >= 1")
+    if workers == 1:
+        return _InlineExecutor(), lambda: None
+    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _InlineExecutor:
+    """Runs submitted calls at once in this process (``workers=1``)."""
+
+    def submit(self, fn, *args, **kwargs) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # propagated by fut.result()
+            fut.set_exception(exc)
+        return fut
+
+
+def _progress(total: int, enabled: bool):
+    from tqdm.auto import tqdm
+
+    return tqdm(
+        total=total, disable=not enabled, unit="point", desc="knee study", dynamic_ncols=True
+    )
+
+
+def _row_key(row: Mapping[str, Any]) -> tuple[str, float]:
+    return (row["robot"], float(row["speed"]))
+
+
+def _jsonable_row(row: Mapping[str, Any]) -> dict[str, Any]:
+    out = {}
+    for c in COLUMNS:
+        v = row.get(c)
+        if isinstance(v, (float, np.floating)) and not math.isfinite(float(v)):
+            v = None
+        elif isinstance(v, np.generic):
+            v = v.item()
+        out[c] = v
+    return out
+
+
+def write_table(out: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Write ``table.csv`` and ``table.json`` atomically."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({c: ("" if (v := _jsonable_row(row)[c]) is None else v) for c in COLUMNS})
+    atomic_write_text(out / "table.csv", buffer.getvalue())
+    atomic_write_text(out / "table.json", json.dumps([_jsonable_row(r) for r in rows], indent=1))
+
+
+def read_table(out: str | os.PathLike) -> list[dict[str, Any]]:
+    """Rows of a study's ``table.json`` (None for missing numbers)."""
+    return json.loads((Path(out) / "table.json").read_text())
+
+
+def feasible_ranges(
+    rows: Sequence[Mapping[str, Any]], config: StudyConfig
+) -> dict[str, tuple[float, float] | None]:
+    """Per robot, the contiguous range of speeds with a feasible gait around the main range."""
+    ranges: dict[str, tuple[float, float] | None] = {}
+    for robot in config.robots:
+        ok = {
+            round(float(r["speed"]), 9)
+            for r in rows
+            if r["robot"] == robot and r["status"] == "ok" and r["feasible"]
+        }
+        if not ok:
+            ranges[robot] = None
+            continue
+        grid = sorted(set(config.probe_low) | set(config.speeds) | set(config.probe_high))
+        grid = [round(v, 9) for v in grid]
+        best = None
+        i = 0
+        while i < len(grid):  # the longest run of consecutive feasible speeds
+            if grid[i] in ok:
+                j = i
+                while j + 1 < len(grid) and grid[j + 1] in ok:
+                    j += 1
+                if best is None or (j - i) > (best[1] - best[0]):
+                    best = (i, j)
+                i = j + 1
+            else:
+                i += 1
+        ranges[robot] = (grid[best[0]], grid[best[1]])
+    return ranges
+
+
+def _write_outputs(out: Path, rows, config: StudyConfig, ranges):
+    try:
+        from .plots import make_figures
+        from .report import evaluate_claims, write_report
+    except ImportError:  # pragma: no cover - plots not available yet
+        return {}, ()
+    gaits = {}
+    for robot in config.robots:
+        candidates = [r for r in rows if r["robot"] == robot and r["status"] == "ok"]
+        if candidates:
+            nearest = min(candidates, key=lambda r: abs(float(r["speed"]) - 1.0))
+            gaits[robot] = Gait.load(out / nearest["gait_file"])
+    figures = make_figures(rows, gaits, out / "figures")
+    claims = evaluate_claims(rows, gaits=gaits)
+    setup = config.to_dict()
+    setup["gait_options"] = GaitOptions.from_kwargs(**config.options).to_dict()
+    report = write_report(out, rows, setup, figures, claims, ranges)
+    return figures, tuple(report)
