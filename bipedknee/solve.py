@@ -76,7 +76,11 @@ def _feasibility_phase(problem: GaitProblem, x0: np.ndarray) -> np.ndarray:
 def solve_problem(
     problem: GaitProblem, x0: np.ndarray | None = None, warm_start: bool = False
 ) -> tuple[np.ndarray, Any, str]:
-    """Solve a gait problem, with a feasibility phase and deterministic restarts.
+    """Solve a gait problem from several starts, with a feasibility phase, keeping the best.
+
+    The starts are the warm start (if given), the default initial guess and deterministic
+    perturbations of it; the first one and ``options.restarts`` more are tried, and the remaining
+    ones (the default guess after a failed warm start) only while no feasible gait is found.
 
     Args:
         problem: The problem.
@@ -95,23 +99,18 @@ def solve_problem(
     starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 1)]
     best = None
     tol = opt.feasibility_tolerance
-    for name, start in starts:
-        candidates = [start]
+    for index, (name, start) in enumerate(starts):
+        if index > opt.restarts and best[0][0] == 0:
+            break  # the first start and `restarts` more; further ones only while none is feasible
         if problem.violation(start) > 0.5:
-            candidates = [_feasibility_phase(problem, start)]
-        for candidate in candidates:
-            result = _minimize(problem, candidate, opt.method, opt.max_iterations)
-            p = result.x
-            violation = problem.violation(p)
-            ev = problem.evaluate(p)
-            feasible = violation <= tol and ev.ok
-            score = (0 if feasible else 1, problem.objective(p) if feasible else violation)
-            if best is None or score < best[0]:
-                best = (score, p, result, name)
-        if best[0][0] == 0 and name in ("warm", "given", "default"):
-            # a feasible optimum from a good start: restarts only guard against failures
-            if name != "default" or opt.restarts == 0:
-                break
+            start = _feasibility_phase(problem, start)
+        result = _minimize(problem, start, opt.method, opt.max_iterations)
+        p = result.x
+        violation = problem.violation(p)
+        feasible = violation <= tol and problem.evaluate(p).ok
+        score = (0 if feasible else 1, problem.objective(p) if feasible else violation)
+        if best is None or score < best[0]:
+            best = (score, p, result, name)
     return best[1], best[2], best[3]
 
 
