@@ -28,6 +28,7 @@ from .optimize import GaitProblem
 from .options import GaitOptions, MotorTemplate
 from .simulate import SimulationResult, simulate
 from .solve import optimize_gait
+from .study import run_study
 from .trajectory import VirtualConstraints
 
 __version__ = "0.1.0"
@@ -58,6 +59,7 @@ __all__ = [
     "RobotNotFound",
     "SimulationResult",
     "SingularConfiguration",
+    "StudyError",
     "THETA_NAMES",
     "UnknownParameter",
     "VirtualConstraints",
@@ -68,6 +70,7 @@ __all__ = [
     "load_description",
     "optimize_gait",
     "robot_names",
+    "run_study",
     "simulate",
     "urdf_path",
 ]

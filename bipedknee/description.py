@@ -238,6 +238,9 @@ def atomic_write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the usual permissions
         with os.fdopen(fd, "w") as handle:
             handle.write(text)
             handle.flush()
@@ -281,6 +284,9 @@ def parse_semantics(
         root = ET.fromstring(urdf)
     except ET.ParseError as exc:
         raise DescriptionError(f"invalid URDF XML: {exc}", source) from exc
+    error = root.find("bipedknee_error")
+    if error is not None:
+        raise DescriptionError(error.get("message", "the description reports an error"), source)
     semantics = root.find("bipedknee")
     if semantics is None:
         raise DescriptionError(

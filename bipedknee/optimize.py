@@ -172,6 +172,7 @@ class GaitProblem:
         )
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
+        self._geometry_cache: dict[bytes, Any] = {}
         self.evaluations = 0
 
     # ------------------------------------------------------------------ parameters
@@ -256,6 +257,12 @@ class GaitProblem:
         Raises:
             InvalidInput: The legs cannot reach both feet (d outside [|L1 - L4|, L1 + L4]).
         """
+        key = np.array([d, knees[0], knees[1], q5]).tobytes()
+        if key not in self._geometry_cache:
+            self._remember(key, self._final_configuration(d, knees, q5))
+        return self._geometry_cache[key].copy()
+
+    def _final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:
         L1, psi1 = self.leg_shape(knees[0])
         L4, psi4 = self.leg_shape(knees[1])
         if not abs(L1 - L4) < d < L1 + L4:
@@ -410,8 +417,8 @@ class GaitProblem:
         """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and
         landing-foot velocity before the impact."""
         if self.fast is not None:
-            A, J1, J2, x = self.fast.impact_matrices(theta)
-            dxe = np.concatenate([dtheta, self.fast_hip_velocity(theta, dtheta, x)])
+            A, J1, J2, Jhip = self._impact_matrices(theta)
+            dxe = np.concatenate([dtheta, Jhip @ dtheta])
             AinvJ2t = np.linalg.solve(A, J2.T)
             impulse = -np.linalg.solve(J2 @ AinvJ2t, J2 @ dxe)
             dxe_plus = dxe + AinvJ2t @ impulse
@@ -423,13 +430,25 @@ class GaitProblem:
         dxe_plus = np.concatenate([res.dtheta_plus, res.hip_velocity_plus])
         return res.impulse, dxe_plus, res.rear_foot_velocity, swing
 
-    def fast_hip_velocity(self, theta, dtheta, x) -> np.ndarray:
-        """Hip velocity in single support, from the stance-foot Jacobian [m/s]."""
-        _, J, _ = self.fast._angles(np.asarray(theta)[None])
-        model, data = self.fast.model, self.fast.data
-        pin.computeJointJacobians(model, data, x)
-        Jf = pin.getFrameJacobian(model, data, self.fast.stance_foot, pin.LOCAL_WORLD_ALIGNED)
-        return -Jf[[0, 2], 2:] @ (J[0, 2:] @ dtheta)
+    def _impact_matrices(self, theta: np.ndarray):
+        """A_e, J_R1, J_R2 and the single-support hip Jacobian at a configuration (cached: the
+        finite differences over the slopes share the configuration)."""
+        key = theta.tobytes()
+        cached = self._geometry_cache.get(key)
+        if cached is None:
+            A, J1, J2, x = self.fast.impact_matrices(theta)
+            _, J, _ = self.fast._angles(theta[None])
+            model, data = self.fast.model, self.fast.data
+            pin.computeJointJacobians(model, data, x)
+            Jf = pin.getFrameJacobian(model, data, self.fast.stance_foot, pin.LOCAL_WORLD_ALIGNED)
+            cached = (A, J1, J2, -Jf[[0, 2], 2:] @ J[0, 2:])
+            self._remember(key, cached)
+        return cached
+
+    def _remember(self, key: bytes, value) -> None:
+        if len(self._geometry_cache) > 256:
+            self._geometry_cache.clear()
+        self._geometry_cache[key] = value
 
     @staticmethod
     def dense_points(nodes: int) -> int:

@@ -402,10 +402,13 @@ def knee_icr(gait: Any, biped: Any = None, max_samples: int = 81) -> dict[str, n
 def _draw_knee_icr(fig: Any, gaits: Mapping[str, Any]) -> None:
     """The stance knee's centre of rotation in the shin frame over the step."""
     ax = fig.add_subplot()
-    drawn = False
+    drawn = moving = False
     for index, robot in enumerate(_robots(gaits)):
+        from .model import load_biped
+
         gait, style = gaits[robot], _style(robot, index)
-        path = knee_icr(gait)
+        params = dict(getattr(gait, "robot_parameters", {}) or {})
+        path = knee_icr(gait, load_biped(getattr(gait, "robot", robot), **params))
         if path is None:
             ax.plot(
                 [0.0],
@@ -438,10 +441,13 @@ def _draw_knee_icr(fig: Any, gaits: Mapping[str, Any]) -> None:
         zoom.scatter(mm[:, 0], mm[:, 1], c=path["t"], cmap="viridis", s=8)
         zoom.set_title("centre, zoomed [mm]", fontsize="x-small")
         zoom.tick_params(labelsize="x-small")
-        drawn = True
+        drawn = moving = True
     if not drawn:
         _no_data(ax, "no gait at 1 m/s")
     else:
+        if not moving:  # only fixed axes: show the size of a knee around them
+            ax.set_xlim(-30.0, 30.0)
+            ax.set_ylim(-30.0, 30.0)
         ax.set_aspect("equal", adjustable="datalim")
         fig.legend(loc="outside lower center", ncols=2, fontsize="small")
     ax.set_xlabel("x in the shin frame, forward [mm]")

@@ -172,12 +172,20 @@ class Reduction:
         return x
 
     def _newton(self, x: np.ndarray, y: np.ndarray, iterations: int = 30):
+        """Newton's method on ``(c(X), E X - y) = 0``.
+
+        Once the residual is below the tolerance one more step is taken: Newton converges
+        quadratically, so the result is at machine precision whatever the starting point, and
+        X(y) does not depend on the history of warm starts (finite differences rely on that).
+        """
         x = x.copy()
+        converged = False
         for _ in range(iterations):
             self._kinematics(x)
             r = np.concatenate([self.residual(x), self.rows @ x - y])
-            if np.max(np.abs(r)) < self.tolerance:
+            if converged or np.max(np.abs(r)) < 1e-15:
                 return x, True
+            converged = np.max(np.abs(r)) < self.tolerance
             M = np.vstack([self.constraint_jacobian(), self.rows])
             try:
                 step = np.linalg.solve(M, r)

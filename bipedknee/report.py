@@ -119,6 +119,7 @@ def evaluate_claims(
             "",
             lambda r: _number(r, "delta"),
             lower=False,
+            fmt=".4f",
         ),
         _stance_knee_energy(table),
         _stance_leg_share(table),
@@ -222,6 +223,7 @@ def _compare(
     unit: str,
     value: Callable[[Mapping[str, Any]], float],
     lower: bool,
+    fmt: str = ".3g",
 ) -> Claim:
     """A claim "the four-bar's value is lower (or higher) than the revolute's at every speed"."""
     pairs = _pairs(table, value)
@@ -246,7 +248,8 @@ def _compare(
             f"{_range_text(finite_rel, '+.1f')} %"
         )
     evidence += (
-        f"; four-bar {_range_text(fourbar)}{suffix}, revolute {_range_text(revolute)}{suffix}"
+        f"; four-bar {_range_text(fourbar, fmt)}{suffix}, "
+        f"revolute {_range_text(revolute, fmt)}{suffix}"
     )
     if exceptions and len(exceptions) < len(pairs):
         evidence += f"; not {word} at {_speeds_text(exceptions)} m/s"
@@ -297,7 +300,8 @@ def _stance_leg_share(table: Mapping[str, Mapping[float, Mapping[str, Any]]]) ->
     )
     pairs = _pairs(table, lambda r: _number(r, "psi_stance_knee") + _number(r, "psi_stance_hip"))
     if not pairs:
-        return Claim("stance_leg_share", statement, "untested", _no_common_speed(table), {})
+        evidence = _no_common_speed(table)
+        return Claim("stance_leg_share", statement, "untested", evidence, {"n_common": 0})
     n = len(pairs)
     threshold = 100.0 * STANCE_LEG_SHARE
     fourbar = [100.0 * f for _, f, _ in pairs]

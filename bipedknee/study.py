@@ -20,6 +20,7 @@ import json
 import math
 import os
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -603,18 +604,22 @@ def feasible_ranges(
 
 
 def _write_outputs(out: Path, rows, config: StudyConfig, ranges):
-    try:
-        from .plots import make_figures
-        from .report import evaluate_claims, write_report
-    except ImportError:  # pragma: no cover - plots not available yet
-        return {}, ()
+    from .plots import make_figures
+    from .report import evaluate_claims, write_report
+
     gaits = {}
     for robot in config.robots:
-        candidates = [r for r in rows if r["robot"] == robot and r["status"] == "ok"]
+        candidates = [
+            r for r in rows if r["robot"] == robot and r["status"] == "ok" and r["feasible"]
+        ]
         if candidates:
             nearest = min(candidates, key=lambda r: abs(float(r["speed"]) - 1.0))
             gaits[robot] = Gait.load(out / nearest["gait_file"])
-    figures = make_figures(rows, gaits, out / "figures")
+    try:
+        figures = make_figures(rows, gaits, out / "figures")
+    except ImportError as exc:  # matplotlib missing: the table is still complete
+        warnings.warn(f"figures and report skipped: {exc}", stacklevel=2)
+        return {}, ()
     claims = evaluate_claims(rows, gaits=gaits)
     setup = config.to_dict()
     setup["gait_options"] = GaitOptions.from_kwargs(**config.options).to_dict()

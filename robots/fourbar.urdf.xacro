@@ -68,8 +68,10 @@
   <xacro:property name="dc" value="${sqrt(dcx * dcx + dcz * dcz)}"/>
   <xacro:property name="ca" value="${(lb * lb - ld * ld + dc * dc) / (2 * dc)}"/>
   <xacro:property name="h2" value="${lb * lb - ca * ca}"/>
+  <!-- xacro has no error directive: the description reports the failure itself, and bipedknee
+       refuses to load a description that carries a <bipedknee_error> element -->
   <xacro:if value="${h2 &lt; 0}">
-    <xacro:error message="four-bar knee cannot assemble at extension: |P2 - (P1 - l_c e(beta_c))| = ${dc} m is outside [|l_d - l_b|, l_b + l_d]"/>
+    <bipedknee_error message="four-bar knee cannot assemble at extension: the circle centres P2 and P1 - l_c e(beta_c) are ${dc} m apart, outside [|l_d - l_b|, l_b + l_d] = [${fabs(ld - lb)}, ${lb + ld}] m"/>
   </xacro:if>
   <xacro:property name="ch" value="${sqrt(max(h2, 0.0))}"/>
   <xacro:property name="p3x" value="${p2x + ca * dcx / dc - asm * ch * dcz / dc}"/>

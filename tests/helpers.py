@@ -25,16 +25,11 @@ def central_difference(f, x: np.ndarray, direction: np.ndarray, h: float) -> np.
     return (np.asarray(f(x + h * direction)) - np.asarray(f(x - h * direction))) / (2.0 * h)
 
 
-def perp(r: np.ndarray) -> np.ndarray:
-    """The planar vector r turned by +90 degrees (counterclockwise in the x-z view)."""
-    return np.array([-r[1], r[0]])
-
-
 def richardson_difference(f, x: np.ndarray, direction: np.ndarray, h: float) -> np.ndarray:
     """Directional derivative by Richardson extrapolation of central differences (error O(h^4)).
 
-    Steps of about 1e-3 keep the error small while staying far above the accuracy of the
-    loop-closure solver (see test_model.test_configuration_accuracy_after_tiny_step)."""
+    Steps of about 1e-3 keep the truncation error near 1e-12 relative with a wide margin over the
+    rounding errors, which plain central differences with tiny steps amplify."""
     coarse = central_difference(f, x, direction, h)
     fine = central_difference(f, x, direction, h / 2.0)
     return (4.0 * fine - coarse) / 3.0

@@ -337,15 +337,14 @@ def test_four_bar_that_cannot_assemble():
     assert isinstance(info.value, bipedknee.DescriptionError)
 
 
-@pytest.mark.xfail(
-    reason="BUG: robots/fourbar.urdf.xacro uses <xacro:error>, which xacro does not define; the "
-    "load fails with 'unknown macro name: xacro:error' instead of the intended diagnostic",
-    strict=True,
-)
 def test_four_bar_that_cannot_assemble_explains_why():
+    """Regression: the xacro file used a <xacro:error> directive that xacro does not have, so the
+    load failed with 'unknown macro name: xacro:error' instead of the geometric diagnostic."""
     with pytest.raises(bipedknee.DescriptionError) as info:
         bipedknee.load_biped("fourbar", l_d=0.2)
-    assert "cannot assemble" in str(info.value)
+    message = str(info.value)
+    assert "cannot assemble" in message
+    assert "xacro:error" not in message
 
 
 def test_load_user_urdf(tmp_path, revolute):

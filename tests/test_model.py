@@ -149,8 +149,9 @@ def test_coriolis_and_gravity_are_inverse_dynamics_at_rest_acceleration(biped):
         G = biped.gravity_vector(theta)
         Q = biped.inverse_dynamics(theta, dtheta, np.zeros(5))
         np.testing.assert_allclose(C @ dtheta + G, Q, rtol=1e-10, atol=1e-8)
-        np.testing.assert_allclose(biped.inverse_dynamics(theta, np.zeros(5), np.zeros(5)), G,
-                                   rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(
+            biped.inverse_dynamics(theta, np.zeros(5), np.zeros(5)), G, rtol=1e-12, atol=1e-9
+        )
 
 
 def test_inverse_dynamics_is_lagrange_equation(biped):
@@ -161,8 +162,10 @@ def test_inverse_dynamics_is_lagrange_equation(biped):
     C = biped.coriolis_matrix(theta, dtheta)
     G = biped.gravity_vector(theta)
     np.testing.assert_allclose(
-        biped.inverse_dynamics(theta, dtheta, ddtheta), A @ ddtheta + C @ dtheta + G,
-        rtol=1e-10, atol=1e-8,
+        biped.inverse_dynamics(theta, dtheta, ddtheta),
+        A @ ddtheta + C @ dtheta + G,
+        rtol=1e-10,
+        atol=1e-8,
     )
 
 
@@ -241,7 +244,12 @@ def _passive_energy_drift(biped, y0, horizon):
         return biped.kinetic_energy(y[:5], y[5:]) + biped.potential_energy(y[:5])
 
     sol = solve_ivp(
-        rhs, (0.0, horizon), y0, method="DOP853", rtol=1e-11, atol=1e-11,
+        rhs,
+        (0.0, horizon),
+        y0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
         t_eval=np.linspace(0.0, horizon, 11),
     )
     assert sol.status == 0, sol.message
@@ -388,7 +396,7 @@ def test_centre_of_mass_velocity_and_acceleration(biped):
         theta, dtheta, ddtheta = random_theta(rng), random_rate(rng, 2.0), random_rate(rng, 4.0)
         com, vcom, acom = biped.center_of_mass(theta, dtheta, ddtheta)
 
-        def com_at(t):
+        def com_at(t, theta=theta, dtheta=dtheta, ddtheta=ddtheta):
             t = float(np.squeeze(t))
             return biped.center_of_mass(theta + t * dtheta + 0.5 * t * t * ddtheta)[0]
 
@@ -440,7 +448,12 @@ def test_potential_energy(biped):
 def test_points_at_standing(biped):
     points = biped.points(np.zeros(5))
     assert set(points) == {
-        "hip", "trunk_top", "left_foot", "right_foot", "left_knee_point", "right_knee_point"
+        "hip",
+        "trunk_top",
+        "left_foot",
+        "right_foot",
+        "left_knee_point",
+        "right_knee_point",
     }
     np.testing.assert_allclose(points["left_foot"], [0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(points["hip"], [0.0, 0.998], atol=1e-12)
@@ -497,14 +510,10 @@ def test_unknown_frame(biped):
 
 
 # --------------------------------------------------------------------------- solver accuracy
-@pytest.mark.xfail(
-    reason="BUG: Reduction._newton (bipedknee/reduction.py:179) accepts an iterate as soon as "
-    "max|residual| < 1e-12, so a solve warm-started about 1e-6 away stops after one Newton step "
-    "with a ~7e-13 m constraint error: X(Theta) depends on the call history at the 1e-12 level "
-    "and finite differences with steps ~1e-6 are wrong at the 1e-6 level",
-    strict=True,
-)
 def test_configuration_accuracy_after_tiny_step(biped):
+    """Regression: Newton's method of the loop closure used to stop as soon as the residual was
+    below 1e-12, so a solve warm-started about 1e-6 away stopped after one step with a ~7e-13 m
+    error; X(Theta) then depended on the call history and finite differences were off by 1e-6."""
     rng = np.random.default_rng(0)
     theta, direction = random_theta(rng), rng.uniform(-2.0, 2.0, size=5)
     h = 1e-6

@@ -22,8 +22,13 @@ def snapshot(folder):
 def small_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     result = run_study(
-        robots=("revolute", "fourbar"), speeds=(0.9, 1.0, 1.1), out=out, workers=2, probe=False,
-        restarts=0, progress=False,
+        robots=("revolute", "fourbar"),
+        speeds=(0.9, 1.0, 1.1),
+        out=out,
+        workers=2,
+        probe=False,
+        restarts=0,
+        progress=False,
     )
     return out, result
 
@@ -64,8 +69,15 @@ def test_small_study_writes_figures_and_report(small_study):
 def test_interrupt_and_resume_gives_the_same_table(tmp_path, small_study):
     out_ref, _ = small_study
     out = tmp_path / "resumed"
-    kwargs = dict(robots=("revolute", "fourbar"), speeds=(0.9, 1.0, 1.1), out=out, workers=2,
-                  probe=False, restarts=0, progress=False)
+    kwargs = dict(
+        robots=("revolute", "fourbar"),
+        speeds=(0.9, 1.0, 1.1),
+        out=out,
+        workers=2,
+        probe=False,
+        restarts=0,
+        progress=False,
+    )
     first = run_study(max_points=2, **kwargs)
     assert first.computed == 2 and len(read_table(out)) == 2
     second = run_study(**kwargs)
@@ -99,8 +111,15 @@ def test_bad_input_writes_nothing_and_keeps_results(tmp_path, small_study):
     with pytest.raises(bk.UnknownParameter):
         run_study(speeds=(1.0,), out=out, progress=False, frictoin=0.5)
     with pytest.raises(bk.StudyError):  # the folder holds a study with other options
-        run_study(robots=("revolute",), speeds=(1.0,), out=out, progress=False, probe=False,
-                  restarts=0, clearance=0.05)
+        run_study(
+            robots=("revolute",),
+            speeds=(1.0,),
+            out=out,
+            progress=False,
+            probe=False,
+            restarts=0,
+            clearance=0.05,
+        )
     assert snapshot(out) == before
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
@@ -126,11 +145,19 @@ def test_speed_range_default():
 
 def test_study_on_a_dask_cluster(tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        result = run_study(robots=("revolute",), speeds=(0.9, 1.0), out=tmp_path, probe=False,
-                           restarts=0, progress=False, figures=False,
-                           scheduler=cluster.scheduler_address)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        result = run_study(
+            robots=("revolute",),
+            speeds=(0.9, 1.0),
+            out=tmp_path,
+            probe=False,
+            restarts=0,
+            progress=False,
+            figures=False,
+            scheduler=cluster.scheduler_address,
+        )
     rows = read_table(tmp_path)
     assert [r["speed"] for r in rows] == [0.9, 1.0]
     assert all(r["status"] == "ok" for r in rows)
