@@ -17,6 +17,7 @@ from .exceptions import (
     GaitFileError,
     GaitNotFound,
     InvalidInput,
+    ReplayError,
     RobotNotFound,
     SingularConfiguration,
     UnknownParameter,
@@ -26,6 +27,7 @@ from .impact import ImpactResult, impact
 from .model import GRAVITY, LEG_EXCHANGE, THETA_NAMES, Biped, JointLimits, describe, load_biped
 from .optimize import GaitProblem
 from .options import GaitOptions, MotorTemplate
+from .replay import export_html, replay, show
 from .simulate import SimulationResult, simulate
 from .solve import optimize_gait
 from .study import run_study
@@ -55,6 +57,7 @@ __all__ = [
     "LegSpec",
     "LoopClosure",
     "MotorTemplate",
+    "ReplayError",
     "RobotDescription",
     "RobotNotFound",
     "SimulationResult",
@@ -64,13 +67,16 @@ __all__ = [
     "UnknownParameter",
     "VirtualConstraints",
     "describe",
+    "export_html",
     "generate_urdf",
     "impact",
     "load_biped",
     "load_description",
     "optimize_gait",
+    "replay",
     "robot_names",
     "run_study",
+    "show",
     "simulate",
     "urdf_path",
 ]

@@ -113,6 +113,61 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .gait import Gait
+    from .model import load_biped
+
+    try:
+        from .replay import close_viewer, export_html, replay
+    except ImportError as exc:  # pragma: no cover - meshcat is a dependency
+        print(f"bipedknee: error: {exc}", file=sys.stderr)
+        return 2
+    gait = Gait.load(args.gait)
+    arguments = {**gait.robot_parameters, **_parse_xacro_args(args.robot_arg)}
+    biped = load_biped(gait.robot, **arguments)
+    if args.html:
+        path = export_html(
+            gait, args.html, robot=biped, steps=args.steps, fps=args.fps, rate=args.rate
+        )
+        print(f"replay written to {path}")
+        return 0
+    vis = replay(
+        gait,
+        robot=biped,
+        steps=args.steps,
+        rate=args.rate,
+        fps=args.fps,
+        port=args.port,
+        open=args.open,
+    )
+    print("serving the replay until Ctrl-C", flush=True)
+    _serve_until_interrupted()
+    close_viewer(vis)
+    return 0
+
+
+def _serve_until_interrupted() -> None:
+    """Sleep until Ctrl-C (SIGINT) or SIGTERM, so that the caller can stop its server."""
+    import signal
+    import time
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread: Ctrl-C only
+        previous = None
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``bipedknee`` command."""
     parser = argparse.ArgumentParser(prog="bipedknee", description=__doc__)
@@ -151,6 +206,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--arg", nargs="*", help="xacro arguments name=value")
     p.add_argument("--out", help="output file (stdout by default)")
     p.set_defaults(func=_cmd_urdf)
+
+    p = sub.add_parser(
+        "replay", help="replay a gait in Meshcat (live, or a self-contained HTML page)"
+    )
+    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/1)")
+    p.add_argument(
+        "--robot-arg",
+        nargs="+",
+        action="extend",
+        default=[],
+        help="xacro arguments name=value over the gait's robot parameters",
+    )
+    p.add_argument("--steps", type=int, default=6, help="number of steps shown")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed (1 = real time)")
+    p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of gait time")
+    p.add_argument("--html", help="write a self-contained HTML page here and exit")
+    p.add_argument("--port", type=int, default=None, help="HTTP port of the live viewer")
+    p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    p.set_defaults(func=_cmd_replay)
     return parser
 
 

@@ -189,3 +189,19 @@ class StudyError(BipedKneeError):
         self.reason = reason
         where = f"{path}: " if path is not None else ""
         super().__init__(f"{where}{reason}")
+
+
+class ReplayError(BipedKneeError):
+    """A replay that cannot run: its viewer port is in use, or the Meshcat server does not answer.
+
+    Attributes:
+        reason: What is wrong.
+        port: The HTTP port concerned, if any.
+        url: The ZMQ or web address concerned, if any.
+    """
+
+    def __init__(self, reason: str, port: int | None = None, url: str | None = None):
+        self.reason = reason
+        self.port = port
+        self.url = url
+        super().__init__(reason)

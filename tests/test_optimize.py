@@ -158,17 +158,20 @@ def test_fixed_step_length():
     assert g.speed == pytest.approx(0.9, abs=1e-6)
 
 
-def test_trust_constr_option_is_used_and_never_returns_a_violating_gait():
-    b = biped("revolute")
+def test_trust_constr_runs_on_the_problem_from_a_warm_start():
+    from bipedknee.solve import _minimize
+
     g0 = gait("revolute")
-    x0 = list(g0.metrics["parameters"].values())
-    try:
-        g = bk.optimize_gait(b, 1.0, x0=x0, method="trust-constr", max_iterations=5)
-    except bk.GaitNotFound as err:
-        assert err.result is not None and hasattr(err.result, "constr")  # trust-constr's result
-    else:
-        assert g.metrics["optimizer"]["method"] == "trust-constr"
-        assert g.is_feasible()
+    problem = GaitProblem(biped("revolute"), 1.0, bk.GaitOptions(method="trust-constr"))
+    x0 = np.array(list(g0.metrics["parameters"].values()))
+    result = _minimize(problem, x0, "trust-constr", 5)
+    assert hasattr(result, "constr")  # SciPy's trust-constr result
+    assert np.all(np.isfinite(result.x))
+    # an interior-point method: started at the SLSQP optimum (on the boundary of several
+    # constraints) its barrier pushes the iterate inside, where it stays feasible; its cost is
+    # higher after a few iterations (see the README on trust-constr)
+    assert problem.violation(result.x) < 1e-2
+    assert problem.evaluate(result.x).cost >= g0.cost * (1 - 1e-3)
 
 
 @pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), "fast", None])
