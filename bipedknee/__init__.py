@@ -20,6 +20,7 @@ from .exceptions import (
     ReplayError,
     RobotNotFound,
     SingularConfiguration,
+    StudyError,
     UnknownParameter,
 )
 from .gait import ACTUATORS, GAIT_FORMAT, Gait, GaitSamples
