@@ -374,3 +374,36 @@ def _format_argument(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
     return str(value)
+
+
+def example_robot_data_path(name: str = "bolt") -> Path:
+    """URDF of a robot shipped by the ``example-robot-data`` package (known-good files).
+
+    The package ships data only (under ``cmeel.prefix/share/example-robot-data/robots``); bipedknee
+    uses its URDFs to test its loading pipeline on descriptions nobody here wrote.
+
+    Raises:
+        RobotNotFound: No such robot in the package (the error lists the ones found).
+    """
+    import sysconfig
+
+    root = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+    found = {p.stem: p for p in root.glob("*/robots/*.urdf")}
+    if name not in found:
+        raise RobotNotFound(name, sorted(found))
+    return found[name]
+
+
+def tree_structure(description: RobotDescription) -> list[tuple[str, str, str, str]]:
+    """Joints of the URDF tree as ``(joint, type, parent link, child link)``, read with yourdfpy.
+
+    yourdfpy is used read-only (it would drop the ``<bipedknee>`` element on write).
+    """
+    import io
+
+    import yourdfpy
+
+    urdf = yourdfpy.URDF.load(
+        io.StringIO(description.urdf), build_scene_graph=False, load_meshes=False
+    )
+    return [(j.name, j.type, j.parent, j.child) for j in urdf.robot.joints]

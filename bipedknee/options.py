@@ -61,7 +61,8 @@ class GaitOptions:
         output_nodes: Nodes of the final gait's samples and metrics.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser.
-        tolerance: Optimiser tolerance (on the scaled problem).
+        tolerance: Optimiser tolerance on the scaled objective (SLSQP ftol); 1e-6 changes C_W by
+            about 0.02 % against 1e-7 and saves iterations.
         feasibility_tolerance: Largest normalised constraint violation accepted on the output grid
             (1e-3: 10 micrometres of clearance, 0.66 N of friction margin, 0.25 N m of torque).
         restarts: Deterministic restarts (perturbed initial guesses) tried after the first start.
@@ -80,7 +81,7 @@ class GaitOptions:
     output_nodes: int = 81
     method: str = "SLSQP"
     max_iterations: int = 200
-    tolerance: float = 1e-7
+    tolerance: float = 1e-6
     feasibility_tolerance: float = 1e-3
     restarts: int = 0
 
