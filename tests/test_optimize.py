@@ -200,3 +200,12 @@ def test_speed_without_gait_says_so():
     assert err.speed == 3.0 and err.robot == "revolute" and err.reason
     assert err.result is not None
     assert err.best is None or not err.best.is_feasible()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("speed", [0.4, 1.4])
+def test_default_initial_guess_works_across_the_speed_range(robot, speed):
+    g = bk.optimize_gait(biped(robot), speed)  # no warm start, no restarts
+    assert g.is_feasible()
+    assert g.metrics["start"].startswith("default")
+    assert g.speed == pytest.approx(speed, abs=1e-6)
