@@ -222,7 +222,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="playback speed (1 = real time)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of gait time")
     p.add_argument("--html", help="write a self-contained HTML page here and exit")
-    p.add_argument("--port", type=int, default=None, help="HTTP port of the live viewer")
+    p.add_argument(
+        "--port",
+        type=int,
+        default=None,
+        help="HTTP port of the live viewer on 127.0.0.1 (default: the first free one from 7000; "
+        "a port in use is an error)",
+    )
     p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
     p.set_defaults(func=_cmd_replay)
     return parser

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.polynomial import chebyshev as cheb
 
+from .exceptions import AssemblyError
 from .reduction import PathProfile
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -84,6 +85,13 @@ class KneeMap:
             ones = np.ones((theta.size, 1))
             return self.sign * theta[:, None], self.sign * ones, 0.0 * ones
         s = (2.0 * theta - self.lower - self.upper) / (self.upper - self.lower)
+        if np.any(np.abs(s) > 1.0 + 1e-12) or not np.all(np.isfinite(s)):
+            bad = theta[~(np.abs(s) <= 1.0 + 1e-12)]
+            raise AssemblyError(
+                f"knee angle {bad[0]:.4f} rad of the {self.side} leg is outside the interpolated "
+                f"range [{self.lower:.3f}, {self.upper:.3f}] rad (the knee stops plus a margin)",
+                theta=bad,
+            )
         basis = np.cos(np.arccos(np.clip(s, -1.0, 1.0))[:, None] * self._orders[None, :])
         out = basis @ self._stacked
         k = len(self.joints)

@@ -52,6 +52,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,6 +79,9 @@ ROOT = "bipedknee"
 
 #: Largest frame rate accepted [frames/s].
 MAX_FPS = 240.0
+
+#: Largest number of steps accepted.
+MAX_STEPS = 1000
 
 #: Seconds to wait for a Meshcat server to start or answer.
 SERVER_TIMEOUT = 30.0
@@ -169,7 +173,7 @@ def replay(
         gait: The gait, or the path of a gait file.
         robot: The biped, a robot name or description path (built with the gait's robot
             parameters), or ``None`` for the gait's robot.
-        steps: Number of steps shown (the legs alternate), >= 1.
+        steps: Number of steps shown (the legs alternate), 1 to :data:`MAX_STEPS`.
         rate: Playback speed relative to real time (2 plays twice as fast), > 0.
         loop: Repeat the animation (practically) forever; otherwise play it once.
         open: Open the viewer in the default web browser.
@@ -177,7 +181,7 @@ def replay(
             starting one; ``port`` must then be ``None``.
         port: HTTP port of the viewer page; ``None`` takes the first free port from 7000. It is
             checked before anything starts.
-        fps: Keyframes per second of gait time [1/s].
+        fps: Keyframes per second of gait time, at most :data:`MAX_FPS` [1/s].
 
     Returns:
         The ``meshcat.Visualizer``; its ``window.server_proc`` is the server subprocess, if any.
@@ -226,7 +230,7 @@ def export_html(
         gait: The gait, or the path of a gait file.
         path: Output file.
         robot: As for :func:`replay`.
-        steps: Number of steps, >= 1.
+        steps: Number of steps, 1 to :data:`MAX_STEPS`.
         fps: Keyframes per second of gait time [1/s] (the browser interpolates between them).
         rate: Playback speed relative to real time, > 0.
 
@@ -412,8 +416,12 @@ def _resolve(gait, robot) -> tuple[Gait, Biped]:
 
 
 def _check_timing(steps, fps, rate) -> tuple[int, float, float]:
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise InvalidInput("steps", steps, "an integer >= 1")
+    if (
+        isinstance(steps, bool)
+        or not isinstance(steps, (int, np.integer))
+        or not 1 <= steps <= MAX_STEPS
+    ):
+        raise InvalidInput("steps", steps, f"an integer from 1 to {MAX_STEPS}")
     fps = as_positive(fps, "fps")
     if fps > MAX_FPS:
         raise InvalidInput("fps", fps, f"at most {MAX_FPS:g} frames per second")
@@ -803,9 +811,12 @@ except KeyboardInterrupt:
 
 def _import_meshcat():
     try:
-        import meshcat
-        import meshcat.animation  # noqa: F401
-        import meshcat.geometry  # noqa: F401
+        with warnings.catch_warnings():  # meshcat 0.3.2 imports a deprecated pyzmq module
+            warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
+            warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*")
+            import meshcat
+            import meshcat.animation  # noqa: F401
+            import meshcat.geometry  # noqa: F401
     except ImportError as exc:
         raise ImportError(
             "bipedknee's replay needs meshcat: pip install meshcat (or pip install bipedknee)"

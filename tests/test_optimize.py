@@ -209,3 +209,16 @@ def test_default_initial_guess_works_across_the_speed_range(robot, speed):
     assert g.is_feasible()
     assert g.metrics["start"].startswith("default")
     assert g.speed == pytest.approx(speed, abs=1e-6)
+
+
+def test_fast_path_refuses_knee_angles_outside_its_map():
+    from bipedknee.fastpath import FastSingleSupport
+
+    fast = FastSingleSupport(biped("fourbar"))
+    with pytest.raises(bk.AssemblyError) as info:
+        fast.configuration(np.array([-2.5, 0.0, 0.0, -0.2, 0.0]))
+    assert "outside the interpolated range" in str(info.value)
+    x = fast.configuration(np.array([-1.2, 0.1, -0.2, -0.3, 0.1]))  # inside: exact
+    np.testing.assert_allclose(
+        x, biped("fourbar").configuration([-1.2, 0.1, -0.2, -0.3, 0.1]), atol=1e-10
+    )

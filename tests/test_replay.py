@@ -188,7 +188,8 @@ def test_exported_page_fetches_nothing(page):
     assert not re.search(r"\b(src|href|action)\s*=\s*[\"']?\s*(https?:)?//", html, re.I)
     assert not re.search(r"url\(\s*[\"']?\s*(https?:)?//", html, re.I)
     assert not re.search(r"[\"'`]//[a-z0-9-]+\.[a-z]", html, re.I)  # protocol-relative URLs
-    assert not re.search(r"@import|importScripts|\bwss?://", html)
+    assert not re.search(r"@import|importScripts|\bwss?://[a-z0-9]", html, re.I)
+    assert "viewer.connect(" not in html  # no websocket to a server
     assert 'fetch("data:' not in html  # the scene is decoded synchronously
     # the only absolute URLs are XML namespace names used by the inlined three.js
     urls = set(re.findall(r"https?://[^\s\"'<>)]*", html))
@@ -197,10 +198,13 @@ def test_exported_page_fetches_nothing(page):
 
 def test_export_writes_one_file_and_can_overwrite(tmp_path):
     target = tmp_path / "out" / "replay.html"
-    for _ in range(2):
-        written = bk.export_html(gait("revolute"), target, steps=1, fps=5)
+    for rate in (1.0, 2.0):
+        written = bk.export_html(gait("revolute"), target, steps=1, fps=5, rate=rate)
     assert written == target and sorted(p.name for p in target.parent.iterdir()) == ["replay.html"]
-    assert page_info(target.read_text())["steps"] == 1
+    html = target.read_text()
+    assert page_info(html)["steps"] == 1 and page_info(html)["rate"] == 2.0
+    (command,) = [c for c in scene_commands(html) if c["type"] == "set_animation"]
+    assert {a["clip"]["fps"] for a in command["animations"]} == {10.0}  # twice as fast
 
 
 # ---------------------------------------------------------------------------- browser
@@ -213,10 +217,19 @@ def _chromium() -> str:
     return path
 
 
-def _screenshots(chromium: str, urls: dict[str, str], folder: Path, budget: int = 1500):
-    """Render pages with headless Chromium in parallel; return the images as arrays (h, w, 3)."""
+def _screenshots(chromium: str, shots: dict[str, tuple[str, int]], folder: Path):
+    """Render pages with headless Chromium, in parallel.
+
+    Args:
+        chromium: The browser.
+        shots: Name -> (URL, virtual time budget [ms]).
+        folder: Where the screenshots (``<name>.png``) and browser profiles go.
+
+    Returns:
+        Name -> RGB image as an integer array (h, w, 3).
+    """
     procs = {}
-    for name, url in urls.items():
+    for name, (url, budget) in shots.items():
         command = [
             chromium,
             "--headless",
@@ -244,7 +257,7 @@ def _screenshots(chromium: str, urls: dict[str, str], folder: Path, budget: int 
                 proc.kill()
                 proc.wait()
         path = folder / (name + ".png")
-        assert path.exists(), f"chromium wrote no screenshot of {urls[name]}"
+        assert path.exists(), f"chromium wrote no screenshot of {shots[name][0]}"
         images[name] = np.asarray(Image.open(path).convert("RGB")).astype(int)
     return images
 
@@ -260,8 +273,9 @@ def test_browser_renders_the_robot_from_the_side(robot, page, tmp_path):
     chromium = _chromium()
     g = gait(robot)
     moments = {"start": 0.0, "later": g.period + 0.4 * g.period}
-    urls = {name: f"{page.as_uri()}#t={t:.6f}" for name, t in moments.items()}
-    images = _screenshots(chromium, urls, tmp_path)
+    # the page seeks to #t=<s> and pauses there: the budget only has to cover the loading
+    shots = {name: (f"{page.as_uri()}#t={t:.6f}", 500) for name, t in moments.items()}
+    images = _screenshots(chromium, shots, tmp_path)
     height, width, _ = images["start"].shape
     for image in images.values():
         # the robot stands in the middle of the picture (the view follows its hip)
@@ -274,7 +288,10 @@ def test_browser_renders_the_robot_from_the_side(robot, page, tmp_path):
         legs = (r > 180) & (gr > 100) & (b < 140) | (gr > 140) & (r < 150) & (b < 140)
         rows, cols = np.nonzero(trunk)
         assert rows.size > 500
-        assert np.ptp(cols) < 0.5 * np.ptp(rows)
+        spread = np.sqrt(np.linalg.eigvalsh(np.cov(np.stack([rows, cols]))))
+        assert (
+            spread[0] / spread[1] < 0.3
+        )  # 0.12/0.625 seen from the side, 0.3/0.625 from the front
         assert rows.mean() < np.nonzero(legs)[0].mean()
     changed = np.abs(images["start"] - images["later"]).sum(axis=2) > 60
     assert changed.sum() > 500
@@ -284,13 +301,10 @@ def test_browser_renders_the_robot_from_the_side(robot, page, tmp_path):
 def test_browser_page_autoplays(folder, tmp_path):
     chromium = _chromium()
     page = _exported("revolute", folder)
-    images = {
-        budget: _screenshots(chromium, {f"t{budget}": page.as_uri()}, tmp_path, budget)[
-            f"t{budget}"
-        ]
-        for budget in (200, 600)
-    }
-    changed = np.abs(images[200] - images[600]).sum(axis=2) > 60
+    # no #t=: the animation plays, so later virtual times show other postures
+    shots = {"early": (page.as_uri(), 200), "late": (page.as_uri(), 600)}
+    images = _screenshots(chromium, shots, tmp_path)
+    changed = np.abs(images["early"] - images["late"]).sum(axis=2) > 60
     assert changed.sum() > 500
 
 
@@ -374,6 +388,7 @@ def test_gait_of_an_unknown_robot(gait_file, tmp_path):
         {"steps": 0},
         {"steps": 1.5},
         {"steps": True},
+        {"steps": 10**6},
         {"fps": 0},
         {"fps": float("nan")},
         {"fps": 1e4},
