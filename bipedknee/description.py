@@ -385,9 +385,13 @@ def example_robot_data_path(name: str = "bolt") -> Path:
     Raises:
         RobotNotFound: No such robot in the package (the error lists the ones found).
     """
-    import sysconfig
+    from importlib import metadata
 
-    root = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError as exc:
+        raise ImportError("example-robot-data is missing: pip install example-robot-data") from exc
+    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
     found = {p.stem: p for p in root.glob("*/robots/*.urdf")}
     if name not in found:
         raise RobotNotFound(name, sorted(found))
