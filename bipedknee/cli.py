@@ -140,9 +140,13 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         port=args.port,
         open=args.open,
     )
-    print("serving the replay until Ctrl-C", flush=True)
-    _serve_until_interrupted()
-    close_viewer(vis)
+    try:
+        print("serving the replay until Ctrl-C", flush=True)
+        _serve_until_interrupted()
+    except KeyboardInterrupt:  # a Ctrl-C that arrives before the wait has begun
+        pass
+    finally:
+        close_viewer(vis)
     return 0
 
 

@@ -38,21 +38,11 @@ The exported page accepts ``#t=<seconds>`` in its URL: it then shows the gait at
 
 from __future__ import annotations
 
-import atexit
 import base64
-import contextlib
-import io
 import json
 import math
 import os
 import re
-import select
-import socket
-import subprocess
-import sys
-import tempfile
-import time
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,6 +55,7 @@ from .description import atomic_write_text
 from .exceptions import InvalidInput, ReplayError
 from .fastpath import FastSingleSupport
 from .gait import Gait
+from .meshcat_server import check_server_arguments, close_viewer, connect, import_meshcat
 from .model import Biped, load_biped
 from .validation import as_positive, as_vector
 
@@ -83,8 +74,6 @@ MAX_FPS = 240.0
 #: Largest number of steps accepted.
 MAX_STEPS = 1000
 
-#: Seconds to wait for a Meshcat server to start or answer.
-SERVER_TIMEOUT = 30.0
 
 _SIDES = ("left", "right")
 _FOREVER = 1_000_000_000  # repetitions of a looping animation
@@ -195,10 +184,10 @@ def replay(
     """
     gait, biped = _resolve(gait, robot)
     steps, fps, rate = _check_timing(steps, fps, rate)
-    _check_server_arguments(zmq_url, port)
-    _import_meshcat()
+    check_server_arguments(zmq_url, port)
+    import_meshcat()
     track = playback(gait, biped, steps=steps, fps=fps)
-    vis = _connect(zmq_url, port)
+    vis = connect(zmq_url, port)
     try:
         scene = _Scene(vis, biped, track)
         scene.load()
@@ -242,9 +231,9 @@ def export_html(
     """
     gait, biped = _resolve(gait, robot)
     steps, fps, rate = _check_timing(steps, fps, rate)
-    _import_meshcat()
+    import_meshcat()
     track = playback(gait, biped, steps=steps, fps=fps)
-    vis = _connect(None, None, announce=False)
+    vis = connect(None, None, announce=False)
     try:
         scene = _Scene(vis, biped, track)
         scene.load()
@@ -296,10 +285,10 @@ def show(
     biped = robot if isinstance(robot, Biped) else load_biped(robot)
     theta = as_vector(theta, 5, "theta")
     biped.stance_legs(stance)
-    _check_server_arguments(zmq_url, port)
-    _import_meshcat()
+    check_server_arguments(zmq_url, port)
+    import_meshcat()
     track = _single_configuration(biped, theta, stance)
-    vis = _connect(zmq_url, port)
+    vis = connect(zmq_url, port)
     try:
         scene = _Scene(vis, biped, track)
         scene.load()
@@ -310,21 +299,6 @@ def show(
         close_viewer(vis)
         raise
     return vis
-
-
-def close_viewer(vis: meshcat.Visualizer) -> None:
-    """Stop the Meshcat server started for a Visualizer and close its connection.
-
-    ``Visualizer.close()`` is broken in meshcat 0.3.2; this terminates ``vis.window.server_proc``
-    (if bipedknee or meshcat started one) and closes the ZMQ socket. Calling it twice is harmless.
-    """
-    window = getattr(vis, "window", None)
-    proc = getattr(window, "server_proc", None)
-    if proc is not None:
-        _terminate(proc)
-    sock = getattr(window, "zmq_socket", None)
-    if sock is not None and not sock.closed:
-        sock.close(linger=0)
 
 
 def playback(gait: Gait, biped: Biped, steps: int = 6, fps: float = 30.0) -> Playback:
@@ -426,30 +400,6 @@ def _check_timing(steps, fps, rate) -> tuple[int, float, float]:
     if fps > MAX_FPS:
         raise InvalidInput("fps", fps, f"at most {MAX_FPS:g} frames per second")
     return int(steps), fps, as_positive(rate, "rate")
-
-
-def _check_server_arguments(zmq_url, port) -> None:
-    if port is None:
-        return
-    if isinstance(port, bool) or not isinstance(port, (int, np.integer)) or not 1 <= port <= 65535:
-        raise InvalidInput("port", port, "an integer in 1-65535")
-    if zmq_url is not None:
-        raise InvalidInput("port", port, "None when zmq_url names a running server")
-    _check_port_free(int(port))
-
-
-def _check_port_free(port: int) -> None:
-    """Raise ReplayError if ``127.0.0.1:port`` cannot be bound (as the server will bind it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as tornado does
-        try:
-            probe.bind(("127.0.0.1", port))
-        except OSError as exc:
-            raise ReplayError(
-                f"port {port} on 127.0.0.1 is already in use ({exc.strerror or exc}); "
-                "choose another --port or leave it out to take a free one",
-                port=port,
-            ) from exc
 
 
 # ---------------------------------------------------------------------------- sampling
@@ -783,154 +733,3 @@ def _finish_page(html: str, info: Mapping[str, Any]) -> str:
 def _json_block(name: str, value: Any) -> str:
     text = json.dumps(value).replace("<", "\\u003c")  # never close the script element
     return f'<script type="application/json" id="{name}">{text}</script>\n'
-
-
-# ---------------------------------------------------------------------------- servers
-_SERVER_CODE = """
-import sys
-from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
-class LocalBridge(ZMQWebSocketBridge):
-    # meshcat's bridge serves HTTP on every interface; serve on 127.0.0.1 only
-    def make_app(self):
-        app = super().make_app()
-        listen = app.listen
-        app.listen = lambda port, **kw: listen(port, address="127.0.0.1", **kw)
-        return app
-
-port = None if sys.argv[1] == "auto" else int(sys.argv[1])
-bridge = LocalBridge(host="127.0.0.1", port=port)
-print("zmq_url=" + bridge.zmq_url, flush=True)
-print("web_url=" + bridge.web_url, flush=True)
-try:
-    bridge.run()
-except KeyboardInterrupt:
-    pass
-"""
-
-
-def _import_meshcat():
-    try:
-        with warnings.catch_warnings():  # meshcat 0.3.2 imports a deprecated pyzmq module
-            warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-            warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*")
-            import meshcat
-            import meshcat.animation  # noqa: F401
-            import meshcat.geometry  # noqa: F401
-    except ImportError as exc:
-        raise ImportError(
-            "bipedknee's replay needs meshcat: pip install meshcat (or pip install bipedknee)"
-        ) from exc
-    return meshcat
-
-
-def _connect(zmq_url: str | None, port: int | None, announce: bool = True):
-    """A Visualizer on a running server (``zmq_url``) or on a new local server."""
-    meshcat = _import_meshcat()
-    if zmq_url is not None:
-        _check_answers(zmq_url)
-        return meshcat.Visualizer(zmq_url=zmq_url)
-    proc, zmq_url, web_url = _start_server(port)
-    try:
-        if announce:  # meshcat prints the URL
-            vis = meshcat.Visualizer(zmq_url=zmq_url)
-        else:
-            with contextlib.redirect_stdout(io.StringIO()):
-                vis = meshcat.Visualizer(zmq_url=zmq_url)
-    except BaseException:
-        _terminate(proc)
-        raise
-    vis.window.server_proc = proc
-    vis.window.web_url = web_url
-    return vis
-
-
-def _start_server(port: int | None) -> tuple[subprocess.Popen, str, str]:
-    """Start a Meshcat server subprocess on 127.0.0.1 and read its addresses."""
-    with tempfile.TemporaryFile() as errors:
-        proc = subprocess.Popen(
-            [sys.executable, "-u", "-c", _SERVER_CODE, "auto" if port is None else str(port)],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=errors,
-            start_new_session=True,  # Ctrl-C in a notebook does not kill it; close_viewer does
-        )
-        atexit.register(_terminate, proc)
-        try:
-            lines = _read_addresses(proc)
-        except BaseException as exc:
-            _terminate(proc)
-            if isinstance(exc, TimeoutError):
-                raise ReplayError(
-                    f"the Meshcat server did not start within {SERVER_TIMEOUT:g} s", port=port
-                ) from None
-            if isinstance(exc, EOFError):
-                raise ReplayError(_server_failure(proc, errors, port), port=port) from None
-            raise
-    return proc, lines["zmq_url"], lines["web_url"]
-
-
-def _read_addresses(proc: subprocess.Popen) -> dict[str, str]:
-    """The ``zmq_url=`` and ``web_url=`` lines the server prints.
-
-    Raises:
-        TimeoutError: Not within SERVER_TIMEOUT.
-        EOFError: The server closed its output (it exited).
-    """
-    fd = proc.stdout.fileno()
-    buffer = b""
-    lines: dict[str, str] = {}
-    deadline = time.monotonic() + SERVER_TIMEOUT
-    while not {"zmq_url", "web_url"} <= lines.keys():
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
-            raise TimeoutError
-        ready, _, _ = select.select([fd], [], [], remaining)
-        if not ready:
-            continue
-        chunk = os.read(fd, 4096)
-        if not chunk:
-            raise EOFError
-        buffer += chunk
-        *complete, buffer = buffer.split(b"\n")
-        for line in complete:
-            key, _, value = line.decode("utf-8", "replace").strip().partition("=")
-            if value:
-                lines[key] = value
-    return lines
-
-
-def _server_failure(proc: subprocess.Popen, errors, port: int | None) -> str:
-    errors.seek(0)
-    tail = errors.read().decode("utf-8", "replace").strip().splitlines()[-2:]
-    where = f" on port {port}" if port is not None else ""
-    return f"the Meshcat server{where} exited with code {proc.returncode}: " + " | ".join(tail)
-
-
-def _check_answers(zmq_url: str) -> None:
-    """Raise ReplayError unless a Meshcat server answers at ``zmq_url`` (meshcat would hang)."""
-    import zmq
-
-    sock = zmq.Context.instance().socket(zmq.REQ)
-    sock.setsockopt(zmq.LINGER, 0)
-    sock.setsockopt(zmq.RCVTIMEO, int(1000 * min(SERVER_TIMEOUT, 5.0)))
-    try:
-        sock.connect(zmq_url)
-        sock.send(b"url")
-        sock.recv()
-    except zmq.ZMQError as exc:
-        raise ReplayError(f"no Meshcat server answers at {zmq_url} ({exc})", url=zmq_url) from exc
-    finally:
-        sock.close()
-
-
-def _terminate(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    if proc.stdout is not None and not proc.stdout.closed:
-        proc.stdout.close()
