@@ -15,7 +15,7 @@ from .gait import ACTUATORS, Gait, GaitSamples
 from .model import Biped, load_biped
 from .optimize import GaitProblem
 from .options import GaitOptions
-from .validation import as_positive
+from .validation import as_positive, as_vector
 
 
 def _minimize(problem: GaitProblem, x0: np.ndarray, method: str, max_iterations: int):
@@ -234,8 +234,13 @@ def optimize_gait(
     if isinstance(x0, dict):
         x0 = np.array(list(x0.values()), dtype=float)
     problem = GaitProblem(biped, speed, opts)
-    if x0 is not None and np.asarray(x0).shape != (problem.size,):
-        raise InvalidInput("x0", x0, f"{problem.size} parameters {problem.parameter_names}")
+    if x0 is not None:
+        try:
+            x0 = as_vector(x0, problem.size, "x0")
+        except InvalidInput:
+            raise InvalidInput(
+                "x0", x0, f"{problem.size} finite parameters {problem.parameter_names}"
+            ) from None
     tic = time.perf_counter()
     p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
     gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)

@@ -222,3 +222,10 @@ def test_fast_path_refuses_knee_angles_outside_its_map():
     np.testing.assert_allclose(
         x, biped("fourbar").configuration([-1.2, 0.1, -0.2, -0.3, 0.1]), atol=1e-10
     )
+
+
+@pytest.mark.parametrize("x0", [[np.nan] * 8, [0.4] * 3, "warm"])
+def test_bad_warm_start(x0):
+    with pytest.raises(bk.InvalidInput) as info:
+        bk.optimize_gait(biped("revolute"), 1.0, x0=x0)
+    assert info.value.name == "x0"
