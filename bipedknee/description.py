@@ -191,17 +191,7 @@ def generate_urdf(robot: str | os.PathLike = "revolute", **arguments: Any) -> st
         if arguments:
             raise UnknownParameter(next(iter(arguments)), (), context=f"plain URDF {path}")
         return path.read_text()
-    declared = xacro_arguments(path)
-    for key, value in arguments.items():
-        if key not in declared:
-            raise UnknownParameter(key, declared, context=f"robot {name!r}")
-        if key in POSITIVE_ARGUMENTS:
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise InvalidInput(key, value, "a number") from None
-            if not number > 0 or number == float("inf"):
-                raise InvalidInput(key, value, "a finite positive length [m] or mass [kg]")
+    check_arguments(name, path, arguments)
     import xacro
 
     mappings = {key: _format_argument(value) for key, value in arguments.items()}
@@ -218,6 +208,26 @@ def generate_urdf(robot: str | os.PathLike = "revolute", **arguments: Any) -> st
     )
     document.insertBefore(header, document.documentElement)
     return document.toprettyxml(indent="  ")
+
+
+def check_arguments(name: str, path: Path, arguments: Mapping[str, Any]) -> None:
+    """Check xacro arguments against those the file declares.
+
+    Raises:
+        UnknownParameter: An argument the file does not declare.
+        InvalidInput: A length or mass that is not a finite positive number.
+    """
+    declared = xacro_arguments(path)
+    for key, value in arguments.items():
+        if key not in declared:
+            raise UnknownParameter(key, declared, context=f"robot {name!r}")
+        if key in POSITIVE_ARGUMENTS:
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise InvalidInput(key, value, "a number") from None
+            if not number > 0 or number == float("inf"):
+                raise InvalidInput(key, value, "a finite positive length [m] or mass [kg]")
 
 
 def urdf_path(
@@ -283,7 +293,11 @@ def load_description(robot: str | os.PathLike = "revolute", **arguments: Any) ->
         The description.
     """
     name, path = resolve_source(robot)
-    urdf = generate_urdf(robot, **arguments)
+    if path.suffix == ".xacro":
+        check_arguments(name, path, arguments)
+        urdf = urdf_path(robot, **arguments).read_text()  # xacro runs once per source/arguments
+    else:
+        urdf = generate_urdf(robot, **arguments)  # a plain URDF: refuses any argument
     merged = xacro_arguments(path) if path.suffix == ".xacro" else {}
     merged.update({k: _format_argument(v) for k, v in arguments.items()})
     return parse_semantics(urdf, name=name, source=path, arguments=merged)
