@@ -12,9 +12,9 @@ window, no change of the session's backend) and written atomically.
 
 from __future__ import annotations
 
+import io
 import math
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .description import atomic_write_bytes
 from .exceptions import BipedKneeError, InvalidInput
 
 #: Figure names, in order, with the caption used by the report.
@@ -54,9 +55,6 @@ ROBOT_STYLES: dict[str, dict[str, Any]] = {
     "fourbar": {"label": "four-bar knees", "color": "C0", "linestyle": "-", "marker": "o"},
     "revolute": {"label": "single-axis knees", "color": "C1", "linestyle": "--", "marker": "s"},
 }
-
-#: Permissions of the files written (mkstemp would leave them private to the user).
-FILE_MODE = 0o644
 
 _INSTALL_HINT = "bipedknee.plots needs matplotlib: pip install bipedknee[plots]"
 
@@ -219,17 +217,10 @@ def _no_data(ax: Any, text: str) -> None:
 
 
 def _save(fig: Any, path: Path, fmt: str) -> Path:
-    """Write a figure atomically: a temporary file in the same folder, then a rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=fmt, dpi=DPI)
-        os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write a figure atomically (rendered in memory, then :func:`atomic_write_bytes`)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=fmt, dpi=DPI)
+    atomic_write_bytes(path, buffer.getvalue())
     return path
 
 

@@ -17,7 +17,6 @@ import html
 import json
 import math
 import os
-import tempfile
 import urllib.parse
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -25,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .description import atomic_write_bytes
 
 #: The robots compared: (four-bar, revolute) names as used in the rows.
 FOURBAR = "fourbar"
@@ -38,9 +39,6 @@ STANCE_LEG_SHARE = 0.60
 
 #: Utilisation of the stance-knee template below which it counts as oversized (Fig. 9) [-].
 TEMPLATE_OVERSIZED = 0.5
-
-#: Permissions of the files written (mkstemp would leave them private to the user).
-FILE_MODE = 0o644
 
 _SPEED_DIGITS = 6
 
@@ -434,8 +432,8 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     blocks = _blocks(rows, config, figures, claims, feasible_range, out)
     md_path, html_path = out / "report.md", out / "report.html"
-    _atomic_write(md_path, _render_markdown(blocks, out).encode("utf-8"))
-    _atomic_write(html_path, _render_html(blocks, out).encode("utf-8"))
+    atomic_write_bytes(md_path, _render_markdown(blocks, out).encode("utf-8"))
+    atomic_write_bytes(html_path, _render_html(blocks, out).encode("utf-8"))
     return md_path, html_path
 
 
@@ -720,19 +718,3 @@ def _render_html(blocks: Sequence[_Block], out: Path) -> str:
             lines += _html_figure(b)
     lines += ["</body>", "</html>", ""]
     return "\n".join(lines)
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write a file atomically (temporary file in the same folder, then rename)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
