@@ -176,36 +176,39 @@ class FastSingleSupport:
         model, data = self.model, self.data
         n, nx = ys.shape[0], self.nx
         X, J, B = self._angles(ys, dys)
+        # angle rows of dX and ddX for every node at once; the base rows follow from the pinned
+        # stance foot inside the loop (they need its Jacobian JF and acceleration drift)
+        DX = np.einsum("nij,nj->ni", J, dys)
+        DDX = np.einsum("nij,nj->ni", J, ddys) + B
+        JF = np.empty((n, 2, nx - 2))
         grav, tau, mdx = (np.empty((n, nx)) for _ in range(3))
         com, com1, com2, foot, base = (np.empty((n, 2)) for _ in range(5))
         zeros = np.zeros(nx)
         sf, wf = self.stance_foot, self.swing_foot
         for i in range(n):
-            x, Ji = X[i], J[i]
+            x, dx, ddx, jf = X[i], DX[i], DDX[i], JF[i]
             pin.computeJointJacobians(model, data, x)
-            Jf = pin.getFrameJacobian(model, data, sf, _LWA)[_XZ, 2:]
-            base[i] = -pin.updateFramePlacement(model, data, sf).translation[_XZ]
-            foot[i] = pin.updateFramePlacement(model, data, wf).translation[_XZ]
-            Ji[:2] = -Jf @ Ji[2:]
-            dx = Ji @ dys[i]
+            jf[:] = pin.getFrameJacobian(model, data, sf, _LWA)[0:3:2, 2:]
+            base[i] = -pin.updateFramePlacement(model, data, sf).translation[::2]
+            foot[i] = pin.updateFramePlacement(model, data, wf).translation[::2]
+            dx[:2] = -jf @ dx[2:]
             pin.forwardKinematics(model, data, x, dx, zeros)
-            drift = pin.getFrameClassicalAcceleration(model, data, sf, _LWA).linear[_XZ]
-            ddx = Ji @ ddys[i] + B[i]
-            ddx[:2] = -(Jf @ ddx[2:] + drift)
-            B[i, :2] = ddx[:2] - Ji[:2] @ ddys[i]
+            drift = pin.getFrameClassicalAcceleration(model, data, sf, _LWA).linear[::2]
+            ddx[:2] = -(jf @ ddx[2:] + drift)
             grav[i] = pin.computeGeneralizedGravity(model, data, x)
             tau[i] = pin.rnea(model, data, x, dx, ddx)
             mdx[i] = pin.rnea(model, data, x, zeros, dx)
             pin.centerOfMass(model, data, x, dx, ddx)
-            com[i] = data.com[0][_XZ]
-            com1[i] = data.vcom[0][_XZ]
-            com2[i] = data.acom[0][_XZ]
+            com[i] = data.com[0][::2]
+            com1[i] = data.vcom[0][::2]
+            com2[i] = data.acom[0][::2]
+        J[:, :2] = -np.einsum("nij,njk->nik", JF, J[:, 2:])
         X[:, :2] = base
         G = np.einsum("nij,ni->nj", J, grav)
         Q1 = np.einsum("nij,ni->nj", J, mdx) - G
         Q2 = np.einsum("nij,ni->nj", J, tau) - G
         D = np.einsum("nij,kj->nik", J.transpose(0, 2, 1), self.S)
-        slope = np.einsum("kj,nji,ni->nk", self.S, J, dys)
+        slope = DX @ self.S.T  # actuated-angle rates per unit path rate
         return PathProfile(X, Q1, Q2, G, D, slope, com + base, com1, com2, foot + base, np.ones(n))
 
     def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -89,10 +89,11 @@ class VirtualConstraints:
         scalar = q.ndim == 0
         q = np.atleast_1d(q)
         a = self.coefficients
-        p0 = np.stack([np.ones_like(q), q, q**2, q**3], axis=1)
-        p1 = np.stack([np.zeros_like(q), np.ones_like(q), 2 * q, 3 * q**2], axis=1)
-        p2 = np.stack([np.zeros_like(q), np.zeros_like(q), 2 * np.ones_like(q), 6 * q], axis=1)
-        out = (p0 @ a.T, p1 @ a.T, p2 @ a.T)
+        powers = q[:, None] ** np.arange(4.0)  # 1, q, q^2, q^3
+        value = powers @ a.T
+        first = powers[:, :3] @ (a[:, 1:] * np.array([1.0, 2.0, 3.0])).T
+        second = powers[:, :2] @ (a[:, 2:] * np.array([2.0, 6.0])).T
+        out = (value, first, second)
         return tuple(o[0] for o in out) if scalar else out
 
     def full(self, q1):
