@@ -349,6 +349,10 @@ class GaitProblem:
         f = prof.q1_force[:, 4]
         f_end, f_start = f[-1], f[0]
         delta = float(f_start * w[4] / (f_end * dtheta_unit[4])) if abs(f_end) > 1e-9 else np.inf
+        if not np.isfinite(delta):
+            ev.ok, ev.reason = False, "f(q1_end) = 0: the impact ratio delta is undefined"
+            ev.margins = self._failed_margins(nodes)
+            return ev
         zd = zero_dynamics(prof, q1, delta, m, g)
         # finite surrogates where the orbit does not exist, so that margins stay finite
         f_safe = np.where(f > 1e-3, f, 1e-3)
@@ -410,6 +414,11 @@ class GaitProblem:
             margins["max_delta"] = np.array(
                 [opt.max_delta - abs(delta) if np.isfinite(delta) else -1.0]
             )
+        for name, values in margins.items():  # never hand NaN to the optimiser
+            bad = ~np.isfinite(values)
+            if bad.any():
+                values[bad] = -self.specs[name].scale
+                ev.ok, ev.reason = False, f"non-finite values in constraint {name}"
         ev.margins = margins
         return ev
 

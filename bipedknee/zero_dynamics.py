@@ -150,7 +150,8 @@ def zero_dynamics(
     f = profile.q1_force[:, 4]
     phi = integrate_cumulative(-2.0 * mass * gravity * profile.com[:, 0] * f, q1_start, q1_end)
     one_minus = 1.0 - delta**2
-    sigma_minus_sq = phi[-1] / one_minus if abs(one_minus) > 1e-12 else -np.inf
+    # no periodic orbit when delta^2 = 1: a finite negative value keeps the margins finite
+    sigma_minus_sq = phi[-1] / one_minus if abs(one_minus) > 1e-12 else -1e9
     sigma_sq = delta**2 * sigma_minus_sq + phi
     with np.errstate(invalid="ignore", divide="ignore"):
         dq1 = np.where(sigma_sq > 0, -np.sqrt(np.maximum(sigma_sq, 0.0)) / f, np.nan)

@@ -229,3 +229,17 @@ def test_bad_warm_start(x0):
     with pytest.raises(bk.InvalidInput) as info:
         bk.optimize_gait(biped("revolute"), 1.0, x0=x0)
     assert info.value.name == "x0"
+
+
+def test_a_step_that_cannot_be_built_gives_finite_violated_margins():
+    problem = GaitProblem(biped("fourbar"), 1.0)
+    p = problem.initial_guess()
+    names = problem.parameter_names
+    p[names.index("step_length")] = 0.1
+    p[names.index("theta1_end")] = 0.0
+    p[names.index("theta4_end")] = -1.5  # a folded swing leg cannot reach 0.1 m ahead
+    ev = problem.evaluate(p)
+    assert not ev.ok and "step_length" in ev.reason
+    g = problem.inequalities(p)
+    assert np.all(np.isfinite(g)) and g.max() < 0
+    assert problem.violation(p) > 0.5
