@@ -88,16 +88,25 @@ def integrate_abs(
 ) -> np.ndarray:
     """``int |v| |dq1|`` over the step for smooth v given at the nodes (each column separately).
 
-    ``|v|`` has kinks where v changes sign, which spoil spectral quadrature; the nodes'
-    interpolant of v (spectrally accurate) is sampled on a fine uniform grid and ``|.|``
-    integrated with the trapezoidal rule there (error O(h^2) with h = step / (20 n)).
+    The nodes' interpolant of v (spectrally accurate) is sampled on a uniform grid
+    ``oversampling`` times finer, and integrated piecewise linearly: the trapezoidal rule where v
+    keeps its sign, the exact integral of ``|linear|``, ``h (a^2 + b^2) / (2 (|a| + |b|))``, in a
+    cell where it changes sign. The result is O(h^2) accurate and, unlike the trapezoidal rule of
+    ``|v|``, continuously differentiable in the gait parameters when a root of v crosses a grid
+    point, which the optimiser's finite-difference gradients need (SLSQP's line search stalled
+    on the kinks).
     """
     n = values.shape[0]
     m = oversampling * n + 1
     fine = interpolation_matrix(n, m) @ values
     h = abs(q1_start - q1_end) / (m - 1)
-    a = np.abs(fine)
-    return h * (a.sum(axis=0) - 0.5 * (a[0] + a[-1]))
+    a, b = np.abs(fine[:-1]), np.abs(fine[1:])
+    cells = 0.5 * h * (a + b)
+    crossing = fine[:-1] * fine[1:] < 0
+    if crossing.any():
+        aa, bb = a[crossing], b[crossing]
+        cells[crossing] = 0.5 * h * (aa**2 + bb**2) / (aa + bb)
+    return cells.sum(axis=0)
 
 
 @dataclass(frozen=True)
