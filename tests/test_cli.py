@@ -22,7 +22,7 @@ def test_optimize_writes_a_gait(tmp_path, capsys):
     for word in ("speed", "step length", "period", "C_W", "delta", "feasible"):
         assert word in text
     gait = bk.Gait.load(path)
-    assert gait.robot == "revolute" and gait.speed == pytest.approx(1.0, abs=1e-6)
+    assert gait.robot == "revolute" and gait.speed == pytest.approx(1.0, abs=1e-4)
 
 
 def test_optimize_infeasible_speed_exit_code(capsys):

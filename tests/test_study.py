@@ -44,7 +44,7 @@ def test_small_study_end_to_end(small_study):
             continue
         gait = bk.Gait.load(out / row["gait_file"])
         assert gait.robot == row["robot"]
-        assert gait.speed == pytest.approx(row["speed"], abs=1e-6)
+        assert gait.speed == pytest.approx(row["speed"], abs=1e-4)
         assert gait.cost == row["cost"] and gait.delta == row["delta"]
         assert gait.delta_h == row["delta_h"]
         assert gait.psi["stance_knee"] == row["psi_stance_knee"]
