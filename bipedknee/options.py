@@ -60,7 +60,8 @@ class GaitOptions:
         nodes: Chebyshev nodes of the step used by the optimiser.
         output_nodes: Nodes of the final gait's samples and metrics.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
-        max_iterations: Iteration limit of the optimiser.
+        max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
+            converged by then have reached their cost and only polish (measured at 0.4 m/s).
         tolerance: Optimiser tolerance on the scaled objective (SLSQP ftol); 1e-6 changes C_W by
             about 0.02 % against 1e-7 and saves iterations.
         feasibility_tolerance: Largest normalised constraint violation accepted on the output grid
@@ -80,7 +81,7 @@ class GaitOptions:
     nodes: int = 24
     output_nodes: int = 81
     method: str = "SLSQP"
-    max_iterations: int = 200
+    max_iterations: int = 100
     tolerance: float = 1e-6
     feasibility_tolerance: float = 1e-3
     restarts: int = 0
