@@ -80,6 +80,7 @@ class Biped:
         is_closed_loop: Whether the description declares loop closures (four-bar knees).
         mass: Total mass [kg].
         gravity: Gravity acceleration [m/s^2].
+        user_arguments: Xacro arguments given to :func:`load_biped` (saved in gait files).
     """
 
     def __init__(self, description: RobotDescription):
@@ -103,6 +104,7 @@ class Biped:
         self._angle_rows = {link: self._absolute_angle_row(link) for link in self._angle_links()}
         self._reductions: dict[tuple[str, str], Reduction] = {}
         self.x_reference = self._reference_configuration()
+        self.user_arguments: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ names and frames
     def frame_id(self, name: str) -> int:
@@ -456,7 +458,9 @@ def load_biped(robot: str | os.PathLike = "revolute", **arguments: Any) -> Biped
             and not np.isfinite(value)
         ):
             raise InvalidInput(key, value, "a finite number")
-    return Biped(load_description(robot, **arguments))
+    biped = Biped(load_description(robot, **arguments))
+    biped.user_arguments = dict(arguments)  # what reproduces this robot: load_biped(name, **these)
+    return biped
 
 
 def describe(biped: Biped) -> Mapping[str, Any]:

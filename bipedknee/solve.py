@@ -172,8 +172,8 @@ def build_gait(
     }
     options = opt.to_dict()
     return Gait(
-        robot=problem.biped.name,
-        robot_parameters=dict(getattr(problem.biped, "user_arguments", {})),
+        robot=_robot_reference(problem.biped),
+        robot_parameters=dict(problem.biped.user_arguments),
         speed=float(ev.speed),
         step_length=float(ev.step_length),
         period=float(ev.period),
@@ -187,6 +187,16 @@ def build_gait(
         options=options,
         result=result,
     )
+
+
+def _robot_reference(biped: Biped) -> str:
+    """What ``load_biped`` needs to rebuild the robot: a built-in name, or the source file."""
+    from .description import ROBOT_FILES, robots_directory
+
+    source = biped.description.source
+    if biped.name in ROBOT_FILES and source == robots_directory() / ROBOT_FILES[biped.name]:
+        return biped.name
+    return str(source) if source is not None else biped.name
 
 
 def _result_summary(result: Any) -> dict[str, Any]:

@@ -93,3 +93,14 @@ def test_self_checks():
     assert g.max_violation() <= 1e-3 and g.is_feasible()
     assert set(g.constraint_margins) >= {"friction", "clearance", "speed"}
     assert "C_W" in g.summary()
+
+
+def test_a_gait_remembers_how_to_rebuild_its_robot(tmp_path):
+    robot = bk.load_biped("revolute", shin_length=0.52)
+    g = bk.optimize_gait(robot, 1.0)
+    assert g.robot == "revolute" and g.robot_parameters == {"shin_length": 0.52}
+    loaded = bk.Gait.load(g.save(tmp_path / "g.json"))
+    rebuilt = bk.load_biped(loaded.robot, **loaded.robot_parameters)
+    theta = np.array([-0.2, 0.1, -0.1, -0.3, 0.05])
+    np.testing.assert_allclose(rebuilt.mass_matrix(theta), robot.mass_matrix(theta), atol=1e-12)
+    assert rebuilt.points(np.zeros(5))["hip"][1] == pytest.approx(0.52 + 0.497)
