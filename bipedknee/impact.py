@@ -73,6 +73,22 @@ class ImpactResult:
         return self.kinetic_energy_minus - self.kinetic_energy_plus
 
 
+def impulsive_response(A: np.ndarray, J: np.ndarray, dq_minus: np.ndarray):
+    """Solve eqs. (4)-(5): ``A (dq+ - dq-) = J^T I``, ``J dq+ = 0``.
+
+    Args:
+        A: Mass matrix of the free-base coordinates.
+        J: Jacobian of the landing point.
+        dq_minus: Velocity before impact.
+
+    Returns:
+        ``(I, dq+)``: the impulse on the landing point [N s] and the velocity after impact.
+    """
+    A_inv_Jt = np.linalg.solve(A, J.T)
+    impulse = -np.linalg.solve(J @ A_inv_Jt, J @ dq_minus)
+    return impulse, dq_minus + A_inv_Jt @ impulse
+
+
 def impact_matrices(biped: Biped, theta, stance: str = "left"):
     """Extended mass matrix A_e and foot Jacobians at a configuration.
 
@@ -116,9 +132,7 @@ def impact(biped: Biped, theta, dtheta, stance: str = "left") -> ImpactResult:
     A = free.mass_matrix
     J1 = free.point_jacobian(legs[s].foot)
     J2 = free.point_jacobian(legs[o].foot)
-    A_inv_J2t = np.linalg.solve(A, J2.T)
-    impulse = -np.linalg.solve(J2 @ A_inv_J2t, J2 @ dxe_minus)
-    dxe_plus = dxe_minus + A_inv_J2t @ impulse
+    impulse, dxe_plus = impulsive_response(A, J2, dxe_minus)
     after = free_reduction.state_from_tree(support.x, dxe_plus)
     landing = support.point(legs[o].foot)
     return ImpactResult(

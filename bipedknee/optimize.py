@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from .exceptions import BipedKneeError, InvalidInput
 from .fastpath import FastSingleSupport
+from .impact import impact, impulsive_response
 from .model import LEG_EXCHANGE, Biped
 from .options import GaitOptions
 from .reduction import PathProfile, path_profile
@@ -426,13 +426,12 @@ class GaitProblem:
         """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and
         landing-foot velocity before the impact."""
         if self.fast is not None:
-            A, J1, J2, Jhip = self._impact_matrices(theta)
-            dxe = np.concatenate([dtheta, Jhip @ dtheta])
-            AinvJ2t = np.linalg.solve(A, J2.T)
-            impulse = -np.linalg.solve(J2 @ AinvJ2t, J2 @ dxe)
-            dxe_plus = dxe + AinvJ2t @ impulse
+            A, J1, J2 = self._impact_matrices(theta)
+            # single support: the stance foot is still, J_R1 dX_e = 0, and J_R1 is the identity on
+            # the hip coordinates, so the hip velocity is -J_R1[:, :5] dTheta
+            dxe = np.concatenate([dtheta, -J1[:, :5] @ dtheta])
+            impulse, dxe_plus = impulsive_response(A, J2, dxe)
             return impulse, dxe_plus, J1 @ dxe_plus, J2 @ dxe
-        from .impact import impact
 
         res = impact(self.biped, theta, dtheta, stance=self.stance)
         swing = self.biped.swing_foot(theta, dtheta, stance=self.stance)[1]
@@ -440,17 +439,12 @@ class GaitProblem:
         return res.impulse, dxe_plus, res.rear_foot_velocity, swing
 
     def _impact_matrices(self, theta: np.ndarray):
-        """A_e, J_R1, J_R2 and the single-support hip Jacobian at a configuration (cached: the
-        finite differences over the slopes share the configuration)."""
+        """A_e, J_R1 and J_R2 at a configuration (cached: the finite differences over the slopes
+        share the configuration)."""
         key = theta.tobytes()
         cached = self._geometry_cache.get(key)
         if cached is None:
-            A, J1, J2, x = self.fast.impact_matrices(theta)
-            _, J, _ = self.fast._angles(theta[None])
-            model, data = self.fast.model, self.fast.data
-            pin.computeJointJacobians(model, data, x)
-            Jf = pin.getFrameJacobian(model, data, self.fast.stance_foot, pin.LOCAL_WORLD_ALIGNED)
-            cached = (A, J1, J2, -Jf[[0, 2], 2:] @ J[0, 2:])
+            cached = self.fast.impact_matrices(theta)[:3]
             self._remember(key, cached)
         return cached
 

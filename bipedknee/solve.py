@@ -144,9 +144,8 @@ def build_gait(
     constraints = {}
     for name, spec in problem.specs.items():
         margin = ev.margins[name]
-        value = float(np.max(np.abs(margin))) if spec.kind == "eq" else float(np.min(margin))
-        if spec.kind == "eq":
-            value = float(margin[np.argmax(np.abs(margin))])
+        # the worst entry: the smallest margin, or the largest equality residual (with its sign)
+        value = float(margin[np.argmax(np.abs(margin))] if spec.kind == "eq" else margin.min())
         constraints[name] = {
             "margin": value,
             "scale": spec.scale,

@@ -18,19 +18,21 @@ def snapshot(folder):
     }
 
 
+#: The small study of these tests: both robots, three speeds, no probe, no restarts.
+SMALL = dict(
+    robots=("revolute", "fourbar"),
+    speeds=(0.9, 1.0, 1.1),
+    workers=2,
+    probe=False,
+    restarts=0,
+    progress=False,
+)
+
+
 @pytest.fixture(scope="module")
 def small_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
-    result = run_study(
-        robots=("revolute", "fourbar"),
-        speeds=(0.9, 1.0, 1.1),
-        out=out,
-        workers=2,
-        probe=False,
-        restarts=0,
-        progress=False,
-    )
-    return out, result
+    return out, run_study(out=out, **SMALL)
 
 
 def test_small_study_end_to_end(small_study):
@@ -69,15 +71,7 @@ def test_small_study_writes_figures_and_report(small_study):
 def test_interrupt_and_resume_gives_the_same_table(tmp_path, small_study):
     out_ref, _ = small_study
     out = tmp_path / "resumed"
-    kwargs = dict(
-        robots=("revolute", "fourbar"),
-        speeds=(0.9, 1.0, 1.1),
-        out=out,
-        workers=2,
-        probe=False,
-        restarts=0,
-        progress=False,
-    )
+    kwargs = dict(out=out, **SMALL)
     first = run_study(max_points=2, **kwargs)
     assert first.computed == 2 and len(read_table(out)) == 2
     second = run_study(**kwargs)
