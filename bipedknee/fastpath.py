@@ -97,10 +97,6 @@ class KneeMap:
         k = len(self.joints)
         return out[:, :k], out[:, k : 2 * k], out[:, 2 * k :]
 
-    def in_range(self, theta: float) -> bool:
-        """Whether theta lies inside the interpolated range."""
-        return self.linear or self.lower <= theta <= self.upper
-
 
 def _padded(coefficients: np.ndarray, like: np.ndarray) -> np.ndarray:
     out = np.zeros_like(like)
@@ -209,7 +205,7 @@ class FastSingleSupport:
         Q2 = np.einsum("nij,ni->nj", J, tau) - G
         D = np.einsum("nij,kj->nik", J.transpose(0, 2, 1), self.S)
         slope = DX @ self.S.T  # actuated-angle rates per unit path rate
-        return PathProfile(X, Q1, Q2, G, D, slope, com + base, com1, com2, foot + base, np.ones(n))
+        return PathProfile(X, Q1, Q2, G, D, slope, com + base, com1, com2, foot + base)
 
     def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Extended mass matrix and foot Jacobians of eq. (3) in ``X_e = (Theta, x_h, z_h)``.

@@ -439,7 +439,6 @@ class PathProfile:
         com1: CoM velocity per unit s_dot (= CoM acceleration per unit s_ddot), (n, 2).
         com2: CoM acceleration per unit s_dot^2, (n, 2).
         swing_foot: Swing-foot (x, z), (n, 2).
-        condition: Condition number of [K; E] at each point.
     """
 
     x: np.ndarray
@@ -452,7 +451,6 @@ class PathProfile:
     com1: np.ndarray
     com2: np.ndarray
     swing_foot: np.ndarray
-    condition: np.ndarray
 
 
 def path_profile(reduction: Reduction, ys, dys, ddys, swing_foot_frame: int) -> PathProfile:
@@ -474,7 +472,6 @@ def path_profile(reduction: Reduction, ys, dys, ddys, swing_foot_frame: int) -> 
     D = np.empty((n, ny, S.shape[0]))
     slope = np.empty((n, S.shape[0]))
     com, com1, com2, foot = (np.empty((n, 2)) for _ in range(4))
-    cond = np.empty(n)
     rhs = np.zeros((nx, ny))
     rhs[reduction.nc :] = np.eye(ny)
     zeros = np.zeros(nx)
@@ -506,7 +503,6 @@ def path_profile(reduction: Reduction, ys, dys, ddys, swing_foot_frame: int) -> 
         com1[i] = data.vcom[0][_XZ]
         com2[i] = data.acom[0][_XZ]
         foot[i] = data.oMf[swing_foot_frame].translation[_XZ]
-        cond[i] = np.linalg.cond(aug) if reduction.nc > 2 else 1.0
     return PathProfile(
-        X, out["q1_force"], out["q2_force"], out["gravity"], D, slope, com, com1, com2, foot, cond
+        X, out["q1_force"], out["q2_force"], out["gravity"], D, slope, com, com1, com2, foot
     )
