@@ -156,80 +156,110 @@ class FastSingleSupport:
         return X, J, B
 
     def configuration(self, theta) -> np.ndarray:
-        """Tree coordinates X of the configuration Theta (stance foot at the origin)."""
-        X, _, _ = self._angles(np.atleast_2d(np.asarray(theta, dtype=float)))
-        x = X[0]
-        pin.framesForwardKinematics(self.model, self.data, x)
-        x[:2] = -self.data.oMf[self.stance_foot].translation[_XZ]
-        return x
+        """Tree coordinates X of the configuration Theta (stance foot at the origin).
+
+        Args:
+            theta: Configuration (5,), or several (B, 5) [rad].
+
+        Returns:
+            X, (nx,) or (B, nx).
+        """
+        theta = np.asarray(theta, dtype=float)
+        X, _, _ = self._angles(np.atleast_2d(theta))
+        model, data, sf = self.model, self.data, self.stance_foot
+        for x in X:
+            pin.forwardKinematics(model, data, x)
+            x[:2] = -pin.updateFramePlacement(model, data, sf).translation[_XZ]
+        return X[0] if theta.ndim == 1 else X
 
     def profile(self, ys: np.ndarray, dys: np.ndarray, ddys: np.ndarray) -> PathProfile:
         """Path profile (see :class:`~bipedknee.reduction.PathProfile`) at points of a path.
 
-        Every quantity used is invariant under a translation of the base except positions, so
-        the Pinocchio calls run with the base at the origin and positions are shifted after.
+        The base of the tree is a pure translation (two prismatic joints along the world axes),
+        which changes neither the velocity-quadratic forces nor the classical accelerations of
+        points (Galilean invariance: the Christoffel symbols with a base index vanish because
+        the mass matrix does not depend on the base position). So every Pinocchio call runs with
+        the base at rest at the origin, on velocities and accelerations computed for all points at
+        once, and the base's own motion, fixed by the pinned stance foot, is added afterwards
+        through the base columns of the mass matrix, ``M[:, base] = m J_com^T``. The loop holds
+        only Pinocchio calls; gravity is ``m g J_com,z^T`` and the CoM velocity and acceleration
+        per unit path rate come from the same quantities.
         """
         model, data = self.model, self.data
-        n, nx = ys.shape[0], self.nx
+        m, g = self.biped.mass, self.biped.gravity
         X, J, B = self._angles(ys, dys)
-        # angle rows of dX and ddX for every node at once; the base rows follow from the pinned
-        # stance foot inside the loop (they need its Jacobian JF and acceleration drift)
+        # angle rows of dX and ddX for every point at once, base rows 0 (base at rest)
         DX = np.einsum("nij,nj->ni", J, dys)
         DDX = np.einsum("nij,nj->ni", J, ddys) + B
-        JF = np.empty((n, 2, nx - 2))
-        grav, tau, mdx = (np.empty((n, nx)) for _ in range(3))
-        com, com1, com2, foot, base = (np.empty((n, 2)) for _ in range(5))
-        zeros = np.zeros(nx)
+        zeros = np.zeros(self.nx)
         sf, wf = self.stance_foot, self.swing_foot
-        for i in range(n):
-            x, dx, ddx, jf = X[i], DX[i], DDX[i], JF[i]
-            pin.computeJointJacobians(model, data, x)
-            jf[:] = pin.getFrameJacobian(model, data, sf, _LWA)[0:3:2, 2:]
-            base[i] = -pin.updateFramePlacement(model, data, sf).translation[::2]
-            foot[i] = pin.updateFramePlacement(model, data, wf).translation[::2]
-            dx[:2] = -jf @ dx[2:]
-            pin.forwardKinematics(model, data, x, dx, zeros)
-            drift = pin.getFrameClassicalAcceleration(model, data, sf, _LWA).linear[::2]
-            ddx[:2] = -(jf @ ddx[2:] + drift)
-            grav[i] = pin.computeGeneralizedGravity(model, data, x)
-            tau[i] = pin.rnea(model, data, x, dx, ddx)
-            mdx[i] = pin.rnea(model, data, x, zeros, dx)
-            pin.centerOfMass(model, data, x, dx, ddx)
-            com[i] = data.com[0][::2]
-            com1[i] = data.vcom[0][::2]
-            com2[i] = data.acom[0][::2]
+        jcom, com, jfoot, pstance, pswing, afoot, tau, mdx = ([] for _ in range(8))
+        for x, dx, ddx in zip(X, DX, DDX):
+            jcom.append(pin.jacobianCenterOfMass(model, data, x))  # also joint placements, data.J
+            com.append(data.com[0].copy())
+            jfoot.append(pin.getFrameJacobian(model, data, sf, _LWA))
+            pstance.append(pin.updateFramePlacement(model, data, sf).translation)
+            pswing.append(pin.updateFramePlacement(model, data, wf).translation)
+            pin.forwardKinematics(model, data, x, dx, ddx)
+            afoot.append(pin.getFrameClassicalAcceleration(model, data, sf, _LWA).linear)
+            tau.append(pin.rnea(model, data, x, dx, ddx))
+            mdx.append(pin.rnea(model, data, x, zeros, dx))
+        Jc = np.array(jcom)[:, _XZ]  # (n, 2, nx); its base columns are the identity
+        JF = np.array(jfoot)[:, _XZ, 2:]
+        base = -np.array(pstance)[:, _XZ]
+        # the stance foot stays put: base velocity and acceleration cancel the foot's
+        vb = -np.einsum("nij,nj->ni", JF, DX[:, 2:])
+        ab = -np.array(afoot)[:, _XZ]
+        DX[:, :2] = vb
         J[:, :2] = -np.einsum("nij,njk->nik", JF, J[:, 2:])
+        grav = m * g * Jc[:, 1]
+        tau = np.array(tau) + m * np.einsum("nki,nk->ni", Jc, ab)  # M ddX + C dX + g
+        Mdx = np.array(mdx) - grav + m * np.einsum("nki,nk->ni", Jc, vb)  # M dX
         X[:, :2] = base
-        G = np.einsum("nij,ni->nj", J, grav)
-        Q1 = np.einsum("nij,ni->nj", J, mdx) - G
-        Q2 = np.einsum("nij,ni->nj", J, tau) - G
-        D = np.einsum("nij,kj->nik", J.transpose(0, 2, 1), self.S)
+        Jt = J.transpose(0, 2, 1)
+        G = np.einsum("nji,ni->nj", Jt, grav)
+        Q1 = np.einsum("nji,ni->nj", Jt, Mdx)
+        Q2 = np.einsum("nji,ni->nj", Jt, tau) - G
+        D = Jt @ self.S.T
         slope = DX @ self.S.T  # actuated-angle rates per unit path rate
-        return PathProfile(X, Q1, Q2, G, D, slope, com + base, com1, com2, foot + base)
+        com1 = np.einsum("nki,ni->nk", Jc, DX)
+        com2 = (tau[:, :2] - grav[:, :2]) / m
+        com = np.array(com)[:, _XZ] + base
+        swing = np.array(pswing)[:, _XZ] + base
+        return PathProfile(X, Q1, Q2, G, D, slope, com, com1, com2, swing)
 
     def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Extended mass matrix and foot Jacobians of eq. (3) in ``X_e = (Theta, x_h, z_h)``.
 
+        Args:
+            theta: Configuration at impact (5,), or several (B, 5) [rad].
+
         Returns:
-            ``(A_e (7, 7), J_R1 (2, 7) stance foot, J_R2 (2, 7) swing foot, X)``.
+            ``(A_e (7, 7), J_R1 (2, 7) stance foot, J_R2 (2, 7) swing foot, X)``, each with a
+            leading axis (B) for several configurations.
         """
         theta = np.asarray(theta, dtype=float)
-        X, J, _ = self._angles(theta[None])
-        x = X[0]
-        Je = np.zeros((self.nx, 7))
-        Je[2:, :5] = J[0, 2:]
-        Je[0, 5] = Je[1, 6] = 1.0
+        X, J, _ = self._angles(np.atleast_2d(theta))
+        nb = X.shape[0]
+        Je = np.zeros((nb, self.nx, 7))
+        Je[:, 2:, :5] = J[:, 2:]
+        Je[:, 0, 5] = Je[:, 1, 6] = 1.0
         model, data = self.model, self.data
-        M = pin.crba(model, data, x)
-        pin.computeJointJacobians(model, data, x)
-        x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
-        J1 = pin.getFrameJacobian(model, data, self.stance_foot, _LWA)[_XZ] @ Je
-        J2 = pin.getFrameJacobian(model, data, self.swing_foot, _LWA)[_XZ] @ Je
-        return Je.T @ M @ Je, J1, J2, x
+        M, J1, J2 = np.empty((nb, self.nx, self.nx)), [], []
+        for x, Mi in zip(X, M):
+            Mi[:] = pin.crba(model, data, x)
+            pin.computeJointJacobians(model, data, x)
+            x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            J1.append(pin.getFrameJacobian(model, data, self.stance_foot, _LWA))
+            J2.append(pin.getFrameJacobian(model, data, self.swing_foot, _LWA))
+        # crba fills the whole symmetric matrix in Pinocchio >= 3 (library-facts.md)
+        Jet = np.swapaxes(Je, 1, 2)
+        out = (Jet @ M @ Je, np.array(J1)[:, _XZ] @ Je, np.array(J2)[:, _XZ] @ Je, X)
+        return tuple(o[0] for o in out) if theta.ndim == 1 else out
 
     def hip_position(self, theta) -> np.ndarray:
-        """Hip position (x, z) relative to the stance foot [m]."""
-        return self.configuration(theta)[:2]
+        """Hip position (x, z) relative to the stance foot [m], (2,) or (B, 2)."""
+        return self.configuration(theta)[..., :2]
 
     def dynamics(self, theta, dtheta):
         """Single-support dynamics at a state: ``(A, h, D_Gamma, swing-foot (x, z), its velocity)``.

@@ -77,14 +77,14 @@ def impulsive_response(A: np.ndarray, J: np.ndarray, dq_minus: np.ndarray):
     """Solve eqs. (4)-(5): ``A (dq+ - dq-) = J^T I``, ``J dq+ = 0``.
 
     Args:
-        A: Mass matrix of the free-base coordinates.
-        J: Jacobian of the landing point.
-        dq_minus: Velocity before impact.
+        A: Mass matrix of the free-base coordinates, (n, n) or (B, n, n) for several.
+        J: Jacobian of the landing point, (2, n) or (B, 2, n).
+        dq_minus: Velocity before impact, (n,), or (n, k) (k velocities at once), or (B, n, k).
 
     Returns:
         ``(I, dq+)``: the impulse on the landing point [N s] and the velocity after impact.
     """
-    A_inv_Jt = np.linalg.solve(A, J.T)
+    A_inv_Jt = np.linalg.solve(A, np.swapaxes(J, -1, -2))
     impulse = -np.linalg.solve(J @ A_inv_Jt, J @ dq_minus)
     return impulse, dq_minus + A_inv_Jt @ impulse
 

@@ -15,8 +15,8 @@ With the step length fixed by the user, ``d`` leaves the parameters.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, fields
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from .impact import impact, impulsive_response
 from .model import LEG_EXCHANGE, Biped
 from .options import GaitOptions
 from .reduction import PathProfile, path_profile
-from .trajectory import VirtualConstraints
+from .trajectory import VirtualConstraints, hermite_coefficients, polynomial_path
 from .validation import as_positive
 from .zero_dynamics import (
     ZeroDynamics,
@@ -99,6 +99,40 @@ class StepEvaluation:
     rear_foot_velocity: np.ndarray | None = None
     landing_velocity: np.ndarray | None = None
     margins: dict[str, np.ndarray] = field(default_factory=dict)
+    scaled_inequalities: np.ndarray | None = None
+    scaled_equalities: np.ndarray | None = None
+
+
+class _Boundary(NamedTuple):
+    """The boundary of one step, per unit pre-impact rate ``dq1- = -1 rad/s``."""
+
+    parameters: np.ndarray
+    step_length: float
+    theta_end: np.ndarray
+    theta_start: np.ndarray
+    post_impact_rate: np.ndarray
+    slope_start: np.ndarray
+    slope_end: np.ndarray
+    impulse: np.ndarray
+    rear_foot_velocity: np.ndarray
+    landing_velocity: np.ndarray
+
+
+#: What a step that cannot be built raises (turned into a failed evaluation).
+_ERRORS = (BipedKneeError, np.linalg.LinAlgError, FloatingPointError)
+
+
+def _unchecked(cls, **values):
+    """An instance of a frozen dataclass built without its ``__init__`` checks, for the views of
+    one step into arrays that were built, and checked, for the whole batch."""
+    out = object.__new__(cls)
+    out.__dict__.update(values)
+    return out
+
+
+def _take(batch, b: int):
+    """Step b of a frozen dataclass of arrays with a leading axis over steps."""
+    return _unchecked(type(batch), **{name: value[b] for name, value in vars(batch).items()})
 
 
 class GaitProblem:
@@ -172,7 +206,6 @@ class GaitProblem:
         )
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
-        self._geometry_cache: dict[bytes, Any] = {}
         self.evaluations = 0
 
     # ------------------------------------------------------------------ parameters
@@ -231,25 +264,33 @@ class GaitProblem:
 
     def unpack(self, p: np.ndarray) -> tuple[float, np.ndarray, float, np.ndarray]:
         """(step length [m], (theta1, theta4) at impact [rad], q5 at impact [rad], slopes (4,))."""
-        values = dict(zip(self.parameter_names, p))
-        d = self.fixed_step if self.fixed_step is not None else values["step_length"]
-        slopes = np.array([values[f"slope{j}_end"] for j in range(1, 5)])
-        return (
-            float(d),
-            np.array([values["theta1_end"], values["theta4_end"]]),
-            float(values["q5_end"]),
-            slopes,
-        )
+        d, knees, q5, slopes = self.unpack_many(np.asarray(p, dtype=float)[None])
+        return float(d[0]), knees[0], float(q5[0]), slopes[0]
+
+    def unpack_many(self, P: np.ndarray):
+        """:meth:`unpack` for the rows of P: arrays (B,), (B, 2), (B,), (B, 4)."""
+        col = dict(zip(self.parameter_names, P.T))
+        d = col["step_length"] if self.fixed_step is None else np.full(len(P), self.fixed_step)
+        knees = np.stack([col["theta1_end"], col["theta4_end"]], axis=-1)
+        slopes = np.stack([col[f"slope{j}_end"] for j in range(1, 5)], axis=-1)
+        return d, knees, col["q5_end"], slopes
 
     # ------------------------------------------------------------------ geometry
     def leg_shape(self, knee: float) -> tuple[float, float]:
         """Foot-to-hip distance L [m] and its angle psi from the shin axis [rad] at a knee angle."""
-        theta = np.array([knee, 0.0, 0.0, 0.0, 0.0])
+        L, psi = self.leg_shapes(np.array([knee], dtype=float))
+        return float(L[0]), float(psi[0])
+
+    def leg_shapes(self, knees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`leg_shape` at several knee angles (B,): arrays L (B,) [m], psi (B,) [rad]."""
+        theta = np.zeros((knees.size, 5))
+        theta[:, 0] = knees
         if self.fast is not None:
             hip = self.fast.hip_position(theta)
         else:
-            hip = self.biped.state(theta, stance=self.stance).point(self.biped.description.hip)
-        return float(np.hypot(*hip)), float(np.arctan2(-hip[0], hip[1]))
+            point = self.biped.description.hip
+            hip = np.array([self.biped.state(t, stance=self.stance).point(point) for t in theta])
+        return np.hypot(hip[:, 0], hip[:, 1]), np.arctan2(-hip[:, 0], hip[:, 1])
 
     def final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:
         """Inverse geometric model: Theta at impact with the swing foot at (d, 0).
@@ -257,24 +298,26 @@ class GaitProblem:
         Raises:
             InvalidInput: The legs cannot reach both feet (d outside [|L1 - L4|, L1 + L4]).
         """
-        key = np.array([d, knees[0], knees[1], q5]).tobytes()
-        if key not in self._geometry_cache:
-            self._remember(key, self._final_configuration(d, knees, q5))
-        return self._geometry_cache[key].copy()
+        d = np.array([d], dtype=float)
+        theta, reach, (lo, hi) = self.final_configurations(d, np.reshape(knees, (1, 2)), [q5])
+        if not reach[0]:
+            raise InvalidInput("step_length", d[0], f"a length in ({lo[0]:.3f}, {hi[0]:.3f}) m")
+        return theta[0]
 
-    def _final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:
-        L1, psi1 = self.leg_shape(knees[0])
-        L4, psi4 = self.leg_shape(knees[1])
-        if not abs(L1 - L4) < d < L1 + L4:
-            raise InvalidInput(
-                "step_length", d, f"a length in ({abs(L1 - L4):.3f}, {L1 + L4:.3f}) m"
-            )
+    def final_configurations(self, d: np.ndarray, knees: np.ndarray, q5: np.ndarray):
+        """:meth:`final_configuration` for several steps: ``(theta (B, 5), reachable (B,), (lower
+        (B,), upper (B,)))``, where the step lengths d must lie in (lower, upper) [m]."""
+        L, psi = self.leg_shapes(knees.ravel())
+        L1, L4, psi1, psi4 = L[0::2], L[1::2], psi[0::2], psi[1::2]
+        lower, upper = np.abs(L1 - L4), L1 + L4
+        reach = (lower < d) & (d < upper)
         hx = (L1**2 - L4**2 + d**2) / (2 * d)
-        hz = np.sqrt(L1**2 - hx**2)
+        hz = np.sqrt(np.maximum(L1**2 - hx**2, 0.0))
         q1 = np.arctan2(-hx, hz) - psi1
         q4 = np.arctan2(-(hx - d), hz) - psi4
-        q2, q3 = q1 - knees[0], q4 - knees[1]
-        return np.array([knees[0], q5 - q2, q5 - q3, knees[1], q1])
+        q2, q3 = q1 - knees[:, 0], q4 - knees[:, 1]
+        theta = np.stack([knees[:, 0], q5 - q2, q5 - q3, knees[:, 1], q1], axis=-1)
+        return theta, reach, (lower, upper)
 
     def clearance_floor(self, x: np.ndarray, d: float) -> np.ndarray:
         """Lowest allowed swing-foot height at horizontal position x (eq. 35) [m].
@@ -295,163 +338,297 @@ class GaitProblem:
         inverse geometric model, a loop that cannot assemble) gives ``ok=False`` with the reason
         and margins of -1 (scaled) on every constraint.
         """
-        p = np.asarray(p, dtype=float)
+        return self.evaluate_batch(np.asarray(p, dtype=float)[None], nodes)[0]
+
+    def evaluate_batch(self, P, nodes: int | None = None) -> list[StepEvaluation]:
+        """:meth:`evaluate` for several parameter vectors (rows of P) at once.
+
+        The boundary of each step (inverse geometric model, impact) is computed one by one, the
+        path of all steps together: one Pinocchio pass over all their nodes, and array
+        operations over all steps. This is how the finite-difference Jacobians run.
+        """
+        P = np.atleast_2d(np.asarray(P, dtype=float))
         nodes = nodes or self.options.nodes
-        key = p.tobytes() + bytes([nodes % 256])
-        if key in self._cache:
-            return self._cache[key]
-        self.evaluations += 1
+        keys = [p.tobytes() + bytes([nodes % 256]) for p in P]
+        out = [self._cache.get(k) for k in keys]
+        todo = [i for i, ev in enumerate(out) if ev is None]
+        if todo:
+            self.evaluations += len(todo)
+            for i, ev in zip(todo, self._evaluate_many(P[todo], nodes)):
+                out[i] = self._cache[keys[i]] = ev
+            while len(self._cache) > 128:
+                self._cache.popitem(last=False)
+        return out
+
+    def _evaluate_many(self, P: np.ndarray, nodes: int) -> list[StepEvaluation]:
+        starts = self._batched(self._boundaries, list(P), nodes)
+        index = [i for i, s in enumerate(starts) if isinstance(s, _Boundary)]
+        out = list(starts)
+        evs = self._batched(self._along_path, [starts[i] for i in index], nodes)
+        for i, ev in zip(index, evs):
+            out[i] = ev
+        return out
+
+    def _batched(self, stage, items: list, nodes: int) -> list:
+        """Run a stage on all steps at once; if one step spoils the batch (a knee leaving its map,
+        a singular matrix), run it step by step, and a step that fails alone fails with the
+        reason."""
+        if not items:
+            return []
         try:
-            ev = self._evaluate(p, nodes)
-        except (BipedKneeError, np.linalg.LinAlgError, FloatingPointError) as exc:
-            ev = StepEvaluation(parameters=p, ok=False, reason=f"{type(exc).__name__}: {exc}")
-            ev.margins = self._failed_margins(nodes)
-        self._cache[key] = ev
-        if len(self._cache) > 64:
-            self._cache.popitem(last=False)
+            return stage(items, nodes)
+        except _ERRORS as exc:
+            if len(items) == 1:
+                p = items[0].parameters if isinstance(items[0], _Boundary) else items[0]
+                return [self._failed(p, nodes, f"{type(exc).__name__}: {exc}")]
+            return [out for item in items for out in self._batched(stage, [item], nodes)]
+
+    def _failed(self, p, nodes: int, reason: str, **fields) -> StepEvaluation:
+        ev = StepEvaluation(parameters=p, ok=False, reason=reason, **fields)
+        ev.margins = self._failed_margins(nodes)
+        return self._with_scaled(ev)
+
+    def _with_scaled(self, ev: StepEvaluation) -> StepEvaluation:
+        """Fill the scaled margins the optimiser sees from ``ev.margins``."""
+        for kind, attr in (("ineq", "scaled_inequalities"), ("eq", "scaled_equalities")):
+            scaled = [ev.margins[n] / s.scale for n, s in self.specs.items() if s.kind == kind]
+            setattr(ev, attr, np.concatenate(scaled))
         return ev
 
-    def _evaluate(self, p: np.ndarray, nodes: int) -> StepEvaluation:
+    def _boundaries(self, P: list[np.ndarray], nodes: int) -> list:
+        """The boundary of each step: configuration and slopes at both ends, and the impact per
+        unit ``dq1-`` (a :class:`_Boundary`), or a failed :class:`StepEvaluation`."""
+        P = np.array(P)
+        d, knees, q5, slope_end = self.unpack_many(P)
+        theta_end, reach, (lower, upper) = self.final_configurations(d, knees, q5)
+        dtheta = -np.concatenate([slope_end, np.ones((len(P), 1))], axis=1)  # dq1- = -1 rad/s
+        impact = np.full((len(P), 13), np.nan)
+        if reach.any():
+            impact[reach] = self.impact_many(theta_end[reach], dtheta[reach])
+        theta_start = theta_end @ LEG_EXCHANGE.T
+        w = impact[:, 2:7] @ LEG_EXCHANGE.T
+        out = []
+        for b, p in enumerate(P):
+            if not reach[b]:
+                reason = (
+                    f"InvalidInput: step_length = {d[b]!r} is not valid: expected a length in "
+                    f"({lower[b]:.3f}, {upper[b]:.3f}) m"
+                )
+                out.append(self._failed(p, nodes, reason))
+                continue
+            q1s, q1e = theta_start[b, 4], theta_end[b, 4]
+            if not q1s - q1e > 1e-3:
+                ev = self._failed(
+                    p,
+                    nodes,
+                    f"q1 does not decrease over the step ({q1s:.3f} -> {q1e:.3f})",
+                    step_length=float(d[b]),
+                    theta_end=theta_end[b],
+                    theta_start=theta_start[b],
+                    post_impact_rate=w[b],
+                )
+                ev.margins["step_angle"] = np.array([q1s - q1e - self.options.min_step_angle])
+                out.append(self._with_scaled(ev))
+                continue
+            slope_start = w[b, :4] / w[b, 4] if abs(w[b, 4]) > 1e-9 else np.zeros(4)
+            i = impact[b]
+            out.append(
+                _Boundary(
+                    p,
+                    float(d[b]),
+                    theta_end[b],
+                    theta_start[b],
+                    w[b],
+                    slope_start,
+                    slope_end[b],
+                    i[:2],
+                    i[9:11],
+                    i[11:],
+                )  # fmt: skip
+            )
+        return out
+
+    def _along_path(self, steps: list[_Boundary], nodes: int) -> list[StepEvaluation]:
+        """Zero dynamics, torques and margins of several steps at once (arrays (B, n, ...))."""
         biped, opt = self.biped, self.options
         m, g, mu = biped.mass, biped.gravity, opt.friction_coefficient
-        d, knees, q5, slope_end = self.unpack(p)
-        theta_end = self.final_configuration(d, knees, q5)
-        dtheta_unit = -np.append(slope_end, 1.0)  # dq1 = -1 rad/s just before impact
-        impulse_unit, dxe_plus, rear_unit, landing_unit = self.impact(theta_end, dtheta_unit)
-        theta_start = LEG_EXCHANGE @ theta_end
-        w = LEG_EXCHANGE @ dxe_plus[:5]
-        rate_ratio = -w[4]  # dq1+ / dq1- (> 0 for q1 to keep decreasing)
-        safe_rate = rate_ratio if abs(rate_ratio) > 1e-6 else 1e-6
-        slope_start = w[:4] / w[4] if abs(w[4]) > 1e-9 else np.zeros(4)
-        q1s, q1e = float(theta_start[4]), float(theta_end[4])
-        ev = StepEvaluation(
-            parameters=p,
-            ok=True,
-            step_length=d,
-            theta_end=theta_end,
-            theta_start=theta_start,
-            post_impact_rate=w,
+        nb = len(steps)
+        d = np.array([s.step_length for s in steps])
+        theta_start = np.array([s.theta_start for s in steps])
+        theta_end = np.array([s.theta_end for s in steps])
+        w = np.array([s.post_impact_rate for s in steps])
+        q1s, q1e = theta_start[:, 4], theta_end[:, 4]
+        coefficients = hermite_coefficients(
+            q1s,
+            q1e,
+            theta_start[:, :4],
+            np.array([s.slope_start for s in steps]),
+            theta_end[:, :4],
+            np.array([s.slope_end for s in steps]),
         )
-        if not q1s - q1e > 1e-3:
-            ev.ok, ev.reason = False, f"q1 does not decrease over the step ({q1s:.3f} -> {q1e:.3f})"
-            ev.margins = self._failed_margins(nodes)
-            ev.margins["step_angle"] = np.array([q1s - q1e - opt.min_step_angle])
-            return ev
-        vc = VirtualConstraints.from_boundary(
-            q1s, q1e, theta_start[:4], slope_start, theta_end[:4], slope_end
-        )
-        q1 = q1_grid(q1s, q1e, nodes)
-        th, d1, d2 = vc.full(q1)
+        q1 = q1_grid(q1s[:, None], q1e[:, None], nodes)
+        th, d1, d2 = polynomial_path(coefficients, q1)
+        flat = [a.reshape(nb * nodes, 5) for a in (th, d1, d2)]
         if self.fast is not None:
-            prof = self.fast.profile(th, d1, d2)
+            prof = self.fast.profile(*flat)
         else:
-            prof = path_profile(self.reduction, th, d1, d2, self.swing_foot_frame)
-        f = prof.q1_force[:, 4]
-        f_end, f_start = f[-1], f[0]
-        delta = float(f_start * w[4] / (f_end * dtheta_unit[4])) if abs(f_end) > 1e-9 else np.inf
-        if not np.isfinite(delta):
-            ev.ok, ev.reason = False, "f(q1_end) = 0: the impact ratio delta is undefined"
-            ev.margins = self._failed_margins(nodes)
-            return ev
-        zd = zero_dynamics(prof, q1, delta, m, g)
+            prof = path_profile(self.reduction, *flat, self.swing_foot_frame)
+        prof = PathProfile(
+            **{
+                f.name: (a := getattr(prof, f.name)).reshape(nb, nodes, *a.shape[1:])
+                for f in fields(prof)
+            }
+        )
+        f = prof.q1_force[..., 4]
+        f_end = f[:, -1]
+        defined = np.abs(f_end) > 1e-9
+        # dq1 = -1 before impact: sigma+ / sigma- = f_start dq1+ / (f_end dq1-)
+        delta = np.where(defined, f[:, 0] * -w[:, 4] / np.where(defined, f_end, 1.0), np.inf)
+        zd = zero_dynamics(prof, q1, np.where(defined, delta, 0.0), m, g)
         # finite surrogates where the orbit does not exist, so that margins stay finite
         f_safe = np.where(f > 1e-3, f, 1e-3)
         sigma_sq = zd.sigma_squared
         dq1 = -np.sqrt(np.maximum(sigma_sq, 1e-6)) / f_safe
-        ddq1 = -(prof.q2_force[:, 4] * dq1**2 + prof.gravity[:, 4]) / f_safe
-        Q = prof.q1_force * ddq1[:, None] + prof.q2_force * dq1[:, None] ** 2 + prof.gravity
-        torques = np.linalg.solve(prof.torque_map[:, :4, :], Q[:, :4, None])[:, :, 0]
-        alpha_rate = prof.actuated_slope * dq1[:, None]
-        reaction = m * (prof.com1 * ddq1[:, None] + prof.com2 * dq1[:, None] ** 2)
-        reaction[:, 1] += m * g
+        ddq1 = -(prof.q2_force[..., 4] * dq1**2 + prof.gravity[..., 4]) / f_safe
+        Q = prof.q1_force * ddq1[..., None] + prof.q2_force * dq1[..., None] ** 2 + prof.gravity
+        torques = np.linalg.solve(prof.torque_map[..., :4, :], Q[..., :4, None])[..., 0]
+        alpha_rate = prof.actuated_slope * dq1[..., None]
+        reaction = m * (prof.com1 * ddq1[..., None] + prof.com2 * dq1[..., None] ** 2)
+        reaction[..., 1] += m * g
         energies = integrate_abs(torques * prof.actuated_slope, q1s, q1e)
-        period = float(integrate(1.0 / np.abs(dq1), q1s, q1e))
-        q1_rate_end = float(dq1[-1])
-        impulse = impulse_unit * abs(q1_rate_end)
-        rear_velocity = rear_unit * abs(q1_rate_end)
-        landing_velocity = landing_unit * abs(q1_rate_end)
-        ev.cost = float(energies.sum() / d)
-        ev.period, ev.speed, ev.delta = period, d / period, delta
-        ev.virtual_constraints, ev.q1_rate_end = vc, q1_rate_end
-        ev.profile, ev.zero_dynamics = prof, zd
-        ev.theta = th
-        ev.dtheta = d1 * dq1[:, None]
-        ev.ddtheta = d1 * ddq1[:, None] + d2 * dq1[:, None] ** 2
-        ev.torques, ev.actuated_velocity, ev.ground_reaction = torques, alpha_rate, reaction
-        ev.energies, ev.impulse, ev.rear_foot_velocity = energies, impulse, rear_velocity
-        ev.landing_velocity = landing_velocity
-        if not zd.exists:
-            ev.ok, ev.reason = False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)"
+        period = integrate(1.0 / np.abs(dq1), q1s, q1e)
+        rate_end = np.abs(dq1[:, -1])[:, None]
+        impulse = np.array([s.impulse for s in steps]) * rate_end
+        rear = np.array([s.rear_foot_velocity for s in steps]) * rate_end
+        landing = np.array([s.landing_velocity for s in steps]) * rate_end
         # ---- margins (>= 0 satisfied), physical units, on a dense grid: every path quantity is
         # smooth in q1, so its interpolant through the nodes is spectrally accurate between them
         L = interpolation_matrix(nodes, self.dense_points(nodes))
-        tq, fq, sq = L @ torques, L @ f, L @ sigma_sq
-        aq, rq, footq = L @ alpha_rate, L @ reaction, L @ prof.swing_foot
-        thq = vc.evaluate(q1e + 0.5 * (np.linspace(1.0, -1.0, L.shape[0]) + 1.0) * (q1s - q1e))[0]
+        tq, aq, rq, footq = (L @ a for a in (torques, alpha_rate, reaction, prof.swing_foot))
+        fq, sq = f @ L.T, sigma_sq @ L.T
+        thq = L @ th[..., :4]  # exact: the nodes' interpolant of a cubic is the cubic
         motor = opt.motor
         k = motor.stall_torque / motor.no_load_speed
         # |Gamma| + k |w| <= stall torque, |x - c| <= r and mu Rz >= |Rx| are written with abs():
         # the kinks lie where these constraints are far from active, so SLSQP is not disturbed
-        template = (motor.stall_torque - np.abs(tq) - k * np.abs(aq)).ravel()
         centre, radius = 0.5 * (self.upper + self.lower), 0.5 * (self.upper - self.lower)
+        safe_rate = np.where(np.abs(w[:, 4]) > 1e-6, -w[:, 4], 1e-6)
         margins = {
-            "step_angle": np.array([q1s - q1e - opt.min_step_angle]),
-            "post_impact_rate": np.array([safe_rate - 0.05]),
+            "step_angle": (q1s - q1e - opt.min_step_angle)[:, None],
+            "post_impact_rate": (safe_rate - 0.05)[:, None],
             "f_positive": fq - 0.1,
             "q1_rate": sq - (opt.min_q1_rate * np.maximum(fq, 1e-3)) ** 2,
-            "friction": mu * rq[:, 1] - np.abs(rq[:, 0]),
-            "impulse_friction": np.array(
-                [mu * impulse[1] - impulse[0], mu * impulse[1] + impulse[0]]
+            "friction": mu * rq[..., 1] - np.abs(rq[..., 0]),
+            "impulse_friction": np.stack(
+                [mu * impulse[:, 1] - impulse[:, 0], mu * impulse[:, 1] + impulse[:, 0]], -1
             ),
-            "clearance": footq[1:-1, 1] - self.clearance_floor(footq[1:-1, 0], d),
-            "rear_foot_liftoff": np.array([rear_velocity[1] - 1e-3]),
-            "landing_velocity": np.array([-landing_velocity[1] - opt.min_landing_speed]),
-            "joint_limits": (radius - np.abs(thq - centre)).ravel(),
-            "motor_template": template,
-            "speed": np.array([d / period - self.speed]),
+            "clearance": footq[:, 1:-1, 1] - self.clearance_floor(footq[:, 1:-1, 0], d[:, None]),
+            "rear_foot_liftoff": rear[:, 1:] - 1e-3,
+            "landing_velocity": -landing[:, 1:] - opt.min_landing_speed,
+            "joint_limits": (radius - np.abs(thq - centre)).reshape(nb, -1),
+            "motor_template": (motor.stall_torque - np.abs(tq) - k * np.abs(aq)).reshape(nb, -1),
+            "max_delta": (opt.max_delta or 0.0) - np.where(np.isfinite(delta), np.abs(delta), 1.0),
+            "speed": (d / period - self.speed)[:, None],
         }
-        if "max_delta" in self.specs:
-            margins["max_delta"] = np.array(
-                [opt.max_delta - abs(delta) if np.isfinite(delta) else -1.0]
+        margins["max_delta"] = margins["max_delta"][:, None]
+        names = list(self.specs)
+        sizes = [margins[n].shape[1] for n in names]
+        stacked = np.concatenate([margins[n] for n in names], axis=1)
+        finite = np.isfinite(stacked)
+        scales = np.repeat([self.specs[n].scale for n in names], sizes)
+        stacked = np.where(finite, stacked, -scales)  # never hand NaN to the optimiser
+        scaled = stacked / scales
+        equality = np.repeat([self.specs[n].kind == "eq" for n in names], sizes)
+        ends = np.cumsum(sizes)
+        layout = list(zip(names, ends - sizes, ends))
+        exists = (sigma_sq > 0).all(axis=1) & (f > 0).all(axis=1)
+        dtheta = d1 * dq1[..., None]
+        ddtheta = d1 * ddq1[..., None] + d2 * dq1[..., None] ** 2
+        cost, speed = energies.sum(axis=1) / d, d / period
+        out = []
+        for b, s in enumerate(steps):
+            if not defined[b]:
+                reason = "f(q1_end) = 0: the impact ratio delta is undefined"
+                out.append(self._failed(s.parameters, nodes, reason))
+                continue
+            row = stacked[b]
+            ev = StepEvaluation(
+                parameters=s.parameters,
+                ok=True,
+                cost=float(cost[b]),
+                step_length=float(d[b]),
+                period=float(period[b]),
+                speed=float(speed[b]),
+                delta=float(delta[b]),
+                theta_end=s.theta_end,
+                theta_start=s.theta_start,
+                virtual_constraints=_unchecked(
+                    VirtualConstraints,
+                    q1_start=float(q1s[b]),
+                    q1_end=float(q1e[b]),
+                    coefficients=coefficients[b],
+                ),
+                post_impact_rate=s.post_impact_rate,
+                q1_rate_end=float(dq1[b, -1]),
+                profile=_take(prof, b),
+                zero_dynamics=_take(zd, b),
+                theta=th[b],
+                dtheta=dtheta[b],
+                ddtheta=ddtheta[b],
+                torques=torques[b],
+                actuated_velocity=alpha_rate[b],
+                ground_reaction=reaction[b],
+                energies=energies[b],
+                impulse=impulse[b],
+                rear_foot_velocity=rear[b],
+                landing_velocity=landing[b],
+                margins={name: row[i:j] for name, i, j in layout},
+                scaled_inequalities=scaled[b, ~equality],
+                scaled_equalities=scaled[b, equality],
             )
-        for name, values in margins.items():  # never hand NaN to the optimiser
-            bad = ~np.isfinite(values)
-            if bad.any():
-                values[bad] = -self.specs[name].scale
-                ev.ok, ev.reason = False, f"non-finite values in constraint {name}"
-        ev.margins = margins
-        return ev
+            if not finite[b].all():
+                bad = next(name for name, i, j in layout if not finite[b, i:j].all())
+                ev.ok, ev.reason = False, f"non-finite values in constraint {bad}"
+            elif not exists[b]:
+                ev.ok, ev.reason = False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)"
+            out.append(ev)
+        return out
 
     def impact(self, theta: np.ndarray, dtheta: np.ndarray):
         """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and
         landing-foot velocity before the impact."""
-        if self.fast is not None:
-            A, J1, J2 = self._impact_matrices(theta)
-            # single support: the stance foot is still, J_R1 dX_e = 0, and J_R1 is the identity on
-            # the hip coordinates, so the hip velocity is -J_R1[:, :5] dTheta
-            dxe = np.concatenate([dtheta, -J1[:, :5] @ dtheta])
-            impulse, dxe_plus = impulsive_response(A, J2, dxe)
-            return impulse, dxe_plus, J1 @ dxe_plus, J2 @ dxe
+        out = self.impact_many(np.asarray(theta)[None], np.asarray(dtheta)[None])[0]
+        return out[:2], out[2:9], out[9:11], out[11:]
 
-        res = impact(self.biped, theta, dtheta, stance=self.stance)
-        swing = self.biped.swing_foot(theta, dtheta, stance=self.stance)[1]
-        dxe_plus = np.concatenate([res.dtheta_plus, res.hip_velocity_plus])
-        return res.impulse, dxe_plus, res.rear_foot_velocity, swing
-
-    def _impact_matrices(self, theta: np.ndarray):
-        """A_e, J_R1 and J_R2 at a configuration (cached: the finite differences over the slopes
-        share the configuration)."""
-        key = theta.tobytes()
-        cached = self._geometry_cache.get(key)
-        if cached is None:
-            cached = self.fast.impact_matrices(theta)[:3]
-            self._remember(key, cached)
-        return cached
-
-    def _remember(self, key: bytes, value) -> None:
-        if len(self._geometry_cache) > 256:
-            self._geometry_cache.clear()
-        self._geometry_cache[key] = value
+    def impact_many(self, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
+        """:meth:`impact` for several states (B, 5): rows (B, 13) holding the impulse, dX_e+, the
+        rear-foot velocity after and the landing-foot velocity before the impact."""
+        if self.fast is None:
+            rows = []
+            for th, dth in zip(theta, dtheta):
+                res = impact(self.biped, th, dth, stance=self.stance)
+                swing = self.biped.swing_foot(th, dth, stance=self.stance)[1]
+                rows.append(
+                    np.concatenate(
+                        [
+                            res.impulse,
+                            res.dtheta_plus,
+                            res.hip_velocity_plus,
+                            res.rear_foot_velocity,
+                            swing,
+                        ]
+                    )  # fmt: skip
+                )
+            return np.array(rows)
+        # the impact is linear in the pre-impact rate: one operator (13, 5) per configuration
+        unique, inverse = np.unique(theta, axis=0, return_inverse=True)
+        A, J1, J2, _ = self.fast.impact_matrices(unique)
+        # single support: the stance foot is still, J_R1 dX_e = 0, and J_R1 is the identity on
+        # the hip coordinates, so the hip velocity is -J_R1[:, :5] dTheta
+        E = np.concatenate([np.broadcast_to(np.eye(5), (len(unique), 5, 5)), -J1[:, :, :5]], 1)
+        impulse, plus = impulsive_response(A, J2, E)
+        operator = np.concatenate([impulse, plus, J1 @ plus, J2 @ E], axis=1)
+        return (operator[inverse.ravel()] @ dtheta[..., None])[..., 0]
 
     @staticmethod
     def dense_points(nodes: int) -> int:
@@ -480,47 +657,59 @@ class GaitProblem:
     # ------------------------------------------------------------------ scaled problem
     def objective(self, p) -> float:
         """Scaled objective C_W / (m g) (a failed step costs 10)."""
-        ev = self.evaluate(p)
+        return self._objective_value(self.evaluate(p))
+
+    def _objective_value(self, ev: StepEvaluation) -> float:
         return ev.cost / self.weight if np.isfinite(ev.cost) else 10.0
 
     def inequalities(self, p) -> np.ndarray:
         """Scaled inequality margins (>= 0 when satisfied)."""
-        ev = self.evaluate(p)
-        return np.concatenate(
-            [ev.margins[n] / s.scale for n, s in self.specs.items() if s.kind == "ineq"]
-        )
+        return self.evaluate(p).scaled_inequalities.copy()
 
     def equalities(self, p) -> np.ndarray:
         """Scaled equality residuals."""
-        ev = self.evaluate(p)
-        return np.concatenate(
-            [ev.margins[n] / s.scale for n, s in self.specs.items() if s.kind == "eq"]
-        )
+        return self.evaluate(p).scaled_equalities.copy()
 
     def violation(self, p) -> float:
         """Largest scaled constraint violation at p."""
         ineq, eq = self.inequalities(p), self.equalities(p)
         return float(max(0.0, -ineq.min(initial=0.0), np.abs(eq).max(initial=0.0)))
 
+    def finite_differences(self, p, measure) -> tuple[np.ndarray, np.ndarray]:
+        """Value and forward-difference Jacobian of ``measure(evaluation) -> (m,) array`` at p.
+
+        The perturbed parameter vectors (relative steps of 1e-6, pointing inside the bounds) are
+        evaluated as one batch (:meth:`evaluate_batch`).
+
+        Returns:
+            ``(value (m,), jacobian (m, size))``.
+        """
+        p = np.asarray(p, dtype=float)
+        hi = np.array(self.bounds())[:, 1]
+        steps = 1e-6 * np.maximum(1.0, np.abs(p))
+        steps = np.where(p + steps > hi, -steps, steps)
+        values = np.array(
+            [measure(ev) for ev in self.evaluate_batch(np.vstack([p, p + np.diag(steps)]))]
+        )
+        return values[0], ((values[1:] - values[0]) / steps[:, None]).T
+
     def _jacobians(self, p):
         p = np.asarray(p, dtype=float)
         key = p.tobytes()
         if key not in self._jac_cache:
-            f0, g0, h0 = self.objective(p), self.inequalities(p), self.equalities(p)
-            lo, hi = np.array(self.bounds()).T
-            df, dg, dh = np.empty(p.size), np.empty((g0.size, p.size)), np.empty((h0.size, p.size))
-            for i in range(p.size):
-                step = 1e-6 * max(1.0, abs(p[i]))
-                if p[i] + step > hi[i]:
-                    step = -step
-                q = p.copy()
-                q[i] += step
-                df[i] = (self.objective(q) - f0) / step
-                dg[:, i] = (self.inequalities(q) - g0) / step
-                dh[:, i] = (self.equalities(q) - h0) / step
+            _, jac = self.finite_differences(
+                p,
+                lambda ev: np.concatenate(
+                    [[self._objective_value(ev)], ev.scaled_inequalities, ev.scaled_equalities]
+                ),
+            )
+            ni = self.evaluate(p).scaled_inequalities.size
             if len(self._jac_cache) > 8:
                 self._jac_cache.clear()
-            self._jac_cache[key] = (df, dg, dh)
+            # contiguous copies: SciPy's SLSQP misreads strided views of one array
+            self._jac_cache[key] = tuple(
+                np.ascontiguousarray(j) for j in (jac[0], jac[1 : 1 + ni], jac[1 + ni :])
+            )
         return self._jac_cache[key]
 
     def objective_gradient(self, p) -> np.ndarray:

@@ -62,13 +62,16 @@ def _minimize(problem: GaitProblem, x0: np.ndarray, method: str, max_iterations:
 def _feasibility_phase(problem: GaitProblem, x0: np.ndarray) -> np.ndarray:
     """Minimise the squared scaled violations from x0 (a start the optimiser can work from)."""
 
-    def residuals(p):
-        ineq, eq = problem.inequalities(p), problem.equalities(p)
-        return np.concatenate([np.minimum(ineq, 0.0), eq])
+    def measure(ev):
+        return np.concatenate([np.minimum(ev.scaled_inequalities, 0.0), ev.scaled_equalities])
 
     lo, hi = np.array(problem.bounds()).T
     result = sciopt.least_squares(
-        residuals, np.clip(x0, lo, hi), bounds=(lo, hi), max_nfev=60, diff_step=1e-6
+        lambda p: measure(problem.evaluate(p)),
+        np.clip(x0, lo, hi),
+        jac=lambda p: problem.finite_differences(p, measure)[1],
+        bounds=(lo, hi),
+        max_nfev=60,
     )
     return result.x
 

@@ -57,17 +57,7 @@ class VirtualConstraints:
                 (slope_end, "slope_end"),
             )
         ]
-        # rows: value and slope at q0, value and slope at q1, for the monomials 1, q, q^2, q^3
-        V = np.array(
-            [
-                [1.0, q0, q0**2, q0**3],
-                [0.0, 1.0, 2 * q0, 3 * q0**2],
-                [1.0, q1, q1**2, q1**3],
-                [0.0, 1.0, 2 * q1, 3 * q1**2],
-            ]
-        )
-        rhs = np.vstack(values)  # (4 conditions, 4 coordinates)
-        coefficients = np.linalg.solve(V, rhs).T
+        coefficients = hermite_coefficients(q0, q1, *values)
         return cls(q0, q1, coefficients)
 
     def __post_init__(self):
@@ -87,18 +77,65 @@ class VirtualConstraints:
         """
         q = np.asarray(q1, dtype=float)
         scalar = q.ndim == 0
-        q = np.atleast_1d(q)
-        a = self.coefficients
-        powers = q[:, None] ** np.arange(4.0)  # 1, q, q^2, q^3
-        value = powers @ a.T
-        first = powers[:, :3] @ (a[:, 1:] * np.array([1.0, 2.0, 3.0])).T
-        second = powers[:, :2] @ (a[:, 2:] * np.array([2.0, 6.0])).T
-        out = (value, first, second)
-        return tuple(o[0] for o in out) if scalar else out
+        out = polynomial_path(self.coefficients, np.atleast_1d(q))
+        return tuple(o[0, :4] for o in out) if scalar else tuple(o[:, :4] for o in out)
 
     def full(self, q1):
         """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives, shapes (n, 5)."""
-        q = np.atleast_1d(np.asarray(q1, dtype=float))
-        th, d1, d2 = self.evaluate(q)
-        ones, zeros = np.ones((q.size, 1)), np.zeros((q.size, 1))
-        return np.hstack([th, q[:, None]]), np.hstack([d1, ones]), np.hstack([d2, zeros])
+        return polynomial_path(self.coefficients, np.atleast_1d(np.asarray(q1, dtype=float)))
+
+
+def hermite_coefficients(q0, q1, theta_start, slope_start, theta_end, slope_end) -> np.ndarray:
+    """Coefficients (a0..a3) of the cubics through boundary values and slopes, for many steps.
+
+    Args:
+        q0: q1 at the start, shape (...) [rad].
+        q1: q1 at the end, shape (...) [rad].
+        theta_start: Values at the start, (..., 4) [rad].
+        slope_start: Slopes at the start, (..., 4).
+        theta_end: Values at the end, (..., 4) [rad].
+        slope_end: Slopes at the end, (..., 4).
+
+    Returns:
+        Array (..., 4, 4): row j holds (a0, a1, a2, a3) of theta_{j+1}.
+    """
+    q0 = np.asarray(q0, dtype=float)[..., None]
+    h = np.asarray(q1, dtype=float)[..., None] - q0
+    y0, m0 = np.asarray(theta_start, dtype=float), np.asarray(slope_start, dtype=float)
+    y1, m1 = np.asarray(theta_end, dtype=float), np.asarray(slope_end, dtype=float)
+    # Hermite cubic in powers of u = q - q0 ...
+    secant = (y1 - y0) / h
+    c2 = (3.0 * secant - 2.0 * m0 - m1) / h
+    c3 = (m0 + m1 - 2.0 * secant) / h**2
+    # ... shifted to powers of q
+    return np.stack(
+        [
+            y0 - q0 * (m0 - q0 * (c2 - q0 * c3)),
+            m0 - q0 * (2.0 * c2 - 3.0 * q0 * c3),
+            c2 - 3.0 * q0 * c3,
+            c3,
+        ],
+        axis=-1,
+    )
+
+
+def polynomial_path(coefficients: np.ndarray, q1: np.ndarray):
+    """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives, for many steps.
+
+    Args:
+        coefficients: Array (..., 4, 4) of :func:`hermite_coefficients`.
+        q1: q1 values, (..., n) [rad].
+
+    Returns:
+        ``(theta, dtheta_dq1, d2theta_dq12)``, each (..., n, 5).
+    """
+    a = np.asarray(coefficients)[..., None, :, :]  # (..., 1, 4 coordinates, 4 powers)
+    q = np.asarray(q1, dtype=float)
+    out = np.empty((3, *q.shape, 5))
+    qc = q[..., None]
+    # Horner's scheme for the values and both derivatives
+    out[0, ..., :4] = a[..., 0] + qc * (a[..., 1] + qc * (a[..., 2] + qc * a[..., 3]))
+    out[1, ..., :4] = a[..., 1] + qc * (2.0 * a[..., 2] + qc * 3.0 * a[..., 3])
+    out[2, ..., :4] = 2.0 * a[..., 2] + 6.0 * qc * a[..., 3]
+    out[0, ..., 4], out[1, ..., 4], out[2, ..., 4] = q, 1.0, 0.0
+    return out[0], out[1], out[2]

@@ -71,21 +71,28 @@ def q1_grid(q1_start: float, q1_end: float, n: int) -> np.ndarray:
     return q1_end + 0.5 * (s + 1.0) * (q1_start - q1_end)
 
 
-def integrate_cumulative(values: np.ndarray, q1_start: float, q1_end: float) -> np.ndarray:
-    """``int_{q1_start}^{q1_j} values dq1`` at each node (values at :func:`q1_grid` nodes)."""
-    W = cumulative_integration_matrix(values.shape[0])
-    return 0.5 * (q1_start - q1_end) * (W @ values)
+def integrate_cumulative(values: np.ndarray, q1_start, q1_end) -> np.ndarray:
+    """``int_{q1_start}^{q1_j} values dq1`` at each node (values at :func:`q1_grid` nodes).
+
+    Args:
+        values: Values at the nodes, node axis last: (n,) or (..., n) for many steps.
+        q1_start: q1 at the start [rad], scalar or (...).
+        q1_end: q1 at the end [rad], scalar or (...).
+    """
+    W = cumulative_integration_matrix(values.shape[-1])
+    return 0.5 * np.asarray(q1_start - q1_end)[..., None] * (values @ W.T)
 
 
-def integrate(values: np.ndarray, q1_start: float, q1_end: float) -> np.ndarray:
-    """``int |dq1|`` of values over the whole step (positive measure), Clenshaw-Curtis."""
-    W = cumulative_integration_matrix(values.shape[0])
-    return -0.5 * (q1_start - q1_end) * (W[-1] @ values)
+def integrate(values: np.ndarray, q1_start, q1_end):
+    """``int |dq1|`` of values over the whole step (positive measure), Clenshaw-Curtis.
+
+    Node axis last, as in :func:`integrate_cumulative`.
+    """
+    W = cumulative_integration_matrix(values.shape[-1])
+    return -0.5 * np.asarray(q1_start - q1_end) * (values @ W[-1])
 
 
-def integrate_abs(
-    values: np.ndarray, q1_start: float, q1_end: float, oversampling: int = 20
-) -> np.ndarray:
+def integrate_abs(values: np.ndarray, q1_start, q1_end, oversampling: int = 20) -> np.ndarray:
     """``int |v| |dq1|`` over the step for smooth v given at the nodes (each column separately).
 
     The nodes' interpolant of v (spectrally accurate) is sampled on a uniform grid
@@ -95,18 +102,29 @@ def integrate_abs(
     ``|v|``, continuously differentiable in the gait parameters when a root of v crosses a grid
     point, which the optimiser's finite-difference gradients need (SLSQP's line search stalled
     on the kinks).
+
+    Args:
+        values: Values at the nodes, (n, k), or (..., n, k) for many steps.
+        q1_start: q1 at the start [rad], scalar or (...).
+        q1_end: q1 at the end [rad], scalar or (...).
+        oversampling: Refinement of the uniform grid.
+
+    Returns:
+        The integrals, (k,) or (..., k).
     """
-    n = values.shape[0]
+    n, k = values.shape[-2:]
     m = oversampling * n + 1
-    fine = interpolation_matrix(n, m) @ values
-    h = abs(q1_start - q1_end) / (m - 1)
+    # one matrix product for all steps and columns: nodes first, everything else flattened
+    batch = values.shape[:-2]
+    columns = np.moveaxis(values, -2, 0).reshape(n, -1)
+    fine = interpolation_matrix(n, m) @ columns
     a, b = np.abs(fine[:-1]), np.abs(fine[1:])
-    cells = 0.5 * h * (a + b)
+    total = a + b
     crossing = fine[:-1] * fine[1:] < 0
     if crossing.any():
-        aa, bb = a[crossing], b[crossing]
-        cells[crossing] = 0.5 * h * (aa**2 + bb**2) / (aa + bb)
-    return cells.sum(axis=0)
+        total = np.where(crossing, (a * a + b * b) / np.where(crossing, total, 1.0), total)
+    h = np.abs(np.asarray(q1_start - q1_end, dtype=float)) / (m - 1)
+    return 0.5 * h[..., None] * total.sum(axis=0).reshape(*batch, k)
 
 
 @dataclass(frozen=True)
@@ -144,9 +162,12 @@ class ZeroDynamics:
 
 
 def zero_dynamics(
-    profile: PathProfile, q1: np.ndarray, delta: float, mass: float, gravity: float
+    profile: PathProfile, q1: np.ndarray, delta, mass: float, gravity: float
 ) -> ZeroDynamics:
     """Periodic zero dynamics on a grid (see the module docstring).
+
+    Every argument may carry a leading axis over several steps (profile arrays (B, n, ...), q1
+    (B, n), delta (B,)); the result's arrays then carry it too.
 
     Args:
         profile: Path profile at the grid, the path parameter being q1.
@@ -155,26 +176,29 @@ def zero_dynamics(
         mass: Total mass [kg].
         gravity: Gravity [m/s^2].
     """
-    q1_start, q1_end = float(q1[0]), float(q1[-1])
-    f = profile.q1_force[:, 4]
-    phi = integrate_cumulative(-2.0 * mass * gravity * profile.com[:, 0] * f, q1_start, q1_end)
+    q1_start, q1_end = q1[..., 0], q1[..., -1]
+    f = profile.q1_force[..., 4]
+    phi = integrate_cumulative(-2.0 * mass * gravity * profile.com[..., 0] * f, q1_start, q1_end)
+    delta = np.asarray(delta, dtype=float)
     one_minus = 1.0 - delta**2
     # no periodic orbit when delta^2 = 1: a finite negative value keeps the margins finite
-    sigma_minus_sq = phi[-1] / one_minus if abs(one_minus) > 1e-12 else -1e9
-    sigma_sq = delta**2 * sigma_minus_sq + phi
+    regular = np.abs(one_minus) > 1e-12
+    sigma_minus_sq = np.where(regular, phi[..., -1] / np.where(regular, one_minus, 1.0), -1e9)
+    sigma_sq = (delta**2 * sigma_minus_sq)[..., None] + phi
     with np.errstate(invalid="ignore", divide="ignore"):
         dq1 = np.where(sigma_sq > 0, -np.sqrt(np.maximum(sigma_sq, 0.0)) / f, np.nan)
-        ddq1 = -(profile.q2_force[:, 4] * dq1**2 + profile.gravity[:, 4]) / f
+        ddq1 = -(profile.q2_force[..., 4] * dq1**2 + profile.gravity[..., 4]) / f
         t = integrate_cumulative(1.0 / dq1, q1_start, q1_end)
+    scalar = delta.ndim == 0
     return ZeroDynamics(
         q1=q1,
         f=f,
         phi=phi,
-        delta=float(delta),
-        sigma_minus_squared=float(sigma_minus_sq),
+        delta=float(delta) if scalar else delta,
+        sigma_minus_squared=float(sigma_minus_sq) if scalar else sigma_minus_sq,
         sigma_squared=sigma_sq,
         dq1=dq1,
         ddq1=ddq1,
         t=t,
-        period=float(t[-1]),
+        period=float(t[-1]) if scalar else t[..., -1],
     )
