@@ -122,11 +122,28 @@ class FastSingleSupport:
         self.knee_index = [self.maps[0].joints, self.maps[1].joints]
         E = biped.theta_rows(stance)
         nx = self.model.nq
+        self.nx = nx
+        # X(Theta) = Theta A_y + sum over knees of k(theta) A_k: the knee joints k(theta) from the
+        # maps, every other angle linear in Theta and the knee joints (pseudo-inverse of the
+        # Theta rows of E, Theta = E X); the base translation stays 0
         knee_cols = self.knee_index[0] + self.knee_index[1]
-        self.others = [i for i in range(2, nx) if i not in knee_cols]
-        self.E_knee = E[:, knee_cols]
-        self.E_other_pinv = np.linalg.pinv(E[:, self.others])
-        self.knee_cols = knee_cols
+        others = [i for i in range(2, nx) if i not in knee_cols]
+        P = np.linalg.pinv(E[:, others])
+        A_y = np.zeros((5, nx))
+        A_y[:, others] = P.T
+        A_k = np.zeros((len(knee_cols), nx))
+        A_k[np.arange(len(knee_cols)), knee_cols] = 1.0
+        A_k[:, others] = -(P @ E[:, knee_cols]).T
+        self._nonlinear = []  # (map, Theta column, rows of A_k)
+        start = 0
+        for knee_map, col in zip(self.maps, (0, 3)):
+            rows = A_k[start : start + len(knee_map.joints)]
+            start += len(knee_map.joints)
+            if knee_map.linear:  # a revolute knee: its joint is sign * theta, fold it into A_y
+                A_y[col] += knee_map.sign * rows[0]
+            else:
+                self._nonlinear.append((knee_map, col, rows))
+        self._A_y = A_y
         self.S = biped.actuator_rows(stance)
         legs = biped.description.legs
         self.stance_foot = biped.frame_id(legs[s].foot)
@@ -137,22 +154,15 @@ class FastSingleSupport:
         """Angle coordinates X[2:] (base xz left at 0), their Jacobians J (n, nx, 5) and the
         knee part of the drift (n, nx), for points ys (n, 5) and path slopes dys."""
         n = ys.shape[0]
-        nx = self.nx
-        X = np.zeros((n, nx))
-        J = np.zeros((n, nx, 5))
-        B = np.zeros((n, nx))
-        for leg, col in ((0, 0), (1, 3)):
-            v, d1, d2 = self.maps[leg].evaluate(ys[:, col])
-            idx = self.knee_index[leg]
-            X[:, idx] = v
-            J[:, idx, col] = d1
+        X = ys @ self._A_y
+        J = np.repeat(self._A_y.T[None], n, axis=0)
+        B = np.zeros((n, self.nx))
+        for knee_map, col, A in self._nonlinear:
+            v, d1, d2 = knee_map.evaluate(ys[:, col])
+            X += v @ A
+            J[:, :, col] += d1 @ A
             if dys is not None:
-                B[:, idx] = d2 * dys[:, col, None] ** 2
-        kc, oc = self.knee_cols, self.others
-        P, Ek = self.E_other_pinv, self.E_knee
-        X[:, oc] = (ys - X[:, kc] @ Ek.T) @ P.T
-        J[:, oc] = P[None] - np.einsum("ij,njk->nik", P @ Ek, J[:, kc])
-        B[:, oc] = -B[:, kc] @ (P @ Ek).T
+                B += (d2 * dys[:, col, None] ** 2) @ A
         return X, J, B
 
     def configuration(self, theta) -> np.ndarray:

@@ -171,6 +171,10 @@ class GaitProblem:
         self.swing_foot_frame = biped.frame_id(biped.description.legs[self.swing].foot)
         m, g = biped.mass, biped.gravity
         self.weight = m * g
+        #: C_W in the scaled objective is divided by 1 % of the weight: values of order 1-10 over
+        #: the study's speeds, so that SLSQP's one tolerance (``options.tolerance``, its ftol)
+        #: means the same on the objective and on the normalised constraints
+        self.cost_scale = 0.01 * self.weight
         self.fixed_step = self.options.step_length
         self.parameter_names = tuple(
             n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
@@ -630,10 +634,13 @@ class GaitProblem:
         operator = np.concatenate([impulse, plus, J1 @ plus, J2 @ E], axis=1)
         return (operator[inverse.ravel()] @ dtheta[..., None])[..., 0]
 
-    @staticmethod
-    def dense_points(nodes: int) -> int:
-        """Number of equally spaced points where path constraints are checked."""
-        return 2 * nodes + 1
+    def dense_points(self, nodes: int) -> int:
+        """Number of equally spaced points of the step where path constraints are checked.
+
+        The same points whatever the number of nodes (``options.check_points``), so that a step
+        feasible for the optimiser is feasible on the output grid up to interpolation error.
+        """
+        return self.options.check_points
 
     def _failed_margins(self, nodes: int) -> dict[str, np.ndarray]:
         m = self.dense_points(nodes)
@@ -656,11 +663,11 @@ class GaitProblem:
 
     # ------------------------------------------------------------------ scaled problem
     def objective(self, p) -> float:
-        """Scaled objective C_W / (m g) (a failed step costs 10)."""
+        """Scaled objective C_W / (0.01 m g) (a step that cannot be built costs 1000)."""
         return self._objective_value(self.evaluate(p))
 
     def _objective_value(self, ev: StepEvaluation) -> float:
-        return ev.cost / self.weight if np.isfinite(ev.cost) else 10.0
+        return ev.cost / self.cost_scale if np.isfinite(ev.cost) else 1000.0
 
     def inequalities(self, p) -> np.ndarray:
         """Scaled inequality margins (>= 0 when satisfied)."""
@@ -670,9 +677,11 @@ class GaitProblem:
         """Scaled equality residuals."""
         return self.evaluate(p).scaled_equalities.copy()
 
-    def violation(self, p) -> float:
-        """Largest scaled constraint violation at p."""
-        ineq, eq = self.inequalities(p), self.equalities(p)
+    def violation(self, p, nodes: int | None = None) -> float:
+        """Largest scaled constraint violation at p (on ``nodes`` nodes, default the
+        optimiser's)."""
+        ev = self.evaluate(p, nodes)
+        ineq, eq = ev.scaled_inequalities, ev.scaled_equalities
         return float(max(0.0, -ineq.min(initial=0.0), np.abs(eq).max(initial=0.0)))
 
     def finite_differences(self, p, measure) -> tuple[np.ndarray, np.ndarray]:

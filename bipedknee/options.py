@@ -57,16 +57,26 @@ class GaitOptions:
             real foot need); 5 cm/s.
         min_q1_rate: Smallest |dq1| allowed along the step, margin of eq. (31) [rad/s].
         min_step_angle: Smallest decrease of q1 over a step [rad].
-        nodes: Chebyshev nodes of the step used by the optimiser.
+        nodes: Chebyshev nodes of the step used by the optimiser; 16: the margins agree with an
+            81-node evaluation to 5e-6 of their scales and C_W to 5e-6 (measured at 0.6 m/s,
+            both robots), far below the tolerances; 12 nodes would be 1e-4.
         output_nodes: Nodes of the final gait's samples and metrics.
+        check_points: Equally spaced points of the step where the path constraints (friction,
+            clearance, joint stops, motor template, eqs. 31-32) are checked, by the optimiser and
+            on the output grid alike: 161, a point every 0.6 % of the step.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
-        tolerance: Optimiser tolerance on the scaled objective (SLSQP ftol); 1e-6 changes C_W by
-            about 0.02 % against 1e-7 and saves iterations.
+        tolerance: Optimiser tolerance (SLSQP ftol) on the scaled objective C_W / (0.01 m g) and on
+            the normalised constraints alike; 1e-4, ten times below ``feasibility_tolerance``:
+            C_W changes by at most 0.015 % against 1e-7 (both robots at 0.6, 1.0 and 1.4 m/s).
         feasibility_tolerance: Largest normalised constraint violation accepted on the output grid
             (1e-3: 10 micrometres of clearance, 0.66 N of friction margin, 0.25 N m of torque).
-        restarts: Deterministic restarts (perturbed initial guesses) tried after the first start.
+        restarts: Deterministic restarts (the default guess after a warm start, then perturbed
+            initial guesses) tried after the first start.
+        restart_tolerance: The restarts stop as soon as the two cheapest feasible starts agree on
+            C_W within this relative difference (the best one has been found twice); 0.5 %, well
+            below the differences the study reports. 0 runs every restart.
     """
 
     friction_coefficient: float = 0.7
@@ -78,13 +88,15 @@ class GaitOptions:
     min_landing_speed: float = 0.05
     min_q1_rate: float = 0.05
     min_step_angle: float = 0.05
-    nodes: int = 24
+    nodes: int = 16
     output_nodes: int = 81
+    check_points: int = 161
     method: str = "SLSQP"
     max_iterations: int = 100
-    tolerance: float = 1e-6
+    tolerance: float = 1e-4
     feasibility_tolerance: float = 1e-3
     restarts: int = 0
+    restart_tolerance: float = 0.005
 
     def __post_init__(self):
         positive = (
@@ -115,12 +127,19 @@ class GaitOptions:
             raise InvalidInput("max_delta", self.max_delta, "None or a positive number")
         if self.method not in ("SLSQP", "trust-constr"):
             raise InvalidInput("method", self.method, "'SLSQP' or 'trust-constr'")
-        for name in ("nodes", "output_nodes", "max_iterations"):
+        for name in ("nodes", "output_nodes", "check_points", "max_iterations"):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < 5:
                 raise InvalidInput(name, value, "an integer >= 5")
         if not isinstance(self.restarts, (int, np.integer)) or self.restarts < 0:
             raise InvalidInput("restarts", self.restarts, "an integer >= 0")
+        if (
+            isinstance(self.restart_tolerance, bool)
+            or not isinstance(self.restart_tolerance, (int, float))
+            or not self.restart_tolerance >= 0
+            or not np.isfinite(self.restart_tolerance)
+        ):
+            raise InvalidInput("restart_tolerance", self.restart_tolerance, "a finite number >= 0")
         if isinstance(self.motor, Mapping):
             object.__setattr__(self, "motor", MotorTemplate(**self.motor))
         if self.motor.stall_torque <= 0 or self.motor.no_load_speed <= 0:

@@ -82,8 +82,10 @@ def solve_problem(
     """Solve a gait problem from several starts, with a feasibility phase, keeping the best.
 
     The starts are the warm start (if given), the default initial guess and deterministic
-    perturbations of it; the first one and ``options.restarts`` more are tried, and the remaining
-    ones (the default guess after a failed warm start) only while no feasible gait is found.
+    perturbations of it. The first one is always tried; up to ``options.restarts`` more follow,
+    stopping early once the two cheapest feasible results agree within
+    ``options.restart_tolerance`` (the optimum has been reached from two starts); further starts
+    are tried only while no feasible gait is found.
 
     Args:
         problem: The problem.
@@ -99,22 +101,35 @@ def solve_problem(
     if x0 is not None:
         starts.append(("warm" if warm_start else "given", np.asarray(x0, dtype=float)))
     starts.append(("default", problem.initial_guess()))
-    starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 1)]
+    starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 2)]
     best = None
+    costs: list[float] = []  # of the feasible results
     tol = opt.feasibility_tolerance
     for index, (name, start) in enumerate(starts):
-        if index > opt.restarts and best[0][0] == 0:
-            break  # the first start and `restarts` more; further ones only while none is feasible
+        if costs and (index > opt.restarts or _confirmed(costs, opt.restart_tolerance)):
+            break
         if problem.violation(start) > 0.5:
             start = _feasibility_phase(problem, start)
         result = _minimize(problem, start, opt.method, opt.max_iterations)
         p = result.x
         violation = problem.violation(p)
         feasible = violation <= tol and problem.evaluate(p).ok
-        score = (0 if feasible else 1, problem.objective(p) if feasible else violation)
+        if feasible:
+            costs.append(problem.objective(p))
+        # prefer results that also hold on the output grid (no refinement needed)
+        final = feasible and problem.violation(p, opt.output_nodes) <= tol
+        score = (0 if final else 1 if feasible else 2, costs[-1] if feasible else violation)
         if best is None or score < best[0]:
             best = (score, p, result, name)
     return best[1], best[2], best[3]
+
+
+def _confirmed(costs: list[float], tolerance: float) -> bool:
+    """Whether the two cheapest costs agree within a relative tolerance."""
+    if len(costs) < 2:
+        return False
+    first, second = sorted(costs)[:2]
+    return second - first <= tolerance * abs(first)
 
 
 def build_gait(

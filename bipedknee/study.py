@@ -70,7 +70,9 @@ class StudyConfig:
         probe_low: Probe speeds below the range, walked downwards [m/s].
         probe_high: Probe speeds above the range, walked upwards [m/s].
         options: Gait options (``GaitOptions`` fields) shared by every point.
-        restarts: Deterministic restarts per point (besides the warm and default starts).
+        restarts: Further starts per point after the first (the default guess after a warm start,
+            then deterministic perturbations), stopping early once two agree (see
+            :attr:`~bipedknee.options.GaitOptions.restart_tolerance`).
     """
 
     robots: tuple[str, ...]

@@ -158,20 +158,22 @@ def test_fixed_step_length():
     assert g.speed == pytest.approx(0.9, abs=1e-4)
 
 
-def test_trust_constr_runs_on_the_problem_from_a_warm_start():
+def test_trust_constr_reaches_the_slsqp_optimum_from_a_warm_start():
     from bipedknee.solve import _minimize
 
     g0 = gait("revolute")
-    problem = GaitProblem(biped("revolute"), 1.0, bk.GaitOptions(method="trust-constr"))
+    # fewer check points: trust-constr's own linear algebra grows fast with the constraints
+    problem = GaitProblem(
+        biped("revolute"), 1.0, bk.GaitOptions(method="trust-constr", check_points=41)
+    )
     x0 = np.array(list(g0.metrics["parameters"].values()))
-    result = _minimize(problem, x0, "trust-constr", 5)
+    result = _minimize(problem, x0, "trust-constr", 20)
     assert hasattr(result, "constr")  # SciPy's trust-constr result
     assert np.all(np.isfinite(result.x))
-    # an interior-point method: started at the SLSQP optimum (on the boundary of several
-    # constraints) its barrier pushes the iterate inside, where it stays feasible; its cost is
-    # higher after a few iterations (see the README on trust-constr)
-    assert problem.violation(result.x) < 1e-2
-    assert problem.evaluate(result.x).cost >= g0.cost * (1 - 1e-3)
+    # an interior-point method started on the boundary of the active constraints: its barrier
+    # pushes the iterate inside, then it returns to the same optimum (measured: 0.002 %)
+    assert problem.violation(result.x) < 1e-3
+    assert problem.evaluate(result.x).cost == pytest.approx(g0.cost, rel=1e-3)
 
 
 @pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), "fast", None])
