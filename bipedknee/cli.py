@@ -97,13 +97,15 @@ def _cmd_study(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         probe=not args.no_probe,
         restarts=args.restarts,
+        sweeps=not args.no_sweeps,
         progress=not args.quiet,
         **_parse_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]
     print(
         f"{len(result.rows)} points in {result.out} ({result.computed} computed now, "
-        f"{len(failed)} without a gait) in {result.wall_time:.1f} s"
+        f"{result.revisited} re-solved by the sweeps, {len(failed)} without a gait) "
+        f"in {result.wall_time:.1f} s"
     )
     for robot, span in result.feasible_range.items():
         text = "none" if span is None else f"{span[0]:.2f}-{span[1]:.2f} m/s"
@@ -201,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
     p.add_argument("--no-probe", action="store_true", help="skip probing beyond the range")
+    p.add_argument(
+        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
+    )
     p.add_argument("--option", nargs="*", help="gait options name=value (see GaitOptions)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)

@@ -34,6 +34,7 @@ from .description import atomic_write_text, robot_names
 from .exceptions import BipedKneeError, GaitNotFound, InvalidInput, RobotNotFound, StudyError
 from .gait import ACTUATORS, Gait
 from .options import GaitOptions
+from .sweeps import Sweeper
 
 #: Columns of ``table.csv``, in order.
 COLUMNS = (
@@ -73,6 +74,8 @@ class StudyConfig:
         restarts: Further starts per point after the first (the default guess after a warm start,
             then deterministic perturbations), stopping early once two agree (see
             :attr:`~bipedknee.options.GaitOptions.restart_tolerance`).
+        sweeps: Return sweeps after the chains (not part of the digest: sweeping a folder again
+            only keeps cheaper gaits).
     """
 
     robots: tuple[str, ...]
@@ -81,6 +84,7 @@ class StudyConfig:
     probe_high: tuple[float, ...] = ()
     options: Mapping[str, Any] = field(default_factory=dict)
     restarts: int = 2
+    sweeps: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -90,6 +94,7 @@ class StudyConfig:
             "probe_high": list(self.probe_high),
             "options": dict(self.options),
             "restarts": self.restarts,
+            "sweeps": self.sweeps,
         }
 
     def digest(self) -> str:
@@ -256,6 +261,7 @@ class StudyResult:
         report: Paths of report.md and report.html (empty if not written).
         wall_time: Duration of this run [s].
         computed: Points computed by this run (others were resumed from the folder).
+        revisited: Points re-solved by the return sweeps in this run (see :mod:`.sweeps`).
     """
 
     out: Path
@@ -265,6 +271,7 @@ class StudyResult:
     report: tuple[Path, ...]
     wall_time: float
     computed: int
+    revisited: int = 0
 
 
 def _check_output(out: Path) -> None:
@@ -292,6 +299,7 @@ def run_study(
     progress: bool = True,
     figures: bool = True,
     max_points: int | None = None,
+    sweeps: bool = True,
     **options: Any,
 ) -> StudyResult:
     """Run (or resume) the knee study.
@@ -309,6 +317,8 @@ def run_study(
         progress: Show a progress bar.
         figures: Write the figures and the report at the end.
         max_points: Stop after computing this many points (for tests of interruption).
+        sweeps: After the chains, sweep each robot's gaits back along the speed axis, keeping
+            cheaper gaits found from a neighbour's (see :mod:`.sweeps`).
         options: Gait options (fields of :class:`~bipedknee.options.GaitOptions`).
 
     Returns:
@@ -355,7 +365,7 @@ def run_study(
         if probe
         else ()
     )
-    config = StudyConfig(robots, speeds, low, high, dict(options), restarts)
+    config = StudyConfig(robots, speeds, low, high, dict(options), restarts, bool(sweeps))
     out = Path(out)
     _check_output(out)
     _check_manifest(out, config)
@@ -394,26 +404,55 @@ def run_study(
                     bar.total -= len(chain.speeds) - chain.position
                     chain.position = len(chain.speeds)
 
+        def record(robot: str, speed: float, result: dict[str, Any], gait_file: str) -> None:
+            """Write a finished point: its gait file, then its row, then the table."""
+            row = result["row"]
+            row["speed"] = speed
+            if result["gait"] is not None:
+                row["gait_file"] = gait_file
+                Gait.from_dict(result["gait"]).save(out / gait_file)
+            atomic_write_text(
+                out / "rows" / f"{point_name(robot, speed)}.json", json.dumps(_jsonable_row(row))
+            )
+            done[(robot, speed)] = row
+            write_table(out, sorted(done.values(), key=_row_key))
+
+        def submit(robot: str, speed: float, x0: list[float] | None) -> Future:
+            bar.total += 1
+            bar.refresh()
+            return executor.submit(solve_point, robot, speed, config.options, 0, x0)
+
+        def replace(robot: str, speed: float, result: dict[str, Any], label: str) -> None:
+            result["row"]["probe"] = done[(robot, speed)]["probe"]
+            record(robot, speed, result, f"gaits/{point_name(robot, speed)}.{label}.json")
+
+        sweeper = Sweeper(done, out, submit, lambda row: _parameters(out, row), replace)
+        swept: set[str] = set()
+
+        def sweep_finished_robots() -> None:
+            for robot in config.robots:
+                mine = [c for c in chains if c.robot == robot]
+                if sweeps and robot not in swept and all(c.next_speed() is None for c in mine):
+                    swept.add(robot)
+                    sweeper.start(robot)
+
         for chain in chains:
             advance(chain)
-        while pending:
-            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+        sweep_finished_robots()
+        while pending or sweeper.pending:
+            finished, _ = wait([*pending, *sweeper.pending], return_when=FIRST_COMPLETED)
             for fut in finished:
+                if fut in sweeper.pending:
+                    sweeper.handle(fut)
+                    bar.update(1)
+                    continue
                 chain = pending.pop(fut)
                 result = fut.result()
                 row = result["row"]
                 row["probe"] = chain.probe
                 speed = chain.next_speed()
-                row["speed"] = speed
-                if result["gait"] is not None:
-                    Gait.from_dict(result["gait"]).save(out / row["gait_file"])
-                atomic_write_text(
-                    out / "rows" / f"{point_name(chain.robot, speed)}.json",
-                    json.dumps(_jsonable_row(row)),
-                )
-                done[(chain.robot, speed)] = row
+                record(chain.robot, speed, result, row["gait_file"])
                 computed += 1
-                write_table(out, sorted(done.values(), key=_row_key))
                 failures += row["status"] != "ok"
                 bar.update(1)
                 bar.set_postfix(failures=failures)
@@ -426,6 +465,8 @@ def run_study(
                     chain.position = len(chain.speeds)
                     bar.refresh()
                 advance(chain)
+                sweep_finished_robots()
+        revisited = sweeper.solved
     finally:
         bar.close()
         shutdown()
@@ -436,7 +477,9 @@ def run_study(
     report: tuple[Path, ...] = ()
     if figures and max_points is None:
         figure_files, report = _write_outputs(out, rows, config, ranges)
-    return StudyResult(out, rows, ranges, figure_files, report, time.perf_counter() - tic, computed)
+    return StudyResult(
+        out, rows, ranges, figure_files, report, time.perf_counter() - tic, computed, revisited
+    )
 
 
 def _make_chains(config: StudyConfig) -> list[_Chain]:
