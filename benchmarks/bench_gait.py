@@ -26,30 +26,31 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> float:
-    """Time of the Pinocchio calls one evaluation makes, alone in a loop [s]: the path profile
-    (8 calls per node, see FastSingleSupport.profile), the two leg shapes of the inverse geometric
-    model and the impact matrices."""
+    """Time of the Pinocchio calls one evaluation makes, alone [s]: the path profile (6 kinematic
+    calls per node and two batched inverse dynamics, see FastSingleSupport.profile), the two leg
+    shapes of the inverse geometric model and the impact matrices."""
     ev = problem.evaluate(p)
     fast = problem.fast
     model, data = fast.model, fast.data
     X = ev.profile.x.copy()
     X[:, :2] = 0.0
     dX = np.random.default_rng(0).normal(size=X.shape)
-    zeros = np.zeros(model.nv)
     sf, wf = fast.stance_foot, fast.swing_foot
     x_end = fast.configuration(ev.theta_end)
+    pool = pin.ModelPool(model, 1)
+    XT, dXT, zT = X.T.copy(), dX.T.copy(), np.zeros_like(dX.T)
     best = np.inf
     for _ in range(repeats):
         tic = time.perf_counter()
         for x, dx in zip(X, dX):
-            pin.jacobianCenterOfMass(model, data, x)
+            pin.jacobianCenterOfMass(model, data, x, False)
             pin.getFrameJacobian(model, data, sf, _LWA)
             pin.updateFramePlacement(model, data, sf)
             pin.updateFramePlacement(model, data, wf)
             pin.forwardKinematics(model, data, x, dx, dx)
             pin.getFrameClassicalAcceleration(model, data, sf, _LWA)
-            pin.rnea(model, data, x, dx, dx)
-            pin.rnea(model, data, x, zeros, dx)
+        pin.rneaInParallel(1, pool, XT, dXT, dXT)
+        pin.rneaInParallel(1, pool, XT, zT, dXT)
         for _ in range(2):  # leg shapes
             pin.forwardKinematics(model, data, x_end)
             pin.updateFramePlacement(model, data, sf)

@@ -116,6 +116,7 @@ class FastSingleSupport:
         self.biped = biped
         self.model = biped.model
         self.data = self.model.createData()
+        self._pool = pin.ModelPool(self.model, 1)  # for the batched inverse dynamics
         self.stance = stance
         s, o = biped.stance_legs(stance)
         self.maps = [KneeMap(biped, s), KneeMap(biped, o)]
@@ -191,9 +192,10 @@ class FastSingleSupport:
         the mass matrix does not depend on the base position). So every Pinocchio call runs with
         the base at rest at the origin, on velocities and accelerations computed for all points at
         once, and the base's own motion, fixed by the pinned stance foot, is added afterwards
-        through the base columns of the mass matrix, ``M[:, base] = m J_com^T``. The loop holds
-        only Pinocchio calls; gravity is ``m g J_com,z^T`` and the CoM velocity and acceleration
-        per unit path rate come from the same quantities.
+        through the base columns of the mass matrix, ``M[:, base] = m J_com^T``. The kinematics
+        run point by point (a loop of Pinocchio calls only), the two inverse dynamics of all
+        points in one ``rneaInParallel`` call each; gravity is ``m g J_com,z^T`` and the CoM
+        velocity and acceleration per unit path rate come from the same quantities.
         """
         model, data = self.model, self.data
         m, g = self.biped.mass, self.biped.gravity
@@ -201,19 +203,20 @@ class FastSingleSupport:
         # angle rows of dX and ddX for every point at once, base rows 0 (base at rest)
         DX = np.einsum("nij,nj->ni", J, dys)
         DDX = np.einsum("nij,nj->ni", J, ddys) + B
-        zeros = np.zeros(self.nx)
         sf, wf = self.stance_foot, self.swing_foot
-        jcom, com, jfoot, pstance, pswing, afoot, tau, mdx = ([] for _ in range(8))
+        jcom, com, jfoot, pstance, pswing, afoot = ([] for _ in range(6))
+        coms = data.com
         for x, dx, ddx in zip(X, DX, DDX):
-            jcom.append(pin.jacobianCenterOfMass(model, data, x))  # also joint placements, data.J
-            com.append(data.com[0].copy())
+            jcom.append(pin.jacobianCenterOfMass(model, data, x, False))  # placements, data.J
+            com.append(coms[0].copy())
             jfoot.append(pin.getFrameJacobian(model, data, sf, _LWA))
             pstance.append(pin.updateFramePlacement(model, data, sf).translation)
             pswing.append(pin.updateFramePlacement(model, data, wf).translation)
             pin.forwardKinematics(model, data, x, dx, ddx)
             afoot.append(pin.getFrameClassicalAcceleration(model, data, sf, _LWA).linear)
-            tau.append(pin.rnea(model, data, x, dx, ddx))
-            mdx.append(pin.rnea(model, data, x, zeros, dx))
+        # the two inverse dynamics of every point in one call each (a loop in C++)
+        tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
+        mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T
         Jc = np.array(jcom)[:, _XZ]  # (n, 2, nx); its base columns are the identity
         JF = np.array(jfoot)[:, _XZ, 2:]
         base = -np.array(pstance)[:, _XZ]
@@ -223,8 +226,8 @@ class FastSingleSupport:
         DX[:, :2] = vb
         J[:, :2] = -np.einsum("nij,njk->nik", JF, J[:, 2:])
         grav = m * g * Jc[:, 1]
-        tau = np.array(tau) + m * np.einsum("nki,nk->ni", Jc, ab)  # M ddX + C dX + g
-        Mdx = np.array(mdx) - grav + m * np.einsum("nki,nk->ni", Jc, vb)  # M dX
+        tau = tau + m * np.einsum("nki,nk->ni", Jc, ab)  # M ddX + C dX + g
+        Mdx = mdx - grav + m * np.einsum("nki,nk->ni", Jc, vb)  # M dX
         X[:, :2] = base
         Jt = J.transpose(0, 2, 1)
         G = np.einsum("nji,ni->nj", Jt, grav)

@@ -102,7 +102,7 @@ class Biped:
         self._frame_ids: dict[str, int] = {}
         self._check_planar()
         self._angle_rows = {link: self._absolute_angle_row(link) for link in self._angle_links()}
-        self._reductions: dict[tuple[str, str], Reduction] = {}
+        self._reductions: dict[tuple[str, str], Any] = {}  # reductions and fast paths
         self.x_reference = self._reference_configuration()
         self.user_arguments: dict[str, Any] = {}
 
@@ -188,6 +188,16 @@ class Biped:
         return {link: float(row @ x) for link, row in self._angle_rows.items()}
 
     # ------------------------------------------------------------------ reductions
+    def fast_path(self, stance: str = "left"):
+        """The explicit single-support kinematics (:class:`~bipedknee.fastpath.FastSingleSupport`)
+        of a stance leg, built once (its knee maps take Newton solves)."""
+        from .fastpath import FastSingleSupport
+
+        key = ("fast", stance)
+        if key not in self._reductions:
+            self._reductions[key] = FastSingleSupport(self, stance)
+        return self._reductions[key]
+
     def reduction(self, phase: str = "single_support", stance: str = "left") -> Reduction:
         """The constrained reduction of a phase.
 

@@ -21,7 +21,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .exceptions import BipedKneeError, InvalidInput
-from .fastpath import FastSingleSupport
 from .impact import impact, impulsive_response
 from .model import LEG_EXCHANGE, Biped
 from .options import GaitOptions
@@ -167,7 +166,7 @@ class GaitProblem:
         self.lower = np.array([self.limits.lower[0], -hip, -hip, self.limits.lower[3]])
         self.upper = np.array([self.limits.upper[0], hip, hip, self.limits.upper[3]])
         self.reduction = biped.reduction("single_support", stance)
-        self.fast = FastSingleSupport(biped, stance) if fast else None
+        self.fast = biped.fast_path(stance) if fast else None
         self.swing_foot_frame = biped.frame_id(biped.description.legs[self.swing].foot)
         m, g = biped.mass, biped.gravity
         self.weight = m * g

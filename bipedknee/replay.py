@@ -53,7 +53,6 @@ import pinocchio as pin
 
 from .description import atomic_write_text
 from .exceptions import InvalidInput, ReplayError
-from .fastpath import FastSingleSupport
 from .gait import Gait
 from .meshcat_server import check_server_arguments, close_viewer, connect, import_meshcat
 from .model import Biped, load_biped
@@ -323,7 +322,7 @@ def playback(gait: Gait, biped: Biped, steps: int = 6, fps: float = 30.0) -> Pla
     step = np.minimum((times // period).astype(int), steps - 1)
     local = np.clip(times - step * period, 0.0, period)
     theta, reaction = _interpolate(gait, local)
-    fast = {side: FastSingleSupport(biped, side) for side in _SIDES}
+    fast = {side: biped.fast_path(side) for side in _SIDES}
     data = biped.model.createData()
     n = times.size
     X = np.empty((n, biped.nx))
@@ -423,7 +422,7 @@ def _knee_center(biped: Biped, theta: np.ndarray, side: str, stance: str) -> np.
 
 
 def _single_configuration(biped: Biped, theta: np.ndarray, stance: str) -> Playback:
-    x = FastSingleSupport(biped, stance).configuration(theta)
+    x = biped.fast_path(stance).configuration(theta)
     data = biped.model.createData()
     com = pin.centerOfMass(biped.model, data, x)[[0, 2]]
     centers = {}

@@ -11,10 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .exceptions import InvalidInput
-from .fastpath import FastSingleSupport
 from .gait import Gait
 from .impact import impact
 from .model import Biped, load_biped
@@ -84,6 +82,8 @@ def simulate(
     Returns:
         The simulation result.
     """
+    from scipy.integrate import solve_ivp  # here: it doubles the package's import time
+
     if not isinstance(gait, Gait):
         raise InvalidInput("gait", gait, "a bipedknee Gait")
     if not isinstance(steps, (int, np.integer)) or steps < 2:
@@ -91,7 +91,7 @@ def simulate(
     if not np.isfinite(perturbation) or abs(perturbation) >= 0.9:
         raise InvalidInput("perturbation", perturbation, "a finite number in (-0.9, 0.9)")
     biped = robot if robot is not None else load_biped(gait.robot, **gait.robot_parameters)
-    fast = FastSingleSupport(biped, "left")
+    fast = biped.fast_path("left")
     vc = gait.virtual_constraints
     kp, kd = gains
     q1_mid = 0.5 * (vc.q1_start + vc.q1_end)
