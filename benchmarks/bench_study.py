@@ -31,13 +31,15 @@ def main() -> None:
         )
         wall = time.perf_counter() - tic
     points = len(result.rows)
-    optimiser = sum(r["wall_time"] for r in result.rows)
     failed = sum(r["status"] != "ok" for r in result.rows)
-    print(f"points          {points} ({failed} without a gait)")
+    print(
+        f"points          {points} ({failed} without a gait), {result.revisited} re-solved by sweeps"
+    )
     print(f"workers         {args.workers}, restarts {args.restarts}")
     print(f"wall time       {wall:.1f} s")
     print(f"points/second   {points / wall:.3f}")
-    print(f"optimiser share {optimiser / (wall * args.workers):.1%} of worker time")
+    share = result.optimiser_time / (wall * args.workers)
+    print(f"optimiser share {share:.1%} of worker time (chains and sweeps)")
     slowest = max(result.rows, key=lambda r: r["wall_time"])
     print(
         f"slowest point   {slowest['robot']} {slowest['speed']} m/s: {slowest['wall_time']:.1f} s"

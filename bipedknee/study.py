@@ -151,17 +151,22 @@ def solve_point(
     Returns:
         ``{"row": ..., "gait": gait dict or None, "parameters": list or None}``.
     """
+    from threadpoolctl import threadpool_limits
+
     from .solve import optimize_gait
 
     tic = time.perf_counter()
     try:
-        gait = optimize_gait(
-            _biped(robot),
-            speed,
-            x0=None if x0 is None else np.asarray(x0),
-            restarts=restarts,
-            **options,
-        )
+        # one BLAS thread: the matrices are small, and worker processes whose BLAS starts a
+        # thread per core on the same cores slow each other down threefold (measured, 2 cores)
+        with threadpool_limits(limits=1, user_api="blas"):
+            gait = optimize_gait(
+                _biped(robot),
+                speed,
+                x0=None if x0 is None else np.asarray(x0),
+                restarts=restarts,
+                **options,
+            )
     except GaitNotFound as exc:
         return {
             "row": _failed_row(robot, speed, exc.reason, time.perf_counter() - tic),
@@ -262,6 +267,7 @@ class StudyResult:
         wall_time: Duration of this run [s].
         computed: Points computed by this run (others were resumed from the folder).
         revisited: Points re-solved by the return sweeps in this run (see :mod:`.sweeps`).
+        optimiser_time: Time spent optimising in this run, over all workers [s].
     """
 
     out: Path
@@ -272,6 +278,7 @@ class StudyResult:
     wall_time: float
     computed: int
     revisited: int = 0
+    optimiser_time: float = 0.0
 
 
 def _check_output(out: Path) -> None:
@@ -377,7 +384,7 @@ def run_study(
     total = sum(len(c.speeds) for c in chains)
     executor, shutdown = _executor(workers, scheduler)
     bar = _progress(total, progress)
-    computed, failures = 0, 0
+    computed, failures, optimiser_time = 0, 0, 0.0
     pending: dict[Future, _Chain] = {}
     try:
 
@@ -453,6 +460,7 @@ def run_study(
                 speed = chain.next_speed()
                 record(chain.robot, speed, result, row["gait_file"])
                 computed += 1
+                optimiser_time += float(row["wall_time"])
                 failures += row["status"] != "ok"
                 bar.update(1)
                 bar.set_postfix(failures=failures)
@@ -467,6 +475,7 @@ def run_study(
                 advance(chain)
                 sweep_finished_robots()
         revisited = sweeper.solved
+        optimiser_time += sweeper.seconds
     finally:
         bar.close()
         shutdown()
@@ -477,8 +486,9 @@ def run_study(
     report: tuple[Path, ...] = ()
     if figures and max_points is None:
         figure_files, report = _write_outputs(out, rows, config, ranges)
+    wall = time.perf_counter() - tic
     return StudyResult(
-        out, rows, ranges, figure_files, report, time.perf_counter() - tic, computed, revisited
+        out, rows, ranges, figure_files, report, wall, computed, revisited, optimiser_time
     )
 
 

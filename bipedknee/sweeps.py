@@ -4,12 +4,11 @@ The gait problem has several local optima at a speed (families of gaits, e.g. wi
 bent or straight at impact), and which one a start reaches depends on where it starts. The study's
 chains walk outwards from 1 m/s, so a family that is better at low (or high) speeds is only found
 if some start happens to reach it, and is then only carried further out. The sweeps carry every
-point's gait back: after the chains, one sweep per robot walks up from the lowest speed with a
-gait and one walks down from the highest, each re-solving the next point from the previous
-point's gait (one warm start). A sweep replaces a point when it finds a cheaper feasible gait
-(or a gait where there was none) and goes on; it goes on through a point where it finds the same
-optimum, for at most :data:`PATIENCE` such points in a row; it stops at the first point where it
-finds a worse optimum (or none).
+point's gait to its neighbours: after the chains, one sweep per robot walks up from the lowest
+speed with a gait, re-solving each point from the best gait of the point below (one warm start),
+then one walks down from the highest, re-solving each point from the best gait of the point
+above. A point keeps the cheaper of its gait and the sweep's (by more than :data:`IMPROVEMENT`),
+or takes the sweep's where it had none.
 
 Progress is kept in ``sweeps.json`` (written atomically after each point), so an interrupted
 study resumes its sweeps where they stopped.
@@ -30,9 +29,6 @@ from .description import atomic_write_text
 #: optimiser's own scatter between starts that reach the same optimum is about 1e-5).
 IMPROVEMENT = 1e-4
 
-#: A sweep stops after this many points in a row where it found the same optimum.
-PATIENCE = 2
-
 
 @dataclass
 class Sweep:
@@ -43,7 +39,6 @@ class Sweep:
         direction: ``"up"`` (from the lowest speed) or ``"down"``.
         speeds: Speeds still to visit, in order [m/s].
         source: Speed whose gait warm-starts the next point [m/s].
-        idle: Points in a row where the sweep found the same optimum.
         finished: Whether the sweep has stopped.
     """
 
@@ -51,7 +46,6 @@ class Sweep:
     direction: str
     speeds: list[float]
     source: float
-    idle: int = 0
     finished: bool = False
 
     @property
@@ -84,10 +78,12 @@ class Sweeper:
         self.sweeps: list[Sweep] = []
         self.pending: dict[Future, Sweep] = {}
         self.solved = 0
+        self.seconds = 0.0  # optimiser time of the re-solved points
         self._state = _load_state(out)
 
     def start(self, robot: str) -> None:
-        """Plan the two sweeps of a robot (resumed from ``sweeps.json``) and submit them."""
+        """Plan the two sweeps of a robot (resumed from ``sweeps.json``) and run them, the upward
+        one first (one after the other, so that the result does not depend on timing)."""
         grid = sorted(s for r, s in self.done if r == robot)
         ok = [s for s in grid if _good(self.done[(robot, s)])]
         if not ok:
@@ -99,9 +95,8 @@ class Sweeper:
             if saved is not None:
                 sweep.speeds = [s for s in sweep.speeds if s in saved["speeds"]]
                 sweep.source, sweep.finished = saved["source"], saved["finished"]
-                sweep.idle = saved.get("idle", 0)
             self.sweeps.append(sweep)
-            self._advance(sweep)
+        self._advance(robot)
 
     def handle(self, fut: Future) -> None:
         """Take in a finished point of a sweep (a future from :attr:`pending`)."""
@@ -109,27 +104,25 @@ class Sweeper:
         result = fut.result()
         speed = sweep.speeds.pop(0)
         self.solved += 1
+        self.seconds += float(result["row"]["wall_time"])
         old, new = self.done[(sweep.robot, speed)], result["row"]
         if _good(new) and (not _good(old) or new["cost"] < old["cost"] * (1 - IMPROVEMENT)):
             new["start"] = f"sweep {sweep.direction} from {sweep.source:g} m/s"
             self.record(sweep.robot, speed, result, f"sweep-{sweep.direction}")
-            sweep.source, sweep.idle = speed, 0
-        elif _good(new) and new["cost"] <= old["cost"] * (1 + IMPROVEMENT):
-            # the same optimum: keep the point, carry on from it for a while
-            sweep.source, sweep.idle = speed, sweep.idle + 1
-            sweep.finished = sweep.idle >= PATIENCE
-        else:
-            sweep.finished = True  # a worse optimum (or none): the chains' gaits stand
-        self._advance(sweep)
+        if _good(self.done[(sweep.robot, speed)]):
+            sweep.source = speed  # the next point starts from this point's best gait
+        self._advance(sweep.robot)
 
-    def _advance(self, sweep: Sweep) -> None:
-        if not sweep.finished and sweep.speeds:
-            x0 = self.parameters(self.done[(sweep.robot, sweep.source)])
+    def _advance(self, robot: str) -> None:
+        """Submit the next point of the robot's first unfinished sweep."""
+        for sweep in self.sweeps:
+            if sweep.robot != robot or sweep.finished:
+                continue
+            x0 = self.parameters(self.done[(robot, sweep.source)]) if sweep.speeds else None
             if x0 is not None:
-                self.pending[self.submit(sweep.robot, sweep.speeds[0], x0)] = sweep
-                _save_state(self.out, self.sweeps, self._state)
-                return
-        sweep.finished = True
+                self.pending[self.submit(robot, sweep.speeds[0], x0)] = sweep
+                break
+            sweep.finished = True
         _save_state(self.out, self.sweeps, self._state)
 
 
@@ -149,7 +142,6 @@ def _save_state(out: Path, sweeps: list[Sweep], state: dict[str, Any]) -> None:
         state[s.name] = {
             "speeds": s.speeds,
             "source": s.source,
-            "idle": s.idle,
             "finished": s.finished,
         }
     atomic_write_text(out / "sweeps.json", json.dumps(state, indent=1))

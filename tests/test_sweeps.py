@@ -74,10 +74,13 @@ def test_sweeps_carry_a_cheaper_family_and_stop_where_it_is_no_longer_cheaper(tm
         assert g.cost == pytest.approx(rows[speed]["cost"])
     assert rows[0.5]["start"] == "sweep up from 0.4 m/s"
     assert rows[0.6]["start"] == "sweep up from 0.5 m/s"
-    # up: 0.5 and 0.6 improved, 0.7 worse (stop); down from 0.9: 0.8 and 0.7 the same (patience 2)
-    sweep_calls = sorted((s, f) for s, r, f in fake if r == 0)
-    assert sweep_calls == [(0.5, "B"), (0.6, "B"), (0.7, "A"), (0.7, "B"), (0.8, "A")]
-    assert result.revisited == 5 and result.computed == len(SPEEDS)
+    # up from 0.4 (B): 0.5 and 0.6 improved, B is worse at 0.7, so 0.8 and 0.9 start from A;
+    # down from 0.9 (A): every point starts from the best gait above it
+    sweep_calls = [(s, f) for s, r, f in fake if r == 0]
+    up = [(0.5, "B"), (0.6, "B"), (0.7, "B"), (0.8, "A"), (0.9, "A")]
+    down = [(0.8, "A"), (0.7, "A"), (0.6, "A"), (0.5, "B"), (0.4, "B")]
+    assert sweep_calls == up + down
+    assert result.revisited == 10 and result.computed == len(SPEEDS)
     state = json.loads((tmp_path / "sweeps.json").read_text())
     assert all(s["finished"] for s in state.values())
 
