@@ -542,6 +542,7 @@ class GaitProblem:
         stacked = np.where(finite, stacked, -scales)  # never hand NaN to the optimiser
         scaled = stacked / scales
         equality = np.repeat([self.specs[n].kind == "eq" for n in names], sizes)
+        scaled_ineq, scaled_eq = scaled[:, ~equality], scaled[:, equality]
         ends = np.cumsum(sizes)
         layout = list(zip(names, ends - sizes, ends))
         exists = (sigma_sq > 0).all(axis=1) & (f > 0).all(axis=1)
@@ -586,8 +587,8 @@ class GaitProblem:
                 rear_foot_velocity=rear[b],
                 landing_velocity=landing[b],
                 margins={name: row[i:j] for name, i, j in layout},
-                scaled_inequalities=scaled[b, ~equality],
-                scaled_equalities=scaled[b, equality],
+                scaled_inequalities=scaled_ineq[b],
+                scaled_equalities=scaled_eq[b],
             )
             if not finite[b].all():
                 bad = next(name for name, i, j in layout if not finite[b, i:j].all())
