@@ -677,6 +677,8 @@ def _write_outputs(out: Path, rows, config: StudyConfig, ranges):
         return {}, ()
     claims = evaluate_claims(rows, gaits=gaits)
     setup = config.to_dict()
-    setup["gait_options"] = GaitOptions.from_kwargs(**config.options).to_dict()
+    setup["gait_options"] = GaitOptions.from_kwargs(
+        **config.options, restarts=config.restarts
+    ).to_dict()  # the restarts the points ran with
     report = write_report(out, rows, setup, figures, claims, ranges)
     return figures, tuple(report)
