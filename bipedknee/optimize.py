@@ -351,6 +351,10 @@ class GaitProblem:
         operations over all steps. This is how the finite-difference Jacobians run.
         """
         P = np.atleast_2d(np.asarray(P, dtype=float))
+        if P.ndim != 2 or P.shape[1] != self.size:
+            raise InvalidInput(
+                "parameters", P.shape, f"vectors of {self.size} values {self.parameter_names}"
+            )
         nodes = nodes or self.options.nodes
         keys = [p.tobytes() + bytes([nodes % 256]) for p in P]
         out = [self._cache.get(k) for k in keys]
@@ -402,8 +406,12 @@ class GaitProblem:
         """The boundary of each step: configuration and slopes at both ends, and the impact per
         unit ``dq1-`` (a :class:`_Boundary`), or a failed :class:`StepEvaluation`."""
         P = np.array(P)
-        d, knees, q5, slope_end = self.unpack_many(P)
+        finite = np.isfinite(P).all(axis=1)
+        # rows with non-finite values fail below; give the geometry finite stand-ins meanwhile
+        stand_in = P[finite][0] if finite.any() else self.initial_guess()
+        d, knees, q5, slope_end = self.unpack_many(np.where(finite[:, None], P, stand_in))
         theta_end, reach, (lower, upper) = self.final_configurations(d, knees, q5)
+        reach &= finite
         dtheta = -np.concatenate([slope_end, np.ones((len(P), 1))], axis=1)  # dq1- = -1 rad/s
         impact = np.full((len(P), 13), np.nan)
         if reach.any():
@@ -412,6 +420,9 @@ class GaitProblem:
         w = impact[:, 2:7] @ LEG_EXCHANGE.T
         out = []
         for b, p in enumerate(P):
+            if not finite[b]:
+                out.append(self._failed(p, nodes, f"non-finite parameters {p.tolist()}"))
+                continue
             if not reach[b]:
                 reason = (
                     f"InvalidInput: step_length = {d[b]!r} is not valid: expected a length in "

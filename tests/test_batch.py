@@ -178,3 +178,18 @@ def test_bad_solver_options(options):
     with pytest.raises(bk.InvalidInput) as info:
         bk.GaitOptions(**options)
     assert info.value.name == next(iter(options))
+
+
+def test_bad_parameter_vectors():
+    problem = GaitProblem(biped("revolute"), 1.0)
+    with pytest.raises(bk.InvalidInput) as info:
+        problem.evaluate_batch(np.zeros((2, problem.size - 1)))
+    assert info.value.name == "parameters"
+    p = problem.initial_guess()
+    q = p.copy()
+    q[3] = np.nan
+    evs = problem.evaluate_batch(np.vstack([p, q]))
+    assert evs[0].ok and not evs[1].ok and "non-finite parameters" in evs[1].reason
+    assert np.all(np.isfinite(evs[1].scaled_inequalities))
+    alone = problem.evaluate(np.full(problem.size, np.inf))
+    assert not alone.ok and "non-finite parameters" in alone.reason
