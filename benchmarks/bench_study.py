@@ -1,7 +1,7 @@
 """Speed of the default knee study (issue target: 2 robots x 11 speeds without the range probe in
 at most 15 s wall on a 2-core machine). Prints its figures; asserts nothing.
 
-Usage: python benchmarks/bench_study.py [--workers N] [--restarts R]
+Usage: python benchmarks/bench_study.py [--workers N] [--restarts R] [--no-sweeps]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--restarts", type=int, default=2)
+    parser.add_argument("--no-sweeps", action="store_true", help="skip the return sweeps")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as out:
         tic = time.perf_counter()
@@ -26,6 +27,7 @@ def main() -> None:
             probe=False,
             workers=args.workers,
             restarts=args.restarts,
+            sweeps=not args.no_sweeps,
             progress=False,
             figures=False,
         )
