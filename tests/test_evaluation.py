@@ -1,4 +1,4 @@
-"""Batched evaluation (several steps at once) against one-by-one evaluation and independent checks."""
+"""Step evaluation (bipedknee.evaluation), batched, against one-by-one evaluation and independent checks."""
 
 import numpy as np
 import pytest
