@@ -19,12 +19,12 @@ import io
 import json
 import math
 import os
+import threading
 import time
 import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -136,11 +136,18 @@ def point_name(robot: str, speed: float) -> str:
 
 
 # ---------------------------------------------------------------------------------------- worker
-@lru_cache(maxsize=8)
+_THREAD = threading.local()
+
+
 def _biped(robot: str):
+    """The robot, loaded once per worker thread: a Biped holds Pinocchio data (scratch space),
+    which threads of one process (a Dask worker with several threads) must not share."""
     from .model import load_biped
 
-    return load_biped(robot)
+    cache = _THREAD.__dict__.setdefault("bipeds", {})
+    if robot not in cache:
+        cache[robot] = load_biped(robot)
+    return cache[robot]
 
 
 def solve_point(

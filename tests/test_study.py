@@ -158,3 +158,18 @@ def test_study_on_a_dask_cluster(tmp_path):
     assert result.computed == 2
     manifest = json.loads((tmp_path / "study.json").read_text())
     assert manifest["format"] == "bipedknee-study/1"
+
+
+def test_each_worker_thread_has_its_own_robot():
+    # a Biped holds Pinocchio data: threads of one process must not share it
+    import threading
+
+    from bipedknee.study import _biped
+
+    mine = _biped("revolute")
+    assert _biped("revolute") is mine
+    other = []
+    thread = threading.Thread(target=lambda: other.append(_biped("revolute")))
+    thread.start()
+    thread.join()
+    assert other[0] is not mine and other[0].model is not mine.model
