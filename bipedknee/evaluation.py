@@ -208,7 +208,7 @@ def _boundaries(problem: GaitProblem, P: list[np.ndarray], nodes: int) -> list:
                 i[:2],
                 i[9:11],
                 i[11:],
-            )  # fmt: skip
+            )
         )
     return out
 

@@ -316,7 +316,7 @@ class GaitProblem:
                             res.rear_foot_velocity,
                             swing,
                         ]
-                    )  # fmt: skip
+                    )
                 )
             return np.array(rows)
         # the impact is linear in the pre-impact rate: one operator (13, 5) per configuration

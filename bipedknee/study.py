@@ -437,8 +437,12 @@ def run_study(
             return executor.submit(solve_point, robot, speed, config.options, 0, x0)
 
         def replace(robot: str, speed: float, result: dict[str, Any], label: str) -> None:
-            result["row"]["probe"] = done[(robot, speed)]["probe"]
-            record(robot, speed, result, f"gaits/{point_name(robot, speed)}.{label}.json")
+            old = done[(robot, speed)]
+            result["row"]["probe"] = old["probe"]
+            gait_file = f"gaits/{point_name(robot, speed)}.{label}.json"
+            record(robot, speed, result, gait_file)
+            if old.get("gait_file") and old["gait_file"] != gait_file:
+                (out / old["gait_file"]).unlink(missing_ok=True)  # the row points elsewhere now
 
         sweeper = Sweeper(done, out, submit, lambda row: _parameters(out, row), replace)
         swept: set[str] = set()

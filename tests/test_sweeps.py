@@ -72,6 +72,8 @@ def test_sweeps_carry_a_cheaper_family_and_stop_where_it_is_no_longer_cheaper(tm
         assert rows[speed]["cost"] == pytest.approx(family_cost(family, speed))
         g = Gait.load(tmp_path / rows[speed]["gait_file"])  # the row points to its gait
         assert g.cost == pytest.approx(rows[speed]["cost"])
+    files = sorted(p.name for p in (tmp_path / "gaits").iterdir())
+    assert files == sorted(r["gait_file"].split("/")[1] for r in rows.values())  # no stale files
     assert rows[0.5]["start"] == "sweep up from 0.4 m/s"
     assert rows[0.6]["start"] == "sweep up from 0.5 m/s"
     # up from 0.4 (B): 0.5 and 0.6 improved, B is worse at 0.7, so 0.8 and 0.9 start from A;
