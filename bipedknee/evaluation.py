@@ -292,10 +292,11 @@ def _along_path(problem: GaitProblem, steps: list[_Boundary], nodes: int) -> lis
         "landing_velocity": -landing[:, 1:] - opt.min_landing_speed,
         "joint_limits": (radius - np.abs(thq - centre)).reshape(nb, -1),
         "motor_template": (motor.stall_torque - np.abs(tq) - k * np.abs(aq)).reshape(nb, -1),
-        "max_delta": (opt.max_delta or 0.0) - np.where(np.isfinite(delta), np.abs(delta), 1.0),
+        "max_delta": np.where(np.isfinite(delta), (opt.max_delta or 0.0) - np.abs(delta), -1.0)[
+            :, None
+        ],
         "speed": (d / period - problem.speed)[:, None],
     }
-    margins["max_delta"] = margins["max_delta"][:, None]
     names = list(problem.specs)
     sizes = [margins[n].shape[1] for n in names]
     stacked = np.concatenate([margins[n] for n in names], axis=1)

@@ -245,3 +245,13 @@ def test_a_step_that_cannot_be_built_gives_finite_violated_margins():
     g = problem.inequalities(p)
     assert np.all(np.isfinite(g)) and g.max() < 0
     assert problem.violation(p) > 0.5
+
+
+def test_a_delta_bound_holds_and_costs_energy():
+    free = gait("revolute")  # delta 0.92 without the bound
+    bound = free.delta - 0.006
+    g = bk.optimize_gait(biped("revolute"), 1.0, max_delta=bound)
+    assert g.is_feasible()
+    assert g.delta <= bound + 1e-4  # feasibility tolerance 1e-3 x scale 0.1
+    assert g.metrics["constraints"]["max_delta"]["margin"] == pytest.approx(0.0, abs=1e-4)
+    assert g.cost >= free.cost * (1 - 1e-4)  # a tighter problem cannot be cheaper
