@@ -193,3 +193,22 @@ def test_bad_parameter_vectors():
     assert np.all(np.isfinite(evs[1].scaled_inequalities))
     alone = problem.evaluate(np.full(problem.size, np.inf))
     assert not alone.ok and "non-finite parameters" in alone.reason
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_fast_profile_matches_the_newton_reference(robot):
+    # the fast path (knee maps, base at rest, batched RNEA) against the Newton-based reduction
+    from bipedknee.reduction import path_profile
+
+    b = biped(robot)
+    problem = GaitProblem(b, 1.0)
+    rng = np.random.default_rng(7)
+    ys = np.array([-0.3, 0.1, -0.2, -0.4, 0.1]) + 0.1 * rng.standard_normal((6, 5))
+    dys, ddys = rng.standard_normal((6, 5)), rng.standard_normal((6, 5))
+    fast = problem.fast.profile(ys, dys, ddys)
+    ref = path_profile(problem.reduction, ys, dys, ddys, problem.swing_foot_frame)
+    for name in ("q1_force", "q2_force", "gravity", "torque_map", "actuated_slope", "com"):
+        a, r = getattr(fast, name), getattr(ref, name)
+        np.testing.assert_allclose(a, r, atol=1e-8 * (np.abs(r).max() + 1), err_msg=name)
+    for name in ("com1", "com2", "swing_foot"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), atol=1e-8, err_msg=name)

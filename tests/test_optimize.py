@@ -131,8 +131,9 @@ def test_delta_h_and_impulse_metrics(robot_gait):
     assert g.impulse_norm == pytest.approx(np.hypot(*g.impulse))
 
 
-def test_fast_and_reference_problems_agree():
-    b = biped("fourbar")
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_fast_and_reference_problems_agree(robot):
+    b = biped(robot)
     fast, ref = GaitProblem(b, 1.0), GaitProblem(b, 1.0, fast=False)
     p = fast.initial_guess()
     ef, er = fast.evaluate(p), ref.evaluate(p)
