@@ -186,18 +186,7 @@ def replay(
     check_server_arguments(zmq_url, port)
     import_meshcat()
     track = playback(gait, biped, steps=steps, fps=fps)
-    vis = connect(zmq_url, port)
-    try:
-        scene = _Scene(vis, biped, track)
-        scene.load()
-        scene.pose(vis, 0)
-        vis.set_animation(scene.animation(rate), play=True, repetitions=_FOREVER if loop else 1)
-        if open:
-            vis.open()
-    except BaseException:
-        close_viewer(vis)
-        raise
-    return vis
+    return _display(biped, track, zmq_url, port, open, rate=rate, loop=loop)
 
 
 def export_html(
@@ -287,11 +276,20 @@ def show(
     check_server_arguments(zmq_url, port)
     import_meshcat()
     track = _single_configuration(biped, theta, stance)
+    return _display(biped, track, zmq_url, port, open)
+
+
+def _display(biped, track, zmq_url, port, open, rate=None, loop=False):
+    """Connect a viewer, draw the scene at the track's first frame and, given a rate, animate
+    it; the viewer is closed again if anything fails."""
     vis = connect(zmq_url, port)
     try:
         scene = _Scene(vis, biped, track)
         scene.load()
         scene.pose(vis, 0)
+        if rate is not None:
+            repetitions = _FOREVER if loop else 1
+            vis.set_animation(scene.animation(rate), play=True, repetitions=repetitions)
         if open:
             vis.open()
     except BaseException:
