@@ -102,7 +102,8 @@ class Biped:
         self._frame_ids: dict[str, int] = {}
         self._check_planar()
         self._angle_rows = {link: self._absolute_angle_row(link) for link in self._angle_links()}
-        self._reductions: dict[tuple[str, str], Any] = {}  # reductions and fast paths
+        self._reductions: dict[tuple[str, str], Reduction] = {}
+        self._fast_paths: dict[str, Any] = {}
         self.x_reference = self._reference_configuration()
         self.user_arguments: dict[str, Any] = {}
 
@@ -193,10 +194,9 @@ class Biped:
         of a stance leg, built once (its knee maps take Newton solves)."""
         from .fastpath import FastSingleSupport
 
-        key = ("fast", stance)
-        if key not in self._reductions:
-            self._reductions[key] = FastSingleSupport(self, stance)
-        return self._reductions[key]
+        if stance not in self._fast_paths:
+            self._fast_paths[stance] = FastSingleSupport(self, stance)
+        return self._fast_paths[stance]
 
     def reduction(self, phase: str = "single_support", stance: str = "left") -> Reduction:
         """The constrained reduction of a phase.
