@@ -26,7 +26,7 @@ from typing import Any
 from .description import atomic_write_text
 
 #: A sweep replaces a point only if it lowers C_W by more than this relative amount (the
-#: optimiser's own scatter between starts that reach the same optimum is about 1e-5).
+#: optimiser's own scatter between starts that reach the same optimum is 1e-5 to 5e-5).
 IMPROVEMENT = 1e-4
 
 
