@@ -64,14 +64,26 @@ def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> f
 
 
 def single_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 50) -> float:
-    """One evaluation of the cost and all constraints, alone [s] (best of repeats)."""
+    """One evaluation of the cost and all constraints, alone, as the optimiser asks for it
+    (objective, inequalities, equalities) [s] (best of repeats)."""
     best = np.inf
     for k in range(repeats):
         q = p + 1e-9 * (k + 1)  # defeat the cache
         tic = time.perf_counter()
-        problem.evaluate(q)
+        problem.objective(q)
         problem.inequalities(q)
         problem.equalities(q)
+        best = min(best, time.perf_counter() - tic)
+    return best
+
+
+def full_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 50) -> float:
+    """One full evaluation (a StepEvaluation with every per-node array), alone [s]."""
+    best = np.inf
+    for k in range(repeats):
+        q = p + 1e-9 * (k + 1)
+        tic = time.perf_counter()
+        problem.evaluate(q)
         best = min(best, time.perf_counter() - tic)
     return best
 
@@ -94,7 +106,8 @@ def main() -> None:
     args = parser.parse_args()
     print(f"bipedknee {bk.__version__}, Pinocchio {pin.__version__}, speed {args.speed} m/s")
     print(
-        f"{'robot':<10}{'alone [ms]':>11}{'batched [ms]':>13}{'floor [ms]':>11}{'ratio':>14}"
+        f"{'robot':<10}{'alone [ms]':>11}{'batched [ms]':>13}{'full [ms]':>10}{'floor [ms]':>11}"
+        f"{'ratio':>14}"
         f"{'optimise [s]':>14}{'range [s]':>13}{'evals':>7}{'C_W [J/m]':>11}"
     )
     for robot in ("revolute", "fourbar"):
@@ -103,6 +116,7 @@ def main() -> None:
         p0 = problem.initial_guess()
         t_single = single_evaluation_time(problem, p0)
         t_batch = batched_evaluation_time(problem, p0)
+        t_full = full_evaluation_time(problem, p0)
         t_floor = pinocchio_floor(problem, p0)
         times, counts = [], []
         gait = None
@@ -115,11 +129,15 @@ def main() -> None:
         ratio = f"{t_single / t_floor:.1f} / {t_batch / t_floor:.1f}"
         spread = f"{min(times):.3f}-{max(times):.3f}"
         print(
-            f"{robot:<10}{t_single * 1e3:>11.3f}{t_batch * 1e3:>13.3f}{t_floor * 1e3:>11.3f}"
+            f"{robot:<10}{t_single * 1e3:>11.3f}{t_batch * 1e3:>13.3f}{t_full * 1e3:>10.3f}"
+            f"{t_floor * 1e3:>11.3f}"
             f"{ratio:>14}{statistics.median(times):>14.3f}{spread:>13}"
             f"{statistics.median(counts):>7.0f}{gait.cost:>11.3f}"
         )
-    print("ratio: alone / batched evaluation over the floor; optimise: median over the runs")
+    print(
+        "ratio: alone / batched evaluation over the floor; full: a StepEvaluation with its arrays;"
+        " optimise: median over the runs"
+    )
 
 
 if __name__ == "__main__":

@@ -1,38 +1,41 @@
 """Evaluation of gait steps: boundary, zero dynamics, torques and constraint margins.
 
-A step is evaluated in two stages, each for several parameter vectors at once (the finite
-differences of the optimiser evaluate a parameter vector and its perturbations together):
+Several parameter vectors are evaluated at once (the finite differences of the optimiser evaluate
+a parameter vector and its perturbations together), in one pass (:func:`_run`) of arrays with a
+leading axis over the steps:
 
-1. the boundary (:func:`_boundaries`): the final configuration by the inverse geometric model, the
-   impact per unit pre-impact rate, the leg exchange and the initial state;
-2. the path (:func:`_along_path`): the virtual constraints on the collocation nodes of every step,
-   one Pinocchio pass over all their nodes (:meth:`FastSingleSupport.profile
+1. the boundary: the final configuration by the inverse geometric model, the impact per unit
+   pre-impact rate, the leg exchange and the initial state;
+2. the path: the virtual constraints on the collocation nodes of every step, one Pinocchio pass
+   over all their nodes (:meth:`FastSingleSupport.profile
    <bipedknee.fastpath.FastSingleSupport.profile>`), the periodic zero dynamics, the torques and
-   every margin, as arrays with a leading axis over the steps.
+   every margin (:mod:`bipedknee.kernels`).
 
-A step that spoils its batch (a knee leaving its map, a singular matrix) is re-run alone, and a
-step that fails alone gives a failed :class:`StepEvaluation` with the reason and finite violated
-margins, never an exception.
+The pass is read in two ways: :func:`evaluate_steps` builds a full :class:`StepEvaluation` of each
+step, :func:`scaled_steps` only what the optimiser reads (a :class:`ScaledStep`: cost, scaled
+margins, status), without building any per-step arrays. A step that spoils its batch (a knee
+leaving its map, a singular matrix) is re-run alone, and a step that fails alone gives a failed
+evaluation with the reason and finite violated margins, never an exception.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import kernels
 from .exceptions import BipedKneeError
+from .kernels import MARGIN_GROUPS, margin_sizes
 from .model import LEG_EXCHANGE
 from .reduction import PathProfile, path_profile
-from .trajectory import VirtualConstraints, hermite_coefficients, polynomial_path
+from .trajectory import VirtualConstraints
 from .zero_dynamics import (
     ZeroDynamics,
-    integrate,
-    integrate_abs,
+    chebyshev_nodes,
+    cumulative_integration_matrix,
     interpolation_matrix,
-    q1_grid,
-    zero_dynamics,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -73,23 +76,33 @@ class StepEvaluation:
     scaled_equalities: np.ndarray | None = None
 
 
-class _Boundary(NamedTuple):
-    """The boundary of one step, per unit pre-impact rate ``dq1- = -1 rad/s``."""
+@dataclass(frozen=True)
+class ScaledStep:
+    """What the optimiser reads of a step (see :meth:`GaitProblem.scaled_batch
+    <bipedknee.optimize.GaitProblem.scaled_batch>`): the same attributes as a
+    :class:`StepEvaluation`, and the same values."""
 
     parameters: np.ndarray
-    step_length: float
-    theta_end: np.ndarray
-    theta_start: np.ndarray
-    post_impact_rate: np.ndarray
-    slope_start: np.ndarray
-    slope_end: np.ndarray
-    impulse: np.ndarray
-    rear_foot_velocity: np.ndarray
-    landing_velocity: np.ndarray
+    ok: bool
+    reason: str
+    cost: float
+    scaled_inequalities: np.ndarray
+    scaled_equalities: np.ndarray
+
+    @classmethod
+    def of(cls, ev: StepEvaluation) -> ScaledStep:
+        """The optimiser's part of a full evaluation."""
+        return cls(
+            ev.parameters, ev.ok, ev.reason, ev.cost, ev.scaled_inequalities, ev.scaled_equalities
+        )
 
 
 #: What a step that cannot be built raises (turned into a failed evaluation).
 _ERRORS = (BipedKneeError, np.linalg.LinAlgError, FloatingPointError)
+
+#: Refinement of the uniform grid of the energy integrals (as in
+#: :func:`~bipedknee.zero_dynamics.integrate_abs`).
+_OVERSAMPLING = 20
 
 
 def _unchecked(cls, **values):
@@ -111,28 +124,31 @@ def evaluate_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[Step
     This is the uncached work behind :meth:`GaitProblem.evaluate_batch
     <bipedknee.optimize.GaitProblem.evaluate_batch>`; it never raises for a bad step.
     """
-    starts = _batched(problem, _boundaries, list(P), nodes)
-    index = [i for i, s in enumerate(starts) if isinstance(s, _Boundary)]
-    out = list(starts)
-    evs = _batched(problem, _along_path, [starts[i] for i in index], nodes)
-    for i, ev in zip(index, evs):
-        out[i] = ev
-    return out
+    return _outcomes(problem, np.asarray(P, dtype=float), nodes, _step_evaluation, lambda ev: ev)
 
 
-def _batched(problem: GaitProblem, stage, items: list, nodes: int) -> list:
-    """Run a stage on all steps at once; if one step spoils the batch (a knee leaving its map,
-    a singular matrix), run it step by step, and a step that fails alone fails with the
-    reason."""
-    if not items:
-        return []
+def scaled_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[ScaledStep]:
+    """Cost, scaled margins and status of the steps of P (rows): the values of
+    :func:`evaluate_steps`, without building the per-step arrays."""
+    return _outcomes(problem, np.asarray(P, dtype=float), nodes, _scaled_step, ScaledStep.of)
+
+
+def _outcomes(problem, P, nodes, view, of_failed) -> list:
+    """Run the batch; a batch spoilt by one step is run step by step."""
     try:
-        return stage(problem, items, nodes)
+        failed, path = _run(problem, P, nodes)
     except _ERRORS as exc:
-        if len(items) == 1:
-            p = items[0].parameters if isinstance(items[0], _Boundary) else items[0]
-            return [failed_evaluation(problem, p, nodes, f"{type(exc).__name__}: {exc}")]
-        return [out for item in items for out in _batched(problem, stage, [item], nodes)]
+        if len(P) == 1:
+            reason = f"{type(exc).__name__}: {exc}"
+            return [of_failed(failed_evaluation(problem, P[0], nodes, reason))]
+        return [out for p in P for out in _outcomes(problem, p[None], nodes, view, of_failed)]
+    out = [None] * len(P)
+    for i, ev in failed.items():
+        out[i] = of_failed(ev)
+    if path is not None:
+        for k, i in enumerate(path["rows"]):
+            out[i] = view(problem, path, k, nodes)
+    return out
 
 
 def failed_evaluation(problem: GaitProblem, p, nodes: int, reason: str, **values) -> StepEvaluation:
@@ -151,88 +167,119 @@ def _with_scaled(problem: GaitProblem, ev: StepEvaluation) -> StepEvaluation:
     return ev
 
 
-def _boundaries(problem: GaitProblem, P: list[np.ndarray], nodes: int) -> list:
-    """The boundary of each step: configuration and slopes at both ends, and the impact per
-    unit ``dq1-`` (a :class:`_Boundary`), or a failed :class:`StepEvaluation`."""
-    P = np.array(P)
+def _constants(problem: GaitProblem, nodes: int) -> tuple:
+    """The fixed arrays of :func:`kernels.step_margins <bipedknee.kernels.step_margins>` for a
+    problem on ``nodes`` nodes (cached on the problem)."""
+    cache = problem.__dict__.setdefault("_kernel_constants", {})
+    if nodes not in cache:
+        opt, motor = problem.options, problem.options.motor
+        points = problem.dense_points(nodes)
+        sizes = margin_sizes(points)
+        offsets = dict(zip(MARGIN_GROUPS, np.cumsum([0] + [sizes[g] for g in MARGIN_GROUPS])))
+        # inequalities first, then equalities: the optimiser's two vectors are slices of one row
+        names = [n for n, spec in problem.specs.items() if spec.kind != "eq"]
+        names += [n for n, spec in problem.specs.items() if spec.kind == "eq"]
+        perm = np.concatenate([offsets[n] + np.arange(sizes[n]) for n in names])
+        scales = np.repeat([problem.specs[n].scale for n in names], [sizes[n] for n in names])
+        ends = np.cumsum([sizes[n] for n in names])
+        inequalities = sum(sizes[n] for n in names if problem.specs[n].kind != "eq")
+        centre = 0.5 * (problem.upper + problem.lower)
+        radius = 0.5 * (problem.upper - problem.lower)
+        settings = [
+            opt.friction_coefficient,
+            opt.min_step_angle,
+            opt.min_q1_rate,
+            opt.min_landing_speed,
+            opt.max_delta or 0.0,
+            opt.clearance,
+            problem.speed,
+        ]
+        cache[nodes] = (
+            chebyshev_nodes(nodes),
+            (
+                cumulative_integration_matrix(nodes),
+                interpolation_matrix(nodes, points),
+                interpolation_matrix(nodes, _OVERSAMPLING * nodes + 1),
+                np.array([centre, radius], dtype=float),
+                np.array([motor.stall_torque, motor.stall_torque / motor.no_load_speed]),
+                np.array(settings, dtype=float),
+                perm.astype(np.int64),
+                scales.astype(float),
+            ),
+            list(zip(names, ends - [sizes[n] for n in names], ends)),
+            inequalities,
+        )
+    return cache[nodes]
+
+
+def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
+    """The batch: ``(failed steps {row: StepEvaluation}, path arrays of the others (a dict with
+    their ``rows``) or None)``."""
+    nb = len(P)
     finite = np.isfinite(P).all(axis=1)
     # rows with non-finite values fail below; give the geometry finite stand-ins meanwhile
     stand_in = P[finite][0] if finite.any() else problem.initial_guess()
     d, knees, q5, slope_end = problem.unpack_many(np.where(finite[:, None], P, stand_in))
     theta_end, reach, (lower, upper) = problem.final_configurations(d, knees, q5)
     reach &= finite
-    dtheta = -np.concatenate([slope_end, np.ones((len(P), 1))], axis=1)  # dq1- = -1 rad/s
-    impact = np.full((len(P), 13), np.nan)
+    dtheta = -np.concatenate([slope_end, np.ones((nb, 1))], axis=1)  # dq1- = -1 rad/s
+    impact = np.full((nb, 13), np.nan)
     if reach.any():
         impact[reach] = problem.impact_many(theta_end[reach], dtheta[reach])
     theta_start = theta_end @ LEG_EXCHANGE.T
     w = impact[:, 2:7] @ LEG_EXCHANGE.T
-    out = []
-    for b, p in enumerate(P):
+    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
+    failed = {}
+    for b in np.flatnonzero(~reach | ~(q1s - q1e > 1e-3)):
+        p = P[b]
         if not finite[b]:
-            out.append(failed_evaluation(problem, p, nodes, f"non-finite parameters {p.tolist()}"))
-            continue
-        if not reach[b]:
+            failed[b] = failed_evaluation(problem, p, nodes, f"non-finite parameters {p.tolist()}")
+        elif not reach[b]:
             reason = (
                 f"InvalidInput: step_length = {d[b]!r} is not valid: expected a length in "
                 f"({lower[b]:.3f}, {upper[b]:.3f}) m"
             )
-            out.append(failed_evaluation(problem, p, nodes, reason))
-            continue
-        q1s, q1e = theta_start[b, 4], theta_end[b, 4]
-        if not q1s - q1e > 1e-3:
+            failed[b] = failed_evaluation(problem, p, nodes, reason)
+        else:
             ev = failed_evaluation(
                 problem,
                 p,
                 nodes,
-                f"q1 does not decrease over the step ({q1s:.3f} -> {q1e:.3f})",
+                f"q1 does not decrease over the step ({q1s[b]:.3f} -> {q1e[b]:.3f})",
                 step_length=float(d[b]),
                 theta_end=theta_end[b],
                 theta_start=theta_start[b],
                 post_impact_rate=w[b],
             )
-            ev.margins["step_angle"] = np.array([q1s - q1e - problem.options.min_step_angle])
-            out.append(_with_scaled(problem, ev))
-            continue
-        slope_start = w[b, :4] / w[b, 4] if abs(w[b, 4]) > 1e-9 else np.zeros(4)
-        i = impact[b]
-        out.append(
-            _Boundary(
-                p,
-                float(d[b]),
-                theta_end[b],
-                theta_start[b],
-                w[b],
-                slope_start,
-                slope_end[b],
-                i[:2],
-                i[9:11],
-                i[11:],
-            )
-        )
-    return out
+            ev.margins["step_angle"] = np.array([q1s[b] - q1e[b] - problem.options.min_step_angle])
+            failed[b] = _with_scaled(problem, ev)
+    rows = np.flatnonzero(reach & (q1s - q1e > 1e-3))
+    if not rows.size:
+        return failed, None
+    return failed, _path(problem, P, rows, d, theta_start, theta_end, w, slope_end, impact, nodes)
 
 
-def _along_path(problem: GaitProblem, steps: list[_Boundary], nodes: int) -> list[StepEvaluation]:
-    """Zero dynamics, torques and margins of several steps at once (arrays (B, n, ...))."""
-    biped, opt = problem.biped, problem.options
-    m, g, mu = biped.mass, biped.gravity, opt.friction_coefficient
-    nb = len(steps)
-    d = np.array([s.step_length for s in steps])
-    theta_start = np.array([s.theta_start for s in steps])
-    theta_end = np.array([s.theta_end for s in steps])
-    w = np.array([s.post_impact_rate for s in steps])
+def _path(problem, P, rows, d, theta_start, theta_end, w, slope_end, impact, nodes) -> dict:
+    """Virtual constraints, one Pinocchio pass over the nodes of every step, and the compiled
+    :func:`kernels.step_margins <bipedknee.kernels.step_margins>`, for the steps ``rows``."""
+    biped = problem.biped
+    nb = rows.size
+    s_nodes, fixed, layout, _ = _constants(problem, nodes)
+    d, w = d[rows], w[rows]
+    theta_start, theta_end, impact = theta_start[rows], theta_end[rows], impact[rows]
     q1s, q1e = theta_start[:, 4], theta_end[:, 4]
-    coefficients = hermite_coefficients(
+    w4 = np.ascontiguousarray(w[:, 4])
+    big = np.abs(w4) > 1e-9
+    slope_start = np.where(big[:, None], w[:, :4] / np.where(big, w4, 1.0)[:, None], 0.0)
+    coefficients, q1, th, d1, d2 = kernels.hermite_path(
         q1s,
         q1e,
-        theta_start[:, :4],
-        np.array([s.slope_start for s in steps]),
-        theta_end[:, :4],
-        np.array([s.slope_end for s in steps]),
+        np.ascontiguousarray(theta_start[:, :4]),
+        slope_start,
+        np.ascontiguousarray(theta_end[:, :4]),
+        np.ascontiguousarray(slope_end[rows]),
+        s_nodes,
     )
-    q1 = q1_grid(q1s[:, None], q1e[:, None], nodes)
-    th, d1, d2 = polynomial_path(coefficients, q1)
     flat = [a.reshape(nb * nodes, 5) for a in (th, d1, d2)]
     if problem.fast is not None:
         prof = problem.fast.profile(*flat)
@@ -240,144 +287,132 @@ def _along_path(problem: GaitProblem, steps: list[_Boundary], nodes: int) -> lis
         prof = path_profile(problem.reduction, *flat, problem.swing_foot_frame)
     prof = PathProfile(
         **{
-            f.name: (a := getattr(prof, f.name)).reshape(nb, nodes, *a.shape[1:])
+            f.name: np.ascontiguousarray(a := getattr(prof, f.name)).reshape(
+                nb, nodes, *a.shape[1:]
+            )
             for f in fields(prof)
         }
     )
-    f = prof.q1_force[..., 4]
-    f_end = f[:, -1]
-    defined = np.abs(f_end) > 1e-9
-    # dq1 = -1 before impact: sigma+ / sigma- = f_start dq1+ / (f_end dq1-)
-    delta = np.where(defined, f[:, 0] * -w[:, 4] / np.where(defined, f_end, 1.0), np.inf)
-    zd = zero_dynamics(prof, q1, np.where(defined, delta, 0.0), m, g)
-    # finite surrogates where the orbit does not exist, so that margins stay finite
-    f_safe = np.where(f > 1e-3, f, 1e-3)
-    sigma_sq = zd.sigma_squared
-    dq1 = -np.sqrt(np.maximum(sigma_sq, 1e-6)) / f_safe
-    ddq1 = -(prof.q2_force[..., 4] * dq1**2 + prof.gravity[..., 4]) / f_safe
-    Q = prof.q1_force * ddq1[..., None] + prof.q2_force * dq1[..., None] ** 2 + prof.gravity
-    torques = np.linalg.solve(prof.torque_map[..., :4, :], Q[..., :4, None])[..., 0]
-    alpha_rate = prof.actuated_slope * dq1[..., None]
-    reaction = m * (prof.com1 * ddq1[..., None] + prof.com2 * dq1[..., None] ** 2)
-    reaction[..., 1] += m * g
-    energies = integrate_abs(torques * prof.actuated_slope, q1s, q1e)
-    period = integrate(1.0 / np.abs(dq1), q1s, q1e)
-    rate_end = np.abs(dq1[:, -1])[:, None]
-    impulse = np.array([s.impulse for s in steps]) * rate_end
-    rear = np.array([s.rear_foot_velocity for s in steps]) * rate_end
-    landing = np.array([s.landing_velocity for s in steps]) * rate_end
-    # ---- margins (>= 0 satisfied), physical units, on a dense grid: every path quantity is
-    # smooth in q1, so its interpolant through the nodes is spectrally accurate between them
-    L = interpolation_matrix(nodes, problem.dense_points(nodes))
-    tq, aq, rq, footq = (L @ a for a in (torques, alpha_rate, reaction, prof.swing_foot))
-    fq, sq = f @ L.T, sigma_sq @ L.T
-    thq = L @ th[..., :4]  # exact: the nodes' interpolant of a cubic is the cubic
-    motor = opt.motor
-    k = motor.stall_torque / motor.no_load_speed
-    # |Gamma| + k |w| <= stall torque, |x - c| <= r and mu Rz >= |Rx| are written with abs():
-    # the kinks lie where these constraints are far from active, so SLSQP is not disturbed
-    centre, radius = 0.5 * (problem.upper + problem.lower), 0.5 * (problem.upper - problem.lower)
-    safe_rate = np.where(np.abs(w[:, 4]) > 1e-6, -w[:, 4], 1e-6)
-    margins = {
-        "step_angle": (q1s - q1e - opt.min_step_angle)[:, None],
-        "post_impact_rate": (safe_rate - 0.05)[:, None],
-        "f_positive": fq - 0.1,
-        "q1_rate": sq - (opt.min_q1_rate * np.maximum(fq, 1e-3)) ** 2,
-        "friction": mu * rq[..., 1] - np.abs(rq[..., 0]),
-        "impulse_friction": np.stack(
-            [mu * impulse[:, 1] - impulse[:, 0], mu * impulse[:, 1] + impulse[:, 0]], -1
-        ),
-        "clearance": footq[:, 1:-1, 1] - problem.clearance_floor(footq[:, 1:-1, 0], d[:, None]),
-        "rear_foot_liftoff": rear[:, 1:] - 1e-3,
-        "landing_velocity": -landing[:, 1:] - opt.min_landing_speed,
-        "joint_limits": (radius - np.abs(thq - centre)).reshape(nb, -1),
-        "motor_template": (motor.stall_torque - np.abs(tq) - k * np.abs(aq)).reshape(nb, -1),
-        "max_delta": np.where(np.isfinite(delta), (opt.max_delta or 0.0) - np.abs(delta), -1.0)[
-            :, None
-        ],
-        "speed": (d / period - problem.speed)[:, None],
-    }
-    names = list(problem.specs)
-    sizes = [margins[n].shape[1] for n in names]
-    stacked = np.concatenate([margins[n] for n in names], axis=1)
-    finite = np.isfinite(stacked)
-    scales = np.repeat([problem.specs[n].scale for n in names], sizes)
-    stacked = np.where(finite, stacked, -scales)  # never hand NaN to the optimiser
-    scaled = stacked / scales
-    equality = np.repeat([problem.specs[n].kind == "eq" for n in names], sizes)
-    scaled_ineq, scaled_eq = scaled[:, ~equality], scaled[:, equality]
-    ends = np.cumsum(sizes)
-    layout = list(zip(names, ends - sizes, ends))
-    exists = (sigma_sq > 0).all(axis=1) & (f > 0).all(axis=1)
-    dtheta = d1 * dq1[..., None]
-    ddtheta = d1 * ddq1[..., None] + d2 * dq1[..., None] ** 2
-    cost, speed = energies.sum(axis=1) / d, d / period
-    out = []
-    for b, s in enumerate(steps):
-        if not defined[b]:
-            reason = "f(q1_end) = 0: the impact ratio delta is undefined"
-            out.append(failed_evaluation(problem, s.parameters, nodes, reason))
-            continue
-        row = stacked[b]
-        ev = StepEvaluation(
-            parameters=s.parameters,
-            ok=True,
-            cost=float(cost[b]),
-            step_length=float(d[b]),
-            period=float(period[b]),
-            speed=float(speed[b]),
-            delta=float(delta[b]),
-            theta_end=s.theta_end,
-            theta_start=s.theta_start,
-            virtual_constraints=_unchecked(
-                VirtualConstraints,
-                q1_start=float(q1s[b]),
-                q1_end=float(q1e[b]),
-                coefficients=coefficients[b],
-            ),
-            post_impact_rate=s.post_impact_rate,
-            q1_rate_end=float(dq1[b, -1]),
-            profile=_take(prof, b),
-            zero_dynamics=_take(zd, b),
-            theta=th[b],
-            dtheta=dtheta[b],
-            ddtheta=ddtheta[b],
-            torques=torques[b],
-            actuated_velocity=alpha_rate[b],
-            ground_reaction=reaction[b],
-            energies=energies[b],
-            impulse=impulse[b],
-            rear_foot_velocity=rear[b],
-            landing_velocity=landing[b],
-            margins={name: row[i:j] for name, i, j in layout},
-            scaled_inequalities=scaled_ineq[b],
-            scaled_equalities=scaled_eq[b],
-        )
-        if not finite[b].all():
-            bad = next(name for name, i, j in layout if not finite[b, i:j].all())
-            ev.ok, ev.reason = False, f"non-finite values in constraint {bad}"
-        elif not exists[b]:
-            ev.ok, ev.reason = False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)"
-        out.append(ev)
+    per_unit = [np.ascontiguousarray(impact[:, i : i + 2]) for i in (0, 9, 11)]
+    names = _KERNEL_OUTPUTS
+    values = kernels.step_margins(
+        prof.q1_force, prof.q2_force, prof.gravity, prof.torque_map, prof.actuated_slope,
+        prof.com, prof.com1, prof.com2, prof.swing_foot, th, d1, d2,
+        q1s, q1e, w4, d, *per_unit, biped.mass, biped.gravity, *fixed,
+    )  # fmt: skip
+    out = dict(zip(names, values))
+    out.update(
+        rows=rows,
+        parameters=P[rows],
+        d=d,
+        theta_start=theta_start,
+        theta_end=theta_end,
+        w=w,
+        q1=q1,
+        q1s=q1s,
+        q1e=q1e,
+        coefficients=coefficients,
+        th=th,
+        profile=prof,
+        layout=layout,
+    )
     return out
+
+
+#: The outputs of :func:`kernels.step_margins <bipedknee.kernels.step_margins>`, in order.
+_KERNEL_OUTPUTS = (
+    "f", "phi", "delta", "delta_zd", "sigma_minus_sq", "sigma_sq", "dq1_zd", "ddq1_zd", "t_zd",
+    "period_zd", "dq1", "ddq1", "torques", "alpha_rate", "reaction", "dtheta", "ddtheta",
+    "energies", "period", "cost", "speed", "impulse", "rear", "landing", "stacked", "scaled",
+    "defined", "exists", "singular", "first_bad",
+)  # fmt: skip
+
+
+def _status(path: dict, k: int) -> tuple[bool, str, bool]:
+    """``(ok, reason, fatal)`` of step k of a path; a fatal step is a failed evaluation."""
+    if not path["defined"][k]:
+        return False, "f(q1_end) = 0: the impact ratio delta is undefined", True
+    if path["singular"][k]:
+        return False, "LinAlgError: the torque map D_Gamma is singular on the path", True
+    bad = path["first_bad"][k]
+    if bad >= 0:
+        name = next(name for name, i, j in path["layout"] if i <= bad < j)
+        return False, f"non-finite values in constraint {name}", False
+    if not path["exists"][k]:
+        return False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)", False
+    return True, "", False
+
+
+def _scaled_step(problem: GaitProblem, path: dict, k: int, nodes: int) -> ScaledStep:
+    ok, reason, fatal = _status(path, k)
+    if fatal:
+        return ScaledStep.of(failed_evaluation(problem, path["parameters"][k], nodes, reason))
+    row = path["scaled"][k]
+    ni = _constants(problem, nodes)[3]
+    return ScaledStep(path["parameters"][k], ok, reason, float(path["cost"][k]), row[:ni], row[ni:])
+
+
+def _step_evaluation(problem: GaitProblem, path: dict, k: int, nodes: int) -> StepEvaluation:
+    ok, reason, fatal = _status(path, k)
+    p = path["parameters"][k]
+    if fatal:
+        return failed_evaluation(problem, p, nodes, reason)
+    v = path
+    row = v["stacked"][k]
+    ni = _constants(problem, nodes)[3]
+    zd = _unchecked(
+        ZeroDynamics,
+        q1=v["q1"][k],
+        f=v["f"][k],
+        phi=v["phi"][k],
+        delta=float(v["delta_zd"][k]),
+        sigma_minus_squared=float(v["sigma_minus_sq"][k]),
+        sigma_squared=v["sigma_sq"][k],
+        dq1=v["dq1_zd"][k],
+        ddq1=v["ddq1_zd"][k],
+        t=v["t_zd"][k],
+        period=float(v["period_zd"][k]),
+    )
+    theta_end = v["theta_end"][k]
+    w = v["w"][k]
+    return StepEvaluation(
+        parameters=p,
+        ok=ok,
+        reason=reason,
+        cost=float(v["cost"][k]),
+        step_length=float(v["d"][k]),
+        period=float(v["period"][k]),
+        speed=float(v["speed"][k]),
+        delta=float(v["delta"][k]),
+        theta_end=theta_end,
+        theta_start=v["theta_start"][k],
+        virtual_constraints=_unchecked(
+            VirtualConstraints,
+            q1_start=float(v["q1s"][k]),
+            q1_end=float(v["q1e"][k]),
+            coefficients=v["coefficients"][k],
+        ),
+        post_impact_rate=w,
+        q1_rate_end=float(v["dq1"][k, -1]),
+        profile=_take(v["profile"], k),
+        zero_dynamics=zd,
+        theta=v["th"][k],
+        dtheta=v["dtheta"][k],
+        ddtheta=v["ddtheta"][k],
+        torques=v["torques"][k],
+        actuated_velocity=v["alpha_rate"][k],
+        ground_reaction=v["reaction"][k],
+        energies=v["energies"][k],
+        impulse=v["impulse"][k],
+        rear_foot_velocity=v["rear"][k],
+        landing_velocity=v["landing"][k],
+        margins={name: row[i:j] for name, i, j in v["layout"]},
+        scaled_inequalities=v["scaled"][k, :ni],
+        scaled_equalities=v["scaled"][k, ni:],
+    )
 
 
 def failed_margins(problem: GaitProblem, nodes: int) -> dict[str, np.ndarray]:
     """Margins of -1 (scaled) with the sizes of a problem's constraint groups."""
-    m = problem.dense_points(nodes)
-    sizes = {
-        "step_angle": 1,
-        "post_impact_rate": 1,
-        "f_positive": m,
-        "q1_rate": m,
-        "friction": m,
-        "impulse_friction": 2,
-        "clearance": m - 2,
-        "rear_foot_liftoff": 1,
-        "landing_velocity": 1,
-        "joint_limits": 4 * m,
-        "motor_template": 4 * m,
-        "speed": 1,
-        "max_delta": 1,
-    }
+    sizes = margin_sizes(problem.dense_points(nodes))
     return {name: -spec.scale * np.ones(sizes[name]) for name, spec in problem.specs.items()}

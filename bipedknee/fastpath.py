@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.polynomial import chebyshev as cheb
 
+from . import kernels
 from .exceptions import AssemblyError
 from .reduction import PathProfile
 
@@ -98,6 +99,27 @@ class KneeMap:
         return out[:, :k], out[:, k : 2 * k], out[:, 2 * k :]
 
 
+def _knee_tables(nonlinear: list, nx: int) -> tuple:
+    """The knee maps as the arrays :func:`kernels.angles <bipedknee.kernels.angles>` reads:
+    stacked Chebyshev coefficients, joint counts, ranges, Theta columns and rows of X."""
+    kmax = max([len(m.joints) for m, _, _ in nonlinear], default=1)
+    ncoef = max([m._stacked.shape[0] for m, _, _ in nonlinear], default=1)
+    cheb_ = np.zeros((len(nonlinear), ncoef, 3 * kmax))
+    rows = np.zeros((len(nonlinear), kmax, nx))
+    for i, (knee_map, _, A) in enumerate(nonlinear):
+        k = len(knee_map.joints)
+        stacked = knee_map._stacked
+        for part in range(3):  # values, first and second derivatives: k columns each
+            cheb_[i, : stacked.shape[0], part * k : (part + 1) * k] = stacked[
+                :, part * k : (part + 1) * k
+            ]
+        rows[i, :k] = A
+    counts = np.array([len(m.joints) for m, _, _ in nonlinear], dtype=np.int64)
+    bounds = np.array([[m.lower, m.upper] for m, _, _ in nonlinear], dtype=float).reshape(-1, 2)
+    cols = np.array([c for _, c, _ in nonlinear], dtype=np.int64)
+    return cheb_, counts, bounds, cols, rows
+
+
 def _padded(coefficients: np.ndarray, like: np.ndarray) -> np.ndarray:
     out = np.zeros_like(like)
     out[: coefficients.shape[0]] = coefficients
@@ -145,26 +167,31 @@ class FastSingleSupport:
             else:
                 self._nonlinear.append((knee_map, col, rows))
         self._A_y = A_y
+        self._knee_tables = _knee_tables(self._nonlinear, nx)
         self.S = biped.actuator_rows(stance)
         legs = biped.description.legs
         self.stance_foot = biped.frame_id(legs[s].foot)
         self.swing_foot = biped.frame_id(legs[o].foot)
         self.nx = nx
 
-    def _angles(self, ys, dys=None):
+    def _angles(self, ys, dys=None, ddys=None):
         """Angle coordinates X[2:] (base xz left at 0), their Jacobians J (n, nx, 5) and the
-        knee part of the drift (n, nx), for points ys (n, 5) and path slopes dys."""
-        n = ys.shape[0]
-        X = ys @ self._A_y
-        J = np.repeat(self._A_y.T[None], n, axis=0)
-        B = np.zeros((n, self.nx))
-        for knee_map, col, A in self._nonlinear:
-            v, d1, d2 = knee_map.evaluate(ys[:, col])
-            X += v @ A
-            J[:, :, col] += d1 @ A
-            if dys is not None:
-                B += (d2 * dys[:, col, None] ** 2) @ A
-        return X, J, B
+        path velocities and accelerations DX = J y', DDX = J y'' + knee drift (n, nx), for points
+        ys (n, 5) and path derivatives dys, ddys (zero when omitted): :func:`kernels.angles
+        <bipedknee.kernels.angles>` on this robot's knee maps.
+
+        Raises:
+            AssemblyError: A knee angle lies outside its interpolated range.
+        """
+        ys = np.ascontiguousarray(ys, dtype=float)
+        zeros = None if dys is not None and ddys is not None else np.zeros_like(ys)
+        dys = zeros if dys is None else np.ascontiguousarray(dys, dtype=float)
+        ddys = zeros if ddys is None else np.ascontiguousarray(ddys, dtype=float)
+        X, J, DX, DDX, bad = kernels.angles(ys, dys, ddys, self._A_y, *self._knee_tables)
+        if bad >= 0:
+            for knee_map, col, _ in self._nonlinear:
+                knee_map.evaluate(ys[bad : bad + 1, col])  # raises AssemblyError with the range
+        return X, J, DX, DDX
 
     def configuration(self, theta) -> np.ndarray:
         """Tree coordinates X of the configuration Theta (stance foot at the origin).
@@ -176,7 +203,7 @@ class FastSingleSupport:
             X, (nx,) or (B, nx).
         """
         theta = np.asarray(theta, dtype=float)
-        X, _, _ = self._angles(np.atleast_2d(theta))
+        X = self._angles(np.atleast_2d(theta))[0]
         model, data, sf = self.model, self.data, self.stance_foot
         for x in X:
             pin.forwardKinematics(model, data, x)
@@ -198,11 +225,7 @@ class FastSingleSupport:
         velocity and acceleration per unit path rate come from the same quantities.
         """
         model, data = self.model, self.data
-        m, g = self.biped.mass, self.biped.gravity
-        X, J, B = self._angles(ys, dys)
-        # angle rows of dX and ddX for every point at once, base rows 0 (base at rest)
-        DX = np.einsum("nij,nj->ni", J, dys)
-        DDX = np.einsum("nij,nj->ni", J, ddys) + B
+        X, J, DX, DDX = self._angles(ys, dys, ddys)  # base rows 0: the base at rest
         sf, wf = self.stance_foot, self.swing_foot
         jcom, com, jfoot, pstance, pswing, afoot = ([] for _ in range(6))
         coms = data.com
@@ -217,28 +240,11 @@ class FastSingleSupport:
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T
-        Jc = np.array(jcom)[:, _XZ]  # (n, 2, nx); its base columns are the identity
-        JF = np.array(jfoot)[:, _XZ, 2:]
-        base = -np.array(pstance)[:, _XZ]
-        # the stance foot stays put: base velocity and acceleration cancel the foot's
-        vb = -np.einsum("nij,nj->ni", JF, DX[:, 2:])
-        ab = -np.array(afoot)[:, _XZ]
-        DX[:, :2] = vb
-        J[:, :2] = -np.einsum("nij,njk->nik", JF, J[:, 2:])
-        grav = m * g * Jc[:, 1]
-        tau = tau + m * np.einsum("nki,nk->ni", Jc, ab)  # M ddX + C dX + g
-        Mdx = mdx - grav + m * np.einsum("nki,nk->ni", Jc, vb)  # M dX
-        X[:, :2] = base
-        Jt = J.transpose(0, 2, 1)
-        G = np.einsum("nji,ni->nj", Jt, grav)
-        Q1 = np.einsum("nji,ni->nj", Jt, Mdx)
-        Q2 = np.einsum("nji,ni->nj", Jt, tau) - G
-        D = Jt @ self.S.T
-        slope = DX @ self.S.T  # actuated-angle rates per unit path rate
-        com1 = np.einsum("nki,ni->nk", Jc, DX)
-        com2 = (tau[:, :2] - grav[:, :2]) / m
-        com = np.array(com)[:, _XZ] + base
-        swing = np.array(pswing)[:, _XZ] + base
+        stack = [np.array(a) for a in (jcom, com, jfoot, pstance, pswing, afoot)]
+        out = kernels.profile_post(
+            X, J, DX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
+        )
+        Q1, Q2, G, D, slope, com, com1, com2, swing = out
         return PathProfile(X, Q1, Q2, G, D, slope, com, com1, com2, swing)
 
     def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -252,23 +258,36 @@ class FastSingleSupport:
             leading axis (B) for several configurations.
         """
         theta = np.asarray(theta, dtype=float)
-        X, J, _ = self._angles(np.atleast_2d(theta))
+        X, J, M, J1, J2 = self._impact_tree(np.atleast_2d(theta))
         nb = X.shape[0]
         Je = np.zeros((nb, self.nx, 7))
         Je[:, 2:, :5] = J[:, 2:]
         Je[:, 0, 5] = Je[:, 1, 6] = 1.0
+        Jet = np.swapaxes(Je, 1, 2)
+        out = (Jet @ M @ Je, J1[:, _XZ] @ Je, J2[:, _XZ] @ Je, X)
+        return tuple(o[0] for o in out) if theta.ndim == 1 else out
+
+    def impact_operators(self, theta: np.ndarray) -> np.ndarray:
+        """Impact per unit pre-impact rate at configurations (U, 5) (:func:`kernels.impact_operators
+        <bipedknee.kernels.impact_operators>`): operators (U, 13, 5) from dTheta- to the impulse,
+        dX_e+, the rear-foot velocity after and the landing-foot velocity before the impact."""
+        _, J, M, J1, J2 = self._impact_tree(np.asarray(theta, dtype=float))
+        return kernels.impact_operators(J, M, J1, J2)
+
+    def _impact_tree(self, theta: np.ndarray):
+        """Tree quantities of the impact at configurations (B, 5): ``(X, J (B, nx, 5),
+        M (B, nx, nx), stance- and swing-foot Jacobians (B, 6, nx))``."""
+        X, J, _, _ = self._angles(theta)
+        nb = X.shape[0]
         model, data = self.model, self.data
         M, J1, J2 = np.empty((nb, self.nx, self.nx)), [], []
         for x, Mi in zip(X, M):
-            Mi[:] = pin.crba(model, data, x)
+            Mi[:] = pin.crba(model, data, x)  # the whole symmetric matrix (library-facts.md)
             pin.computeJointJacobians(model, data, x)
             x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
             J1.append(pin.getFrameJacobian(model, data, self.stance_foot, _LWA))
             J2.append(pin.getFrameJacobian(model, data, self.swing_foot, _LWA))
-        # crba fills the whole symmetric matrix in Pinocchio >= 3 (library-facts.md)
-        Jet = np.swapaxes(Je, 1, 2)
-        out = (Jet @ M @ Je, np.array(J1)[:, _XZ] @ Je, np.array(J2)[:, _XZ] @ Je, X)
-        return tuple(o[0] for o in out) if theta.ndim == 1 else out
+        return X, J, M, np.array(J1), np.array(J2)
 
     def hip_position(self, theta) -> np.ndarray:
         """Hip position (x, z) relative to the stance foot [m], (2,) or (B, 2)."""
@@ -282,7 +301,7 @@ class FastSingleSupport:
         model, data = self.model, self.data
         theta = np.asarray(theta, dtype=float)
         dtheta = np.asarray(dtheta, dtype=float)
-        X, J, B = self._angles(theta[None], dtheta[None])
+        X, J, _, B = self._angles(theta[None], dtheta[None])  # B: the drift (ddTheta = 0)
         x, J, b = X[0], J[0], B[0]
         pin.computeJointJacobians(model, data, x)
         Jf = pin.getFrameJacobian(model, data, self.stance_foot, _LWA)[_XZ, 2:]

@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from .evaluation import StepEvaluation, evaluate_steps
+from . import kernels
+from .evaluation import ScaledStep, StepEvaluation, evaluate_steps, scaled_steps
 from .exceptions import InvalidInput
-from .impact import impact, impulsive_response
+from .impact import impact
 from .model import Biped
 from .options import GaitOptions
 from .validation import as_positive
@@ -134,6 +135,7 @@ class GaitProblem:
             if not (s.name == "max_delta" and self.options.max_delta is None)
         )
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
+        self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
         self.evaluations = 0
 
@@ -198,11 +200,15 @@ class GaitProblem:
 
     def unpack_many(self, P: np.ndarray):
         """:meth:`unpack` for the rows of P: arrays (B,), (B, 2), (B,), (B, 4)."""
-        col = dict(zip(self.parameter_names, P.T))
-        d = col["step_length"] if self.fixed_step is None else np.full(len(P), self.fixed_step)
-        knees = np.stack([col["theta1_end"], col["theta4_end"]], axis=-1)
-        slopes = np.stack([col[f"slope{j}_end"] for j in range(1, 5)], axis=-1)
-        return d, knees, col["q5_end"], slopes
+        col = {n: i for i, n in enumerate(self.parameter_names)}
+        d = (
+            P[:, col["step_length"]]
+            if self.fixed_step is None
+            else np.full(len(P), self.fixed_step)
+        )
+        knees = P[:, [col["theta1_end"], col["theta4_end"]]]
+        slopes = P[:, [col[f"slope{j}_end"] for j in range(1, 5)]]
+        return d, knees, P[:, col["q5_end"]], slopes
 
     # ------------------------------------------------------------------ geometry
     def leg_shape(self, knee: float) -> tuple[float, float]:
@@ -212,14 +218,17 @@ class GaitProblem:
 
     def leg_shapes(self, knees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`leg_shape` at several knee angles (B,): arrays L (B,) [m], psi (B,) [rad]."""
+        hip = self._hip_positions(knees)
+        return np.hypot(hip[:, 0], hip[:, 1]), np.arctan2(-hip[:, 0], hip[:, 1])
+
+    def _hip_positions(self, knees: np.ndarray) -> np.ndarray:
+        """Hip (x, z) relative to the foot of a leg with its shin vertical, at knee angles (B,)."""
         theta = np.zeros((knees.size, 5))
         theta[:, 0] = knees
         if self.fast is not None:
-            hip = self.fast.hip_position(theta)
-        else:
-            point = self.biped.description.hip
-            hip = np.array([self.biped.state(t, stance=self.stance).point(point) for t in theta])
-        return np.hypot(hip[:, 0], hip[:, 1]), np.arctan2(-hip[:, 0], hip[:, 1])
+            return self.fast.hip_position(theta)
+        point = self.biped.description.hip
+        return np.array([self.biped.state(t, stance=self.stance).point(point) for t in theta])
 
     def final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:
         """Inverse geometric model: Theta at impact with the swing foot at (d, 0).
@@ -236,16 +245,13 @@ class GaitProblem:
     def final_configurations(self, d: np.ndarray, knees: np.ndarray, q5: np.ndarray):
         """:meth:`final_configuration` for several steps: ``(theta (B, 5), reachable (B,), (lower
         (B,), upper (B,)))``, where the step lengths d must lie in (lower, upper) [m]."""
-        L, psi = self.leg_shapes(knees.ravel())
-        L1, L4, psi1, psi4 = L[0::2], L[1::2], psi[0::2], psi[1::2]
-        lower, upper = np.abs(L1 - L4), L1 + L4
-        reach = (lower < d) & (d < upper)
-        hx = (L1**2 - L4**2 + d**2) / (2 * d)
-        hz = np.sqrt(np.maximum(L1**2 - hx**2, 0.0))
-        q1 = np.arctan2(-hx, hz) - psi1
-        q4 = np.arctan2(-(hx - d), hz) - psi4
-        q2, q3 = q1 - knees[:, 0], q4 - knees[:, 1]
-        theta = np.stack([knees[:, 0], q5 - q2, q5 - q3, knees[:, 1], q1], axis=-1)
+        hip = self._hip_positions(np.asarray(knees, dtype=float).ravel())
+        theta, reach, lower, upper = kernels.inverse_geometry(
+            hip,
+            np.asarray(d, dtype=float),
+            np.ascontiguousarray(knees, dtype=float),
+            np.asarray(q5, dtype=float),
+        )
         return theta, reach, (lower, upper)
 
     def clearance_floor(self, x: np.ndarray, d: float) -> np.ndarray:
@@ -272,10 +278,20 @@ class GaitProblem:
     def evaluate_batch(self, P, nodes: int | None = None) -> list[StepEvaluation]:
         """:meth:`evaluate` for several parameter vectors (rows of P) at once.
 
-        The boundary of each step (inverse geometric model, impact) is computed one by one, the
-        path of all steps together: one Pinocchio pass over all their nodes, and array
-        operations over all steps. This is how the finite-difference Jacobians run.
+        All steps are evaluated together: one Pinocchio pass over all their nodes, and compiled
+        array kernels over all steps (:mod:`bipedknee.evaluation`).
         """
+        return self._cached(self._cache, evaluate_steps, P, nodes)
+
+    def scaled_batch(self, P, nodes: int | None = None) -> list[ScaledStep]:
+        """What the optimiser reads of the steps of P (rows): cost, scaled margins and status.
+
+        The same values as :meth:`evaluate_batch`, without building each step's arrays (the
+        objective, the constraints and their finite differences are computed this way).
+        """
+        return self._cached(self._scaled_cache, scaled_steps, P, nodes)
+
+    def _cached(self, cache: OrderedDict, compute, P, nodes: int | None) -> list:
         P = np.atleast_2d(np.asarray(P, dtype=float))
         if P.ndim != 2 or P.shape[1] != self.size:
             raise InvalidInput(
@@ -283,14 +299,14 @@ class GaitProblem:
             )
         nodes = nodes or self.options.nodes
         keys = [p.tobytes() + bytes([nodes % 256]) for p in P]
-        out = [self._cache.get(k) for k in keys]
+        out = [cache.get(k) for k in keys]
         todo = [i for i, ev in enumerate(out) if ev is None]
         if todo:
             self.evaluations += len(todo)
-            for i, ev in zip(todo, evaluate_steps(self, P[todo], nodes)):
-                out[i] = self._cache[keys[i]] = ev
-            while len(self._cache) > 128:
-                self._cache.popitem(last=False)
+            for i, ev in zip(todo, compute(self, P[todo], nodes)):
+                out[i] = cache[keys[i]] = ev
+            while len(cache) > 128:
+                cache.popitem(last=False)
         return out
 
     def impact(self, theta: np.ndarray, dtheta: np.ndarray):
@@ -320,14 +336,13 @@ class GaitProblem:
                 )
             return np.array(rows)
         # the impact is linear in the pre-impact rate: one operator (13, 5) per configuration
-        unique, inverse = np.unique(theta, axis=0, return_inverse=True)
-        A, J1, J2, _ = self.fast.impact_matrices(unique)
-        # single support: the stance foot is still, J_R1 dX_e = 0, and J_R1 is the identity on
-        # the hip coordinates, so the hip velocity is -J_R1[:, :5] dTheta
-        E = np.concatenate([np.broadcast_to(np.eye(5), (len(unique), 5, 5)), -J1[:, :, :5]], 1)
-        impulse, plus = impulsive_response(A, J2, E)
-        operator = np.concatenate([impulse, plus, J1 @ plus, J2 @ E], axis=1)
-        return (operator[inverse.ravel()] @ dtheta[..., None])[..., 0]
+        # (the steps of a finite-difference batch share most of their final configurations)
+        first: dict[bytes, int] = {}
+        inverse = np.array([first.setdefault(row.tobytes(), i) for i, row in enumerate(theta)])
+        unique = sorted(set(inverse.tolist()))
+        operators = self.fast.impact_operators(theta[unique])
+        index = np.searchsorted(unique, inverse)
+        return np.einsum("bij,bj->bi", operators[index], dtheta)
 
     def dense_points(self, nodes: int) -> int:
         """Number of equally spaced points of the step where path constraints are checked.
@@ -340,31 +355,36 @@ class GaitProblem:
     # ------------------------------------------------------------------ scaled problem
     def objective(self, p) -> float:
         """Scaled objective C_W / (0.01 m g) (a step that cannot be built costs 1000)."""
-        return self._objective_value(self.evaluate(p))
+        return self._objective_value(self.scaled(p))
 
-    def _objective_value(self, ev: StepEvaluation) -> float:
+    def scaled(self, p, nodes: int | None = None) -> ScaledStep:
+        """What the optimiser reads of the step of p (:meth:`scaled_batch`)."""
+        return self.scaled_batch(np.asarray(p, dtype=float)[None], nodes)[0]
+
+    def _objective_value(self, ev: StepEvaluation | ScaledStep) -> float:
         return ev.cost / self.cost_scale if np.isfinite(ev.cost) else 1000.0
 
     def inequalities(self, p) -> np.ndarray:
         """Scaled inequality margins (>= 0 when satisfied)."""
-        return self.evaluate(p).scaled_inequalities.copy()
+        return self.scaled(p).scaled_inequalities.copy()
 
     def equalities(self, p) -> np.ndarray:
         """Scaled equality residuals."""
-        return self.evaluate(p).scaled_equalities.copy()
+        return self.scaled(p).scaled_equalities.copy()
 
     def violation(self, p, nodes: int | None = None) -> float:
         """Largest scaled constraint violation at p (on ``nodes`` nodes, default the
         optimiser's)."""
-        ev = self.evaluate(p, nodes)
+        ev = self.scaled(p, nodes)
         ineq, eq = ev.scaled_inequalities, ev.scaled_equalities
         return float(max(0.0, -ineq.min(initial=0.0), np.abs(eq).max(initial=0.0)))
 
     def finite_differences(self, p, measure) -> tuple[np.ndarray, np.ndarray]:
-        """Value and forward-difference Jacobian of ``measure(evaluation) -> (m,) array`` at p.
+        """Value and forward-difference Jacobian of ``measure(step) -> (m,) array`` at p.
 
         The perturbed parameter vectors (relative steps of 1e-6, pointing inside the bounds) are
-        evaluated as one batch (:meth:`evaluate_batch`).
+        evaluated as one batch (:meth:`scaled_batch`); ``measure`` reads a :class:`ScaledStep
+        <bipedknee.evaluation.ScaledStep>` (cost, ok, reason and the scaled margins).
 
         Returns:
             ``(value (m,), jacobian (m, size))``.
@@ -374,7 +394,7 @@ class GaitProblem:
         steps = 1e-6 * np.maximum(1.0, np.abs(p))
         steps = np.where(p + steps > hi, -steps, steps)
         values = np.array(
-            [measure(ev) for ev in self.evaluate_batch(np.vstack([p, p + np.diag(steps)]))]
+            [measure(ev) for ev in self.scaled_batch(np.vstack([p, p + np.diag(steps)]))]
         )
         return values[0], ((values[1:] - values[0]) / steps[:, None]).T
 
@@ -388,7 +408,7 @@ class GaitProblem:
                     [[self._objective_value(ev)], ev.scaled_inequalities, ev.scaled_equalities]
                 ),
             )
-            ni = self.evaluate(p).scaled_inequalities.size
+            ni = self.scaled(p).scaled_inequalities.size
             if len(self._jac_cache) > 8:
                 self._jac_cache.clear()
             # contiguous copies: SciPy's SLSQP misreads strided views of one array

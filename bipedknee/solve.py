@@ -67,7 +67,7 @@ def _feasibility_phase(problem: GaitProblem, x0: np.ndarray) -> np.ndarray:
 
     lo, hi = np.array(problem.bounds()).T
     result = sciopt.least_squares(
-        lambda p: measure(problem.evaluate(p)),
+        lambda p: measure(problem.scaled(p)),
         np.clip(x0, lo, hi),
         jac=lambda p: problem.finite_differences(p, measure)[1],
         bounds=(lo, hi),
