@@ -222,16 +222,16 @@ class FastSingleSupport:
         through the base columns of the mass matrix, ``M[:, base] = m J_com^T``. The kinematics
         run point by point (a loop of Pinocchio calls only), the two inverse dynamics of all
         points in one ``rneaInParallel`` call each; gravity is ``m g J_com,z^T`` and the CoM
-        velocity and acceleration per unit path rate come from the same quantities.
+        velocity and acceleration per unit path rate come from the same quantities. The CoM
+        position itself needs no call: q1 at fixed (theta1..theta4) turns the whole robot about
+        the stance foot, at the origin, so ``(x_G, z_G) = (dz_G/dq1, -dx_G/dq1)``.
         """
         model, data = self.model, self.data
         X, J, DX, DDX = self._angles(ys, dys, ddys)  # base rows 0: the base at rest
         sf, wf = self.stance_foot, self.swing_foot
-        jcom, com, jfoot, pstance, pswing, afoot = ([] for _ in range(6))
-        coms = data.com
+        jcom, jfoot, pstance, pswing, afoot = ([] for _ in range(5))
         for x, dx, ddx in zip(X, DX, DDX):
             jcom.append(pin.jacobianCenterOfMass(model, data, x, False))  # placements, data.J
-            com.append(coms[0].copy())
             jfoot.append(pin.getFrameJacobian(model, data, sf, _LWA))
             pstance.append(pin.updateFramePlacement(model, data, sf).translation)
             pswing.append(pin.updateFramePlacement(model, data, wf).translation)
@@ -240,7 +240,7 @@ class FastSingleSupport:
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T
-        stack = [np.array(a) for a in (jcom, com, jfoot, pstance, pswing, afoot)]
+        stack = [np.array(a) for a in (jcom, jfoot, pstance, pswing, afoot)]
         out = kernels.profile_post(
             X, J, DX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
         )

@@ -189,7 +189,7 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
 
 
 @njit(**_JIT)
-def profile_post(X, J, DX, tau, mdx, jcom, com, jfoot, pstance, pswing, afoot, mass, gravity, S):
+def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pstance, pswing, afoot, mass, gravity, S):
     """Reduce Pinocchio's tree quantities (base at rest) to a path profile in Theta.
 
     The compiled body of ``FastSingleSupport.profile`` after its Pinocchio calls (see there for
@@ -198,7 +198,9 @@ def profile_post(X, J, DX, tau, mdx, jcom, com, jfoot, pstance, pswing, afoot, m
     Args:
         X, J, DX: From :func:`angles`, (N, nx), (N, nx, 5), (N, nx).
         tau, mdx: ``rnea(X, DX, DDX)`` and ``rnea(X, 0, DX)`` with the base at rest, (N, nx).
-        jcom: CoM Jacobians, (N, 3, nx); com: CoM positions (N, 3) relative to the base.
+        jcom: CoM Jacobians, (N, 3, nx). The CoM position follows from them: q1 at fixed
+            (theta1..theta4) turns the whole robot about the stance foot at the origin, so
+            ``(x_G, z_G) = (dz_G/dq1, -dx_G/dq1)``.
         jfoot: Stance-foot Jacobians (LOCAL_WORLD_ALIGNED), (N, 6, nx).
         pstance, pswing: Stance- and swing-foot positions relative to the base, (N, 3).
         afoot: Classical acceleration of the stance foot with the base at rest, (N, 3).
@@ -264,11 +266,16 @@ def profile_post(X, J, DX, tau, mdx, jcom, com, jfoot, pstance, pswing, afoot, m
         for k in range(2):
             r = 2 * k
             acc = 0.0
+            turn = 0.0  # dG/dq1
             for i in range(nx):
                 acc += jcom[p, r, i] * DX[p, i]
+                turn += jcom[p, r, i] * J[p, i, 4]
             com1[p, k] = acc
             com2[p, k] = (t[k] - grav[k]) / mass
-            com_out[p, k] = com[p, r] + X[p, k]
+            if k == 0:
+                com_out[p, 1] = -turn
+            else:
+                com_out[p, 0] = turn
             swing[p, k] = pswing[p, r] + X[p, k]
     return Q1, Q2, G, D, slope, com_out, com1, com2, swing
 
