@@ -215,29 +215,52 @@ def _constants(problem: GaitProblem, nodes: int) -> tuple:
 def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
     """The batch: ``(failed steps {row: StepEvaluation}, path arrays of the others (a dict with
     their ``rows``) or None)``."""
-    nb = len(P)
     finite = np.isfinite(P).all(axis=1)
-    # rows with non-finite values fail below; give the geometry finite stand-ins meanwhile
-    stand_in = P[finite][0] if finite.any() else problem.initial_guess()
-    d, knees, q5, slope_end = problem.unpack_many(np.where(finite[:, None], P, stand_in))
+    clean = finite.all()
+    geometry = P
+    if not clean:  # rows with non-finite values fail below; finite stand-ins meanwhile
+        stand_in = P[finite][0] if finite.any() else problem.initial_guess()
+        geometry = np.where(finite[:, None], P, stand_in)
+    d, knees, q5, slope_end = problem.unpack_many(geometry)
     theta_end, reach, (lower, upper) = problem.final_configurations(d, knees, q5)
-    reach &= finite
-    dtheta = -np.concatenate([slope_end, np.ones((nb, 1))], axis=1)  # dq1- = -1 rad/s
-    impact = np.full((nb, 13), np.nan)
-    if reach.any():
-        impact[reach] = problem.impact_many(theta_end[reach], dtheta[reach])
-    theta_start = theta_end @ LEG_EXCHANGE.T
-    w = impact[:, 2:7] @ LEG_EXCHANGE.T
-    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
+    if not clean:
+        reach &= finite
+    if reach.all():
+        operators, index = problem.impact_operators(theta_end)
+    else:  # no operator (index -1) where the legs cannot reach
+        index = np.full(len(P), -1)
+        operators = np.zeros((1, 13, 5))
+        if reach.any():
+            operators, index[reach] = problem.impact_operators(theta_end[reach])
+    impact, theta_start, w, slope_start = kernels.boundary(
+        theta_end, slope_end, operators, index, LEG_EXCHANGE
+    )
+    good = reach & (theta_start[:, 4] - theta_end[:, 4] > 1e-3)
+    failed = {} if good.all() else _failed_boundaries(problem, P, nodes, locals())
+    if not good.any():
+        return failed, None
+    rows = np.arange(len(P)) if not failed else np.flatnonzero(good)
+    arrays = (d, theta_start, theta_end, w, slope_start, slope_end, impact)
+    if failed:
+        arrays = tuple(a[rows] for a in arrays)
+    return failed, _path(problem, P[rows], rows, *arrays, nodes)
+
+
+def _failed_boundaries(problem: GaitProblem, P, nodes: int, v: dict) -> dict:
+    """Failed evaluations of the steps whose boundary cannot be built (``v``: the locals of
+    :func:`_run`)."""
     failed = {}
-    for b in np.flatnonzero(~reach | ~(q1s - q1e > 1e-3)):
+    d, theta_start, theta_end, w = v["d"], v["theta_start"], v["theta_end"], v["w"]
+    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
+    for b in np.flatnonzero(~v["good"]):
         p = P[b]
-        if not finite[b]:
+        if not v["finite"][b]:
             failed[b] = failed_evaluation(problem, p, nodes, f"non-finite parameters {p.tolist()}")
-        elif not reach[b]:
+        elif not v["reach"][b]:
+            lower, upper = v["lower"][b], v["upper"][b]
             reason = (
                 f"InvalidInput: step_length = {d[b]!r} is not valid: expected a length in "
-                f"({lower[b]:.3f}, {upper[b]:.3f}) m"
+                f"({lower:.3f}, {upper:.3f}) m"
             )
             failed[b] = failed_evaluation(problem, p, nodes, reason)
         else:
@@ -253,37 +276,23 @@ def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
             )
             ev.margins["step_angle"] = np.array([q1s[b] - q1e[b] - problem.options.min_step_angle])
             failed[b] = _with_scaled(problem, ev)
-    rows = np.flatnonzero(reach & (q1s - q1e > 1e-3))
-    if not rows.size:
-        return failed, None
-    return failed, _path(problem, P, rows, d, theta_start, theta_end, w, slope_end, impact, nodes)
+    return failed
 
 
-def _path(problem, P, rows, d, theta_start, theta_end, w, slope_end, impact, nodes) -> dict:
+def _path(problem, P, rows, d, theta_start, theta_end, w, slope_start, slope_end, impact, nodes):
     """Virtual constraints, one Pinocchio pass over the nodes of every step, and the compiled
     :func:`kernels.step_margins <bipedknee.kernels.step_margins>`, for the steps ``rows``."""
     biped = problem.biped
-    nb = rows.size
+    nb = len(rows)
     s_nodes, fixed, layout, _ = _constants(problem, nodes)
-    d, w = d[rows], w[rows]
-    theta_start, theta_end, impact = theta_start[rows], theta_end[rows], impact[rows]
-    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
-    w4 = np.ascontiguousarray(w[:, 4])
-    big = np.abs(w4) > 1e-9
-    slope_start = np.where(big[:, None], w[:, :4] / np.where(big, w4, 1.0)[:, None], 0.0)
-    coefficients, q1, th, d1, d2 = kernels.hermite_path(
-        q1s,
-        q1e,
-        np.ascontiguousarray(theta_start[:, :4]),
-        slope_start,
-        np.ascontiguousarray(theta_end[:, :4]),
-        np.ascontiguousarray(slope_end[rows]),
-        s_nodes,
-    )
-    flat = [a.reshape(nb * nodes, 5) for a in (th, d1, d2)]
+    q1s, q1e = theta_start[:, 4].copy(), theta_end[:, 4].copy()
+    ends = (theta_start[:, :4].copy(), slope_start, theta_end[:, :4].copy(), slope_end.copy())
     if problem.fast is not None:
-        prof = problem.fast.profile(*flat)
+        coefficients, q1, th, d1, d2, *tree = problem.fast.path(q1s, q1e, *ends, s_nodes)
+        prof = problem.fast._tree_profile(*tree)
     else:
+        coefficients, q1, th, d1, d2 = kernels.hermite_path(q1s, q1e, *ends, s_nodes)
+        flat = [a.reshape(nb * nodes, 5) for a in (th, d1, d2)]
         prof = path_profile(problem.reduction, *flat, problem.swing_foot_frame)
     prof = PathProfile(
         **{
@@ -293,17 +302,16 @@ def _path(problem, P, rows, d, theta_start, theta_end, w, slope_end, impact, nod
             for f in fields(prof)
         }
     )
-    per_unit = [np.ascontiguousarray(impact[:, i : i + 2]) for i in (0, 9, 11)]
-    names = _KERNEL_OUTPUTS
+    per_unit = [impact[:, i : i + 2].copy() for i in (0, 9, 11)]
     values = kernels.step_margins(
         prof.q1_force, prof.q2_force, prof.gravity, prof.torque_map, prof.actuated_slope,
         prof.com, prof.com1, prof.com2, prof.swing_foot, th, d1, d2,
-        q1s, q1e, w4, d, *per_unit, biped.mass, biped.gravity, *fixed,
+        q1s, q1e, w[:, 4].copy(), d, *per_unit, biped.mass, biped.gravity, *fixed,
     )  # fmt: skip
-    out = dict(zip(names, values))
+    out = dict(zip(_KERNEL_OUTPUTS, values))
     out.update(
         rows=rows,
-        parameters=P[rows],
+        parameters=P,
         d=d,
         theta_start=theta_start,
         theta_end=theta_end,

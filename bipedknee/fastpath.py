@@ -226,8 +226,27 @@ class FastSingleSupport:
         position itself needs no call: q1 at fixed (theta1..theta4) turns the whole robot about
         the stance foot, at the origin, so ``(x_G, z_G) = (dz_G/dq1, -dx_G/dq1)``.
         """
+        return self._tree_profile(*self._angles(ys, dys, ddys))
+
+    def path(self, q1s, q1e, theta_start, slope_start, theta_end, slope_end, s):
+        """Cubic virtual constraints of B steps on the Chebyshev nodes s and this robot's tree
+        angles along them (:func:`kernels.path_points <bipedknee.kernels.path_points>`):
+        ``(coefficients, q1, theta, d1, d2, X, J, DX, DDX)``.
+
+        Raises:
+            AssemblyError: A knee angle lies outside its interpolated range.
+        """
+        *out, bad = kernels.path_points(
+            q1s, q1e, theta_start, slope_start, theta_end, slope_end, s,
+            self._A_y, *self._knee_tables,
+        )  # fmt: skip
+        if bad >= 0:
+            self._angles(out[2].reshape(-1, 5)[bad : bad + 1])  # raises with the range
+        return out
+
+    def _tree_profile(self, X, J, DX, DDX) -> PathProfile:
+        """:meth:`profile` from the tree angles of :meth:`_angles` (completed in place)."""
         model, data = self.model, self.data
-        X, J, DX, DDX = self._angles(ys, dys, ddys)  # base rows 0: the base at rest
         sf, wf = self.stance_foot, self.swing_foot
         jcom, jfoot, pstance, pswing, afoot = ([] for _ in range(5))
         for x, dx, ddx in zip(X, DX, DDX):
@@ -244,8 +263,7 @@ class FastSingleSupport:
         out = kernels.profile_post(
             X, J, DX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
         )
-        Q1, Q2, G, D, slope, com, com1, com2, swing = out
-        return PathProfile(X, Q1, Q2, G, D, slope, com, com1, com2, swing)
+        return PathProfile(X, *out)
 
     def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Extended mass matrix and foot Jacobians of eq. (3) in ``X_e = (Theta, x_h, z_h)``.
@@ -272,7 +290,12 @@ class FastSingleSupport:
         <bipedknee.kernels.impact_operators>`): operators (U, 13, 5) from dTheta- to the impulse,
         dX_e+, the rear-foot velocity after and the landing-foot velocity before the impact."""
         _, J, M, J1, J2 = self._impact_tree(np.asarray(theta, dtype=float))
-        return kernels.impact_operators(J, M, J1, J2)
+        operators, ok = kernels.impact_operators(J, M, J1, J2)
+        if not ok.all():
+            raise np.linalg.LinAlgError(
+                f"singular impact system at Theta = {theta[~ok][0].tolist()} (eqs. 4-5)"
+            )
+        return operators
 
     def _impact_tree(self, theta: np.ndarray):
         """Tree quantities of the impact at configurations (B, 5): ``(X, J (B, nx, 5),

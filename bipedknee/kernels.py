@@ -281,30 +281,34 @@ def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pstance, pswing, afoot, mass, 
 
 
 @njit(**_JIT)
-def _solve4(A, rhs, out):
-    """Solve the 4x4 system ``A out = rhs`` (Gaussian elimination, partial pivoting); returns
-    False for a singular matrix (A and rhs are overwritten)."""
-    for c in range(4):
+def _solve(A, B):
+    """Solve ``A X = B`` in place (Gaussian elimination with partial pivoting): B (n, k) becomes
+    X; returns False for a singular matrix. A is overwritten."""
+    n, k = B.shape
+    for c in range(n):
         piv = c
-        for r in range(c + 1, 4):
+        for r in range(c + 1, n):
             if abs(A[r, c]) > abs(A[piv, c]):
                 piv = r
         if A[piv, c] == 0.0:
             return False
         if piv != c:
-            for k in range(4):
-                A[c, k], A[piv, k] = A[piv, k], A[c, k]
-            rhs[c], rhs[piv] = rhs[piv], rhs[c]
-        for r in range(c + 1, 4):
+            for j in range(n):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+            for j in range(k):
+                B[c, j], B[piv, j] = B[piv, j], B[c, j]
+        for r in range(c + 1, n):
             factor = A[r, c] / A[c, c]
-            for k in range(c, 4):
-                A[r, k] -= factor * A[c, k]
-            rhs[r] -= factor * rhs[c]
-    for c in range(3, -1, -1):
-        acc = rhs[c]
-        for k in range(c + 1, 4):
-            acc -= A[c, k] * out[k]
-        out[c] = acc / A[c, c]
+            for j in range(c, n):
+                A[r, j] -= factor * A[c, j]
+            for j in range(k):
+                B[r, j] -= factor * B[c, j]
+    for c in range(n - 1, -1, -1):
+        for j in range(k):
+            acc = B[c, j]
+            for i in range(c + 1, n):
+                acc -= A[c, i] * B[i, j]
+            B[c, j] = acc / A[c, c]
     return True
 
 
@@ -376,8 +380,7 @@ def step_margins(
     P = np.empty((n, nb * 4))  # integrands of the actuator energies
     integrand = np.empty(n)
     A4 = np.empty((4, 4))
-    r4 = np.empty(4)
-    x4 = np.empty(4)
+    x4 = np.empty((4, 1))
     for b in range(nb):
         half = 0.5 * (q1s[b] - q1e[b])
         for i in range(n):
@@ -427,13 +430,13 @@ def step_margins(
             for r in range(4):
                 for c in range(4):
                     A4[r, c] = D[b, i, r, c]
-                r4[r] = Q1[b, i, r] * acc_q1 + Q2[b, i, r] * rate * rate + G[b, i, r]
-            if not _solve4(A4, r4, x4):
+                x4[r, 0] = Q1[b, i, r] * acc_q1 + Q2[b, i, r] * rate * rate + G[b, i, r]
+            if not _solve(A4, x4):
                 singular[b] = True
             for j in range(4):
-                torques[b, i, j] = x4[j]
+                torques[b, i, j] = x4[j, 0]
                 arate[b, i, j] = slope[b, i, j] * rate
-                P[i, 4 * b + j] = x4[j] * slope[b, i, j]
+                P[i, 4 * b + j] = x4[j, 0] * slope[b, i, j]
             for k in range(2):
                 reaction[b, i, k] = mass * (com1[b, i, k] * acc_q1 + com2[b, i, k] * rate * rate)
             reaction[b, i, 1] += mass * gravity
@@ -548,22 +551,40 @@ def impact_operators(J, M, J1, J2):
         J1, J2: Stance- and swing-foot Jacobians (LOCAL_WORLD_ALIGNED), (U, 6, nx).
 
     Returns:
-        Operators (U, 13, 5) mapping dTheta- to (impulse [N s] (2), dX_e+ (7), rear-foot velocity
-        after (2), landing-foot velocity before the impact (2)).
+        ``(operators (U, 13, 5), ok (U,))``: the operators map dTheta- to (impulse [N s] (2),
+        dX_e+ (7), rear-foot velocity after (2), landing-foot velocity before the impact (2));
+        ``ok`` is False where the impact system is singular.
     """
     nu, nx = M.shape[0], M.shape[1]
     out = np.empty((nu, 13, 5))
+    ok = np.ones(nu, dtype=np.bool_)
     Je = np.zeros((nx, 7))
+    MJ = np.empty((nx, 7))
+    A = np.empty((7, 7))
     R1 = np.empty((2, 7))
     R2 = np.empty((2, 7))
-    E = np.zeros((7, 5))
+    E = np.empty((7, 5))
+    X = np.empty((7, 2))  # A^-1 J_R2^T
+    S = np.empty((2, 2))
+    I = np.empty((2, 5))
     for u in range(nu):
         for i in range(2, nx):
             for j in range(5):
                 Je[i, j] = J[u, i, j]
         Je[0, 5] = 1.0
         Je[1, 6] = 1.0
-        A = np.dot(Je.T, np.dot(np.ascontiguousarray(M[u]), Je))
+        for i in range(nx):
+            for c in range(7):
+                acc = 0.0
+                for k in range(nx):
+                    acc += M[u, i, k] * Je[k, c]
+                MJ[i, c] = acc
+        for r in range(7):
+            for c in range(7):
+                acc = 0.0
+                for k in range(nx):
+                    acc += Je[k, r] * MJ[k, c]
+                A[r, c] = acc
         for k in range(2):
             for c in range(7):
                 a1 = 0.0
@@ -579,19 +600,38 @@ def impact_operators(J, M, J1, J2):
         for k in range(2):
             for c in range(5):
                 E[5 + k, c] = -R1[k, c]
-        AinvJt = np.linalg.solve(A, np.ascontiguousarray(R2.T))
-        R2E = np.dot(R2, E)
-        impulse = -np.linalg.solve(np.dot(R2, AinvJt), R2E)
-        plus = E + np.dot(AinvJt, impulse)
-        rear = np.dot(R1, plus)
-        for c in range(5):
+        for r in range(7):
             for k in range(2):
-                out[u, k, c] = impulse[k, c]
-                out[u, 9 + k, c] = rear[k, c]
-                out[u, 11 + k, c] = R2E[k, c]
+                X[r, k] = R2[k, r]
+        if not _solve(A, X):
+            ok[u] = False
+            continue
+        for k in range(2):
+            for c in range(2):
+                acc = 0.0
+                for r in range(7):
+                    acc += R2[k, r] * X[r, c]
+                S[k, c] = acc
+            for c in range(5):
+                acc = 0.0
+                for r in range(7):
+                    acc += R2[k, r] * E[r, c]
+                I[k, c] = -acc
+                out[u, 11 + k, c] = acc  # landing-foot velocity J_R2 E
+        if not _solve(S, I):
+            ok[u] = False
+            continue
+        for c in range(5):
             for r in range(7):
-                out[u, 2 + r, c] = plus[r, c]
-    return out
+                plus = E[r, c] + X[r, 0] * I[0, c] + X[r, 1] * I[1, c]
+                out[u, 2 + r, c] = plus
+            for k in range(2):
+                out[u, k, c] = I[k, c]
+                acc = 0.0
+                for r in range(7):
+                    acc += R1[k, r] * out[u, 2 + r, c]
+                out[u, 9 + k, c] = acc
+    return out, ok
 
 
 @njit(**_JIT)
@@ -633,3 +673,68 @@ def inverse_geometry(hip, d, knees, q5):
         theta[b, 3] = knees[b, 1]
         theta[b, 4] = q1
     return theta, reach, lower, upper
+
+
+@njit(**_JIT)
+def boundary(theta_end, slope_end, operators, index, leg):
+    """The boundary of B steps from their final configurations and the impact operators.
+
+    Args:
+        theta_end: Configuration at impact, (B, 5) [rad].
+        slope_end: d theta / d q1 at the end of the step, (B, 4).
+        operators: Impact operators of :func:`impact_operators`, (U, 13, 5).
+        index: Operator of each step, (B,); -1 for a step without one (its outputs are NaN).
+        leg: The leg exchange, (5, 5).
+
+    Returns:
+        ``(impact (B, 13), theta_start (B, 5), w (B, 5), slope_start (B, 4))``: the impact per
+        unit pre-impact rate ``dq1- = -1 rad/s`` (impulse, dX_e+, rear-foot and landing-foot
+        velocities), the configuration and ``dTheta+`` after the leg exchange, and the slopes
+        ``dTheta+ / dq1+`` at the start of the next step (0 where ``dq1+`` vanishes).
+    """
+    nb = theta_end.shape[0]
+    impact = np.full((nb, 13), np.nan)
+    theta_start = np.empty((nb, 5))
+    w = np.full((nb, 5), np.nan)
+    slope_start = np.zeros((nb, 4))
+    dtheta = np.empty(5)
+    for b in range(nb):
+        for r in range(5):
+            acc = 0.0
+            for c in range(5):
+                acc += leg[r, c] * theta_end[b, c]
+            theta_start[b, r] = acc
+        u = index[b]
+        if u < 0:
+            continue
+        for c in range(4):
+            dtheta[c] = -slope_end[b, c]
+        dtheta[4] = -1.0
+        for r in range(13):
+            acc = 0.0
+            for c in range(5):
+                acc += operators[u, r, c] * dtheta[c]
+            impact[b, r] = acc
+        for r in range(5):
+            acc = 0.0
+            for c in range(5):
+                acc += leg[r, c] * impact[b, 2 + c]
+            w[b, r] = acc
+        if abs(w[b, 4]) > 1e-9:
+            for c in range(4):
+                slope_start[b, c] = w[b, c] / w[b, 4]
+    return impact, theta_start, w, slope_start
+
+
+@njit(**_JIT)
+def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_k):
+    """:func:`hermite_path` and :func:`angles` on its nodes in one call: ``(coefficients, q1,
+    theta, d1, d2, X, J, DX, DDX, bad)`` with the node axes of all steps flattened for the
+    tree quantities (B n, ...)."""
+    coef, q1, th, d1, d2 = hermite_path(q1s, q1e, y0, m0, y1, m1, s)
+    nb, n = q1.shape
+    X, J, DX, DDX, bad = angles(
+        th.reshape(nb * n, 5), d1.reshape(nb * n, 5), d2.reshape(nb * n, 5),
+        A_y, cheb, counts, bounds, cols, A_k,
+    )  # fmt: skip
+    return coef, q1, th, d1, d2, X, J, DX, DDX, bad

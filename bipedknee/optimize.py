@@ -319,30 +319,51 @@ class GaitProblem:
         """:meth:`impact` for several states (B, 5): rows (B, 13) holding the impulse, dX_e+, the
         rear-foot velocity after and the landing-foot velocity before the impact."""
         if self.fast is None:
-            rows = []
-            for th, dth in zip(theta, dtheta):
-                res = impact(self.biped, th, dth, stance=self.stance)
-                swing = self.biped.swing_foot(th, dth, stance=self.stance)[1]
-                rows.append(
-                    np.concatenate(
-                        [
-                            res.impulse,
-                            res.dtheta_plus,
-                            res.hip_velocity_plus,
-                            res.rear_foot_velocity,
-                            swing,
-                        ]
-                    )
-                )
-            return np.array(rows)
-        # the impact is linear in the pre-impact rate: one operator (13, 5) per configuration
-        # (the steps of a finite-difference batch share most of their final configurations)
-        first: dict[bytes, int] = {}
-        inverse = np.array([first.setdefault(row.tobytes(), i) for i, row in enumerate(theta)])
-        unique = sorted(set(inverse.tolist()))
-        operators = self.fast.impact_operators(theta[unique])
-        index = np.searchsorted(unique, inverse)
+            return self._reference_impact(theta, dtheta)
+        operators, index = self.impact_operators(theta)
         return np.einsum("bij,bj->bi", operators[index], dtheta)
+
+    def impact_operators(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The impact is linear in the pre-impact velocity: one operator (13, 5) per distinct
+        configuration of theta (B, 5), mapping dTheta- to the rows of :meth:`impact_many`.
+
+        The steps of a finite-difference batch share most of their final configurations.
+
+        Returns:
+            ``(operators (U, 13, 5), index (B,))``: the operator of row b is
+            ``operators[index[b]]``.
+        """
+        theta = np.asarray(theta, dtype=float)
+        seen: dict[bytes, int] = {}
+        firsts = []
+        index = np.empty(len(theta), dtype=np.int64)
+        for b, row in enumerate(theta):
+            u = seen.setdefault(row.tobytes(), len(firsts))
+            if u == len(firsts):
+                firsts.append(b)
+            index[b] = u
+        unique = theta[firsts]
+        if self.fast is not None:
+            return self.fast.impact_operators(unique), index
+        # the Newton-based reference: the impact of each unit pre-impact velocity
+        eye = np.eye(5)
+        columns = [self._reference_impact(unique, np.repeat(e[None], len(unique), 0)) for e in eye]
+        return np.stack(columns, axis=-1), index
+
+    def _reference_impact(self, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
+        rows = []
+        for th, dth in zip(theta, dtheta):
+            res = impact(self.biped, th, dth, stance=self.stance)
+            swing = self.biped.swing_foot(th, dth, stance=self.stance)[1]
+            parts = [
+                res.impulse,
+                res.dtheta_plus,
+                res.hip_velocity_plus,
+                res.rear_foot_velocity,
+                swing,
+            ]
+            rows.append(np.concatenate(parts))
+        return np.array(rows)
 
     def dense_points(self, nodes: int) -> int:
         """Number of equally spaced points of the step where path constraints are checked.

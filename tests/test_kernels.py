@@ -78,16 +78,17 @@ def test_angles_report_a_knee_outside_its_map():
         fast._angles(ys)
 
 
-def test_solve4_equals_numpy_and_flags_singular_matrices():
+@pytest.mark.parametrize("n, k", [(2, 5), (4, 1), (7, 2)])
+def test_solve_equals_numpy_and_flags_singular_matrices(n, k):
     rng = np.random.default_rng(5)
     for _ in range(20):
-        A, b = rng.standard_normal((4, 4)), rng.standard_normal(4)
-        out = np.empty(4)
-        assert kernels._solve4(A.copy(), b.copy(), out)
-        np.testing.assert_allclose(out, np.linalg.solve(A, b), rtol=1e-10, atol=1e-12)
-    A = rng.standard_normal((4, 4))
-    A[2] = 0.0
-    assert not kernels._solve4(A, np.ones(4), np.empty(4))
+        A, B = rng.standard_normal((n, n)), rng.standard_normal((n, k))
+        X = B.copy()
+        assert kernels._solve(A.copy(), X)
+        np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-9, atol=1e-11)
+    A = rng.standard_normal((n, n))
+    A[n // 2] = 0.0
+    assert not kernels._solve(A, np.ones((n, k)))
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
