@@ -21,7 +21,7 @@ evaluation with the reason and finite violated margins, never an exception.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -76,11 +76,11 @@ class StepEvaluation:
     scaled_equalities: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
-class ScaledStep:
+class ScaledStep(NamedTuple):
     """What the optimiser reads of a step (see :meth:`GaitProblem.scaled_batch
     <bipedknee.optimize.GaitProblem.scaled_batch>`): the same attributes as a
-    :class:`StepEvaluation`, and the same values."""
+    :class:`StepEvaluation`, and the same values (an immutable tuple: the optimiser makes
+    thousands)."""
 
     parameters: np.ndarray
     ok: bool
@@ -113,11 +113,6 @@ def _unchecked(cls, **values):
     return out
 
 
-def _take(batch, b: int):
-    """Step b of a frozen dataclass of arrays with a leading axis over steps."""
-    return _unchecked(type(batch), **{name: value[b] for name, value in vars(batch).items()})
-
-
 def evaluate_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[StepEvaluation]:
     """Evaluate the steps of the parameter vectors P (rows) of a problem on ``nodes`` nodes.
 
@@ -146,7 +141,7 @@ def _outcomes(problem, P, nodes, view, of_failed) -> list:
     for i, ev in failed.items():
         out[i] = of_failed(ev)
     if path is not None:
-        for k, i in enumerate(path["rows"]):
+        for k, i in enumerate(path["rows"].tolist()):
             out[i] = view(problem, path, k, nodes)
     return out
 
@@ -170,18 +165,21 @@ def _with_scaled(problem: GaitProblem, ev: StepEvaluation) -> StepEvaluation:
 def _constants(problem: GaitProblem, nodes: int) -> tuple:
     """The fixed arrays of :func:`kernels.step_margins <bipedknee.kernels.step_margins>` for a
     problem on ``nodes`` nodes (cached on the problem)."""
-    cache = problem.__dict__.setdefault("_kernel_constants", {})
+    cache = problem.__dict__.get("_kernel_constants")
+    if cache is None:
+        cache = problem.__dict__["_kernel_constants"] = {}
     if nodes not in cache:
         opt, motor = problem.options, problem.options.motor
         points = problem.dense_points(nodes)
         sizes = margin_sizes(points)
-        offsets = dict(zip(MARGIN_GROUPS, np.cumsum([0] + [sizes[g] for g in MARGIN_GROUPS])))
         # inequalities first, then equalities: the optimiser's two vectors are slices of one row
         names = [n for n, spec in problem.specs.items() if spec.kind != "eq"]
         names += [n for n, spec in problem.specs.items() if spec.kind == "eq"]
-        perm = np.concatenate([offsets[n] + np.arange(sizes[n]) for n in names])
-        scales = np.repeat([problem.specs[n].scale for n in names], [sizes[n] for n in names])
         ends = np.cumsum([sizes[n] for n in names])
+        starts = dict(zip(names, ends - [sizes[n] for n in names]))
+        # where each group of the kernel's margins goes in the problem's row (-1: absent)
+        offsets = np.array([starts.get(g, -1) for g in MARGIN_GROUPS], dtype=np.int64)
+        scales = np.repeat([problem.specs[n].scale for n in names], [sizes[n] for n in names])
         inequalities = sum(sizes[n] for n in names if problem.specs[n].kind != "eq")
         centre = 0.5 * (problem.upper + problem.lower)
         radius = 0.5 * (problem.upper - problem.lower)
@@ -203,10 +201,10 @@ def _constants(problem: GaitProblem, nodes: int) -> tuple:
                 np.array([centre, radius], dtype=float),
                 np.array([motor.stall_torque, motor.stall_torque / motor.no_load_speed]),
                 np.array(settings, dtype=float),
-                perm.astype(np.int64),
-                scales.astype(float),
+                offsets,
+                1.0 / scales.astype(float),
             ),
-            list(zip(names, ends - [sizes[n] for n in names], ends)),
+            [(n, starts[n], end) for n, end in zip(names, ends)],
             inequalities,
         )
     return cache[nodes]
@@ -236,7 +234,11 @@ def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
         theta_end, slope_end, operators, index, LEG_EXCHANGE
     )
     good = reach & (theta_start[:, 4] - theta_end[:, 4] > 1e-3)
-    failed = {} if good.all() else _failed_boundaries(problem, P, nodes, locals())
+    failed = {}
+    if not good.all():
+        failed = _failed_boundaries(
+            problem, P, nodes, ~finite, ~reach, ~good, d, (lower, upper), theta_start, theta_end, w
+        )
     if not good.any():
         return failed, None
     rows = np.arange(len(P)) if not failed else np.flatnonzero(good)
@@ -246,20 +248,22 @@ def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
     return failed, _path(problem, P[rows], rows, *arrays, nodes)
 
 
-def _failed_boundaries(problem: GaitProblem, P, nodes: int, v: dict) -> dict:
-    """Failed evaluations of the steps whose boundary cannot be built (``v``: the locals of
-    :func:`_run`)."""
+def _failed_boundaries(
+    problem, P, nodes, nonfinite, unreachable, bad, d, bounds, theta_start, theta_end, w
+) -> dict:
+    """Failed evaluations {row: StepEvaluation} of the steps whose boundary cannot be built: the
+    rows ``bad``, for non-finite parameters, legs that cannot reach both feet (step lengths
+    outside ``bounds``) or q1 not decreasing over the step."""
     failed = {}
-    d, theta_start, theta_end, w = v["d"], v["theta_start"], v["theta_end"], v["w"]
     q1s, q1e = theta_start[:, 4], theta_end[:, 4]
-    for b in np.flatnonzero(~v["good"]):
+    for b in np.flatnonzero(bad).tolist():
         p = P[b]
-        if not v["finite"][b]:
+        if nonfinite[b]:
             failed[b] = failed_evaluation(problem, p, nodes, f"non-finite parameters {p.tolist()}")
-        elif not v["reach"][b]:
-            lower, upper = v["lower"][b], v["upper"][b]
+        elif unreachable[b]:
+            lower, upper = bounds[0][b], bounds[1][b]
             reason = (
-                f"InvalidInput: step_length = {d[b]!r} is not valid: expected a length in "
+                f"InvalidInput: step_length = {float(d[b])!r} is not valid: expected a length in "
                 f"({lower:.3f}, {upper:.3f}) m"
             )
             failed[b] = failed_evaluation(problem, p, nodes, reason)
@@ -283,81 +287,72 @@ def _path(problem, P, rows, d, theta_start, theta_end, w, slope_start, slope_end
     """Virtual constraints, one Pinocchio pass over the nodes of every step, and the compiled
     :func:`kernels.step_margins <bipedknee.kernels.step_margins>`, for the steps ``rows``."""
     biped = problem.biped
-    nb = len(rows)
-    s_nodes, fixed, layout, _ = _constants(problem, nodes)
-    q1s, q1e = theta_start[:, 4].copy(), theta_end[:, 4].copy()
-    ends = (theta_start[:, :4].copy(), slope_start, theta_end[:, :4].copy(), slope_end.copy())
+    s_nodes, fixed, layout, inequalities = _constants(problem, nodes)
+    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
+    ends = (theta_start[:, :4], slope_start, theta_end[:, :4], slope_end)
     if problem.fast is not None:
         coefficients, q1, th, d1, d2, *tree = problem.fast.path(q1s, q1e, *ends, s_nodes)
         prof = problem.fast._tree_profile(*tree)
     else:
         coefficients, q1, th, d1, d2 = kernels.hermite_path(q1s, q1e, *ends, s_nodes)
-        flat = [a.reshape(nb * nodes, 5) for a in (th, d1, d2)]
+        flat = [a.reshape(len(rows) * nodes, 5) for a in (th, d1, d2)]
         prof = path_profile(problem.reduction, *flat, problem.swing_foot_frame)
-    prof = PathProfile(
-        **{
-            f.name: np.ascontiguousarray(a := getattr(prof, f.name)).reshape(
-                nb, nodes, *a.shape[1:]
-            )
-            for f in fields(prof)
-        }
-    )
-    per_unit = [impact[:, i : i + 2].copy() for i in (0, 9, 11)]
     values = kernels.step_margins(
         prof.q1_force, prof.q2_force, prof.gravity, prof.torque_map, prof.actuated_slope,
         prof.com, prof.com1, prof.com2, prof.swing_foot, th, d1, d2,
-        q1s, q1e, w[:, 4].copy(), d, *per_unit, biped.mass, biped.gravity, *fixed,
+        theta_start, theta_end, w, d, impact, biped.mass, biped.gravity, *fixed,
     )  # fmt: skip
-    out = dict(zip(_KERNEL_OUTPUTS, values))
-    out.update(
+    node_scalars, node_vectors, step_values, stacked, scaled, flags = values
+    return dict(
         rows=rows,
         parameters=P,
+        nodes=nodes,
         d=d,
         theta_start=theta_start,
         theta_end=theta_end,
         w=w,
         q1=q1,
-        q1s=q1s,
-        q1e=q1e,
         coefficients=coefficients,
         th=th,
         profile=prof,
         layout=layout,
+        inequalities=inequalities,
+        node_scalars=node_scalars,
+        node_vectors=node_vectors,
+        step_values=step_values,
+        stacked=stacked,
+        scaled=scaled,
+        flags=flags,
     )
-    return out
-
-
-#: The outputs of :func:`kernels.step_margins <bipedknee.kernels.step_margins>`, in order.
-_KERNEL_OUTPUTS = (
-    "f", "phi", "delta", "delta_zd", "sigma_minus_sq", "sigma_sq", "dq1_zd", "ddq1_zd", "t_zd",
-    "period_zd", "dq1", "ddq1", "torques", "alpha_rate", "reaction", "dtheta", "ddtheta",
-    "energies", "period", "cost", "speed", "impulse", "rear", "landing", "stacked", "scaled",
-    "defined", "exists", "singular", "first_bad",
-)  # fmt: skip
 
 
 def _status(path: dict, k: int) -> tuple[bool, str, bool]:
     """``(ok, reason, fatal)`` of step k of a path; a fatal step is a failed evaluation."""
-    if not path["defined"][k]:
+    defined, exists, singular, bad = path["flags"][k]
+    if not defined:
         return False, "f(q1_end) = 0: the impact ratio delta is undefined", True
-    if path["singular"][k]:
+    if singular:
         return False, "LinAlgError: the torque map D_Gamma is singular on the path", True
-    bad = path["first_bad"][k]
     if bad >= 0:
         name = next(name for name, i, j in path["layout"] if i <= bad < j)
         return False, f"non-finite values in constraint {name}", False
-    if not path["exists"][k]:
+    if not exists:
         return False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)", False
     return True, "", False
+
+
+_COST = kernels.STEP_VALUES.index("cost")
+_NODE_VECTORS = tuple(kernels.NODE_VECTORS.items())
+_STEP_VECTORS = tuple(kernels.STEP_VECTORS.items())
 
 
 def _scaled_step(problem: GaitProblem, path: dict, k: int, nodes: int) -> ScaledStep:
     ok, reason, fatal = _status(path, k)
     if fatal:
         return ScaledStep.of(failed_evaluation(problem, path["parameters"][k], nodes, reason))
-    row = path["scaled"][k]
-    ni = _constants(problem, nodes)[3]
-    return ScaledStep(path["parameters"][k], ok, reason, float(path["cost"][k]), row[:ni], row[ni:])
+    row, ni = path["scaled"][k], path["inequalities"]
+    cost = float(path["step_values"][k, _COST])
+    return ScaledStep(path["parameters"][k], ok, reason, cost, row[:ni], row[ni:])
 
 
 def _step_evaluation(problem: GaitProblem, path: dict, k: int, nodes: int) -> StepEvaluation:
@@ -365,58 +360,64 @@ def _step_evaluation(problem: GaitProblem, path: dict, k: int, nodes: int) -> St
     p = path["parameters"][k]
     if fatal:
         return failed_evaluation(problem, p, nodes, reason)
-    v = path
-    row = v["stacked"][k]
-    ni = _constants(problem, nodes)[3]
+    n = path["nodes"]
+    nodal = dict(zip(kernels.NODE_SCALARS, path["node_scalars"][k].T.copy()))
+    vectors = {name: path["node_vectors"][k, :, i:j].copy() for name, (i, j) in _NODE_VECTORS}
+    step = dict(zip(kernels.STEP_VALUES, path["step_values"][k].tolist()))
+    per_step = {name: path["step_values"][k, i:j].copy() for name, (i, j) in _STEP_VECTORS}
+    row, ni = path["stacked"][k], path["inequalities"]
+    prof = path["profile"]
+    profile = _unchecked(
+        PathProfile, **{f.name: getattr(prof, f.name)[k * n : (k + 1) * n] for f in fields(prof)}
+    )
     zd = _unchecked(
         ZeroDynamics,
-        q1=v["q1"][k],
-        f=v["f"][k],
-        phi=v["phi"][k],
-        delta=float(v["delta_zd"][k]),
-        sigma_minus_squared=float(v["sigma_minus_sq"][k]),
-        sigma_squared=v["sigma_sq"][k],
-        dq1=v["dq1_zd"][k],
-        ddq1=v["ddq1_zd"][k],
-        t=v["t_zd"][k],
-        period=float(v["period_zd"][k]),
+        q1=path["q1"][k],
+        f=nodal["f"],
+        phi=nodal["phi"],
+        delta=step["delta_orbit"],
+        sigma_minus_squared=step["sigma_minus_squared"],
+        sigma_squared=nodal["sigma_squared"],
+        dq1=nodal["dq1_orbit"],
+        ddq1=nodal["ddq1_orbit"],
+        t=nodal["t"],
+        period=step["period_orbit"],
     )
-    theta_end = v["theta_end"][k]
-    w = v["w"][k]
+    theta_start, theta_end = path["theta_start"][k], path["theta_end"][k]
     return StepEvaluation(
         parameters=p,
         ok=ok,
         reason=reason,
-        cost=float(v["cost"][k]),
-        step_length=float(v["d"][k]),
-        period=float(v["period"][k]),
-        speed=float(v["speed"][k]),
-        delta=float(v["delta"][k]),
+        cost=step["cost"],
+        step_length=float(path["d"][k]),
+        period=step["period"],
+        speed=step["speed"],
+        delta=step["delta"],
         theta_end=theta_end,
-        theta_start=v["theta_start"][k],
+        theta_start=theta_start,
         virtual_constraints=_unchecked(
             VirtualConstraints,
-            q1_start=float(v["q1s"][k]),
-            q1_end=float(v["q1e"][k]),
-            coefficients=v["coefficients"][k],
+            q1_start=float(theta_start[4]),
+            q1_end=float(theta_end[4]),
+            coefficients=path["coefficients"][k],
         ),
-        post_impact_rate=w,
-        q1_rate_end=float(v["dq1"][k, -1]),
-        profile=_take(v["profile"], k),
+        post_impact_rate=path["w"][k],
+        q1_rate_end=float(nodal["dq1"][-1]),
+        profile=profile,
         zero_dynamics=zd,
-        theta=v["th"][k],
-        dtheta=v["dtheta"][k],
-        ddtheta=v["ddtheta"][k],
-        torques=v["torques"][k],
-        actuated_velocity=v["alpha_rate"][k],
-        ground_reaction=v["reaction"][k],
-        energies=v["energies"][k],
-        impulse=v["impulse"][k],
-        rear_foot_velocity=v["rear"][k],
-        landing_velocity=v["landing"][k],
-        margins={name: row[i:j] for name, i, j in v["layout"]},
-        scaled_inequalities=v["scaled"][k, :ni],
-        scaled_equalities=v["scaled"][k, ni:],
+        theta=path["th"][k],
+        dtheta=vectors["dtheta"],
+        ddtheta=vectors["ddtheta"],
+        torques=vectors["torques"],
+        actuated_velocity=vectors["actuated_velocity"],
+        ground_reaction=vectors["ground_reaction"],
+        energies=per_step["energies"],
+        impulse=per_step["impulse"],
+        rear_foot_velocity=per_step["rear"],
+        landing_velocity=per_step["landing"],
+        margins={name: row[i:j] for name, i, j in path["layout"]},
+        scaled_inequalities=path["scaled"][k, :ni],
+        scaled_equalities=path["scaled"][k, ni:],
     )
 
 

@@ -249,13 +249,17 @@ class FastSingleSupport:
         model, data = self.model, self.data
         sf, wf = self.stance_foot, self.swing_foot
         jcom, jfoot, pstance, pswing, afoot = ([] for _ in range(5))
+        # local names: this loop is most of the Python time of an evaluation
+        com_jacobian, frame_jacobian = pin.jacobianCenterOfMass, pin.getFrameJacobian
+        placement, kinematics = pin.updateFramePlacement, pin.forwardKinematics
+        acceleration = pin.getFrameClassicalAcceleration
         for x, dx, ddx in zip(X, DX, DDX):
-            jcom.append(pin.jacobianCenterOfMass(model, data, x, False))  # placements, data.J
-            jfoot.append(pin.getFrameJacobian(model, data, sf, _LWA))
-            pstance.append(pin.updateFramePlacement(model, data, sf).translation)
-            pswing.append(pin.updateFramePlacement(model, data, wf).translation)
-            pin.forwardKinematics(model, data, x, dx, ddx)
-            afoot.append(pin.getFrameClassicalAcceleration(model, data, sf, _LWA).linear)
+            jcom.append(com_jacobian(model, data, x, False))  # placements, data.J
+            jfoot.append(frame_jacobian(model, data, sf, _LWA))
+            pstance.append(placement(model, data, sf).translation)
+            pswing.append(placement(model, data, wf).translation)
+            kinematics(model, data, x, dx, ddx)
+            afoot.append(acceleration(model, data, sf, _LWA).linear)
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T

@@ -15,6 +15,7 @@ With the step length fixed by the user, ``d`` leaves the parameters. The evaluat
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
@@ -380,10 +381,12 @@ class GaitProblem:
 
     def scaled(self, p, nodes: int | None = None) -> ScaledStep:
         """What the optimiser reads of the step of p (:meth:`scaled_batch`)."""
-        return self.scaled_batch(np.asarray(p, dtype=float)[None], nodes)[0]
+        p = np.asarray(p, dtype=float)
+        hit = self._scaled_cache.get(p.tobytes() + bytes([(nodes or self.options.nodes) % 256]))
+        return hit if hit is not None else self.scaled_batch(p[None], nodes)[0]
 
     def _objective_value(self, ev: StepEvaluation | ScaledStep) -> float:
-        return ev.cost / self.cost_scale if np.isfinite(ev.cost) else 1000.0
+        return ev.cost / self.cost_scale if math.isfinite(ev.cost) else 1000.0
 
     def inequalities(self, p) -> np.ndarray:
         """Scaled inequality margins (>= 0 when satisfied)."""

@@ -84,11 +84,11 @@ def test_solve_equals_numpy_and_flags_singular_matrices(n, k):
     for _ in range(20):
         A, B = rng.standard_normal((n, n)), rng.standard_normal((n, k))
         X = B.copy()
-        assert kernels._solve(A.copy(), X)
+        assert kernels.solve_in_place(A.copy(), X)
         np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-9, atol=1e-11)
     A = rng.standard_normal((n, n))
     A[n // 2] = 0.0
-    assert not kernels._solve(A, np.ones((n, k)))
+    assert not kernels.solve_in_place(A, np.ones((n, k)))
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

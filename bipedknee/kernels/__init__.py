@@ -1,0 +1,58 @@
+"""Compiled array kernels of the optimiser's evaluation (Numba).
+
+One evaluation of a step makes about a hundred Pinocchio calls of a microsecond each; the array
+work around them (virtual constraints, the reduction to the seed's coordinates, the zero
+dynamics, torques and some two thousand constraint margins) took ten times as long as NumPy
+operations on small arrays, each paying its own dispatch. These kernels do that work in
+compiled loops, for all the steps of a batch in one call each.
+
+Every kernel has a readable NumPy reference, which stays the public API, and the tests hold each
+pair together (tests/test_kernels.py):
+
+* boundary (:mod:`.boundary`): :func:`inverse_geometry` (checked by putting the swing foot on
+  the ground at the step length), :func:`impact_operators` (against
+  :func:`~bipedknee.impact.impulsive_response`) and :func:`boundary` (impact, leg exchange);
+* path (:mod:`.path`): :func:`hermite_path` (against
+  :func:`~bipedknee.trajectory.hermite_coefficients` and
+  :func:`~bipedknee.trajectory.polynomial_path`), :func:`angles` (against ``KneeMap.evaluate``
+  and finite differences), :func:`path_points` (both in one call) and :func:`profile_post`
+  (the fast profile against the Newton-based :func:`~bipedknee.reduction.path_profile`);
+* step (:mod:`.step`): :func:`step_margins` (against
+  :func:`~bipedknee.zero_dynamics.zero_dynamics`, ``numpy.linalg.solve`` and
+  :func:`~bipedknee.zero_dynamics.integrate_abs`), with the small dense solver
+  :func:`solve_in_place`.
+
+Compiled code is cached on disk (``cache=True``), so only the first run on a machine pays the
+compilation (about 30 s); the kernels release the GIL.
+"""
+
+from ._jit import solve_in_place
+from .boundary import boundary, impact_operators, inverse_geometry
+from .path import angles, hermite_path, path_points, profile_post
+from .step import (
+    MARGIN_GROUPS,
+    NODE_SCALARS,
+    NODE_VECTORS,
+    STEP_VALUES,
+    STEP_VECTORS,
+    margin_sizes,
+    step_margins,
+)
+
+__all__ = [
+    "MARGIN_GROUPS",
+    "NODE_SCALARS",
+    "NODE_VECTORS",
+    "STEP_VALUES",
+    "STEP_VECTORS",
+    "angles",
+    "boundary",
+    "hermite_path",
+    "impact_operators",
+    "inverse_geometry",
+    "margin_sizes",
+    "path_points",
+    "profile_post",
+    "solve_in_place",
+    "step_margins",
+]
