@@ -1,18 +1,21 @@
 """Speed of the gait optimisation (issue targets: revolute gait <= 0.25 s, four-bar <= 0.75 s,
 one evaluation <= 2x the Pinocchio calls it needs). Prints its figures; asserts nothing.
 
-Two evaluation times are printed: one evaluation alone (what a line-search step costs), and one
-evaluation inside a finite-difference batch (``GaitProblem.finite_differences``: the parameter
-vector and its perturbations evaluated together, which is how 8 of every 9-10 evaluations of an
-SLSQP run are made). The floor is the Pinocchio calls one evaluation makes, timed alone in a loop
-on the same configurations.
+Three evaluation times are printed: one evaluation alone as the optimiser asks for it (objective,
+inequalities and equalities at a new point: what a line-search step costs), one evaluation inside a
+finite-difference batch (``GaitProblem.finite_differences``: the parameter vector and its
+perturbations evaluated together, which is how about 9 of every 10 steps of an SLSQP run are
+evaluated), and one full evaluation (a ``StepEvaluation`` with all its arrays, which the optimiser
+does not build). The floor is the Pinocchio calls one evaluation makes, timed alone in a loop on the
+same configurations, in the same round as the evaluations.
 
-Usage: python benchmarks/bench_gait.py [--runs N] [--speed V]
+Usage: python benchmarks/bench_gait.py [--runs N] [--rounds R] [--speed V]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import statistics
 import time
 
@@ -21,6 +24,7 @@ import pinocchio as pin
 
 import bipedknee as bk
 from bipedknee.optimize import GaitProblem
+from bipedknee.solve import solve_problem
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -63,12 +67,12 @@ def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> f
     return best
 
 
-def single_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 50) -> float:
+def single_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 10) -> float:
     """One evaluation of the cost and all constraints, alone, as the optimiser asks for it
     (objective, inequalities, equalities) [s] (best of repeats)."""
     best = np.inf
-    for k in range(repeats):
-        q = p + 1e-9 * (k + 1)  # defeat the cache
+    for _ in range(repeats):
+        q = p + 1e-9 * next(_FRESH)  # defeat the cache
         tic = time.perf_counter()
         problem.objective(q)
         problem.inequalities(q)
@@ -77,66 +81,101 @@ def single_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 5
     return best
 
 
-def full_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 50) -> float:
+def full_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 10) -> float:
     """One full evaluation (a StepEvaluation with every per-node array), alone [s]."""
     best = np.inf
-    for k in range(repeats):
-        q = p + 1e-9 * (k + 1)
+    for _ in range(repeats):
+        q = p + 1e-9 * next(_FRESH)
         tic = time.perf_counter()
         problem.evaluate(q)
         best = min(best, time.perf_counter() - tic)
     return best
 
 
-def batched_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> float:
+def batched_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 5) -> float:
     """One evaluation inside a finite-difference batch (size + 1 evaluations) [s]."""
     best = np.inf
-    for k in range(repeats):
-        q = p + 1e-9 * (k + 1)
+    for _ in range(repeats):
+        q = p + 1e-9 * next(_FRESH)
         tic = time.perf_counter()
         problem.finite_differences(q, lambda ev: ev.scaled_inequalities)
         best = min(best, (time.perf_counter() - tic) / (problem.size + 1))
     return best
 
 
+_FRESH = itertools.count(1)
+
+
+def paired_figures(problem: GaitProblem, p: np.ndarray, rounds: int = 15) -> dict[str, float]:
+    """Medians over rounds of the floor, the three evaluation times and their ratios to the floor.
+
+    Each round times the floor and the evaluations back to back (best of a few calls each), so
+    that the ratios compare like with like: this machine's speed drifts by 10-50 % between
+    seconds.
+    """
+    rows = []
+    for _ in range(rounds):
+        floor = pinocchio_floor(problem, p, repeats=10)
+        alone = single_evaluation_time(problem, p)
+        batched = batched_evaluation_time(problem, p)
+        full = full_evaluation_time(problem, p)
+        rows.append((floor, alone, batched, full, alone / floor, batched / floor))
+    names = ("floor", "alone", "batched", "full", "alone_ratio", "batched_ratio")
+    return {n: statistics.median(col) for n, col in zip(names, zip(*rows))}
+
+
+def optimisation_figures(robot: str, speed: float, runs: int) -> dict[str, float]:
+    """Median time of one optimisation from the default guess, its range, SLSQP's function
+    evaluations, the steps evaluated in all (finite differences included) and the cost."""
+    times, nfev, steps = [], [], []
+    gait = None
+    for _ in range(runs):
+        biped = bk.load_biped(robot)  # cold start: knee maps and caches rebuilt
+        problem = GaitProblem(biped, speed)
+        tic = time.perf_counter()
+        p, result, _ = solve_problem(problem)
+        times.append(time.perf_counter() - tic)
+        nfev.append(result.nfev)
+        steps.append(problem.evaluations)
+        gait = bk.optimize_gait(biped, speed) if gait is None else gait
+    return {
+        "median": statistics.median(times),
+        "min": min(times),
+        "max": max(times),
+        "nfev": statistics.median(nfev),
+        "steps": statistics.median(steps),
+        "cost": gait.cost,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=5, help="optimisations per robot")
+    parser.add_argument("--rounds", type=int, default=15, help="paired evaluation rounds")
     parser.add_argument("--speed", type=float, default=1.0)
     args = parser.parse_args()
     print(f"bipedknee {bk.__version__}, Pinocchio {pin.__version__}, speed {args.speed} m/s")
     print(
-        f"{'robot':<10}{'alone [ms]':>11}{'batched [ms]':>13}{'full [ms]':>10}{'floor [ms]':>11}"
-        f"{'ratio':>14}"
-        f"{'optimise [s]':>14}{'range [s]':>13}{'evals':>7}{'C_W [J/m]':>11}"
+        f"{'robot':<10}{'floor':>7}{'alone':>7}{'batched':>8}{'full':>7}{'ratio':>12}"
+        f"{'optimise [s]':>14}{'range [s]':>13}{'nfev':>6}{'steps':>7}"
+        f"{'C_W [J/m]':>11}"
     )
     for robot in ("revolute", "fourbar"):
-        biped = bk.load_biped(robot)
-        problem = GaitProblem(biped, args.speed)
-        p0 = problem.initial_guess()
-        t_single = single_evaluation_time(problem, p0)
-        t_batch = batched_evaluation_time(problem, p0)
-        t_full = full_evaluation_time(problem, p0)
-        t_floor = pinocchio_floor(problem, p0)
-        times, counts = [], []
-        gait = None
-        for _ in range(args.runs):
-            biped = bk.load_biped(robot)  # cold start: knee maps and caches rebuilt
-            tic = time.perf_counter()
-            gait = bk.optimize_gait(biped, args.speed)
-            times.append(time.perf_counter() - tic)
-            counts.append(gait.metrics["optimizer"]["nfev"])
-        ratio = f"{t_single / t_floor:.1f} / {t_batch / t_floor:.1f}"
-        spread = f"{min(times):.3f}-{max(times):.3f}"
+        problem = GaitProblem(bk.load_biped(robot), args.speed)
+        e = paired_figures(problem, problem.initial_guess(), args.rounds)
+        o = optimisation_figures(robot, args.speed, args.runs)
+        ratio = f"{e['alone_ratio']:.2f} / {e['batched_ratio']:.2f}"
         print(
-            f"{robot:<10}{t_single * 1e3:>11.3f}{t_batch * 1e3:>13.3f}{t_full * 1e3:>10.3f}"
-            f"{t_floor * 1e3:>11.3f}"
-            f"{ratio:>14}{statistics.median(times):>14.3f}{spread:>13}"
-            f"{statistics.median(counts):>7.0f}{gait.cost:>11.3f}"
+            f"{robot:<10}{e['floor'] * 1e3:>7.3f}{e['alone'] * 1e3:>7.3f}"
+            f"{e['batched'] * 1e3:>8.3f}{e['full'] * 1e3:>7.3f}{ratio:>12}"
+            f"{o['median']:>14.3f}{o['min']:>7.3f}-{o['max']:.3f}{o['nfev']:>6.0f}"
+            f"{o['steps']:>7.0f}{o['cost']:>11.3f}"
         )
     print(
-        "ratio: alone / batched evaluation over the floor; full: a StepEvaluation with its arrays;"
-        " optimise: median over the runs"
+        "floor, alone, batched, full: [ms], medians over paired rounds; ratio: alone / batched"
+        " evaluation over the floor;\nfull: a StepEvaluation with its arrays; optimise: median"
+        " over the runs;\nsteps: steps evaluated by one optimisation (finite differences and the"
+        " final checks on the 81-node output grid included)"
     )
 
 
