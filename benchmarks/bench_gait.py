@@ -30,9 +30,9 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> float:
-    """Time of the Pinocchio calls one evaluation makes, alone [s]: the path profile (6 kinematic
-    calls per node and two batched inverse dynamics, see FastSingleSupport.profile), the two leg
-    shapes of the inverse geometric model and the impact matrices."""
+    """Time of the Pinocchio calls one evaluation makes, alone [s]: the path profile (5 kinematic
+    calls per node and two batched inverse dynamics, see FastSingleSupport._tree_profile), the two
+    leg shapes of the inverse geometric model and the impact matrices (_impact_tree)."""
     ev = problem.evaluate(p)
     fast = problem.fast
     model, data = fast.model, fast.data
@@ -49,7 +49,6 @@ def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> f
         for x, dx in zip(X, dX):
             pin.jacobianCenterOfMass(model, data, x, False)
             pin.getFrameJacobian(model, data, sf, _LWA)
-            pin.updateFramePlacement(model, data, sf)
             pin.updateFramePlacement(model, data, wf)
             pin.forwardKinematics(model, data, x, dx, dx)
             pin.getFrameClassicalAcceleration(model, data, sf, _LWA)
@@ -106,19 +105,19 @@ def batched_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 
 _FRESH = itertools.count(1)
 
 
-def paired_figures(problem: GaitProblem, p: np.ndarray, rounds: int = 15) -> dict[str, float]:
+def paired_figures(problem: GaitProblem, p: np.ndarray, rounds: int = 10) -> dict[str, float]:
     """Medians over rounds of the floor, the three evaluation times and their ratios to the floor.
 
-    Each round times the floor and the evaluations back to back (best of a few calls each), so
-    that the ratios compare like with like: this machine's speed drifts by 10-50 % between
-    seconds.
+    Each round times the floor and the evaluations back to back (best of 20 calls each, 10
+    batches), so that the ratios compare like with like: this machine's speed drifts by 10-50 %
+    between seconds.
     """
     rows = []
     for _ in range(rounds):
-        floor = pinocchio_floor(problem, p, repeats=10)
-        alone = single_evaluation_time(problem, p)
-        batched = batched_evaluation_time(problem, p)
-        full = full_evaluation_time(problem, p)
+        floor = pinocchio_floor(problem, p, repeats=20)
+        alone = single_evaluation_time(problem, p, repeats=20)
+        batched = batched_evaluation_time(problem, p, repeats=10)
+        full = full_evaluation_time(problem, p, repeats=20)
         rows.append((floor, alone, batched, full, alone / floor, batched / floor))
     names = ("floor", "alone", "batched", "full", "alone_ratio", "batched_ratio")
     return {n: statistics.median(col) for n, col in zip(names, zip(*rows))}
@@ -151,7 +150,7 @@ def optimisation_figures(robot: str, speed: float, runs: int) -> dict[str, float
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=5, help="optimisations per robot")
-    parser.add_argument("--rounds", type=int, default=15, help="paired evaluation rounds")
+    parser.add_argument("--rounds", type=int, default=10, help="paired evaluation rounds")
     parser.add_argument("--speed", type=float, default=1.0)
     args = parser.parse_args()
     print(f"bipedknee {bk.__version__}, Pinocchio {pin.__version__}, speed {args.speed} m/s")

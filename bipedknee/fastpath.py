@@ -222,9 +222,9 @@ class FastSingleSupport:
         through the base columns of the mass matrix, ``M[:, base] = m J_com^T``. The kinematics
         run point by point (a loop of Pinocchio calls only), the two inverse dynamics of all
         points in one ``rneaInParallel`` call each; gravity is ``m g J_com,z^T`` and the CoM
-        velocity and acceleration per unit path rate come from the same quantities. The CoM
-        position itself needs no call: q1 at fixed (theta1..theta4) turns the whole robot about
-        the stance foot, at the origin, so ``(x_G, z_G) = (dz_G/dq1, -dx_G/dq1)``.
+        velocity and acceleration per unit path rate come from the same quantities. The positions
+        of the base and the CoM need no call: q1 at fixed (theta1..theta4) turns the whole robot
+        about the stance foot, at the origin, so ``(x, z) = (dz/dq1, -dx/dq1)`` of each.
         """
         return self._tree_profile(*self._angles(ys, dys, ddys))
 
@@ -248,7 +248,7 @@ class FastSingleSupport:
         """:meth:`profile` from the tree angles of :meth:`_angles` (completed in place)."""
         model, data = self.model, self.data
         sf, wf = self.stance_foot, self.swing_foot
-        jcom, jfoot, pstance, pswing, afoot = ([] for _ in range(5))
+        jcom, jfoot, pswing, afoot = ([] for _ in range(4))
         # local names: this loop is most of the Python time of an evaluation
         com_jacobian, frame_jacobian = pin.jacobianCenterOfMass, pin.getFrameJacobian
         placement, kinematics = pin.updateFramePlacement, pin.forwardKinematics
@@ -256,14 +256,13 @@ class FastSingleSupport:
         for x, dx, ddx in zip(X, DX, DDX):
             jcom.append(com_jacobian(model, data, x, False))  # placements, data.J
             jfoot.append(frame_jacobian(model, data, sf, _LWA))
-            pstance.append(placement(model, data, sf).translation)
             pswing.append(placement(model, data, wf).translation)
             kinematics(model, data, x, dx, ddx)
             afoot.append(acceleration(model, data, sf, _LWA).linear)
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T
-        stack = [np.array(a) for a in (jcom, jfoot, pstance, pswing, afoot)]
+        stack = [np.array(a) for a in (jcom, jfoot, pswing, afoot)]
         out = kernels.profile_post(
             X, J, DX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
         )

@@ -210,5 +210,6 @@ def test_fast_profile_matches_the_newton_reference(robot):
     for name in ("q1_force", "q2_force", "gravity", "torque_map", "actuated_slope", "com"):
         a, r = getattr(fast, name), getattr(ref, name)
         np.testing.assert_allclose(a, r, atol=1e-8 * (np.abs(r).max() + 1), err_msg=name)
-    for name in ("com1", "com2", "swing_foot"):
+    # x and com also check positions by the rotation about the stance foot (FastSingleSupport)
+    for name in ("com1", "com2", "swing_foot", "x"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), atol=1e-8, err_msg=name)

@@ -146,20 +146,22 @@ def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_
 
 
 @njit(**JIT)
-def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pstance, pswing, afoot, mass, gravity, S):
+def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pswing, afoot, mass, gravity, S):
     """Reduce Pinocchio's tree quantities (base at rest) to a path profile in Theta.
 
     The compiled body of ``FastSingleSupport.profile`` after its Pinocchio calls (see there for
     the Galilean argument). X, J and DX are completed in place with the base rows.
 
+    Positions need no Pinocchio call: q1 at fixed (theta1..theta4) turns the whole robot about
+    the stance foot, at the origin, so every point P of the robot has ``(x_P, z_P) = (dz_P/dq1,
+    -dx_P/dq1)``: the base position from the q1 column of J, the CoM from that of J_com J.
+
     Args:
         X, J, DX: From :func:`angles`, (N, nx), (N, nx, 5), (N, nx).
         tau, mdx: ``rnea(X, DX, DDX)`` and ``rnea(X, 0, DX)`` with the base at rest, (N, nx).
-        jcom: CoM Jacobians, (N, 3, nx). The CoM position follows from them: q1 at fixed
-            (theta1..theta4) turns the whole robot about the stance foot at the origin, so
-            ``(x_G, z_G) = (dz_G/dq1, -dx_G/dq1)``.
+        jcom: CoM Jacobians, (N, 3, nx).
         jfoot: Stance-foot Jacobians (LOCAL_WORLD_ALIGNED), (N, 6, nx).
-        pstance, pswing: Stance- and swing-foot positions relative to the base, (N, 3).
+        pswing: Swing-foot positions relative to the base, (N, 3).
         afoot: Classical acceleration of the stance foot with the base at rest, (N, 3).
         mass: Total mass [kg]. gravity: [m/s^2]. S: Actuator rows, (4, nx).
 
@@ -191,7 +193,7 @@ def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pstance, pswing, afoot, mass, 
                 for i in range(2, nx):
                     a -= jfoot[p, r, i] * J[p, i, j]
                 J[p, k, j] = a
-            X[p, k] = -pstance[p, r]
+        X[p, 0], X[p, 1] = J[p, 1, 4], -J[p, 0, 4]  # the base turns about the stance foot
         ab_x, ab_z = -afoot[p, 0], -afoot[p, 2]
         vb_x, vb_z = DX[p, 0], DX[p, 1]
         for i in range(nx):
