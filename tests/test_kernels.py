@@ -171,3 +171,52 @@ def test_the_scaled_view_equals_the_full_evaluation(robot):
         [ev.margins[n] / s.scale for n, s in problem.specs.items() if s.kind == "ineq"]
     )
     np.testing.assert_allclose(ev.scaled_inequalities, ineq, rtol=1e-15)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_impact_operators_are_shared_by_equal_configurations(robot):
+    problem = GaitProblem(biped(robot), 1.0)
+    P = perturbed(problem, 2, seed=11)
+    d, knees, q5, _ = problem.unpack_many(P)
+    theta, _, _ = problem.final_configurations(d, knees, q5)
+    rows = theta[[0, 1, 0, 1, 1]]
+    operators, index = problem.impact_operators(rows)
+    assert operators.shape == (2, 13, 5) and index.tolist() == [0, 1, 0, 1, 1]
+    np.testing.assert_allclose(operators, problem.fast.impact_operators(theta), atol=0)
+    # the impact is linear in the pre-impact velocity, and impact_many applies the operators
+    dtheta = np.random.default_rng(12).standard_normal((5, 5))
+    out = problem.impact_many(rows, dtheta)
+    for b in range(5):
+        np.testing.assert_allclose(out[b], operators[index[b]] @ dtheta[b], rtol=1e-14, atol=0)
+
+
+def test_boundary_applies_the_impact_and_the_leg_exchange():
+    from bipedknee.model import LEG_EXCHANGE
+
+    rng = np.random.default_rng(13)
+    theta_end, slope_end = rng.standard_normal((3, 5)), rng.standard_normal((3, 4))
+    operators = rng.standard_normal((2, 13, 5))
+    index = np.array([1, -1, 0])
+    impact, theta_start, w, slope_start = kernels.boundary(
+        theta_end, slope_end, operators, index, LEG_EXCHANGE
+    )
+    np.testing.assert_allclose(theta_start, theta_end @ LEG_EXCHANGE.T, atol=1e-15)
+    for b in (0, 2):
+        dtheta = -np.append(slope_end[b], 1.0)  # dq1- = -1 rad/s
+        np.testing.assert_allclose(impact[b], operators[index[b]] @ dtheta, atol=1e-14)
+        np.testing.assert_allclose(w[b], LEG_EXCHANGE @ impact[b, 2:7], atol=1e-14)
+        np.testing.assert_allclose(slope_start[b], w[b, :4] / w[b, 4], rtol=1e-14)
+    assert np.isnan(impact[1]).all() and np.isnan(w[1]).all()  # no operator: no impact
+
+
+def test_scaled_reads_the_cache_and_names_bad_step_lengths():
+    problem = GaitProblem(biped("revolute"), 1.0)
+    p = problem.initial_guess()
+    first = problem.scaled(p)
+    count = problem.evaluations
+    assert problem.scaled(p.tolist()) is first and problem.evaluations == count
+    q = p.copy()
+    q[problem.parameter_names.index("step_length")] = 5.0
+    bad = problem.scaled(q)
+    assert not bad.ok and "step_length = 5.0 is not valid" in bad.reason
+    assert np.all(bad.scaled_inequalities == -1.0)
