@@ -292,7 +292,8 @@ class FastSingleSupport:
         """Impact per unit pre-impact rate at configurations (U, 5) (:func:`kernels.impact_operators
         <bipedknee.kernels.impact_operators>`): operators (U, 13, 5) from dTheta- to the impulse,
         dX_e+, the rear-foot velocity after and the landing-foot velocity before the impact."""
-        _, J, M, J1, J2 = self._impact_tree(np.asarray(theta, dtype=float))
+        theta = np.asarray(theta, dtype=float)
+        _, J, M, J1, J2 = self._impact_tree(theta)
         operators, ok = kernels.impact_operators(J, M, J1, J2)
         if not ok.all():
             raise np.linalg.LinAlgError(
