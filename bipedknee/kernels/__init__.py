@@ -1,9 +1,9 @@
 """Compiled array kernels of the optimiser's evaluation (Numba).
 
-One evaluation of a step makes about a hundred Pinocchio calls of a microsecond each; the array
-work around them (virtual constraints, the reduction to the seed's coordinates, the zero
-dynamics, torques and some two thousand constraint margins) took ten times as long as NumPy
-operations on small arrays, each paying its own dispatch. These kernels do that work in
+One evaluation of a step makes about 90 Pinocchio calls of 0.3-1 us each. The array work around
+them (virtual constraints, the reduction to the seed's coordinates, the zero dynamics, torques
+and some two thousand constraint margins) took ten times as long when written as NumPy
+operations on arrays of 16 nodes, each paying its own dispatch. These kernels do that work in
 compiled loops, for all the steps of a batch in one call each.
 
 Every kernel has a readable NumPy reference, which stays the public API, and the tests hold each
@@ -23,7 +23,7 @@ pair together (tests/test_kernels.py):
   :func:`solve_in_place`.
 
 Compiled code is cached on disk (``cache=True``), so only the first run on a machine pays the
-compilation (about 30 s); the kernels release the GIL.
+compilation (about 20 s); the kernels release the GIL.
 """
 
 from ._jit import solve_in_place
