@@ -113,7 +113,7 @@ def solve_problem(
         result = _minimize(problem, start, opt.method, opt.max_iterations)
         p = result.x
         violation = problem.violation(p)
-        feasible = violation <= tol and problem.evaluate(p).ok
+        feasible = violation <= tol and problem.scaled(p).ok
         if feasible:
             costs.append(problem.objective(p))
         # prefer results that also hold on the output grid (no refinement needed)
