@@ -32,6 +32,7 @@ from .model import LEG_EXCHANGE
 from .reduction import PathProfile, path_profile
 from .trajectory import VirtualConstraints
 from .zero_dynamics import (
+    OVERSAMPLING,
     ZeroDynamics,
     chebyshev_nodes,
     cumulative_integration_matrix,
@@ -100,10 +101,6 @@ class ScaledStep(NamedTuple):
 #: What a step that cannot be built raises (turned into a failed evaluation).
 _ERRORS = (BipedKneeError, np.linalg.LinAlgError, FloatingPointError)
 
-#: Refinement of the uniform grid of the energy integrals (as in
-#: :func:`~bipedknee.zero_dynamics.integrate_abs`).
-_OVERSAMPLING = 20
-
 
 def _unchecked(cls, **values):
     """An instance of a frozen dataclass built without its ``__init__`` checks, for the views of
@@ -165,9 +162,7 @@ def _with_scaled(problem: GaitProblem, ev: StepEvaluation) -> StepEvaluation:
 def _constants(problem: GaitProblem, nodes: int) -> tuple:
     """The fixed arrays of :func:`kernels.step_margins <bipedknee.kernels.step_margins>` for a
     problem on ``nodes`` nodes (cached on the problem)."""
-    cache = problem.__dict__.get("_kernel_constants")
-    if cache is None:
-        cache = problem.__dict__["_kernel_constants"] = {}
+    cache = problem._kernel_constants
     if nodes not in cache:
         opt, motor = problem.options, problem.options.motor
         points = problem.dense_points(nodes)
@@ -197,7 +192,7 @@ def _constants(problem: GaitProblem, nodes: int) -> tuple:
             (
                 cumulative_integration_matrix(nodes),
                 interpolation_matrix(nodes, points),
-                interpolation_matrix(nodes, _OVERSAMPLING * nodes + 1),
+                interpolation_matrix(nodes, OVERSAMPLING * nodes + 1),
                 np.array([centre, radius], dtype=float),
                 np.array([motor.stall_torque, motor.stall_torque / motor.no_load_speed]),
                 np.array(settings, dtype=float),

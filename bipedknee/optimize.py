@@ -138,6 +138,7 @@ class GaitProblem:
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
+        self._kernel_constants: dict[int, tuple] = {}  # per node count, see evaluation._constants
         self.evaluations = 0
 
     # ------------------------------------------------------------------ parameters

@@ -92,7 +92,13 @@ def integrate(values: np.ndarray, q1_start, q1_end):
     return -0.5 * np.asarray(q1_start - q1_end) * (values @ W[-1])
 
 
-def integrate_abs(values: np.ndarray, q1_start, q1_end, oversampling: int = 20) -> np.ndarray:
+#: Refinement of the uniform grid of :func:`integrate_abs` (the compiled evaluation uses it too).
+OVERSAMPLING = 20
+
+
+def integrate_abs(
+    values: np.ndarray, q1_start, q1_end, oversampling: int = OVERSAMPLING
+) -> np.ndarray:
     """``int |v| |dq1|`` over the step for smooth v given at the nodes (each column separately).
 
     The nodes' interpolant of v (spectrally accurate) is sampled on a uniform grid
