@@ -66,40 +66,42 @@ def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> f
     return best
 
 
+def _best_time(run, p: np.ndarray, repeats: int, per: int = 1) -> float:
+    """Best of repeats of ``run(q)`` at fresh points q next to p (defeating the caches), divided
+    by ``per`` [s]."""
+    best = np.inf
+    for _ in range(repeats):
+        q = p + 1e-9 * next(_FRESH)
+        tic = time.perf_counter()
+        run(q)
+        best = min(best, (time.perf_counter() - tic) / per)
+    return best
+
+
 def single_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 10) -> float:
     """One evaluation of the cost and all constraints, alone, as the optimiser asks for it
     (objective, inequalities, equalities) [s] (best of repeats)."""
-    best = np.inf
-    for _ in range(repeats):
-        q = p + 1e-9 * next(_FRESH)  # defeat the cache
-        tic = time.perf_counter()
+
+    def run(q):
         problem.objective(q)
         problem.inequalities(q)
         problem.equalities(q)
-        best = min(best, time.perf_counter() - tic)
-    return best
+
+    return _best_time(run, p, repeats)
 
 
 def full_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 10) -> float:
     """One full evaluation (a StepEvaluation with every per-node array), alone [s]."""
-    best = np.inf
-    for _ in range(repeats):
-        q = p + 1e-9 * next(_FRESH)
-        tic = time.perf_counter()
-        problem.evaluate(q)
-        best = min(best, time.perf_counter() - tic)
-    return best
+    return _best_time(problem.evaluate, p, repeats)
 
 
 def batched_evaluation_time(problem: GaitProblem, p: np.ndarray, repeats: int = 5) -> float:
     """One evaluation inside a finite-difference batch (size + 1 evaluations) [s]."""
-    best = np.inf
-    for _ in range(repeats):
-        q = p + 1e-9 * next(_FRESH)
-        tic = time.perf_counter()
+
+    def run(q):
         problem.finite_differences(q, lambda ev: ev.scaled_inequalities)
-        best = min(best, (time.perf_counter() - tic) / (problem.size + 1))
-    return best
+
+    return _best_time(run, p, repeats, per=problem.size + 1)
 
 
 _FRESH = itertools.count(1)

@@ -26,6 +26,12 @@ def perturbed(problem: GaitProblem, count: int, seed: int) -> np.ndarray:
     return problem.initial_guess() + scale * rng.standard_normal((count, problem.size))
 
 
+def final_configurations(problem: GaitProblem, count: int, seed: int):
+    """Step lengths and knees of perturbed parameter vectors, and their final configurations."""
+    d, knees, q5, _ = problem.unpack_many(perturbed(problem, count, seed))
+    return d, knees, problem.final_configurations(d, knees, q5)
+
+
 def test_hermite_path_equals_the_numpy_virtual_constraints():
     rng = np.random.default_rng(3)
     nb, n = 4, 11
@@ -94,9 +100,7 @@ def test_solve_equals_numpy_and_flags_singular_matrices(n, k):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_impact_operators_equal_the_numpy_impulsive_response(robot):
     problem = GaitProblem(biped(robot), 1.0)
-    P = perturbed(problem, 3, seed=6)
-    d, knees, q5, _ = problem.unpack_many(P)
-    theta, reach, _ = problem.final_configurations(d, knees, q5)
+    _, _, (theta, reach, _) = final_configurations(problem, 3, seed=6)
     assert reach.all()
     A, J1, J2, _ = problem.fast.impact_matrices(theta)
     E = np.concatenate([np.broadcast_to(np.eye(5), (3, 5, 5)), -J1[:, :, :5]], 1)
@@ -108,9 +112,7 @@ def test_impact_operators_equal_the_numpy_impulsive_response(robot):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_inverse_geometry_puts_the_swing_foot_on_the_ground_at_d(robot):
     problem = GaitProblem(biped(robot), 1.0)
-    P = perturbed(problem, 4, seed=8)
-    d, knees, q5, _ = problem.unpack_many(P)
-    theta, reach, (lower, upper) = problem.final_configurations(d, knees, q5)
+    d, knees, (theta, reach, (lower, upper)) = final_configurations(problem, 4, seed=8)
     assert reach.all() and np.all(lower < d) and np.all(d < upper)
     np.testing.assert_allclose(theta[:, [0, 3]], knees, atol=0)
     for th, dist in zip(theta, d):
@@ -176,9 +178,7 @@ def test_the_scaled_view_equals_the_full_evaluation(robot):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_impact_operators_are_shared_by_equal_configurations(robot):
     problem = GaitProblem(biped(robot), 1.0)
-    P = perturbed(problem, 2, seed=11)
-    d, knees, q5, _ = problem.unpack_many(P)
-    theta, _, _ = problem.final_configurations(d, knees, q5)
+    _, _, (theta, _, _) = final_configurations(problem, 2, seed=11)
     rows = theta[[0, 1, 0, 1, 1]]
     operators, index = problem.impact_operators(rows)
     assert operators.shape == (2, 13, 5) and index.tolist() == [0, 1, 0, 1, 1]
