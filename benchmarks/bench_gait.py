@@ -47,11 +47,11 @@ def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> f
     for _ in range(repeats):
         tic = time.perf_counter()
         for x, dx in zip(X, dX):
-            pin.jacobianCenterOfMass(model, data, x, False)
+            pin.computeJointJacobiansTimeVariation(model, data, x, dx)
+            pin.jacobianCenterOfMass(model, data, False)
             pin.getFrameJacobian(model, data, sf, _LWA)
-            pin.updateFramePlacement(model, data, wf)
-            pin.forwardKinematics(model, data, x, dx, dx)
-            pin.getFrameClassicalAcceleration(model, data, sf, _LWA)
+            pin.getFrameJacobian(model, data, wf, _LWA)
+            pin.getFrameJacobianTimeVariation(model, data, sf, _LWA)
         pin.rneaInParallel(1, pool, XT, dXT, dXT)
         pin.rneaInParallel(1, pool, XT, zT, dXT)
         for _ in range(2):  # leg shapes

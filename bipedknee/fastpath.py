@@ -7,8 +7,8 @@ the knee range once per robot and interpolates it with its first two derivatives
 accuracy, checked against Newton in the tests). With the knee joints known, the trunk and hip
 joints follow linearly from Theta, and the base from the pinned stance foot, so
 
-* ``X(Theta)`` costs one forward kinematics,
-* ``J = dX/dTheta`` and the drift ``b`` cost one Jacobian and one classical acceleration,
+* ``X(Theta)`` and ``J = dX/dTheta`` cost no Pinocchio call (compiled, :mod:`bipedknee.kernels`),
+* the pinned stance foot costs its Jacobian and the Jacobian's time variation,
 
 and the dynamics are Pinocchio's (RNEA, gravity, centre of mass) on the tree, reduced by ``J``.
 """
@@ -223,8 +223,11 @@ class FastSingleSupport:
         run point by point (a loop of Pinocchio calls only), the two inverse dynamics of all
         points in one ``rneaInParallel`` call each; gravity is ``m g J_com,z^T`` and the CoM
         velocity and acceleration per unit path rate come from the same quantities. The positions
-        of the base and the CoM need no call: q1 at fixed (theta1..theta4) turns the whole robot
-        about the stance foot, at the origin, so ``(x, z) = (dz/dq1, -dx/dq1)`` of each.
+        of the base, the CoM and the swing foot need no placement: q1 at fixed (theta1..theta4)
+        turns the whole robot about the stance foot, at the origin, so ``(x, z) = (dz/dq1,
+        -dx/dq1)`` of each, from its Jacobian. Every call of the loop returns an array: five per
+        point (joint Jacobians and their time variation, CoM Jacobian, the two feet's Jacobians
+        and the stance foot's time variation).
         """
         return self._tree_profile(*self._angles(ys, dys, ddys))
 
@@ -248,23 +251,23 @@ class FastSingleSupport:
         """:meth:`profile` from the tree angles of :meth:`_angles` (completed in place)."""
         model, data = self.model, self.data
         sf, wf = self.stance_foot, self.swing_foot
-        jcom, jfoot, pswing, afoot = ([] for _ in range(4))
-        # local names: this loop is most of the Python time of an evaluation
-        com_jacobian, frame_jacobian = pin.jacobianCenterOfMass, pin.getFrameJacobian
-        placement, kinematics = pin.updateFramePlacement, pin.forwardKinematics
-        acceleration = pin.getFrameClassicalAcceleration
-        for x, dx, ddx in zip(X, DX, DDX):
-            jcom.append(com_jacobian(model, data, x, False))  # placements, data.J
+        jcom, jfoot, jswing, dfoot = ([] for _ in range(4))
+        # local names: this loop is most of the Python time of an evaluation; every call returns
+        # an array (no Motion or SE3 object to read an attribute of)
+        variation, com_jacobian = pin.computeJointJacobiansTimeVariation, pin.jacobianCenterOfMass
+        frame_jacobian, frame_variation = pin.getFrameJacobian, pin.getFrameJacobianTimeVariation
+        for x, dx in zip(X, DX):
+            variation(model, data, x, dx)  # placements, data.J and data.dJ
+            jcom.append(com_jacobian(model, data, False))  # from the placements above
             jfoot.append(frame_jacobian(model, data, sf, _LWA))
-            pswing.append(placement(model, data, wf).translation)
-            kinematics(model, data, x, dx, ddx)
-            afoot.append(acceleration(model, data, sf, _LWA).linear)
+            jswing.append(frame_jacobian(model, data, wf, _LWA))
+            dfoot.append(frame_variation(model, data, sf, _LWA))
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T
-        stack = [np.array(a) for a in (jcom, jfoot, pswing, afoot)]
+        stack = [np.array(a) for a in (jcom, jfoot, jswing, dfoot)]
         out = kernels.profile_post(
-            X, J, DX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
+            X, J, DX, DDX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
         )
         return PathProfile(X, *out)
 

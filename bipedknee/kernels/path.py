@@ -146,7 +146,7 @@ def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_
 
 
 @njit(**JIT)
-def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pswing, afoot, mass, gravity, S):
+def profile_post(X, J, DX, DDX, tau, mdx, jcom, jfoot, jswing, dfoot, mass, gravity, S):
     """Reduce Pinocchio's tree quantities (base at rest) to a path profile in Theta.
 
     The compiled body of ``FastSingleSupport.profile`` after its Pinocchio calls (see there for
@@ -154,15 +154,17 @@ def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pswing, afoot, mass, gravity, 
 
     Positions need no Pinocchio call: q1 at fixed (theta1..theta4) turns the whole robot about
     the stance foot, at the origin, so every point P of the robot has ``(x_P, z_P) = (dz_P/dq1,
-    -dx_P/dq1)``: the base position from the q1 column of J, the CoM from that of J_com J.
+    -dx_P/dq1)``: the base position from the q1 column of J, the CoM and the swing foot from
+    those of ``J_com J`` and ``J_swing J``. The classical acceleration of the stance foot with
+    the base at rest is ``J_foot DDX + dJ_foot DX`` (the LOCAL_WORLD_ALIGNED Jacobian and its
+    time derivative along DX, which is the classical acceleration's drift).
 
     Args:
-        X, J, DX: From :func:`angles`, (N, nx), (N, nx, 5), (N, nx).
+        X, J, DX, DDX: From :func:`angles`, (N, nx), (N, nx, 5), (N, nx), (N, nx).
         tau, mdx: ``rnea(X, DX, DDX)`` and ``rnea(X, 0, DX)`` with the base at rest, (N, nx).
         jcom: CoM Jacobians, (N, 3, nx).
-        jfoot: Stance-foot Jacobians (LOCAL_WORLD_ALIGNED), (N, 6, nx).
-        pswing: Swing-foot positions relative to the base, (N, 3).
-        afoot: Classical acceleration of the stance foot with the base at rest, (N, 3).
+        jfoot, jswing: Stance- and swing-foot Jacobians (LOCAL_WORLD_ALIGNED), (N, 6, nx).
+        dfoot: Time derivative of the stance-foot Jacobian along DX, (N, 6, nx).
         mass: Total mass [kg]. gravity: [m/s^2]. S: Actuator rows, (4, nx).
 
     Returns:
@@ -181,7 +183,13 @@ def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pswing, afoot, mass, gravity, 
     grav = np.empty(nx)
     t = np.empty(nx)
     md = np.empty(nx)
+    foot = np.empty(2)
     for p in range(npt):
+        for k in range(2):
+            acc = 0.0  # the base rows of DX and DDX are still zero here
+            for i in range(2, nx):
+                acc += jfoot[p, 2 * k, i] * DDX[p, i] + dfoot[p, 2 * k, i] * DX[p, i]
+            foot[k] = acc
         for k in range(2):
             r = 2 * k  # x and z rows of the 3D quantities
             vb = 0.0
@@ -194,7 +202,7 @@ def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pswing, afoot, mass, gravity, 
                     a -= jfoot[p, r, i] * J[p, i, j]
                 J[p, k, j] = a
         X[p, 0], X[p, 1] = J[p, 1, 4], -J[p, 0, 4]  # the base turns about the stance foot
-        ab_x, ab_z = -afoot[p, 0], -afoot[p, 2]
+        ab_x, ab_z = -foot[0], -foot[1]
         vb_x, vb_z = DX[p, 0], DX[p, 1]
         for i in range(nx):
             jx, jz = jcom[p, 0, i], jcom[p, 2, i]
@@ -226,14 +234,15 @@ def profile_post(X, J, DX, tau, mdx, jcom, jfoot, pswing, afoot, mass, gravity, 
             r = 2 * k
             acc = 0.0
             turn = 0.0  # dG/dq1
+            turn_swing = 0.0
             for i in range(nx):
                 acc += jcom[p, r, i] * DX[p, i]
                 turn += jcom[p, r, i] * J[p, i, 4]
+                turn_swing += jswing[p, r, i] * J[p, i, 4]
             com1[p, k] = acc
             com2[p, k] = (t[k] - grav[k]) / mass
             if k == 0:
-                com_out[p, 1] = -turn
+                com_out[p, 1], swing[p, 1] = -turn, -turn_swing
             else:
-                com_out[p, 0] = turn
-            swing[p, k] = pswing[p, r] + X[p, k]
+                com_out[p, 0], swing[p, 0] = turn, turn_swing
     return Q1, Q2, G, D, slope, com_out, com1, com2, swing
