@@ -31,8 +31,9 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> float:
     """Time of the Pinocchio calls one evaluation makes, alone [s]: the path profile (5 kinematic
-    calls per node and two batched inverse dynamics, see FastSingleSupport._tree_profile), the two
-    leg shapes of the inverse geometric model and the impact matrices (_impact_tree)."""
+    calls per node and two batched inverse dynamics, see FastSingleSupport._tree_profile) and the
+    impact matrices (_impact_tree; the leg shapes of the inverse geometric model are interpolated,
+    FastSingleSupport.leg_hips)."""
     ev = problem.evaluate(p)
     fast = problem.fast
     model, data = fast.model, fast.data
@@ -54,12 +55,8 @@ def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> f
             pin.getFrameJacobianTimeVariation(model, data, sf, _LWA)
         pin.rneaInParallel(1, pool, XT, dXT, dXT)
         pin.rneaInParallel(1, pool, XT, zT, dXT)
-        for _ in range(2):  # leg shapes
-            pin.forwardKinematics(model, data, x_end)
-            pin.updateFramePlacement(model, data, sf)
         pin.crba(model, data, x_end)  # impact matrices
         pin.computeJointJacobians(model, data, x_end)
-        pin.updateFramePlacement(model, data, sf)
         pin.getFrameJacobian(model, data, sf, _LWA)
         pin.getFrameJacobian(model, data, wf, _LWA)
         best = min(best, time.perf_counter() - tic)

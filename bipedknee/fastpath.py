@@ -173,6 +173,31 @@ class FastSingleSupport:
         self.stance_foot = biped.frame_id(legs[s].foot)
         self.swing_foot = biped.frame_id(legs[o].foot)
         self.nx = nx
+        self._leg_table = self._leg_shape_table(self.maps[0])
+
+    def _leg_shape_table(self, knee_map: KneeMap, degree: int = 48) -> tuple:
+        """Chebyshev interpolant of :meth:`hip_position` with the shin vertical, as a function of
+        the knee angle over the knee map's range: ``(coefficients (degree + 1, 2), lower,
+        upper)``. Sampled once (exact kinematics at Chebyshev-Gauss nodes); the leg shape is an
+        analytic function of the knee angle, so the interpolant is exact to rounding (checked in
+        the tests)."""
+        nodes = np.cos(np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1))
+        theta = np.zeros((nodes.size, 5))
+        theta[:, 0] = knee_map.lower + 0.5 * (nodes + 1.0) * (knee_map.upper - knee_map.lower)
+        hips = self.configuration(theta)[:, :2]
+        return cheb.chebfit(nodes, hips, degree), knee_map.lower, knee_map.upper
+
+    def leg_hips(self, knees) -> np.ndarray:
+        """Hip (x, z) relative to the foot of a leg with its shin vertical at knee angles (B,) [m]:
+        the leg-shape interpolant inside the knee map's range, exact kinematics
+        (:meth:`hip_position`) outside it."""
+        knees = np.ascontiguousarray(knees, dtype=float).ravel()
+        hips, bad = kernels.chebyshev_series(knees, *self._leg_table)
+        if bad < 0:
+            return hips
+        theta = np.zeros((knees.size, 5))
+        theta[:, 0] = knees
+        return self.hip_position(theta)
 
     def _angles(self, ys, dys=None, ddys=None):
         """Angle coordinates X[2:] (base xz left at 0), their Jacobians J (n, nx, 5) and the
@@ -296,7 +321,7 @@ class FastSingleSupport:
         <bipedknee.kernels.impact_operators>`): operators (U, 13, 5) from dTheta- to the impulse,
         dX_e+, the rear-foot velocity after and the landing-foot velocity before the impact."""
         theta = np.asarray(theta, dtype=float)
-        _, J, M, J1, J2 = self._impact_tree(theta)
+        _, J, M, J1, J2 = self._impact_tree(theta, positions=False)
         operators, ok = kernels.impact_operators(J, M, J1, J2)
         if not ok.all():
             raise np.linalg.LinAlgError(
@@ -304,9 +329,10 @@ class FastSingleSupport:
             )
         return operators
 
-    def _impact_tree(self, theta: np.ndarray):
+    def _impact_tree(self, theta: np.ndarray, positions: bool = True):
         """Tree quantities of the impact at configurations (B, 5): ``(X, J (B, nx, 5),
-        M (B, nx, nx), stance- and swing-foot Jacobians (B, 6, nx))``."""
+        M (B, nx, nx), stance- and swing-foot Jacobians (B, 6, nx))``, with the base position
+        of X (which changes none of the others: the base is a translation) if ``positions``."""
         X, J, _, _ = self._angles(theta)
         nb = X.shape[0]
         model, data = self.model, self.data
@@ -314,7 +340,8 @@ class FastSingleSupport:
         for x, Mi in zip(X, M):
             Mi[:] = pin.crba(model, data, x)  # the whole symmetric matrix (library-facts.md)
             pin.computeJointJacobians(model, data, x)
-            x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            if positions:
+                x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
             J1.append(pin.getFrameJacobian(model, data, self.stance_foot, _LWA))
             J2.append(pin.getFrameJacobian(model, data, self.swing_foot, _LWA))
         return X, J, M, np.array(J1), np.array(J2)

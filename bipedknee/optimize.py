@@ -106,6 +106,14 @@ class GaitProblem:
         self.parameter_names = tuple(
             n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
         )
+        col = {n: i for i, n in enumerate(self.parameter_names)}.get
+        # columns of (step length, theta1, theta4, q5, slope1..4) in a parameter vector
+        self._columns = (
+            col("step_length"),
+            [col("theta1_end"), col("theta4_end")],
+            col("q5_end"),
+            [col(f"slope{j}_end") for j in range(1, 5)],
+        )
         self.specs = OrderedDict(
             (s.name, s)
             for s in [
@@ -202,15 +210,9 @@ class GaitProblem:
 
     def unpack_many(self, P: np.ndarray):
         """:meth:`unpack` for the rows of P: arrays (B,), (B, 2), (B,), (B, 4)."""
-        col = {n: i for i, n in enumerate(self.parameter_names)}
-        d = (
-            P[:, col["step_length"]]
-            if self.fixed_step is None
-            else np.full(len(P), self.fixed_step)
-        )
-        knees = P[:, [col["theta1_end"], col["theta4_end"]]]
-        slopes = P[:, [col[f"slope{j}_end"] for j in range(1, 5)]]
-        return d, knees, P[:, col["q5_end"]], slopes
+        step, knees, q5, slopes = self._columns
+        d = P[:, step] if step is not None else np.full(len(P), self.fixed_step)
+        return d, P[:, knees], P[:, q5], P[:, slopes]
 
     # ------------------------------------------------------------------ geometry
     def leg_shape(self, knee: float) -> tuple[float, float]:
@@ -225,10 +227,10 @@ class GaitProblem:
 
     def _hip_positions(self, knees: np.ndarray) -> np.ndarray:
         """Hip (x, z) relative to the foot of a leg with its shin vertical, at knee angles (B,)."""
+        if self.fast is not None:
+            return self.fast.leg_hips(knees)
         theta = np.zeros((knees.size, 5))
         theta[:, 0] = knees
-        if self.fast is not None:
-            return self.fast.hip_position(theta)
         point = self.biped.description.hip
         return np.array([self.biped.state(t, stance=self.stance).point(point) for t in theta])
 
@@ -336,15 +338,18 @@ class GaitProblem:
             ``operators[index[b]]``.
         """
         theta = np.asarray(theta, dtype=float)
-        seen: dict[bytes, int] = {}
-        firsts = []
-        index = np.empty(len(theta), dtype=np.int64)
-        for b, row in enumerate(theta):
-            u = seen.setdefault(row.tobytes(), len(firsts))
-            if u == len(firsts):
-                firsts.append(b)
-            index[b] = u
-        unique = theta[firsts]
+        if len(theta) == 1:
+            unique, index = theta, np.zeros(1, dtype=np.int64)
+        else:
+            seen: dict[bytes, int] = {}
+            firsts = []
+            index = np.empty(len(theta), dtype=np.int64)
+            for b, row in enumerate(theta):
+                u = seen.setdefault(row.tobytes(), len(firsts))
+                if u == len(firsts):
+                    firsts.append(b)
+                index[b] = u
+            unique = theta[firsts]
         if self.fast is not None:
             return self.fast.impact_operators(unique), index
         # the Newton-based reference: the impact of each unit pre-impact velocity

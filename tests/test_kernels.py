@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from _gaits import biped
+from numpy.polynomial import chebyshev as cheb
 
 from bipedknee import kernels
 from bipedknee.evaluation import ScaledStep
@@ -95,6 +96,34 @@ def test_solve_equals_numpy_and_flags_singular_matrices(n, k):
     A = rng.standard_normal((n, n))
     A[n // 2] = 0.0
     assert not kernels.solve_in_place(A, np.ones((n, k)))
+
+
+def test_chebyshev_series_equals_numpy_and_flags_points_outside():
+    rng = np.random.default_rng(12)
+    coefficients = rng.standard_normal((9, 3))
+    x = rng.uniform(-0.5, 2.0, 7)
+    values, bad = kernels.chebyshev_series(x, coefficients, -0.5, 2.0)
+    s = (2.0 * x - 1.5) / 2.5
+    np.testing.assert_allclose(values, cheb.chebval(s, coefficients).T, rtol=1e-13, atol=1e-13)
+    assert bad == -1
+    _, bad = kernels.chebyshev_series(np.array([0.0, 2.1, np.nan]), coefficients, -0.5, 2.0)
+    assert bad == 1
+    _, bad = kernels.chebyshev_series(np.array([0.0, np.nan]), coefficients, -0.5, 2.0)
+    assert bad == 1
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_leg_shape_interpolant_equals_the_kinematics(robot):
+    # inside the knee map's range the interpolant; outside, the exact kinematics (no error)
+    fast = GaitProblem(biped(robot), 1.0).fast
+    _, lower, upper = fast._leg_table
+    knees = np.random.default_rng(13).uniform(lower, upper, 30)
+    theta = np.zeros((30, 5))
+    theta[:, 0] = knees
+    np.testing.assert_allclose(fast.leg_hips(knees), fast.hip_position(theta), atol=1e-13)
+    if robot == "revolute":  # the four-bar's knee map ends at its range too
+        theta[:2, 0] = knees[:2] = [lower - 0.1, upper + 0.1]
+        np.testing.assert_allclose(fast.leg_hips(knees), fast.hip_position(theta), atol=1e-15)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

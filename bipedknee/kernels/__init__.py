@@ -16,7 +16,9 @@ pair together (tests/test_kernels.py):
   :func:`~bipedknee.trajectory.hermite_coefficients` and
   :func:`~bipedknee.trajectory.polynomial_path`), :func:`angles` (against ``KneeMap.evaluate``
   and finite differences), :func:`path_points` (both in one call) and :func:`profile_post`
-  (the fast profile against the Newton-based :func:`~bipedknee.reduction.path_profile`);
+  (the fast profile against the Newton-based :func:`~bipedknee.reduction.path_profile`), with
+  :func:`chebyshev_series` (against ``numpy.polynomial.chebyshev.chebval``), which also
+  interpolates the leg shapes of the inverse geometric model;
 * step (:mod:`.step`): :func:`step_margins` (against
   :func:`~bipedknee.zero_dynamics.zero_dynamics`, ``numpy.linalg.solve`` and
   :func:`~bipedknee.zero_dynamics.integrate_abs`), with the small dense solver
@@ -28,7 +30,14 @@ compilation (about 20 s); the kernels release the GIL.
 
 from ._jit import solve_in_place
 from .boundary import boundary, impact_operators, inverse_geometry
-from .path import angles, hermite_path, path_points, profile_post
+from .path import (
+    angles,
+    chebyshev_basis,
+    chebyshev_series,
+    hermite_path,
+    path_points,
+    profile_post,
+)
 from .step import (
     MARGIN_GROUPS,
     NODE_SCALARS,
@@ -47,6 +56,8 @@ __all__ = [
     "STEP_VECTORS",
     "angles",
     "boundary",
+    "chebyshev_basis",
+    "chebyshev_series",
     "hermite_path",
     "impact_operators",
     "inverse_geometry",

@@ -53,6 +53,49 @@ def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
 
 
 @njit(**JIT)
+def chebyshev_basis(s, basis):
+    """Fill ``basis`` (n,) with T_0(s) .. T_{n-1}(s) by the three-term recurrence."""
+    basis[0] = 1.0
+    if basis.shape[0] > 1:
+        basis[1] = s
+    for c in range(2, basis.shape[0]):
+        basis[c] = 2.0 * s * basis[c - 1] - basis[c - 2]
+
+
+@njit(**JIT)
+def chebyshev_series(x, coefficients, lower, upper):
+    """Chebyshev series on [lower, upper] at the points x (N,): ``(values (N, k), bad)``.
+
+    Args:
+        x: Points, (N,).
+        coefficients: Series of k functions, (degree + 1, k) (``numpy.polynomial.chebyshev``'s
+            layout, in the variable mapped from [lower, upper] to [-1, 1]).
+        lower, upper: Interval of the series.
+
+    Returns:
+        The values, and the index of the first point outside the interval or not finite (-1 if
+        none; its row is then clamped to the nearest end).
+    """
+    n, k = x.shape[0], coefficients.shape[1]
+    out = np.empty((n, k))
+    basis = np.empty(coefficients.shape[0])
+    bad = -1
+    for p in range(n):
+        s = (2.0 * x[p] - lower - upper) / (upper - lower)
+        if not abs(s) <= 1.0 + 1e-12:
+            if bad < 0:
+                bad = p
+            s = 1.0 if s > 0 else -1.0
+        chebyshev_basis(s, basis)
+        for r in range(k):
+            v = 0.0
+            for c in range(basis.shape[0]):
+                v += basis[c] * coefficients[c, r]
+            out[p, r] = v
+    return out, bad
+
+
+@njit(**JIT)
 def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
     """Tree angles X (base left at 0), Jacobians J = dX/dTheta, and path velocities.
 
@@ -97,12 +140,7 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
                 if bad < 0:
                     bad = p
                 s = 1.0 if s > 0 else -1.0
-            # T_0..T_deg(s) by the three-term recurrence
-            basis[0] = 1.0
-            if ncoef > 1:
-                basis[1] = s
-            for c in range(2, ncoef):
-                basis[c] = 2.0 * s * basis[c - 1] - basis[c - 2]
+            chebyshev_basis(s, basis)
             nk = counts[k]
             slope = dys[p, col]
             for r in range(nk):
