@@ -323,7 +323,7 @@ def _path(problem, P, rows, d, theta_start, theta_end, w, slope_start, slope_end
 
 def _status(path: dict, k: int) -> tuple[bool, str, bool]:
     """``(ok, reason, fatal)`` of step k of a path; a fatal step is a failed evaluation."""
-    defined, exists, singular, bad = path["flags"][k]
+    defined, exists, singular, bad = path["flags"][k].tolist()
     if not defined:
         return False, "f(q1_end) = 0: the impact ratio delta is undefined", True
     if singular:

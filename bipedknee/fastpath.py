@@ -209,7 +209,7 @@ class FastSingleSupport:
             AssemblyError: A knee angle lies outside its interpolated range.
         """
         ys = np.ascontiguousarray(ys, dtype=float)
-        zeros = None if dys is not None and ddys is not None else np.zeros_like(ys)
+        zeros = None if dys is not None and ddys is not None else np.zeros(ys.shape)
         dys = zeros if dys is None else np.ascontiguousarray(dys, dtype=float)
         ddys = zeros if ddys is None else np.ascontiguousarray(ddys, dtype=float)
         X, J, DX, DDX, bad = kernels.angles(ys, dys, ddys, self._A_y, *self._knee_tables)
@@ -289,7 +289,7 @@ class FastSingleSupport:
             dfoot.append(frame_variation(model, data, sf, _LWA))
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
-        mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros_like(DX.T), DX.T).T
+        mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros(DX.shape).T, DX.T).T
         stack = [np.array(a) for a in (jcom, jfoot, jswing, dfoot)]
         out = kernels.profile_post(
             X, J, DX, DDX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S

@@ -302,12 +302,14 @@ class GaitProblem:
                 "parameters", P.shape, f"vectors of {self.size} values {self.parameter_names}"
             )
         nodes = nodes or self.options.nodes
-        keys = [p.tobytes() + bytes([nodes % 256]) for p in P]
+        suffix = bytes([nodes % 256])
+        keys = [p.tobytes() + suffix for p in P]
         out = [cache.get(k) for k in keys]
         todo = [i for i, ev in enumerate(out) if ev is None]
         if todo:
             self.evaluations += len(todo)
-            for i, ev in zip(todo, compute(self, P[todo], nodes)):
+            rows = P if len(todo) == len(P) else P[todo]
+            for i, ev in zip(todo, compute(self, rows, nodes)):
                 out[i] = cache[keys[i]] = ev
             while len(cache) > 128:
                 cache.popitem(last=False)
