@@ -323,13 +323,19 @@ def _path(problem, P, rows, d, theta_start, theta_end, w, slope_start, slope_end
 
 def _status(path: dict, k: int) -> tuple[bool, str, bool]:
     """``(ok, reason, fatal)`` of step k of a path; a fatal step is a failed evaluation."""
-    defined, exists, singular, bad = path["flags"][k].tolist()
+    return status_of(path["flags"][k], path["layout"])
+
+
+def status_of(flags: np.ndarray, layout: list) -> tuple[bool, str, bool]:
+    """``(ok, reason, fatal)`` of a step from its flags of :func:`kernels.step_margins
+    <bipedknee.kernels.step_margins>` and the problem's margin ``layout`` (name, start, end)."""
+    defined, exists, singular, bad = flags.tolist()
     if not defined:
         return False, "f(q1_end) = 0: the impact ratio delta is undefined", True
     if singular:
         return False, "LinAlgError: the torque map D_Gamma is singular on the path", True
     if bad >= 0:
-        name = next(name for name, i, j in path["layout"] if i <= bad < j)
+        name = next(name for name, i, j in layout if i <= bad < j)
         return False, f"non-finite values in constraint {name}", False
     if not exists:
         return False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)", False

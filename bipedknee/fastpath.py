@@ -274,27 +274,39 @@ class FastSingleSupport:
 
     def _tree_profile(self, X, J, DX, DDX) -> PathProfile:
         """:meth:`profile` from the tree angles of :meth:`_angles` (completed in place)."""
+        out = kernels.profile_post(
+            X, J, DX, DDX, *self.tree_calls(X, DX, DDX), self.biped.mass, self.biped.gravity, self.S
+        )
+        return PathProfile(X, *out)
+
+    def tree_calls(self, X, DX, DDX) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The Pinocchio calls of a path profile at tree points X (N, nx), base at rest:
+        ``(rnea(X, DX, DDX), rnea(X, 0, DX), frames)``, where ``frames`` (N, 21, nx) stacks by
+        rows the CoM Jacobian (3 rows), the stance-foot and swing-foot Jacobians and the
+        stance-foot Jacobian's time variation along DX (6 rows each), as
+        :func:`kernels.profile_post <bipedknee.kernels.profile_post>` reads them."""
         model, data = self.model, self.data
         sf, wf = self.stance_foot, self.swing_foot
-        jcom, jfoot, jswing, dfoot = ([] for _ in range(4))
+        rows = []
+        add = rows.extend
         # local names: this loop is most of the Python time of an evaluation; every call returns
         # an array (no Motion or SE3 object to read an attribute of)
         variation, com_jacobian = pin.computeJointJacobiansTimeVariation, pin.jacobianCenterOfMass
         frame_jacobian, frame_variation = pin.getFrameJacobian, pin.getFrameJacobianTimeVariation
         for x, dx in zip(X, DX):
             variation(model, data, x, dx)  # placements, data.J and data.dJ
-            jcom.append(com_jacobian(model, data, False))  # from the placements above
-            jfoot.append(frame_jacobian(model, data, sf, _LWA))
-            jswing.append(frame_jacobian(model, data, wf, _LWA))
-            dfoot.append(frame_variation(model, data, sf, _LWA))
+            add(
+                (
+                    com_jacobian(model, data, False),  # from the placements above
+                    frame_jacobian(model, data, sf, _LWA),
+                    frame_jacobian(model, data, wf, _LWA),
+                    frame_variation(model, data, sf, _LWA),
+                )
+            )
         # the two inverse dynamics of every point in one call each (a loop in C++)
         tau = pin.rneaInParallel(1, self._pool, X.T, DX.T, DDX.T).T
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros(DX.shape).T, DX.T).T
-        stack = [np.array(a) for a in (jcom, jfoot, jswing, dfoot)]
-        out = kernels.profile_post(
-            X, J, DX, DDX, tau, mdx, *stack, self.biped.mass, self.biped.gravity, self.S
-        )
-        return PathProfile(X, *out)
+        return tau, mdx, np.concatenate(rows).reshape(len(X), 21, self.nx)
 
     def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Extended mass matrix and foot Jacobians of eq. (3) in ``X_e = (Theta, x_h, z_h)``.
@@ -334,17 +346,26 @@ class FastSingleSupport:
         M (B, nx, nx), stance- and swing-foot Jacobians (B, 6, nx))``, with the base position
         of X (which changes none of the others: the base is a translation) if ``positions``."""
         X, J, _, _ = self._angles(theta)
-        nb = X.shape[0]
+        M, J1, J2 = self.impact_calls(X)
+        if positions:
+            model, data = self.model, self.data
+            for x in X:
+                pin.forwardKinematics(model, data, x)
+                x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+        return X, J, M, J1, J2
+
+    def impact_calls(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The Pinocchio calls of the impact at tree points X (U, nx): ``(mass matrices (U, nx,
+        nx), stance-foot and swing-foot Jacobians (U, 6, nx))``, as :func:`kernels.impact_operators
+        <bipedknee.kernels.impact_operators>` reads them (none depends on the base position)."""
         model, data = self.model, self.data
-        M, J1, J2 = np.empty((nb, self.nx, self.nx)), [], []
+        M, J1, J2 = np.empty((len(X), self.nx, self.nx)), [], []
         for x, Mi in zip(X, M):
             Mi[:] = pin.crba(model, data, x)  # the whole symmetric matrix (library-facts.md)
             pin.computeJointJacobians(model, data, x)
-            if positions:
-                x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
             J1.append(pin.getFrameJacobian(model, data, self.stance_foot, _LWA))
             J2.append(pin.getFrameJacobian(model, data, self.swing_foot, _LWA))
-        return X, J, M, np.array(J1), np.array(J2)
+        return M, np.array(J1), np.array(J2)
 
     def hip_position(self, theta) -> np.ndarray:
         """Hip position (x, z) relative to the stance foot [m], (2,) or (B, 2)."""

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from . import kernels
-from .evaluation import ScaledStep, StepEvaluation, evaluate_steps, scaled_steps
+from . import fastlane, kernels
+from .evaluation import ScaledStep, StepEvaluation, evaluate_steps
 from .exceptions import InvalidInput
 from .impact import impact
 from .model import Biped
@@ -146,7 +146,7 @@ class GaitProblem:
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
-        self._kernel_constants: dict[int, tuple] = {}  # per node count, see evaluation._constants
+        self._kernel_constants: dict = {}  # per node count: evaluation._constants, fastlane._constants
         self.evaluations = 0
 
     # ------------------------------------------------------------------ parameters
@@ -293,27 +293,32 @@ class GaitProblem:
         The same values as :meth:`evaluate_batch`, without building each step's arrays (the
         objective, the constraints and their finite differences are computed this way).
         """
-        return self._cached(self._scaled_cache, scaled_steps, P, nodes)
+        return self._cached(self._scaled_cache, fastlane.scaled_steps, P, nodes)
 
     def _cached(self, cache: OrderedDict, compute, P, nodes: int | None) -> list:
-        P = np.atleast_2d(np.asarray(P, dtype=float))
+        P = np.asarray(P, dtype=float)
+        if P.ndim == 1:
+            P = P[None]
         if P.ndim != 2 or P.shape[1] != self.size:
             raise InvalidInput(
                 "parameters", P.shape, f"vectors of {self.size} values {self.parameter_names}"
             )
-        nodes = nodes or self.options.nodes
-        suffix = bytes([nodes % 256])
+        suffix = self._key_suffix(nodes)
         keys = [p.tobytes() + suffix for p in P]
         out = [cache.get(k) for k in keys]
         todo = [i for i, ev in enumerate(out) if ev is None]
         if todo:
             self.evaluations += len(todo)
             rows = P if len(todo) == len(P) else P[todo]
-            for i, ev in zip(todo, compute(self, rows, nodes)):
+            for i, ev in zip(todo, compute(self, rows, nodes or self.options.nodes)):
                 out[i] = cache[keys[i]] = ev
             while len(cache) > 128:
                 cache.popitem(last=False)
         return out
+
+    def _key_suffix(self, nodes: int | None) -> bytes:
+        """The node count's part of a cache key."""
+        return bytes([(nodes or self.options.nodes) % 256])
 
     def impact(self, theta: np.ndarray, dtheta: np.ndarray):
         """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and
@@ -390,8 +395,8 @@ class GaitProblem:
     def scaled(self, p, nodes: int | None = None) -> ScaledStep:
         """What the optimiser reads of the step of p (:meth:`scaled_batch`)."""
         p = np.asarray(p, dtype=float)
-        hit = self._scaled_cache.get(p.tobytes() + bytes([(nodes or self.options.nodes) % 256]))
-        return hit if hit is not None else self.scaled_batch(p[None], nodes)[0]
+        hit = self._scaled_cache.get(p.tobytes() + self._key_suffix(nodes))
+        return hit if hit is not None else self.scaled_batch(p, nodes)[0]
 
     def _objective_value(self, ev: StepEvaluation | ScaledStep) -> float:
         return ev.cost / self.cost_scale if math.isfinite(ev.cost) else 1000.0

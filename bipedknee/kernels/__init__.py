@@ -24,12 +24,21 @@ pair together (tests/test_kernels.py):
   :func:`~bipedknee.zero_dynamics.integrate_abs`), with the small dense solver
   :func:`solve_in_place`.
 
+The fused kernels of the optimiser's fast lane (:mod:`.lane`: :func:`lane_start`,
+:func:`lane_path`, :func:`lane_margins`) call the others and are held to the general route of
+the evaluation (tests/test_fastlane.py).
+
 Compiled code is cached on disk (``cache=True``), so only the first run on a machine pays the
-compilation (about 20 s); the kernels release the GIL.
+compilation (about 20 s); the kernels release the GIL. Numba checks only a cached function's own
+source file, so the files of this package are given a common time on import (an edit to any of
+them recompiles every kernel, see :func:`._jit.align_source_times`).
 """
 
-from ._jit import solve_in_place
+from pathlib import Path
+
+from ._jit import align_source_times, solve_in_place
 from .boundary import boundary, impact_operators, inverse_geometry
+from .lane import LANE_STATUS, lane_margins, lane_path, lane_start
 from .path import (
     angles,
     chebyshev_basis,
@@ -48,7 +57,11 @@ from .step import (
     step_margins,
 )
 
+# before any kernel runs: Numba reads its cache at a kernel's first call, not at import
+align_source_times(Path(__file__).parent)
+
 __all__ = [
+    "LANE_STATUS",
     "MARGIN_GROUPS",
     "NODE_SCALARS",
     "NODE_VECTORS",
@@ -61,6 +74,9 @@ __all__ = [
     "hermite_path",
     "impact_operators",
     "inverse_geometry",
+    "lane_margins",
+    "lane_path",
+    "lane_start",
     "margin_sizes",
     "path_points",
     "profile_post",

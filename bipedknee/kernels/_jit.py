@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 from numba import njit
 
 #: Compiled code is cached on disk; the kernels release the GIL; division by zero gives inf/NaN
@@ -39,3 +42,24 @@ def solve_in_place(A, B):
                 acc -= A[c, i] * B[i, j]
             B[c, j] = acc / A[c, c]
     return True
+
+
+def align_source_times(directory: Path) -> list[Path]:
+    """Give every ``*.py`` file of ``directory`` the time of the newest one; returns those touched.
+
+    Numba's on-disk cache checks only the source file of each cached function, but the kernels
+    call one another across files (:mod:`.lane` calls all the others): after an edit to one file,
+    a kernel of another file that compiled it in would load stale code from its cache. With the
+    times aligned, an edit to any kernel file makes every kernel recompile once. A read-only
+    installation is left alone (its sources do not change).
+    """
+    files = sorted(directory.glob("*.py"))
+    try:
+        times = [f.stat().st_mtime_ns for f in files]
+        newest = max(times, default=0)
+        touched = [f for f, t in zip(files, times) if t != newest]
+        for f in touched:
+            os.utime(f, ns=(newest, newest))
+    except OSError:
+        return []
+    return touched

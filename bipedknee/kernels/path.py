@@ -184,7 +184,7 @@ def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_
 
 
 @njit(**JIT)
-def profile_post(X, J, DX, DDX, tau, mdx, jcom, jfoot, jswing, dfoot, mass, gravity, S):
+def profile_post(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S):
     """Reduce Pinocchio's tree quantities (base at rest) to a path profile in Theta.
 
     The compiled body of ``FastSingleSupport.profile`` after its Pinocchio calls (see there for
@@ -200,9 +200,9 @@ def profile_post(X, J, DX, DDX, tau, mdx, jcom, jfoot, jswing, dfoot, mass, grav
     Args:
         X, J, DX, DDX: From :func:`angles`, (N, nx), (N, nx, 5), (N, nx), (N, nx).
         tau, mdx: ``rnea(X, DX, DDX)`` and ``rnea(X, 0, DX)`` with the base at rest, (N, nx).
-        jcom: CoM Jacobians, (N, 3, nx).
-        jfoot, jswing: Stance- and swing-foot Jacobians (LOCAL_WORLD_ALIGNED), (N, 6, nx).
-        dfoot: Time derivative of the stance-foot Jacobian along DX, (N, 6, nx).
+        frames: Per point, stacked by rows (N, 21, nx): the CoM Jacobian (rows 0-2), the stance-
+            and swing-foot Jacobians (LOCAL_WORLD_ALIGNED, rows 3-8 and 9-14) and the time
+            derivative of the stance-foot Jacobian along DX (rows 15-20).
         mass: Total mass [kg]. gravity: [m/s^2]. S: Actuator rows, (4, nx).
 
     Returns:
@@ -222,6 +222,7 @@ def profile_post(X, J, DX, DDX, tau, mdx, jcom, jfoot, jswing, dfoot, mass, grav
     t = np.empty(nx)
     md = np.empty(nx)
     foot = np.empty(2)
+    jcom, jfoot, jswing, dfoot = frames[:, :3], frames[:, 3:9], frames[:, 9:15], frames[:, 15:]
     for p in range(npt):
         for k in range(2):
             acc = 0.0  # the base rows of DX and DDX are still zero here
