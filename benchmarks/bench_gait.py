@@ -30,10 +30,10 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def pinocchio_floor(problem: GaitProblem, p: np.ndarray, repeats: int = 30) -> float:
-    """Time of the Pinocchio calls one evaluation makes, alone [s]: the path profile (5 kinematic
-    calls per node and two batched inverse dynamics, see FastSingleSupport._tree_profile) and the
-    impact matrices (_impact_tree; the leg shapes of the inverse geometric model are interpolated,
-    FastSingleSupport.leg_hips)."""
+    """Time of the Pinocchio calls one evaluation makes, alone [s]: those of the path profile (5
+    kinematic calls per node and two batched inverse dynamics, FastSingleSupport.tree_calls) and
+    of the impact (4 calls, FastSingleSupport.impact_calls); the leg shapes of the inverse
+    geometric model are interpolated (FastSingleSupport.leg_hips), with no call."""
     ev = problem.evaluate(p)
     fast = problem.fast
     model, data = fast.model, fast.data

@@ -85,7 +85,9 @@ def solve_problem(
     perturbations of it. The first one is always tried; up to ``options.restarts`` more follow,
     stopping early once the two cheapest feasible results agree within
     ``options.restart_tolerance`` (the optimum has been reached from two starts); further starts
-    are tried only while no feasible gait is found.
+    are tried only while no feasible gait is found. A run that the iteration limit stops at a
+    cost below every feasible result so far is continued once, after a feasibility phase from
+    where it stopped.
 
     Args:
         problem: The problem.
@@ -111,6 +113,14 @@ def solve_problem(
         if problem.violation(start) > 0.5:
             start = _feasibility_phase(problem, start)
         result = _minimize(problem, start, opt.method, opt.max_iterations)
+        if _cut_off(result, opt.method) and (not costs or problem.objective(result.x) < min(costs)):
+            # stopped by the iteration limit short of an optimum cheaper than any found so far
+            # (SLSQP creeping along active constraints just outside the tolerance: the warm start
+            # of the revolute robot at 0.4 m/s): restore feasibility where it stopped, run again
+            repaired = _feasibility_phase(problem, result.x)
+            result = _continued(
+                result, _minimize(problem, repaired, opt.method, opt.max_iterations)
+            )
         p = result.x
         violation = problem.violation(p)
         feasible = violation <= tol and problem.scaled(p).ok
@@ -122,6 +132,19 @@ def solve_problem(
         if best is None or score < best[0]:
             best = (score, p, result, name)
     return best[1], best[2], best[3]
+
+
+def _cut_off(result: Any, method: str) -> bool:
+    """Whether SciPy stopped a run at its iteration limit (SLSQP status 9, trust-constr 0)."""
+    return int(result.status) == (9 if method == "SLSQP" else 0)
+
+
+def _continued(first: Any, second: Any) -> Any:
+    """The result of a run continued from ``first``'s end point, counting both runs' work."""
+    for name in ("nit", "nfev", "njev"):
+        if name in first and name in second:
+            second[name] += first[name]
+    return second
 
 
 def _confirmed(costs: list[float], tolerance: float) -> bool:

@@ -177,6 +177,49 @@ def test_trust_constr_reaches_the_slsqp_optimum_from_a_warm_start():
     assert problem.evaluate(result.x).cost == pytest.approx(g0.cost, rel=1e-3)
 
 
+def test_a_run_cut_off_by_the_iteration_limit_is_repaired_and_continued(monkeypatch):
+    from bipedknee import solve
+
+    problem = GaitProblem(biped("revolute"), 1.0, bk.GaitOptions(max_iterations=5))
+    runs, repairs = [], []
+    minimize, feasibility = solve._minimize, solve._feasibility_phase
+
+    def spy_minimize(pr, x0, method, max_iterations):
+        result = minimize(pr, x0, method, max_iterations)
+        runs.append((x0.copy(), int(result.status), int(result.nit), result.x.copy()))
+        return result
+
+    def spy_feasibility(pr, x0):
+        repairs.append(x0.copy())
+        return feasibility(pr, x0)
+
+    monkeypatch.setattr(solve, "_minimize", spy_minimize)
+    monkeypatch.setattr(solve, "_feasibility_phase", spy_feasibility)
+    p, result, start = solve.solve_problem(problem)
+    (_, status, nit, stopped), (x_second, _, nit_second, _) = runs[:2]
+    assert status == 9 and nit == 5  # five SLSQP iterations do not reach the optimum
+    # the repair starts where the first run stopped, and the second run from the repaired point
+    assert any(np.array_equal(r, stopped) for r in repairs)
+    assert not np.array_equal(x_second, stopped)
+    assert problem.violation(x_second) <= problem.violation(stopped)
+    # the continued run is the result (measured: feasible, 2.6e-4): it counts both runs' work
+    assert start == "default" and problem.violation(p) <= problem.options.feasibility_tolerance
+    assert result.nit == nit + nit_second == 10
+
+
+def test_continued_results_count_both_runs():
+    from scipy.optimize import OptimizeResult
+
+    from bipedknee.solve import _continued, _cut_off
+
+    first = OptimizeResult(x=np.zeros(2), nit=100, nfev=120, njev=100, status=9)
+    second = OptimizeResult(x=np.ones(2), nit=7, nfev=9, njev=7, status=0)
+    out = _continued(first, second)
+    assert (out.nit, out.nfev, out.njev, out.status) == (107, 129, 107, 0)
+    assert _cut_off(first, "SLSQP") and not _cut_off(out, "SLSQP")
+    assert _cut_off(OptimizeResult(status=0), "trust-constr")
+
+
 @pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), "fast", None])
 def test_bad_speed(speed):
     with pytest.raises(bk.InvalidInput) as info:

@@ -29,7 +29,7 @@ The fused kernels of the optimiser's fast lane (:mod:`.lane`: :func:`lane_start`
 the evaluation (tests/test_fastlane.py).
 
 Compiled code is cached on disk (``cache=True``), so only the first run on a machine pays the
-compilation (about 20 s); the kernels release the GIL. Numba checks only a cached function's own
+compilation (about 25 s); the kernels release the GIL. Numba checks only a cached function's own
 source file, so the files of this package are given a common time on import (an edit to any of
 them recompiles every kernel, see :func:`._jit.align_source_times`).
 """
