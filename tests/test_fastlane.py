@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from _gaits import biped
 
+import bipedknee as bk
 from bipedknee import evaluation, fastlane, kernels
 from bipedknee.optimize import GaitProblem
 
@@ -104,6 +105,16 @@ def test_a_batch_the_lane_does_not_handle_goes_the_general_route(robot):
         assert_same_steps(steps, evaluation.scaled_steps(problem, P, nodes))
         assert steps[0].ok == evaluation.scaled_steps(problem, p[None], nodes)[0].ok
         assert not steps[1].ok and steps[1].reason
+
+
+def test_the_lane_with_a_fixed_step_length():
+    # the step length is no parameter then: the lane reads it from the options
+    problem = GaitProblem(biped("fourbar"), 0.9, bk.GaitOptions(step_length=0.42))
+    assert "step_length" not in problem.parameter_names
+    P = perturbed(problem, 3, 5)
+    lane = fastlane.lane(problem, P, problem.options.nodes)
+    assert lane is not None
+    assert_same_steps(lane, evaluation.scaled_steps(problem, P, problem.options.nodes))
 
 
 def test_a_problem_without_the_fast_path_goes_the_general_route():
