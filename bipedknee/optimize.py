@@ -396,7 +396,7 @@ class GaitProblem:
         """What the optimiser reads of the step of p (:meth:`scaled_batch`)."""
         p = np.asarray(p, dtype=float)
         hit = self._scaled_cache.get(p.tobytes() + self._key_suffix(nodes))
-        return hit if hit is not None else self.scaled_batch(p, nodes)[0]
+        return hit if hit is not None else self.scaled_batch(p[None], nodes)[0]
 
     def _objective_value(self, ev: StepEvaluation | ScaledStep) -> float:
         return ev.cost / self.cost_scale if math.isfinite(ev.cost) else 1000.0
