@@ -1,6 +1,6 @@
 """Compiled array kernels of the optimiser's evaluation (Numba).
 
-One evaluation of a step makes about 90 Pinocchio calls of 0.3-1 us each. The array work around
+One evaluation of a step makes 86 Pinocchio calls of 0.3-1 us each. The array work around
 them (virtual constraints, the reduction to the seed's coordinates, the zero dynamics, torques
 and some two thousand constraint margins) took ten times as long when written as NumPy
 operations on arrays of 16 nodes, each paying its own dispatch. These kernels do that work in
