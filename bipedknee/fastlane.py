@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # pragma: no cover
 def scaled_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[ScaledStep]:
     """Cost, scaled margins and status of the steps of P (rows) on ``nodes`` nodes: the values of
     :func:`bipedknee.evaluation.scaled_steps`, by the lane when the whole batch is clean."""
-    P = np.asarray(P, dtype=float)
+    P = np.ascontiguousarray(P, dtype=float)  # one compiled layout of the kernels
     out = lane(problem, P, nodes) if problem.fast is not None else None
     return out if out is not None else evaluation.scaled_steps(problem, P, nodes)
 
