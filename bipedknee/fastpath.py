@@ -228,12 +228,17 @@ class FastSingleSupport:
             X, (nx,) or (B, nx).
         """
         theta = np.asarray(theta, dtype=float)
-        X = self._angles(np.atleast_2d(theta))[0]
+        X = self._place_base(self._angles(np.atleast_2d(theta))[0])
+        return X[0] if theta.ndim == 1 else X
+
+    def _place_base(self, X: np.ndarray) -> np.ndarray:
+        """Set the base rows of the tree points X (N, nx) in place so that the stance foot is at
+        the origin; returns X."""
         model, data, sf = self.model, self.data, self.stance_foot
         for x in X:
             pin.forwardKinematics(model, data, x)
             x[:2] = -pin.updateFramePlacement(model, data, sf).translation[_XZ]
-        return X[0] if theta.ndim == 1 else X
+        return X
 
     def profile(self, ys: np.ndarray, dys: np.ndarray, ddys: np.ndarray) -> PathProfile:
         """Path profile (see :class:`~bipedknee.reduction.PathProfile`) at points of a path.
@@ -348,10 +353,7 @@ class FastSingleSupport:
         X, J, _, _ = self._angles(theta)
         M, J1, J2 = self.impact_calls(X)
         if positions:
-            model, data = self.model, self.data
-            for x in X:
-                pin.forwardKinematics(model, data, x)
-                x[:2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            self._place_base(X)
         return X, J, M, J1, J2
 
     def impact_calls(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
