@@ -34,7 +34,19 @@ from .solve import optimize_gait
 from .study import run_study
 from .trajectory import VirtualConstraints
 
-__version__ = "0.1.0"
+
+def _installed_version() -> str:
+    """The version of the installed distribution (pyproject.toml is its one source)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("bipedknee")
+    except PackageNotFoundError:  # imported from a source tree that was never installed
+        return "0+unknown"
+
+
+#: Version of the package, from its installed metadata.
+__version__ = _installed_version()
 
 __all__ = [
     "ACTUATORS",

@@ -1,23 +1,299 @@
-"""The ``bipedknee`` command line."""
+"""The ``bipedknee`` command line (argparse).
+
+Every subcommand documents its options and their defaults in ``--help``; the gait options that
+``--option NAME=VALUE`` accepts are listed, with their defaults and units, from
+:class:`~bipedknee.options.GaitOptions` itself. Errors are one line on stderr with exit code 2
+(argparse's usage errors included); ``optimize`` exits with 3 when no gait exists.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
+import re
 import sys
+import textwrap
+import types as types_module
+import typing
 from collections.abc import Sequence
+from typing import Any
 
 from .exceptions import BipedKneeError
 
+_DESCRIPTION = (
+    "Knee designs of planar walking robots: single-axis (revolute) against four-bar knees, "
+    "energy-optimal cyclic gaits and their comparison over walking speed."
+)
 
-def _parse_xacro_args(items: Sequence[str]) -> dict[str, str]:
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise SystemExit(f"bipedknee: robot argument {item!r} must look like name=value")
-        key, value = item.split("=", 1)
-        out[key] = value
+_EPILOG = """\
+examples:
+  bipedknee study                                      # both robots, 0.4-1.4 m/s, into results/
+  bipedknee describe --json                            # both robots' properties as JSON
+  bipedknee optimize --robot fourbar --speed 1.0 --out gait.json
+  bipedknee replay gait.json --html walk.html          # or without --html: live, until Ctrl-C
+  bipedknee urdf --robot fourbar --arg beta_c=2.9 --out my.urdf
+
+'bipedknee COMMAND --help' describes a command and its defaults."""
+
+
+# ---------------------------------------------------------------------------- parser plumbing
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (no usage block), exit code 2."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the epilog's table as written and appends each option's default to its help.
+
+    A default that means "not given" (None, False, an empty list) is left out: the help text says
+    what happens then.
+    """
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=30, width=100)
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if "%(default)" in text or default is argparse.SUPPRESS:
+            return text
+        if default is None or default is False or default == []:
+            return text
+        if not action.option_strings and action.nargs not in ("?", "*"):
+            return text
+        shown = " ".join(map(str, default)) if isinstance(default, (list, tuple)) else default
+        return f"{text} (default: {str(shown).replace('%', '%%')})"
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+# ---------------------------------------------------------------------------- NAME=VALUE items
+_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+
+
+def _split_item(item: str, what: str, example: str, dotted: bool = False) -> tuple[str, str]:
+    name, sep, value = item.partition("=")
+    pattern = rf"{_NAME}(\.{_NAME})?" if dotted else _NAME
+    if not sep or not re.fullmatch(pattern, name):
+        raise argparse.ArgumentTypeError(
+            f"{what} {item!r} is not of the form NAME=VALUE (e.g. {example})"
+        )
+    return name, value
+
+
+def _xacro_item(item: str) -> tuple[str, str]:
+    """A ``--arg`` item: a xacro argument ``NAME=VALUE`` (the value stays literal text)."""
+    return _split_item(item, "robot argument", "shin_length=0.52")
+
+
+def _option_fields() -> dict[str, dataclasses.Field]:
+    from .options import GaitOptions
+
+    return {f.name: f for f in dataclasses.fields(GaitOptions)}
+
+
+def _option_types() -> dict[str, Any]:
+    from .options import GaitOptions
+
+    return typing.get_type_hints(GaitOptions)
+
+
+def _option_item(item: str) -> tuple[str, Any]:
+    """A ``--option`` item ``NAME=VALUE`` with its value converted to the field's type.
+
+    A field that is itself a dataclass (``motor``) takes a JSON object of its fields, or one of
+    them as ``motor.stall_torque=200``.
+    """
+    from .exceptions import UnknownParameter
+
+    name, text = _split_item(item, "option", "clearance=0.04", dotted=True)
+    types = _option_types()
+    head, _, sub = name.partition(".")
+    if head not in types:
+        raise argparse.ArgumentTypeError(str(UnknownParameter(head, types, "--option")))
+    kind = types[head]
+    if sub:
+        if not dataclasses.is_dataclass(kind):
+            raise argparse.ArgumentTypeError(f"option {head} has no fields (got {name!r})")
+        inner = typing.get_type_hints(kind)
+        if sub not in inner:
+            raise argparse.ArgumentTypeError(str(UnknownParameter(sub, inner, f"--option {head}")))
+        kind = inner[sub]
+    optional = typing.get_origin(kind) in (typing.Union, types_module.UnionType)
+    base = next(a for a in typing.get_args(kind) if a is not type(None)) if optional else kind
+    if optional and text.strip().lower() in ("none", "null"):
+        return name, None
+    try:
+        if base is float:
+            value: Any = float(text)
+            if not math.isfinite(value):
+                raise ValueError
+        elif base is int:
+            value = int(text)
+        elif base is str:
+            value = text
+        else:  # a nested dataclass (the motor template): a JSON object of its fields
+            value = json.loads(text)
+            if not isinstance(value, dict):
+                raise ValueError
+            allowed = {f.name for f in dataclasses.fields(base)}
+            if not set(value) <= allowed:
+                raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"option {name}={text!r}: expected {_expected(base, optional)} "
+            f"(e.g. --option {name}={_example(name)})"
+        ) from None
+    return name, value
+
+
+def _gait_options(items: Sequence[tuple[str, Any]]) -> dict[str, Any]:
+    """The keyword arguments of ``--option`` items, later items overriding earlier ones;
+    ``motor.stall_torque=...`` items are merged into one ``motor`` mapping."""
+    out: dict[str, Any] = {}
+    for name, value in items:
+        head, _, sub = name.partition(".")
+        if sub:
+            current = out.get(head)
+            out[head] = {**(current if isinstance(current, dict) else {}), sub: value}
+        else:
+            out[head] = value
     return out
+
+
+def _expected(base: Any, optional: bool) -> str:
+    if base is float:
+        kind = "a finite number"
+    elif base is int:
+        kind = "an integer"
+    elif base is str:
+        kind = "a text"
+    else:
+        kind = "a JSON object with fields " + ", ".join(f.name for f in dataclasses.fields(base))
+    return kind + (" or none" if optional else "")
+
+
+def _example(name: str) -> str:
+    head, _, sub = name.partition(".")
+    default = _option_fields()[head].default
+    return _format_default(getattr(default, sub) if sub else default)
+
+
+def _format_default(value: Any) -> str:
+    if dataclasses.is_dataclass(value):
+        return json.dumps(dataclasses.asdict(value), separators=(",", ":"))
+    if value is None:
+        return "none"
+    return str(value)
+
+
+def _docstring_attributes(cls: type) -> dict[str, str]:
+    """The ``Attributes:`` section of a Google-style class docstring, by name (one line each)."""
+    doc = textwrap.dedent("\n".join((cls.__doc__ or "").splitlines()[1:]))
+    section = re.search(r"^Attributes:\n((?:[ \t]+.*\n?|\n)*)", doc, re.M)
+    out: dict[str, str] = {}
+    if not section:
+        return out
+    names: list[str] = []
+    for line in textwrap.dedent(section.group(1)).splitlines():
+        entry = re.match(r"^([A-Za-z_][\w, ]*):\s*(.*)$", line)
+        if entry and not line.startswith(" "):
+            names = [n.strip() for n in entry.group(1).split(",")]
+            for n in names:
+                out[n] = entry.group(2).strip()
+        elif line.strip():
+            for n in names:
+                out[n] += " " + line.strip()
+    return out
+
+
+def _first_sentence(text: str) -> str:
+    """The first sentence of a description (up to the first '.', ';' or ':' outside brackets)."""
+    depth = 0
+    for i, char in enumerate(text):
+        depth += char in "([{"
+        depth -= char in ")]}"
+        if depth == 0 and char in ".;:" and (i + 1 == len(text) or text[i + 1] == " "):
+            if char == "." and re.search(r"\b(eq|eqs|e\.g|i\.e)$", text[:i]):
+                continue
+            return text[:i]
+    return text
+
+
+def option_table() -> str:
+    """The ``GaitOptions`` fields as a text table: name, default, unit and meaning.
+
+    Generated from the dataclass (names, defaults, types) and its docstring (units in brackets
+    and meaning), so it cannot drift from the code.
+    """
+    from .options import GaitOptions
+
+    docs = _docstring_attributes(GaitOptions)
+    entries = []
+    for name, field in _option_fields().items():
+        if dataclasses.is_dataclass(field.default):  # one row per field of the nested dataclass
+            inner = _docstring_attributes(type(field.default))
+            for sub in dataclasses.fields(field.default):
+                value = getattr(field.default, sub.name)
+                entries.append((f"{name}.{sub.name}", value, inner.get(sub.name, "")))
+        else:
+            entries.append((name, field.default, docs.get(name, "")))
+    rows = []
+    for name, default, text in entries:
+        text = text.replace("``", "")
+        unit = re.search(r"\[([^\]]+)\]", text)
+        meaning = re.sub(r"\s*\[[^\]]+\]", "", _first_sentence(text)).strip()
+        rows.append((name, _format_default(default), unit.group(1) if unit else "-", meaning))
+    widths = [max(len(r[i]) for r in rows + [("name", "default", "unit", "")]) for i in range(3)]
+    head = f"  {'name':<{widths[0]}}  {'default':<{widths[1]}}  {'unit':<{widths[2]}}  meaning"
+    indent = 2 + sum(widths) + 6
+    lines = [head]
+    for name, default, unit, meaning in rows:
+        first = f"  {name:<{widths[0]}}  {default:<{widths[1]}}  {unit:<{widths[2]}}  "
+        wrapped = textwrap.wrap(meaning, width=max(30, 100 - indent)) or [""]
+        lines.append(first + wrapped[0])
+        lines += [" " * indent + more for more in wrapped[1:]]
+    return "\n".join(lines)
+
+
+def _options_epilog() -> str:
+    return (
+        "gait options (--option NAME=VALUE, repeatable; 'none' for an optional value):\n"
+        + option_table()
+        + "\n\nEach option's reason is in the docstring of bipedknee.GaitOptions."
+    )
+
+
+# ---------------------------------------------------------------------------- commands
+def _describe_text(summary: dict[str, Any]) -> str:
+    """A readable summary of one robot (the ``describe`` command without ``--json``)."""
+    lines = [f"{summary['name']} ({summary['knees']} knees)"]
+    rows = [
+        ("mass", f"{summary['mass_kg']:.2f} kg"),
+        ("standing height", f"{summary['standing_height_m']:.3f} m"),
+        ("hip height", f"{summary['hip_height_m']:.3f} m"),
+        ("CoM height", f"{summary['com_height_m']:.3f} m (standing)"),
+        ("tree coordinates", str(summary["tree_coordinates"])),
+        ("loop closures", ", ".join(summary["loop_closures"]) or "none"),
+    ]
+    if summary.get("arguments"):
+        rows.append(("arguments", " ".join(f"{k}={v}" for k, v in summary["arguments"].items())))
+    lines += [f"  {key:<18}{value}" for key, value in rows]
+    lines.append("  mass matrix A at standing [kg m^2] (theta1 theta2 theta3 theta4 q1):")
+    lines += [
+        "    " + " ".join(f"{v:9.4f}" for v in row) for row in summary["mass_matrix_at_standing"]
+    ]
+    gravity = " ".join(f"{v:.3f}" for v in summary["gravity_at_standing"])
+    lines.append(f"  gravity vector G at standing [N m]: {gravity}")
+    return "\n".join(lines)
 
 
 def _cmd_describe(args: argparse.Namespace) -> int:
@@ -25,13 +301,19 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
     from .model import describe, load_biped
 
+    summaries = []
     for robot in args.robot:
-        biped = load_biped(robot, **_parse_xacro_args(args.arg))
+        biped = load_biped(robot, **dict(args.arg))
         summary = dict(describe(biped))
+        summary["arguments"] = dict(args.arg)
         st = biped.state(np.zeros(5))
         summary["mass_matrix_at_standing"] = np.round(st.mass_matrix, 4).tolist()
         summary["gravity_at_standing"] = np.round(st.gravity, 6).tolist()
-        print(json.dumps(summary, indent=2))
+        summaries.append(summary)
+    if args.json:
+        print(json.dumps({"bipedknee": _version(), "robots": summaries}, indent=2))
+    else:
+        print("\n\n".join(_describe_text(s) for s in summaries))
     return 0
 
 
@@ -40,7 +322,7 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 
     from .description import atomic_write_text, generate_urdf
 
-    text = generate_urdf(args.robot, **_parse_xacro_args(args.arg))
+    text = generate_urdf(args.robot, **dict(args.arg))
     if args.out:
         atomic_write_text(Path(args.out), text)
     else:
@@ -48,27 +330,13 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_options(items: Sequence[str]) -> dict:
-    """Gait options from ``name=value`` items (values parsed as JSON when possible)."""
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise SystemExit(f"bipedknee: option {item!r} must look like name=value")
-        key, value = item.split("=", 1)
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from .exceptions import GaitNotFound
     from .model import load_biped
     from .solve import optimize_gait
 
-    biped = load_biped(args.robot, **_parse_xacro_args(args.arg))
-    options = _parse_options(args.option)
+    biped = load_biped(args.robot, **dict(args.arg))
+    options = _gait_options(args.option)
     if args.step_length is not None:
         options["step_length"] = args.step_length
     try:
@@ -99,7 +367,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
-        **_parse_options(args.option),
+        **_gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]
     print(
@@ -125,7 +393,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         print(f"bipedknee: error: {exc}", file=sys.stderr)
         return 2
     gait = Gait.load(args.gait)
-    arguments = {**gait.robot_parameters, **_parse_xacro_args(args.robot_arg)}
+    arguments = {**gait.robot_parameters, **dict(args.robot_arg)}
     biped = load_biped(gait.robot, **arguments)
     if args.html:
         path = export_html(
@@ -174,59 +442,134 @@ def _serve_until_interrupted() -> None:
             signal.signal(signal.SIGTERM, previous)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``bipedknee`` command."""
-    parser = argparse.ArgumentParser(prog="bipedknee", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("describe", help="print the properties and dynamics summary of robots")
-    p.add_argument("--robot", nargs="+", default=["revolute", "fourbar"])
-    p.add_argument("--arg", nargs="*", help="xacro arguments name=value")
-    p.set_defaults(func=_cmd_describe)
-
-    p = sub.add_parser("optimize", help="optimise the energy-optimal cyclic gait at one speed")
-    p.add_argument("--robot", default="revolute", help="revolute, fourbar or a xacro/URDF path")
-    p.add_argument("--speed", type=float, default=1.0, help="walking speed [m/s]")
-    p.add_argument("--step-length", type=float, default=None, help="fix the step length [m]")
-    p.add_argument("--option", nargs="*", help="gait options name=value (see GaitOptions)")
-    p.add_argument("--arg", nargs="*", help="xacro arguments name=value")
-    p.add_argument("--out", help="write the gait file (JSON) here")
-    p.set_defaults(func=_cmd_optimize)
-
-    p = sub.add_parser("study", help="both robots over walking speed: table, figures, report")
-    p.add_argument("--robots", nargs="+", default=["revolute", "fourbar"])
-    p.add_argument("--speed-min", type=float, default=0.4, help="[m/s]")
-    p.add_argument("--speed-max", type=float, default=1.4, help="[m/s]")
-    p.add_argument("--speed-step", type=float, default=0.1, help="[m/s]")
-    p.add_argument("--out", default="results", help="output folder (resumable)")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: all)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
-    p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
-    p.add_argument("--no-probe", action="store_true", help="skip probing beyond the range")
+# ---------------------------------------------------------------------------- the parser
+def _add_xacro_args(p: argparse.ArgumentParser, flag: str = "--arg") -> None:
     p.add_argument(
-        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
-    )
-    p.add_argument("--option", nargs="*", help="gait options name=value (see GaitOptions)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_study)
-
-    p = sub.add_parser("urdf", help="generate the URDF of a robot from its xacro description")
-    p.add_argument("--robot", default="fourbar")
-    p.add_argument("--arg", nargs="*", help="xacro arguments name=value")
-    p.add_argument("--out", help="output file (stdout by default)")
-    p.set_defaults(func=_cmd_urdf)
-
-    p = sub.add_parser(
-        "replay", help="replay a gait in Meshcat (live, or a self-contained HTML page)"
-    )
-    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/1)")
-    p.add_argument(
-        "--robot-arg",
+        flag,
+        type=_xacro_item,
         nargs="+",
         action="extend",
         default=[],
-        help="xacro arguments name=value over the gait's robot parameters",
+        metavar="NAME=VALUE",
+        help="xacro argument of the robot description, e.g. shin_length=0.52 (repeatable; "
+        "'bipedknee urdf --robot NAME' shows a robot's arguments in its xacro file)",
     )
+
+
+def _add_gait_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--option",
+        type=_option_item,
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="NAME=VALUE",
+        help="gait option, e.g. clearance=0.04 (repeatable; the table below lists them all)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``bipedknee`` command."""
+    parser = _Parser(
+        prog="bipedknee",
+        description=textwrap.fill(_DESCRIPTION, 100),
+        epilog=_EPILOG,
+        formatter_class=_Formatter,
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"%(prog)s {_version()}", help="print the version"
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name: str, summary: str, description: str, epilog: str | None = None):
+        return sub.add_parser(
+            name,
+            help=summary,
+            description=textwrap.fill(description, 100),
+            epilog=epilog,
+            formatter_class=_Formatter,
+        )
+
+    p = command(
+        "study",
+        "both robots over walking speed: table, figures, report",
+        "Run (or resume) the knee study: every robot at every speed of the range, each point "
+        "warm-started from its neighbour, probes beyond the range for where gaits stop "
+        "existing, return sweeps along the speed axis, then the table (table.csv), figures and "
+        "report (report.md, report.html) in the output folder. A rerun resumes the folder.",
+        _options_epilog(),
+    )
+    p.add_argument("--robots", nargs="+", default=["revolute", "fourbar"], help="robot names")
+    p.add_argument("--speed-min", type=float, default=0.4, help="lowest speed of the range [m/s]")
+    p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")
+    p.add_argument("--speed-step", type=float, default=0.1, help="speed step [m/s]")
+    p.add_argument("--out", default="results", help="output folder (resumable)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+    p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
+    p.add_argument(
+        "--no-probe", action="store_true", help="do not probe beyond the range (0.2-2.0 m/s)"
+    )
+    p.add_argument(
+        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
+    )
+    _add_gait_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
+
+    p = command(
+        "describe",
+        "print the properties and dynamics summary of robots",
+        "Print each robot's mass, heights, coordinates, loop closures, and its mass matrix and "
+        "gravity vector standing straight: a readable summary, or one JSON document (--json).",
+    )
+    p.add_argument(
+        "--robot",
+        nargs="+",
+        default=["revolute", "fourbar"],
+        help="robot names or xacro/URDF paths",
+    )
+    _add_xacro_args(p)
+    p.add_argument(
+        "--json", action="store_true", help="print one JSON document {bipedknee, robots: [...]}"
+    )
+    p.set_defaults(func=_cmd_describe)
+
+    p = command(
+        "optimize",
+        "optimise the energy-optimal cyclic gait at one speed",
+        "Find the energy-optimal cyclic gait of a robot at one walking speed (SLSQP on the "
+        "seed's virtual constraints), print its summary and optionally write its gait file. "
+        "Exit code 3 when no feasible gait exists.",
+        _options_epilog(),
+    )
+    p.add_argument("--robot", default="revolute", help="revolute, fourbar or a xacro/URDF path")
+    p.add_argument("--speed", type=float, default=1.0, help="walking speed [m/s]")
+    p.add_argument(
+        "--step-length",
+        type=float,
+        default=None,
+        help="fix the step length [m] (default: free, chosen by the optimiser)",
+    )
+    _add_gait_options(p)
+    _add_xacro_args(p)
+    p.add_argument("--out", help="write the gait file (JSON, bipedknee-gait/1) here")
+    p.set_defaults(func=_cmd_optimize)
+
+    p = command(
+        "replay",
+        "replay a gait in Meshcat (live, or a self-contained HTML page)",
+        "Replay a gait file: live in a Meshcat scene served on 127.0.0.1 until Ctrl-C, or "
+        "written as one self-contained HTML page (--html) that replays offline.",
+    )
+    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/1)")
+    _add_xacro_args(p, "--robot-arg")
     p.add_argument("--steps", type=int, default=6, help="number of steps shown")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed (1 = real time)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of gait time")
@@ -240,13 +583,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
     p.set_defaults(func=_cmd_replay)
+
+    p = command(
+        "urdf",
+        "generate the URDF of a robot from its xacro description",
+        "Render a robot's xacro description with its arguments into a URDF file (or stdout).",
+    )
+    p.add_argument("--robot", default="fourbar", help="revolute, fourbar or a xacro path")
+    _add_xacro_args(p)
+    p.add_argument("--out", help="output file (default: stdout)")
+    p.set_defaults(func=_cmd_urdf)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bipedknee`` command."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except BipedKneeError as exc:

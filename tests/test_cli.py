@@ -1,20 +1,221 @@
-"""The command line."""
+"""The command line: help, version, NAME=VALUE items, describe, errors."""
 
+from __future__ import annotations
+
+import argparse
+import dataclasses
 import json
+import re
+from importlib.metadata import version
+from pathlib import Path
 
 import pytest
 
 import bipedknee as bk
-from bipedknee.cli import main
+from bipedknee.cli import build_parser, main
+
+COMMANDS = ("study", "describe", "optimize", "replay", "urdf")
+
+# seed, section II: revolute robot, shins l1 = 0.501 m, thighs l2 = 0.497 m, thighs 8.1 kg each
+SEED_MASS, SEED_THIGH_MASS, SEED_THIGH = 66.51, 8.1, 0.497
 
 
-def test_describe(capsys):
-    assert main(["describe", "--robot", "revolute"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["mass_kg"] == pytest.approx(66.51)
-    assert out["standing_height_m"] == pytest.approx(1.623)
+def _help(capsys, *command: str) -> str:
+    assert main([*command, "--help"]) == 0
+    return capsys.readouterr().out
 
 
+def _one_line_error(capsys, argv: list[str]) -> str:
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1, captured.err
+    return captured.err
+
+
+# ---------------------------------------------------------------------------- version and help
+def test_version_prints_the_package_version(capsys):
+    assert main(["--version"]) == 0
+    out = capsys.readouterr().out.strip()
+    assert out == f"bipedknee {version('bipedknee')}"
+    assert bk.__version__ == version("bipedknee")
+    pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    if pyproject.is_file():  # the source tree's one declaration of the version
+        declared = re.search(r'^version = "([^"]+)"', pyproject.read_text(), re.M)
+        assert declared and out == f"bipedknee {declared.group(1)}"
+
+
+def test_top_level_help_describes_every_command(capsys):
+    text = _help(capsys)
+    assert "`" not in text.splitlines()[2]  # the description line: no RST markup
+    assert "`" not in text
+    assert "--version" in text
+    for command in COMMANDS:
+        assert re.search(rf"^\s+{command}\s+\w", text, re.M), command
+
+
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def test_the_test_covers_every_command():
+    assert set(_subparsers()) == set(COMMANDS)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_help_shows_descriptions_and_defaults(command, capsys):
+    text = re.sub(r"\s+", " ", _help(capsys, command))
+    parser = _subparsers()[command]
+    assert parser.description and parser.description.split()[0] in text
+    for action in parser._actions:
+        if not action.option_strings or isinstance(action, argparse._HelpAction):
+            continue
+        assert action.help, action.option_strings  # every option is described
+        default = action.default
+        if default in (None, False, []):
+            continue
+        shown = " ".join(map(str, default)) if isinstance(default, list) else str(default)
+        assert f"(default: {shown})" in text, (action.option_strings, shown)
+
+
+def test_known_defaults_in_the_help(capsys):
+    expected = {
+        "study": [
+            "--speed-min SPEED_MIN lowest speed of the range [m/s] (default: 0.4)",
+            "(default: 1.4)",
+            "(default: results)",
+            "(default: revolute fourbar)",
+        ],
+        "describe": ["(default: revolute fourbar)"],
+        "optimize": ["walking speed [m/s] (default: 1.0)", "(default: revolute)"],
+        "replay": ["number of steps shown (default: 6)", "(default: 30.0)"],
+        "urdf": ["(default: fourbar)"],
+    }
+    for command, pieces in expected.items():
+        text = re.sub(r"\s+", " ", _help(capsys, command))
+        for piece in pieces:
+            assert piece in text, (command, piece)
+
+
+def _table_rows(text: str) -> dict[str, list[str]]:
+    block = text.split("gait options (--option")[1]
+    rows = {}
+    for line in block.splitlines()[2:]:
+        if re.match(r"^  \S", line):
+            cells = re.split(r"\s{2,}", line.strip())
+            rows[cells[0]] = cells
+    return rows
+
+
+@pytest.mark.parametrize("command", ["optimize", "study"])
+def test_option_table_lists_every_gait_option(command, capsys):
+    rows = _table_rows(_help(capsys, command))
+    for field in dataclasses.fields(bk.GaitOptions):
+        if dataclasses.is_dataclass(field.default):  # the motor: one row per field
+            for sub in dataclasses.fields(field.default):
+                cells = rows[f"{field.name}.{sub.name}"]
+                assert float(cells[1]) == getattr(field.default, sub.name)
+            continue
+        cells = rows[field.name]
+        default = "none" if field.default is None else str(field.default)
+        assert cells[1] == default, field.name
+    assert rows["clearance"][2] == "m" and rows["min_landing_speed"][2] == "m/s"
+    assert rows["motor.stall_torque"][2] == "N m"
+    assert "clearance quartic" in rows["clearance"][3]
+
+
+# ---------------------------------------------------------------------------- NAME=VALUE items
+def _describe_json(capsys, *argv: str) -> dict:
+    assert main(["describe", "--json", *argv]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_repeated_arg_accumulates(capsys):
+    # by hand from the seed: shins 0.501 -> 0.45 m lower the hip and the head by 0.051 m; thighs
+    # 8.1 -> 9 kg add 2 x 0.9 kg
+    argv = ["--robot", "revolute", "--arg", "shin_length=0.45", "--arg", "thigh_mass=9"]
+    (robot,) = _describe_json(capsys, *argv)["robots"]
+    assert robot["mass_kg"] == pytest.approx(SEED_MASS + 2 * (9.0 - SEED_THIGH_MASS), abs=1e-9)
+    assert robot["hip_height_m"] == pytest.approx(0.45 + SEED_THIGH, abs=1e-9)
+    (default,) = _describe_json(capsys, "--robot", "revolute")["robots"]
+    assert robot["standing_height_m"] == pytest.approx(default["standing_height_m"] - 0.051)
+    # both forms at once: one flag with two items, then another flag
+    argv = ["--robot", "revolute", "--arg", "shin_length=0.45", "knee_lower=-1.2"]
+    (both,) = _describe_json(capsys, *argv, "--arg", "thigh_mass=9")["robots"]
+    assert both["mass_kg"] == pytest.approx(robot["mass_kg"])
+    assert both["arguments"] == {"shin_length": "0.45", "knee_lower": "-1.2", "thigh_mass": "9"}
+
+
+def test_repeated_arg_accumulates_in_urdf(tmp_path):
+    out = tmp_path / "r.urdf"
+    argv = ["urdf", "--robot", "revolute", "--arg", "shin_length=0.52", "--arg", "thigh_mass=9.5"]
+    assert main([*argv, "--out", str(out)]) == 0
+    robot = bk.load_biped(out)
+    assert robot.mass == pytest.approx(SEED_MASS + 2 * (9.5 - SEED_THIGH_MASS), abs=1e-9)
+
+
+def test_repeated_option_accumulates(tmp_path, capsys):
+    path = tmp_path / "gait.json"
+    argv = ["optimize", "--robot", "revolute", "--speed", "1.0", "--out", str(path)]
+    argv += ["--option", "clearance=0.04", "--option", "friction_coefficient=0.8"]
+    argv += ["--option", "motor.stall_torque=300", "max_delta=none"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    options = bk.Gait.load(path).options
+    assert options["clearance"] == 0.04 and options["friction_coefficient"] == 0.8
+    assert options["motor"] == {"stall_torque": 300.0, "no_load_speed": 15.0}
+    assert options["max_delta"] is None
+
+
+@pytest.mark.parametrize(
+    ("argv", "pieces"),
+    [
+        (["optimize", "--arg", "foo"], ["'foo'", "NAME=VALUE"]),
+        (["urdf", "--arg", "=3"], ["'=3'", "NAME=VALUE"]),
+        (["optimize", "--option", "clearance=abc"], ["clearance='abc'", "a finite number"]),
+        (["optimize", "--option", "clearance=nan"], ["clearance='nan'", "a finite number"]),
+        (["optimize", "--option", "nodes=1.5"], ["nodes='1.5'", "an integer"]),
+        (["study", "--option", "frictoin=0.5"], ["'frictoin'", "friction_coefficient"]),
+        (["optimize", "--option", "motor.torque=1"], ["'torque'", "stall_torque"]),
+        (["optimize", "--option", "motor=[1]"], ["motor='[1]'", "JSON object"]),
+        (["optimize", "--speed", "fast"], ["'fast'"]),
+        (["kangaroo"], ["'kangaroo'", "study"]),
+        ([], ["COMMAND"]),
+    ],
+)
+def test_malformed_items_are_one_line_errors(argv, pieces, capsys):
+    err = _one_line_error(capsys, argv)
+    for piece in pieces:
+        assert piece in err
+
+
+# ---------------------------------------------------------------------------- describe
+def test_describe_json_is_one_document_with_both_robots(capsys):
+    assert main(["describe", "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)  # one document: json.loads would fail on two
+    assert document["bipedknee"] == bk.__version__
+    robots = {r["name"]: r for r in document["robots"]}
+    assert set(robots) == {"revolute", "fourbar"}
+    for robot in robots.values():
+        assert robot["mass_kg"] == pytest.approx(SEED_MASS)
+        assert robot["standing_height_m"] == pytest.approx(1.623)
+        assert len(robot["mass_matrix_at_standing"]) == 5
+    assert robots["fourbar"]["loop_closures"] == ["left_knee_loop", "right_knee_loop"]
+
+
+def test_describe_text_summary(capsys):
+    assert main(["describe"]) == 0
+    out = capsys.readouterr().out
+    assert "revolute (revolute knees)" in out and "fourbar (four-bar knees)" in out
+    assert out.count("66.51 kg") == 2
+    assert "left_knee_loop, right_knee_loop" in out
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(out)
+
+
+# ---------------------------------------------------------------------------- commands
 def test_optimize_writes_a_gait(tmp_path, capsys):
     path = tmp_path / "gait.json"
     assert main(["optimize", "--robot", "revolute", "--speed", "1.0", "--out", str(path)]) == 0
@@ -31,12 +232,10 @@ def test_optimize_infeasible_speed_exit_code(capsys):
 
 
 def test_errors_are_reported_not_raised(capsys):
-    assert main(["optimize", "--robot", "kangaroo"]) == 2
-    assert "valid robots are fourbar, revolute" in capsys.readouterr().err
-    assert main(["optimize", "--robot", "revolute", "--option", "frictoin=0.5"]) == 2
-    assert "friction_coefficient" in capsys.readouterr().err
-    assert main(["study", "--speed-min", "1.4", "--speed-max", "0.4", "--quiet"]) == 2
-    assert "speed" in capsys.readouterr().err
+    err = _one_line_error(capsys, ["optimize", "--robot", "kangaroo"])
+    assert "valid robots are fourbar, revolute" in err
+    err = _one_line_error(capsys, ["study", "--speed-min", "1.4", "--speed-max", "0.4", "--quiet"])
+    assert "speed" in err
 
 
 def test_urdf(tmp_path):
