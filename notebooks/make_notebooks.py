@@ -1,5 +1,7 @@
 """Write the bipedknee notebooks (without outputs) with nbformat: python notebooks/make_notebooks.py"""
 
+import shutil
+import subprocess
 from pathlib import Path
 
 import nbformat
@@ -8,7 +10,8 @@ from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 OUT = Path(__file__).resolve().parent
 
 
-def notebook(cells):
+def notebook(cells, prefix):
+    """A notebook of ``(kind, text)`` cells with ids ``<prefix>-<index>`` (stable across runs)."""
     nb = new_notebook()
     nb.metadata["kernelspec"] = {
         "name": "python3",
@@ -19,7 +22,8 @@ def notebook(cells):
     for kind, text in cells:
         text = text.strip("\n")
         nb.cells.append(new_markdown_cell(text) if kind == "md" else new_code_cell(text))
-    for cell in nb.cells:  # stored without outputs
+    for index, cell in enumerate(nb.cells):  # stored without outputs
+        cell.id = f"{prefix}-{index:02d}"
         if cell.cell_type == "code":
             cell.outputs = []
             cell.execution_count = None
@@ -332,32 +336,53 @@ REPLAY = [
         """
 # 3. Replaying a gait in Meshcat
 
-`bipedknee.replay` starts a local Meshcat server (bound to 127.0.0.1), draws the robot from its URDF
-primitives, and plays the gait step after step: the legs alternate, the robot advances, the camera
-looks at the sagittal plane from the side and follows the hip. The scene also shows the centre of
-mass and its path, the ground reaction on the stance foot (an arrow of 1 mm/N) and, for four-bar
-knees, the knees' instantaneous centres of rotation (magenta).
+`bipedknee.export_html` writes a replay of a gait as one self-contained HTML page: the robot drawn
+from its URDF primitives walks step after step (the legs alternate, the robot advances), the
+camera looks at the sagittal plane from the side and follows the hip, and the scene shows the
+centre of mass and its path, the ground reaction on the stance foot (an arrow of 1 mm/N) and, for
+four-bar knees, the knees' instantaneous centres of rotation (magenta). The page inlines three.js
+and the scene and fetches nothing, so this notebook embeds it in its output: the stored notebook,
+and the documentation built from it, show the replay without a kernel or a server.
 
-Nothing here waits for a browser: the viewer below is an iframe on the local server, live while
-the kernel runs. `bipedknee.export_html` writes the same replay as one self-contained HTML file
-that works offline.
+`bipedknee.replay` and `bipedknee.show` draw the same scene live, on a local Meshcat server.
 """,
     ),
     (
         "code",
         """
-import tempfile
+from html import escape
 from pathlib import Path
+from tempfile import TemporaryDirectory
 
 import numpy as np
+from IPython.display import HTML
 
 import bipedknee as bk
 from bipedknee.replay import close_viewer
 
 gait = bk.optimize_gait("fourbar", 1.0)
-folder = Path(tempfile.mkdtemp(prefix="bipedknee-replay-"))
-gait_file = gait.save(folder / "fourbar-1.0.json")
 print(gait.summary())
+""",
+    ),
+    (
+        "md",
+        """
+## The offline page
+
+The page is written into a temporary folder that is removed as soon as it is read, and embedded
+with an iframe's `srcdoc` (the "Open Controls" menu has play, pause and a time slider). Saved as a
+file, `replay.html#t=0.3` shows the gait paused at 0.3 s; the command line writes the same page:
+`bipedknee replay gait.json --html replay.html`.
+""",
+    ),
+    (
+        "code",
+        """
+with TemporaryDirectory(prefix="bipedknee-replay-") as folder:
+    page = bk.export_html(gait, Path(folder) / "replay.html", steps=6, fps=30)
+    text = page.read_text(encoding="utf-8")
+print(f"{page.name}: {len(text.encode()) / 1e6:.2f} MB, self-contained")
+HTML(f'<iframe srcdoc="{escape(text)}" style="width: 100%; height: 450px; border: none"></iframe>')
 """,
     ),
     (
@@ -365,17 +390,16 @@ print(gait.summary())
         """
 ## Live scene
 
-`replay` returns the `meshcat.Visualizer`; `jupyter_cell()` embeds its page (the animation loops;
-the "Open Controls" menu has play, pause and a time slider). `rate=0.5` plays at half speed. The
-iframe points at the server on the kernel's machine (127.0.0.1); with a remote kernel, use the
-exported page below instead.
+`replay` starts a Meshcat server bound to 127.0.0.1, prints the viewer's URL and plays the gait
+(`rate=0.5`: half speed). The viewer lives as long as the server, that is until `close_viewer` or
+the end of the kernel, so it is not embedded here: open the URL in a browser on the kernel's
+machine while the kernel runs.
 """,
     ),
     (
         "code",
         """
-vis = bk.replay(gait_file, steps=6, rate=0.5)
-vis.jupyter_cell(height=450)
+vis = bk.replay(gait, steps=6, rate=0.5)
 """,
     ),
     (
@@ -383,38 +407,23 @@ vis.jupyter_cell(height=450)
         """
 ## A single configuration
 
-`show` displays one configuration $\\Theta$ with the chosen stance foot at the origin.
+`show` displays one configuration $\\Theta$ with the chosen stance foot at the origin, live as
+well. Meshcat's `render_static` embeds a self-contained snapshot of the scene, which stays
+interactive (orbit with the mouse) after the server has stopped.
 """,
     ),
     (
         "code",
         """
 still = bk.show("fourbar", np.array([-0.4, 0.15, -0.25, -0.8, 0.1]), stance="left")
-still.jupyter_cell(height=350)
+still.render_static(height=350)
 """,
     ),
     (
         "md",
         """
-## Offline page
-
-The exported page inlines three.js and the scene, fetches nothing, and autoplays in a loop. Open it
-as `replay.html#t=0.3` to see the gait paused at 0.3 s (used by the tests for deterministic
-screenshots). The command line does the same: `bipedknee replay gait.json --html replay.html`.
-""",
-    ),
-    (
-        "code",
-        """
-page = bk.export_html(gait, folder / "replay.html", steps=6, fps=30)
-print(f"{page} ({page.stat().st_size / 1e6:.2f} MB)")
-""",
-    ),
-    (
-        "md",
-        """
-The servers stop with the kernel; `close_viewer` stops them now (meshcat 0.3.2's
-`Visualizer.close()` is broken).
+`close_viewer` stops the servers now (meshcat 0.3.2's `Visualizer.close()` is broken); they would
+stop with the kernel anyway.
 """,
     ),
     (
@@ -426,12 +435,21 @@ close_viewer(still)
     ),
 ]
 
-for name, cells in (
-    ("01_inspect_dynamics.ipynb", INSPECT),
-    ("02_optimize_gait.ipynb", OPTIMIZE),
-    ("03_replay.ipynb", REPLAY),
-):
-    nb = notebook(cells)
+NOTEBOOKS = {
+    "01_inspect_dynamics.ipynb": INSPECT,
+    "02_optimize_gait.ipynb": OPTIMIZE,
+    "03_replay.ipynb": REPLAY,
+}
+for name, cells in NOTEBOOKS.items():
+    nb = notebook(cells, Path(name).stem)
     nbformat.validate(nb)
     nbformat.write(nb, OUT / name)
     print("wrote", OUT / name)
+
+# the stored notebooks are ruff-formatted (ruff format --check . covers them)
+if shutil.which("ruff"):
+    subprocess.run(
+        ["ruff", "format", "--quiet", *(str(OUT / name) for name in NOTEBOOKS)], check=True
+    )
+else:
+    print("ruff not found: run `ruff format notebooks/` before committing")
