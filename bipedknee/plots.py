@@ -56,7 +56,7 @@ ROBOT_STYLES: dict[str, dict[str, Any]] = {
     "revolute": {"label": "single-axis knees", "color": "C1", "linestyle": "--", "marker": "s"},
 }
 
-_INSTALL_HINT = "bipedknee.plots needs matplotlib: pip install bipedknee[plots]"
+_INSTALL_HINT = 'bipedknee.plots needs matplotlib: pip install "bipedknee[plots]"'
 
 
 @dataclass(frozen=True)

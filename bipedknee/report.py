@@ -3,8 +3,10 @@
 :func:`evaluate_claims` turns the study's table rows (and the gaits at 1 m/s) into one
 :class:`Claim` per statement of the seed's section V and conclusion, each with a computed verdict
 and the numbers behind it. :func:`write_report` writes ``report.md`` and a self-contained
-``report.html`` (figures embedded as data URIs) with the set-up, the feasible speed ranges, the
-results table, the figures and the claims.
+``report.html`` (figures embedded as data URIs): a short summary and the claims first, then the
+figures, then the set-up (with the software that produced the results, see :func:`provenance`),
+the feasible speed ranges and the full results table. Without matplotlib the report is still
+written, without figures, and says which extra adds them.
 
 Claims compare the two robots at the main-range speeds (``probe`` false) where both have a gait
 with ``status == "ok"`` and ``feasible`` true; speeds are matched after rounding to 1e-6 m/s.
@@ -13,10 +15,14 @@ with ``status == "ok"`` and ``feasible`` true; speeds are matched after rounding
 from __future__ import annotations
 
 import base64
+import datetime
 import html
+import importlib.metadata
+import importlib.util
 import json
 import math
 import os
+import platform
 import urllib.parse
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -399,6 +405,92 @@ def _template(gaits: Mapping[str, Any]) -> Claim:
     return Claim("template", statement, verdict, evidence, use)
 
 
+# ------------------------------------------------------------------------------- provenance
+#: Python modules whose versions a result records, with their labels; matplotlib only when it
+#: can be imported (the ``plots`` extra).
+SOFTWARE = (
+    ("bipedknee", "bipedknee"),
+    ("pinocchio", "Pinocchio"),
+    ("numpy", "NumPy"),
+    ("scipy", "SciPy"),
+    ("numba", "Numba"),
+    ("matplotlib", "matplotlib"),
+)
+
+#: The install command that adds the figures.
+PLOTS_EXTRA = 'pip install "bipedknee[plots]"'
+
+
+def provenance() -> dict[str, Any]:
+    """What is producing a result now: the date and the versions of the software.
+
+    Returns:
+        ``{"date": ISO 8601 UTC time to the second, "python": version, "platform": text,
+        "software": {module: version}}`` with the modules of :data:`SOFTWARE`; matplotlib is left
+        out when it cannot be imported, and a module that cannot be found says
+        ``"not installed"``. matplotlib is not imported (its version comes from the package
+        metadata), the others are dependencies of bipedknee and imported anyway.
+    """
+    software: dict[str, str] = {}
+    for module, _ in SOFTWARE:
+        version = _module_version(module)
+        if version is not None or module != "matplotlib":
+            software[module] = version or "not installed"
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "software": software,
+    }
+
+
+def _module_version(module: str) -> str | None:
+    """The version of an importable module, None when it cannot be imported."""
+    try:
+        if importlib.util.find_spec(module) is None:  # also None when blocked in sys.modules
+            return None
+    except (ImportError, ValueError):
+        return None
+    if module != "matplotlib":  # imported anyway by bipedknee: read the running version
+        try:
+            version = getattr(__import__(module), "__version__", None)
+        except ImportError:
+            return None
+        if version:
+            return str(version)
+    distribution = {"pinocchio": "pin"}.get(module, module)
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _software_rows(run: Mapping[str, Any], runs: Sequence[Mapping[str, Any]]):
+    """(item, value) rows of the software table of the report."""
+    yield "date", str(run.get("date", "-"))
+    yield "Python", str(run.get("python", "-"))
+    software = run.get("software") or {}
+    for module, label in SOFTWARE:
+        if module in software:
+            yield label, str(software[module])
+    if run.get("platform"):
+        yield "platform", str(run["platform"])
+    earlier = [r for r in runs if isinstance(r, Mapping) and r.get("date") != run.get("date")]
+    if earlier:
+        first = earlier[0]
+        versions = {
+            f"{label} {first['software'][m]}"
+            for m, label in SOFTWARE
+            if isinstance(first.get("software"), Mapping)
+            and m in first["software"]
+            and first["software"][m] != software.get(m)
+        }
+        text = f"{len(earlier) + 1} runs over this folder, the first on {first.get('date', '?')}"
+        if versions:
+            text += f" (the first run used {', '.join(sorted(versions))})"
+        yield "runs", text + "; each is recorded in study.json"
+
+
 # ----------------------------------------------------------------------------------- report
 def write_report(
     out_dir: str | os.PathLike,
@@ -407,74 +499,142 @@ def write_report(
     figures: Mapping[str, Sequence[str | os.PathLike]],
     claims: Sequence[Claim],
     feasible_range: Mapping[str, tuple[float, float] | None],
+    *,
+    run: Mapping[str, Any] | None = None,
+    runs: Sequence[Mapping[str, Any]] = (),
+    missing_figures: str | None = None,
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` atomically in ``out_dir``.
 
-    The report holds the set-up (``config``, flattened into a parameter table), the feasible
-    speed range and probe results of each robot, the results table (one row per study row; a
-    failure shows its reason), the figures (Markdown: relative links to the PNG files; HTML: the
-    PNGs embedded as base64 data URIs, so the file is self-contained) and the claims table, whose
-    text comes from the claims (see :func:`evaluate_claims`).
+    The report opens with a short summary (speeds, feasible ranges, verdict counts) and the
+    claims table (see :func:`evaluate_claims`), then the figures (Markdown: links relative to the
+    report's folder; HTML: the PNGs embedded as base64 data URIs, so the file is self-contained),
+    then the set-up (``config`` flattened into a parameter table, and the software and date that
+    produced the results), the feasible speed range and probe results of each robot, and the
+    results table (one row per study row; a failure shows its reason).
 
     Args:
-        out_dir: Folder of the report (created if needed).
+        out_dir: Folder of the report (created if needed), relative to the current folder or
+            absolute.
         rows: Study rows.
         config: Study configuration: parameters and their values (nested mappings allowed).
-        figures: Figure name -> its files (as returned by :func:`bipedknee.plots.make_figures`);
-            relative paths are taken relative to ``out_dir``.
+        figures: Figure name -> its files (as returned by :func:`bipedknee.plots.make_figures`):
+            ordinary paths, absolute or relative to the current folder. Files outside
+            ``out_dir`` are linked with ``..`` (the HTML embeds them all the same).
         claims: Claims to report, in order.
         feasible_range: Robot -> (lowest, highest) speed with a feasible gait [m/s], or None.
+        run: The software and date of the run (as :func:`provenance` returns; default: now).
+        runs: Earlier runs over the same results (as recorded in the study's ``study.json``),
+            mentioned in the software table when there are any.
+        missing_figures: Why there are no figures (shown in their place), e.g. matplotlib not
+            installed.
 
     Returns:
         ``(report.md, report.html)`` paths.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    blocks = _blocks(rows, config, figures, claims, feasible_range, out)
+    run = provenance() if run is None else run
+    files = _FigureFiles(out)
+    blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
+    if not figures:
+        note = missing_figures or "No figures were written."
+        index = next(i for i, b in enumerate(blocks) if b.kind == "figures")
+        blocks[index] = _Block("p", note)
+    else:
+        blocks = [b for b in blocks if b.kind != "figures"]
     md_path, html_path = out / "report.md", out / "report.html"
-    atomic_write_bytes(md_path, _render_markdown(blocks, out).encode("utf-8"))
-    atomic_write_bytes(html_path, _render_html(blocks, out).encode("utf-8"))
+    atomic_write_bytes(md_path, _render_markdown(blocks).encode("utf-8"))
+    atomic_write_bytes(html_path, _render_html(blocks).encode("utf-8"))
     return md_path, html_path
+
+
+@dataclass(frozen=True)
+class _File:
+    """A file of the report: where it is and how the report's folder links to it."""
+
+    path: Path  # absolute
+    link: str  # URL relative to the report's folder (percent-encoded, forward slashes)
+
+    @property
+    def suffix(self) -> str:
+        return self.path.suffix.lower()
+
+
+class _FigureFiles:
+    """The one place that knows paths relative to the report's folder.
+
+    Figure paths are ordinary paths (absolute, or relative to the current folder, as
+    :func:`bipedknee.plots.make_figures` returns them for a relative output folder); both they and
+    the report's folder are made absolute before the link is computed, so the link is right for
+    a relative or absolute folder and from any current folder.
+    """
+
+    def __init__(self, out: Path):
+        self.out = Path(os.path.abspath(out))
+
+    def file(self, path: str | os.PathLike) -> _File:
+        absolute = Path(os.path.abspath(path))
+        relative = Path(os.path.relpath(absolute, self.out)).as_posix()
+        return _File(absolute, urllib.parse.quote(relative))
 
 
 @dataclass(frozen=True)
 class _Block:
     """A piece of the report, rendered to Markdown or HTML (all text is plain, unescaped)."""
 
-    kind: str  # "h1", "h2", "p", "table" or "figure"
+    kind: str  # "h1", "h2", "p", "table", "figure" or "figures" (where the figures go)
     text: str = ""
     header: tuple[str, ...] = ()
     rows: tuple[tuple[str, ...], ...] = ()
-    image: Path | None = None
-    others: tuple[Path, ...] = ()
+    image: _File | None = None
+    others: tuple[_File, ...] = ()
 
 
-def _blocks(rows, config, figures, claims, feasible_range, out: Path) -> list[_Block]:
+def _summary(rows, claims: Sequence[Claim], feasible_range, run: Mapping[str, Any]) -> str:
+    """The report's opening paragraph."""
     from . import __version__
 
-    blocks = [
-        _Block("h1", "Knee study: single-axis (revolute) vs four-bar knees"),
-        _Block(
-            "p",
-            "Energy-optimal cyclic gaits of the two planar bipeds over walking speed, reproducing "
-            f"section V of the seed paper. Generated by bipedknee {__version__}.",
-        ),
-        _Block("h2", "Set-up"),
-        _Block("table", header=("Parameter", "Value"), rows=tuple(_flatten(config))),
-        _Block("h2", "Feasible speed range"),
-        _Block(
-            "table",
-            header=("Robot", "Feasible range [m/s]", "Main-range points with a feasible gait"),
-            rows=tuple(_range_rows(rows, feasible_range)),
-        ),
-        _Block("p", "Probes (speeds outside the main range, walked outwards until a failure):"),
-        _Block("table", header=("Robot", "Speed [m/s]", "Result"), rows=tuple(_probe_rows(rows))),
-        _Block("h2", "Results"),
-        _Block("table", header=_RESULT_HEADER, rows=tuple(_result_rows(rows))),
-        _Block("h2", "Figures"),
+    main = sorted({float(r["speed"]) for r in rows if not r.get("probe")})
+    robots = list(dict.fromkeys([*feasible_range, *(str(r["robot"]) for r in rows)]))
+    parts = [
+        "Energy-optimal cyclic gaits of the two planar bipeds over walking speed, reproducing "
+        "section V of the seed paper (Hamon and Aoustin, Humanoids 2009)."
     ]
-    blocks.extend(_figure_blocks(figures, out))
-    blocks += [
+    if main:
+        span = f"{main[0]:.2f}" if len(main) == 1 else f"{main[0]:.2f} to {main[-1]:.2f}"
+        parts.append(
+            f"{len(robots)} robot{'s' if len(robots) != 1 else ''} at {len(main)} main speed"
+            f"{'s' if len(main) != 1 else ''} ({span} m/s), {len(rows)} points in all."
+        )
+    ranges = []
+    for robot in robots:
+        span = feasible_range.get(robot)
+        ranges.append(f"{robot} {span[0]:.2f} to {span[1]:.2f} m/s" if span else f"{robot} none")
+    if ranges:
+        parts.append(f"Speeds with a feasible gait: {'; '.join(ranges)}.")
+    if claims:
+        words = {  # verdict -> (singular, plural)
+            "holds": ("holds", "hold"),
+            "partly": ("holds partly", "hold partly"),
+            "does not hold": ("does not hold", "do not hold"),
+            "untested": ("is untested", "are untested"),
+        }
+        counts = [(sum(c.verdict == v for c in claims), words[v]) for v in VERDICTS]
+        said = [f"{n} {one if n == 1 else many}" for n, (one, many) in counts if n]
+        text = said[0] if len(said) == 1 else ", ".join(said[:-1]) + " and " + said[-1]
+        parts.append(f"Of the {len(claims)} claims of the seed checked, {text}.")
+    parts.append(
+        f"Produced by bipedknee {run.get('software', {}).get('bipedknee', __version__)} on "
+        f"{run.get('date', '?')} (software versions under Set-up)."
+    )
+    return " ".join(parts)
+
+
+def _blocks(rows, config, figures, claims, feasible_range, files, run, runs) -> list[_Block]:
+    return [
+        _Block("h1", "Knee study: single-axis (revolute) vs four-bar knees"),
+        _Block("p", _summary(rows, claims, feasible_range, run)),
         _Block("h2", "Claims of the seed"),
         _Block(
             "table",
@@ -489,8 +649,24 @@ def _blocks(rows, config, figures, claims, feasible_range, out: Path) -> list[_B
             "(the stance-leg share and template claims combine two conditions, as their "
             "statements say).",
         ),
+        _Block("h2", "Figures"),
+        _Block("figures"),
+        *_figure_blocks(figures, files),
+        _Block("h2", "Set-up"),
+        _Block("table", header=("Parameter", "Value"), rows=tuple(_flatten(config))),
+        _Block("p", "Software that produced these results:"),
+        _Block("table", header=("Item", "Version"), rows=tuple(_software_rows(run, runs))),
+        _Block("h2", "Feasible speed range"),
+        _Block(
+            "table",
+            header=("Robot", "Feasible range [m/s]", "Main-range points with a feasible gait"),
+            rows=tuple(_range_rows(rows, feasible_range)),
+        ),
+        _Block("p", "Probes (speeds outside the main range, walked outwards until a failure):"),
+        _Block("table", header=("Robot", "Speed [m/s]", "Result"), rows=tuple(_probe_rows(rows))),
+        _Block("h2", "Results"),
+        _Block("table", header=_RESULT_HEADER, rows=tuple(_result_rows(rows))),
     ]
-    return blocks
 
 
 _RESULT_HEADER = (
@@ -600,23 +776,19 @@ def _value_text(value: Any) -> str:
         return str(value)
 
 
-def _figure_blocks(figures: Mapping[str, Sequence[str | os.PathLike]], out: Path) -> list[_Block]:
+def _figure_blocks(
+    figures: Mapping[str, Sequence[str | os.PathLike]], files: _FigureFiles
+) -> list[_Block]:
     from .plots import FIGURES
 
     blocks = []
     for name, paths in figures.items():
-        files = [p if p.is_absolute() else out / p for p in map(Path, paths)]
-        png = next((p for p in files if p.suffix.lower() == ".png"), None)
-        others = tuple(p for p in files if p != png)
+        written = [files.file(p) for p in paths]
+        png = next((f for f in written if f.suffix == ".png"), None)
+        others = tuple(f for f in written if f != png)
         caption = FIGURES.get(name, name)
         blocks.append(_Block("figure", text=caption, image=png, others=others))
-    if not blocks:
-        blocks.append(_Block("p", "No figures were written."))
     return blocks
-
-
-def _relative_url(path: Path, out: Path) -> str:
-    return urllib.parse.quote(Path(os.path.relpath(path, out)).as_posix())
 
 
 # -------------------------------------------------------------------------------- rendering
@@ -628,7 +800,7 @@ def _md(text: str) -> str:
     return " ".join(str(text).split()).replace("&", "&amp;").translate(_MD_SPECIAL)
 
 
-def _render_markdown(blocks: Sequence[_Block], out: Path) -> str:
+def _render_markdown(blocks: Sequence[_Block]) -> str:
     lines: list[str] = []
     for b in blocks:
         if b.kind == "h1":
@@ -644,11 +816,9 @@ def _render_markdown(blocks: Sequence[_Block], out: Path) -> str:
             lines.append("")
         elif b.kind == "figure":
             if b.image is not None:
-                lines.append(f"![{_md(b.text)}]({_relative_url(b.image, out)})")
+                lines.append(f"![{_md(b.text)}]({b.image.link})")
                 lines.append("")
-            links = ", ".join(
-                f"[{_md(p.suffix.lstrip('.').upper())}]({_relative_url(p, out)})" for p in b.others
-            )
+            links = ", ".join(f"[{_md(f.suffix.lstrip('.').upper())}]({f.link})" for f in b.others)
             caption = f"*{_md(b.text)}*" + (f" Also as {links}." if links else "")
             lines += [caption, ""]
     return "\n".join(lines)
@@ -688,16 +858,18 @@ def _html_table(block: _Block) -> list[str]:
 
 def _html_figure(block: _Block) -> list[str]:
     lines = ["<figure>"]
-    if block.image is not None and block.image.is_file():
-        data = base64.b64encode(block.image.read_bytes()).decode("ascii")
+    if block.image is not None and block.image.path.is_file():
+        data = base64.b64encode(block.image.path.read_bytes()).decode("ascii")
         lines.append(f'<img src="data:image/png;base64,{data}" alt="{_e(block.text)}">')
+    elif block.image is not None:
+        lines.append(f"<p>(PNG file missing: {_e(block.image.path)})</p>")
     else:
         lines.append("<p>(no PNG image written)</p>")
     lines += [f"<figcaption>{_e(block.text)}</figcaption>", "</figure>"]
     return lines
 
 
-def _render_html(blocks: Sequence[_Block], out: Path) -> str:
+def _render_html(blocks: Sequence[_Block]) -> str:
     title = next((b.text for b in blocks if b.kind == "h1"), "Report")
     lines = [
         "<!DOCTYPE html>",

@@ -388,9 +388,11 @@ def run_study(
 
     done = _load_rows(out)
     chains = _make_chains(config)
-    total = sum(len(c.speeds) for c in chains)
+    bar = StudyProgress(
+        sum(len(c.speeds) for c in chains), _sweep_budgets(done, chains) if sweeps else {}, progress
+    )
+    bar.phase("starting workers")
     executor, shutdown = _executor(workers, scheduler)
-    bar = _progress(total, progress)
     computed, failures, optimiser_time = 0, 0, 0.0
     pending: dict[Future, _Chain] = {}
     try:
@@ -408,14 +410,14 @@ def run_study(
                     pending[fut] = chain
                     return
                 row = done[key]
-                bar.update(1)
+                bar.point()
                 failures += row["status"] != "ok"
                 was_probe = chain.probe
                 chain.position += 1
                 if row["status"] == "ok":
                     chain.x0 = _parameters(out, row) or chain.x0
                 elif was_probe:
-                    bar.total -= len(chain.speeds) - chain.position
+                    bar.point(len(chain.speeds) - chain.position, skipped=True)
                     chain.position = len(chain.speeds)
 
         def record(robot: str, speed: float, result: dict[str, Any], gait_file: str) -> None:
@@ -432,8 +434,6 @@ def run_study(
             write_table(out, sorted(done.values(), key=_row_key))
 
         def submit(robot: str, speed: float, x0: list[float] | None) -> Future:
-            bar.total += 1
-            bar.refresh()
             return executor.submit(solve_point, robot, speed, config.options, 0, x0)
 
         def replace(robot: str, speed: float, result: dict[str, Any], label: str) -> None:
@@ -444,7 +444,9 @@ def run_study(
             if old.get("gait_file") and old["gait_file"] != gait_file:
                 (out / old["gait_file"]).unlink(missing_ok=True)  # the row points elsewhere now
 
-        sweeper = Sweeper(done, out, submit, lambda row: _parameters(out, row), replace)
+        sweeper = Sweeper(
+            done, out, submit, lambda row: _parameters(out, row), replace, progress=bar.sweep
+        )
         swept: set[str] = set()
 
         def sweep_finished_robots() -> None:
@@ -452,17 +454,20 @@ def run_study(
                 mine = [c for c in chains if c.robot == robot]
                 if sweeps and robot not in swept and all(c.next_speed() is None for c in mine):
                     swept.add(robot)
-                    sweeper.start(robot)
+                    sweeper.start(robot, bar.sweep_budget(robot))
+            if bar.started and not any(c.next_speed() is not None for c in chains):
+                bar.phase("sweeps")
 
         for chain in chains:
             advance(chain)
         sweep_finished_robots()
+        # the clock of the ETA starts here, once the workers are up (resumed points count as done)
+        bar.start("solving" if pending else "sweeps")
         while pending or sweeper.pending:
             finished, _ = wait([*pending, *sweeper.pending], return_when=FIRST_COMPLETED)
             for fut in finished:
                 if fut in sweeper.pending:
                     sweeper.handle(fut)
-                    bar.update(1)
                     continue
                 chain = pending.pop(fut)
                 result = fut.result()
@@ -473,30 +478,33 @@ def run_study(
                 computed += 1
                 optimiser_time += float(row["wall_time"])
                 failures += row["status"] != "ok"
-                bar.update(1)
-                bar.set_postfix(failures=failures)
+                bar.point(failures=failures)
                 was_probe = chain.probe
                 chain.position += 1
                 if row["status"] == "ok":
                     chain.x0 = result["parameters"]
                 elif was_probe:  # gaits stop existing here: no need to probe further out
-                    bar.total -= len(chain.speeds) - chain.position
+                    bar.point(len(chain.speeds) - chain.position, skipped=True)
                     chain.position = len(chain.speeds)
-                    bar.refresh()
                 advance(chain)
                 sweep_finished_robots()
         revisited = sweeper.solved
         optimiser_time += sweeper.seconds
+    except BaseException:
+        bar.close()
+        raise
+    finally:
+        shutdown()
+    try:
+        rows = sorted(done.values(), key=_row_key)
+        write_table(out, rows)
+        ranges = feasible_ranges(rows, config)
+        figure_files: dict[str, list[Path]] = {}
+        report: tuple[Path, ...] = ()
+        if figures and max_points is None:
+            figure_files, report = _write_outputs(out, rows, config, ranges, bar.phase)
     finally:
         bar.close()
-        shutdown()
-    rows = sorted(done.values(), key=_row_key)
-    write_table(out, rows)
-    ranges = feasible_ranges(rows, config)
-    figure_files: dict[str, list[Path]] = {}
-    report: tuple[Path, ...] = ()
-    if figures and max_points is None:
-        figure_files, report = _write_outputs(out, rows, config, ranges)
     wall = time.perf_counter() - tic
     return StudyResult(
         out, rows, ranges, figure_files, report, wall, computed, revisited, optimiser_time
@@ -519,9 +527,22 @@ def _make_chains(config: StudyConfig) -> list[_Chain]:
     return chains
 
 
+#: Runs kept in ``study.json`` (the most recent; the first run's date is kept as ``created``).
+MAX_RECORDED_RUNS = 100
+
+
 def _check_manifest(out: Path, config: StudyConfig) -> None:
+    from .report import provenance
+
     manifest = out / "study.json"
-    record = {"format": "bipedknee-study/1", "digest": config.digest(), "config": config.to_dict()}
+    run = provenance()  # what this run computes with, and when
+    record = {
+        "format": "bipedknee-study/1",
+        "digest": config.digest(),
+        "config": config.to_dict(),
+        "created": run["date"],
+        "runs": [run],
+    }
     if manifest.exists():
         try:
             old = json.loads(manifest.read_text())
@@ -535,6 +556,10 @@ def _check_manifest(out: Path, config: StudyConfig) -> None:
             )
         merged = old.get("config", {})
         record["config"]["robots"] = sorted(set(merged.get("robots", [])) | set(config.robots))
+        runs = old.get("runs")  # absent in folders written before the runs were recorded
+        runs = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+        record["runs"] = [*runs, run][-MAX_RECORDED_RUNS:]
+        record["created"] = old.get("created") or (runs[0].get("date") if runs else None)
     atomic_write_text(manifest, json.dumps(record, indent=1))
 
 
@@ -597,12 +622,132 @@ class _InlineExecutor:
         return fut
 
 
-def _progress(total: int, enabled: bool):
+def _progress_bar(**kwargs: Any):
+    """A tqdm progress bar (the one place that makes them, replaced in tests)."""
     from tqdm.auto import tqdm
 
-    return tqdm(
-        total=total, disable=not enabled, unit="point", desc="knee study", dynamic_ncols=True
-    )
+    return tqdm(dynamic_ncols=True, **kwargs)
+
+
+def _sweep_budgets(
+    done: Mapping[tuple[str, float], Any], chains: Sequence[_Chain]
+) -> dict[str, int]:
+    """Per robot, the most points its two return sweeps can visit: each sweep visits at most
+    every speed of the robot but one (its start), over the speeds of its chains and of the rows
+    already in the folder."""
+    speeds: dict[str, set[float]] = {}
+    for robot, speed in done:
+        speeds.setdefault(robot, set()).add(round(float(speed), 9))
+    for chain in chains:
+        speeds.setdefault(chain.robot, set()).update(round(s, 9) for s in chain.speeds)
+    robots = {chain.robot for chain in chains}
+    return {robot: 2 * max(len(s) - 1, 0) for robot, s in speeds.items() if robot in robots}
+
+
+class StudyProgress:
+    """The study's progress: a bar of the points with a total fixed from the start, a bar of the
+    return sweeps with a total fixed from the start, and the phase of the study.
+
+    The points bar counts every (robot, speed) of the chains; probe speeds beyond a probe that
+    failed are counted as settled ("skipped") rather than taken off the total. The sweeps bar
+    counts, per robot, the most points its sweeps can visit (:func:`_sweep_budgets`); points a
+    sweep turns out not to need are counted as settled when that is known. The clock of the ETA
+    starts with :meth:`start`, after the workers are up and the resumed points are counted (they
+    count as done, not as speed). Before that, and for the phases after the points (figures,
+    report), the phase is shown in the points bar's description or, before the bars exist, as a
+    line of its own.
+
+    Args:
+        points: Points of the chains.
+        sweep_budgets: Robot -> most points of its sweeps (empty without sweeps).
+        enabled: Show anything at all.
+    """
+
+    def __init__(self, points: int, sweep_budgets: Mapping[str, int], enabled: bool = True):
+        self.points_total = int(points)
+        self.budgets = dict(sweep_budgets)
+        self.sweeps_total = sum(self.budgets.values())
+        self.enabled = bool(enabled)
+        self.points_done = self.sweeps_done = self.skipped = 0
+        self.failures = 0
+        self.current = ""
+        self.points_bar: Any = None
+        self.sweeps_bar: Any = None
+
+    def phase(self, name: str) -> None:
+        """Show the phase of the study (``"starting workers"``, ``"solving"``, ``"sweeps"``,
+        ``"figures"``, ``"report"``, ...)."""
+        if name == self.current:
+            return
+        self.current = name
+        if self.points_bar is not None:
+            self.points_bar.set_description(f"knee study: {name}", refresh=True)
+        elif self.enabled:
+            import sys
+
+            from tqdm.auto import tqdm
+
+            tqdm.write(f"knee study: {name}", file=sys.stderr)
+
+    @property
+    def started(self) -> bool:
+        return self.points_bar is not None
+
+    def start(self, phase: str = "solving") -> None:
+        """Show the bars (their ETA clock starts now), in the given phase."""
+        self.current = phase
+        self.points_bar = _progress_bar(
+            total=self.points_total,
+            initial=self.points_done,
+            unit="point",
+            desc=f"knee study: {phase}",
+            disable=not self.enabled,
+            position=0,
+        )
+        self._postfix()
+        if self.sweeps_total:
+            self.sweeps_bar = _progress_bar(
+                total=self.sweeps_total,
+                initial=self.sweeps_done,
+                unit="point",
+                desc="return sweeps",
+                disable=not self.enabled,
+                position=1,
+            )
+
+    def point(self, count: int = 1, skipped: bool = False, failures: int | None = None) -> None:
+        """Count points of the chains as settled (solved, resumed, or skipped probes)."""
+        self.points_done += count
+        self.skipped += count if skipped else 0
+        if failures is not None:
+            self.failures = failures
+        if self.points_bar is not None:
+            self.points_bar.update(count)
+            self._postfix()
+
+    def sweep_budget(self, robot: str) -> int:
+        return self.budgets.get(robot, 0)
+
+    def sweep(self, count: int = 1) -> None:
+        """Count points of the sweeps as settled (solved, or known not to be needed)."""
+        self.sweeps_done += count
+        if self.sweeps_bar is not None and count:
+            self.sweeps_bar.update(count)
+
+    def _postfix(self) -> None:
+        info = {}
+        if self.failures:
+            info["failures"] = self.failures
+        if self.skipped:
+            info["skipped"] = self.skipped
+        if info:
+            self.points_bar.set_postfix(info, refresh=False)
+
+    def close(self) -> None:
+        for bar in (self.sweeps_bar, self.points_bar):
+            if bar is not None:
+                bar.close()
+        self.sweeps_bar = self.points_bar = None
 
 
 def _row_key(row: Mapping[str, Any]) -> tuple[str, float]:
@@ -669,9 +814,10 @@ def feasible_ranges(
     return ranges
 
 
-def _write_outputs(out: Path, rows, config: StudyConfig, ranges):
+def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda name: None):
+    """Figures (when matplotlib is installed) and the report."""
     from .plots import make_figures
-    from .report import evaluate_claims, write_report
+    from .report import PLOTS_EXTRA, evaluate_claims, write_report
 
     gaits = {}
     for robot in config.robots:
@@ -681,15 +827,37 @@ def _write_outputs(out: Path, rows, config: StudyConfig, ranges):
         if candidates:
             nearest = min(candidates, key=lambda r: abs(float(r["speed"]) - 1.0))
             gaits[robot] = Gait.load(out / nearest["gait_file"])
+    phase("figures")
+    missing = None
     try:
         figures = make_figures(rows, gaits, out / "figures")
-    except ImportError as exc:  # matplotlib missing: the table is still complete
-        warnings.warn(f"figures and report skipped: {exc}", stacklevel=2)
-        return {}, ()
+    except ImportError as exc:  # matplotlib missing: the report is written without figures
+        figures = {}
+        missing = (
+            "No figures: matplotlib is not installed. The plots extra adds them: "
+            f"{PLOTS_EXTRA}, then run the study again over this folder (finished points are "
+            "kept, the figures and this report are written anew)."
+        )
+        warnings.warn(f"figures skipped, report written without them: {exc}", stacklevel=3)
+    phase("report")
     claims = evaluate_claims(rows, gaits=gaits)
     setup = config.to_dict()
     setup["gait_options"] = GaitOptions.from_kwargs(
         **config.options, restarts=config.restarts
     ).to_dict()  # the restarts the points ran with
-    report = write_report(out, rows, setup, figures, claims, ranges)
+    runs = _recorded_runs(out)
+    run = runs[-1] if runs else None
+    report = write_report(
+        out, rows, setup, figures, claims, ranges, run=run, runs=runs, missing_figures=missing
+    )
     return figures, tuple(report)
+
+
+def _recorded_runs(out: Path) -> list[dict[str, Any]]:
+    """The runs recorded in ``study.json`` (software and date), oldest first; none for a folder
+    written before bipedknee recorded them."""
+    try:
+        runs = json.loads((out / "study.json").read_text()).get("runs")
+    except (OSError, json.JSONDecodeError, AttributeError):
+        return []
+    return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []

@@ -63,6 +63,8 @@ class Sweeper:
         parameters: The gait parameters of a row (``None`` if unreadable).
         record: ``record(robot, speed, result, label)`` writes an improved point (its gait to a
             file of its own, named with the label, before its row points to it).
+        progress: ``progress(count)`` is told of sweep points settled: solved, or known not to be
+            needed (see :meth:`start`).
     """
 
     def __init__(
@@ -72,21 +74,30 @@ class Sweeper:
         submit: Callable[[str, float, list[float] | None], Future],
         parameters: Callable[[Mapping[str, Any]], list[float] | None],
         record: Callable[[str, float, dict[str, Any], str], None],
+        progress: Callable[[int], None] | None = None,
     ):
         self.done, self.out = done, out
         self.submit, self.parameters, self.record = submit, parameters, record
+        self.progress = progress or (lambda count: None)
         self.sweeps: list[Sweep] = []
         self.pending: dict[Future, Sweep] = {}
         self.solved = 0
         self.seconds = 0.0  # optimiser time of the re-solved points
         self._state = _load_state(out)
 
-    def start(self, robot: str) -> None:
+    def start(self, robot: str, budget: int = 0) -> None:
         """Plan the two sweeps of a robot (resumed from ``sweeps.json``) and run them, the upward
-        one first (one after the other, so that the result does not depend on timing)."""
+        one first (one after the other, so that the result does not depend on timing).
+
+        Args:
+            robot: Robot name.
+            budget: Points the progress counts for the robot's sweeps (an upper bound); what the
+                plan does not need of it is reported settled at once.
+        """
         grid = sorted(s for r, s in self.done if r == robot)
         ok = [s for s in grid if _good(self.done[(robot, s)])]
         if not ok:
+            self.progress(budget)
             return
         for direction, order in (("up", grid), ("down", grid[::-1])):
             start = ok[0] if direction == "up" else ok[-1]
@@ -96,6 +107,8 @@ class Sweeper:
                 sweep.speeds = [s for s in sweep.speeds if s in saved["speeds"]]
                 sweep.source, sweep.finished = saved["source"], saved["finished"]
             self.sweeps.append(sweep)
+        planned = sum(len(s.speeds) for s in self.sweeps if s.robot == robot and not s.finished)
+        self.progress(max(budget - planned, 0))
         self._advance(robot)
 
     def handle(self, fut: Future) -> None:
@@ -104,6 +117,7 @@ class Sweeper:
         result = fut.result()
         speed = sweep.speeds.pop(0)
         self.solved += 1
+        self.progress(1)
         self.seconds += float(result["row"]["wall_time"])
         old, new = self.done[(sweep.robot, speed)], result["row"]
         if _good(new) and (not _good(old) or new["cost"] < old["cost"] * (1 - IMPROVEMENT)):
@@ -123,6 +137,7 @@ class Sweeper:
                 self.pending[self.submit(robot, sweep.speeds[0], x0)] = sweep
                 break
             sweep.finished = True
+            self.progress(len(sweep.speeds))  # points it will not visit (x0 unreadable)
         _save_state(self.out, self.sweeps, self._state)
 
 

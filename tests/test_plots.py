@@ -118,5 +118,5 @@ def test_invalid_format_and_rows(tmp_path):
 
 def test_missing_matplotlib_gives_install_hint(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    with pytest.raises(ImportError, match=r"pip install bipedknee\[plots\]"):
+    with pytest.raises(ImportError, match=r'pip install "bipedknee\[plots\]"'):
         make_figures([], {}, tmp_path)

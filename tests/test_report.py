@@ -7,6 +7,7 @@ import base64
 import html
 import math
 import re
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -402,3 +403,53 @@ def test_write_report_without_figures_or_claims(tmp_path):
     md_path, html_path = write_report(tmp_path / "out", rows, {}, {}, [], {"revolute": None})
     assert "No figures were written." in md_path.read_text()
     assert "<table>" in html_path.read_text()
+
+
+def test_relative_folder_and_figure_paths_from_another_folder(tmp_path, monkeypatch):
+    """Figure paths relative to the current folder (as make_figures returns them for a relative
+    folder) are linked relative to the report's folder, and embedded, wherever the report is."""
+    rows, config, _, claims, ranges, png_bytes = report_inputs(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    figures = {"fig04_cost": [Path("figures/fig04_cost.png"), Path("figures/fig04_cost.svg")]}
+    for out, link in (
+        ("results", "../figures/"),
+        ("results/deeper", "../../figures/"),
+        (".", "figures/"),
+    ):
+        md_path, html_path = write_report(out, rows, config, figures, claims, ranges)
+        md = md_path.read_text()
+        assert f"]({link}fig04_cost.png)" in md and f"]({link}fig04_cost.svg)" in md
+        for target in re.findall(r"\]\(([^)]+)\)", md):
+            assert (md_path.parent / target).is_file()
+        uris = re.findall(r'src="data:image/png;base64,([^"]+)"', html_path.read_text())
+        assert [base64.b64decode(u) for u in uris] == [png_bytes]
+    # and with absolute paths from elsewhere, the same links
+    monkeypatch.chdir(tmp_path / "results")
+    absolute = {"fig04_cost": [tmp_path / "figures" / "fig04_cost.png"]}
+    md_path, _ = write_report(tmp_path / "results", rows, config, absolute, claims, ranges)
+    assert "](../figures/fig04_cost.png)" in md_path.read_text()
+
+
+def test_report_order_and_missing_figures_note(tmp_path):
+    rows, config, _, claims, ranges, _ = report_inputs(tmp_path)
+    note = 'No figures: matplotlib is not installed (pip install "bipedknee[plots]").'
+    run = {"date": "2026-01-02T03:04:05+00:00", "python": "3.x", "software": {"numpy": "9.9"}}
+    md_path, html_path = write_report(
+        tmp_path, rows, config, {}, claims, ranges, run=run, missing_figures=note
+    )
+    md, page = md_path.read_text(), html_path.read_text()
+    heads = [ln for ln in md.splitlines() if ln.startswith("#")]
+    assert heads == [
+        "# Knee study: single-axis (revolute) vs four-bar knees",
+        "## Claims of the seed",
+        "## Figures",
+        "## Set-up",
+        "## Feasible speed range",
+        "## Results",
+    ]
+    assert md.index("Of the 7 claims of the seed checked") < md.index("## Claims of the seed")
+    assert "on 2026-01-02T03:04:05+00:00" in md
+    assert "| NumPy | 9.9 |" in md and "| date | 2026-01-02T03:04:05+00:00 |" in md
+    assert note in html.unescape(page)
+    assert 'pip install "bipedknee\\[plots\\]"' in md
+    assert "<img" not in page

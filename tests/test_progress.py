@@ -1,0 +1,175 @@
+"""The study's progress bars: totals fixed from the start, reached at the end, and the phase shown.
+
+The solver is a fake (every point is the stored 1 m/s gait, relabelled), so the counts are known by
+hand: the bars are captured by replacing the one function of the study that makes them.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+from _gaits import gait
+from tqdm import tqdm
+
+import bipedknee.study as study
+from bipedknee.gait import Gait
+from bipedknee.study import run_study
+
+SPEEDS = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+#: The fake finds no gait above this speed [m/s].
+LAST_GAIT = 1.05
+
+
+class RecordingBar(tqdm):
+    """A tqdm bar that records its total and count at every change."""
+
+    made: list[RecordingBar] = []
+
+    def __init__(self, *args, **kwargs):
+        self.events: list[tuple[str, object, float, float]] = []
+        self.descriptions: list[str] = []
+        super().__init__(*args, file=io.StringIO(), mininterval=0, **kwargs)
+        self.made.append(self)
+        self.events.append(("init", None, self.total, self.n))
+
+    def update(self, n=1):
+        out = super().update(n)
+        self.events.append(("update", n, self.total, self.n))
+        return out
+
+    def set_description(self, desc=None, refresh=True):
+        self.descriptions.append(desc)
+        super().set_description(desc, refresh)
+
+    def close(self):
+        if not self.disable:
+            self.events.append(("close", None, self.total, self.n))
+        super().close()
+
+
+def fake_solver(calls):
+    template = gait("revolute").to_dict()
+
+    def solve_point(robot, speed, options, restarts, x0):
+        calls.append((speed, restarts))
+        if speed > LAST_GAIT:
+            return {
+                "row": study._failed_row(robot, speed, "no gait (fake)", 0.0),
+                "gait": None,
+                "parameters": None,
+            }
+        data = json.loads(json.dumps(template))
+        data["speed"], data["cost"] = speed, 10.0 * speed
+        g = Gait.from_dict(data)
+        return {
+            "row": study.gait_row(g, robot, speed, 0.0),
+            "gait": g.to_dict(),
+            "parameters": list(g.metrics["parameters"].values()),
+        }
+
+    return solve_point
+
+
+@pytest.fixture
+def bars(monkeypatch):
+    calls: list = []
+    RecordingBar.made = []
+    monkeypatch.setattr(study, "solve_point", fake_solver(calls))
+    monkeypatch.setattr(study, "_progress_bar", RecordingBar)
+    return RecordingBar.made, calls
+
+
+def run(out, **kwargs):
+    options = dict(
+        robots=("revolute",),
+        speeds=SPEEDS,
+        out=out,
+        workers=1,
+        probe=True,
+        probe_min=0.2,
+        probe_max=1.2,
+        progress=True,
+        figures=False,
+    )
+    return run_study(**{**options, **kwargs})
+
+
+def check_fixed(bar) -> None:
+    """The total never changed, and the count never passed it."""
+    totals = {total for _, _, total, _ in bar.events}
+    assert totals == {bar.events[0][2]}, bar.events
+    assert all(n <= total for _, _, total, n in bar.events)
+
+
+def test_totals_fixed_from_the_start_and_reached(bars, tmp_path, capsys):
+    made, calls = bars
+    result = run(tmp_path / "out")
+    points, sweeps = made
+    # chains: 0.9 up to the probes 1.0, 1.1 (fails: 1.2 is skipped) and 0.8 down to 0.4, 0.3, 0.2
+    assert points.events[0][2] == 6 + 3 + 2 == 11
+    assert result.computed == 10 and len(result.rows) == 10
+    # sweeps: each may visit every speed of the robot but its start, 2 x (11 - 1); they visit
+    # 0.3 to 1.1 upwards from 0.2 (9) and 0.9 down to 0.2 from 1.0 (8)
+    assert sweeps.events[0][2] == 20
+    assert result.revisited == 17
+    assert len(calls) == 10 + 17
+    for bar in made:
+        check_fixed(bar)
+        assert bar.events[-1][0] == "close" and bar.events[-1][3] == bar.events[0][2]
+    assert points.postfix and "skipped=1" in points.postfix and "failures=1" in points.postfix
+    assert "knee study: sweeps" in points.descriptions  # the phase after the chains
+    assert points.desc.startswith("knee study: ")
+    err = capsys.readouterr().err
+    assert err.startswith("knee study: starting workers")  # a line of its own before the bars
+
+
+def test_resumed_points_count_as_done_not_as_speed(bars, tmp_path):
+    made, calls = bars
+    run(tmp_path / "out")
+    made.clear()
+    calls.clear()
+    run(tmp_path / "out")
+    points, sweeps = made
+    assert calls == []
+    for bar in (points, sweeps):
+        check_fixed(bar)
+        assert bar.initial == bar.total == bar.n  # counted before the clock started
+    assert (points.total, sweeps.total) == (11, 20)
+
+
+def test_interrupted_run_keeps_its_totals(bars, tmp_path):
+    made, _ = bars
+    run(tmp_path / "out", max_points=3)
+    points, sweeps = made
+    check_fixed(points)
+    check_fixed(sweeps)
+    assert points.total == 11 and points.n == 3
+    assert sweeps.n == 0  # no chain finished: no sweep planned
+
+
+def test_without_sweeps_one_bar(bars, tmp_path):
+    made, calls = bars
+    run(tmp_path / "out", sweeps=False)
+    (points,) = made
+    check_fixed(points)
+    assert points.total == points.n == 11
+    assert len(calls) == 10
+
+
+def test_phases_of_the_outputs(bars, tmp_path):
+    pytest.importorskip("matplotlib")
+    made, _ = bars
+    run(tmp_path / "out", speeds=(0.9, 1.0), probe=False, sweeps=False, figures=True)
+    (points,) = made
+    check_fixed(points)
+    assert points.descriptions[-2:] == ["knee study: figures", "knee study: report"]
+    assert (tmp_path / "out" / "report.html").is_file()
+
+
+def test_no_progress_shows_nothing(bars, tmp_path, capsys):
+    made, _ = bars
+    run(tmp_path / "out", progress=False)
+    assert all(bar.disable for bar in made)
+    assert capsys.readouterr().err == ""
