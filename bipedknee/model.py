@@ -20,6 +20,7 @@ counterclockwise positive; ``Theta = (theta1, theta2, theta3, theta4, q1)`` with
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -334,6 +335,70 @@ class Biped:
         st = self.state(theta, dtheta, ddtheta, stance=stance)
         rows = np.vstack([self.theta_rows(stance), self.bar_rows(stance)])
         return rows @ st.x, rows @ st.dx, rows @ st.ddx
+
+    # ------------------------------------------------------------------ Pinocchio habits
+    @functools.cached_property
+    def visual_model(self) -> pin.GeometryModel:
+        """Pinocchio geometry model of the URDF's ``<visual>`` elements, on :attr:`model`.
+
+        Built with ``pin.buildGeomFromUrdfString`` from the URDF primitives (boxes, cylinders,
+        spheres; no mesh files), URDF colours kept. Built once and shared: copy it
+        (``.copy()``) before changing it.
+        """
+        return self._geometry_model(pin.GeometryType.VISUAL)
+
+    @functools.cached_property
+    def collision_model(self) -> pin.GeometryModel:
+        """Pinocchio geometry model of the URDF's ``<collision>`` elements, on :attr:`model`.
+
+        The shipped descriptions declare no ``<collision>`` element (the study needs no
+        collision checking: the feet are points and the clearance is a constraint); for them,
+        and for any description without one, the visual primitives stand in, as
+        ``pin.buildGeomFromUrdfString`` would read them as collisions.
+        """
+        collision = self._geometry_model(pin.GeometryType.COLLISION)
+        if collision.ngeoms == 0:
+            collision = self.visual_model.copy()
+        return collision
+
+    def _geometry_model(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        try:
+            return pin.buildGeomFromUrdfString(self.model, self.description.urdf, kind)
+        except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
+            raise DescriptionError(
+                f"Pinocchio cannot build the {kind.name.lower()} geometries: {exc}",
+                self.description.source,
+            ) from exc
+
+    def neutral(self) -> np.ndarray:
+        """Tree coordinates X of standing straight: ``Theta = 0``, loops closed [m, rad].
+
+        Every link upright, the left (stance) foot at the origin, both feet on the ground, the
+        hip at the height of the straight leg (shin plus thigh, plus the four-bar's offset
+        ``l_e`` between its knee points: 0.998 m for both shipped robots). This is
+        ``configuration(np.zeros(5))``; it differs from ``pin.neutral(model)``, which puts the
+        hip (the base) at the origin and leaves the four-bar loops open.
+        """
+        return self.configuration(np.zeros(5))
+
+    @property
+    def q0(self) -> np.ndarray:
+        """The neutral configuration :meth:`neutral` (a new array each time) [m, rad]."""
+        return self.neutral()
+
+    def robot_wrapper(self):
+        """A ``pinocchio.RobotWrapper`` of this biped: :attr:`model`, :attr:`collision_model`,
+        :attr:`visual_model`, with ``q0`` the neutral configuration :meth:`neutral`.
+
+        The wrapper shares the models (not :attr:`data`: it creates its own), so its
+        visualizers and algorithms see the same robot. The four-bar loops are not part of it:
+        close them with :meth:`configuration` (or the reductions) before displaying.
+        """
+        from pinocchio.robot_wrapper import RobotWrapper
+
+        wrapper = RobotWrapper(self.model, self.collision_model, self.visual_model)
+        wrapper.q0 = self.neutral()
+        return wrapper
 
     # ------------------------------------------------------------------ helpers
     def _angle_links(self) -> list[str]:

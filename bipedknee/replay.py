@@ -26,10 +26,14 @@ origin, so translating ``/Cameras/default`` turns the view), so the scene under
 ``/meshcat/bipedknee`` is translated by minus the hip position instead: the same picture as a camera
 that tracks the hip, and the mouse orbits around the robot.
 
+Visualizers. :func:`replay` and :func:`show` return a :class:`BipedVisualizer`: Pinocchio's
+``pinocchio.visualize.MeshcatVisualizer`` of the biped on that scene, to keep drawing on
+(``viz.display(q)``, ``viz.display_theta(theta)``, ``viz.viewer[path].set_object(...)``).
+
 Servers. :func:`replay` and :func:`show` start their own Meshcat server (a subprocess, ZMQ and
 HTTP on 127.0.0.1 only; meshcat's own launcher serves HTTP on every interface) unless ``zmq_url``
-names a running one. Stop it with :func:`close_viewer` (``Visualizer.close()`` is broken in meshcat
-0.3.2); it also stops when Python exits. :func:`export_html` starts a server only for the time it
+names a running one. Stop it with ``viz.close()`` or :func:`close_viewer` (meshcat 0.3.2's
+``Visualizer.close()`` is broken); it also stops when Python exits. :func:`export_html` starts a server only for the time it
 takes to build the page.
 
 The exported page accepts ``#t=<seconds>`` in its URL: it then shows the gait at that time, paused
@@ -39,6 +43,7 @@ The exported page accepts ``#t=<seconds>`` in its URL: it then shows the gait at
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import math
 import os
@@ -59,7 +64,7 @@ from .model import Biped, load_biped
 from .validation import as_positive, as_vector
 
 if TYPE_CHECKING:  # pragma: no cover
-    import meshcat
+    BipedVisualizer = Any  # built on first use, see _visualizer_class
 
 #: Length of the ground-reaction arrow per newton [m/N] (1 mm/N).
 FORCE_SCALE = 1e-3
@@ -150,7 +155,7 @@ def replay(
     zmq_url: str | None = None,
     port: int | None = None,
     fps: float = 30.0,
-) -> meshcat.Visualizer:
+) -> BipedVisualizer:
     """Replay a gait in a live Meshcat scene.
 
     Starts a Meshcat server bound to 127.0.0.1 (unless ``zmq_url`` is given), prints its URL, draws
@@ -172,7 +177,9 @@ def replay(
         fps: Keyframes per second of gait time, at most :data:`MAX_FPS` [1/s].
 
     Returns:
-        The ``meshcat.Visualizer``; its ``window.server_proc`` is the server subprocess, if any.
+        The scene's visualizer, a Pinocchio ``MeshcatVisualizer`` (:class:`BipedVisualizer`) to
+        keep drawing on: ``.display(q)``, ``.viewer`` (the ``meshcat.Visualizer``),
+        ``.close()``; its ``window.server_proc`` is the server subprocess, if any.
 
     Raises:
         GaitFileError: The gait file is missing or corrupt.
@@ -253,7 +260,7 @@ def show(
     zmq_url: str | None = None,
     port: int | None = None,
     open: bool = False,
-) -> meshcat.Visualizer:
+) -> BipedVisualizer:
     """Display one single-support configuration in a live Meshcat scene.
 
     Args:
@@ -265,7 +272,8 @@ def show(
         open: Open the viewer in the default web browser.
 
     Returns:
-        The ``meshcat.Visualizer``.
+        The scene's visualizer (:class:`BipedVisualizer`, as for :func:`replay`): e.g.
+        ``viz.display_theta(other_theta)`` or ``viz.display(biped.neutral())`` redraw the robot.
 
     Raises:
         RobotNotFound, InvalidInput, ReplayError, ImportError: As for :func:`replay`.
@@ -284,7 +292,7 @@ def _display(biped, track, zmq_url, port, open, rate=None, loop=False):
     it; the viewer is closed again if anything fails."""
     vis = connect(zmq_url, port)
     try:
-        scene = _Scene(vis, biped, track)
+        scene = _Scene(vis, biped, track, collisions=True)
         scene.load()
         scene.pose(vis, 0)
         if rate is not None:
@@ -295,7 +303,7 @@ def _display(biped, track, zmq_url, port, open, rate=None, loop=False):
     except BaseException:
         close_viewer(vis)
         raise
-    return vis
+    return scene.viz
 
 
 def playback(gait: Gait, biped: Biped, steps: int = 6, fps: float = 30.0) -> Playback:
@@ -447,16 +455,13 @@ def _single_configuration(biped: Biped, theta: np.ndarray, stance: str) -> Playb
 class _Scene:
     """The objects of a replay in one Visualizer, and their poses at the keyframes."""
 
-    def __init__(self, vis, biped: Biped, track: Playback):
-        from pinocchio.visualize import MeshcatVisualizer
-
+    def __init__(self, vis, biped: Biped, track: Playback, collisions: bool = False):
         self.vis = vis
         self.biped = biped
         self.track = track
         self.root = f"{ROOT}/{biped.name}"
         visual = _visual_model(biped)
-        self.viz = MeshcatVisualizer(biped.model, None, visual)
-        self.viz.initViewer(viewer=vis)
+        self.viz = _visualizer_class()(biped, vis, visual, collisions, self)
         self.lateral = _leg_offsets(biped, visual)
         drawn = {biped.model.frames[g.parentFrame].name for g in visual.geometryObjects}
         self.bare_links = [name for name in _urdf_links(biped) if name not in drawn]
@@ -507,13 +512,22 @@ class _Scene:
     # -- poses
     def pose(self, target, index: int) -> None:
         """Place every moving object at keyframe ``index`` on a Visualizer or animation frame."""
-        track, root = self.track, self.root
-        x = track.configurations[index]
-        viz = self.viz
+        track = self.track
+        self.pose_robot(target, track.configurations[index], track.com[index])
+        if track.ground_reaction is not None:
+            self._pose_arrow(target, track.stance_foot[index], track.ground_reaction[index])
+        self.pose_knee_centers(target, {side: c[index] for side, c in track.knee_centers.items()})
+
+    def pose_robot(self, target, x: np.ndarray, com: np.ndarray) -> None:
+        """Place the links (visual geometry and dots) at tree coordinates ``x``, the CoM marker at
+        ``com`` (x, z), and the scene so that the view follows the hip."""
+        from pinocchio.visualize import MeshcatVisualizer
+
+        root, viz = self.root, self.viz
         saved = viz.viewer
         viz.viewer = target
         try:
-            viz.display(x)
+            MeshcatVisualizer.display(viz, x)  # Pinocchio's: every visual geometry
         finally:
             viz.viewer = saved
         pin.updateFramePlacements(viz.model, viz.data)
@@ -521,16 +535,16 @@ class _Scene:
             placement = viz.data.oMf[self.biped.frame_id(link)].homogeneous.copy()
             placement[1, 3] += self.lateral.get(_side_of(link), 0.0)
             _place(target, f"{root}/frames/{link}", placement)
-        com = track.com[index]
         _place(target, f"{root}/com", _translation([com[0], -_FRONT, com[1]]))
-        if track.ground_reaction is not None:
-            self._pose_arrow(target, track.stance_foot[index], track.ground_reaction[index])
-        for side, centers in track.knee_centers.items():
-            y = self.lateral.get(side, 0.0) - 0.045
-            c = centers[index]
-            _place(target, f"{root}/knee_center/{side}", _translation([c[0], y, c[1]]))
         # the "camera" follows the hip: move the scene, keep the view on the origin
         _place(target, ROOT, _translation([-x[0], 0.0, -self.view_height]))
+
+    def pose_knee_centers(self, target, centers: Mapping[str, np.ndarray]) -> None:
+        """Place the knee-centre markers (x, z) that the scene has."""
+        for side, c in centers.items():
+            if side in self.track.knee_centers:
+                y = self.lateral.get(side, 0.0) - 0.045
+                _place(target, f"{self.root}/knee_center/{side}", _translation([c[0], y, c[1]]))
 
     def _pose_arrow(self, target, foot: np.ndarray, force: np.ndarray) -> None:
         arrow = f"{self.root}/ground_reaction"
@@ -555,6 +569,124 @@ class _Scene:
             with anim.at_frame(self.vis, float(frame)) as target:
                 self.pose(target, index)
         return anim
+
+
+def __getattr__(name: str):
+    # bipedknee.replay.BipedVisualizer, built on first use: Pinocchio's MeshcatVisualizer imports
+    # meshcat, which would add about 0.4 s to every ``import bipedknee``
+    if name == "BipedVisualizer":
+        return _visualizer_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@functools.cache
+def _visualizer_class():
+    """:class:`BipedVisualizer`, defined when first needed (Pinocchio's MeshcatVisualizer
+    imports meshcat)."""
+    import_meshcat()
+    from pinocchio.visualize import MeshcatVisualizer
+
+    class BipedVisualizer(MeshcatVisualizer):
+        """Pinocchio's ``MeshcatVisualizer`` of a biped, as :func:`replay` and :func:`show`
+        return it: keep drawing on it.
+
+        Everything of Pinocchio's visualizer works (``display(q)`` with tree coordinates,
+        ``displayCollisions``, ``displayFrames``, ``addGeometryObject``, ``captureImage``...), and
+        ``viewer`` is the ``meshcat.Visualizer`` to add objects to. What the scene adds:
+
+        * ``display(q)`` also places the links without geometry, the CoM marker and the view
+          (which follows the hip, see the module docstring); ``display_theta(theta, stance)``
+          shows a single-support configuration in the seed's coordinates, knee centres included.
+          On a live replay the animation keeps playing over them: pause it in the viewer first;
+        * ``scene_path``, the Meshcat path of the scene: objects added under it share the
+          robot's coordinates (the scene, not the camera, moves to follow the hip);
+        * the ``meshcat.Visualizer`` shortcuts ``url()``, ``open()``, ``static_html()``,
+          ``window``, ``set_animation``, ``viz[path]``; :meth:`close` stops its server.
+
+        Attributes:
+            biped: The biped shown.
+            model, data, visual_model, collision_model: As in Pinocchio's visualizers (the
+                visual model is a copy of ``biped.visual_model``; the four-bar robot's thighs
+                and shins translucent).
+            viewer: The ``meshcat.Visualizer``.
+        """
+
+        def __init__(self, biped: Biped, viewer, visual, collisions: bool, scene: _Scene):
+            super().__init__(biped.model, biped.collision_model if collisions else None, visual)
+            self.biped = biped
+            self._scene = scene
+            self.initViewer(viewer=viewer)
+
+        @property
+        def scene_path(self) -> str:
+            """Meshcat path of the scene (``bipedknee``), translated to follow the hip."""
+            return ROOT
+
+        def display(self, q=None) -> None:
+            """Show tree coordinates ``q`` (``biped.nx`` values [m, rad]; ``None``: the last)."""
+            if q is None:
+                super().display()
+                return
+            q = as_vector(q, self.model.nq, "q")
+            com = pin.centerOfMass(self.model, self.data, q)[[0, 2]]
+            self._scene.pose_robot(self.viewer, q, com)
+
+        def display_theta(self, theta, stance: str = "left") -> np.ndarray:
+            """Show a single-support configuration Theta [rad] (stance foot at the origin).
+
+            Returns:
+                Its tree coordinates (loops solved) [m, rad].
+            """
+            theta = as_vector(theta, 5, "theta")
+            self.biped.stance_legs(stance)
+            track = _single_configuration(self.biped, theta, stance)
+            self._scene.pose_robot(self.viewer, track.configurations[0], track.com[0])
+            centers = {side: c[0] for side, c in track.knee_centers.items()}
+            self._scene.pose_knee_centers(self.viewer, centers)
+            return track.configurations[0].copy()
+
+        # -- the meshcat.Visualizer the scene is drawn on
+        def __getitem__(self, path: str):
+            return self.viewer[path]
+
+        @property
+        def window(self):
+            """The meshcat ``ViewerWindow`` (``server_proc``, ``zmq_url``, ``web_url``)."""
+            return self.viewer.window
+
+        def url(self) -> str:
+            """URL of the viewer page (http://127.0.0.1:PORT/static/)."""
+            return self.viewer.url()
+
+        def open(self) -> None:
+            """Open the viewer page in the default web browser."""
+            self.viewer.open()
+
+        def static_html(self) -> str:
+            """The scene as one self-contained HTML page (meshcat's ``static_html``)."""
+            return self.viewer.static_html()
+
+        def set_animation(self, animation, play: bool = True, repetitions: int = 1) -> None:
+            """Play a ``meshcat.animation.Animation`` (meshcat's ``set_animation``)."""
+            self.viewer.set_animation(animation, play=play, repetitions=repetitions)
+
+        def close(self) -> None:
+            """Stop the Meshcat server started for this viewer (see :func:`close_viewer`)."""
+            close_viewer(self.viewer)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc) -> None:
+            self.close()
+
+        def __repr__(self) -> str:
+            where = getattr(self.viewer.window, "web_url", None) or "a Meshcat server"
+            return f"<BipedVisualizer of {self.biped.name!r} on {where}>"
+
+    BipedVisualizer.__module__ = __name__
+    BipedVisualizer.__qualname__ = "BipedVisualizer"
+    return BipedVisualizer
 
 
 _ROT_X_90 = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
@@ -609,9 +741,8 @@ def _setup_view(vis) -> None:
 
 
 def _visual_model(biped: Biped) -> pin.GeometryModel:
-    visual = pin.buildGeomFromUrdfString(
-        biped.model, biped.description.urdf, pin.GeometryType.VISUAL
-    )
+    """A copy of the biped's visual model, with the four-bar robot's legs translucent."""
+    visual = biped.visual_model.copy()
     if biped.is_closed_loop:  # let the bars inside the thighs and shins show
         links = {leg.thigh for leg in biped.description.legs.values()}
         links |= {leg.shin for leg in biped.description.legs.values()}
