@@ -600,8 +600,9 @@ def _visualizer_class():
           On a live replay the animation keeps playing over them: pause it in the viewer first;
         * ``scene_path``, the Meshcat path of the scene: objects added under it share the
           robot's coordinates (the scene, not the camera, moves to follow the hip);
-        * the ``meshcat.Visualizer`` shortcuts ``url()``, ``open()``, ``static_html()``,
-          ``window``, ``set_animation``, ``viz[path]``; :meth:`close` stops its server.
+        * the ``meshcat.Visualizer``'s own methods and attributes (``url()``, ``open()``,
+          ``static_html()``, ``render_static()``, ``window``, ``set_animation``, ``viz[path]``),
+          except ``delete``, which is Pinocchio's; :meth:`close` stops its server.
 
         Attributes:
             biped: The biped shown.
@@ -648,6 +649,13 @@ def _visualizer_class():
         # -- the meshcat.Visualizer the scene is drawn on
         def __getitem__(self, path: str):
             return self.viewer[path]
+
+        def __getattr__(self, name: str):
+            # what Pinocchio's visualizer does not have comes from the meshcat.Visualizer
+            # (render_static, jupyter_cell, set_object...), as when replay() returned it
+            if name.startswith("_") or name == "viewer" or "viewer" not in self.__dict__:
+                raise AttributeError(name)
+            return getattr(self.viewer, name)
 
         @property
         def window(self):
