@@ -729,7 +729,10 @@ class StudyProgress:
         return self.budgets.get(robot, 0)
 
     def sweep(self, count: int = 1) -> None:
-        """Count points of the sweeps as settled (solved, or known not to be needed)."""
+        """Count points of the sweeps as settled (solved, or known not to be needed). The sweeps'
+        clock starts with the first sweep (they wait for the chains of their robot)."""
+        if self.sweeps_bar is not None and self.sweeps_done == 0 and self.sweeps_bar.n == 0:
+            self.sweeps_bar.reset(total=self.sweeps_total)  # restarts the clock, same total
         self.sweeps_done += count
         if self.sweeps_bar is not None and count:
             self.sweeps_bar.update(count)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 
 import pytest
 from _gaits import gait
@@ -53,7 +54,7 @@ def fake_solver(calls):
     template = gait("revolute").to_dict()
 
     def solve_point(robot, speed, options, restarts, x0):
-        calls.append((speed, restarts))
+        calls.append((speed, restarts, time.time()))
         if speed > LAST_GAIT:
             return {
                 "row": study._failed_row(robot, speed, "no gait (fake)", 0.0),
@@ -115,6 +116,8 @@ def test_totals_fixed_from_the_start_and_reached(bars, tmp_path, capsys):
     assert sweeps.events[0][2] == 20
     assert result.revisited == 17
     assert len(calls) == 10 + 17
+    # the sweeps' clock starts after the chains, whose time is not theirs
+    assert sweeps.start_t >= max(t for _, restarts, t in calls if restarts) > points.start_t
     for bar in made:
         check_fixed(bar)
         assert bar.events[-1][0] == "close" and bar.events[-1][3] == bar.events[0][2]
