@@ -388,7 +388,7 @@ def run_study(
 
     done = _load_rows(out)
     chains = _make_chains(config)
-    bar = StudyProgress(
+    bar = _StudyProgress(
         sum(len(c.speeds) for c in chains), _sweep_budgets(done, chains) if sweeps else {}, progress
     )
     bar.phase("starting workers")
@@ -644,7 +644,7 @@ def _sweep_budgets(
     return {robot: 2 * max(len(s) - 1, 0) for robot, s in speeds.items() if robot in robots}
 
 
-class StudyProgress:
+class _StudyProgress:
     """The study's progress: a bar of the points with a total fixed from the start, a bar of the
     return sweeps with a total fixed from the start, and the phase of the study.
 
