@@ -23,7 +23,7 @@ import threading
 import time
 import warnings
 from collections.abc import Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -305,7 +305,7 @@ def run_study(
     speeds: Sequence[float] | None = None,
     out: str | os.PathLike = "results",
     workers: int | None = None,
-    scheduler: str | None = None,
+    scheduler: str | Executor | Any | None = None,
     probe: bool = True,
     probe_min: float = 0.2,
     probe_max: float = 2.0,
@@ -323,7 +323,10 @@ def run_study(
         speeds: Main speeds [m/s] (default 0.4 to 1.4 by 0.1).
         out: Output folder.
         workers: Local worker processes (default: all cores); 1 runs in this process.
-        scheduler: Address ``tcp://HOST:PORT`` of a Dask distributed scheduler to run on instead.
+        scheduler: Where to run instead of local processes: the address ``tcp://HOST:PORT`` of
+            a Dask distributed scheduler (connected to and closed again), a Dask
+            ``distributed.Client``, or any ``concurrent.futures.Executor`` (e.g. a
+            ``ThreadPoolExecutor``); a client or executor stays the caller's: it is not shut down.
         probe: Probe below and above the range for where gaits stop existing.
         probe_min: Lowest probe speed [m/s].
         probe_max: Highest probe speed [m/s].
@@ -358,6 +361,7 @@ def run_study(
         raise InvalidInput("speeds", speeds, "increasing, distinct speeds [m/s]")
     restarts = options.pop("restarts", restarts)
     GaitOptions.from_kwargs(**options)  # validate before writing anything
+    _check_scheduler(scheduler)
     if not isinstance(restarts, int) or restarts < 0:
         raise InvalidInput("restarts", restarts, "an integer >= 0")
     step = speeds[1] - speeds[0] if len(speeds) > 1 else 0.1
@@ -592,7 +596,25 @@ def _parameters(out: Path, row: Mapping[str, Any]) -> list[float] | None:
     return list(gait.metrics["parameters"].values())
 
 
-def _executor(workers: int | None, scheduler: str | None):
+def _check_scheduler(scheduler: Any) -> None:
+    if not (
+        scheduler is None
+        or isinstance(scheduler, (str, Executor))
+        or callable(getattr(scheduler, "get_executor", None))  # a distributed.Client
+    ):
+        raise InvalidInput(
+            "scheduler",
+            scheduler,
+            "a Dask scheduler address tcp://HOST:PORT, a distributed.Client or a "
+            "concurrent.futures.Executor",
+        )
+
+
+def _executor(workers: int | None, scheduler: Any):
+    if isinstance(scheduler, Executor):  # the caller's: not shut down here
+        return scheduler, lambda: None
+    if scheduler is not None and not isinstance(scheduler, str):  # a distributed.Client
+        return scheduler.get_executor(pure=False), lambda: None
     if scheduler is not None:
         try:
             from distributed import Client
