@@ -272,6 +272,44 @@ def _options_epilog() -> str:
     )
 
 
+def robot_argument_table() -> str:
+    """The xacro arguments of the built-in robots as a text table: name, default, meaning.
+
+    Names and defaults come from the xacro files (``description.xacro_arguments``), the meaning
+    from the comment that follows each ``<xacro:arg>`` on its line.
+    """
+    from .description import resolve_source, robot_names, xacro_arguments
+
+    lines = []
+    for robot in robot_names():
+        path = resolve_source(robot)[1]
+        comments = {}
+        for match in re.finditer(
+            r'<xacro:arg\s+name="([^"]+)"[^>]*/>[ \t]*<!--[ \t]*([^\n]*?)[ \t;]*(?:-->|\n)',
+            path.read_text(),
+        ):
+            comments[match.group(1)] = match.group(2)
+        arguments = xacro_arguments(path)
+        width = max(map(len, arguments))
+        values = {name: default.replace("${pi}", "pi") for name, default in arguments.items()}
+        dwidth = max(map(len, values.values()))
+        lines.append(f"  {robot}:")
+        for name in arguments:
+            lines.append(f"    {name:<{width}}  {values[name]:<{dwidth}}  {comments.get(name, '')}")
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def _robot_epilog(flag: str = "--arg") -> str:
+    try:
+        table = robot_argument_table()
+    except (OSError, BipedKneeError):  # pragma: no cover - a broken install: no table
+        return ""
+    return (
+        f"robot arguments ({flag} NAME=VALUE, repeatable; a description file has its own):\n"
+        + table
+    )
+
+
 # ---------------------------------------------------------------------------- commands
 def _describe_text(summary: dict[str, Any]) -> str:
     """A readable summary of one robot (the ``describe`` command without ``--json``)."""
@@ -443,7 +481,7 @@ def _serve_until_interrupted() -> None:
 
 
 # ---------------------------------------------------------------------------- the parser
-def _add_xacro_args(p: argparse.ArgumentParser, flag: str = "--arg") -> None:
+def _add_xacro_args(p: argparse.ArgumentParser, flag: str = "--arg", over: str = "") -> None:
     p.add_argument(
         flag,
         type=_xacro_item,
@@ -451,8 +489,8 @@ def _add_xacro_args(p: argparse.ArgumentParser, flag: str = "--arg") -> None:
         action="extend",
         default=[],
         metavar="NAME=VALUE",
-        help="xacro argument of the robot description, e.g. shin_length=0.52 (repeatable; "
-        "'bipedknee urdf --robot NAME' shows a robot's arguments in its xacro file)",
+        help=f"xacro argument of the robot description{over}, e.g. shin_length=0.52 "
+        "(repeatable; the table below lists the built-in robots' arguments)",
     )
 
 
@@ -528,6 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
         "print the properties and dynamics summary of robots",
         "Print each robot's mass, heights, coordinates, loop closures, and its mass matrix and "
         "gravity vector standing straight: a readable summary, or one JSON document (--json).",
+        _robot_epilog(),
     )
     p.add_argument(
         "--robot",
@@ -547,7 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Find the energy-optimal cyclic gait of a robot at one walking speed (SLSQP on the "
         "seed's virtual constraints), print its summary and optionally write its gait file. "
         "Exit code 3 when no feasible gait exists.",
-        _options_epilog(),
+        _options_epilog() + "\n\n" + _robot_epilog(),
     )
     p.add_argument("--robot", default="revolute", help="revolute, fourbar or a xacro/URDF path")
     p.add_argument("--speed", type=float, default=1.0, help="walking speed [m/s]")
@@ -567,9 +606,10 @@ def build_parser() -> argparse.ArgumentParser:
         "replay a gait in Meshcat (live, or a self-contained HTML page)",
         "Replay a gait file: live in a Meshcat scene served on 127.0.0.1 until Ctrl-C, or "
         "written as one self-contained HTML page (--html) that replays offline.",
+        _robot_epilog("--robot-arg"),
     )
     p.add_argument("gait", help="gait file (JSON, bipedknee-gait/1)")
-    _add_xacro_args(p, "--robot-arg")
+    _add_xacro_args(p, "--robot-arg", over=" over the gait's own robot parameters")
     p.add_argument("--steps", type=int, default=6, help="number of steps shown")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed (1 = real time)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of gait time")
@@ -588,6 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
         "urdf",
         "generate the URDF of a robot from its xacro description",
         "Render a robot's xacro description with its arguments into a URDF file (or stdout).",
+        _robot_epilog(),
     )
     p.add_argument("--robot", default="fourbar", help="revolute, fourbar or a xacro path")
     _add_xacro_args(p)

@@ -126,6 +126,24 @@ def test_option_table_lists_every_gait_option(command, capsys):
     assert "clearance quartic" in rows["clearance"][3]
 
 
+@pytest.mark.parametrize(("command", "flag"), [("urdf", "--arg"), ("replay", "--robot-arg")])
+def test_help_lists_the_robot_arguments(command, flag, capsys):
+    import xml.etree.ElementTree as ET
+
+    text = _help(capsys, command)
+    block = text.split(f"robot arguments ({flag}")[1]
+    from bipedknee.description import robots_directory
+
+    robots = robots_directory()  # the xacro sources, parsed here with ElementTree
+    ns = "{http://www.ros.org/wiki/xacro}"
+    for robot in ("revolute", "fourbar"):
+        part = block.split(f"  {robot}:")[1].split(":\n")[0]
+        for arg in ET.parse(robots / f"{robot}.urdf.xacro").getroot().iter(f"{ns}arg"):
+            default = arg.get("default").replace("${pi}", "pi")
+            assert re.search(rf"^    {arg.get('name')}\s+{re.escape(default)}\s", part, re.M)
+    assert "shin_length    0.497   l1 = l4, foot to knee point K_s [m]" in block
+
+
 # ---------------------------------------------------------------------------- NAME=VALUE items
 def _describe_json(capsys, *argv: str) -> dict:
     assert main(["describe", "--json", *argv]) == 0
