@@ -88,7 +88,7 @@ class Gait:
         step_length: Distance between the feet at impact [m].
         period: Step duration [s].
         cost: C_W of eq. (30), actuator energy per distance [J/m].
-        delta: Impact ratio sigma+/sigma- (eq. 29); the orbit is stable when |delta| < 1.
+        delta: Impact ratio sigma+/sigma- (eq. 29); the orbit is stable when ``|delta| < 1``.
         friction_coefficient: Friction coefficient used by the constraints.
         virtual_constraints: The cubic polynomials of q1.
         samples: Time samples of the step.
@@ -143,7 +143,7 @@ class Gait:
 
     @property
     def energies(self) -> dict[str, float]:
-        """Energy of each actuator over the step, integral of |Gamma_i alpha_i dot| dt [J]."""
+        """Energy of each actuator over the step, integral of ``|Gamma_i alpha_i dot| dt`` [J]."""
         return dict(self.metrics["energy"])
 
     @property

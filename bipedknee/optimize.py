@@ -238,7 +238,7 @@ class GaitProblem:
         """Inverse geometric model: Theta at impact with the swing foot at (d, 0).
 
         Raises:
-            InvalidInput: The legs cannot reach both feet (d outside [|L1 - L4|, L1 + L4]).
+            InvalidInput: The legs cannot reach both feet (d outside ``[|L1 - L4|, L1 + L4]``).
         """
         d = np.array([d], dtype=float)
         theta, reach, (lo, hi) = self.final_configurations(d, np.reshape(knees, (1, 2)), [q5])

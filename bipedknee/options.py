@@ -17,7 +17,7 @@ from .exceptions import InvalidInput, UnknownParameter
 
 @dataclass(frozen=True)
 class MotorTemplate:
-    """Torque-speed template of a motor and gearbox: |Gamma| <= stall_torque (1 - |w| / no_load_speed).
+    """Torque-speed template of a motor and gearbox: ``|Gamma| <= stall_torque (1 - |w| / no_load_speed)``.
 
     The linear characteristic of a DC motor seen through its gearbox. Defaults: 250 N m at stall
     and 15 rad/s without load, about twice the peak knee and hip torques and speeds of human
@@ -50,12 +50,12 @@ class GaitOptions:
         max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
             reports delta rather than constraining it).
         stance_knee_range, hip_range: Joint stops come from the robot description (knee stops)
-            and from ``hip_range`` [rad] on theta2 and theta3 (|theta| <= hip_range).
+            and from ``hip_range`` [rad] on theta2 and theta3 (``|theta| <= hip_range``).
         motor: Motor torque-speed template, applied to every actuator.
         min_landing_speed: Smallest downward speed of the swing foot at impact [m/s]: the foot must
             strike the ground, not graze it (a transversal impact, which the hybrid model and a
             real foot need); 5 cm/s.
-        min_q1_rate: Smallest |dq1| allowed along the step, margin of eq. (31) [rad/s].
+        min_q1_rate: Smallest ``|dq1|`` allowed along the step, margin of eq. (31) [rad/s].
         min_step_angle: Smallest decrease of q1 over a step [rad].
         nodes: Chebyshev nodes of the step used by the optimiser; 16: the margins agree with an
             81-node evaluation to 5e-6 of their scales and C_W to 5e-6 (measured at 0.6 m/s,

@@ -34,7 +34,7 @@ class SimulationResult:
         multipliers: Ratios of successive sigma-^2 deviations from the orbit, (steps - 1,).
         multiplier: Estimated return-map multiplier (median of the later ratios).
         delta_squared: The gait's delta^2, which the multiplier should match.
-        max_output_error: Largest |theta_a - h(q1)| over the last step [rad].
+        max_output_error: Largest ``|theta_a - h(q1)|`` over the last step [rad].
         fell: Whether the simulation stopped early (q1 reversed or the swing foot never landed).
     """
 

@@ -358,7 +358,6 @@ import numpy as np
 from IPython.display import HTML
 
 import bipedknee as bk
-from bipedknee.replay import close_viewer
 
 gait = bk.optimize_gait("fourbar", 1.0)
 print(gait.summary())
@@ -379,10 +378,11 @@ file, `replay.html#t=0.3` shows the gait paused at 0.3 s; the command line write
         "code",
         """
 with TemporaryDirectory(prefix="bipedknee-replay-") as folder:
-    page = bk.export_html(gait, Path(folder) / "replay.html", steps=6, fps=30)
+    page = bk.export_html(gait, Path(folder) / "replay.html", steps=6)
     text = page.read_text(encoding="utf-8")
 print(f"{page.name}: {len(text.encode()) / 1e6:.2f} MB, self-contained")
-HTML(f'<iframe srcdoc="{escape(text)}" style="width: 100%; height: 450px; border: none"></iframe>')
+style = "width: 100%; height: 450px; border: none"
+HTML(f'<div><iframe srcdoc="{escape(text)}" style="{style}"></iframe></div>')
 """,
     ),
     (
@@ -391,9 +391,10 @@ HTML(f'<iframe srcdoc="{escape(text)}" style="width: 100%; height: 450px; border
 ## Live scene
 
 `replay` starts a Meshcat server bound to 127.0.0.1, prints the viewer's URL and plays the gait
-(`rate=0.5`: half speed). The viewer lives as long as the server, that is until `close_viewer` or
-the end of the kernel, so it is not embedded here: open the URL in a browser on the kernel's
-machine while the kernel runs.
+(`rate=0.5`: half speed). It returns a `BipedVisualizer`, Pinocchio's `MeshcatVisualizer` of the
+biped, to keep drawing on. The viewer lives as long as the server, that is until `close()` or the
+end of the kernel, so it is not embedded here: open the URL in a browser on the kernel's machine
+while the kernel runs.
 """,
     ),
     (
@@ -422,15 +423,14 @@ still.render_static(height=350)
     (
         "md",
         """
-`close_viewer` stops the servers now (meshcat 0.3.2's `Visualizer.close()` is broken); they would
-stop with the kernel anyway.
+`close()` stops the servers now; they would stop with the kernel anyway.
 """,
     ),
     (
         "code",
         """
-close_viewer(vis)
-close_viewer(still)
+vis.close()
+still.close()
 """,
     ),
 ]
