@@ -646,8 +646,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(args.func(args) or 0)
-    except BipedKneeError as exc:
-        print(f"bipedknee: error: {exc}", file=sys.stderr)
+    except (BipedKneeError, OSError, ImportError) as exc:
+        # one line: a file that cannot be read or written, a missing optional dependency (its
+        # message names the extra to install), or bipedknee's own errors with their data
+        message = " ".join(str(exc).split())
+        print(f"bipedknee: error: {message}", file=sys.stderr)
         return 2
 
 

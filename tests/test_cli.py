@@ -256,6 +256,14 @@ def test_errors_are_reported_not_raised(capsys):
     assert "speed" in err
 
 
+def test_unwritable_output_is_a_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    err = _one_line_error(capsys, ["urdf", "--robot", "revolute", "--out", str(blocker / "r.urdf")])
+    assert str(blocker) in err
+    assert blocker.read_text() == ""
+
+
 def test_urdf(tmp_path):
     out = tmp_path / "r.urdf"
     assert (
