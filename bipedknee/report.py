@@ -475,19 +475,22 @@ def _software_rows(run: Mapping[str, Any], runs: Sequence[Mapping[str, Any]]):
             yield label, str(software[module])
     if run.get("platform"):
         yield "platform", str(run["platform"])
-    earlier = [r for r in runs if isinstance(r, Mapping) and r.get("date") != run.get("date")]
+    earlier = [r for r in runs if isinstance(r, Mapping) and r is not run and r != run]
     if earlier:
-        first = earlier[0]
-        versions = {
-            f"{label} {first['software'][m]}"
-            for m, label in SOFTWARE
-            if isinstance(first.get("software"), Mapping)
-            and m in first["software"]
-            and first["software"][m] != software.get(m)
-        }
-        text = f"{len(earlier) + 1} runs over this folder, the first on {first.get('date', '?')}"
-        if versions:
-            text += f" (the first run used {', '.join(sorted(versions))})"
+        other = set()  # versions of earlier runs that differ from this run's
+        for r in earlier:
+            versions = r.get("software") if isinstance(r.get("software"), Mapping) else {}
+            other |= {
+                f"{label} {versions[m]}"
+                for m, label in SOFTWARE
+                if m in versions and versions[m] != software.get(m)
+            }
+            if r.get("python") and r.get("python") != run.get("python"):
+                other.add(f"Python {r['python']}")
+        first = earlier[0].get("date", "?")
+        text = f"{len(earlier) + 1} runs over this folder, the earliest recorded on {first}"
+        if other:
+            text += f" (earlier runs also used {', '.join(sorted(other))})"
         yield "runs", text + "; each is recorded in study.json"
 
 

@@ -453,3 +453,10 @@ def test_report_order_and_missing_figures_note(tmp_path):
     assert note in html.unescape(page)
     assert 'pip install "bipedknee\\[plots\\]"' in md
     assert "<img" not in page
+    # earlier runs over the same folder, with other versions
+    old = {"date": "2025-05-05T00:00:00+00:00", "python": "3.10.1", "software": {"numpy": "1.0"}}
+    md_path, _ = write_report(tmp_path, rows, config, {}, claims, ranges, run=run, runs=[old, run])
+    assert (
+        "| runs | 2 runs over this folder, the earliest recorded on 2025-05-05T00:00:00+00:00 "
+        "(earlier runs also used NumPy 1.0, Python 3.10.1); each is recorded in study.json |"
+    ) in md_path.read_text()
