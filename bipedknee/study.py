@@ -401,11 +401,14 @@ def run_study(
     pending: dict[Future, _Chain] = {}
     try:
 
-        def advance(chain: _Chain) -> None:
+        def advance(chain: _Chain, submit: bool = True) -> None:
+            """Walk a chain over its finished points, then submit its next point (if submit)."""
             nonlocal failures
             while (speed := chain.next_speed()) is not None:
                 key = (chain.robot, speed)
                 if key not in done:
+                    if not submit:
+                        return
                     if max_points is not None and computed + len(pending) >= max_points:
                         return
                     fut = executor.submit(
@@ -453,20 +456,30 @@ def run_study(
         )
         swept: set[str] = set()
 
-        def sweep_finished_robots() -> None:
+        def sweep_finished_robots(submit: bool = True) -> list[str]:
+            """Start (or only plan) the sweeps of the robots whose chains are done."""
+            planned = []
             for robot in config.robots:
                 mine = [c for c in chains if c.robot == robot]
                 if sweeps and robot not in swept and all(c.next_speed() is None for c in mine):
                     swept.add(robot)
-                    sweeper.start(robot, bar.sweep_budget(robot))
+                    if sweeper.plan(robot, bar.sweep_budget(robot)):
+                        planned.append(robot)
+                        if submit:
+                            sweeper.run(robot)
             if bar.started and not any(c.next_speed() is not None for c in chains):
                 bar.phase("sweeps")
+            return planned
 
+        # what the folder holds already counts as done, before the clock of the ETA starts
+        for chain in chains:
+            advance(chain, submit=False)
+        resumed_sweeps = sweep_finished_robots(submit=False)
+        bar.start("solving" if any(c.next_speed() is not None for c in chains) else "sweeps")
         for chain in chains:
             advance(chain)
-        sweep_finished_robots()
-        # the clock of the ETA starts here, once the workers are up (resumed points count as done)
-        bar.start("solving" if pending else "sweeps")
+        for robot in resumed_sweeps:
+            sweeper.run(robot)
         while pending or sweeper.pending:
             finished, _ = wait([*pending, *sweeper.pending], return_when=FIRST_COMPLETED)
             for fut in finished:

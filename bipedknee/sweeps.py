@@ -94,11 +94,24 @@ class Sweeper:
             budget: Points the progress counts for the robot's sweeps (an upper bound); what the
                 plan does not need of it is reported settled at once.
         """
+        if self.plan(robot, budget):
+            self.run(robot)
+
+    def run(self, robot: str) -> None:
+        """Submit the next point of the robot's planned sweeps (see :meth:`plan`)."""
+        self._advance(robot)
+
+    def plan(self, robot: str, budget: int = 0) -> bool:
+        """Plan the two sweeps of a robot without submitting anything (see :meth:`start`).
+
+        Returns:
+            Whether the robot has sweeps (a point with a feasible gait to start from).
+        """
         grid = sorted(s for r, s in self.done if r == robot)
         ok = [s for s in grid if _good(self.done[(robot, s)])]
         if not ok:
             self.progress(budget)
-            return
+            return False
         for direction, order in (("up", grid), ("down", grid[::-1])):
             start = ok[0] if direction == "up" else ok[-1]
             sweep = Sweep(robot, direction, order[order.index(start) + 1 :], start)
@@ -109,7 +122,7 @@ class Sweeper:
             self.sweeps.append(sweep)
         planned = sum(len(s.speeds) for s in self.sweeps if s.robot == robot and not s.finished)
         self.progress(max(budget - planned, 0))
-        self._advance(robot)
+        return True
 
     def handle(self, fut: Future) -> None:
         """Take in a finished point of a sweep (a future from :attr:`pending`)."""

@@ -116,6 +116,8 @@ def test_totals_fixed_from_the_start_and_reached(bars, tmp_path, capsys):
     assert sweeps.events[0][2] == 20
     assert result.revisited == 17
     assert len(calls) == 10 + 17
+    # the clock starts before the first point is solved (even in this process, workers=1)
+    assert points.start_t <= min(t for *_, t in calls)
     # the sweeps' clock starts after the chains, whose time is not theirs
     assert sweeps.start_t >= max(t for _, restarts, t in calls if restarts) > points.start_t
     for bar in made:
