@@ -331,8 +331,10 @@ def run_study(
         probe_min: Lowest probe speed [m/s].
         probe_max: Highest probe speed [m/s].
         restarts: Deterministic restarts per point.
-        progress: Show a progress bar.
-        figures: Write the figures and the report at the end.
+        progress: Show the progress on stderr: the phase, a bar of the points and one of the
+            return sweeps, each with a total fixed from the start.
+        figures: Write the figures (needs matplotlib, the ``plots`` extra) and the report (also
+            without matplotlib) at the end.
         max_points: Stop after computing this many points (for tests of interruption).
         sweeps: After the chains, sweep each robot's gaits back along the speed axis, keeping
             cheaper gaits found from a neighbour's (see :mod:`.sweeps`).
