@@ -30,6 +30,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from . import _cache
 from .exceptions import DescriptionError, InvalidInput, RobotNotFound, UnknownParameter
 
 #: Built-in robots and their top-level xacro files in ``robots/``.
@@ -127,6 +128,16 @@ def robots_directory() -> Path:
     except (ModuleNotFoundError, TypeError):  # pragma: no cover - non-standard installs
         pass
     return Path(__file__).resolve().parent.parent / "robots"
+
+
+def shipped_urdf(robot: str | os.PathLike) -> Path | None:
+    """The URDF shipped with the package for a built-in robot name (its default arguments), or
+    None for any other robot. ``tests/test_description.py`` holds it equal to the xacro output."""
+    text = os.fspath(robot)
+    if text not in ROBOT_FILES:
+        return None
+    path = robots_directory() / "urdf" / f"{text}.urdf"
+    return path if path.is_file() else None
 
 
 def robot_names() -> tuple[str, ...]:
@@ -236,27 +247,35 @@ def urdf_path(
     """Generated URDF of a robot in the cache, written atomically on first use.
 
     The cache key hashes the xacro sources and the arguments, so editing a xacro file or changing an
-    argument produces a new file.
+    argument produces a new file. A built-in robot with its default arguments is the URDF shipped
+    with the package (unless ``cache_dir`` is given), and a plain URDF is its own file: neither runs
+    xacro.
 
     Args:
         robot: Built-in robot name or path to a xacro/URDF file.
-        cache_dir: Cache folder; defaults to ``$BIPEDKNEE_CACHE`` or ``~/.cache/bipedknee``.
+        cache_dir: Cache folder; defaults to ``urdf/`` in the package's cache folder
+            (``$BIPEDKNEE_CACHE_DIR`` or the platform's user cache folder, see
+            :func:`bipedknee._cache.cache_dir`).
         arguments: Xacro arguments.
 
     Returns:
         Path of the URDF file.
+
+    Raises:
+        OSError: The cache folder cannot be written (:func:`load_description` then renders the
+            URDF in memory instead).
     """
     name, path = resolve_source(robot)
     if path.suffix != ".xacro":
         return path
+    if cache_dir is None and not arguments and (shipped := shipped_urdf(robot)) is not None:
+        return shipped
     digest = hashlib.sha256()
     for source in sorted(path.parent.glob("*.xacro")):
         digest.update(source.name.encode() + b"\0" + source.read_bytes())
     digest.update(repr(sorted((k, _format_argument(v)) for k, v in arguments.items())).encode())
-    cache_dir = Path(
-        cache_dir or os.environ.get("BIPEDKNEE_CACHE", Path.home() / ".cache/bipedknee")
-    )
-    target = cache_dir / "urdf" / f"{name}-{digest.hexdigest()[:16]}.urdf"
+    folder = Path(cache_dir) / "urdf" if cache_dir is not None else _cache.cache_dir() / "urdf"
+    target = folder / f"{name}-{digest.hexdigest()[:16]}.urdf"
     if not target.exists():
         atomic_write_text(target, generate_urdf(robot, **arguments))
     return target
@@ -304,7 +323,13 @@ def load_description(robot: str | os.PathLike = "revolute", **arguments: Any) ->
     name, path = resolve_source(robot)
     if path.suffix == ".xacro":
         check_arguments(name, path, arguments)
-        urdf = urdf_path(robot, **arguments).read_text()  # xacro runs once per source/arguments
+        shipped = None if arguments else shipped_urdf(robot)
+        if shipped is not None:
+            urdf = shipped.read_text()  # the defaults of a built-in robot: no xacro run
+        elif _cache.writable_folder(_cache.cache_dir() / "urdf") is not None:
+            urdf = urdf_path(robot, **arguments).read_text()  # xacro runs once per arguments
+        else:
+            urdf = generate_urdf(robot, **arguments)  # no writable cache (one CacheWarning)
     else:
         urdf = generate_urdf(robot, **arguments)  # a plain URDF: refuses any argument
     merged = xacro_arguments(path) if path.suffix == ".xacro" else {}
@@ -428,7 +453,10 @@ def tree_structure(description: RobotDescription) -> list[tuple[str, str, str, s
     """
     import io
 
-    import yourdfpy
+    try:
+        import yourdfpy
+    except ImportError as exc:
+        raise ImportError("tree_structure needs yourdfpy: pip install yourdfpy") from exc
 
     urdf = yourdfpy.URDF.load(
         io.StringIO(description.urdf), build_scene_graph=False, load_meshes=False

@@ -1,7 +1,5 @@
 """Compiled kernels (bipedknee.kernels) against their NumPy references and physical checks."""
 
-import os
-
 import numpy as np
 import pytest
 from _gaits import biped
@@ -251,18 +249,3 @@ def test_scaled_reads_the_cache_and_names_bad_step_lengths():
     bad = problem.scaled(q)
     assert not bad.ok and "step_length = 5.0 is not valid" in bad.reason
     assert np.all(bad.scaled_inequalities == -1.0)
-
-
-def test_align_source_times_gives_every_file_the_newest_time(tmp_path):
-    from bipedknee.kernels._jit import align_source_times
-
-    for i, name in enumerate(("a.py", "b.py", "c.py")):
-        (tmp_path / name).write_text("x = 1\n")
-        os.utime(tmp_path / name, ns=(10**18 + i, 10**18 + i))
-    (tmp_path / "notes.txt").write_text("not a source\n")
-    os.utime(tmp_path / "notes.txt", ns=(5, 5))
-    touched = align_source_times(tmp_path)
-    assert [f.name for f in touched] == ["a.py", "b.py"]
-    assert {(tmp_path / n).stat().st_mtime_ns for n in ("a.py", "b.py", "c.py")} == {10**18 + 2}
-    assert (tmp_path / "notes.txt").stat().st_mtime_ns == 5
-    assert align_source_times(tmp_path) == []  # aligned: nothing to touch (no recompilation)

@@ -28,15 +28,12 @@ The fused kernels of the optimiser's fast lane (:mod:`.lane`: :func:`lane_start`
 :func:`lane_path`, :func:`lane_margins`) call the others and are held to the general route of
 the evaluation (tests/test_fastlane.py).
 
-Compiled code is cached on disk (``cache=True``), so only the first run on a machine pays the
-compilation (about 25 s); the kernels release the GIL. Numba checks only a cached function's own
-source file, so the files of this package are given a common time on import (an edit to any of
-them recompiles every kernel, see :func:`._jit.align_source_times`).
+Compiled code is cached on disk, in the package's cache folder under a key that hashes every
+kernel source (:mod:`._jit`), so only the first run on a machine pays the compilation, and an
+edit to any kernel recompiles them all; the kernels release the GIL.
 """
 
-from pathlib import Path
-
-from ._jit import align_source_times, solve_in_place
+from ._jit import solve_in_place
 from .boundary import boundary, impact_operators, inverse_geometry
 from .lane import LANE_STATUS, lane_margins, lane_path, lane_start
 from .path import (
@@ -56,9 +53,6 @@ from .step import (
     margin_sizes,
     step_margins,
 )
-
-# before any kernel runs: Numba reads its cache at a kernel's first call, not at import
-align_source_times(Path(__file__).parent)
 
 __all__ = [
     "LANE_STATUS",

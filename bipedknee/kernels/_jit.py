@@ -1,18 +1,134 @@
-"""Numba options shared by the kernels, and a small dense solver."""
+"""Compilation of the kernels (Numba options and their on-disk cache), and a small dense solver.
+
+The compiled kernels are cached in ``kernels/<key>/`` of the package's cache folder
+(:func:`bipedknee._cache.cache_dir`; under ``$NUMBA_CACHE_DIR/bipedknee/`` when the user set
+``NUMBA_CACHE_DIR``), never next to the installed sources. ``<key>`` hashes the source of every
+kernel module and the Numba version, and Numba's own freshness stamp of each cached function is
+that same hash: Numba checks only the file of the function it loads, but the kernels call one
+another across files (:mod:`.lane` calls all the others), so an edit to any kernel file must
+invalidate every cached kernel. Cached code of other sources is never read (a new key is a new,
+empty folder); nothing touches the installed files.
+
+The first kernel that misses the cache logs one line (logger ``bipedknee``, level WARNING, so
+that it shows on stderr without any logging set up, and in the application's log when it has
+one): the compilation that follows takes several seconds, once per machine. When the cache folder
+cannot be written, the kernels compile in every process and one
+:class:`~bipedknee._cache.CacheWarning` says so instead.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import logging
 import os
+from functools import lru_cache
 from pathlib import Path
 
+import numba
 from numba import njit
+from numba.core import caching
 
-#: Compiled code is cached on disk; the kernels release the GIL; division by zero gives inf/NaN
-#: as in NumPy (the callers check finiteness).
-JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+from .. import _cache
+
+#: The kernels release the GIL; division by zero gives inf/NaN as in NumPy (the callers check
+#: finiteness). Caching is attached by :func:`kernel` (a cache of its own, see the module doc).
+JIT = {"nogil": True, "error_model": "numpy"}
+
+#: Measured first-use compilation of the kernels an optimisation needs (both routes), on the
+#: 2-core machine of the README's performance figures [s] (``benchmarks/bench_first_run.py``).
+COMPILE_SECONDS = 6
+
+_SOURCES = Path(__file__).parent
+_log = logging.getLogger("bipedknee")
+_announced = False
 
 
-@njit(**JIT)
+@lru_cache(maxsize=1)
+def source_key() -> str:
+    """Hash of the source of every kernel module and of the Numba version (16 hex digits)."""
+    digest = hashlib.sha256(f"numba {numba.__version__}\0".encode())
+    for path in sorted(_SOURCES.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def cache_folder() -> Path:
+    """Folder of the compiled kernels of these sources (it may not exist yet)."""
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    root = Path(user) / "bipedknee" if user else _cache.cache_dir() / "kernels"
+    return root / source_key()
+
+
+@lru_cache(maxsize=1)
+def _writable_cache_folder() -> Path | None:
+    return _cache.writable_folder(cache_folder())
+
+
+class _Locator(caching._CacheLocator):
+    """Numba cache locator of the kernels: the folder of :func:`cache_folder`, with the hash of
+    every kernel source as the freshness stamp of each function."""
+
+    def __init__(self, py_func, folder: Path):
+        self._py_file = py_func.__code__.co_filename
+        self._lineno = py_func.__code__.co_firstlineno
+        self._folder = folder
+
+    def get_cache_path(self) -> str:
+        return str(self._folder)
+
+    def get_source_stamp(self) -> str:
+        return source_key()
+
+    def get_disambiguator(self) -> str:
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        folder = _writable_cache_folder()
+        return None if folder is None else cls(py_func, folder)
+
+
+class _CacheImpl(caching.CompileResultCacheImpl):
+    _locator_classes = [_Locator]
+
+
+class _KernelCache(caching.FunctionCache):
+    """Numba's function cache with the kernels' locator; announces the first compilation."""
+
+    _impl_class = _CacheImpl
+
+    def load_overload(self, sig, target_context):
+        result = super().load_overload(sig, target_context)
+        if result is None:
+            announce_compilation()
+        return result
+
+
+def announce_compilation() -> None:
+    """Log the one line of the first compilation of the process (later calls do nothing)."""
+    global _announced
+    if not _announced:
+        _announced = True
+        _log.warning(
+            "bipedknee: compiling the evaluation kernels for this machine, once "
+            "(about %d s; cached in %s)",
+            COMPILE_SECONDS,
+            cache_folder(),
+        )
+
+
+def kernel(function):
+    """``numba.njit(**JIT)`` with the kernels' on-disk cache (compiled on first call)."""
+    dispatcher = njit(**JIT)(function)
+    try:
+        cache = _KernelCache(dispatcher.py_func)
+    except RuntimeError:  # no writable folder: Numba found no locator (one CacheWarning issued)
+        return dispatcher
+    dispatcher._cache = cache  # what Dispatcher.enable_caching does with its own cache class
+    return dispatcher
+
+
+@kernel
 def solve_in_place(A, B):
     """Solve ``A X = B`` in place (Gaussian elimination with partial pivoting): B (n, k) becomes
     X; returns False for a singular matrix. A is overwritten."""
@@ -42,24 +158,3 @@ def solve_in_place(A, B):
                 acc -= A[c, i] * B[i, j]
             B[c, j] = acc / A[c, c]
     return True
-
-
-def align_source_times(directory: Path) -> list[Path]:
-    """Give every ``*.py`` file of ``directory`` the time of the newest one; returns those touched.
-
-    Numba's on-disk cache checks only the source file of each cached function, but the kernels
-    call one another across files (:mod:`.lane` calls all the others): after an edit to one file,
-    a kernel of another file that compiled it in would load stale code from its cache. With the
-    times aligned, an edit to any kernel file makes every kernel recompile once. A read-only
-    installation is left alone (its sources do not change).
-    """
-    files = sorted(directory.glob("*.py"))
-    try:
-        times = [f.stat().st_mtime_ns for f in files]
-        newest = max(times, default=0)
-        touched = [f for f, t in zip(files, times) if t != newest]
-        for f in touched:
-            os.utime(f, ns=(newest, newest))
-    except OSError:
-        return []
-    return touched

@@ -4,12 +4,11 @@ initial state after impact and leg exchange."""
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._jit import JIT, solve_in_place
+from ._jit import kernel, solve_in_place
 
 
-@njit(**JIT)
+@kernel
 def inverse_geometry(hip, d, knees, q5):
     """Theta at impact with both feet on the ground, the swing foot at (d, 0) (inverse
     geometric model, see ``GaitProblem.final_configurations``).
@@ -50,7 +49,7 @@ def inverse_geometry(hip, d, knees, q5):
     return theta, reach, lower, upper
 
 
-@njit(**JIT)
+@kernel
 def impact_operators(J, M, J1, J2):
     """Impact per unit pre-impact velocity (eqs. 4-5) at U configurations of single support.
 
@@ -150,7 +149,7 @@ def impact_operators(J, M, J1, J2):
     return out, ok
 
 
-@njit(**JIT)
+@kernel
 def boundary(theta_end, slope_end, operators, index, leg):
     """The boundary of B steps from their final configurations and the impact operators.
 

@@ -14,9 +14,8 @@ Each returns a status first: 0 when every step of the batch is clean, else the f
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._jit import JIT
+from ._jit import kernel
 from .boundary import boundary, impact_operators, inverse_geometry
 from .path import angles, chebyshev_series, path_points, profile_post
 from .step import STEP_VALUES, step_margins
@@ -34,7 +33,7 @@ LANE_STATUS = {
 _COST = STEP_VALUES.index("cost")
 
 
-@njit(**JIT)
+@kernel
 def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, A_y, cheb, counts, bounds, cols,
                A_k):  # fmt: skip
     """Parameters to final configurations and the tree angles of the distinct ones.
@@ -95,7 +94,7 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, A_y, cheb, cou
     return status, steps, index, X, J
 
 
-@njit(**JIT)
+@kernel
 def lane_path(steps, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds, cols, A_k):
     """Impact operators, the boundary of every step and the tree angles along its path.
 
@@ -135,7 +134,7 @@ def lane_path(steps, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds,
     return status, ends, path, X, J, DX, DDX
 
 
-@njit(**JIT)
+@kernel
 def lane_margins(
     X, J, DX, DDX, tau, mdx, frames, mass, gravity, S,
     ends, path,

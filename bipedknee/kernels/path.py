@@ -4,12 +4,11 @@ Pinocchio's tree quantities to a path profile in the seed's coordinates."""
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._jit import JIT
+from ._jit import kernel
 
 
-@njit(**JIT)
+@kernel
 def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
     """Cubic Hermite virtual constraints of B steps and Theta(q1) with two q1-derivatives.
 
@@ -52,7 +51,7 @@ def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
     return coef, q1, th, d1, d2
 
 
-@njit(**JIT)
+@kernel
 def chebyshev_basis(s, basis):
     """Fill ``basis`` (n,) with T_0(s) .. T_{n-1}(s) by the three-term recurrence."""
     basis[0] = 1.0
@@ -62,7 +61,7 @@ def chebyshev_basis(s, basis):
         basis[c] = 2.0 * s * basis[c - 1] - basis[c - 2]
 
 
-@njit(**JIT)
+@kernel
 def chebyshev_series(x, coefficients, lower, upper):
     """Chebyshev series on [lower, upper] at the points x (N,): ``(values (N, k), bad)``.
 
@@ -95,7 +94,7 @@ def chebyshev_series(x, coefficients, lower, upper):
     return out, bad
 
 
-@njit(**JIT)
+@kernel
 def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
     """Tree angles X (base left at 0), Jacobians J = dX/dTheta, and path velocities.
 
@@ -169,7 +168,7 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
     return X, J, DX, DDX, bad
 
 
-@njit(**JIT)
+@kernel
 def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_k):
     """:func:`hermite_path` and :func:`angles` on its nodes in one call: ``(coefficients, q1,
     theta, d1, d2, X, J, DX, DDX, bad)`` with the node axes of all steps flattened for the
@@ -183,7 +182,7 @@ def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_
     return coef, q1, th, d1, d2, X, J, DX, DDX, bad
 
 
-@njit(**JIT)
+@kernel
 def profile_post(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S):
     """Reduce Pinocchio's tree quantities (base at rest) to a path profile in Theta.
 

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._jit import JIT, solve_in_place
+from ._jit import kernel, solve_in_place
 
 #: Canonical order of the margin groups written by :func:`step_margins`.
 MARGIN_GROUPS = (
@@ -60,7 +59,7 @@ STEP_VALUES = ("delta", "delta_orbit", "sigma_minus_squared", "period_orbit", "p
 STEP_VECTORS = {"energies": (7, 11), "impulse": (11, 13), "rear": (13, 15), "landing": (15, 17)}
 
 
-@njit(**JIT)
+@kernel
 def step_margins(
     Q1, Q2, G, D, slope, com, com1, com2, swing, th, d1, d2,
     theta_start, theta_end, w, d, impact,

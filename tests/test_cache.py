@@ -1,0 +1,185 @@
+"""The package's cache folder: where it is, what uses it, and compiled kernels that are never
+stale (issue 11 item 2, issue 13 item 6)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import platformdirs
+import pytest
+
+import bipedknee
+from bipedknee import _cache
+from bipedknee import description as description_module
+from bipedknee.kernels import _jit
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def clean_environment(monkeypatch):
+    for name in ("BIPEDKNEE_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setattr(_cache, "_unwritable", {})
+    monkeypatch.setattr(_cache, "_warned", False)
+    return monkeypatch
+
+
+def test_the_cache_folder_follows_the_platform_and_the_overrides(clean_environment, tmp_path):
+    patch = clean_environment
+    assert _cache.cache_dir() == Path(platformdirs.user_cache_dir("bipedknee", appauthor=False))
+    if sys.platform.startswith("linux"):
+        patch.setenv("HOME", str(tmp_path / "home"))
+        assert _cache.cache_dir() == tmp_path / "home" / ".cache" / "bipedknee"
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+        assert _cache.cache_dir() == tmp_path / "xdg" / "bipedknee"
+    patch.setenv("BIPEDKNEE_CACHE_DIR", str(tmp_path / "mine"))
+    assert _cache.cache_dir() == tmp_path / "mine"
+    # the kernels: a folder per source key under the cache folder, or under NUMBA_CACHE_DIR
+    key = _jit.source_key()
+    assert _jit.cache_folder() == tmp_path / "mine" / "kernels" / key
+    patch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    assert _jit.cache_folder() == tmp_path / "numba" / "bipedknee" / key
+
+
+def test_rendered_urdfs_go_to_the_cache_folder(clean_environment, tmp_path):
+    clean_environment.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    biped = bipedknee.load_biped("revolute", shin_length=0.52)
+    (written,) = (tmp_path / "xdg" / "bipedknee" / "urdf").glob("revolute-*.urdf")
+    assert written.read_text() == bipedknee.generate_urdf("revolute", shin_length=0.52)
+    assert biped.description.arguments["shin_length"] == "0.52"
+
+
+def test_default_arguments_use_the_shipped_urdfs_without_xacro(clean_environment, tmp_path):
+    patch = clean_environment
+    patch.setenv("BIPEDKNEE_CACHE_DIR", str(tmp_path / "cache"))
+
+    def fail(*args, **kwargs):
+        raise AssertionError("xacro ran for default arguments")
+
+    patch.setattr(description_module, "generate_urdf", fail)
+    patch.setitem(sys.modules, "xacro", None)  # importing xacro would fail too
+    for name in ("revolute", "fourbar"):
+        biped = bipedknee.load_biped(name)
+        shipped = description_module.robots_directory() / "urdf" / f"{name}.urdf"
+        assert biped.description.urdf == shipped.read_text()
+        assert bipedknee.urdf_path(name) == shipped
+    assert not (tmp_path / "cache").exists(), "nothing rendered, nothing written"
+
+
+def test_an_unwritable_cache_folder_gives_one_warning_and_still_works(clean_environment, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")  # even root cannot create a folder below a file
+    clean_environment.setenv("BIPEDKNEE_CACHE_DIR", str(blocker / "cache"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        first = bipedknee.load_biped("revolute", shin_length=0.52)
+        second = bipedknee.load_biped("fourbar", thigh_mass=7.5)
+    assert [w.category for w in caught] == [_cache.CacheWarning]
+    assert str(blocker / "cache") in str(caught[0].message)
+    assert "BIPEDKNEE_CACHE_DIR" in str(caught[0].message)
+    assert first.description.urdf == bipedknee.generate_urdf("revolute", shin_length=0.52)
+    assert second.description.arguments["thigh_mass"] == "7.5"
+
+
+def test_importing_the_kernels_touches_no_source_file():
+    sources = sorted((REPO / "bipedknee").rglob("*.py"))
+    before = {p: p.stat().st_mtime_ns for p in sources}
+    code = "import bipedknee.kernels, bipedknee.fastlane"
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+    assert {p: p.stat().st_mtime_ns for p in sources} == before
+    assert not hasattr(_jit, "align_source_times")
+
+
+# --------------------------------------------------------------------------- never stale
+#: Prints the first scaled margin (step angle) and the cost of a batch at the initial guess,
+#: through the fast lane and the general route, and which kernels compiled in this process.
+PROBE = textwrap.dedent(
+    """
+    import json, sys
+    import numpy as np
+    import bipedknee as bk
+    from bipedknee import evaluation, fastlane
+    from bipedknee.kernels import _jit
+    from bipedknee.optimize import GaitProblem
+    problem = GaitProblem(bk.load_biped("revolute"), 1.0)
+    p = problem.initial_guess()
+    P = np.vstack([p, p + 1e-3])
+    nodes = problem.options.nodes
+    lane = fastlane.lane(problem, P, nodes)
+    general = evaluation.scaled_steps(problem, P, nodes)
+    print(json.dumps({
+        "lane": [float(s.scaled_inequalities[0]) for s in lane],
+        "general": [float(s.scaled_inequalities[0]) for s in general],
+        "cost": [float(s.cost) for s in lane],
+        "folder": str(_jit.cache_folder()),
+        "compiled": _jit._announced,
+        "file": bk.__file__,
+    }))
+    """
+)
+
+#: The edit: one line before the return of step_margins, in kernels/step.py only (the lane's
+#: kernels in lane.py compile it in, which is what Numba's own check of a function's file misses).
+ANCHOR = "    return sc, vec, st, stacked, scaled, flags\n"
+EDIT = "    for b in range(nb):\n        scaled[b, 0] += 1000.0\n"
+
+
+def _probe(source: Path, cache: Path) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
+    env.update(PYTHONPATH=str(source), BIPEDKNEE_CACHE_DIR=str(cache))
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE],
+        cwd=source.parent,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-4000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
+    source = tmp_path / "src"
+    shutil.copytree(
+        REPO / "bipedknee", source / "bipedknee", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(REPO / "robots", source / "robots")  # found next to the package
+    cache = tmp_path / "cache"
+    cold = _probe(source, cache)
+    assert Path(cold["file"]).is_relative_to(source)
+    assert cold["compiled"] and cold["lane"] == cold["general"]
+    warm = _probe(source, cache)
+    assert not warm["compiled"], "a warm cache compiles nothing"
+    assert warm == {**cold, "compiled": False}
+    sources = sorted(source.rglob("*.py"))
+    times = {p: p.stat().st_mtime_ns for p in sources}
+
+    step = source / "bipedknee" / "kernels" / "step.py"
+    text = step.read_text()
+    assert text.count(ANCHOR) == 1, "the end of step_margins moved: update the test's anchor"
+    step.write_text(text.replace(ANCHOR, EDIT + ANCHOR))
+    times[step] = step.stat().st_mtime_ns
+    edited = _probe(source, cache)
+    assert edited["compiled"]
+    assert edited["folder"] != cold["folder"], "a new source key, a new folder"
+    # both routes run the edited code: +1000 on the scaled step-angle margin, nothing else moved
+    for route in ("lane", "general"):
+        assert edited[route] == pytest.approx([m + 1000.0 for m in cold[route]], abs=1e-9)
+    assert edited["cost"] == cold["cost"]
+    # and no source file's time was changed by any of the three processes
+    assert {p: p.stat().st_mtime_ns for p in sources} == times
+    # the edit undone: the first folder is used again, without compiling
+    step.write_text(text)
+    again = _probe(source, cache)
+    assert again == {**cold, "compiled": False}
