@@ -356,23 +356,27 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    from ._io import atomic_write_text, check_output_file, write_or_rescue
+    from .description import generate_urdf
 
-    from .description import atomic_write_text, generate_urdf
-
+    if args.out:
+        check_output_file(args.out)
     text = generate_urdf(args.robot, **dict(args.arg))
     if args.out:
-        atomic_write_text(Path(args.out), text)
+        write_or_rescue(args.out, lambda path: atomic_write_text(path, text), "URDF")
     else:
         sys.stdout.write(text)
     return 0
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
+    from ._io import check_output_file, write_or_rescue
     from .exceptions import GaitNotFound
     from .model import load_biped
     from .solve import optimize_gait
 
+    if args.out:  # before the work, not after it
+        check_output_file(args.out)
     biped = load_biped(args.robot, **dict(args.arg))
     options = _gait_options(args.option)
     if args.step_length is not None:
@@ -386,7 +390,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         return 3
     print(gait.summary())
     if args.out:
-        path = gait.save(args.out)
+        path = write_or_rescue(args.out, gait.save, "gait")
         print(f"gait written to {path}")
     return 0
 
@@ -430,6 +434,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
         print(f"bipedknee: error: {exc}", file=sys.stderr)
         return 2
+    if args.html:  # before the work, not after it
+        from ._io import check_output_file
+        from .replay import PAGE_BYTES
+
+        check_output_file(args.html, size=PAGE_BYTES)
     gait = Gait.load(args.gait)
     arguments = {**gait.robot_parameters, **dict(args.robot_arg)}
     biped = load_biped(gait.robot, **arguments)
@@ -637,13 +646,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit codes of a command ended by a signal: 128 + the signal number, as a shell reports it.
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``bipedknee`` command."""
+    """Entry point of the ``bipedknee`` command.
+
+    Errors are one line on stderr with exit code 2. Ctrl-C (SIGINT) and SIGTERM end the command
+    cleanly (worker processes and Meshcat servers are stopped) with one line and exit codes 130
+    and 143; a study resumes where it stopped when the same command is run again.
+    """
+    import signal
+    import threading
+
+    from ._lifetime import Terminated, raise_for_signal
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
+    resume = "; rerun the same command to resume" if args.command == "study" else ""
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:  # keep a shell's "ignore"
+                previous[signum] = signal.signal(signum, raise_for_signal)
     try:
         return int(args.func(args) or 0)
     except (BipedKneeError, OSError, ImportError) as exc:
@@ -652,6 +682,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"bipedknee: error: {message}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"bipedknee: interrupted{resume}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Terminated:
+        print(f"bipedknee: terminated{resume}", file=sys.stderr)
+        return EXIT_TERMINATED
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

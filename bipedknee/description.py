@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from types import MappingProxyType
 from typing import Any
 
 from . import _cache
+from ._io import atomic_write_bytes, atomic_write_text  # noqa: F401 - public here before
 from .exceptions import DescriptionError, InvalidInput, RobotNotFound, UnknownParameter
 
 #: Built-in robots and their top-level xacro files in ``robots/``.
@@ -279,35 +279,6 @@ def urdf_path(
     if not target.exists():
         atomic_write_text(target, generate_urdf(robot, **arguments))
     return target
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write a text file atomically (UTF-8, see :func:`atomic_write_bytes`)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write a file atomically: a temporary file in the same folder, flushed, then renamed.
-
-    Readers see the old file or the new one, never a part; the file gets the usual permissions
-    (0666 less the umask; ``mkstemp`` would leave 0600).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def load_description(robot: str | os.PathLike = "revolute", **arguments: Any) -> RobotDescription:

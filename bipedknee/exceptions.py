@@ -205,3 +205,21 @@ class ReplayError(BipedKneeError):
         self.port = port
         self.url = url
         super().__init__(reason)
+
+
+class OutputError(BipedKneeError):
+    """An output that cannot be written (a folder where a file should be, a full or read-only
+    disk, a missing permission), found before the work or when its result is written.
+
+    Attributes:
+        path: The destination.
+        reason: What is wrong (and, after the work, where the result went instead).
+        saved_to: Where the result was written instead, or ``None`` (nothing was computed yet,
+            or nowhere could take it).
+    """
+
+    def __init__(self, path: Any, reason: str, saved_to: Any = None):
+        self.path = path
+        self.reason = reason
+        self.saved_to = saved_to
+        super().__init__(f"{path}: {reason}")

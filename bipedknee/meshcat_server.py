@@ -2,7 +2,11 @@
 
 meshcat 0.3.2's own launcher serves HTTP on every interface and ``Visualizer.close()`` is broken;
 this module starts the ZMQ-WebSocket bridge as a subprocess bound to 127.0.0.1, reads its
-addresses, checks that a given server answers (meshcat would hang), and terminates it.
+addresses, checks that a given server answers (meshcat would hang), and terminates it. The server
+also ends by itself once the process that started it is gone (killed, even with SIGKILL): a
+watchdog thread in it checks its parent pid (:mod:`bipedknee._lifetime`). Linux's parent-death
+signal is not used there: it fires when the starting *thread* ends, and a server started from a
+short-lived thread must outlive it.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import _lifetime
 from .exceptions import InvalidInput, ReplayError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -71,7 +76,16 @@ def check_port_free(port: int) -> None:
 
 
 _SERVER_CODE = """
+import importlib.util
 import sys
+
+# end with the process that started this server, however it ends (bipedknee._lifetime, loaded
+# by file path: importing the package would cost a second)
+spec = importlib.util.spec_from_file_location("_bipedknee_lifetime", sys.argv[3])
+lifetime = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(lifetime)
+lifetime.end_with_parent(int(sys.argv[2]), death_signal=False)
+
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
 class LocalBridge(ZMQWebSocketBridge):
@@ -133,7 +147,15 @@ def _start_server(port: int | None) -> tuple[subprocess.Popen, str, str]:
     """Start a Meshcat server subprocess on 127.0.0.1 and read its addresses."""
     with tempfile.TemporaryFile() as errors:
         proc = subprocess.Popen(
-            [sys.executable, "-u", "-c", _SERVER_CODE, "auto" if port is None else str(port)],
+            [
+                sys.executable,
+                "-u",
+                "-c",
+                _SERVER_CODE,
+                "auto" if port is None else str(port),
+                str(os.getpid()),
+                _lifetime.__file__,
+            ],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=errors,

@@ -33,7 +33,9 @@ Visualizers. :func:`replay` and :func:`show` return a :class:`BipedVisualizer`: 
 Servers. :func:`replay` and :func:`show` start their own Meshcat server (a subprocess, ZMQ and
 HTTP on 127.0.0.1 only; meshcat's own launcher serves HTTP on every interface) unless ``zmq_url``
 names a running one. Stop it with ``viz.close()`` or :func:`close_viewer` (meshcat 0.3.2's
-``Visualizer.close()`` is broken); it also stops when Python exits. :func:`export_html` starts a server only for the time it
+``Visualizer.close()`` is broken); it also stops when the Python process that started it ends,
+however it ends (a watchdog in the server checks its parent, see :mod:`bipedknee._lifetime`).
+:func:`export_html` starts a server only for the time it
 takes to build the page.
 
 The exported page accepts ``#t=<seconds>`` in its URL: it then shows the gait at that time, paused
@@ -56,7 +58,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from .description import atomic_write_text
+from ._io import atomic_write_text, check_output_file, write_or_rescue
 from .exceptions import InvalidInput, ReplayError
 from .gait import Gait
 from .meshcat_server import check_server_arguments, close_viewer, connect, import_meshcat
@@ -78,6 +80,10 @@ MAX_FPS = 240.0
 #: Largest number of steps accepted.
 MAX_STEPS = 1000
 
+
+#: Bytes an offline page must find room for before it is computed (three.js inlined: about
+#: 0.9 MB, plus the scene).
+PAGE_BYTES = 2 * 1024 * 1024
 
 _SIDES = ("left", "right")
 _FOREVER = 1_000_000_000  # repetitions of a looping animation
@@ -208,7 +214,8 @@ def export_html(
 
     The page inlines three.js and the scene (it fetches nothing), autoplays the animation from a
     side view, and shows the gait paused at time ``t`` when opened as ``page.html#t=<seconds>``.
-    It is written atomically.
+    It is written atomically. The destination is checked before the work; if the final write
+    fails anyway, the page is written next to it or to the cache folder.
 
     Args:
         gait: The gait, or the path of a gait file.
@@ -223,7 +230,10 @@ def export_html(
 
     Raises:
         GaitFileError, RobotNotFound, InvalidInput, ReplayError, ImportError: As for :func:`replay`.
+        OutputError: ``path`` cannot be written (a folder, a full or read-only disk); after the
+            work, its ``saved_to`` says where the page went instead.
     """
+    path = check_output_file(path, size=PAGE_BYTES)  # before the work, not after it
     gait, biped = _resolve(gait, robot)
     steps, fps, rate = _check_timing(steps, fps, rate)
     import_meshcat()
@@ -247,9 +257,8 @@ def export_html(
         "duration": track.duration,
         "keyframes": int(track.times.size),
     }
-    path = Path(path)
-    atomic_write_text(path, _finish_page(html, info))
-    return path
+    page = _finish_page(html, info)
+    return write_or_rescue(path, lambda target: atomic_write_text(target, page), "replay page")
 
 
 def show(

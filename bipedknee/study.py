@@ -19,6 +19,8 @@ import io
 import json
 import math
 import os
+import signal
+import sys
 import threading
 import time
 import warnings
@@ -30,8 +32,24 @@ from typing import Any
 
 import numpy as np
 
-from .description import atomic_write_text, robot_names
-from .exceptions import BipedKneeError, GaitNotFound, InvalidInput, RobotNotFound, StudyError
+from ._io import (
+    atomic_write_text,
+    check_output_folder,
+    describe_os_error,
+    file_sha256,
+    inside,
+    remove_temporary_files,
+)
+from ._lifetime import end_with_parent
+from .description import robot_names
+from .exceptions import (
+    BipedKneeError,
+    GaitNotFound,
+    InvalidInput,
+    OutputError,
+    RobotNotFound,
+    StudyError,
+)
 from .gait import ACTUATORS, Gait
 from .options import GaitOptions
 from .sweeps import Sweeper
@@ -275,6 +293,8 @@ class StudyResult:
         computed: Points computed by this run (others were resumed from the folder).
         revisited: Points re-solved by the return sweeps in this run (see :mod:`.sweeps`).
         optimiser_time: Time spent optimising in this run, over all workers [s].
+        notes: What this run found and repaired in the folder, one line each (a corrupt row or
+            gait file computed again, a rewritten manifest, a stale lock taken over).
     """
 
     out: Path
@@ -286,18 +306,113 @@ class StudyResult:
     computed: int
     revisited: int = 0
     optimiser_time: float = 0.0
+    notes: tuple[str, ...] = ()
+
+
+#: Name of the lock file in a study folder: it holds the pid of the study writing the folder.
+LOCK_FILE = "study.lock"
+
+#: Sub-folders a study writes into.
+SUBFOLDERS = ("gaits", "rows", "figures")
 
 
 def _check_output(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise StudyError("output path exists and is not a folder", out)
+    """Create the output folder and check that it takes files, before anything is computed."""
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise StudyError(f"output folder is not writable ({exc.strerror or exc})", out) from exc
+        check_output_folder(out)
+    except OutputError as exc:
+        raise StudyError(f"output folder {exc.reason}", out) from exc
+    for name in SUBFOLDERS:
+        sub = out / name
+        if sub.is_symlink() or (os.path.lexists(sub) and not sub.is_dir()):
+            raise StudyError(
+                f"{name} is not a folder of its own (a file or a symbolic link); a study folder "
+                "writes only inside itself: move it away or use another --out folder",
+                out,
+            )
+
+
+class _FolderLock:
+    """The lock of a study folder: ``study.lock`` with the holder's pid, locked with ``flock``
+    where the platform has it (the kernel releases it when its holder dies, however it dies: a
+    stale file from a dead process is taken over), else by the pid's liveness alone."""
+
+    def __init__(self, out: Path):
+        self.path = out / LOCK_FILE
+        self.fd: int | None = None
+        self.stale: int | None = None  # pid of a dead holder whose lock was taken over
+
+    def acquire(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows
+            fcntl = None
+        for _ in range(10):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                holder = _read_pid(fd)
+                if fcntl is not None:
+                    try:
+                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    except OSError:
+                        raise self._busy(holder) from None
+                    try:
+                        same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+                    except FileNotFoundError:
+                        same = False
+                    if not same:  # released and removed by its holder meanwhile: lock anew
+                        os.close(fd)
+                        continue
+                elif holder not in (None, os.getpid()) and _alive(holder):  # pragma: no cover
+                    raise self._busy(holder)
+                if holder not in (None, os.getpid()) and (fcntl is not None or not _alive(holder)):
+                    self.stale = holder  # its holder ended without releasing it
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())
+            except BaseException:
+                os.close(fd)
+                raise
+            self.fd = fd
+            return
+        raise self._busy(None)  # pragma: no cover - ten races in a row
+
+    def _busy(self, holder: int | None) -> StudyError:
+        who = f"process {holder}" if holder else "another process"
+        return StudyError(
+            f"another study ({who}) is writing into this folder; wait for it to finish, or use "
+            "another --out folder",
+            self.path.parent,
+        )
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        try:
+            self.path.unlink(missing_ok=True)
+        except OSError:  # pragma: no cover - the folder became read-only
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+
+def _read_pid(fd: int) -> int | None:
+    try:
+        text = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+    except (OSError, AttributeError):  # pragma: no cover - no pread
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - someone else's process
+        return True
+    except OSError:  # pragma: no cover - e.g. Windows
+        return False
+    return True
 
 
 def run_study(
@@ -388,11 +503,44 @@ def run_study(
     config = StudyConfig(robots, speeds, low, high, dict(options), restarts, bool(sweeps))
     out = Path(out)
     _check_output(out)
-    _check_manifest(out, config)
-    (out / "gaits").mkdir(exist_ok=True)
-    (out / "rows").mkdir(exist_ok=True)
+    lock = _FolderLock(out)
+    lock.acquire()
+    try:
+        return _run_locked(
+            out, config, lock, tic, workers, scheduler, progress, figures, max_points
+        )
+    except OSError as exc:  # a full disk, a folder made read-only meanwhile, ...
+        raise StudyError(
+            f"cannot write the study folder ({describe_os_error(exc)}: {exc.filename}); every "
+            "point finished so far is kept: fix the cause and rerun the same command to resume",
+            out,
+        ) from exc
+    finally:
+        lock.release()
 
-    done = _load_rows(out)
+
+def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, max_points):
+    """The study in a folder this process has locked (see :func:`run_study`)."""
+    sweeps = config.sweeps
+    notes: list[str] = []
+    if lock.stale is not None:
+        notes.append(f"{LOCK_FILE}: left by process {lock.stale}, which has ended; taken over")
+    config, manifest = _merge_manifest(out, config, notes)
+    for name in ("gaits", "rows"):
+        (out / name).mkdir(exist_ok=True)
+    for folder in (out, *(out / name for name in SUBFOLDERS)):
+        if folder.is_dir():  # what a killed run was writing (this process holds the lock)
+            remove_temporary_files(folder)
+    done = _load_rows(out, config.digest(), notes)
+    config = _with_rows(config, done)
+    main = {round(v, 9) for v in config.speeds}
+    for (_, speed), row in done.items():  # a probe of an earlier run may lie in today's range
+        row["probe"] = round(speed, 9) not in main
+    _write_manifest(out, config, manifest)
+    for note in notes:
+        print(f"bipedknee: {note}", file=sys.stderr, flush=True)
+    digest = config.digest()
+    chain_robots: set[str] = set()  # robots whose chains computed a point in this run
     chains = _make_chains(config)
     bar = _StudyProgress(
         sum(len(c.speeds) for c in chains), _sweep_budgets(done, chains) if sweeps else {}, progress
@@ -435,9 +583,11 @@ def run_study(
             row["speed"] = speed
             if result["gait"] is not None:
                 row["gait_file"] = gait_file
-                Gait.from_dict(result["gait"]).save(out / gait_file)
+                path = Gait.from_dict(result["gait"]).save(inside(out, gait_file, "gait_file"))
+                row["gait_sha256"] = file_sha256(path)
             atomic_write_text(
-                out / "rows" / f"{point_name(robot, speed)}.json", json.dumps(_jsonable_row(row))
+                out / "rows" / f"{point_name(robot, speed)}.json",
+                json.dumps(_row_record(row, digest)),
             )
             done[(robot, speed)] = row
             write_table(out, sorted(done.values(), key=_row_key))
@@ -451,7 +601,7 @@ def run_study(
             gait_file = f"gaits/{point_name(robot, speed)}.{label}.json"
             record(robot, speed, result, gait_file)
             if old.get("gait_file") and old["gait_file"] != gait_file:
-                (out / old["gait_file"]).unlink(missing_ok=True)  # the row points elsewhere now
+                _remove_gait(out, old["gait_file"])  # the row points elsewhere now
 
         sweeper = Sweeper(
             done, out, submit, lambda row: _parameters(out, row), replace, progress=bar.sweep
@@ -465,7 +615,10 @@ def run_study(
                 mine = [c for c in chains if c.robot == robot]
                 if sweeps and robot not in swept and all(c.next_speed() is None for c in mine):
                     swept.add(robot)
-                    if sweeper.plan(robot, bar.sweep_budget(robot)):
+                    # points computed by the chains in this run (a repaired or a new point)
+                    # have not been swept: the robot's sweeps start over
+                    fresh = robot in chain_robots
+                    if sweeper.plan(robot, bar.sweep_budget(robot), fresh=fresh):
                         planned.append(robot)
                         if submit:
                             sweeper.run(robot)
@@ -494,6 +647,7 @@ def run_study(
                 row["probe"] = chain.probe
                 speed = chain.next_speed()
                 record(chain.robot, speed, result, row["gait_file"])
+                chain_robots.add(chain.robot)
                 computed += 1
                 optimiser_time += float(row["wall_time"])
                 failures += row["status"] != "ok"
@@ -511,9 +665,9 @@ def run_study(
         optimiser_time += sweeper.seconds
     except BaseException:
         bar.close()
+        shutdown(True)  # the points under way end now: they are computed again on resume
         raise
-    finally:
-        shutdown()
+    shutdown(False)
     try:
         rows = sorted(done.values(), key=_row_key)
         write_table(out, rows)
@@ -526,8 +680,50 @@ def run_study(
         bar.close()
     wall = time.perf_counter() - tic
     return StudyResult(
-        out, rows, ranges, figure_files, report, wall, computed, revisited, optimiser_time
+        out,
+        rows,
+        ranges,
+        figure_files,
+        report,
+        wall,
+        computed,
+        revisited,
+        optimiser_time,
+        tuple(notes),
     )
+
+
+def _with_rows(config: StudyConfig, done: Mapping[tuple[str, float], Mapping[str, Any]]):
+    """``config`` extended by the points of valid rows it does not name (the manifest describes
+    what the folder holds, even when it had to be rewritten)."""
+    grid = {*config.speeds, *config.probe_low, *config.probe_high}
+    extra = [
+        (r, s, row["probe"])
+        for (r, s), row in done.items()
+        if r not in config.robots or s not in grid
+    ]
+    if not extra:
+        return config
+    lo, hi = config.speeds[0], config.speeds[-1]
+    main = [s for _, s, probe in extra if not probe or lo <= s <= hi]
+    robots = [*config.robots, *(r for r, _, _ in extra)]
+    return _extended(
+        config,
+        robots,
+        main,
+        [s for _, s, probe in extra if probe and s < lo],
+        [s for _, s, probe in extra if probe and s > hi],
+    )
+
+
+def _remove_gait(out: Path, gait_file: str) -> None:
+    """Remove a gait file that no row names any more, if it lies in the folder's ``gaits/``."""
+    try:
+        path = inside(out / "gaits", gait_file.removeprefix("gaits/"), "gait_file")
+    except InvalidInput:
+        return  # never touch a path outside the folder
+    if gait_file.startswith("gaits/"):
+        path.unlink(missing_ok=True)
 
 
 def _make_chains(config: StudyConfig) -> list[_Chain]:
@@ -546,66 +742,201 @@ def _make_chains(config: StudyConfig) -> list[_Chain]:
     return chains
 
 
+def _merge_manifest(
+    out: Path, config: StudyConfig, notes: list[str]
+) -> tuple[StudyConfig, dict[str, Any]]:
+    """The study the folder holds after this run: the folder's set (``study.json``) extended by
+    the requested one, never narrowed.
+
+    Returns:
+        The extended configuration and the manifest read (empty if none or unreadable).
+
+    Raises:
+        StudyError: The folder holds a study with other gait options or restarts.
+    """
+    manifest = out / "study.json"
+    if not manifest.exists():
+        return config, {}
+    try:
+        old = json.loads(manifest.read_text())
+        if not isinstance(old, dict) or not isinstance(old.get("config"), dict):
+            raise ValueError("not a study manifest")
+        held = old["config"]
+        digest = old["digest"]
+        robots = [str(r) for r in held.get("robots", [])]
+        speeds = [_speed(v) for v in held.get("speeds", [])]
+        low = [_speed(v) for v in held.get("probe_low", [])]
+        high = [_speed(v) for v in held.get("probe_high", [])]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        notes.append(f"study.json is unreadable ({exc}); it is rewritten for this study")
+        return config, {}
+    if digest != config.digest():
+        raise StudyError(
+            "the folder holds a study with other gait options or restarts "
+            f"({held.get('options')}, restarts {held.get('restarts')}); use another --out folder",
+            out,
+        )
+    robots = [*config.robots, *(r for r in robots if r in robot_names() and r not in config.robots)]
+    return _extended(config, robots, speeds, low, high), old
+
+
+def _extended(config, robots, speeds, low, high) -> StudyConfig:
+    """``config`` with more robots and speeds; probes inside the main range are dropped."""
+    main = sorted({round(v, 9) for v in (*config.speeds, *speeds)})
+    low = sorted({round(v, 9) for v in (*config.probe_low, *low) if v < main[0]}, reverse=True)
+    high = sorted({round(v, 9) for v in (*config.probe_high, *high) if v > main[-1]})
+    return StudyConfig(
+        tuple(dict.fromkeys(robots)),
+        tuple(main),
+        tuple(low),
+        tuple(high),
+        config.options,
+        config.restarts,
+        config.sweeps,
+    )
+
+
+def _speed(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"speed {value!r} is not a number")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"speed {value!r} is not a positive number")
+    return round(float(value), 9)
+
+
 #: Runs kept in ``study.json`` (the most recent; the first run's date is kept as ``created``).
 MAX_RECORDED_RUNS = 100
 
 
-def _check_manifest(out: Path, config: StudyConfig) -> None:
+def _write_manifest(out: Path, config: StudyConfig, old: Mapping[str, Any]) -> None:
+    """Write ``study.json``: what the folder holds, and the runs that computed it."""
     from .report import provenance
 
-    manifest = out / "study.json"
     run = provenance()  # what this run computes with, and when
+    runs = old.get("runs")  # absent in folders written before the runs were recorded
+    runs = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
     record = {
         "format": "bipedknee-study/1",
         "digest": config.digest(),
         "config": config.to_dict(),
-        "created": run["date"],
-        "runs": [run],
+        "created": old.get("created") or (runs[0].get("date") if runs else None) or run["date"],
+        "runs": [*runs, run][-MAX_RECORDED_RUNS:],
     }
-    if manifest.exists():
-        try:
-            old = json.loads(manifest.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise StudyError(f"study.json is unreadable ({exc}); use another folder", out) from exc
-        if old.get("digest") != config.digest():
-            raise StudyError(
-                "the folder holds a study with other gait options or restarts "
-                f"({old.get('config', {}).get('options')}); use another --out folder",
-                out,
-            )
-        merged = old.get("config", {})
-        record["config"]["robots"] = sorted(set(merged.get("robots", [])) | set(config.robots))
-        runs = old.get("runs")  # absent in folders written before the runs were recorded
-        runs = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
-        record["runs"] = [*runs, run][-MAX_RECORDED_RUNS:]
-        record["created"] = old.get("created") or (runs[0].get("date") if runs else None)
-    atomic_write_text(manifest, json.dumps(record, indent=1))
+    atomic_write_text(out / "study.json", json.dumps(record, indent=1))
 
 
-def _load_rows(out: Path) -> dict[tuple[str, float], dict[str, Any]]:
+class _BadRow(Exception):
+    """A row file that cannot be trusted (its reason is the message)."""
+
+
+#: Columns that are text in a row; the others are numbers (None when missing) or booleans.
+_TEXT_COLUMNS = ("robot", "status", "reason", "start", "gait_file")
+_BOOL_COLUMNS = ("probe", "feasible")
+
+
+def _load_rows(out: Path, digest: str, notes: list[str]) -> dict[tuple[str, float], dict[str, Any]]:
+    """The trustworthy rows of the folder, by (robot, speed); a row that is not (corrupt, foreign,
+    truncated, or whose gait file is missing, changed or outside the folder) is left out, so that
+    its point is computed again, with one line in ``notes``."""
     done = {}
     for path in sorted((out / "rows").glob("*.json")):
         try:
-            row = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue  # a damaged row is recomputed
-        if row.get("status") == "ok" and not (out / row.get("gait_file", "")).is_file():
-            continue  # its gait file is missing: recompute
-        row = {
-            c: (
-                float("nan")
-                if row.get(c) is None and c not in ("reason", "start", "gait_file")
-                else row.get(c)
-            )
-            for c in COLUMNS
-        }
-        done[(row["robot"], round(float(row["speed"]), 9))] = row
+            row, upgraded = _check_row(out, path, digest)
+        except _BadRow as exc:
+            notes.append(f"rows/{path.name}: {exc}; the point is computed again")
+            continue
+        if upgraded:  # a row of an older folder: its gait file is valid, record its hash
+            atomic_write_text(path, json.dumps(_row_record(row)))
+        done[(row["robot"], row["speed"])] = row
     return done
+
+
+def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool]:
+    """Validate one row file (schema, name, study, gait file and its hash).
+
+    Returns:
+        The row (every column) and whether it lacked its gait file's hash (a row of an older
+        folder, whose gait file was checked by loading it instead).
+
+    Raises:
+        _BadRow: With the reason.
+    """
+    try:
+        data = json.loads(path.read_bytes())
+    except (OSError, ValueError) as exc:
+        raise _BadRow(f"unreadable ({type(exc).__name__})") from None
+    if not isinstance(data, dict):
+        raise _BadRow("not a row (a JSON object was expected)")
+    missing = [c for c in COLUMNS if c not in data]
+    if missing:
+        raise _BadRow(
+            f"not a row (no {', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''})"
+        )
+    row: dict[str, Any] = {}
+    for c in COLUMNS:
+        v = data[c]
+        if c in _TEXT_COLUMNS:
+            ok = isinstance(v, str)
+        elif c in _BOOL_COLUMNS:
+            ok = isinstance(v, bool)
+        else:
+            ok = v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+            v = float("nan") if v is None else float(v)
+        if not ok:
+            raise _BadRow(f"column {c} holds {v!r}")
+        row[c] = v
+    if row["robot"] not in robot_names():
+        raise _BadRow(f"unknown robot {row['robot']!r}")
+    if not math.isfinite(row["speed"]) or row["speed"] <= 0:
+        raise _BadRow(f"speed {row['speed']!r} is not a positive number")
+    row["speed"] = round(row["speed"], 9)
+    if path.name != f"{point_name(row['robot'], row['speed'])}.json":
+        raise _BadRow(f"holds another point ({row['robot']} at {row['speed']:g} m/s)")
+    if data.get("digest", digest) != digest:
+        raise _BadRow("belongs to a study with other gait options")
+    row["digest"] = digest
+    if row["status"] == "failed":
+        row["gait_file"] = ""
+        return row, False
+    if row["status"] != "ok":
+        raise _BadRow(f"status {row['status']!r} is neither ok nor failed")
+    if not math.isfinite(row["cost"]):
+        raise _BadRow("an ok row without a cost")
+    try:
+        gait_path = inside(out, row["gait_file"], "gait_file")
+    except InvalidInput:
+        raise _BadRow(f"gait file {row['gait_file']!r} is not inside the folder") from None
+    if not row["gait_file"].startswith("gaits/") or not gait_path.is_file():
+        raise _BadRow(f"gait file {row['gait_file']} is missing")
+    recorded = data.get("gait_sha256")
+    if recorded is not None:
+        if not isinstance(recorded, str) or file_sha256(gait_path) != recorded:
+            raise _BadRow(f"gait file {row['gait_file']} is not the one computed (hash differs)")
+        row["gait_sha256"] = recorded
+        return row, False
+    try:  # an older row without a hash: the gait file must load and match it
+        gait = Gait.load(gait_path)
+    except BipedKneeError:
+        raise _BadRow(f"gait file {row['gait_file']} is corrupt") from None
+    if gait.robot != row["robot"] or gait.cost != row["cost"]:
+        raise _BadRow(f"gait file {row['gait_file']} is another point's")
+    row["gait_sha256"] = file_sha256(gait_path)
+    return row, True
+
+
+def _row_record(row: Mapping[str, Any], digest: str | None = None) -> dict[str, Any]:
+    """What a row file holds: the table's columns, the gait file's hash and the study digest."""
+    record = _jsonable_row(row)
+    if row.get("gait_sha256"):
+        record["gait_sha256"] = row["gait_sha256"]
+    if digest is not None or row.get("digest"):
+        record["digest"] = digest or row["digest"]
+    return record
 
 
 def _parameters(out: Path, row: Mapping[str, Any]) -> list[float] | None:
     try:
-        gait = Gait.load(out / row["gait_file"])
+        gait = Gait.load(inside(out, row["gait_file"], "gait_file"))
     except BipedKneeError:
         return None
     return list(gait.metrics["parameters"].values())
@@ -626,10 +957,12 @@ def _check_scheduler(scheduler: Any) -> None:
 
 
 def _executor(workers: int | None, scheduler: Any):
+    """The executor of the points and its shutdown: ``shutdown(interrupted)`` waits for the
+    workers, or ends them at once when the study was interrupted (local processes only)."""
     if isinstance(scheduler, Executor):  # the caller's: not shut down here
-        return scheduler, lambda: None
+        return scheduler, lambda interrupted=False: None
     if scheduler is not None and not isinstance(scheduler, str):  # a distributed.Client
-        return scheduler.get_executor(pure=False), lambda: None
+        return scheduler.get_executor(pure=False), lambda interrupted=False: None
     if scheduler is not None:
         try:
             from distributed import Client
@@ -638,13 +971,45 @@ def _executor(workers: int | None, scheduler: Any):
                 "--scheduler needs dask.distributed: pip install bipedknee[distributed]"
             ) from exc
         client = Client(scheduler)
-        return client.get_executor(pure=False), client.close
+        return client.get_executor(pure=False), lambda interrupted=False: client.close()
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise InvalidInput("workers", workers, "an integer >= 1")
     if workers == 1:
-        return _InlineExecutor(), lambda: None
-    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
-    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+        return _InlineExecutor(), lambda interrupted=False: None
+    pool = ProcessPoolExecutor(
+        max_workers=workers or os.cpu_count() or 1,
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
+
+    def shutdown(interrupted: bool = False) -> None:
+        if interrupted:  # end the points under way: they are computed again on resume
+            processes = getattr(pool, "_processes", None) or {}
+            for process in list(processes.values()):
+                _end_process(process)
+        pool.shutdown(wait=not interrupted, cancel_futures=True)
+
+    return pool, shutdown
+
+
+def _worker_init(parent: int) -> None:
+    """Start of a worker process: it ends with the study's process, however that ends (see
+    :mod:`._lifetime`), leaves Ctrl-C (sent to the whole terminal's process group) to it, and
+    ends quietly on SIGTERM (a handler of the command line's is inherited through ``fork``)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    end_with_parent(parent)
+
+
+def _end_process(process) -> None:
+    try:
+        process.terminate()
+        process.join(timeout=2.0)
+        if process.is_alive():  # pragma: no cover - a worker stuck in compiled code
+            process.kill()
+            process.join(timeout=2.0)
+    except (OSError, ValueError, AssertionError):  # already gone
+        pass
 
 
 class _InlineExecutor:

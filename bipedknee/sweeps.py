@@ -17,13 +17,14 @@ study resumes its sweeps where they stopped.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .description import atomic_write_text
+from ._io import atomic_write_text
 
 #: A sweep replaces a point only if it lowers C_W by more than this relative amount (the
 #: optimiser's own scatter between starts that reach the same optimum is 1e-5 to 5e-5).
@@ -85,23 +86,25 @@ class Sweeper:
         self.seconds = 0.0  # optimiser time of the re-solved points
         self._state = _load_state(out)
 
-    def start(self, robot: str, budget: int = 0) -> None:
-        """Plan the two sweeps of a robot (resumed from ``sweeps.json``) and run them, the upward
-        one first (one after the other, so that the result does not depend on timing).
+    def start(self, robot: str, budget: int = 0, fresh: bool = False) -> None:
+        """Plan the two sweeps of a robot (resumed from ``sweeps.json`` unless ``fresh``) and run
+        them, the upward one first (one after the other, so that the result does not depend on
+        timing).
 
         Args:
             robot: Robot name.
             budget: Points the progress counts for the robot's sweeps (an upper bound); what the
                 plan does not need of it is reported settled at once.
+            fresh: Start over, ignoring the saved progress (points computed again since).
         """
-        if self.plan(robot, budget):
+        if self.plan(robot, budget, fresh):
             self.run(robot)
 
     def run(self, robot: str) -> None:
         """Submit the next point of the robot's planned sweeps (see :meth:`plan`)."""
         self._advance(robot)
 
-    def plan(self, robot: str, budget: int = 0) -> bool:
+    def plan(self, robot: str, budget: int = 0, fresh: bool = False) -> bool:
         """Plan the two sweeps of a robot without submitting anything (see :meth:`start`).
 
         Returns:
@@ -115,8 +118,8 @@ class Sweeper:
         for direction, order in (("up", grid), ("down", grid[::-1])):
             start = ok[0] if direction == "up" else ok[-1]
             sweep = Sweep(robot, direction, order[order.index(start) + 1 :], start)
-            saved = self._state.get(sweep.name)
-            if saved is not None:
+            saved = None if fresh else self._state.get(sweep.name)
+            if saved is not None and _good(self.done.get((robot, saved["source"]), {})):
                 sweep.speeds = [s for s in sweep.speeds if s in saved["speeds"]]
                 sweep.source, sweep.finished = saved["source"], saved["finished"]
             self.sweeps.append(sweep)
@@ -159,10 +162,28 @@ def _good(row: Mapping[str, Any]) -> bool:
 
 
 def _load_state(out: Path) -> dict[str, Any]:
+    """The sweeps' progress from ``sweeps.json``; a missing or damaged file (or entry) is empty:
+    those sweeps start over."""
     try:
-        return json.loads((out / "sweeps.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return {}  # no sweep ran yet (or a damaged file): sweeps start over
+        data = json.loads((out / "sweeps.json").read_text())
+    except (OSError, ValueError):
+        return {}  # no sweep ran yet (or a damaged file)
+    if not isinstance(data, dict):
+        return {}
+    return {name: entry for name, entry in data.items() if _valid_entry(entry)}
+
+
+def _valid_entry(entry: Any) -> bool:
+    def speed(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    return (
+        isinstance(entry, dict)
+        and isinstance(entry.get("speeds"), list)
+        and all(speed(v) for v in entry["speeds"])
+        and speed(entry.get("source"))
+        and isinstance(entry.get("finished"), bool)
+    )
 
 
 def _save_state(out: Path, sweeps: list[Sweep], state: dict[str, Any]) -> None:
