@@ -213,11 +213,7 @@ def rescue_paths(path: Path) -> list[Path]:
     """Where a result goes when ``path`` cannot be written: next to it, then the cache."""
     stem, suffix = path.stem, path.suffix
     name = f"{stem}.rescued{suffix}" if stem else f"rescued{suffix}"
-    candidates = []
-    if path.parent.is_dir():
-        candidates.append(path.parent / name)
-    candidates.append(cache_folder() / "rescued" / f"{os.getpid()}-{name}")
-    return candidates
+    return [path.parent / name, cache_folder() / "rescued" / f"{os.getpid()}-{name}"]
 
 
 def write_or_rescue(path: str | os.PathLike, write: Callable[[Path], Any], what: str) -> Path:

@@ -510,9 +510,10 @@ def run_study(
             out, config, lock, tic, workers, scheduler, progress, figures, max_points
         )
     except OSError as exc:  # a full disk, a folder made read-only meanwhile, ...
+        where = f": {exc.filename}" if exc.filename else ""
         raise StudyError(
-            f"cannot write the study folder ({describe_os_error(exc)}: {exc.filename}); every "
-            "point finished so far is kept: fix the cause and rerun the same command to resume",
+            f"cannot write the study folder ({describe_os_error(exc)}{where}); every point "
+            "finished so far is kept: fix the cause and rerun the same command to resume",
             out,
         ) from exc
     finally:
