@@ -1232,7 +1232,7 @@ def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda na
         ]
         if candidates:
             nearest = min(candidates, key=lambda r: abs(float(r["speed"]) - 1.0))
-            gaits[robot] = Gait.load(out / nearest["gait_file"])
+            gaits[robot] = Gait.load(inside(out, nearest["gait_file"], "gait_file"))
     phase("figures")
     missing = None
     try:

@@ -138,9 +138,12 @@ def test_a_study_ended_part_way_leaves_no_process_and_resumes(reference, tmp_pat
 
 
 def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """A free port below the ephemeral range (where the system picks ports for connections, so
+    that another process cannot take it meanwhile)."""
+    for port in range(21000 + os.getpid() % 2000, 30000):
+        if port_is_free(port):
+            return port
+    raise AssertionError("no free port")
 
 
 def port_is_free(port):

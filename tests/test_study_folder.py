@@ -169,11 +169,16 @@ def test_corrupt_files_inside_and_outside_a_narrower_rerun_are_recomputed(copy, 
 
 def test_narrower_rerun_leaves_a_complete_folder_as_it_was(copy, reference):
     before = snapshot(copy)
+    held = json.loads((copy / "study.json").read_text())
     result = run_study(
         out=copy, figures=False, **{**SMALL, "robots": ("revolute",), "speeds": (1.0, 1.1)}
     )
     assert result.computed == 0 and len(result.rows) == 6
-    assert snapshot(copy) == before  # study.json included
+    after = snapshot(copy)
+    assert after.pop("study.json") != before.pop("study.json")  # one more run recorded
+    assert after == before
+    now = json.loads((copy / "study.json").read_text())
+    assert now["config"] == held["config"] and len(now["runs"]) == len(held["runs"]) + 1
     assert result.feasible_range["fourbar"] == (0.9, 1.1)
 
 
