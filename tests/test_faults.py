@@ -268,7 +268,7 @@ def test_a_result_whose_write_fails_is_rescued(tmp_path, capsys, monkeypatch):
     assert Gait.load(rescued).speed == pytest.approx(1.0, abs=1e-4)
     # next to it fails as well: the cache folder takes it
     cache = tmp_path / "cache"
-    monkeypatch.setenv("BIPEDKNEE_CACHE", str(cache))
+    monkeypatch.setenv("BIPEDKNEE_CACHE_DIR", str(cache))
     refused.add(rescued)
     assert main(["optimize", "--robot", "revolute", "--out", str(target)]) == 2
     err = capsys.readouterr().err
