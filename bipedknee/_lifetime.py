@@ -6,6 +6,10 @@ set with ``prctl`` through ctypes), and on every platform a watchdog thread ends
 parent process is gone (their parent pid changes). A parent that is killed with SIGKILL, which
 runs no cleanup of its own, therefore leaves no process behind.
 
+On Windows the parent pid does not change when the parent dies, so the watchdog cannot see it:
+there the command line still ends its workers and server on Ctrl-C, but a killed parent may leave
+them behind.
+
 This module uses the standard library only: the Meshcat server loads it by file path, without
 importing the package.
 """
@@ -54,7 +58,7 @@ def end_with_parent(
     Returns:
         The watchdog thread (a daemon).
     """
-    if death_signal:
+    if death_signal and hasattr(signal, "SIGKILL"):
         _set_parent_death_signal(signal.SIGKILL)
     if os.getppid() != parent:  # the parent died before the death signal was set
         os._exit(1)
