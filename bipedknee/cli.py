@@ -358,10 +358,12 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from ._io import atomic_write_text, check_output_file, write_or_rescue
     from .description import generate_urdf
+    from .model import Biped
 
     if args.out:
         check_output_file(args.out)
     text = generate_urdf(args.robot, **dict(args.arg))
+    Biped.from_urdf(text)  # a URDF bipedknee cannot use (a loop that does not close): error
     if args.out:
         write_or_rescue(args.out, lambda path: atomic_write_text(path, text), "URDF")
     else:
@@ -427,7 +429,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     from .gait import Gait
-    from .model import load_biped
 
     try:
         from .replay import close_viewer, export_html, replay
@@ -440,8 +441,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
         check_output_file(args.html, size=PAGE_BYTES)
     gait = Gait.load(args.gait)
-    arguments = {**gait.robot_parameters, **dict(args.robot_arg)}
-    biped = load_biped(gait.robot, **arguments)
+    biped = gait.load_robot(**dict(args.robot_arg))  # never a file the gait names
     if args.html:
         path = export_html(
             gait, args.html, robot=biped, steps=args.steps, fps=args.fps, rate=args.rate
@@ -607,7 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_gait_options(p)
     _add_xacro_args(p)
-    p.add_argument("--out", help="write the gait file (JSON, bipedknee-gait/1) here")
+    p.add_argument("--out", help="write the gait file (JSON, bipedknee-gait/2) here")
     p.set_defaults(func=_cmd_optimize)
 
     p = command(
@@ -617,7 +617,7 @@ def build_parser() -> argparse.ArgumentParser:
         "written as one self-contained HTML page (--html) that replays offline.",
         _robot_epilog("--robot-arg"),
     )
-    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/1)")
+    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/2 or /1)")
     _add_xacro_args(p, "--robot-arg", over=" over the gait's own robot parameters")
     p.add_argument("--steps", type=int, default=6, help="number of steps shown")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed (1 = real time)")

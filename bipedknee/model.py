@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .description import RobotDescription, load_description
-from .exceptions import DescriptionError, FrameNotFound, InvalidInput
+from .description import RobotDescription, check_arguments, load_description, resolve_source
+from .exceptions import AssemblyError, DescriptionError, FrameNotFound, InvalidInput
 from .reduction import Constraint, Reduction, SupportState
 from .validation import as_vector
 
@@ -53,6 +53,12 @@ LEG_EXCHANGE = np.array(
 )
 
 _OTHER = {"left": "right", "right": "left"}
+
+#: Largest loop-closure gap accepted at a description's declared reference configuration [m]. The
+#: xacro files write the reference with about 15 digits, so an assembled loop closes to 1e-12 m or
+#: better; 1 micrometre is far above that rounding and far below any geometric mistake (a wrong
+#: assembly branch opens the loop by centimetres).
+REFERENCE_CLOSURE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -106,7 +112,29 @@ class Biped:
         self._reductions: dict[tuple[str, str], Reduction] = {}
         self._fast_paths: dict[str, Any] = {}
         self.x_reference = self._reference_configuration()
+        self._check_reference_closes()
         self.user_arguments: dict[str, Any] = {}
+
+    @classmethod
+    def from_urdf(cls, urdf: str, name: str | None = None) -> Biped:
+        """A biped from URDF text that carries a ``<bipedknee>`` element (no xacro runs).
+
+        This is how a gait file's recorded description is rebuilt: URDF is data, parsed by
+        Pinocchio and by bipedknee's own reader, never rendered.
+
+        Args:
+            urdf: The URDF text.
+            name: Robot name (default: the URDF's ``<robot name>``).
+
+        Raises:
+            DescriptionError: The text is not a bipedknee URDF.
+            AssemblyError: A loop does not close at its declared reference.
+        """
+        from .description import parse_semantics
+
+        if not isinstance(urdf, str):
+            raise InvalidInput("urdf", urdf, "URDF text (a str)")
+        return cls(parse_semantics(urdf, name=name))
 
     # ------------------------------------------------------------------ names and frames
     def frame_id(self, name: str) -> int:
@@ -470,6 +498,25 @@ class Biped:
                     self.description.source,
                 )
 
+    def _check_reference_closes(self) -> None:
+        """Every loop closes at the reference (else the geometry does not assemble as declared)."""
+        if not self.description.closures:
+            return
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, self.x_reference)
+        for closure in self.description.closures:
+            a = data.oMf[self.frame_id(closure.frame1)].translation[[0, 2]]
+            b = data.oMf[self.frame_id(closure.frame2)].translation[[0, 2]]
+            gap = float(np.linalg.norm(a - b))
+            if not gap <= REFERENCE_CLOSURE_TOLERANCE:
+                raise AssemblyError(
+                    f"loop {closure.name!r} does not close at the reference configuration its "
+                    f"description declares (gap {gap * 1000:.3g} mm, tolerance "
+                    f"{REFERENCE_CLOSURE_TOLERANCE * 1000:g} mm): the geometry does not assemble",
+                    dict(closure.reference),
+                    gap,
+                )
+
     def _reference_configuration(self) -> np.ndarray:
         x = np.zeros(self.nx)
         for closure in self.description.closures:
@@ -512,27 +559,38 @@ def _mount_on_planar_base(tree: pin.Model, description: RobotDescription) -> pin
 def load_biped(robot: str | os.PathLike = "revolute", **arguments: Any) -> Biped:
     """Load a biped.
 
+    A xacro file is a program: xacro evaluates the ``${...}`` expressions it holds, and that
+    evaluator can be escaped to run any command. ``load_biped(path)`` renders the file you name,
+    so only pass a xacro file you would run. Gait files never lead here with a path: they record
+    a built-in name and its arguments, or the URDF text (see :meth:`bipedknee.Gait.load_robot`).
+    Xacro *arguments* are safe: they stay literal.
+
     Args:
         robot: ``"revolute"`` (single-axis knees), ``"fourbar"`` (four-bar knees), or the path of a
             xacro/URDF file that carries a ``<bipedknee>`` element (see ``robots/README.md``).
-        arguments: Xacro arguments of the description, e.g. ``shin_length=0.5`` [m]; names that the
-            description does not declare raise :class:`~bipedknee.exceptions.UnknownParameter`.
+        arguments: Xacro arguments of the description, e.g. ``shin_length=0.5`` [m]: Python or
+            NumPy numbers (0-d arrays too) or their text, converted once here. ``knee_assembly``
+            is +1 or -1, ``knee_lower < knee_upper`` [rad], lengths and masses are positive.
 
     Returns:
         The biped.
+
+    Raises:
+        InvalidInput: ``robot`` is not a name or path, or an argument has a wrong value.
+        UnknownParameter: An argument the description does not declare.
+        RobotNotFound: An unknown robot name.
+        DescriptionError: The description cannot be built (e.g. a four-bar that cannot
+            assemble at extension).
+        AssemblyError: A loop does not close at the description's reference configuration.
 
     Examples:
         >>> biped = load_biped("fourbar")
         >>> round(biped.mass, 2)
         66.51
     """
-    for key, value in arguments.items():
-        if (
-            isinstance(value, (int, float))
-            and not isinstance(value, bool)
-            and not np.isfinite(value)
-        ):
-            raise InvalidInput(key, value, "a finite number")
+    name, path = resolve_source(robot)
+    if path.suffix == ".xacro":
+        arguments = check_arguments(name, path, arguments)
     biped = Biped(load_description(robot, **arguments))
     biped.user_arguments = dict(arguments)  # what reproduces this robot: load_biped(name, **these)
     return biped

@@ -318,7 +318,7 @@ class GaitProblem:
 
     def _key_suffix(self, nodes: int | None) -> bytes:
         """The node count's part of a cache key."""
-        return bytes([(nodes or self.options.nodes) % 256])
+        return int(nodes or self.options.nodes).to_bytes(4, "little")  # not % 256: 272 is not 16
 
     def impact(self, theta: np.ndarray, dtheta: np.ndarray):
         """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and

@@ -13,6 +13,30 @@ from typing import Any
 import numpy as np
 
 from .exceptions import InvalidInput, UnknownParameter
+from .validation import as_count, as_finite, as_positive
+
+#: Most Chebyshev nodes of the optimiser's step (``nodes``): 16 already resolve the margins to
+#: 5e-6 of their scales; an evaluation costs 5 Pinocchio calls a node and the differentiation
+#: matrices grow as nodes^2 (their rounding too), so 128 (8x the default) is far past any use
+#: and still evaluates in milliseconds. The refinement on twice the nodes stops at this bound.
+MAX_NODES = 128
+
+#: Most nodes of the output grid (``output_nodes``), which become the gait file's samples: 2001
+#: (25x the default 81) resolves a step to 0.05 % and keeps a gait file near 1 MB.
+MAX_OUTPUT_NODES = 2001
+
+#: Most check points of the path constraints (``check_points``): every point adds about 12
+#: constraint rows to SLSQP's subproblem, whose cost grows with their number; 2001 (12x the
+#: default 161, a point every 0.05 % of the step) is about 24 000 rows. 10**8 used to hang.
+MAX_CHECK_POINTS = 2001
+
+#: Most optimiser iterations per start (``max_iterations``): runs that have not converged after
+#: 100 only polish; 10 000 bounds a start to minutes.
+MAX_ITERATIONS = 10_000
+
+#: Most restarts per point (``restarts``): they stop once two agree, and 2 suffice in the study;
+#: 100 bounds a point to minutes.
+MAX_RESTARTS = 100
 
 
 @dataclass(frozen=True)
@@ -30,6 +54,11 @@ class MotorTemplate:
 
     stall_torque: float = 250.0
     no_load_speed: float = 15.0
+
+    def __post_init__(self):
+        for name in ("stall_torque", "no_load_speed"):
+            value = as_positive(getattr(self, name), f"motor.{name}")
+            object.__setattr__(self, name, value)
 
     def max_torque(self, speed: np.ndarray) -> np.ndarray:
         """Largest torque available at a joint speed [N m]."""
@@ -59,11 +88,14 @@ class GaitOptions:
         min_step_angle: Smallest decrease of q1 over a step [rad].
         nodes: Chebyshev nodes of the step used by the optimiser; 16: the margins agree with an
             81-node evaluation to 5e-6 of their scales and C_W to 5e-6 (measured at 0.6 m/s,
-            both robots), far below the tolerances; 12 nodes would be 1e-4.
-        output_nodes: Nodes of the final gait's samples and metrics.
+            both robots), far below the tolerances; 12 nodes would be 1e-4. 5 to
+            :data:`MAX_NODES`.
+        output_nodes: Nodes of the final gait's samples and metrics, 5 to
+            :data:`MAX_OUTPUT_NODES`.
         check_points: Equally spaced points of the step where the path constraints (friction,
             clearance, joint stops, motor template, eqs. 31-32) are checked, by the optimiser and
-            on the output grid alike: 161, a point every 0.6 % of the step.
+            on the output grid alike: 161, a point every 0.6 % of the step; 5 to
+            :data:`MAX_CHECK_POINTS`.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
@@ -109,45 +141,58 @@ class GaitOptions:
             "feasibility_tolerance",
         )
         for name in positive:
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float))
-                or not np.isfinite(value)
-                or value <= 0
-            ):
-                raise InvalidInput(name, value, "a finite positive number")
-        if not np.isfinite(self.clearance) or self.clearance < 0:
-            raise InvalidInput("clearance", self.clearance, "a finite number >= 0 [m]")
-        if self.step_length is not None and (
-            not np.isfinite(self.step_length) or self.step_length <= 0
-        ):
-            raise InvalidInput("step_length", self.step_length, "None or a positive length [m]")
-        if self.max_delta is not None and (not np.isfinite(self.max_delta) or self.max_delta <= 0):
-            raise InvalidInput("max_delta", self.max_delta, "None or a positive number")
-        if self.method not in ("SLSQP", "trust-constr"):
+            self._set(name, as_finite(getattr(self, name), name, "a finite positive number"))
+            if not getattr(self, name) > 0:
+                raise InvalidInput(name, getattr(self, name), "a finite positive number")
+        self._set("clearance", as_positive(self.clearance, "clearance", allow_zero=True))
+        for name in ("step_length", "max_delta"):
+            if getattr(self, name) is not None:
+                expected = "None or a finite positive number" + (
+                    " [m]" if name == "step_length" else ""
+                )
+                value = as_finite(getattr(self, name), name, expected)
+                if not value > 0:
+                    raise InvalidInput(name, value, expected)
+                self._set(name, value)
+        if not isinstance(self.method, str) or self.method not in ("SLSQP", "trust-constr"):
             raise InvalidInput("method", self.method, "'SLSQP' or 'trust-constr'")
-        for name in ("nodes", "output_nodes", "check_points", "max_iterations"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 5:
-                raise InvalidInput(name, value, "an integer >= 5")
-        if not isinstance(self.restarts, (int, np.integer)) or self.restarts < 0:
-            raise InvalidInput("restarts", self.restarts, "an integer >= 0")
-        if (
-            isinstance(self.restart_tolerance, bool)
-            or not isinstance(self.restart_tolerance, (int, float))
-            or not self.restart_tolerance >= 0
-            or not np.isfinite(self.restart_tolerance)
-        ):
-            raise InvalidInput("restart_tolerance", self.restart_tolerance, "a finite number >= 0")
+        bounds = {
+            "nodes": (5, MAX_NODES, "MAX_NODES"),
+            "output_nodes": (5, MAX_OUTPUT_NODES, "MAX_OUTPUT_NODES"),
+            "check_points": (5, MAX_CHECK_POINTS, "MAX_CHECK_POINTS"),
+            "max_iterations": (5, MAX_ITERATIONS, "MAX_ITERATIONS"),
+            "restarts": (0, MAX_RESTARTS, "MAX_RESTARTS"),
+        }
+        for name, (low, high, constant) in bounds.items():
+            self._set(name, as_count(getattr(self, name), name, low, high, constant))
+        self._set(
+            "restart_tolerance",
+            as_positive(self.restart_tolerance, "restart_tolerance", allow_zero=True),
+        )
         if isinstance(self.motor, Mapping):
-            object.__setattr__(self, "motor", MotorTemplate(**self.motor))
-        if self.motor.stall_torque <= 0 or self.motor.no_load_speed <= 0:
-            raise InvalidInput("motor", self.motor, "positive stall torque and no-load speed")
+            known = {f.name for f in fields(MotorTemplate)}
+            for key in self.motor:
+                if key not in known:
+                    raise UnknownParameter(key, known, context="motor")
+            self._set("motor", MotorTemplate(**self.motor))
+        if not isinstance(self.motor, MotorTemplate):
+            raise InvalidInput(
+                "motor",
+                self.motor,
+                "a MotorTemplate or {'stall_torque': N m, 'no_load_speed': rad/s}",
+            )
+
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> GaitOptions:
-        """Options from keyword arguments; unknown names raise :class:`UnknownParameter`."""
+        """Options from keyword arguments; unknown names raise :class:`UnknownParameter`.
+
+        Every value is checked (type, finiteness, range, the bounds on sizes) and numbers are
+        converted once to Python numbers: :class:`~bipedknee.exceptions.InvalidInput` names a
+        bad one.
+        """
         names = {f.name for f in fields(cls)}
         for key in kwargs:
             if key not in names:

@@ -354,10 +354,9 @@ def knee_icr(gait: Any, biped: Any = None, max_samples: int = 81) -> dict[str, n
     import pinocchio as pin
 
     from .fourbar import instantaneous_center
-    from .model import load_biped
 
     if biped is None:
-        biped = load_biped(gait.robot, **dict(getattr(gait, "robot_parameters", {}) or {}))
+        biped = _gait_biped(gait)
     if not biped.is_closed_loop:
         return None
     t = np.asarray(gait.samples.t, dtype=float)
@@ -390,16 +389,29 @@ def knee_icr(gait: Any, biped: Any = None, max_samples: int = 81) -> dict[str, n
     }
 
 
+def _gait_biped(gait: Any, robot: str | None = None) -> Any:
+    """The biped of a gait, from its record (a built-in name or URDF text, never a path)."""
+    from .gait import Gait
+
+    if isinstance(gait, Gait):
+        return gait.load_robot()
+    from .description import ROBOT_FILES
+    from .exceptions import InvalidInput
+    from .model import load_biped
+
+    name = getattr(gait, "robot", robot)
+    if name not in ROBOT_FILES:
+        raise InvalidInput("gait.robot", name, f"a built-in robot ({', '.join(ROBOT_FILES)})")
+    return load_biped(name, **dict(getattr(gait, "robot_parameters", {}) or {}))
+
+
 def _draw_knee_icr(fig: Any, gaits: Mapping[str, Any]) -> None:
     """The stance knee's centre of rotation in the shin frame over the step."""
     ax = fig.add_subplot()
     drawn = moving = False
     for index, robot in enumerate(_robots(gaits)):
-        from .model import load_biped
-
         gait, style = gaits[robot], _style(robot, index)
-        params = dict(getattr(gait, "robot_parameters", {}) or {})
-        path = knee_icr(gait, load_biped(getattr(gait, "robot", robot), **params))
+        path = knee_icr(gait, _gait_biped(gait, robot))
         if path is None:
             ax.plot(
                 [0.0],

@@ -22,13 +22,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import AssemblyError, SingularConfiguration
+from .exceptions import AssemblyError, InvalidInput, SingularConfiguration
 from .validation import as_vector
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Biped
 
 _XZ = [0, 2]
+
+#: Largest |coordinate| a position solve accepts [rad] (or [m] for the base of the free phase):
+#: two turns. Every walking configuration lies within half a turn, and the continuation from the
+#: reference takes a Newton solve every 0.05 rad, so an angle of 1e17 would loop ~1e18 times; an
+#: angle past two turns is a unit mistake (degrees) or garbage, refused rather than looped over.
+MAX_ANGLE = 4.0 * np.pi
+
+#: Step of the continuation from the reference configuration along a straight line in the
+#: independent coordinates [rad]: small enough that each Newton solve starts within its basin
+#: (the four-bar's knee map is strongly nonlinear near flexion).
+CONTINUATION_STEP = 0.05
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -139,10 +150,16 @@ class Reduction:
         reference configuration.
 
         Raises:
-            InvalidInput: ``y`` has the wrong shape or is not finite.
+            InvalidInput: ``y`` has the wrong shape, is not finite, or has an entry beyond
+                :data:`MAX_ANGLE`.
             AssemblyError: No assembled configuration exists (or none was found) at ``y``.
         """
-        y = as_vector(y, self.n, "theta" if self.n == 5 else "coordinates")
+        name = "theta" if self.n == 5 else "coordinates"
+        y = as_vector(y, self.n, name)
+        if np.max(np.abs(y)) > MAX_ANGLE:
+            raise InvalidInput(
+                name, y, f"angles within +-{MAX_ANGLE:.4f} rad (two turns, MAX_ANGLE)"
+            )
         if self._branch_reference is None:
             self._kinematics(self.biped.x_reference)
             self._branch_reference = self.branch_signs()
@@ -203,7 +220,7 @@ class Reduction:
     def _continuation(self, y: np.ndarray):
         x = self.biped.x_reference.copy()
         y0 = self.rows @ x
-        steps = int(np.ceil(np.max(np.abs(y - y0)) / 0.05)) + 1
+        steps = int(np.ceil(np.max(np.abs(y - y0)) / CONTINUATION_STEP)) + 1
         for k in range(1, steps + 1):
             x, ok = self._newton(x, y0 + (y - y0) * k / steps)
             if not ok or self.branch_signs() != self._branch_reference:

@@ -399,8 +399,9 @@ def _resolve(gait, robot) -> tuple[Gait, Biped]:
         raise InvalidInput("gait", gait, "a Gait or the path of a gait file")
     if isinstance(robot, Biped):
         return gait, robot
-    source = gait.robot if robot is None else robot
-    return gait, load_biped(source, **dict(gait.robot_parameters))
+    if robot is None:  # the gait's own record: a built-in name or URDF text, never a path
+        return gait, gait.load_robot()
+    return gait, load_biped(robot, **dict(gait.robot_parameters))  # named by the caller
 
 
 def _check_timing(steps, fps, rate) -> tuple[int, float, float]:

@@ -15,7 +15,13 @@ import numpy as np
 from .exceptions import InvalidInput
 from .gait import Gait
 from .impact import impact
-from .model import Biped, load_biped
+from .model import Biped
+from .validation import as_count, as_finite, as_positive, as_vector
+
+#: Most steps (impacts) one simulation runs: each step takes 0.1-1 s of integration (DOP853 with
+#: steps of period/600 near the impact), and the multiplier is measured within 10-30 steps; 1000
+#: steps bound a call to minutes and its trajectory to a few hundred MB.
+MAX_SIMULATION_STEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -72,28 +78,41 @@ def simulate(
 
     Args:
         gait: The gait.
-        steps: Number of impacts to simulate.
+        steps: Number of impacts to simulate, 2 to :data:`MAX_SIMULATION_STEPS`.
         perturbation: Relative change of the initial q1 rate (sigma+ scaled by 1 + perturbation).
         state_perturbation: Optional (10,) offset added to (Theta, dTheta) at the start.
-        robot: The biped (default: loaded from the gait's robot name and parameters).
+        robot: The biped (default: rebuilt from the gait's record, :meth:`Gait.load_robot`).
         gains: (Kp [1/s^2], Kd [1/s]) of the output controller.
         rtol: Relative tolerance of the integrator (absolute = rtol too).
 
     Returns:
         The simulation result.
+
+    Raises:
+        InvalidInput: A bad argument (its name and value are in the message).
     """
     from scipy.integrate import solve_ivp  # here: it doubles the package's import time
 
     if not isinstance(gait, Gait):
         raise InvalidInput("gait", gait, "a bipedknee Gait")
-    if not isinstance(steps, (int, np.integer)) or steps < 2:
-        raise InvalidInput("steps", steps, "an integer >= 2")
-    if not np.isfinite(perturbation) or abs(perturbation) >= 0.9:
-        raise InvalidInput("perturbation", perturbation, "a finite number in (-0.9, 0.9)")
-    biped = robot if robot is not None else load_biped(gait.robot, **gait.robot_parameters)
+    steps = as_count(steps, "steps", 2, MAX_SIMULATION_STEPS, "MAX_SIMULATION_STEPS")
+    expected = "a finite number in (-0.9, 0.9)"
+    perturbation = as_finite(perturbation, "perturbation", expected)
+    if abs(perturbation) >= 0.9:
+        raise InvalidInput("perturbation", perturbation, expected)
+    if state_perturbation is not None:
+        state_perturbation = as_vector(state_perturbation, 10, "state_perturbation")
+    try:
+        kp, kd = gains
+    except (TypeError, ValueError):
+        raise InvalidInput("gains", gains, "two gains (Kp [1/s^2], Kd [1/s])") from None
+    kp, kd = as_positive(kp, "gains[0] (Kp)"), as_positive(kd, "gains[1] (Kd)")
+    rtol = as_positive(rtol, "rtol")
+    if robot is not None and not isinstance(robot, Biped):
+        raise InvalidInput("robot", robot, "a Biped (see bipedknee.load_biped) or None")
+    biped = robot if robot is not None else gait.load_robot()
     fast = biped.fast_path("left")
     vc = gait.virtual_constraints
-    kp, kd = gains
     q1_mid = 0.5 * (vc.q1_start + vc.q1_end)
 
     def rhs(_t, z):
@@ -127,7 +146,7 @@ def simulate(
     dtheta0 = gait.samples.dq[0] * (1.0 + perturbation)
     z = np.concatenate([theta0, dtheta0])
     if state_perturbation is not None:
-        z = z + np.asarray(state_perturbation, dtype=float).reshape(10)
+        z = z + state_perturbation
     sigma_star_sq = float(gait.metrics["sigma_minus"]) ** 2
     ts, zs, idx, impacts, sig = [], [], [], [], []
     t0, fell = 0.0, False

@@ -11,10 +11,10 @@ import numpy as np
 from scipy import optimize as sciopt
 
 from .exceptions import GaitNotFound, InvalidInput
-from .gait import ACTUATORS, Gait, GaitSamples
+from .gait import ACTUATORS, Gait, GaitSamples, robot_record
 from .model import Biped, load_biped
 from .optimize import GaitProblem
-from .options import GaitOptions
+from .options import MAX_NODES, GaitOptions
 from .validation import as_positive, as_vector
 
 
@@ -211,9 +211,11 @@ def build_gait(
         "landing_velocity": ev.landing_velocity.tolist(),
     }
     options = opt.to_dict()
+    robot, robot_parameters, robot_urdf = robot_record(problem.biped)
     return Gait(
-        robot=_robot_reference(problem.biped),
-        robot_parameters=dict(problem.biped.user_arguments),
+        robot=robot,
+        robot_parameters=robot_parameters,
+        robot_urdf=robot_urdf,
         speed=float(ev.speed),
         step_length=float(ev.step_length),
         period=float(ev.period),
@@ -227,16 +229,6 @@ def build_gait(
         options=options,
         result=result,
     )
-
-
-def _robot_reference(biped: Biped) -> str:
-    """What ``load_biped`` needs to rebuild the robot: a built-in name, or the source file."""
-    from .description import ROBOT_FILES, robots_directory
-
-    source = biped.description.source
-    if biped.name in ROBOT_FILES and source == robots_directory() / ROBOT_FILES[biped.name]:
-        return biped.name
-    return str(source) if source is not None else biped.name
 
 
 def _result_summary(result: Any) -> dict[str, Any]:
@@ -300,7 +292,7 @@ def optimize_gait(
     ):
         # feasible on the optimiser's nodes but not on the output grid: the nodes under-resolve
         # the step; polish on twice as many nodes from the solution found
-        fine = GaitProblem(biped, speed, opts.with_changes(nodes=2 * opts.nodes))
+        fine = GaitProblem(biped, speed, opts.with_changes(nodes=min(2 * opts.nodes, MAX_NODES)))
         polished = _minimize(fine, p, opts.method, opts.max_iterations)
         candidate = build_gait(
             fine, polished.x, polished, start + "+refined", wall_time=time.perf_counter() - tic

@@ -123,11 +123,18 @@ class StudyConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+#: Most main speeds of a study: a point costs 0.1-1 s per robot and about 50 kB of files, so 1000
+#: speeds (1 mm/s steps over 1 m/s) are already an hour and 100 MB; ``--speed-step 1e-9`` asked
+#: for a billion points and exhausted memory before computing one.
+MAX_SPEEDS = 1000
+
+
 def speed_range(start: float = 0.4, stop: float = 1.4, step: float = 0.1) -> tuple[float, ...]:
     """Speeds from start to stop inclusive by step [m/s], rounded to 1e-9.
 
     Raises:
-        InvalidInput: A non-positive or non-finite bound or step, or stop < start.
+        InvalidInput: A non-positive or non-finite bound or step, stop < start, or more than
+            :data:`MAX_SPEEDS` speeds.
     """
     for name, value in (("speed_min", start), ("speed_max", stop), ("speed_step", step)):
         if (
@@ -145,6 +152,13 @@ def speed_range(start: float = 0.4, stop: float = 1.4, step: float = 0.1) -> tup
             "speed range", (start, stop), "speed_max >= speed_min (a non-empty range)"
         )
     count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if count > MAX_SPEEDS:
+        raise InvalidInput(
+            "speed_step",
+            step,
+            f"a step giving at most {MAX_SPEEDS} speeds from {start:g} to {stop:g} m/s "
+            f"(this one gives {count}; MAX_SPEEDS)",
+        )
     return tuple(round(start + k * step, 9) for k in range(count))
 
 
@@ -471,6 +485,8 @@ def run_study(
     speeds = speed_range() if speeds is None else tuple(float(s) for s in speeds)
     if not speeds:
         raise InvalidInput("speeds", speeds, "a non-empty list of speeds [m/s]")
+    if len(speeds) > MAX_SPEEDS:
+        raise InvalidInput("speeds", speeds, f"at most {MAX_SPEEDS} speeds (MAX_SPEEDS)")
     for s in speeds:
         if not math.isfinite(s) or s <= 0:
             raise InvalidInput("speed", s, "speeds > 0 [m/s]")

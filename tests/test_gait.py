@@ -25,11 +25,13 @@ def test_round_trip_is_exact(tmp_path):
 def test_file_layout(tmp_path):
     g = gait("fourbar")
     data = json.loads(g.save(tmp_path / "g.json").read_text())
-    assert data["format"] == "bipedknee-gait/1"
+    assert data["format"] == "bipedknee-gait/2"
+    assert data["robot"] == "fourbar" and data["robot_urdf"] is None  # a built-in, by name
     assert set(data) == {
         "format",
         "robot",
         "robot_parameters",
+        "robot_urdf",
         "speed",
         "step_length",
         "period",
@@ -58,12 +60,12 @@ def test_file_layout(tmp_path):
 
 def test_other_format_version(tmp_path):
     data = gait("revolute").to_dict()
-    data["format"] = "bipedknee-gait/2"
-    path = tmp_path / "v2.json"
+    data["format"] = "bipedknee-gait/3"
+    path = tmp_path / "v3.json"
     path.write_text(json.dumps(data))
     with pytest.raises(bk.GaitFileError) as info:
         bk.Gait.load(path)
-    assert "bipedknee-gait/2" in str(info.value) and info.value.path == path
+    assert "bipedknee-gait/3" in str(info.value) and info.value.path == path
 
 
 @pytest.mark.parametrize("text", ["{not json", "[]", '{"format": "bipedknee-gait/1"}'])

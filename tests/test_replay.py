@@ -378,7 +378,7 @@ def test_gait_of_an_unknown_robot(gait_file, tmp_path):
     data["robot"] = "no_such_robot"
     other = tmp_path / "other.json"
     other.write_text(json.dumps(data))
-    with pytest.raises(bk.RobotNotFound, match="no_such_robot"):
+    with pytest.raises(bk.GaitFileError, match="no_such_robot"):  # refused when read
         bk.export_html(other, tmp_path / "out.html")
 
 
