@@ -71,7 +71,7 @@
   <!-- xacro has no error directive: the description reports the failure itself, and bipedknee
        refuses to load a description that carries a <bipedknee_error> element -->
   <xacro:if value="${h2 &lt; 0}">
-    <bipedknee_error message="four-bar knee cannot assemble at extension: the circle centres P2 and P1 - l_c e(beta_c) are ${dc} m apart, outside [|l_d - l_b|, l_b + l_d] = [${fabs(ld - lb)}, ${lb + ld}] m"/>
+    <bipedknee_error message="four-bar knee (l_a=${la}, l_b=${lb}, l_c=${lc}, l_d=${ld} m, beta_a=${ba}, beta_c=${bc} rad) cannot assemble at extension: the circle centres P2 and P1 - l_c e(beta_c) are ${dc} m apart, outside [|l_d - l_b|, l_b + l_d] = [${fabs(ld - lb)}, ${lb + ld}] m"/>
   </xacro:if>
   <xacro:property name="ch" value="${sqrt(max(h2, 0.0))}"/>
   <xacro:property name="p3x" value="${p2x + ca * dcx / dc - asm * ch * dcz / dc}"/>
