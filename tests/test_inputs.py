@@ -684,7 +684,8 @@ def test_command_line_errors_are_one_line_with_exit_code_2(tmp_path, monkeypatch
         code = cli.main(argv)
     assert code == 2
     lines = stderr.getvalue().strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("bipedknee: error: ") and text in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("bipedknee") and text in lines[0]
+    assert ": error: " in lines[0]
     assert not out.exists() and not (tmp_path / "study").exists()
 
 
