@@ -32,7 +32,14 @@ SEED_TORQUE_MAP = np.array(
 )
 
 
+#: Most flexion angles :func:`center_over_flexion` evaluates: each takes a loop-closure solve
+#: (about 0.1 ms), and a figure needs a few hundred; 100 000 bounds a call to seconds.
+MAX_FLEXION_SAMPLES = 100_000
+
+
 def _require_four_bar(biped: Biped) -> None:
+    if not isinstance(biped, Biped):
+        raise InvalidInput("biped", biped, "a Biped (see bipedknee.load_biped)")
     if not biped.is_closed_loop or not all(c.four_bar for c in biped.description.closures):
         raise InvalidInput("biped", biped.name, "a robot with four-bar knees")
 
@@ -91,6 +98,8 @@ def instantaneous_center(biped: Biped, theta, side: str = "left", stance: str = 
         ``(world, shin)``: the centre (x, z) in the world [m], and in the shin frame relative to the
         knee point K_s (x forward, z along the shin) [m].
     """
+    if not isinstance(biped, Biped):
+        raise InvalidInput("biped", biped, "a Biped (see bipedknee.load_biped)")
     if side not in ("left", "right"):
         raise InvalidInput("side", side, "'left' or 'right'")
     st = biped.state(theta, stance=stance)
@@ -133,8 +142,17 @@ def center_over_flexion(biped: Biped, flexion) -> np.ndarray:
     Returns:
         Array (n, 2) of (x, z) positions [m].
     """
-    flexion = np.atleast_1d(np.asarray(flexion, dtype=float))
-    flexion = as_vector(flexion, flexion.size, "flexion")
+    if not isinstance(biped, Biped):
+        raise InvalidInput("biped", biped, "a Biped (see bipedknee.load_biped)")
+    try:
+        size = np.atleast_1d(np.asarray(flexion, dtype=float)).size
+    except (TypeError, ValueError):
+        raise InvalidInput("flexion", flexion, "knee flexion angles [rad]") from None
+    if size > MAX_FLEXION_SAMPLES:
+        raise InvalidInput(
+            "flexion", flexion, f"at most {MAX_FLEXION_SAMPLES} angles (MAX_FLEXION_SAMPLES)"
+        )
+    flexion = as_vector(np.atleast_1d(np.asarray(flexion, dtype=float)), size, "flexion")
     out = []
     for phi in flexion:
         out.append(instantaneous_center(biped, np.array([-phi, 0.0, 0.0, 0.0, 0.0]))[1])

@@ -29,6 +29,7 @@ from helpers import random_theta
 
 import bipedknee as bk
 from bipedknee import cli
+from bipedknee import fourbar as fourbar_module
 from bipedknee.description import generate_urdf, robots_directory
 from bipedknee.exceptions import (
     AssemblyError,
@@ -394,6 +395,24 @@ BAD_INPUTS = [
         lambda tmp_path: biped("revolute").mass_matrix([0, 0, _NAN, 0, 0]),
         InvalidInput,
         ["nan"],
+    ),
+    (
+        "10**6 flexion angles",
+        lambda tmp_path: fourbar_module.center_over_flexion(biped("fourbar"), np.zeros(10**6)),
+        InvalidInput,
+        ["flexion", "MAX_FLEXION_SAMPLES"],
+    ),
+    (
+        "flexion as text",
+        lambda tmp_path: fourbar_module.center_over_flexion(biped("fourbar"), "bent"),
+        InvalidInput,
+        ["flexion", "bent"],
+    ),
+    (
+        "four-bar helper given a name",
+        lambda tmp_path: fourbar_module.seed_closure_residual("fourbar", np.zeros(5)),
+        InvalidInput,
+        ["biped", "fourbar"],
     ),
     # gait options
     ("clearance=abc", _optimize(clearance="abc"), InvalidInput, ["clearance", "abc"]),
