@@ -7,6 +7,14 @@ finished point is written at once, atomically: its gait file (``gaits/``), its r
 the whole table (``table.csv``, ``table.json``). A rerun of the same study skips finished points; a
 point that fails is recorded with its reason and the study goes on.
 
+A study folder is data that may come from elsewhere: every run checks each row (its schema, file
+name and study, and the SHA-256 of its gait file, recorded in the row) and computes a corrupt,
+foreign, truncated or missing point again, with one line saying so. Paths read from the folder
+must lie inside it. ``study.json`` describes what the folder holds (every robot at every speed it
+was asked for): a rerun extends that set, never narrows it, and the table and report cover every
+row. ``study.lock`` keeps a second study out of a folder in use. The worker processes end with the
+study, however it ends (:mod:`._lifetime`).
+
 Beyond the main range the study probes where gaits stop existing (down to 0.2 and up to 2.0 m/s by
 default), walking outwards from the range's ends until the first speed without a gait.
 """
@@ -775,7 +783,7 @@ def _merge_manifest(
     if not manifest.exists():
         return config, {}
     try:
-        old = json.loads(manifest.read_text())
+        old = json.loads(inside(out, "study.json", "study.json").read_text())
         if not isinstance(old, dict) or not isinstance(old.get("config"), dict):
             raise ValueError("not a study manifest")
         held = old["config"]
@@ -878,6 +886,10 @@ def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool
     Raises:
         _BadRow: With the reason.
     """
+    try:
+        path = inside(out, f"rows/{path.name}", "row file")
+    except InvalidInput:
+        raise _BadRow("a link that leads out of the folder") from None
     try:
         data = json.loads(path.read_bytes())
     except (OSError, ValueError) as exc:

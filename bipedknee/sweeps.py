@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ._io import atomic_write_text
+from ._io import atomic_write_text, inside
 
 #: A sweep replaces a point only if it lowers C_W by more than this relative amount (the
 #: optimiser's own scatter between starts that reach the same optimum is 1e-5 to 5e-5).
@@ -165,7 +165,7 @@ def _load_state(out: Path) -> dict[str, Any]:
     """The sweeps' progress from ``sweeps.json``; a missing or damaged file (or entry) is empty:
     those sweeps start over."""
     try:
-        data = json.loads((out / "sweeps.json").read_text())
+        data = json.loads(inside(out, "sweeps.json", "sweeps.json").read_text())
     except (OSError, ValueError):
         return {}  # no sweep ran yet (or a damaged file)
     if not isinstance(data, dict):

@@ -309,3 +309,24 @@ def test_stale_temporary_files_of_a_killed_run_are_removed(copy):
     assert not any(p.exists() for p in leftovers)
     assert keep.read_text() == "mine"
     assert os.path.isdir(copy / "rows")
+
+
+def test_links_out_of_the_folder_are_not_followed(copy, reference, tmp_path, capsys):
+    # a row file and the manifest that are symbolic links to files outside the folder (valid
+    # files, so only the link itself can be the reason to refuse them)
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    row = row_file(copy, "revolute", 1.0)
+    shutil.move(row, outside / row.name)
+    row.symlink_to(outside / row.name)
+    shutil.move(copy / "study.json", outside / "study.json")
+    (copy / "study.json").symlink_to(outside / "study.json")
+    before = snapshot(outside)
+    result = run_study(out=copy, figures=False, **SMALL)
+    err = capsys.readouterr().err
+    assert "rows/revolute_v1.000.json: a link that leads out of the folder" in err
+    assert "study.json is unreadable" in err
+    assert result.computed == 1
+    assert snapshot(outside) == before  # nothing written through the links
+    assert not (copy / "study.json").is_symlink() and not row.is_symlink()
+    assert_same_table(copy, reference)
