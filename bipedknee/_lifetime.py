@@ -45,34 +45,55 @@ def _set_parent_death_signal(signum: int) -> bool:
 def end_with_parent(
     parent: int, interval: float = WATCH_INTERVAL, death_signal: bool = True
 ) -> threading.Thread:
-    """End this process when its parent process ``parent`` is gone.
+    """End this process when the process ``parent`` is gone.
+
+    When ``parent`` is this process's parent (``fork`` and ``spawn`` start methods), the watchdog
+    checks the parent pid, which changes the moment the parent dies; otherwise (a ``forkserver``
+    in between) it checks that ``parent`` still exists.
 
     Args:
-        parent: Pid of the parent (read in the parent: this process may have been orphaned before
-            it got here, which the first check finds).
+        parent: Pid of the process to end with, read in that process (this process may have been
+            orphaned before it got here, which the first check finds).
         interval: Seconds between two checks of the watchdog thread [s].
-        death_signal: Also set Linux's parent-death signal (SIGKILL). It fires when the parent
-            *thread* that started this process ends, so leave it off for a child that must outlive
-            the thread that started it (the replay's server).
+        death_signal: Also set Linux's parent-death signal (SIGKILL) when ``parent`` is the
+            direct parent. It fires when the parent *thread* that started this process ends, so
+            leave it off for a child that must outlive the thread that started it (the replay's
+            server).
 
     Returns:
         The watchdog thread (a daemon).
     """
-    if death_signal and hasattr(signal, "SIGKILL"):
+    direct = os.getppid() == parent
+    if direct and death_signal and hasattr(signal, "SIGKILL"):
         _set_parent_death_signal(signal.SIGKILL)
-    if os.getppid() != parent:  # the parent died before the death signal was set
+    if _gone(parent, direct):  # the parent died before the death signal was set
         os._exit(1)
     thread = threading.Thread(
-        target=_watch, args=(parent, interval), name="bipedknee-parent-watchdog", daemon=True
+        target=_watch,
+        args=(parent, direct, interval),
+        name="bipedknee-parent-watchdog",
+        daemon=True,
     )
     thread.start()
     return thread
 
 
-def _watch(parent: int, interval: float) -> None:
+def _gone(parent: int, direct: bool) -> bool:
+    if direct:
+        return os.getppid() != parent
+    try:
+        os.kill(parent, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:  # pragma: no cover - not ours to signal, or no such call (Windows)
+        return False
+    return False
+
+
+def _watch(parent: int, direct: bool, interval: float) -> None:
     while True:
         time.sleep(interval)
-        if os.getppid() != parent:
+        if _gone(parent, direct):
             os._exit(1)  # no cleanup: a worker holds nothing the parent did not write itself
 
 
