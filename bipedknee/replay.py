@@ -80,6 +80,12 @@ MAX_FPS = 240.0
 #: Largest number of steps accepted.
 MAX_STEPS = 1000
 
+#: Most keyframes of one replay (``steps * period * fps``): each costs about 20 us to sample and
+#: 2.7 kB and 1.2 ms in an offline page (measured: 1000 steps of 0.39 s at 30 fps, 11 795
+#: frames, 33 MB in 15 s), so 50 000 frames are a 135 MB page and a minute; the bounds on steps,
+#: fps and a gait file's period alone would allow 14 million.
+MAX_FRAMES = 50_000
+
 
 #: Bytes an offline page must find room for before it is computed (three.js inlined: about
 #: 0.9 MB, plus the scene).
@@ -330,9 +336,21 @@ def playback(gait: Gait, biped: Biped, steps: int = 6, fps: float = 30.0) -> Pla
 
     Returns:
         The playback.
+
+    Raises:
+        InvalidInput: Bad timing, or more than :data:`MAX_FRAMES` keyframes.
     """
     steps, fps, _ = _check_timing(steps, fps, 1.0)
     period, length = float(gait.period), float(gait.step_length)
+    if not (math.isfinite(period) and period > 0 and math.isfinite(length)):
+        raise InvalidInput("gait.period", gait.period, "a finite period > 0 [s]")
+    if steps * period * fps > MAX_FRAMES:
+        raise InvalidInput(
+            "steps * period * fps",
+            steps * period * fps,
+            f"at most {MAX_FRAMES} keyframes (MAX_FRAMES; {steps} steps of {period:g} s at "
+            f"{fps:g} fps)",
+        )
     times = frame_times(steps * period, fps)
     step = np.minimum((times // period).astype(int), steps - 1)
     local = np.clip(times - step * period, 0.0, period)

@@ -473,6 +473,21 @@ BAD_INPUTS = [
     ("gains of one value", _simulate(gains=1600.0), InvalidInput, ["gains", "1600.0"]),
     ("rtol=0", _simulate(rtol=0.0), InvalidInput, ["rtol", "0.0"]),
     ("simulate robot=name", _simulate(robot="revolute"), InvalidInput, ["robot", "revolute"]),
+    # replay size
+    (
+        "replay of 1000 steps at 240 fps",
+        lambda tmp_path: bk.export_html(gait("revolute"), tmp_path / "x.html", steps=1000, fps=240),
+        InvalidInput,
+        ["keyframes", "MAX_FRAMES", "1000 steps"],
+    ),
+    (
+        "replay of a gait built with a period of 1000 s",
+        lambda tmp_path: bk.export_html(
+            replace(gait("revolute"), period=1000.0), tmp_path / "x.html"
+        ),
+        InvalidInput,
+        ["MAX_FRAMES", "1000 s"],
+    ),
     # study size
     (
         "speed step 1e-9",
@@ -620,6 +635,7 @@ def test_bad_input(tmp_path, call, error, texts):
     if isinstance(info.value, InvalidInput):  # the error carries the data
         assert info.value.name and info.value.expected
     assert not (tmp_path / "s").exists()  # a refused study writes nothing
+    assert not (tmp_path / "x.html").exists()  # nor a refused replay
 
 
 def test_a_gait_file_too_large_is_not_read(tmp_path, monkeypatch):
