@@ -357,13 +357,19 @@ def robot_record(biped: Any) -> tuple[str, dict[str, Any], str | None]:
     A built-in robot loaded from its installed description is recorded by name and the xacro
     arguments it was given; any other robot by its URDF text (and its name as a label).
     """
-    from .description import ROBOT_FILES, robots_directory
+    from .description import ROBOT_FILES, _format_argument, robots_directory, xacro_arguments
 
-    source = biped.description.source
+    description = biped.description
+    source = description.source
     parameters = dict(getattr(biped, "user_arguments", {}) or {})
     if biped.name in ROBOT_FILES and source == robots_directory() / ROBOT_FILES[biped.name]:
-        return biped.name, parameters, None
-    return str(biped.name), parameters, biped.description.urdf
+        # by name only if the name and these arguments rebuild this very description (a Biped
+        # made from load_description(name, **arguments) directly has no user_arguments)
+        rebuilt = {**xacro_arguments(source)}
+        rebuilt.update({k: _format_argument(v) for k, v in parameters.items()})
+        if dict(description.arguments) == rebuilt:
+            return biped.name, parameters, None
+    return str(biped.name), parameters, description.urdf
 
 
 def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:

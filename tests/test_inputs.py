@@ -214,6 +214,24 @@ def test_round_trip_of_a_user_robot_records_its_urdf(tmp_path):
         loaded.load_robot(l_b=0.03)  # URDF text has no xacro arguments
 
 
+def test_a_biped_built_without_load_biped_is_recorded_by_its_urdf():
+    """A Biped made from a description with arguments, but not through load_biped, has no
+    user_arguments: recording it as the bare built-in name would rebuild another robot."""
+    from bipedknee.description import load_description
+    from bipedknee.gait import robot_record
+
+    robot = bk.Biped(load_description("fourbar", l_b=0.031))
+    name, parameters, urdf = robot_record(robot)
+    assert name == "fourbar" and urdf == robot.description.urdf
+    theta = np.array([-0.3, 0.1, -0.2, -0.6, 0.1])
+    rebuilt = bk.Biped.from_urdf(urdf, name=name)
+    np.testing.assert_array_equal(rebuilt.mass_matrix(theta), robot.mass_matrix(theta))
+    assert not np.allclose(biped("fourbar").mass_matrix(theta), robot.mass_matrix(theta))
+    # through load_biped the same robot is recorded by name and arguments
+    assert robot_record(bk.load_biped("fourbar", l_b=0.031)) == ("fourbar", {"l_b": 0.031}, None)
+    assert robot_record(biped("revolute")) == ("revolute", {}, None)
+
+
 # --------------------------------------------------------------------------- NumPy arguments
 def test_numpy_numbers_build_the_same_robot_as_python_numbers():
     python = {"l_a": 0.04, "shin_length": 0.5, "knee_assembly": 1, "beta_c": 3.1}
