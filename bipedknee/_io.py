@@ -163,9 +163,12 @@ def check_output_file(path: str | os.PathLike, size: int = PROBE_BYTES) -> Path:
         ``path`` as a Path.
 
     Raises:
+        InvalidInput: ``path`` is not a path.
         OutputError: A folder where the file should be, a parent that is a file, a read-only
             or full file system, no permission.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidInput("path", path, "the path of the file to write (str or os.PathLike)")
     path = Path(path)
     if os.fspath(path) == "" or path.name in ("", ".", ".."):
         raise OutputError(path, "is not a file name")
@@ -185,9 +188,12 @@ def check_output_folder(folder: str | os.PathLike, size: int = PROBE_BYTES) -> P
     """Create an output folder (with its parents) and check that it takes ``size`` bytes.
 
     Raises:
+        InvalidInput: ``folder`` is not a path.
         OutputError: A file where the folder should be (or above it), a read-only or full file
             system, no permission.
     """
+    if not isinstance(folder, (str, os.PathLike)):
+        raise InvalidInput("folder", folder, "the path of a folder (str or os.PathLike)")
     folder = Path(folder)
     if os.path.lexists(folder) and not folder.is_dir():
         raise OutputError(folder, "exists and is not a folder")

@@ -525,6 +525,8 @@ def run_study(
         else ()
     )
     config = StudyConfig(robots, speeds, low, high, dict(options), restarts, bool(sweeps))
+    if not isinstance(out, (str, os.PathLike)):
+        raise InvalidInput("out", out, "the path of the output folder (str or os.PathLike)")
     out = Path(out)
     _check_output(out)
     lock = _FolderLock(out)

@@ -353,3 +353,19 @@ def test_a_read_only_destination_is_found_before_the_work(tmp_path, capsys, not_
         subprocess.run(["umount", str(view)], check=False)
     assert list(source.iterdir()) == []
     shutil.rmtree(view)
+
+
+def test_export_html_checks_its_destination_before_the_work(reference, tmp_path, monkeypatch):
+    import importlib
+
+    replay = importlib.import_module("bipedknee.replay")  # bipedknee.replay is the function
+    started = []
+    monkeypatch.setattr(replay, "connect", lambda *a, **k: started.append(a))
+    gait = reference / "gaits" / "revolute_v1.000.json"
+    with pytest.raises(bk.OutputError) as info:
+        bk.export_html(gait, tmp_path)
+    assert info.value.path == tmp_path and info.value.saved_to is None
+    with pytest.raises(bk.InvalidInput) as info:
+        bk.export_html(gait, None)
+    assert info.value.name == "path"
+    assert started == []  # no Meshcat server was started

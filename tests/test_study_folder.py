@@ -330,3 +330,10 @@ def test_links_out_of_the_folder_are_not_followed(copy, reference, tmp_path, cap
     assert snapshot(outside) == before  # nothing written through the links
     assert not (copy / "study.json").is_symlink() and not row.is_symlink()
     assert_same_table(copy, reference)
+
+
+@pytest.mark.parametrize("out", [None, 3, ["results"]])
+def test_an_output_that_is_not_a_path_is_refused(out):
+    with pytest.raises(bk.InvalidInput) as info:
+        run_study(out=out, **SMALL)
+    assert info.value.name == "out" and info.value.value == out
