@@ -20,8 +20,9 @@ robot.
 
 **A gait file is data.** It records its robot either as a built-in name (``"revolute"``,
 ``"fourbar"``) with its xacro arguments (``robot_urdf`` null), or, for any other robot, as the full
-URDF text it was computed with (``robot`` is then only a label). It never names a file: loading a
-gait never renders a xacro file (a xacro file is a program) and never reads another file.
+URDF text it was computed with (``robot`` is then only a label; a URDF that refers to a mesh or
+any other file is refused when read). It never names a file: loading a gait never renders a xacro
+file (a xacro file is a program) and never reads another file.
 :meth:`Gait.load_robot` rebuilds the robot from that record.
 
 Version 1 (``bipedknee-gait/1``, no ``robot_urdf``) is still read, when its ``robot`` is a
@@ -443,9 +444,16 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
             from .exceptions import DescriptionError
 
             try:
-                parse_semantics(urdf, name=name)
+                description = parse_semantics(urdf, name=name)
             except DescriptionError as exc:
                 raise fail(f"robot_urdf: {exc.reason}") from exc
+            files = _referenced_files(description.urdf)
+            if files:
+                raise fail(
+                    f"robot_urdf refers to the file {files[0]!r}: a gait file's URDF must be "
+                    "self-contained (primitives), loading a gait reads no other file; load the "
+                    "robot yourself and pass it: Gait.load(file, robot=load_biped(description))"
+                )
         elif name not in ROBOT_FILES:
             why = (
                 "a version 1 file that names its robot by a path is refused: loading it would "
@@ -551,6 +559,14 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
         options=options,
         robot_urdf=urdf,
     )
+
+
+def _referenced_files(urdf: str) -> list[str]:
+    """Files a URDF refers to (``<mesh filename=...>``, textures...), which building its
+    geometries would read."""
+    import xml.etree.ElementTree as ET
+
+    return [e.get("filename") for e in ET.fromstring(urdf).iter() if e.get("filename")]
 
 
 def _short(value: Any) -> str:

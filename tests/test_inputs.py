@@ -284,6 +284,16 @@ def _bad_reference_urdf() -> str:
     return xacro.process_file(str(path), mappings={"knee_assembly": "5"}).toxml()
 
 
+def _urdf_with_mesh(filename: str) -> str:
+    """The revolute robot's URDF whose trunk is drawn with a mesh file (read when visualised)."""
+    root = ET.fromstring(generate_urdf("revolute"))
+    geometry = root.find("link[@name='trunk']/visual/geometry")
+    for child in list(geometry):
+        geometry.remove(child)
+    ET.SubElement(geometry, "mesh", filename=filename)
+    return ET.tostring(root, encoding="unicode")
+
+
 def _gait_file(mutate):
     """A case that loads a real gait file after ``mutate(data)`` changed its dictionary."""
 
@@ -638,6 +648,12 @@ BAD_INPUTS = [
         ["robot_urdf", "12"],
     ),
     ("missing robot_urdf", _gait_file(_set("robot_urdf", _DELETE)), GaitFileError, ["robot_urdf"]),
+    (
+        "robot_urdf naming a mesh file",
+        _gait_file(_set("robot_urdf", lambda _: _urdf_with_mesh("/etc/hostname"))),
+        GaitFileError,
+        ["robot_urdf", "/etc/hostname", "self-contained"],
+    ),
 ]
 
 
