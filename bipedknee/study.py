@@ -842,11 +842,15 @@ def _write_manifest(out: Path, config: StudyConfig, old: Mapping[str, Any]) -> N
     run = provenance()  # what this run computes with, and when
     runs = old.get("runs")  # absent in folders written before the runs were recorded
     runs = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+    if not old:  # a new folder (or one whose manifest was unreadable and is rewritten)
+        created = run["date"]
+    else:  # unknown (None) for a folder written before the runs were recorded: not invented
+        created = old.get("created") or (runs[0].get("date") if runs else None)
     record = {
         "format": "bipedknee-study/1",
         "digest": config.digest(),
         "config": config.to_dict(),
-        "created": old.get("created") or (runs[0].get("date") if runs else None) or run["date"],
+        "created": created,
         "runs": [*runs, run][-MAX_RECORDED_RUNS:],
     }
     atomic_write_text(out / "study.json", json.dumps(record, indent=1))
