@@ -80,3 +80,32 @@ def _constants(problem: GaitProblem, nodes: int) -> tuple:
             inequalities,
         )
     return cache[key]
+
+
+def compile_kernels(robot: str = "revolute") -> bool:
+    """Compile (the first time on a machine) or load every kernel an optimisation runs, in this
+    process: a batch through the lane, then through the general route, and one full evaluation.
+
+    The study calls it before it starts its worker processes, so that a cold cache is filled once
+    (and announced once) instead of by every worker at the same time. The kernels are the same for
+    every robot (their types do not depend on it). A cache already filled this way is not loaded
+    again (:func:`bipedknee.kernels._jit.cache_is_complete`).
+
+    Returns:
+        True when the kernels were compiled or loaded, False when the cache was already complete.
+    """
+    from .kernels import _jit
+    from .model import load_biped
+    from .optimize import GaitProblem
+
+    if _jit.cache_is_complete():
+        return False
+    problem = GaitProblem(load_biped(robot), 1.0)
+    p = problem.initial_guess()
+    P = np.vstack([p, p + 1e-6])
+    nodes = problem.options.nodes
+    lane(problem, P, nodes)
+    evaluation.scaled_steps(problem, P, nodes)
+    problem.evaluate(p, problem.options.output_nodes)
+    _jit.mark_cache_complete()
+    return True

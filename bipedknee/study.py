@@ -33,7 +33,14 @@ import threading
 import time
 import warnings
 from collections.abc import Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    ThreadPoolExecutor,
+    wait,
+)
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -572,6 +579,15 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
     bar = _StudyProgress(
         sum(len(c.speeds) for c in chains), _sweep_budgets(done, chains) if sweeps else {}, progress
     )
+    if scheduler is None or isinstance(scheduler, ProcessPoolExecutor | ThreadPoolExecutor):
+        # workers on this machine: a cold kernel cache is filled here once (announced by one log
+        # line), not by every worker at the same time; a filled one is not even loaded
+        from .fastlane import compile_kernels
+        from .kernels import _jit
+
+        if not _jit.cache_is_complete():
+            bar.phase("compiling the evaluation kernels (once per machine)")
+            compile_kernels()
     bar.phase("starting workers")
     executor, shutdown = _executor(workers, scheduler)
     computed, failures, optimiser_time = 0, 0, 0.0

@@ -16,8 +16,9 @@ import platformdirs
 import pytest
 
 import bipedknee
-from bipedknee import _cache
+from bipedknee import _cache, fastlane
 from bipedknee import description as description_module
+from bipedknee import study as study_module
 from bipedknee.kernels import _jit
 
 REPO = Path(__file__).resolve().parent.parent
@@ -183,3 +184,38 @@ def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
     step.write_text(text)
     again = _probe(source, cache)
     assert again == {**cold, "compiled": False}
+
+
+@pytest.mark.slow
+def test_compile_kernels_fills_the_cache_once(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["BIPEDKNEE_CACHE_DIR"] = str(tmp_path)
+    code = "from bipedknee import fastlane; print(fastlane.compile_kernels())"
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+        for _ in range(2)
+    ]
+    assert [r.stdout.split()[-1] for r in runs] == ["True", "False"]
+    assert runs[0].stderr.count("compiling the evaluation kernels") == 1
+    assert "compiling" not in runs[1].stderr
+    assert (tmp_path / "kernels" / _jit.source_key() / "complete").is_file()
+
+
+def test_a_study_compiles_the_kernels_before_it_starts_workers(monkeypatch, tmp_path):
+    order = []
+    monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
+    monkeypatch.setattr(fastlane, "compile_kernels", lambda *a: order.append("compile"))
+    executor = study_module._executor
+
+    def recorded(*args):
+        order.append("workers")
+        return executor(*args)
+
+    monkeypatch.setattr(study_module, "_executor", recorded)
+    bipedknee.run_study(
+        robots=["revolute"], speeds=[1.0], out=tmp_path / "s", workers=1, probe=False,
+        restarts=0, progress=False, figures=False, sweeps=False,
+    )  # fmt: skip
+    assert order == ["compile", "workers"]

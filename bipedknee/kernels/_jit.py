@@ -36,7 +36,7 @@ JIT = {"nogil": True, "error_model": "numpy"}
 
 #: Measured first-use compilation of the kernels an optimisation needs (both routes), on the
 #: 2-core machine of the README's performance figures [s] (``benchmarks/bench_first_run.py``).
-COMPILE_SECONDS = 6
+COMPILE_SECONDS = 15
 
 _SOURCES = Path(__file__).parent
 _log = logging.getLogger("bipedknee")
@@ -115,6 +115,23 @@ def announce_compilation() -> None:
             COMPILE_SECONDS,
             cache_folder(),
         )
+
+
+def cache_is_complete() -> bool:
+    """Whether :func:`bipedknee.fastlane.compile_kernels` filled the kernels' cache folder (the
+    one found when the kernels were imported)."""
+    folder = _writable_cache_folder()
+    return folder is not None and (folder / "complete").is_file()
+
+
+def mark_cache_complete() -> None:
+    """Record that the cache holds every kernel (nothing when it cannot be written)."""
+    folder = _writable_cache_folder()
+    if folder is not None:
+        try:
+            (folder / "complete").touch()
+        except OSError:
+            pass
 
 
 def kernel(function):

@@ -167,9 +167,11 @@ def boundary(theta_end, slope_end, operators, index, leg):
         ``dTheta+ / dq1+`` at the start of the next step (0 where ``dq1+`` vanishes).
     """
     nb = theta_end.shape[0]
-    impact = np.full((nb, 13), np.nan)
+    impact = np.empty((nb, 13))
+    impact[:] = np.nan  # (np.full would compile an implementation of its own)
     theta_start = np.empty((nb, 5))
-    w = np.full((nb, 5), np.nan)
+    w = np.empty((nb, 5))
+    w[:] = np.nan
     slope_start = np.zeros((nb, 4))
     dtheta = np.empty(5)
     for b in range(nb):

@@ -55,42 +55,54 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, A_y, cheb, cou
     status = 0
     d = np.empty(nb)
     knees = np.empty((nb, 2))
+    flat = np.empty(2 * nb)  # (stance, swing) knee of each step in turn
     q5 = np.empty(nb)
-    slope_end = np.empty((nb, 4))
     for b in range(nb):
         for j in range(P.shape[1]):
             if not np.isfinite(P[b, j]):
                 status = 1
         d[b] = P[b, columns[0]] if columns[0] >= 0 else fixed_step
         knees[b, 0], knees[b, 1], q5[b] = P[b, columns[1]], P[b, columns[2]], P[b, columns[3]]
-        for j in range(4):
-            slope_end[b, j] = P[b, columns[4 + j]]
-    hips, bad = chebyshev_series(knees.reshape(2 * nb), leg, leg_lower, leg_upper)
+        flat[2 * b], flat[2 * b + 1] = knees[b, 0], knees[b, 1]
+    hips, bad = chebyshev_series(flat, leg, leg_lower, leg_upper)
     if status == 0 and bad >= 0:
         status = 2
     theta_end, reach, _, _ = inverse_geometry(hips, d, knees, q5)
-    if status == 0 and not reach.all():
-        status = 3
+    for b in range(nb):
+        if status == 0 and not reach[b]:
+            status = 3
     index = np.empty(nb, dtype=np.int64)
     firsts = np.empty(nb, dtype=np.int64)
     nu = 0
     for b in range(nb):
         index[b] = -1
         for u in range(nu):
-            if (theta_end[b] == theta_end[firsts[u]]).all():
+            same = True
+            for j in range(5):
+                if theta_end[b, j] != theta_end[firsts[u], j]:
+                    same = False
+            if same:
                 index[b] = u
                 break
         if index[b] < 0:
             index[b] = nu
             firsts[nu] = b
             nu += 1
-    unique = theta_end[firsts[:nu]]
+    unique = np.empty((nu, 5))
+    for u in range(nu):
+        for j in range(5):
+            unique[u, j] = theta_end[firsts[u], j]
     zeros = np.zeros((nu, 5))
     X, J, _, _, bad = angles(unique, zeros, zeros, A_y, cheb, counts, bounds, cols, A_k)
     if status == 0 and bad >= 0:
         status = 4
     steps = np.empty((nb, 10))
-    steps[:, 0], steps[:, 1:6], steps[:, 6:] = d, theta_end, slope_end
+    for b in range(nb):
+        steps[b, 0] = d[b]
+        for j in range(5):
+            steps[b, 1 + j] = theta_end[b, j]
+        for j in range(4):
+            steps[b, 6 + j] = P[b, columns[4 + j]]
     return status, steps, index, X, J
 
 
@@ -113,24 +125,40 @@ def lane_path(steps, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds,
         that crosses into Python costs its boxing, and these only pass on to
         :func:`lane_margins`).
     """
-    theta_end, slope_end = steps[:, 1:6], steps[:, 6:]
+    # every array handed on is C-contiguous: the other kernels then run the one compiled version
+    # the general route also runs (a strided slice would compile them all a second time)
+    theta_end, slope_end = steps[:, 1:6].copy(), steps[:, 6:].copy()
     operators, ok = impact_operators(J_end, M, J1, J2)
-    status = 0 if ok.all() else 5
+    status = 0
+    for u in range(ok.shape[0]):
+        if not ok[u]:
+            status = 5
     impact, theta_start, w, slope_start = boundary(theta_end, slope_end, operators, index, leg)
     for b in range(theta_end.shape[0]):
         if status == 0 and not theta_start[b, 4] - theta_end[b, 4] > 1e-3:
             status = 6
     _, _, th, d1, d2, X, J, DX, DDX, bad = path_points(
-        theta_start[:, 4], theta_end[:, 4], theta_start[:, :4], slope_start, theta_end[:, :4],
-        slope_end, s, A_y, cheb, counts, bounds, cols, A_k,
+        theta_start[:, 4].copy(), theta_end[:, 4].copy(), theta_start[:, :4].copy(), slope_start,
+        theta_end[:, :4].copy(), slope_end, s, A_y, cheb, counts, bounds, cols, A_k,
     )  # fmt: skip
     if status == 0 and bad >= 0:
         status = 4
     nb, n = th.shape[0], th.shape[1]
     ends = np.empty((nb, 33))
-    ends[:, :10], ends[:, 10:23], ends[:, 23:28], ends[:, 28:] = steps, impact, theta_start, w
     path = np.empty((nb, n, 15))
-    path[:, :, :5], path[:, :, 5:10], path[:, :, 10:] = th, d1, d2
+    for b in range(nb):
+        for j in range(10):
+            ends[b, j] = steps[b, j]
+        for j in range(13):
+            ends[b, 10 + j] = impact[b, j]
+        for j in range(5):
+            ends[b, 23 + j] = theta_start[b, j]
+            ends[b, 28 + j] = w[b, j]
+        for i in range(n):
+            for j in range(5):
+                path[b, i, j] = th[b, i, j]
+                path[b, i, 5 + j] = d1[b, i, j]
+                path[b, i, 10 + j] = d2[b, i, j]
     return status, ends, path, X, J, DX, DDX
 
 
@@ -147,13 +175,13 @@ def lane_margins(
         X, J, DX, DDX, tau, mdx, frames, mass, gravity, S
     )
     d, theta_end, impact, theta_start, w = (
-        ends[:, 0],
-        ends[:, 1:6],
-        ends[:, 10:23],
-        ends[:, 23:28],
-        ends[:, 28:],
-    )
-    th, d1, d2 = path[:, :, :5], path[:, :, 5:10], path[:, :, 10:]
+        ends[:, 0].copy(),
+        ends[:, 1:6].copy(),
+        ends[:, 10:23].copy(),
+        ends[:, 23:28].copy(),
+        ends[:, 28:].copy(),
+    )  # C-contiguous, as in the general route (one compiled step_margins, see lane_path)
+    th, d1, d2 = path[:, :, :5].copy(), path[:, :, 5:10].copy(), path[:, :, 10:].copy()
     _, _, st, _, scaled, flags = step_margins(
         Q1, Q2, G, D, slope, com, com1, com2, swing, th, d1, d2, theta_start, theta_end, w, d,
         impact, mass, gravity, W, L, Lf, limits, motor, settings, offsets, inverse_scales,

@@ -175,10 +175,15 @@ def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_
     tree quantities (B n, ...)."""
     coef, q1, th, d1, d2 = hermite_path(q1s, q1e, y0, m0, y1, m1, s)
     nb, n = q1.shape
-    X, J, DX, DDX, bad = angles(
-        th.reshape(nb * n, 5), d1.reshape(nb * n, 5), d2.reshape(nb * n, 5),
-        A_y, cheb, counts, bounds, cols, A_k,
-    )  # fmt: skip
+    # copies, not reshapes: a reshape compiles Numba's string formatting of its error message
+    ys, dys, ddys = np.empty((nb * n, 5)), np.empty((nb * n, 5)), np.empty((nb * n, 5))
+    for b in range(nb):
+        for i in range(n):
+            for j in range(5):
+                ys[b * n + i, j] = th[b, i, j]
+                dys[b * n + i, j] = d1[b, i, j]
+                ddys[b * n + i, j] = d2[b, i, j]
+    X, J, DX, DDX, bad = angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k)
     return coef, q1, th, d1, d2, X, J, DX, DDX, bad
 
 
