@@ -219,3 +219,15 @@ def test_a_study_compiles_the_kernels_before_it_starts_workers(monkeypatch, tmp_
         restarts=0, progress=False, figures=False, sweeps=False,
     )  # fmt: skip
     assert order == ["compile", "workers"]
+
+
+def test_a_truncated_cache_file_is_a_miss(tmp_path):
+    """A damaged cache (an interrupted copy, a full disk) is recompiled, not an error."""
+    from numba import njit
+
+    cache = _jit._KernelCache(njit(lambda x: x + 1).py_func)
+    cache._cache_file._index_path = str(tmp_path / "broken.nbi")
+    (tmp_path / "broken.nbi").write_bytes(b"\x80\x04truncated")
+    from numba.core.registry import cpu_target
+
+    assert cache.load_overload((), cpu_target.target_context) is None

@@ -98,10 +98,20 @@ class _KernelCache(caching.FunctionCache):
     _impl_class = _CacheImpl
 
     def load_overload(self, sig, target_context):
-        result = super().load_overload(sig, target_context)
+        try:
+            result = super().load_overload(sig, target_context)
+        except Exception:  # an unreadable or truncated cache file is a miss, not an error
+            result = None
         if result is None:
             announce_compilation()
         return result
+
+    def save_overload(self, sig, data):
+        try:
+            super().save_overload(sig, data)
+        except OSError as exc:  # e.g. a full disk: the compiled kernel still runs, uncached
+            self.disable()
+            _cache.warn_unwritable(cache_folder(), f"{type(exc).__name__}: {exc}")
 
 
 def announce_compilation() -> None:
