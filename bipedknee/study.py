@@ -792,14 +792,15 @@ def _merge_manifest(
     the requested one, never narrowed.
 
     Returns:
-        The extended configuration and the manifest read (empty if none or unreadable).
+        The extended configuration and the manifest read (None for a new folder, empty if
+        unreadable).
 
     Raises:
         StudyError: The folder holds a study with other gait options or restarts.
     """
     manifest = out / "study.json"
-    if not manifest.exists():
-        return config, {}
+    if not os.path.lexists(manifest):
+        return config, None
     try:
         old = json.loads(inside(out, "study.json", "study.json").read_text())
         if not isinstance(old, dict) or not isinstance(old.get("config"), dict):
@@ -851,12 +852,13 @@ def _speed(value: Any) -> float:
 MAX_RECORDED_RUNS = 100
 
 
-def _write_manifest(out: Path, config: StudyConfig, old: Mapping[str, Any]) -> None:
-    """Write ``study.json``: what the folder holds, and the runs that computed it."""
+def _write_manifest(out: Path, config: StudyConfig, old: Mapping[str, Any] | None) -> None:
+    """Write ``study.json``: what the folder holds, and the runs that computed it (``old`` is the
+    manifest read: None for a new folder, empty when it was unreadable)."""
     from .report import provenance
 
     run = provenance()  # what this run computes with, and when
-    runs = old.get("runs")  # absent in folders written before the runs were recorded
+    runs = (old or {}).get("runs")  # absent in folders written before the runs were recorded
     runs = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
     if not old:  # a new folder (or one whose manifest was unreadable and is rewritten)
         created = run["date"]
