@@ -178,3 +178,22 @@ def test_no_progress_shows_nothing(bars, tmp_path, capsys):
     run(tmp_path / "out", progress=False)
     assert all(bar.disable for bar in made)
     assert capsys.readouterr().err == ""
+
+
+def test_kernel_compilation_is_a_phase_before_the_clock(bars, tmp_path, capsys, monkeypatch):
+    """A cold kernel cache is filled before the workers start, shown as a line of its own, and
+    its time is not in the ETA (the bars start after it)."""
+    import bipedknee.fastlane as fastlane
+    from bipedknee.kernels import _jit
+
+    made, _ = bars
+    compiled = []
+    monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
+    monkeypatch.setattr(fastlane, "compile_kernels", lambda: compiled.append(time.time()))
+    run(tmp_path / "out", sweeps=False)
+    assert len(compiled) == 1
+    (points,) = made
+    assert points.start_t >= compiled[0]
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("knee study: compiling the evaluation kernels")
+    assert lines[1] == "knee study: starting workers"
