@@ -337,3 +337,24 @@ def test_an_output_that_is_not_a_path_is_refused(out):
     with pytest.raises(bk.InvalidInput) as info:
         run_study(out=out, **SMALL)
     assert info.value.name == "out" and info.value.value == out
+
+
+def test_probes_join_the_folder_and_a_corrupt_probe_is_recomputed(copy, capsys):
+    probes = dict(probe=True, probe_min=0.8, probe_max=1.2)
+    first = run_study(out=copy, figures=False, **{**SMALL, **probes})
+    assert first.computed == 4  # 0.8 and 1.2 m/s for both robots
+    config = json.loads((copy / "study.json").read_text())["config"]
+    assert config["probe_low"] == [0.8] and config["probe_high"] == [1.2]
+    table = {(r["robot"], r["speed"]): r for r in read_table(copy)}
+    assert table[("fourbar", 1.2)]["probe"] and not table[("fourbar", 1.1)]["probe"]
+    # the probe's gait file cut short; a rerun without probes still repairs it
+    gait = copy / table[("fourbar", 1.2)]["gait_file"]
+    gait.write_bytes(gait.read_bytes()[:-100])
+    again = run_study(out=copy, figures=False, **SMALL)
+    assert "rows/fourbar_v1.200.json: gait file" in capsys.readouterr().err
+    assert again.computed == 1 and len(again.rows) == 10
+    repaired = {(r["robot"], r["speed"]): r for r in read_table(copy)}
+    assert repaired[("fourbar", 1.2)]["probe"]
+    for col in ("cost", "delta", "step_length"):
+        assert repaired[("fourbar", 1.2)][col] == table[("fourbar", 1.2)][col]
+    assert again.feasible_range["fourbar"] == (0.8, 1.2)
