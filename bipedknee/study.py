@@ -1072,8 +1072,10 @@ class _InlineExecutor:
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # propagated by fut.result()
+        except Exception as exc:  # propagated by fut.result()
             fut.set_exception(exc)
+        # Ctrl-C and SIGTERM (BaseException) propagate at once: the study ends now, not after
+        # one more point of every chain
         return fut
 
 
