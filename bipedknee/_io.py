@@ -9,7 +9,6 @@ write fails anyway is written next to its destination or to the cache folder
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import os
 import tempfile
@@ -253,8 +252,3 @@ def write_or_rescue(path: str | os.PathLike, write: Callable[[Path], Any], what:
             path, f"{reason}; the {what} was written to {candidate}", candidate
         ) from first
     raise OutputError(path, f"{reason}, nor anywhere else; the {what} is lost") from first
-
-
-def is_disk_full(exc: BaseException) -> bool:
-    """Whether an error is a full disk or quota."""
-    return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT)

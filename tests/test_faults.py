@@ -369,3 +369,22 @@ def test_export_html_checks_its_destination_before_the_work(reference, tmp_path,
         bk.export_html(gait, None)
     assert info.value.name == "path"
     assert started == []  # no Meshcat server was started
+
+
+def test_a_result_that_nowhere_takes_is_reported_lost(tmp_path):
+    from bipedknee._io import write_or_rescue
+
+    tried = []
+
+    def write(path):
+        tried.append(path)
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
+
+    with pytest.raises(bk.OutputError) as info:
+        write_or_rescue(tmp_path / "walk.html", write, "replay page")
+    assert info.value.saved_to is None
+    assert "Read-only file system" in str(info.value) and "the replay page is lost" in str(
+        info.value
+    )
+    assert tried[:2] == [tmp_path / "walk.html", tmp_path / "walk.rescued.html"]
+    assert len(tried) == 3 and tried[2].parent.name == "rescued"  # the cache folder last
