@@ -231,3 +231,19 @@ def test_a_truncated_cache_file_is_a_miss(tmp_path):
     from numba.core.registry import cpu_target
 
     assert cache.load_overload((), cpu_target.target_context) is None
+
+
+def test_folders_of_other_kernel_sources_unused_for_a_month_are_deleted(tmp_path):
+    current = tmp_path / "0123456789abcdef"
+    recent, old = tmp_path / "aaaaaaaaaaaaaaaa", tmp_path / "bbbbbbbbbbbbbbbb"
+    stranger = tmp_path / "not-a-key"
+    for folder in (current, recent, old, stranger):
+        folder.mkdir()
+        (folder / "x.nbi").write_text("")
+    now = 1e9
+    for folder, age in ((current, 90), (recent, 29), (old, 31), (stranger, 90)):
+        os.utime(folder, (now - age * 86400, now - age * 86400))
+    assert _jit.prune_cache(current, now=now) == [old]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        p.name for p in (current, recent, stranger)
+    )

@@ -59,9 +59,41 @@ def cache_folder() -> Path:
     return root / source_key()
 
 
+#: A folder of compiled kernels of other sources (another version, an edit) unused for this long
+#: is deleted when a process compiles [s].
+STALE_AFTER = 30 * 24 * 3600
+
+
 @lru_cache(maxsize=1)
 def _writable_cache_folder() -> Path | None:
-    return _cache.writable_folder(cache_folder())
+    folder = _cache.writable_folder(cache_folder())
+    if folder is not None:
+        try:
+            os.utime(folder)  # last used: see prune_cache
+        except OSError:
+            pass
+    return folder
+
+
+def prune_cache(folder: Path, now: float | None = None) -> list[Path]:
+    """Delete the folders next to ``folder`` that hold kernels of other sources and were not used
+    (by a process importing the kernels) for :data:`STALE_AFTER`; returns those deleted."""
+    import shutil
+    import time
+
+    now = time.time() if now is None else now
+    deleted = []
+    for other in folder.parent.iterdir():
+        name = other.name
+        if other == folder or len(name) != 16 or name.strip("0123456789abcdef"):
+            continue
+        try:
+            if other.is_dir() and now - other.stat().st_mtime > STALE_AFTER:
+                shutil.rmtree(other)
+                deleted.append(other)
+        except OSError:
+            pass
+    return deleted
 
 
 class _Locator(caching._CacheLocator):
@@ -119,6 +151,9 @@ def announce_compilation() -> None:
     global _announced
     if not _announced:
         _announced = True
+        folder = _writable_cache_folder()
+        if folder is not None:
+            prune_cache(folder)
         _log.warning(
             "bipedknee: compiling the evaluation kernels for this machine, once "
             "(about %d s; cached in %s)",
