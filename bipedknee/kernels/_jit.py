@@ -158,7 +158,7 @@ def announce_compilation() -> None:
             "bipedknee: compiling the evaluation kernels for this machine, once "
             "(about %d s; cached in %s)",
             COMPILE_SECONDS,
-            cache_folder(),
+            _writable_cache_folder() or cache_folder(),
         )
 
 
