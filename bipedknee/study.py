@@ -33,14 +33,8 @@ import threading
 import time
 import warnings
 from collections.abc import Mapping, Sequence
-from concurrent.futures import (
-    FIRST_COMPLETED,
-    Executor,
-    Future,
-    ProcessPoolExecutor,
-    ThreadPoolExecutor,
-    wait,
-)
+from concurrent import futures
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -579,7 +573,9 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
     bar = _StudyProgress(
         sum(len(c.speeds) for c in chains), _sweep_budgets(done, chains) if sweeps else {}, progress
     )
-    if scheduler is None or isinstance(scheduler, ProcessPoolExecutor | ThreadPoolExecutor):
+    if scheduler is None or isinstance(
+        scheduler, (futures.ProcessPoolExecutor, futures.ThreadPoolExecutor)
+    ):
         # workers on this machine: a cold kernel cache is filled here once (announced by one log
         # line), not by every worker at the same time; a filled one is not even loaded
         from .fastlane import compile_kernels
