@@ -225,6 +225,10 @@ def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
         operators = np.zeros((1, 13, 5))
         if reach.any():
             operators, index[reach] = problem.impact_operators(theta_end[reach])
+    # C-contiguous arrays at every kernel call: the kernels then run the one compiled version the
+    # fast lane runs too (a strided column would compile each of them once more, about 4 s)
+    slope_end = np.ascontiguousarray(slope_end)
+    d = np.ascontiguousarray(d)
     impact, theta_start, w, slope_start = kernels.boundary(
         theta_end, slope_end, operators, index, LEG_EXCHANGE
     )
@@ -283,8 +287,11 @@ def _path(problem, P, rows, d, theta_start, theta_end, w, slope_start, slope_end
     :func:`kernels.step_margins <bipedknee.kernels.step_margins>`, for the steps ``rows``."""
     biped = problem.biped
     s_nodes, fixed, layout, inequalities = _constants(problem, nodes)
-    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
-    ends = (theta_start[:, :4], slope_start, theta_end[:, :4], slope_end)
+    contiguous = np.ascontiguousarray  # one compiled version of each kernel, see _run
+    q1s, q1e = contiguous(theta_start[:, 4]), contiguous(theta_end[:, 4])
+    ends = tuple(
+        contiguous(a) for a in (theta_start[:, :4], slope_start, theta_end[:, :4], slope_end)
+    )
     if problem.fast is not None:
         coefficients, q1, th, d1, d2, *tree = problem.fast.path(q1s, q1e, *ends, s_nodes)
         prof = problem.fast._tree_profile(*tree)

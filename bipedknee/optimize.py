@@ -252,9 +252,9 @@ class GaitProblem:
         hip = self._hip_positions(np.asarray(knees, dtype=float).ravel())
         theta, reach, lower, upper = kernels.inverse_geometry(
             hip,
-            np.asarray(d, dtype=float),
+            np.ascontiguousarray(d, dtype=float),  # C-contiguous: one compiled version
             np.ascontiguousarray(knees, dtype=float),
-            np.asarray(q5, dtype=float),
+            np.ascontiguousarray(q5, dtype=float),
         )
         return theta, reach, (lower, upper)
 
