@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize as sciopt
 
+from ._blas import one_blas_thread
 from .exceptions import GaitNotFound, InvalidInput
 from .gait import ACTUATORS, Gait, GaitSamples, robot_record
 from .model import Biped, load_biped
@@ -264,6 +265,10 @@ def optimize_gait(
     Returns:
         The gait; ``gait.is_feasible()`` holds.
 
+    BLAS runs on one thread while the gait is solved (:func:`bipedknee._blas.one_blas_thread`):
+    the problem's matrices are small, and the API, the command line and the study's workers then
+    run at the same speed and give the same numbers.
+
     Raises:
         InvalidInput: A bad speed or option value.
         UnknownParameter: An option that does not exist.
@@ -283,31 +288,36 @@ def optimize_gait(
             raise InvalidInput(
                 "x0", x0, f"{problem.size} finite parameters {problem.parameter_names}"
             ) from None
-    tic = time.perf_counter()
-    p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
-    gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)
-    if (
-        not gait.is_feasible(opts.feasibility_tolerance)
-        and problem.violation(p) <= opts.feasibility_tolerance
-    ):
-        # feasible on the optimiser's nodes but not on the output grid: the nodes under-resolve
-        # the step; polish on twice as many nodes from the solution found
-        fine = GaitProblem(biped, speed, opts.with_changes(nodes=min(2 * opts.nodes, MAX_NODES)))
-        polished = _minimize(fine, p, opts.method, opts.max_iterations)
-        candidate = build_gait(
-            fine, polished.x, polished, start + "+refined", wall_time=time.perf_counter() - tic
-        )
-        if candidate.is_feasible(opts.feasibility_tolerance) or (
-            candidate.max_violation() < gait.max_violation()
+    with one_blas_thread():
+        tic = time.perf_counter()
+        p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
+        gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)
+        if (
+            not gait.is_feasible(opts.feasibility_tolerance)
+            and problem.violation(p) <= opts.feasibility_tolerance
         ):
-            gait, result = candidate, polished
-    if not gait.is_feasible(opts.feasibility_tolerance):
-        worst = min(
-            gait.constraint_margins.items(),
-            key=lambda kv: (
-                kv[1] if gait.metrics["constraints"][kv[0]]["type"] == "ineq" else -abs(kv[1])
-            ),
-        )
-        reason = f"{result.message} (most violated: {worst[0]}, normalised margin {worst[1]:.3g})"
-        raise GaitNotFound(biped.name, speed, reason, best=gait, result=result)
+            # feasible on the optimiser's nodes but not on the output grid: the nodes under-resolve
+            # the step; polish on twice as many nodes from the solution found
+            fine = GaitProblem(
+                biped, speed, opts.with_changes(nodes=min(2 * opts.nodes, MAX_NODES))
+            )
+            polished = _minimize(fine, p, opts.method, opts.max_iterations)
+            candidate = build_gait(
+                fine, polished.x, polished, start + "+refined", wall_time=time.perf_counter() - tic
+            )
+            if candidate.is_feasible(opts.feasibility_tolerance) or (
+                candidate.max_violation() < gait.max_violation()
+            ):
+                gait, result = candidate, polished
+        if not gait.is_feasible(opts.feasibility_tolerance):
+            worst = min(
+                gait.constraint_margins.items(),
+                key=lambda kv: (
+                    kv[1] if gait.metrics["constraints"][kv[0]]["type"] == "ineq" else -abs(kv[1])
+                ),
+            )
+            reason = (
+                f"{result.message} (most violated: {worst[0]}, normalised margin {worst[1]:.3g})"
+            )
+            raise GaitNotFound(biped.name, speed, reason, best=gait, result=result)
     return gait

@@ -199,22 +199,18 @@ def solve_point(
     Returns:
         ``{"row": ..., "gait": gait dict or None, "parameters": list or None}``.
     """
-    from threadpoolctl import threadpool_limits
-
     from .solve import optimize_gait
 
     tic = time.perf_counter()
     try:
-        # one BLAS thread: the matrices are small, and worker processes whose BLAS starts a
-        # thread per core on the same cores slow each other down threefold (measured, 2 cores)
-        with threadpool_limits(limits=1, user_api="blas"):
-            gait = optimize_gait(
-                _biped(robot),
-                speed,
-                x0=None if x0 is None else np.asarray(x0),
-                restarts=restarts,
-                **options,
-            )
+        # optimize_gait runs BLAS on one thread (bipedknee._blas)
+        gait = optimize_gait(
+            _biped(robot),
+            speed,
+            x0=None if x0 is None else np.asarray(x0),
+            restarts=restarts,
+            **options,
+        )
     except GaitNotFound as exc:
         return {
             "row": _failed_row(robot, speed, exc.reason, time.perf_counter() - tic),
