@@ -2,14 +2,25 @@
 
 The matrices of a gait problem are small (at most a few hundred rows); a BLAS that starts a thread
 per core only adds synchronisation, and worker processes whose BLAS threads share the same cores
-slowed each other down threefold (measured on 2 cores). :func:`one_blas_thread` limits BLAS to one
-thread for as long as any solve of the process runs.
+slowed each other down threefold (measured on 2 cores). The thread count also changes the
+rounding of BLAS results, which the optimiser amplifies: the revolute gait at 0.9 m/s has
+delta 0.92010396769 with one BLAS thread and 0.92010396902 with two. :func:`one_blas_thread` keeps
+BLAS on one thread for as long as any solve of the process runs, so that the API, the command
+line and every executor of a study (processes, threads, Dask workers) give the same numbers.
 
-``threadpoolctl``'s limits are process-wide. Entered from several threads at once (a thread pool
-running study points, a Dask worker with several threads), plain nested ``threadpool_limits``
-blocks restore the original limit when the *first* of them ends, while the others still run: their
-BLAS calls then switch thread counts in the middle of a solve. Here the first entry sets the limit
-and the last exit restores it.
+Two properties of ``threadpoolctl`` (3.8) need care when solves run in several threads at once:
+
+* A pthreads OpenBLAS has one process-wide pool, and ``threadpoolctl`` lets only one *controlling
+  thread* change it; calls from other threads silently do nothing. A thread that once used
+  ``threadpool_limits`` outside a ``with`` block stays the controller, and every other thread's
+  limit is then ignored.
+* Nested ``with threadpool_limits(...)`` blocks in several threads restore the original limit
+  when the *first* of them ends, while the others still run.
+
+Here the first solve to start sets the process-wide limit and the last to end restores it, each
+time after releasing the controlling thread (``OpenBLASController.clear_controlling_thread``, the
+documented way to reset it), and every solve also limits its own thread for BLAS libraries whose
+limits are per thread (an OpenMP-threaded OpenBLAS).
 """
 
 from __future__ import annotations
@@ -21,27 +32,43 @@ from typing import Any
 
 _lock = threading.Lock()
 _depth = 0
-_limiter: Any = None
+_shared: Any = None
+
+
+def _release_control() -> None:
+    """Let any thread change OpenBLAS's process-wide pool (no-op for older threadpoolctl)."""
+    import threadpoolctl
+
+    controller = getattr(threadpoolctl, "OpenBLASController", None)
+    clear = getattr(controller, "clear_controlling_thread", None)
+    if clear is not None:
+        clear(force=True)
 
 
 @contextmanager
 def one_blas_thread() -> Iterator[None]:
     """Limit BLAS to one thread until the last concurrent user of this context has left it."""
-    global _depth, _limiter
+    from threadpoolctl import threadpool_limits
+
+    global _depth, _shared
     with _lock:
         if _depth == 0:
-            from threadpoolctl import threadpool_limits
-
-            _limiter = threadpool_limits(limits=1, user_api="blas")
+            _release_control()
+            _shared = threadpool_limits(limits=1, user_api="blas")
+            _release_control()
         _depth += 1
     try:
-        yield
+        # per-thread pools; for a process-wide pool this sets the limit it already has
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
     finally:
         with _lock:
             _depth -= 1
             if _depth == 0:
-                _limiter.restore_original_limits()
-                _limiter = None
+                _release_control()
+                _shared.restore_original_limits()
+                _release_control()
+                _shared = None
 
 
 def depth() -> int:

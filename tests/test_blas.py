@@ -26,36 +26,22 @@ def two_blas_threads():
         yield
 
 
-class _FakeLimits:
-    """Stands in for threadpoolctl.threadpool_limits: one process-wide limit, as in BLAS."""
-
-    current = 2
-    calls: list[str] = []
-
-    def __init__(self, limits, user_api):
-        self.original = _FakeLimits.current
-        _FakeLimits.current = limits
-        _FakeLimits.calls.append(f"set {limits}")
-
-    def restore_original_limits(self):
-        _FakeLimits.current = self.original
-        _FakeLimits.calls.append(f"restore {self.original}")
-
-
-def test_overlapping_solves_keep_one_thread_until_the_last_ends(monkeypatch):
+@pytest.mark.parametrize("main_thread_controls", [False, True])
+def test_overlapping_solves_keep_one_thread_until_the_last_ends(
+    two_blas_threads, main_thread_controls
+):
     # thread A enters, thread B enters, A leaves while B still runs: B must stay on one thread
-    # (nested threadpool_limits blocks restored the original limit when A left). A fake limiter
-    # records the process-wide limit: OpenBLAS itself does not always honour a limit set from a
-    # thread other than the main one, which would hide the logic under test.
-    import threadpoolctl
-
-    monkeypatch.setattr(threadpoolctl, "threadpool_limits", _FakeLimits)
-    monkeypatch.setattr(_FakeLimits, "calls", [])
+    # (nested threadpool_limits blocks restored the original limit when A left). With
+    # main_thread_controls, the main thread has used threadpool_limits outside a with block
+    # first, which makes it threadpoolctl's controlling thread: the workers' limits were ignored.
+    if main_thread_controls:
+        threadpool_limits(limits=2, user_api="blas")
     a_in, b_in, a_out, b_may_leave = (threading.Event() for _ in range(4))
-    seen: dict[str, int] = {}
+    seen: dict[str, set[int]] = {}
 
     def first():
         with _blas.one_blas_thread():
+            seen["A alone"] = _blas_threads()
             a_in.set()
             b_in.wait(5)
         a_out.set()
@@ -65,21 +51,20 @@ def test_overlapping_solves_keep_one_thread_until_the_last_ends(monkeypatch):
         with _blas.one_blas_thread():
             b_in.set()
             a_out.wait(5)
-            seen["after A left"] = _FakeLimits.current
+            seen["B after A left"] = _blas_threads()
             b_may_leave.wait(5)
 
     threads = [threading.Thread(target=first), threading.Thread(target=second)]
     for t in threads:
         t.start()
     a_out.wait(5)
-    seen["while B runs"] = _FakeLimits.current
+    seen["main while B runs"] = _blas_threads()
     b_may_leave.set()
     for t in threads:
         t.join(5)
-    assert seen == {"after A left": 1, "while B runs": 1}
-    assert _FakeLimits.calls == ["set 1", "restore 2"]
-    assert _FakeLimits.current == 2
+    assert seen == {"A alone": {1}, "B after A left": {1}, "main while B runs": {1}}
     assert _blas.depth() == 0
+    assert _blas_threads() == {2}
 
 
 def test_optimize_gait_solves_on_one_blas_thread(monkeypatch, two_blas_threads, revolute):
