@@ -156,6 +156,18 @@ def port_is_free(port):
     return True
 
 
+def port_holders(port):
+    """The processes listening on a port of 127.0.0.1 (pid and command line), for a message."""
+    holders = []
+    for conn in psutil.net_connections(kind="tcp"):
+        if conn.laddr and conn.laddr.port == port and conn.status == psutil.CONN_LISTEN:
+            try:
+                holders.append((conn.pid, " ".join(psutil.Process(conn.pid).cmdline())))
+            except (psutil.Error, TypeError):
+                holders.append((conn.pid, "?"))
+    return holders
+
+
 def servers_of(pid):
     return [
         p
@@ -179,7 +191,12 @@ def test_a_killed_replay_leaves_no_server(reference):
         proc.kill()  # SIGKILL: no cleanup runs in the replay's process
         proc.communicate()
     assert wait_gone(servers) == []
-    assert port_is_free(port)
+    # the server's sockets close with its process; give the kernel the same 5 s, and name the
+    # holder if the port is still taken
+    deadline = time.monotonic() + 5.0
+    while not port_is_free(port) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert port_is_free(port), port_holders(port)
 
 
 def test_replay_html_ended_by_sigterm_leaves_no_server(reference, tmp_path):
