@@ -33,3 +33,20 @@ def richardson_difference(f, x: np.ndarray, direction: np.ndarray, h: float) -> 
     coarse = central_difference(f, x, direction, h)
     fine = central_difference(f, x, direction, h / 2.0)
     return (4.0 * fine - coarse) / 3.0
+
+
+def assert_same_table(got_folder, ref_folder, columns, rtol: float) -> None:
+    """Two study folders hold the same points with the same values in ``columns`` (floats to
+    ``rtol`` relative, everything else equal)."""
+    from bipedknee.study import read_table
+
+    ref = {(r["robot"], r["speed"]): r for r in read_table(ref_folder)}
+    got = {(r["robot"], r["speed"]): r for r in read_table(got_folder)}
+    assert got.keys() == ref.keys()
+    for key, row in ref.items():
+        for col in columns:
+            a, b = row[col], got[key][col]
+            if isinstance(a, float):
+                np.testing.assert_allclose(b, a, rtol=rtol, err_msg=f"{key} {col}")
+            else:
+                assert b == a, (key, col)

@@ -12,8 +12,8 @@ import sys
 import time
 import uuid
 
-import numpy as np
 import pytest
+from helpers import assert_same_table
 
 import bipedknee as bk
 from bipedknee.cli import main
@@ -86,19 +86,6 @@ def rows_in(out):
     return len(list(folder.glob("*.json"))) if folder.is_dir() else 0
 
 
-def assert_same_table(got_folder, ref_folder):
-    ref = {(r["robot"], r["speed"]): r for r in read_table(ref_folder)}
-    got = {(r["robot"], r["speed"]): r for r in read_table(got_folder)}
-    assert got.keys() == ref.keys()
-    for key, row in ref.items():
-        for col in COMPARED:
-            a, b = row[col], got[key][col]
-            if isinstance(a, float):
-                np.testing.assert_allclose(b, a, rtol=1e-9, err_msg=f"{key} {col}")
-            else:
-                assert b == a, (key, col)
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("faults") / "reference"
@@ -133,7 +120,7 @@ def test_a_study_ended_part_way_leaves_no_process_and_resumes(reference, tmp_pat
         assert f"study.lock: left by process {proc.pid}, which has ended; taken over" in (
             resumed.stderr
         )
-    assert_same_table(out, reference)
+    assert_same_table(out, reference, COMPARED, rtol=1e-9)
     assert not list(out.rglob(".*.tmp"))
 
 

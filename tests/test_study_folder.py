@@ -8,8 +8,8 @@ import subprocess
 import sys
 import textwrap
 
-import numpy as np
 import pytest
+from helpers import assert_same_table
 
 import bipedknee as bk
 from bipedknee.study import LOCK_FILE, read_table, run_study
@@ -35,19 +35,6 @@ def snapshot(folder):
         for p in sorted(folder.rglob("*"))
         if p.is_file()
     }
-
-
-def assert_same_table(got_folder, ref_folder):
-    ref = {(r["robot"], r["speed"]): r for r in read_table(ref_folder)}
-    got = {(r["robot"], r["speed"]): r for r in read_table(got_folder)}
-    assert got.keys() == ref.keys()
-    for key, row in ref.items():
-        for col in COMPARED:
-            a, b = row[col], got[key][col]
-            if isinstance(a, float):
-                np.testing.assert_allclose(b, a, rtol=1e-12, err_msg=f"{key} {col}")
-            else:
-                assert b == a, (key, col)
 
 
 @pytest.fixture(scope="module")
@@ -156,7 +143,7 @@ def test_corrupt_files_inside_and_outside_a_narrower_rerun_are_recomputed(copy, 
     assert any("fourbar_v1.100.json: unreadable" in line for line in repairs)
     assert sum("hash differs" in line for line in repairs) == 2
     assert result.computed == 4 and len(result.notes) == 4
-    assert_same_table(copy, reference)
+    assert_same_table(copy, reference, COMPARED, rtol=1e-12)
     # the manifest still describes both robots and the three speeds, and so does the report
     config = json.loads((copy / "study.json").read_text())["config"]
     assert config["robots"] == ["revolute", "fourbar"] and config["speeds"] == [0.9, 1.0, 1.1]
@@ -211,7 +198,7 @@ def test_a_foreign_row_is_recomputed(copy, reference, capsys):
     assert "revolute_v1.000.json: holds another point (fourbar at 1 m/s)" in err
     assert "fourbar_v0.900.json: belongs to a study with other gait options" in err
     assert result.computed == 2
-    assert_same_table(copy, reference)
+    assert_same_table(copy, reference, COMPARED, rtol=1e-12)
 
 
 def test_a_damaged_manifest_is_rewritten_from_the_rows(copy, reference, capsys):
@@ -329,7 +316,7 @@ def test_links_out_of_the_folder_are_not_followed(copy, reference, tmp_path, cap
     assert result.computed == 1
     assert snapshot(outside) == before  # nothing written through the links
     assert not (copy / "study.json").is_symlink() and not row.is_symlink()
-    assert_same_table(copy, reference)
+    assert_same_table(copy, reference, COMPARED, rtol=1e-12)
 
 
 @pytest.mark.parametrize("out", [None, 3, ["results"]])
