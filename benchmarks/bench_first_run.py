@@ -4,7 +4,8 @@ at most 8 s), and with the cache it left (a later process). Prints its figures; 
 Each run starts a fresh Python process with an empty temporary cache folder
 (``BIPEDKNEE_CACHE_DIR``; ``NUMBA_CACHE_DIR`` unset), times the import, loading the revolute robot
 and its first gait at 1 m/s (wall and CPU time: the CPU time is the compilation's own cost and
-varies less on a shared machine), then a second gait (the evaluations alone), and lists how many
+varies less on a shared machine; the CPU time of the helper process that compiles half the
+kernels on a second processor is listed apart), then a second gait (the evaluations alone), and lists how many
 compiled versions each kernel got (one each: the fast lane and the general route share them).
 A second process on the same cache then times its first gait (the cache's load).
 
@@ -24,7 +25,7 @@ import textwrap
 
 CHILD = textwrap.dedent(
     """
-    import json, sys, time
+    import json, resource, sys, time
     wall, cpu = time.perf_counter(), time.process_time()
     import bipedknee as bk
     t_import = time.perf_counter() - wall
@@ -33,6 +34,8 @@ CHILD = textwrap.dedent(
     w0, c0 = time.perf_counter(), time.process_time()
     bk.optimize_gait(robot, speed=1.0)
     first, first_cpu = time.perf_counter() - w0, time.process_time() - c0
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # the helper compiling aside, if any
+    helper_cpu = usage.ru_utime + usage.ru_stime
     w0 = time.perf_counter()
     bk.optimize_gait(robot, speed=1.1)
     second = time.perf_counter() - w0
@@ -45,7 +48,7 @@ CHILD = textwrap.dedent(
             if isinstance(value, CPUDispatcher) and value.signatures:
                 versions[name] = len(value.signatures)
     print(json.dumps(dict(import_s=t_import, load_s=t_load, first_s=first, first_cpu_s=first_cpu,
-                          second_s=second, versions=versions)))
+                          helper_cpu_s=helper_cpu, second_s=second, versions=versions)))
     """
 )
 
@@ -91,6 +94,7 @@ def main() -> None:
         ("import (cold cache)", cold, "import_s"),
         ("first optimize_gait, wall", cold, "first_s"),
         ("first optimize_gait, CPU", cold, "first_cpu_s"),
+        ("  CPU of its helper process", cold, "helper_cpu_s"),
         ("second optimize_gait", cold, "second_s"),
         ("later process: first gait", warm, "first_s"),
         ("later process: import", warm, "import_s"),

@@ -14,6 +14,11 @@ the lane itself, as by the general route.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -100,6 +105,7 @@ def compile_kernels(robot: str = "revolute") -> bool:
 
     if _jit.cache_is_complete():
         return False
+    compile_in_background()
     problem = GaitProblem(load_biped(robot), 1.0)
     p = problem.initial_guess()
     P = np.vstack([p, p + 1e-6])
@@ -109,3 +115,106 @@ def compile_kernels(robot: str = "revolute") -> bool:
     problem.evaluate(p, problem.options.output_nodes)
     _jit.mark_cache_complete()
     return True
+
+
+# --------------------------------------------------------------- compilation on two processors
+#: What a helper process compiles on a cold cache while this process compiles the rest (the
+#: kernels the optimiser meets first: :func:`kernels.angles <bipedknee.kernels.angles>`,
+#: :func:`~bipedknee.kernels.lane_start`, :func:`~bipedknee.kernels.lane_path` and the kernels
+#: they call), in this order, with the one signature each gets (the same for every robot):
+#: the small solver that this process meets seconds later inside
+#: :func:`~bipedknee.kernels.impact_operators` (it loads it from the cache when the helper has
+#: saved it by then, else compiles it too), then :func:`~bipedknee.kernels.lane_margins` with the
+#: kernels it calls, :func:`~bipedknee.kernels.profile_post` and
+#: :func:`~bipedknee.kernels.step_margins` (:data:`HELPER_KERNELS`: this process waits for the
+#: helper rather than compiling them too). The two halves take about the same time: 6.4 and
+#: 7.1 s of CPU on the 2-core machine (the helper's with its 0.7 s import), of a serial 12.4 s.
+HELPER_SIGNATURES = (
+    ("solve_in_place", "f8[:, ::1], f8[:, ::1]"),
+    (
+        "lane_margins",
+        "f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8[::1, :], f8[::1, :], "
+        "f8[:, :, ::1], f8, f8, f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], "
+        "f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], i8[::1], f8[::1]",
+    ),
+)
+
+#: The kernels this process waits for while a helper runs (those it compiles in any case).
+HELPER_KERNELS = tuple(
+    f"{getattr(kernels, name).py_func.__module__}.{name}"
+    for name in ("lane_margins", "profile_post", "step_margins")
+)
+
+_HELPER_CODE = "import sys; from bipedknee import fastlane; fastlane._helper_main(*sys.argv[1:])"
+_helper_started = False
+
+
+def processors() -> int:
+    """Processors this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def compile_in_background() -> bool:
+    """On a cold kernel cache and a machine with two processors or more, start one helper
+    process that compiles and caches the kernels of :data:`HELPER_SIGNATURES` while this process
+    compiles the others as it meets them; this process then loads the helper's kernels from the
+    cache (waiting for it when it needs one first). Once per process; nothing when the cache is
+    complete, holds the helper's kernels already or cannot be written, on one processor, or
+    when the helper cannot start.
+
+    The helper ends with this process (:func:`bipedknee._lifetime.end_with_parent`), Numba writes
+    each cache file whole (a temporary file renamed), and a helper that fails, hangs or is
+    killed only leaves its kernels to compile here, as without it.
+
+    Returns:
+        Whether a helper was started.
+    """
+    global _helper_started
+    from .kernels import _jit
+
+    if _helper_started:
+        return False
+    _helper_started = True
+    folder = _jit._writable_cache_folder()
+    if folder is None or processors() < 2 or _jit.cache_is_complete():
+        return False
+    if all(_jit.is_cached(getattr(kernels, name)) for name, _ in HELPER_SIGNATURES):
+        return False  # its work is done (by an earlier process)
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)  # this very package, whatever sys.path
+    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    log = tempfile.TemporaryFile()
+    try:
+        process = subprocess.Popen(
+            [sys.executable, "-c", _HELPER_CODE, str(os.getpid()), str(folder)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+            env=env,
+        )
+    except OSError:
+        log.close()
+        return False
+    _jit.expect_from_helper(process, HELPER_KERNELS, log)
+    return True
+
+
+def _helper_main(parent: str, folder: str) -> None:
+    """The helper process of :func:`compile_in_background`."""
+    from numba.core import sigutils
+
+    from ._lifetime import end_with_parent
+    from .kernels import _jit
+
+    end_with_parent(int(parent))
+    if str(_jit._writable_cache_folder()) != folder:
+        sys.exit(f"bipedknee helper: kernel cache {_jit._writable_cache_folder()}, not {folder}")
+    _jit._announced = True  # the parent logs the one line of the first compilation
+    for name, signature in HELPER_SIGNATURES:
+        # a tuple of types, as a call compiles it: the cache's index is keyed by the signature
+        # as given (the string would be another entry)
+        args, _ = sigutils.normalize_signature(f"({signature})")
+        getattr(kernels, name).compile(tuple(args))

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize as sciopt
 
+from . import fastlane
 from ._blas import one_blas_thread
 from .exceptions import GaitNotFound, InvalidInput
 from .gait import ACTUATORS, Gait, GaitSamples, robot_record
@@ -280,6 +281,7 @@ def optimize_gait(
     biped = robot if isinstance(robot, Biped) else load_biped(robot)
     if isinstance(x0, dict):
         x0 = np.array(list(x0.values()), dtype=float)
+    fastlane.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
     if x0 is not None:
         try:

@@ -247,3 +247,144 @@ def test_folders_of_other_kernel_sources_unused_for_a_month_are_deleted(tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         p.name for p in (current, recent, stranger)
     )
+
+
+# ------------------------------------------------------- a cold cache compiled on two processors
+_COUNTS = """
+import json, sys, time
+from numba.core.registry import CPUDispatcher
+import bipedknee as bk
+from bipedknee import fastlane, kernels
+from bipedknee.kernels import _jit
+{setup}
+wall = time.perf_counter()
+fastlane.compile_kernels()
+wall = time.perf_counter() - wall
+counts = {{}}
+for name in dir(kernels):
+    k = getattr(kernels, name)
+    if isinstance(k, CPUDispatcher):
+        counts[name] = [sum(k._cache_misses.values()), sum(k._cache_hits.values())]
+print(json.dumps(dict(counts=counts, wall=wall, helper=_jit._helper is None)))
+"""
+
+
+def _counts(cache, setup=""):
+    """Run compile_kernels in a fresh process on the cache folder ``cache``: ``({kernel:
+    [compiled here, loaded]}, stderr)``."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["BIPEDKNEE_CACHE_DIR"] = str(cache)
+    done = subprocess.run(
+        [sys.executable, "-c", _COUNTS.format(setup=setup)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=cache,
+    )
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out["helper"]  # no helper left running or unreaped
+    return out["counts"], done.stderr
+
+
+def _cache_files(cache):
+    folder = cache / "kernels" / _jit.source_key()
+    return sorted(p.name for p in folder.glob("*.nbc"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(fastlane.processors() < 2, reason="a helper needs two processors")
+def test_a_cold_cache_compiles_every_kernel_once_across_the_helper_and_this_process(tmp_path):
+    counts, stderr = _counts(tmp_path)
+    names = {name for name, _ in fastlane.HELPER_SIGNATURES} | {"profile_post", "step_margins"}
+    waited = {"lane_margins", "profile_post", "step_margins"}
+    for name, (compiled, loaded) in counts.items():
+        if name in waited:  # compiled by the helper, loaded here
+            assert (compiled, loaded) == (0, 1), name
+        elif name not in names:  # compiled here, by nobody else
+            assert (compiled, loaded) == (1, 0), name
+    # solve_in_place: loaded when the helper saved it in time, else compiled here too
+    assert sum(counts["solve_in_place"]) <= 1
+    assert stderr.count("compiling the evaluation kernels") == 1  # the helper logs nothing
+    files = _cache_files(tmp_path)
+    # one compiled version of each of the 14 kernels: the helper's signatures are those of calls
+    assert len(files) == 14 and all(f.endswith(".1.nbc") for f in files), files
+    later, stderr = _counts(tmp_path)  # a later process compiles nothing, starts no helper
+    assert all(compiled == 0 for compiled, _ in later.values()), later
+    assert "compiling" not in stderr
+    assert _cache_files(tmp_path) == files
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(fastlane.processors() < 2, reason="a helper needs two processors")
+@pytest.mark.parametrize(
+    "helper", ["raise SystemExit('helper broken')", "import time; time.sleep(60)"]
+)
+def test_a_helper_that_fails_or_hangs_leaves_its_kernels_to_this_process(tmp_path, helper):
+    setup = f"fastlane._HELPER_CODE = {helper!r}; _jit.HELPER_TIMEOUT = 2.0"
+    counts, stderr = _counts(tmp_path, setup)
+    for name in ("lane_margins", "profile_post", "step_margins", "solve_in_place"):
+        assert counts[name] == [1, 0], name  # compiled here after all
+    assert stderr.count("compiling the evaluation kernels") == 1
+    assert len(_cache_files(tmp_path)) == 14
+    # and the cache it left serves a later process whole
+    later, _ = _counts(tmp_path)
+    assert all(compiled == 0 for compiled, _ in later.values()), later
+
+
+def test_no_helper_on_one_processor_an_unwritable_cache_or_a_second_call(monkeypatch, tmp_path):
+    started = []
+    monkeypatch.setattr(
+        fastlane.subprocess, "Popen", lambda *a, **k: started.append(a) or pytest.fail("started")
+    )
+    monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
+    monkeypatch.setattr(_jit, "is_cached", lambda kernel: False)
+    monkeypatch.setattr(_jit, "_writable_cache_folder", lambda: tmp_path)
+    monkeypatch.setattr(fastlane, "processors", lambda: 1)
+    monkeypatch.setattr(fastlane, "_helper_started", False)
+    assert fastlane.compile_in_background() is False
+    monkeypatch.setattr(fastlane, "processors", lambda: 2)
+    assert fastlane.compile_in_background() is False  # once per process
+    monkeypatch.setattr(fastlane, "_helper_started", False)
+    monkeypatch.setattr(_jit, "_writable_cache_folder", lambda: None)
+    assert fastlane.compile_in_background() is False
+    assert started == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal")
+def test_the_helper_ends_with_its_parent(tmp_path):
+    code = textwrap.dedent(
+        """
+        import os
+        from bipedknee import fastlane
+        from bipedknee.kernels import _jit
+        # the real _helper_main (which sets up its end with the parent), then a long stay
+        fastlane._HELPER_CODE = fastlane._HELPER_CODE.replace(
+            "fastlane._helper_main", "fastlane.HELPER_SIGNATURES = (); fastlane._helper_main"
+        ) + "; import time; time.sleep(60)"
+        fastlane.processors = lambda: 2
+        assert fastlane.compile_in_background()
+        print(_jit._helper[0].pid, flush=True)
+        os._exit(0)
+        """
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["BIPEDKNEE_CACHE_DIR"] = str(tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    pid = int(done.stdout.split()[-1])
+    import time
+
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+        except FileNotFoundError:
+            break
+        if state in "ZX":
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(pid, 9)
+        pytest.fail(f"the helper {pid} outlived its parent")

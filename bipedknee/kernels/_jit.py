@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import subprocess
 from functools import lru_cache
 from pathlib import Path
 
@@ -125,15 +126,29 @@ class _CacheImpl(caching.CompileResultCacheImpl):
 
 
 class _KernelCache(caching.FunctionCache):
-    """Numba's function cache with the kernels' locator; announces the first compilation."""
+    """Numba's function cache with the kernels' locator; announces the first compilation, and
+    waits for a kernel that a helper process is compiling (:func:`expect_from_helper`)."""
 
     _impl_class = _CacheImpl
 
-    def load_overload(self, sig, target_context):
+    def __init__(self, py_func):
+        super().__init__(py_func)
+        self._name = f"{py_func.__module__}.{py_func.__qualname__}"
+
+    def _load(self, sig, target_context):
         try:
-            result = super().load_overload(sig, target_context)
+            return super().load_overload(sig, target_context)
         except Exception:  # an unreadable or truncated cache file is a miss, not an error
-            result = None
+            return None
+
+    def load_overload(self, sig, target_context):
+        result = self._load(sig, target_context)
+        if _helper is not None and self._name in _helper[1]:
+            if result is None:
+                if await_helper(self._name):
+                    result = self._load(sig, target_context)
+            elif _helper[0].poll() is not None:  # it saved this one: reap it once it is done
+                await_helper()
         if result is None:
             announce_compilation()
         return result
@@ -144,6 +159,58 @@ class _KernelCache(caching.FunctionCache):
         except OSError as exc:  # e.g. a full disk: the compiled kernel still runs, uncached
             self.disable()
             _cache.warn_unwritable(cache_folder(), f"{type(exc).__name__}: {exc}")
+
+
+#: Longest wait for a helper process's kernels before compiling them here instead [s].
+HELPER_TIMEOUT = 120.0
+
+# (process, names of the kernels it compiles, file of its stderr) while one runs
+_helper: tuple | None = None
+
+
+def expect_from_helper(process, names, log=None) -> None:
+    """Have the kernels ``names`` (``module.qualname``) of this process load from the cache once
+    the helper ``process`` (a :class:`subprocess.Popen` compiling them into the same folder)
+    has ended, instead of compiling them here meanwhile."""
+    global _helper
+    _helper = (process, frozenset(names), log)
+
+
+def await_helper(name: str | None = None) -> bool:
+    """Wait for the helper process (when ``name`` is one of its kernels, or for any when None):
+    True when it ended cleanly (its kernels are then in the cache), False when there was none to
+    wait for or it failed (those kernels then compile in this process, as without a helper)."""
+    global _helper
+    if _helper is None or (name is not None and name not in _helper[1]):
+        return False
+    process, _, log = _helper
+    _helper = None
+    try:
+        code = process.wait(HELPER_TIMEOUT)
+    except subprocess.TimeoutExpired:  # a hung helper: compile here instead
+        process.kill()
+        process.wait()
+        code = f"no end after {HELPER_TIMEOUT:g} s"
+    except BaseException:  # Ctrl-C, SIGTERM: the helper's work is no longer wanted
+        process.kill()
+        raise
+    failed = code != 0
+    if failed:
+        detail = ""
+        if log is not None:
+            try:
+                log.seek(0)
+                detail = log.read().decode(errors="replace").strip()[-2000:]
+            except (OSError, ValueError):
+                pass
+        _log.info(
+            "bipedknee: the kernels' helper process failed (%s), compiling here%s",
+            code,
+            f": {detail}" if detail else "",
+        )
+    if log is not None:
+        log.close()
+    return not failed
 
 
 def announce_compilation() -> None:
@@ -177,6 +244,12 @@ def mark_cache_complete() -> None:
             (folder / "complete").touch()
         except OSError:
             pass
+
+
+def is_cached(dispatcher) -> bool:
+    """Whether the cache folder holds a compiled version of the kernel ``dispatcher``."""
+    cache = getattr(dispatcher, "_cache", None)
+    return isinstance(cache, _KernelCache) and os.path.isfile(cache._cache_file._index_path)
 
 
 def kernel(function):
