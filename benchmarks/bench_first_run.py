@@ -5,8 +5,9 @@ Each run starts a fresh Python process with an empty temporary cache folder
 (``BIPEDKNEE_CACHE_DIR``; ``NUMBA_CACHE_DIR`` unset), times the import, loading the revolute robot
 and its first gait at 1 m/s (wall and CPU time: the CPU time is the compilation's own cost and
 varies less on a shared machine; the CPU time of the helper process that compiles half the
-kernels on a second processor is listed apart), then a second gait (the evaluations alone), and lists how many
-compiled versions each kernel got (one each: the fast lane and the general route share them).
+kernels on a second processor is listed apart), then a second gait (the evaluations alone), and
+lists how many compiled versions each kernel got (one each: the fast lane and the general route
+share them).
 A second process on the same cache then times its first gait (the cache's load).
 
 Usage: python benchmarks/bench_first_run.py [--runs N] [--robot NAME]
