@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -145,8 +146,12 @@ HELPER_KERNELS = tuple(
     for name in ("lane_margins", "profile_post", "step_margins")
 )
 
-_HELPER_CODE = "import sys; from bipedknee import fastlane; fastlane._helper_main(*sys.argv[1:])"
+_HELPER_CODE = (
+    "import sys; sys.path.append(sys.argv[1]); from bipedknee import fastlane; "
+    "fastlane._helper_main(*sys.argv[2:])"
+)
 _helper_started = False
+_helper_lock = threading.Lock()
 
 
 def processors() -> int:
@@ -175,25 +180,25 @@ def compile_in_background() -> bool:
     global _helper_started
     from .kernels import _jit
 
-    if _helper_started:
-        return False
-    _helper_started = True
+    with _helper_lock:  # two threads optimising at once: one helper
+        if _helper_started:
+            return False
+        _helper_started = True
     folder = _jit._writable_cache_folder()
     if folder is None or processors() < 2 or _jit.cache_is_complete():
         return False
     if all(_jit.is_cached(getattr(kernels, name)) for name, _ in HELPER_SIGNATURES):
         return False  # its work is done (by an earlier process)
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parent.parent)  # this very package, whatever sys.path
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    # the folder of this package last on the helper's path (found even when this process added
+    # it at run time); a helper that imports other sources has another cache folder, and stops
+    root = str(Path(__file__).resolve().parent.parent)
     log = tempfile.TemporaryFile()
     try:
         process = subprocess.Popen(
-            [sys.executable, "-c", _HELPER_CODE, str(os.getpid()), str(folder)],
+            [sys.executable, "-c", _HELPER_CODE, root, str(os.getpid()), str(folder)],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=log,
-            env=env,
         )
     except OSError:
         log.close()

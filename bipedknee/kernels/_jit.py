@@ -36,8 +36,11 @@ from .. import _cache
 JIT = {"nogil": True, "error_model": "numpy"}
 
 #: Measured first-use compilation of the kernels an optimisation needs (both routes), on the
-#: 2-core machine of the README's performance figures [s] (``benchmarks/bench_first_run.py``).
-COMPILE_SECONDS = 15
+#: 2-core machine of the README's performance figures [s] (``benchmarks/bench_first_run.py``):
+#: in one process, and with a helper process compiling half of them on the second core
+#: (:func:`bipedknee.fastlane.compile_in_background`).
+COMPILE_SECONDS = 13
+COMPILE_SECONDS_HELPED = 8
 
 _SOURCES = Path(__file__).parent
 _log = logging.getLogger("bipedknee")
@@ -224,7 +227,7 @@ def announce_compilation() -> None:
         _log.warning(
             "bipedknee: compiling the evaluation kernels for this machine, once "
             "(about %d s; cached in %s)",
-            COMPILE_SECONDS,
+            COMPILE_SECONDS if _helper is None else COMPILE_SECONDS_HELPED,
             _writable_cache_folder() or cache_folder(),
         )
 
