@@ -114,6 +114,7 @@ def compile_kernels(robot: str = "revolute") -> bool:
     lane(problem, P, nodes)
     evaluation.scaled_steps(problem, P, nodes)
     problem.evaluate(p, problem.options.output_nodes)
+    _jit.await_helper()  # complete only once the helper, if any, has saved everything
     _jit.mark_cache_complete()
     return True
 
@@ -180,6 +181,7 @@ def compile_in_background() -> bool:
     global _helper_started
     from .kernels import _jit
 
+    _jit.reap_helper()  # one that ended after this process loaded its last kernel
     with _helper_lock:  # two threads optimising at once: one helper
         if _helper_started:
             return False

@@ -150,8 +150,8 @@ class _KernelCache(caching.FunctionCache):
             if result is None:
                 if await_helper(self._name):
                     result = self._load(sig, target_context)
-            elif _helper[0].poll() is not None:  # it saved this one: reap it once it is done
-                await_helper()
+            else:  # it saved this one: reap it once it is done
+                reap_helper()
         if result is None:
             announce_compilation()
         return result
@@ -214,6 +214,12 @@ def await_helper(name: str | None = None) -> bool:
     if log is not None:
         log.close()
     return not failed
+
+
+def reap_helper() -> None:
+    """Collect the helper process if it has ended (nothing while it runs)."""
+    if _helper is not None and _helper[0].poll() is not None:
+        await_helper()
 
 
 def announce_compilation() -> None:
