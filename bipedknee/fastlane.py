@@ -163,13 +163,23 @@ def processors() -> int:
         return os.cpu_count() or 1
 
 
+def busy() -> bool:
+    """Whether the processors are already taken: a load average (last minute) of at least one
+    process per processor. A helper would then wait for a processor while this process waits
+    for it (measured: 16-23 s instead of 13-14 s in one process at a load of 3-5 on 2 cores)."""
+    try:
+        return os.getloadavg()[0] >= processors()
+    except (AttributeError, OSError):  # pragma: no cover - no load average (Windows)
+        return False
+
+
 def compile_in_background() -> bool:
     """On a cold kernel cache and a machine with two processors or more, start one helper
     process that compiles and caches the kernels of :data:`HELPER_SIGNATURES` while this process
     compiles the others as it meets them; this process then loads the helper's kernels from the
     cache (waiting for it when it needs one first). Once per process; nothing when the cache is
-    complete, holds the helper's kernels already or cannot be written, on one processor, or
-    when the helper cannot start.
+    complete, holds the helper's kernels already or cannot be written, on one processor, on a
+    machine already :func:`busy`, or when the helper cannot start.
 
     The helper ends with this process (:func:`bipedknee._lifetime.end_with_parent`), Numba writes
     each cache file whole (a temporary file renamed), and a helper that fails, hangs or is
@@ -187,7 +197,7 @@ def compile_in_background() -> bool:
             return False
         _helper_started = True
     folder = _jit._writable_cache_folder()
-    if folder is None or processors() < 2 or _jit.cache_is_complete():
+    if folder is None or processors() < 2 or busy() or _jit.cache_is_complete():
         return False
     if all(_jit.is_cached(getattr(kernels, name)) for name, _ in HELPER_SIGNATURES):
         return False  # its work is done (by an earlier process)

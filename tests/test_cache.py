@@ -271,7 +271,9 @@ print(json.dumps(dict(counts=counts, wall=wall, helper=_jit._helper is None)))
 
 def _counts(cache, setup=""):
     """Run compile_kernels in a fresh process on the cache folder ``cache``: ``({kernel:
-    [compiled here, loaded]}, stderr)``."""
+    [compiled here, loaded]}, stderr)``. The machine counts as idle (a loaded CI machine would
+    otherwise compile in one process)."""
+    setup = "fastlane.busy = lambda: False\n" + setup
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["BIPEDKNEE_CACHE_DIR"] = str(cache)
     done = subprocess.run(
@@ -332,7 +334,9 @@ def test_a_helper_that_fails_or_hangs_leaves_its_kernels_to_this_process(tmp_pat
     assert all(compiled == 0 for compiled, _ in later.values()), later
 
 
-def test_no_helper_on_one_processor_an_unwritable_cache_or_a_second_call(monkeypatch, tmp_path):
+def test_no_helper_on_one_processor_a_busy_machine_an_unwritable_cache_or_a_second_call(
+    monkeypatch, tmp_path
+):
     started = []
     monkeypatch.setattr(
         fastlane.subprocess, "Popen", lambda *a, **k: started.append(a) or pytest.fail("started")
@@ -345,6 +349,11 @@ def test_no_helper_on_one_processor_an_unwritable_cache_or_a_second_call(monkeyp
     assert fastlane.compile_in_background() is False
     monkeypatch.setattr(fastlane, "processors", lambda: 2)
     assert fastlane.compile_in_background() is False  # once per process
+    monkeypatch.setattr(fastlane, "_helper_started", False)
+    monkeypatch.setattr(fastlane.os, "getloadavg", lambda: (2.0, 0.0, 0.0))
+    assert fastlane.busy() and fastlane.compile_in_background() is False
+    monkeypatch.setattr(fastlane.os, "getloadavg", lambda: (1.5, 0.0, 0.0))
+    assert not fastlane.busy()
     monkeypatch.setattr(fastlane, "_helper_started", False)
     monkeypatch.setattr(_jit, "_writable_cache_folder", lambda: None)
     assert fastlane.compile_in_background() is False
@@ -363,6 +372,7 @@ def test_the_helper_ends_with_its_parent(tmp_path):
             "fastlane._helper_main", "fastlane.HELPER_SIGNATURES = (); fastlane._helper_main"
         ) + "; import time; time.sleep(60)"
         fastlane.processors = lambda: 2
+        fastlane.busy = lambda: False
         assert fastlane.compile_in_background()
         print(_jit._helper[0].pid, flush=True)
         os._exit(0)
