@@ -75,7 +75,13 @@ def fake_solver(calls):
 
 @pytest.fixture
 def bars(monkeypatch):
+    from bipedknee.kernels import _jit
+
     calls: list = []
+    # a warm kernel cache: the fake solver needs no kernels, and the phases asserted here must
+    # not depend on whether an earlier process left this machine's cache complete (a cold cache
+    # adds the compilation phase, which test_kernel_compilation_is_a_phase_before_the_clock checks)
+    monkeypatch.setattr(_jit, "cache_is_complete", lambda: True)
     RecordingBar.made = []
     monkeypatch.setattr(study, "solve_point", fake_solver(calls))
     monkeypatch.setattr(study, "_progress_bar", RecordingBar)
