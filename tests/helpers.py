@@ -50,3 +50,21 @@ def assert_same_table(got_folder, ref_folder, columns, rtol: float) -> None:
                 np.testing.assert_allclose(b, a, rtol=rtol, err_msg=f"{key} {col}")
             else:
                 assert b == a, (key, col)
+
+
+def chromium_screenshot_command(chromium, url: str, png, profile, budget_ms: int) -> list[str]:
+    """Headless Chromium drawing ``url`` into ``png`` (800 x 600) with software WebGL, after
+    ``budget_ms`` of virtual time (flags from the reference's library facts)."""
+    return [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--disable-background-networking",
+        f"--user-data-dir={profile}",
+        "--window-size=800,600",
+        f"--virtual-time-budget={budget_ms}",
+        f"--screenshot={png}",
+        url,
+    ]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import chromium_screenshot_command
 
 import bipedknee
 from bipedknee.replay import page_info
@@ -158,19 +159,9 @@ def test_embedded_replay_renders_offline(site, tmp_path):
     wrapper.write_text(f'<html><body style="margin: 0">{frame}</body></html>', encoding="utf-8")
     shot = tmp_path / "embedded.png"
     subprocess.run(
-        [
-            chromium,
-            "--headless",
-            "--no-sandbox",
-            "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--disable-background-networking",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--window-size=800,600",
-            "--virtual-time-budget=3000",
-            f"--screenshot={shot}",
-            wrapper.as_uri(),
-        ],
+        chromium_screenshot_command(
+            chromium, wrapper.as_uri(), shot, tmp_path / "profile", budget_ms=3000
+        ),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         timeout=120,

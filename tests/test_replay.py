@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import chromium_screenshot_command
 
 import bipedknee as bk
 from bipedknee.cli import main
@@ -230,19 +231,9 @@ def _screenshots(chromium: str, shots: dict[str, tuple[str, int]], folder: Path)
     """
     procs = {}
     for name, (url, budget) in shots.items():
-        command = [
-            chromium,
-            "--headless",
-            "--no-sandbox",
-            "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--disable-background-networking",
-            f"--user-data-dir={folder / ('profile-' + name)}",
-            "--window-size=800,600",
-            f"--virtual-time-budget={budget}",
-            f"--screenshot={folder / (name + '.png')}",
-            url,
-        ]
+        command = chromium_screenshot_command(
+            chromium, url, folder / (name + ".png"), folder / ("profile-" + name), budget
+        )
         procs[name] = subprocess.Popen(
             command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
