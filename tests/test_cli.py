@@ -6,6 +6,8 @@ import argparse
 import dataclasses
 import json
 import re
+import subprocess
+import sys
 from importlib.metadata import version
 from pathlib import Path
 
@@ -43,6 +45,28 @@ def test_version_prints_the_package_version(capsys):
     if pyproject.is_file():  # the source tree's one declaration of the version
         declared = re.search(r'^version = "([^"]+)"', pyproject.read_text(), re.M)
         assert declared and out == f"bipedknee {declared.group(1)}"
+
+
+def test_python_m_bipedknee_is_the_command(tmp_path):
+    # from another folder, so that the installed package answers, not the source tree
+    done = subprocess.run(
+        [sys.executable, "-m", "bipedknee", "--version"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == f"bipedknee {version('bipedknee')}"
+    bad = subprocess.run(
+        [sys.executable, "-m", "bipedknee", "optimize", "--speed", "abc"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    assert "abc" in bad.stderr
 
 
 def test_top_level_help_describes_every_command(capsys):
