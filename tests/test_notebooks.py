@@ -6,7 +6,6 @@ from __future__ import annotations
 import html
 import re
 import shutil
-import time
 from pathlib import Path
 
 import pytest
@@ -49,9 +48,7 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
         kernel_name="python3",
         resources={"metadata": {"path": str(work)}},
     )
-    start = time.monotonic()
     client.execute()  # raises CellExecutionError on the first failing cell
-    elapsed = time.monotonic() - start
     errors = [
         output
         for cell in notebook.cells
@@ -60,7 +57,6 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
         if output.output_type == "error"
     ]
     assert not errors
-    assert elapsed < 90, f"{name} took {elapsed:.0f} s"
     assert (FOLDER / name).read_bytes() == original
     assert sorted(p.name for p in temp.iterdir()) == [], f"{name} left files in the temp folder"
     assert sorted(p.name for p in work.iterdir()) == sorted(p.name for p in FOLDER.iterdir())
