@@ -16,13 +16,13 @@ from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from ._cache import cache_dir
 from ._lifetime import critical
 from .exceptions import InvalidInput, OutputError
 
 __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
-    "cache_folder",
     "check_output_file",
     "check_output_folder",
     "describe_os_error",
@@ -207,18 +207,11 @@ def check_output_folder(folder: str | os.PathLike, size: int = PROBE_BYTES) -> P
     return folder
 
 
-def cache_folder() -> Path:
-    """bipedknee's cache folder (see :mod:`._cache`)."""
-    from ._cache import cache_dir
-
-    return cache_dir()
-
-
 def rescue_paths(path: Path) -> list[Path]:
     """Where a result goes when ``path`` cannot be written: next to it, then the cache."""
     stem, suffix = path.stem, path.suffix
     name = f"{stem}.rescued{suffix}" if stem else f"rescued{suffix}"
-    return [path.parent / name, cache_folder() / "rescued" / f"{os.getpid()}-{name}"]
+    return [path.parent / name, cache_dir() / "rescued" / f"{os.getpid()}-{name}"]
 
 
 def write_or_rescue(path: str | os.PathLike, write: Callable[[Path], Any], what: str) -> Path:
