@@ -54,6 +54,20 @@ CHOICE_ARGUMENTS: Mapping[str, tuple[int, ...]] = MappingProxyType({"knee_assemb
 #: Pairs of xacro arguments (lower, upper) that must be ordered, lower < upper [rad].
 ORDERED_ARGUMENTS = (("knee_lower", "knee_upper"),)
 
+#: The four-bar's pivot arguments (issue 14): P1..P4 in the shin frame at full extension [m].
+PIVOT_ARGUMENTS = tuple(
+    f"{pivot}_{axis}"
+    for pivot in ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")
+    for axis in ("x", "z")
+)
+
+#: The arguments that the pivots replace: the reconstruction's lengths and offset angles.
+REPLACED_BY_PIVOTS = ("l_a", "l_b", "l_c", "l_d", "beta_a", "beta_c")
+
+#: Groups of xacro arguments given whole or not at all, each with the arguments it replaces (a
+#: partial group, or a group beside what it replaces, would leave values silently unused).
+ARGUMENT_GROUPS = ((PIVOT_ARGUMENTS, REPLACED_BY_PIVOTS),)
+
 
 @dataclass(frozen=True)
 class LegSpec:
@@ -258,7 +272,8 @@ def check_arguments(name: str, path: Path, arguments: Mapping[str, Any]) -> dict
     Raises:
         UnknownParameter: An argument the file does not declare.
         InvalidInput: A value of the wrong type or not finite, a length or mass that is not
-            positive, a ``knee_assembly`` other than +1/-1, knee stops not ordered.
+            positive, a ``knee_assembly`` other than +1/-1, knee stops not ordered, some but
+            not all of the four-bar's pivot arguments, or pivots beside the lengths they replace.
     """
     declared = xacro_arguments(path)
     out: dict[str, Any] = {}
@@ -271,6 +286,24 @@ def check_arguments(name: str, path: Path, arguments: Mapping[str, Any]) -> dict
             raise InvalidInput(key, arguments[key], " or ".join(f"{c:+d}" for c in choices))
         if key in out:
             out[key] = int(out[key])
+    for group, replaced in ARGUMENT_GROUPS:
+        given = [k for k in group if k in out]
+        if not given:
+            continue
+        missing = [k for k in group if k not in out]
+        if missing:
+            raise InvalidInput(
+                ", ".join(given),
+                {k: out[k] for k in given},
+                f"all of {', '.join(group)} or none (missing {', '.join(missing)})",
+            )
+        clash = [k for k in replaced if k in out]
+        if clash:
+            raise InvalidInput(
+                ", ".join(clash),
+                {k: out[k] for k in clash},
+                f"none of {', '.join(replaced)} beside {', '.join(group)}, which replace them",
+            )
     for lower, upper in ORDERED_ARGUMENTS:
         if lower not in out and upper not in out:
             continue

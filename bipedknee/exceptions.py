@@ -223,3 +223,20 @@ class OutputError(BipedKneeError):
         self.reason = reason
         self.saved_to = saved_to
         super().__init__(f"{path}: {reason}")
+
+
+class InadmissibleKnee(BipedKneeError, ValueError):
+    """A four-bar knee geometry that fails the admissibility check (see
+    :func:`bipedknee.knee_geometry.check_admissible`).
+
+    Attributes:
+        geometry: The :class:`~bipedknee.knee_geometry.KneeGeometry` checked.
+        violations: Every failed criterion, as
+            :class:`~bipedknee.knee_geometry.Violation` records (check, value, limit, message).
+    """
+
+    def __init__(self, geometry: Any, violations: Sequence[Any]):
+        self.geometry = geometry
+        self.violations = tuple(violations)
+        reasons = "; ".join(str(getattr(v, "message", v)) for v in self.violations)
+        super().__init__(f"inadmissible four-bar knee: {reasons}")

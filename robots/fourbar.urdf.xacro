@@ -20,6 +20,9 @@
   pivot segment is centred on the shin axis at the knee point K_s (l1 above the foot), the thigh's
   reference point K_t is l_e above K_s (so the extended leg is l1 + l_e + l2 long), and P3 is the
   intersection of the circles (P2, l_b) and (P1 - l_c e(beta_c), l_d) selected by knee_assembly.
+  Alternatively the eight pivot arguments give P1..P4 themselves (any four-bar: the lengths and
+  offsets follow, and knee_assembly must name the branch the pivots are on); bipedknee's
+  KneeGeometry (bipedknee/knee_geometry.py) converts between the two.
 -->
 <robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="biped_fourbar">
   <xacro:include filename="common.xacro"/>
@@ -39,27 +42,60 @@
   <xacro:arg name="beta_c" default="${pi}"/>         <!-- offset of l_c from the thigh normal [rad];
                                                           pi gives crossed bars -->
   <xacro:arg name="knee_assembly" default="1"/>      <!-- +1: P3 above the line of centres, -1 below -->
+  <!-- a general four-bar by its pivots in the shin frame at full extension, from K_s, x forward,
+       z along the shin (issue 14): all eight or none; nan = not given (then l_a..beta_c above
+       place them); with them, l_a, l_b, l_c, l_d, beta_a, beta_c are not given -->
+  <xacro:arg name="shin_pivot_d_x" default="nan"/>   <!-- P1 (shin end of bar d), x [m] -->
+  <xacro:arg name="shin_pivot_d_z" default="nan"/>   <!-- P1, z [m] -->
+  <xacro:arg name="shin_pivot_b_x" default="nan"/>   <!-- P2 (shin end of bar b), x [m] -->
+  <xacro:arg name="shin_pivot_b_z" default="nan"/>   <!-- P2, z [m] -->
+  <xacro:arg name="thigh_pivot_b_x" default="nan"/>  <!-- P3 (thigh end of bar b), x [m] -->
+  <xacro:arg name="thigh_pivot_b_z" default="nan"/>  <!-- P3, z [m] -->
+  <xacro:arg name="thigh_pivot_d_x" default="nan"/>  <!-- P4 (thigh end of bar d, motor), x [m] -->
+  <xacro:arg name="thigh_pivot_d_z" default="nan"/>  <!-- P4, z [m] -->
   <xacro:arg name="knee_lower" default="-1.5"/>      <!-- knee stop on theta1 = q1 - q2, flexion [rad] -->
   <xacro:arg name="knee_upper" default="0.0"/>       <!-- knee stop on theta1, extension [rad] -->
 
   <xacro:property name="shin_length" value="$(arg shin_length)"/>
   <xacro:property name="thigh_mass" value="$(arg thigh_mass)"/>
-  <xacro:property name="la" value="$(arg l_a)"/>
-  <xacro:property name="lb" value="$(arg l_b)"/>
-  <xacro:property name="lc" value="$(arg l_c)"/>
-  <xacro:property name="ld" value="$(arg l_d)"/>
+  <xacro:property name="arg_la" value="$(arg l_a)"/>
+  <xacro:property name="arg_lb" value="$(arg l_b)"/>
+  <xacro:property name="arg_lc" value="$(arg l_c)"/>
+  <xacro:property name="arg_ld" value="$(arg l_d)"/>
   <xacro:property name="le" value="$(arg l_e)"/>
   <xacro:property name="mb" value="$(arg bar_b_mass)"/>
   <xacro:property name="md" value="$(arg bar_d_mass)"/>
-  <xacro:property name="ba" value="$(arg beta_a)"/>
-  <xacro:property name="bc" value="$(arg beta_c)"/>
+  <xacro:property name="arg_ba" value="$(arg beta_a)"/>
+  <xacro:property name="arg_bc" value="$(arg beta_c)"/>
   <xacro:property name="asm" value="$(arg knee_assembly)"/>
+  <xacro:property name="g1x" value="$(arg shin_pivot_d_x)"/>
+  <xacro:property name="g1z" value="$(arg shin_pivot_d_z)"/>
+  <xacro:property name="g2x" value="$(arg shin_pivot_b_x)"/>
+  <xacro:property name="g2z" value="$(arg shin_pivot_b_z)"/>
+  <xacro:property name="g3x" value="$(arg thigh_pivot_b_x)"/>
+  <xacro:property name="g3z" value="$(arg thigh_pivot_b_z)"/>
+  <xacro:property name="g4x" value="$(arg thigh_pivot_d_x)"/>
+  <xacro:property name="g4z" value="$(arg thigh_pivot_d_z)"/>
+  <!-- how many pivot arguments are given (0: the lengths place the pivots; 8: the pivots do) -->
+  <xacro:property name="n_pivots" value="${8 - (isnan(g1x) + isnan(g1z) + isnan(g2x) + isnan(g2z)
+                                              + isnan(g3x) + isnan(g3z) + isnan(g4x) + isnan(g4z))}"/>
+  <xacro:property name="by_pivots" value="${n_pivots == 8}"/>
+  <xacro:if value="${0 &lt; n_pivots &lt; 8}">
+    <bipedknee_error message="four-bar knee: ${n_pivots} of the 8 pivot arguments given (shin_pivot_d_x .. thigh_pivot_d_z); give all eight or none"/>
+  </xacro:if>
 
   <!-- ===== extension geometry, K_s at the origin, x forward, z up [m] ===== -->
-  <xacro:property name="p1x" value="${la / 2 * cos(ba)}"/>
-  <xacro:property name="p1z" value="${la / 2 * sin(ba)}"/>
-  <xacro:property name="p2x" value="${-p1x}"/>
-  <xacro:property name="p2z" value="${-p1z}"/>
+  <xacro:property name="p1x" value="${g1x if by_pivots else la / 2 * cos(ba)}"/>
+  <xacro:property name="p1z" value="${g1z if by_pivots else la / 2 * sin(ba)}"/>
+  <xacro:property name="p2x" value="${g2x if by_pivots else -p1x}"/>
+  <xacro:property name="p2z" value="${g2z if by_pivots else -p1z}"/>
+  <!-- lengths and offsets: the arguments, or what the pivots imply -->
+  <xacro:property name="la" value="${hypot(p1x - p2x, p1z - p2z) if by_pivots else arg_la}"/>
+  <xacro:property name="lb" value="${hypot(g3x - p2x, g3z - p2z) if by_pivots else arg_lb}"/>
+  <xacro:property name="lc" value="${hypot(g4x - g3x, g4z - g3z) if by_pivots else arg_lc}"/>
+  <xacro:property name="ld" value="${hypot(g4x - p1x, g4z - p1z) if by_pivots else arg_ld}"/>
+  <xacro:property name="ba" value="${atan2(p1z - p2z, p1x - p2x) if by_pivots else arg_ba}"/>
+  <xacro:property name="bc" value="${atan2(g4z - g3z, g4x - g3x) if by_pivots else arg_bc}"/>
   <!-- circle (P2, l_b) meets circle (C2 = P1 - l_c e(beta_c), l_d) -->
   <xacro:property name="c2x" value="${p1x - lc * cos(bc)}"/>
   <xacro:property name="c2z" value="${p1z - lc * sin(bc)}"/>
@@ -70,14 +106,20 @@
   <xacro:property name="h2" value="${lb * lb - ca * ca}"/>
   <!-- xacro has no error directive: the description reports the failure itself, and bipedknee
        refuses to load a description that carries a <bipedknee_error> element -->
-  <xacro:if value="${h2 &lt; 0}">
+  <xacro:if value="${not by_pivots and h2 &lt; 0}">
     <bipedknee_error message="four-bar knee (l_a=${la}, l_b=${lb}, l_c=${lc}, l_d=${ld} m, beta_a=${ba}, beta_c=${bc} rad) cannot assemble at extension: the circle centres P2 and P1 - l_c e(beta_c) are ${dc} m apart, outside [|l_d - l_b|, l_b + l_d] = [${fabs(ld - lb)}, ${lb + ld}] m"/>
   </xacro:if>
   <xacro:property name="ch" value="${sqrt(max(h2, 0.0))}"/>
-  <xacro:property name="p3x" value="${p2x + ca * dcx / dc - asm * ch * dcz / dc}"/>
-  <xacro:property name="p3z" value="${p2z + ca * dcz / dc + asm * ch * dcx / dc}"/>
-  <xacro:property name="p4x" value="${p3x + lc * cos(bc)}"/>
-  <xacro:property name="p4z" value="${p3z + lc * sin(bc)}"/>
+  <xacro:property name="p3x" value="${g3x if by_pivots else p2x + ca * dcx / dc - asm * ch * dcz / dc}"/>
+  <xacro:property name="p3z" value="${g3z if by_pivots else p2z + ca * dcz / dc + asm * ch * dcx / dc}"/>
+  <xacro:property name="p4x" value="${g4x if by_pivots else p3x + lc * cos(bc)}"/>
+  <xacro:property name="p4z" value="${g4z if by_pivots else p3z + lc * sin(bc)}"/>
+  <!-- given pivots are on the branch sign((P3 - P2) x (P4 - P1)): it must be the declared one
+       (zero: the bars are parallel at extension, where the two branches meet) -->
+  <xacro:property name="bar_cross" value="${(p3x - p2x) * (p4z - p1z) - (p3z - p2z) * (p4x - p1x)}"/>
+  <xacro:if value="${by_pivots and not bar_cross * asm &gt; 0}">
+    <bipedknee_error message="four-bar knee: the pivots P1=(${p1x}, ${p1z}), P2=(${p2x}, ${p2z}), P3=(${p3x}, ${p3z}), P4=(${p4x}, ${p4z}) m assemble on the branch (P3 - P2) x (P4 - P1) = ${bar_cross} m^2, not on knee_assembly=${asm}"/>
+  </xacro:if>
   <!-- absolute bar angles at extension (from the upward vertical, counterclockwise) [rad] -->
   <xacro:property name="qgb0" value="${atan2(-(p3x - p2x), p3z - p2z)}"/>
   <xacro:property name="qgd0" value="${atan2(-(p4x - p1x), p4z - p1z)}"/>
@@ -119,7 +161,7 @@
         <material name="${material}"/>
       </visual>
       <visual name="${side}_shin_plate">
-        <origin xyz="${-p1x} ${y} ${-p1z}" rpy="${ba} 0 0"/>
+        <origin xyz="${(p2x - p1x) / 2} ${y} ${(p2z - p1z) / 2}" rpy="${ba} 0 0"/>
         <geometry><box size="${la + 0.012} 0.04 0.008"/></geometry>
         <material name="${material}"/>
       </visual>
