@@ -29,6 +29,9 @@ from bipedknee.knee_geometry import (
     KneeGeometry,
     MassLaw,
     check_admissible,
+    knee_descriptors,
+    leg_shortening,
+    single_axis_shortening,
 )
 
 # Seed section II, written out here independently of the module.
@@ -481,3 +484,119 @@ def test_mass_law_validation():
     assert "0.5 kg" in info.value.expected
     with pytest.raises(InvalidInput):
         KneeGeometry.reconstruction().xacro_arguments(mass_law="seed")
+
+
+# --------------------------------------------------------------------------- descriptors
+def test_reconstruction_descriptors_match_issue_14():
+    """The numbers of issue 14, to their printed precision: the centre 13 mm above and 8 mm
+    behind K_s; 1.9 / 7.4 / 14.7 mm less shortening at 0.2 / 0.6 / 1.0 rad; 0.543 rad of flexion
+    for 3 cm against 0.492 rad; +5.8 % inertia about the hip."""
+    d = knee_descriptors(KneeGeometry.reconstruction())
+    assert d.shortening_flexions == (0.2, 0.6, 1.0)
+    assert [round(v * 1000, 1) for v in d.shortening_deficit] == [1.9, 7.4, 14.7]
+    assert round(d.flexion_for_target, 3) == 0.543
+    assert round(d.single_axis_flexion_for_target, 3) == 0.492
+    assert round(d.icr_at_extension[1] * 1000) == 13 and round(-d.icr_at_extension[0] * 1000) == 8
+    assert round(100 * d.hip_inertia_change, 1) == 5.8
+    assert 0 < d.max_lengthening < 0.001  # the leg first lengthens (by 0.13 mm)
+    assert d.transmission_ratio_range == pytest.approx((0.6296, 0.8526), abs=1e-4)
+    assert d.icr_path_length == pytest.approx(0.017616, abs=1e-6)
+    row = d.as_row()
+    assert row["shortening_deficit_0.6"] == d.shortening_deficit[1]
+    assert row["hip_inertia_change"] == d.hip_inertia_change
+
+
+def test_shortening_and_centre_against_the_pinocchio_models(fourbar, revolute):
+    """Leg length foot to hip and the centre of rotation, from the loaded robots' frames and
+    velocities (bipedknee.fourbar.instantaneous_center), against the closed form."""
+    g = KneeGeometry.reconstruction()
+    flexion = np.array([0.0, 0.2, 0.6, 1.0, 1.4])
+    four_bar, single = leg_shortening(g, flexion), single_axis_shortening(flexion)
+    for robot, expected in ((fourbar, four_bar), (revolute, single)):
+        lengths = []
+        for phi in flexion:
+            points = robot.points(np.array([-phi, 0.1, -0.2, -0.3, 0.05]))
+            lengths.append(np.linalg.norm(points["hip"] - points["left_foot"]))
+        np.testing.assert_allclose(lengths[0] - np.array(lengths), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        fb.center_over_flexion(fourbar, flexion), g.pose(flexion).icr, rtol=0, atol=1e-10
+    )
+
+
+def test_transmission_ratio_by_finite_differences(fourbar):
+    """d alpha / d theta1 against a central difference of the motor joint's angle alpha1 in
+    the Pinocchio tree, and against the torque map's first entry."""
+    g = KneeGeometry.reconstruction()
+    joint = fourbar.model.joints[fourbar.model.getJointId("left_bar_d_joint")].idx_q
+
+    def alpha(theta1):
+        return fourbar.configuration(np.array([theta1, 0.2, -0.1, -0.3, 0.1]))[joint]
+
+    h = 1e-5
+    for phi in (0.05, 0.5, 1.0, 1.45):
+        ratio = g.pose(phi).transmission_ratio[0]
+        difference = (alpha(-phi + h) - alpha(-phi - h)) / (2 * h)
+        assert ratio == pytest.approx(difference, abs=1e-8)
+        torque = fourbar.torque_map(np.array([-phi, 0.2, -0.1, -0.3, 0.1]))[0, 0]
+        assert ratio == pytest.approx(torque, abs=1e-10)
+
+
+def test_hip_inertia_by_hand():
+    """Parallel-axis sums over thigh, shin and bars (seed section II, uniform-rod bars)."""
+    revolute = 0.145 + 8.1 * 0.215**2 + 0.058 + 3.48 * (0.497 + 0.215) ** 2
+    g = KneeGeometry.reconstruction()
+    hip = np.array([0.0, 0.004 + 0.497])
+    four_bar = 0.145 + 7.5 * 0.215**2 + 0.058 + 3.48 * (0.497 + 0.004 + 0.215) ** 2
+    for mass, length, ends in (
+        (M_B, SEED["l_b"], ("shin_pivot_b", "thigh_pivot_b")),
+        (M_D, SEED["l_d"], ("shin_pivot_d", "thigh_pivot_d")),
+    ):
+        centre = (g.pivot(ends[0]) + g.pivot(ends[1])) / 2
+        four_bar += mass * length**2 / 12 + mass * np.sum((centre - hip) ** 2)
+    d = knee_descriptors(g)
+    assert d.single_axis_hip_inertia == pytest.approx(revolute, rel=1e-12)
+    assert d.hip_inertia == pytest.approx(four_bar, rel=1e-12)
+
+
+def test_descriptors_follow_the_geometry():
+    """Scaling every pivot and l_e about K_s scales the centre and its path and leaves the
+    transmission ratio unchanged; the open variant's descriptors differ from the
+    reconstruction's."""
+    g = KneeGeometry.reconstruction()
+    k = 0.5
+    small = KneeGeometry(
+        *(
+            k * g.pivot(n)
+            for n in ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")
+        ),
+        l_e=k * g.l_e,
+    )
+    a, b = knee_descriptors(g), knee_descriptors(small)
+    np.testing.assert_allclose(b.icr_at_extension, k * np.array(a.icr_at_extension), atol=1e-15)
+    assert b.icr_path_length == pytest.approx(k * a.icr_path_length, rel=1e-9)
+    np.testing.assert_allclose(b.transmission_ratio_range, a.transmission_ratio_range, rtol=1e-12)
+    # lighter bars: the hip inertia falls towards the single-axis leg's
+    assert a.hip_inertia_change > b.hip_inertia_change > 0
+    o = knee_descriptors(KneeGeometry.open_variant())
+    assert o.icr_at_extension[0] < -0.017 and o.icr_at_extension[1] < 0.003
+    assert o.flexion_for_target > a.flexion_for_target > a.single_axis_flexion_for_target
+    assert o.single_axis_flexion_for_target == a.single_axis_flexion_for_target
+
+
+def test_descriptors_refuse_a_knee_that_does_not_close():
+    g = KneeGeometry.from_lengths(l_a=0.02, l_b=0.02, l_c=0.015, l_d=0.051, assembly=-1)
+    with pytest.raises(InadmissibleKnee) as info:
+        knee_descriptors(g)
+    assert [v.check for v in info.value.violations] == ["range"]
+    early = {"knee_range": (-0.9, 0.0), "flexions": (0.2, 0.6)}  # closes up to 0.977 rad
+    d = knee_descriptors(g, **early)
+    assert d.flexion_for_target < 0.9 and d.knee_range == (-0.9, 0.0)
+    assert all(np.isfinite(list(d.as_row().values())))
+    never = knee_descriptors(g, **early, target_shortening=0.5)
+    assert never.flexion_for_target == math.inf
+    with pytest.raises(InvalidInput) as info:
+        knee_descriptors(g, knee_range=(-0.9, 0.0))  # 1.0 rad lies beyond the knee stop
+    assert info.value.name == "flexions"
+    with pytest.raises(InvalidInput) as info:
+        knee_descriptors(KneeGeometry.reconstruction(), target_shortening=-0.01)
+    assert info.value.name == "target_shortening"
