@@ -17,6 +17,7 @@ thigh's rotation relative to the shin (counterclockwise, x forward and z up).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -894,16 +895,12 @@ def _hip_inertia(biped: Any, side: str = "left") -> float:
     return float(at_hip.actInv(total).matrix()[4, 4])
 
 
-_SINGLE_AXIS_HIP_INERTIA: list[float] = []
-
-
+@functools.cache
 def single_axis_hip_inertia() -> float:
     """The single-axis robot's leg inertia about the hip, leg straight [kg m^2] (computed once)."""
-    if not _SINGLE_AXIS_HIP_INERTIA:
-        from .model import load_biped
+    from .model import load_biped
 
-        _SINGLE_AXIS_HIP_INERTIA.append(_hip_inertia(load_biped("revolute")))
-    return _SINGLE_AXIS_HIP_INERTIA[0]
+    return _hip_inertia(load_biped("revolute"))
 
 
 @dataclass(frozen=True)
