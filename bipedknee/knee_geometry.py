@@ -9,7 +9,9 @@ the motor's bar (the knee motor sits on the thigh at P4 and turns bar d: the see
 beta_c follow from the pivots (robots/README.md). :class:`KneeGeometry` holds one such design,
 converts it to and from the arguments of ``robots/fourbar.urdf.xacro`` and solves its kinematics
 in closed form (:meth:`KneeGeometry.pose`); :func:`check_admissible` tells whether it is a knee
-worth walking on, without any dynamics; :class:`MassLaw` gives its bar and thigh masses.
+worth walking on, without any dynamics; :class:`MassLaw` gives its bar and thigh masses;
+:func:`knee_descriptors` sums up its kinematics (leg shortening against the single-axis leg,
+centre of rotation, transmission ratio, inertia about the hip) without any gait.
 
 Knee angle: the seed's ``theta1 = q1 - q2`` (shin minus thigh); the flexion is ``-theta1``, the
 thigh's rotation relative to the shin (counterclockwise, x forward and z up).
