@@ -45,7 +45,7 @@
   <!-- a general four-bar by its pivots in the shin frame at full extension, from K_s, x forward,
        z along the shin (issue 14): all eight or none; nan = not given (then l_a..beta_c above
        place them); with them, l_a, l_b, l_c, l_d, beta_a, beta_c are not given -->
-  <xacro:arg name="shin_pivot_d_x" default="nan"/>   <!-- P1 (shin end of bar d), x [m] -->
+  <xacro:arg name="shin_pivot_d_x" default="nan"/>   <!-- P1 (shin end of bar d), x [m]; all 8 or none (nan) -->
   <xacro:arg name="shin_pivot_d_z" default="nan"/>   <!-- P1, z [m] -->
   <xacro:arg name="shin_pivot_b_x" default="nan"/>   <!-- P2 (shin end of bar b), x [m] -->
   <xacro:arg name="shin_pivot_b_z" default="nan"/>   <!-- P2, z [m] -->

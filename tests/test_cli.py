@@ -165,7 +165,9 @@ def test_help_lists_the_robot_arguments(command, flag, capsys):
         for arg in ET.parse(robots / f"{robot}.urdf.xacro").getroot().iter(f"{ns}arg"):
             default = arg.get("default").replace("${pi}", "pi")
             assert re.search(rf"^    {arg.get('name')}\s+{re.escape(default)}\s", part, re.M)
-    assert "shin_length    0.497   l1 = l4, foot to knee point K_s [m]" in block
+    assert re.search(
+        r"^    shin_length +0\.497 +l1 = l4, foot to knee point K_s \[m\]$", block, re.M
+    )
 
 
 # ---------------------------------------------------------------------------- NAME=VALUE items
