@@ -35,7 +35,7 @@ CHILD = textwrap.dedent(
     w0, c0 = time.perf_counter(), time.process_time()
     bk.optimize_gait(robot, speed=1.0)
     first, first_cpu = time.perf_counter() - w0, time.process_time() - c0
-    from bipedknee.kernels import _jit
+    from bipedknee.gait.kernels import _jit
     _jit.await_helper()  # collected, if it is still exiting, so that its CPU time counts
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # the helper compiling aside, if any
     helper_cpu = usage.ru_utime + usage.ru_stime
@@ -46,7 +46,7 @@ CHILD = textwrap.dedent(
     from numba.core.registry import CPUDispatcher
     versions = {}
     for name in ("_jit", "boundary", "lane", "path", "step"):
-        module = importlib.import_module("bipedknee.kernels." + name)
+        module = importlib.import_module("bipedknee.gait.kernels." + name)
         for name, value in vars(module).items():
             if isinstance(value, CPUDispatcher) and value.signatures:
                 versions[name] = len(value.signatures)

@@ -23,8 +23,8 @@ import numpy as np
 import pinocchio as pin
 
 import bipedknee as bk
-from bipedknee.optimize import GaitProblem
-from bipedknee.solve import solve_problem
+from bipedknee.gait.problem import GaitProblem
+from bipedknee.gait.solve import solve_problem
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

@@ -11,7 +11,7 @@ import os
 import tempfile
 import time
 
-from bipedknee.study import run_study
+from bipedknee.study.runner import run_study
 
 
 def main() -> None:

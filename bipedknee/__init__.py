@@ -1,97 +1,62 @@
-"""bipedknee: knee designs of planar walking robots (revolute vs four-bar knees)."""
+"""bipedknee: knee designs of planar walking robots (revolute vs four-bar knees).
 
-from .description import (
-    LegSpec,
-    LoopClosure,
-    RobotDescription,
-    generate_urdf,
-    load_description,
-    robot_names,
-    urdf_path,
-)
-from .exceptions import (
-    AssemblyError,
-    BipedKneeError,
-    DescriptionError,
-    FrameNotFound,
-    GaitFileError,
-    GaitNotFound,
-    InvalidInput,
-    OutputError,
-    ReplayError,
-    RobotNotFound,
-    SingularConfiguration,
-    StudyError,
-    UnknownParameter,
-)
-from .gait import ACTUATORS, GAIT_FORMAT, Gait, GaitSamples
-from .impact import ImpactResult, impact
-from .model import GRAVITY, LEG_EXCHANGE, THETA_NAMES, Biped, JointLimits, describe, load_biped
-from .optimize import GaitProblem
-from .options import GaitOptions, MotorTemplate
-from .replay import export_html, replay, show
-from .simulate import SimulationResult, simulate
-from .solve import optimize_gait
-from .study import run_study
-from .trajectory import VirtualConstraints
+The package is in layers that import downward only: :mod:`bipedknee.model` (robot descriptions,
+dynamics, knees, impact) < :mod:`bipedknee.gait` (virtual constraints, zero dynamics, the gait
+problem, its solution and gait files) < :mod:`bipedknee.study` (speed studies, reports, figures)
+and :mod:`bipedknee.viz` (Meshcat replay). The names below are re-exported lazily: each is
+imported on first use, so reading a robot does not load the optimiser.
+"""
 
+from ._lazy import lazy_exports
+from ._version import __version__  # noqa: F401 - the package version, bipedknee.__version__
 
-def _installed_version() -> str:
-    """The version of the installed distribution (pyproject.toml is its one source)."""
-    from importlib.metadata import PackageNotFoundError, version
+_EXPORTS = {
+    "ACTUATORS": ".gait.result",
+    "AssemblyError": ".exceptions",
+    "Biped": ".model.biped",
+    "BipedKneeError": ".exceptions",
+    "DescriptionError": ".exceptions",
+    "FrameNotFound": ".exceptions",
+    "GAIT_FORMAT": ".gait.result",
+    "GRAVITY": ".model.biped",
+    "Gait": ".gait.result",
+    "GaitFileError": ".exceptions",
+    "GaitNotFound": ".exceptions",
+    "GaitOptions": ".gait.options",
+    "GaitProblem": ".gait.problem",
+    "GaitSamples": ".gait.result",
+    "ImpactResult": ".model.impact",
+    "InvalidInput": ".exceptions",
+    "JointLimits": ".model.biped",
+    "LEG_EXCHANGE": ".model.biped",
+    "LegSpec": ".model.description",
+    "LoopClosure": ".model.description",
+    "MotorTemplate": ".gait.options",
+    "OutputError": ".exceptions",
+    "ReplayError": ".exceptions",
+    "RobotDescription": ".model.description",
+    "RobotNotFound": ".exceptions",
+    "SimulationResult": ".gait.simulate",
+    "SingularConfiguration": ".exceptions",
+    "StudyError": ".exceptions",
+    "THETA_NAMES": ".model.biped",
+    "UnknownParameter": ".exceptions",
+    "VirtualConstraints": ".gait.virtual_constraints",
+    "describe": ".model.biped",
+    "export_html": ".viz.replay",
+    "generate_urdf": ".model.description",
+    "impact": ".model.impact",
+    "load_biped": ".model.biped",
+    "load_description": ".model.description",
+    "optimize_gait": ".gait.solve",
+    "replay": ".viz.replay",
+    "robot_names": ".model.description",
+    "run_study": ".study.runner",
+    "show": ".viz.replay",
+    "simulate": ".gait.simulate",
+    "urdf_path": ".model.description",
+}
 
-    try:
-        return version("bipedknee")
-    except PackageNotFoundError:  # imported from a source tree that was never installed
-        return "0+unknown"
+__all__ = sorted(_EXPORTS)
 
-
-#: Version of the package, from its installed metadata.
-__version__ = _installed_version()
-
-__all__ = [
-    "ACTUATORS",
-    "AssemblyError",
-    "Biped",
-    "BipedKneeError",
-    "DescriptionError",
-    "FrameNotFound",
-    "GAIT_FORMAT",
-    "GRAVITY",
-    "Gait",
-    "GaitFileError",
-    "GaitNotFound",
-    "GaitOptions",
-    "GaitProblem",
-    "GaitSamples",
-    "ImpactResult",
-    "InvalidInput",
-    "JointLimits",
-    "LEG_EXCHANGE",
-    "LegSpec",
-    "LoopClosure",
-    "MotorTemplate",
-    "OutputError",
-    "ReplayError",
-    "RobotDescription",
-    "RobotNotFound",
-    "SimulationResult",
-    "SingularConfiguration",
-    "StudyError",
-    "THETA_NAMES",
-    "UnknownParameter",
-    "VirtualConstraints",
-    "describe",
-    "export_html",
-    "generate_urdf",
-    "impact",
-    "load_biped",
-    "load_description",
-    "optimize_gait",
-    "replay",
-    "robot_names",
-    "run_study",
-    "show",
-    "simulate",
-    "urdf_path",
-]
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -2,7 +2,7 @@
 
 Every subcommand documents its options and their defaults in ``--help``; the gait options that
 ``--option NAME=VALUE`` accepts are listed, with their defaults and units, from
-:class:`~bipedknee.options.GaitOptions` itself. Errors are one line on stderr with exit code 2
+:class:`~bipedknee.gait.options.GaitOptions` itself. Errors are one line on stderr with exit code 2
 (argparse's usage errors included); ``optimize`` exits with 3 when no gait exists.
 """
 
@@ -70,7 +70,7 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 
 
 def _version() -> str:
-    from . import __version__
+    from ._version import __version__
 
     return __version__
 
@@ -95,13 +95,13 @@ def _xacro_item(item: str) -> tuple[str, str]:
 
 
 def _option_fields() -> dict[str, dataclasses.Field]:
-    from .options import GaitOptions
+    from .gait.options import GaitOptions
 
     return {f.name: f for f in dataclasses.fields(GaitOptions)}
 
 
 def _option_types() -> dict[str, Any]:
-    from .options import GaitOptions
+    from .gait.options import GaitOptions
 
     return typing.get_type_hints(GaitOptions)
 
@@ -234,7 +234,7 @@ def option_table() -> str:
     Generated from the dataclass (names, defaults, types) and its docstring (units in brackets
     and meaning), so it cannot drift from the code.
     """
-    from .options import GaitOptions
+    from .gait.options import GaitOptions
 
     docs = _docstring_attributes(GaitOptions)
     entries = []
@@ -278,7 +278,7 @@ def robot_argument_table() -> str:
     Names and defaults come from the xacro files (``description.xacro_arguments``), the meaning
     from the comment that follows each ``<xacro:arg>`` on its line.
     """
-    from .description import resolve_source, robot_names, xacro_arguments
+    from .model.description import resolve_source, robot_names, xacro_arguments
 
     lines = []
     for robot in robot_names():
@@ -337,7 +337,7 @@ def _describe_text(summary: dict[str, Any]) -> str:
 def _cmd_describe(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .model import describe, load_biped
+    from .model.biped import describe, load_biped
 
     summaries = []
     for robot in args.robot:
@@ -357,8 +357,8 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from ._io import atomic_write_text, check_output_file, write_or_rescue
-    from .description import generate_urdf
-    from .model import Biped
+    from .model.biped import Biped
+    from .model.description import generate_urdf
 
     if args.out:
         check_output_file(args.out)
@@ -374,8 +374,8 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from ._io import check_output_file, write_or_rescue
     from .exceptions import GaitNotFound
-    from .model import load_biped
-    from .solve import optimize_gait
+    from .gait.solve import optimize_gait
+    from .model.biped import load_biped
 
     if args.out:  # before the work, not after it
         check_output_file(args.out)
@@ -398,7 +398,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .study import run_study, speed_range
+    from .study.runner import run_study, speed_range
 
     speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
     result = run_study(
@@ -428,16 +428,16 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .gait import Gait
+    from .gait.result import Gait
 
     try:
-        from .replay import close_viewer, export_html, replay
+        from .viz.replay import close_viewer, export_html, replay
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
         print(f"bipedknee: error: {exc}", file=sys.stderr)
         return 2
     if args.html:  # before the work, not after it
         from ._io import check_output_file
-        from .replay import PAGE_BYTES
+        from .viz.replay import PAGE_BYTES
 
         check_output_file(args.html, size=PAGE_BYTES)
     gait = Gait.load(args.gait)

@@ -57,7 +57,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import bipedknee as bk
-from bipedknee.fourbar import center_over_flexion
+from bipedknee.model.fourbar import center_over_flexion
 
 np.set_printoptions(precision=4, suppress=True, linewidth=110)
 robots = {name: bk.load_biped(name) for name in ("revolute", "fourbar")}
@@ -312,7 +312,7 @@ fig.tight_layout()
         """
 ## Stability: full hybrid simulation
 
-`bipedknee.simulate` integrates the full-order hybrid model (single support with an input-output
+`bipedknee.gait.simulate` integrates the full-order hybrid model (single support with an input-output
 linearising controller, impacts, leg exchange) for 6 steps from a perturbed start. On the hybrid
 zero dynamics the step-to-step map of $\\sigma_-^2$ (the squared angular momentum before impact)
 is linear with slope $\\delta^2$, so the measured multiplier must match the gait's $\\delta^2$; the
@@ -344,7 +344,7 @@ four-bar knees, the knees' instantaneous centres of rotation (magenta). The page
 and the scene and fetches nothing, so this notebook embeds it in its output: the stored notebook,
 and the documentation built from it, show the replay without a kernel or a server.
 
-`bipedknee.replay` and `bipedknee.show` draw the same scene live, on a local Meshcat server.
+`bipedknee.viz.replay` and `bipedknee.show` draw the same scene live, on a local Meshcat server.
 """,
     ),
     (

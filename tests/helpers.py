@@ -38,7 +38,7 @@ def richardson_difference(f, x: np.ndarray, direction: np.ndarray, h: float) -> 
 def assert_same_table(got_folder, ref_folder, columns, rtol: float) -> None:
     """Two study folders hold the same points with the same values in ``columns`` (floats to
     ``rtol`` relative, everything else equal)."""
-    from bipedknee.study import read_table
+    from bipedknee.study.runner import read_table
 
     ref = {(r["robot"], r["speed"]): r for r in read_table(ref_folder)}
     got = {(r["robot"], r["speed"]): r for r in read_table(got_folder)}

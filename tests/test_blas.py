@@ -8,7 +8,8 @@ import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import bipedknee as bk
-from bipedknee import _blas, solve
+from bipedknee import _blas
+from bipedknee.gait import solve
 
 
 def _blas_threads() -> set[int]:

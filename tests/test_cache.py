@@ -16,10 +16,11 @@ import platformdirs
 import pytest
 
 import bipedknee
-from bipedknee import _cache, fastlane
-from bipedknee import description as description_module
-from bipedknee import study as study_module
-from bipedknee.kernels import _jit
+from bipedknee import _cache
+from bipedknee.gait import lane as fastlane
+from bipedknee.gait.kernels import _jit
+from bipedknee.model import description as description_module
+from bipedknee.study import runner as study_module
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -93,7 +94,7 @@ def test_an_unwritable_cache_folder_gives_one_warning_and_still_works(clean_envi
 def test_importing_the_kernels_touches_no_source_file():
     sources = sorted((REPO / "bipedknee").rglob("*.py"))
     before = {p: p.stat().st_mtime_ns for p in sources}
-    code = "import bipedknee.kernels, bipedknee.fastlane"
+    code = "import bipedknee.gait.kernels, bipedknee.gait.lane"
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
     assert {p: p.stat().st_mtime_ns for p in sources} == before
     assert not hasattr(_jit, "align_source_times")
@@ -107,9 +108,9 @@ PROBE = textwrap.dedent(
     import json, sys
     import numpy as np
     import bipedknee as bk
-    from bipedknee import evaluation, fastlane
-    from bipedknee.kernels import _jit
-    from bipedknee.optimize import GaitProblem
+    from bipedknee.gait import evaluation, lane as fastlane
+    from bipedknee.gait.kernels import _jit
+    from bipedknee.gait.problem import GaitProblem
     problem = GaitProblem(bk.load_biped("revolute"), 1.0)
     p = problem.initial_guess()
     P = np.vstack([p, p + 1e-3])
@@ -166,7 +167,7 @@ def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
     sources = sorted(source.rglob("*.py"))
     times = {p: p.stat().st_mtime_ns for p in sources}
 
-    step = source / "bipedknee" / "kernels" / "step.py"
+    step = source / "bipedknee" / "gait" / "kernels" / "step.py"
     text = step.read_text()
     assert text.count(ANCHOR) == 1, "the end of step_margins moved: update the test's anchor"
     step.write_text(text.replace(ANCHOR, EDIT + ANCHOR))
@@ -190,7 +191,7 @@ def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
 def test_compile_kernels_fills_the_cache_once(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["BIPEDKNEE_CACHE_DIR"] = str(tmp_path)
-    code = "from bipedknee import fastlane; print(fastlane.compile_kernels())"
+    code = "from bipedknee.gait import lane as fastlane; print(fastlane.compile_kernels())"
     runs = [
         subprocess.run(
             [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
@@ -254,8 +255,8 @@ _COUNTS = """
 import json, sys, time
 from numba.core.registry import CPUDispatcher
 import bipedknee as bk
-from bipedknee import fastlane, kernels
-from bipedknee.kernels import _jit
+from bipedknee.gait import lane as fastlane, kernels
+from bipedknee.gait.kernels import _jit
 {setup}
 wall = time.perf_counter()
 fastlane.compile_kernels()
@@ -365,8 +366,8 @@ def test_the_helper_ends_with_its_parent(tmp_path):
     code = textwrap.dedent(
         """
         import os
-        from bipedknee import fastlane
-        from bipedknee.kernels import _jit
+        from bipedknee.gait import lane as fastlane
+        from bipedknee.gait.kernels import _jit
         # the real _helper_main (which sets up its end with the parent), then a long stay
         fastlane._HELPER_CODE = fastlane._HELPER_CODE.replace(
             "fastlane._helper_main", "fastlane.HELPER_SIGNATURES = (); fastlane._helper_main"

@@ -156,7 +156,7 @@ def test_help_lists_the_robot_arguments(command, flag, capsys):
 
     text = _help(capsys, command)
     block = text.split(f"robot arguments ({flag}")[1]
-    from bipedknee.description import robots_directory
+    from bipedknee.model.description import robots_directory
 
     robots = robots_directory()  # the xacro sources, parsed here with ElementTree
     ns = "{http://www.ros.org/wiki/xacro}"

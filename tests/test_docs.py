@@ -16,7 +16,7 @@ import pytest
 from helpers import chromium_screenshot_command
 
 import bipedknee
-from bipedknee.replay import page_info
+from bipedknee.viz.replay import page_info
 
 pytest.importorskip("sphinx")
 pytest.importorskip("myst_nb")

@@ -17,7 +17,7 @@ from helpers import assert_same_table
 
 import bipedknee as bk
 from bipedknee.cli import main
-from bipedknee.study import read_table
+from bipedknee.study.runner import read_table
 
 psutil = pytest.importorskip("psutil")
 
@@ -209,10 +209,10 @@ def test_replay_html_ended_by_sigterm_leaves_no_server(reference, tmp_path):
 @pytest.fixture
 def not_computed(monkeypatch):
     """Fails the test if a gait is computed."""
-    import bipedknee.solve
+    import bipedknee.gait.solve
 
     calls = []
-    monkeypatch.setattr(bipedknee.solve, "optimize_gait", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(bipedknee.gait.solve, "optimize_gait", lambda *a, **k: calls.append(a))
     return calls
 
 
@@ -252,7 +252,7 @@ def test_urdf_replay_and_study_check_their_output_first(tmp_path, capsys, refere
 
 
 def test_a_result_whose_write_fails_is_rescued(tmp_path, capsys, monkeypatch):
-    from bipedknee.gait import Gait
+    from bipedknee.gait.result import Gait
 
     target = tmp_path / "out" / "gait.json"
     save = Gait.save
@@ -362,7 +362,7 @@ def test_a_read_only_destination_is_found_before_the_work(tmp_path, capsys, not_
 def test_export_html_checks_its_destination_before_the_work(reference, tmp_path, monkeypatch):
     import importlib
 
-    replay = importlib.import_module("bipedknee.replay")  # bipedknee.replay is the function
+    replay = importlib.import_module("bipedknee.viz.replay")  # bipedknee.viz.replay is the function
     started = []
     monkeypatch.setattr(replay, "connect", lambda *a, **k: started.append(a))
     gait = reference / "gaits" / "revolute_v1.000.json"

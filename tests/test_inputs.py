@@ -29,8 +29,6 @@ from helpers import random_theta
 
 import bipedknee as bk
 from bipedknee import cli
-from bipedknee import fourbar as fourbar_module
-from bipedknee.description import generate_urdf, robots_directory
 from bipedknee.exceptions import (
     AssemblyError,
     DescriptionError,
@@ -39,6 +37,11 @@ from bipedknee.exceptions import (
     RobotNotFound,
     UnknownParameter,
 )
+from bipedknee.gait import options as gait_options
+from bipedknee.gait import result as gait_result
+from bipedknee.model import fourbar as fourbar_module
+from bipedknee.model.description import generate_urdf, robots_directory
+from bipedknee.study import runner as study_runner
 
 # --------------------------------------------------------------------------- the crafted gait
 
@@ -217,8 +220,8 @@ def test_round_trip_of_a_user_robot_records_its_urdf(tmp_path):
 def test_a_biped_built_without_load_biped_is_recorded_by_its_urdf():
     """A Biped made from a description with arguments, but not through load_biped, has no
     user_arguments: recording it as the bare built-in name would rebuild another robot."""
-    from bipedknee.description import load_description
-    from bipedknee.gait import robot_record
+    from bipedknee.gait.result import robot_record
+    from bipedknee.model.description import load_description
 
     robot = bk.Biped(load_description("fourbar", l_b=0.031))
     name, parameters, urdf = robot_record(robot)
@@ -337,7 +340,7 @@ def _swap_times(t):
 
 
 def _too_many_samples(data):
-    n = bk.gait.MAX_GAIT_SAMPLES + 1
+    n = gait_result.MAX_GAIT_SAMPLES + 1
     s = data["samples"]
     s["t"] = np.linspace(0, data["period"], n).tolist()
     for key in ("q", "dq", "ddq", "torque", "actuated_velocity", "ground_reaction"):
@@ -519,7 +522,7 @@ BAD_INPUTS = [
     # study size
     (
         "speed step 1e-9",
-        lambda tmp_path: bk.study.speed_range(0.4, 1.4, 1e-9),
+        lambda tmp_path: study_runner.speed_range(0.4, 1.4, 1e-9),
         InvalidInput,
         ["speed_step", "1e-09", "MAX_SPEEDS"],
     ),
@@ -674,7 +677,7 @@ def test_bad_input(tmp_path, call, error, texts):
 
 def test_a_gait_file_too_large_is_not_read(tmp_path, monkeypatch):
     path = gait("revolute").save(tmp_path / "g.json")
-    monkeypatch.setattr(bk.gait, "MAX_GAIT_FILE_BYTES", path.stat().st_size - 1)
+    monkeypatch.setattr(gait_result, "MAX_GAIT_FILE_BYTES", path.stat().st_size - 1)
     with pytest.raises(GaitFileError, match="bytes"):
         bk.Gait.load(path)
 
@@ -683,11 +686,11 @@ def test_every_bound_is_a_named_constant_with_its_reason():
     import importlib
 
     bounds = {
-        "options": ["MAX_NODES", "MAX_OUTPUT_NODES", "MAX_CHECK_POINTS", "MAX_ITERATIONS"],
-        "gait": ["MAX_GAIT_PERIOD", "MAX_GAIT_SAMPLES", "MAX_GAIT_FILE_BYTES"],
-        "reduction": ["MAX_ANGLE"],
-        "simulate": ["MAX_SIMULATION_STEPS"],
-        "study": ["MAX_SPEEDS"],
+        "gait.options": ["MAX_NODES", "MAX_OUTPUT_NODES", "MAX_CHECK_POINTS", "MAX_ITERATIONS"],
+        "gait.result": ["MAX_GAIT_PERIOD", "MAX_GAIT_SAMPLES", "MAX_GAIT_FILE_BYTES"],
+        "model.reduction": ["MAX_ANGLE"],
+        "gait.simulate": ["MAX_SIMULATION_STEPS"],
+        "study.runner": ["MAX_SPEEDS"],
     }
     for module_name, names in bounds.items():
         module = importlib.import_module(f"bipedknee.{module_name}")
@@ -697,16 +700,16 @@ def test_every_bound_is_a_named_constant_with_its_reason():
             assert comment.startswith("#: ") and len(comment) > 60, name  # a reason, not a label
             assert getattr(module, name) > 0
     # the defaults sit inside their bounds, and the output grid fits in a gait file
-    assert bk.GaitOptions().nodes * 2 <= bk.options.MAX_NODES
-    assert bk.options.MAX_OUTPUT_NODES <= bk.gait.MAX_GAIT_SAMPLES
+    assert bk.GaitOptions().nodes * 2 <= gait_options.MAX_NODES
+    assert gait_options.MAX_OUTPUT_NODES <= gait_result.MAX_GAIT_SAMPLES
 
 
 def test_bounds_are_inclusive():
     """The largest accepted value is the bound itself (the check is not off by one)."""
-    opts = bk.GaitOptions(nodes=bk.options.MAX_NODES, check_points=bk.options.MAX_CHECK_POINTS)
+    opts = bk.GaitOptions(nodes=gait_options.MAX_NODES, check_points=gait_options.MAX_CHECK_POINTS)
     assert opts.nodes == 128 and opts.check_points == 2001
     with pytest.raises(InvalidInput):
-        bk.GaitOptions(nodes=bk.options.MAX_NODES + 1)
+        bk.GaitOptions(nodes=gait_options.MAX_NODES + 1)
     theta = np.array([-0.3, 0.1, -0.2, -0.6, 0.1])
     turn = theta.copy()
     turn[4] += 2 * np.pi  # one full turn of the whole robot: the same mass matrix

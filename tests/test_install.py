@@ -146,7 +146,7 @@ CHILD = textwrap.dedent(
         custom = bk.load_biped("revolute", shin_length=0.52)  # rendered by xacro
         gait = bk.optimize_gait(robots["revolute"], speed=1.0)
     from bipedknee import _cache
-    from bipedknee.kernels import _jit
+    from bipedknee.gait.kernels import _jit
     print(json.dumps({
         "file": bk.__file__,
         "version": bk.__version__,

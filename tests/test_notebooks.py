@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from bipedknee.replay import page_info, scene_commands
+from bipedknee.viz.replay import page_info, scene_commands
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")

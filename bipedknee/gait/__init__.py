@@ -1,0 +1,39 @@
+"""Gaits: virtual constraints, zero dynamics, the gait problem of the seed's section IV, its
+solution, gait files and simulation.
+
+Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
+:mod:`bipedknee.viz`).
+
+* :mod:`.virtual_constraints`: the cubic virtual constraints Theta(q1) (eqs. 11-13);
+* :mod:`.profile`: the dynamics along a path (Newton reduction);
+* :mod:`.fast_profile`: the same through explicit kinematics (the optimiser's);
+* :mod:`.zero_dynamics`: the periodic zero dynamics (eqs. 14-29);
+* :mod:`.options`: the documented options of the problem;
+* :mod:`.problem`, :mod:`.evaluation`, :mod:`.lane`, :mod:`.kernels`: the gait problem and its
+  compiled evaluation;
+* :mod:`.solve`: :func:`optimize_gait` (SciPy);
+* :mod:`.result`: :class:`Gait` and the gait file format;
+* :mod:`.simulate`: simulation of a gait under its own control law.
+"""
+
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "ACTUATORS": ".result",
+    "GAIT_FORMAT": ".result",
+    "Gait": ".result",
+    "GaitOptions": ".options",
+    "GaitProblem": ".problem",
+    "GaitSamples": ".result",
+    "MotorTemplate": ".options",
+    "PathProfile": ".profile",
+    "SimulationResult": ".simulate",
+    "VirtualConstraints": ".virtual_constraints",
+    "ZeroDynamics": ".zero_dynamics",
+    "optimize_gait": ".solve",
+    "simulate": ".simulate",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

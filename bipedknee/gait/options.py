@@ -1,0 +1,208 @@
+"""Options of the gait optimisation, with their documented defaults.
+
+The seed (section IV-B) lists the constraints but gives none of their values; the defaults below
+are this project's choices, each with its reason, and every one can be changed by the user.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_count, as_finite, as_positive
+from ..exceptions import InvalidInput, UnknownParameter
+
+#: Most Chebyshev nodes of the optimiser's step (``nodes``): 16 already resolve the margins to
+#: 5e-6 of their scales; an evaluation costs 5 Pinocchio calls a node and the differentiation
+#: matrices grow as nodes^2 (their rounding too), so 128 (8x the default) is far past any use
+#: and still evaluates in milliseconds. The refinement on twice the nodes stops at this bound.
+MAX_NODES = 128
+
+#: Most nodes of the output grid (``output_nodes``), which become the gait file's samples: 2001
+#: (25x the default 81) resolves a step to 0.05 % and keeps a gait file near 1 MB.
+MAX_OUTPUT_NODES = 2001
+
+#: Most check points of the path constraints (``check_points``): every point adds about 12
+#: constraint rows to SLSQP's subproblem, whose cost grows with their number; 2001 (12x the
+#: default 161, a point every 0.05 % of the step) is about 24 000 rows. 10**8 used to hang.
+MAX_CHECK_POINTS = 2001
+
+#: Most optimiser iterations per start (``max_iterations``): runs that have not converged after
+#: 100 only polish; 10 000 bounds a start to minutes.
+MAX_ITERATIONS = 10_000
+
+#: Most restarts per point (``restarts``): they stop once two agree, and 2 suffice in the study;
+#: 100 bounds a point to minutes.
+MAX_RESTARTS = 100
+
+
+@dataclass(frozen=True)
+class MotorTemplate:
+    """Torque-speed template of a motor and gearbox: ``|Gamma| <= stall_torque (1 - |w| / no_load_speed)``.
+
+    The linear characteristic of a DC motor seen through its gearbox. Defaults: 250 N m at stall
+    and 15 rad/s without load, about twice the peak knee and hip torques and speeds of human
+    walking for a 67 kg body, so the template is reachable but not tight.
+
+    Attributes:
+        stall_torque: Torque at zero speed [N m].
+        no_load_speed: Speed at zero torque [rad/s].
+    """
+
+    stall_torque: float = 250.0
+    no_load_speed: float = 15.0
+
+    def __post_init__(self):
+        for name in ("stall_torque", "no_load_speed"):
+            value = as_positive(getattr(self, name), f"motor.{name}")
+            object.__setattr__(self, name, value)
+
+    def max_torque(self, speed: np.ndarray) -> np.ndarray:
+        """Largest torque available at a joint speed [N m]."""
+        return self.stall_torque * (1.0 - np.abs(speed) / self.no_load_speed)
+
+
+@dataclass(frozen=True)
+class GaitOptions:
+    """Options of :func:`~bipedknee.gait.problem.optimize_gait`.
+
+    Attributes:
+        friction_coefficient: Coulomb friction at the feet, eqs. (33)-(34); 0.7 is rubber on dry
+            concrete, a common value for walking robots.
+        clearance: Height h of the swing-foot clearance quartic at mid-swing, eq. (35) [m]. 3 cm:
+            a point foot without an ankle needs a margin above ground irregularities; human toe
+            clearance is 1-2 cm with a much longer foot.
+        step_length: Fix the step length [m] (``None``: free, the optimiser chooses it).
+        max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
+            reports delta rather than constraining it).
+        stance_knee_range, hip_range: Joint stops come from the robot description (knee stops)
+            and from ``hip_range`` [rad] on theta2 and theta3 (``|theta| <= hip_range``).
+        motor: Motor torque-speed template, applied to every actuator.
+        min_landing_speed: Smallest downward speed of the swing foot at impact [m/s]: the foot must
+            strike the ground, not graze it (a transversal impact, which the hybrid model and a
+            real foot need); 5 cm/s.
+        min_q1_rate: Smallest ``|dq1|`` allowed along the step, margin of eq. (31) [rad/s].
+        min_step_angle: Smallest decrease of q1 over a step [rad].
+        nodes: Chebyshev nodes of the step used by the optimiser; 16: the margins agree with an
+            81-node evaluation to 5e-6 of their scales and C_W to 5e-6 (measured at 0.6 m/s,
+            both robots), far below the tolerances; 12 nodes would be 1e-4. 5 to
+            :data:`MAX_NODES`.
+        output_nodes: Nodes of the final gait's samples and metrics, 5 to
+            :data:`MAX_OUTPUT_NODES`.
+        check_points: Equally spaced points of the step where the path constraints (friction,
+            clearance, joint stops, motor template, eqs. 31-32) are checked, by the optimiser and
+            on the output grid alike: 161, a point every 0.6 % of the step; 5 to
+            :data:`MAX_CHECK_POINTS`.
+        method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
+        max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
+            converged by then have reached their cost and only polish (measured at 0.4 m/s).
+        tolerance: Optimiser tolerance (SLSQP ftol) on the scaled objective C_W / (0.01 m g) and on
+            the normalised constraints alike; 1e-4, ten times below ``feasibility_tolerance``:
+            C_W changes by at most 0.015 % against 1e-7 (both robots at 0.6, 1.0 and 1.4 m/s).
+        feasibility_tolerance: Largest normalised constraint violation accepted on the output grid
+            (1e-3: 10 micrometres of clearance, 0.66 N of friction margin, 0.25 N m of torque).
+        restarts: Deterministic restarts (the default guess after a warm start, then perturbed
+            initial guesses) tried after the first start.
+        restart_tolerance: The restarts stop as soon as the two cheapest feasible starts agree on
+            C_W within this relative difference (the best one has been found twice); 0.5 %, well
+            below the differences the study reports. 0 runs every restart.
+    """
+
+    friction_coefficient: float = 0.7
+    clearance: float = 0.03
+    step_length: float | None = None
+    max_delta: float | None = None
+    hip_range: float = 1.2
+    motor: MotorTemplate = MotorTemplate()
+    min_landing_speed: float = 0.05
+    min_q1_rate: float = 0.05
+    min_step_angle: float = 0.05
+    nodes: int = 16
+    output_nodes: int = 81
+    check_points: int = 161
+    method: str = "SLSQP"
+    max_iterations: int = 100
+    tolerance: float = 1e-4
+    feasibility_tolerance: float = 1e-3
+    restarts: int = 0
+    restart_tolerance: float = 0.005
+
+    def __post_init__(self):
+        positive = (
+            "friction_coefficient",
+            "hip_range",
+            "min_landing_speed",
+            "min_q1_rate",
+            "min_step_angle",
+            "tolerance",
+            "feasibility_tolerance",
+        )
+        for name in positive:
+            self._set(name, as_finite(getattr(self, name), name, "a finite positive number"))
+            if not getattr(self, name) > 0:
+                raise InvalidInput(name, getattr(self, name), "a finite positive number")
+        self._set("clearance", as_positive(self.clearance, "clearance", allow_zero=True))
+        for name in ("step_length", "max_delta"):
+            if getattr(self, name) is not None:
+                expected = "None or a finite positive number" + (
+                    " [m]" if name == "step_length" else ""
+                )
+                value = as_finite(getattr(self, name), name, expected)
+                if not value > 0:
+                    raise InvalidInput(name, value, expected)
+                self._set(name, value)
+        if not isinstance(self.method, str) or self.method not in ("SLSQP", "trust-constr"):
+            raise InvalidInput("method", self.method, "'SLSQP' or 'trust-constr'")
+        bounds = {
+            "nodes": (5, MAX_NODES, "MAX_NODES"),
+            "output_nodes": (5, MAX_OUTPUT_NODES, "MAX_OUTPUT_NODES"),
+            "check_points": (5, MAX_CHECK_POINTS, "MAX_CHECK_POINTS"),
+            "max_iterations": (5, MAX_ITERATIONS, "MAX_ITERATIONS"),
+            "restarts": (0, MAX_RESTARTS, "MAX_RESTARTS"),
+        }
+        for name, (low, high, constant) in bounds.items():
+            self._set(name, as_count(getattr(self, name), name, low, high, constant))
+        self._set(
+            "restart_tolerance",
+            as_positive(self.restart_tolerance, "restart_tolerance", allow_zero=True),
+        )
+        if isinstance(self.motor, Mapping):
+            known = {f.name for f in fields(MotorTemplate)}
+            for key in self.motor:
+                if key not in known:
+                    raise UnknownParameter(key, known, context="motor")
+            self._set("motor", MotorTemplate(**self.motor))
+        if not isinstance(self.motor, MotorTemplate):
+            raise InvalidInput(
+                "motor",
+                self.motor,
+                "a MotorTemplate or {'stall_torque': N m, 'no_load_speed': rad/s}",
+            )
+
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> GaitOptions:
+        """Options from keyword arguments; unknown names raise :class:`UnknownParameter`.
+
+        Every value is checked (type, finiteness, range, the bounds on sizes) and numbers are
+        converted once to Python numbers: :class:`~bipedknee.exceptions.InvalidInput` names a
+        bad one.
+        """
+        names = {f.name for f in fields(cls)}
+        for key in kwargs:
+            if key not in names:
+                raise UnknownParameter(key, names, context="optimize_gait")
+        return cls(**kwargs)
+
+    def with_changes(self, **kwargs: Any) -> GaitOptions:
+        """A copy with some options changed."""
+        return replace(self, **kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return asdict(self)

@@ -1,0 +1,482 @@
+"""The gait problem of the seed's section IV, built apart from its solution with SciPy.
+
+Free parameters (the seed's reduction of its boundary parameters):
+
+* the final configuration, through the step length ``d``, the knee angles ``theta1``, ``theta4``
+  and the trunk angle ``q5`` at impact; the inverse geometric model puts the swing foot on the
+  ground at ``(d, 0)``, which fixes ``q1`` and the hip angles;
+* the final slopes ``d theta_j / d q1`` (j = 1..4).
+
+The impact and the leg exchange then give the initial configuration and slopes (eqs. 4-5), so the
+gait is cyclic by construction, and the periodic orbit has ``sigma-^2 = Phi_end / (1 - delta^2)``.
+With the step length fixed by the user, ``d`` leaves the parameters. The evaluation of a step
+(zero dynamics, torques, margins) is in :mod:`bipedknee.gait.evaluation`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_positive
+from ..exceptions import InvalidInput
+from ..model.biped import Biped
+from ..model.impact import impact
+from . import kernels
+from . import lane as fastlane
+from .evaluation import ScaledStep, StepEvaluation, evaluate_steps
+from .fast_profile import fast_profile
+from .options import GaitOptions
+
+#: Names of the free parameters (``step_length`` is dropped when it is fixed).
+PARAMETER_NAMES = (
+    "step_length",
+    "theta1_end",
+    "theta4_end",
+    "q5_end",
+    "slope1_end",
+    "slope2_end",
+    "slope3_end",
+    "slope4_end",
+)
+
+
+@dataclass(frozen=True)
+class ConstraintSpec:
+    """One group of constraints ``g >= 0`` (or ``g = 0``).
+
+    Attributes:
+        name: Group name.
+        unit: Unit of the margins.
+        scale: Normalisation of the margins in the optimiser and in ``max_violation``.
+        kind: ``"ineq"`` or ``"eq"``.
+        doc: What the constraint expresses (equation of the seed).
+    """
+
+    name: str
+    unit: str
+    scale: float
+    kind: str = "ineq"
+    doc: str = ""
+
+
+class GaitProblem:
+    """The parametric optimisation problem of one robot at one walking speed.
+
+    Args:
+        biped: The robot.
+        speed: Walking speed [m/s].
+        options: Gait options.
+        stance: Stance leg of the seed's coordinates.
+        fast: Use :class:`~bipedknee.gait.fast_profile.FastSingleSupport` (explicit kinematics); ``False``
+            uses the Newton-based reference implementation (slower, for cross-checks).
+    """
+
+    def __init__(
+        self,
+        biped: Biped,
+        speed: float,
+        options: GaitOptions | None = None,
+        stance: str = "left",
+        fast: bool = True,
+    ):
+        if not isinstance(biped, Biped):
+            raise InvalidInput("robot", biped, "a Biped (see bipedknee.load_biped)")
+        self.biped = biped
+        self.speed = as_positive(speed, "speed")
+        self.options = options or GaitOptions()
+        self.stance = stance
+        self.swing = biped.stance_legs(stance)[1]
+        self.limits = biped.joint_limits()
+        hip = self.options.hip_range
+        self.lower = np.array([self.limits.lower[0], -hip, -hip, self.limits.lower[3]])
+        self.upper = np.array([self.limits.upper[0], hip, hip, self.limits.upper[3]])
+        self.reduction = biped.reduction("single_support", stance)
+        self.fast = fast_profile(biped, stance) if fast else None
+        self.swing_foot_frame = biped.frame_id(biped.description.legs[self.swing].foot)
+        m, g = biped.mass, biped.gravity
+        self.weight = m * g
+        #: C_W in the scaled objective is divided by 1 % of the weight: values of order 1-10 over
+        #: the study's speeds, so that SLSQP's one tolerance (``options.tolerance``, its ftol)
+        #: means the same on the objective and on the normalised constraints
+        self.cost_scale = 0.01 * self.weight
+        self.fixed_step = self.options.step_length
+        self.parameter_names = tuple(
+            n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
+        )
+        col = {n: i for i, n in enumerate(self.parameter_names)}.get
+        # columns of (step length, theta1, theta4, q5, slope1..4) in a parameter vector
+        self._columns = (
+            col("step_length"),
+            [col("theta1_end"), col("theta4_end")],
+            col("q5_end"),
+            [col(f"slope{j}_end") for j in range(1, 5)],
+        )
+        self.specs = OrderedDict(
+            (s.name, s)
+            for s in [
+                ConstraintSpec("step_angle", "rad", 0.1, doc="q1 decreases over the step"),
+                ConstraintSpec("post_impact_rate", "1", 0.1, doc="dq1 < 0 after impact"),
+                ConstraintSpec("f_positive", "kg m^2", 10.0, doc="f(q1) > 0, eq. (32)"),
+                ConstraintSpec("q1_rate", "(kg m^2/s)^2", 2500.0, doc="dq1 exists, eq. (31)"),
+                ConstraintSpec("friction", "N", self.weight, doc="friction cone, eq. (33)"),
+                ConstraintSpec("impulse_friction", "N s", 10.0, doc="impulse cone, eq. (34)"),
+                ConstraintSpec("clearance", "m", 0.01, doc="swing foot above eq. (35)"),
+                ConstraintSpec("rear_foot_liftoff", "m/s", 0.1, doc="rear foot lifts off"),
+                ConstraintSpec(
+                    "landing_velocity",
+                    "m/s",
+                    0.1,
+                    doc="swing foot strikes the ground (transversal impact)",
+                ),
+                ConstraintSpec("joint_limits", "rad", 0.1, doc="joint stops"),
+                ConstraintSpec(
+                    "motor_template",
+                    "N m",
+                    self.options.motor.stall_torque,
+                    doc="torque-speed template",
+                ),
+                ConstraintSpec("max_delta", "1", 0.1, doc="optional delta bound"),
+                ConstraintSpec("speed", "m/s", 0.1, kind="eq", doc="d / T = speed"),
+            ]
+            if not (s.name == "max_delta" and self.options.max_delta is None)
+        )
+        self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
+        self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()
+        self._jac_cache: dict[bytes, tuple] = {}
+        self._kernel_constants: dict = {}  # per node count: evaluation._constants, fastlane._constants
+        self.evaluations = 0
+
+    # ------------------------------------------------------------------ parameters
+    @property
+    def size(self) -> int:
+        """Number of free parameters."""
+        return len(self.parameter_names)
+
+    def bounds(self) -> list[tuple[float, float]]:
+        """Box bounds of the parameters."""
+        b = {
+            "step_length": (0.1, 1.2),
+            "theta1_end": (self.lower[0], self.upper[0]),
+            "theta4_end": (self.lower[3], self.upper[3]),
+            "q5_end": (-0.6, 0.6),
+        }
+        return [b.get(n, (-15.0, 15.0)) for n in self.parameter_names]
+
+    def initial_guess(self, variant: int = 0) -> np.ndarray:
+        """A starting point that works for both robots over 0.4-1.4 m/s.
+
+        Read off optima of both robots found from cruder starts (robots/README.md, "initial
+        guess"): short steps of about 0.4 m, a flexed stance knee and a nearly straight swing knee
+        at impact, a trunk leaning forward more at higher speed, and the swing leg still
+        extending when it lands. ``variant`` > 0 gives deterministic perturbations for restarts.
+        """
+        v = self.speed
+        d = (
+            self.fixed_step
+            if self.fixed_step is not None
+            else float(np.clip(0.3 + 0.1 * v, 0.3, 0.45))
+        )
+        knee_upper = min(self.upper[0], self.upper[3])
+        values = {
+            "step_length": d,
+            "theta1_end": min(-0.18, knee_upper - 0.05),
+            "theta4_end": min(-0.04, knee_upper - 0.02),
+            "q5_end": -0.02 - 0.12 * v,
+            "slope1_end": -0.45,
+            "slope2_end": -2.3,
+            "slope3_end": -3.0,
+            "slope4_end": -6.4,
+        }
+        p = np.array([values[n] for n in self.parameter_names])
+        if variant:
+            rng = np.random.default_rng(1000 + variant)
+            scale = np.array(
+                [
+                    0.04 if n == "step_length" else 0.05 if not n.startswith("slope") else 0.5
+                    for n in self.parameter_names
+                ]
+            )
+            p = p + scale * rng.standard_normal(p.size)
+        lo, hi = np.array(self.bounds()).T
+        return np.clip(p, lo + 1e-6, hi - 1e-6)
+
+    def unpack(self, p: np.ndarray) -> tuple[float, np.ndarray, float, np.ndarray]:
+        """(step length [m], (theta1, theta4) at impact [rad], q5 at impact [rad], slopes (4,))."""
+        d, knees, q5, slopes = self.unpack_many(np.asarray(p, dtype=float)[None])
+        return float(d[0]), knees[0], float(q5[0]), slopes[0]
+
+    def unpack_many(self, P: np.ndarray):
+        """:meth:`unpack` for the rows of P: arrays (B,), (B, 2), (B,), (B, 4)."""
+        step, knees, q5, slopes = self._columns
+        d = P[:, step] if step is not None else np.full(len(P), self.fixed_step)
+        return d, P[:, knees], P[:, q5], P[:, slopes]
+
+    # ------------------------------------------------------------------ geometry
+    def leg_shape(self, knee: float) -> tuple[float, float]:
+        """Foot-to-hip distance L [m] and its angle psi from the shin axis [rad] at a knee angle."""
+        L, psi = self.leg_shapes(np.array([knee], dtype=float))
+        return float(L[0]), float(psi[0])
+
+    def leg_shapes(self, knees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`leg_shape` at several knee angles (B,): arrays L (B,) [m], psi (B,) [rad]."""
+        hip = self._hip_positions(knees)
+        return np.hypot(hip[:, 0], hip[:, 1]), np.arctan2(-hip[:, 0], hip[:, 1])
+
+    def _hip_positions(self, knees: np.ndarray) -> np.ndarray:
+        """Hip (x, z) relative to the foot of a leg with its shin vertical, at knee angles (B,)."""
+        if self.fast is not None:
+            return self.fast.leg_hips(knees)
+        theta = np.zeros((knees.size, 5))
+        theta[:, 0] = knees
+        point = self.biped.description.hip
+        return np.array([self.biped.state(t, stance=self.stance).point(point) for t in theta])
+
+    def final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:
+        """Inverse geometric model: Theta at impact with the swing foot at (d, 0).
+
+        Raises:
+            InvalidInput: The legs cannot reach both feet (d outside ``[|L1 - L4|, L1 + L4]``).
+        """
+        d = np.array([d], dtype=float)
+        theta, reach, (lo, hi) = self.final_configurations(d, np.reshape(knees, (1, 2)), [q5])
+        if not reach[0]:
+            raise InvalidInput("step_length", d[0], f"a length in ({lo[0]:.3f}, {hi[0]:.3f}) m")
+        return theta[0]
+
+    def final_configurations(self, d: np.ndarray, knees: np.ndarray, q5: np.ndarray):
+        """:meth:`final_configuration` for several steps: ``(theta (B, 5), reachable (B,), (lower
+        (B,), upper (B,)))``, where the step lengths d must lie in (lower, upper) [m]."""
+        hip = self._hip_positions(np.asarray(knees, dtype=float).ravel())
+        theta, reach, lower, upper = kernels.inverse_geometry(
+            hip,
+            np.ascontiguousarray(d, dtype=float),  # C-contiguous: one compiled version
+            np.ascontiguousarray(knees, dtype=float),
+            np.ascontiguousarray(q5, dtype=float),
+        )
+        return theta, reach, (lower, upper)
+
+    def clearance_floor(self, x: np.ndarray, d: float) -> np.ndarray:
+        """Lowest allowed swing-foot height at horizontal position x (eq. 35) [m].
+
+        The quartic with ``z = 0`` and ``dz/dx = 0`` at both ends of the swing foot's travel, from
+        the rear foot at ``-d`` to the landing point ``+d``, and ``z = h`` midway; zero outside.
+        """
+        h = self.options.clearance
+        u = (x + d) / (2 * d)  # 0 at lift-off, 1 at landing
+        z = 16.0 * h * u**2 * (1 - u) ** 2
+        return np.where((u > 0) & (u < 1), z, 0.0)
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, p, nodes: int | None = None) -> StepEvaluation:
+        """Evaluate the step of a parameter vector: trajectory, zero dynamics, torques, margins.
+
+        Never raises for a parameter vector inside the bounds: a step that cannot be built (no
+        inverse geometric model, a loop that cannot assemble) gives ``ok=False`` with the reason
+        and margins of -1 (scaled) on every constraint.
+        """
+        return self.evaluate_batch(np.asarray(p, dtype=float)[None], nodes)[0]
+
+    def evaluate_batch(self, P, nodes: int | None = None) -> list[StepEvaluation]:
+        """:meth:`evaluate` for several parameter vectors (rows of P) at once.
+
+        All steps are evaluated together: one Pinocchio pass over all their nodes, and compiled
+        array kernels over all steps (:mod:`bipedknee.gait.evaluation`).
+        """
+        return self._cached(self._cache, evaluate_steps, P, nodes)
+
+    def scaled_batch(self, P, nodes: int | None = None) -> list[ScaledStep]:
+        """What the optimiser reads of the steps of P (rows): cost, scaled margins and status.
+
+        The same values as :meth:`evaluate_batch`, without building each step's arrays (the
+        objective, the constraints and their finite differences are computed this way).
+        """
+        return self._cached(self._scaled_cache, fastlane.scaled_steps, P, nodes)
+
+    def _cached(self, cache: OrderedDict, compute, P, nodes: int | None) -> list:
+        P = np.asarray(P, dtype=float)
+        if P.ndim == 1:
+            P = P[None]
+        if P.ndim != 2 or P.shape[1] != self.size:
+            raise InvalidInput(
+                "parameters", P.shape, f"vectors of {self.size} values {self.parameter_names}"
+            )
+        suffix = self._key_suffix(nodes)
+        keys = [p.tobytes() + suffix for p in P]
+        out = [cache.get(k) for k in keys]
+        todo = [i for i, ev in enumerate(out) if ev is None]
+        if todo:
+            self.evaluations += len(todo)
+            rows = P if len(todo) == len(P) else P[todo]
+            for i, ev in zip(todo, compute(self, rows, nodes or self.options.nodes)):
+                out[i] = cache[keys[i]] = ev
+            while len(cache) > 128:
+                cache.popitem(last=False)
+        return out
+
+    def _key_suffix(self, nodes: int | None) -> bytes:
+        """The node count's part of a cache key."""
+        return int(nodes or self.options.nodes).to_bytes(4, "little")  # not % 256: 272 is not 16
+
+    def impact(self, theta: np.ndarray, dtheta: np.ndarray):
+        """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and
+        landing-foot velocity before the impact."""
+        out = self.impact_many(np.asarray(theta)[None], np.asarray(dtheta)[None])[0]
+        return out[:2], out[2:9], out[9:11], out[11:]
+
+    def impact_many(self, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
+        """:meth:`impact` for several states (B, 5): rows (B, 13) holding the impulse, dX_e+, the
+        rear-foot velocity after and the landing-foot velocity before the impact."""
+        if self.fast is None:
+            return self._reference_impact(theta, dtheta)
+        operators, index = self.impact_operators(theta)
+        return np.einsum("bij,bj->bi", operators[index], dtheta)
+
+    def impact_operators(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The impact is linear in the pre-impact velocity: one operator (13, 5) per distinct
+        configuration of theta (B, 5), mapping dTheta- to the rows of :meth:`impact_many`.
+
+        The steps of a finite-difference batch share most of their final configurations.
+
+        Returns:
+            ``(operators (U, 13, 5), index (B,))``: the operator of row b is
+            ``operators[index[b]]``.
+        """
+        theta = np.asarray(theta, dtype=float)
+        if len(theta) == 1:
+            unique, index = theta, np.zeros(1, dtype=np.int64)
+        else:
+            seen: dict[bytes, int] = {}
+            firsts = []
+            index = np.empty(len(theta), dtype=np.int64)
+            for b, row in enumerate(theta):
+                u = seen.setdefault(row.tobytes(), len(firsts))
+                if u == len(firsts):
+                    firsts.append(b)
+                index[b] = u
+            unique = theta[firsts]
+        if self.fast is not None:
+            return self.fast.impact_operators(unique), index
+        # the Newton-based reference: the impact of each unit pre-impact velocity
+        eye = np.eye(5)
+        columns = [self._reference_impact(unique, np.repeat(e[None], len(unique), 0)) for e in eye]
+        return np.stack(columns, axis=-1), index
+
+    def _reference_impact(self, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
+        rows = []
+        for th, dth in zip(theta, dtheta):
+            res = impact(self.biped, th, dth, stance=self.stance)
+            swing = self.biped.swing_foot(th, dth, stance=self.stance)[1]
+            parts = [
+                res.impulse,
+                res.dtheta_plus,
+                res.hip_velocity_plus,
+                res.rear_foot_velocity,
+                swing,
+            ]
+            rows.append(np.concatenate(parts))
+        return np.array(rows)
+
+    def dense_points(self, nodes: int) -> int:
+        """Number of equally spaced points of the step where path constraints are checked.
+
+        The same points whatever the number of nodes (``options.check_points``), so that a step
+        feasible for the optimiser is feasible on the output grid up to interpolation error.
+        """
+        return self.options.check_points
+
+    # ------------------------------------------------------------------ scaled problem
+    def objective(self, p) -> float:
+        """Scaled objective C_W / (0.01 m g) (a step that cannot be built costs 1000)."""
+        return self._objective_value(self.scaled(p))
+
+    def scaled(self, p, nodes: int | None = None) -> ScaledStep:
+        """What the optimiser reads of the step of p (:meth:`scaled_batch`)."""
+        p = np.asarray(p, dtype=float)
+        hit = self._scaled_cache.get(p.tobytes() + self._key_suffix(nodes))
+        return hit if hit is not None else self.scaled_batch(p[None], nodes)[0]
+
+    def _objective_value(self, ev: StepEvaluation | ScaledStep) -> float:
+        return ev.cost / self.cost_scale if math.isfinite(ev.cost) else 1000.0
+
+    def inequalities(self, p) -> np.ndarray:
+        """Scaled inequality margins (>= 0 when satisfied)."""
+        return self.scaled(p).scaled_inequalities.copy()
+
+    def equalities(self, p) -> np.ndarray:
+        """Scaled equality residuals."""
+        return self.scaled(p).scaled_equalities.copy()
+
+    def violation(self, p, nodes: int | None = None) -> float:
+        """Largest scaled constraint violation at p (on ``nodes`` nodes, default the
+        optimiser's)."""
+        ev = self.scaled(p, nodes)
+        ineq, eq = ev.scaled_inequalities, ev.scaled_equalities
+        return float(max(0.0, -ineq.min(initial=0.0), np.abs(eq).max(initial=0.0)))
+
+    def finite_differences(self, p, measure) -> tuple[np.ndarray, np.ndarray]:
+        """Value and forward-difference Jacobian of ``measure(step) -> (m,) array`` at p.
+
+        The perturbed parameter vectors (relative steps of 1e-6, pointing inside the bounds) are
+        evaluated as one batch (:meth:`scaled_batch`); ``measure`` reads a :class:`ScaledStep
+        <bipedknee.gait.evaluation.ScaledStep>` (cost, ok, reason and the scaled margins).
+
+        Returns:
+            ``(value (m,), jacobian (m, size))``.
+        """
+        p = np.asarray(p, dtype=float)
+        hi = np.array(self.bounds())[:, 1]
+        steps = 1e-6 * np.maximum(1.0, np.abs(p))
+        steps = np.where(p + steps > hi, -steps, steps)
+        values = np.array(
+            [measure(ev) for ev in self.scaled_batch(np.vstack([p, p + np.diag(steps)]))]
+        )
+        return values[0], ((values[1:] - values[0]) / steps[:, None]).T
+
+    def _jacobians(self, p):
+        p = np.asarray(p, dtype=float)
+        key = p.tobytes()
+        if key not in self._jac_cache:
+            _, jac = self.finite_differences(
+                p,
+                lambda ev: np.concatenate(
+                    [[self._objective_value(ev)], ev.scaled_inequalities, ev.scaled_equalities]
+                ),
+            )
+            ni = self.scaled(p).scaled_inequalities.size
+            if len(self._jac_cache) > 8:
+                self._jac_cache.clear()
+            # contiguous copies: SciPy's SLSQP misreads strided views of one array
+            self._jac_cache[key] = tuple(
+                np.ascontiguousarray(j) for j in (jac[0], jac[1 : 1 + ni], jac[1 + ni :])
+            )
+        return self._jac_cache[key]
+
+    def objective_gradient(self, p) -> np.ndarray:
+        """Forward-difference gradient of :meth:`objective`."""
+        return self._jacobians(p)[0]
+
+    def inequality_jacobian(self, p) -> np.ndarray:
+        """Forward-difference Jacobian of :meth:`inequalities`."""
+        return self._jacobians(p)[1]
+
+    def equality_jacobian(self, p) -> np.ndarray:
+        """Forward-difference Jacobian of :meth:`equalities`."""
+        return self._jacobians(p)[2]
+
+    def describe(self) -> dict[str, Any]:
+        """Summary of the problem (parameters, bounds, constraint groups)."""
+        return {
+            "robot": self.biped.name,
+            "speed": self.speed,
+            "parameters": list(self.parameter_names),
+            "bounds": self.bounds(),
+            "constraints": {
+                n: {"unit": s.unit, "scale": s.scale, "type": s.kind, "doc": s.doc}
+                for n, s in self.specs.items()
+            },
+        }

@@ -1,0 +1,600 @@
+"""Gait results, their metrics (seed eqs. 30, 36, 37) and the gait file format.
+
+A gait file is JSON with the layout ``bipedknee-gait/2``::
+
+    {"format": "bipedknee-gait/2", "robot": name, "robot_parameters": {xacro arguments},
+     "robot_urdf": null or the URDF text (with its <bipedknee> element),
+     "speed": m/s, "step_length": m, "period": s, "cost": C_W in J/m, "delta": float,
+     "friction_coefficient": float,
+     "virtual_constraints": {"q1_start": rad, "q1_end": rad,
+                             "coefficients": [[a0, a1, a2, a3] for theta1..theta4]},
+     "samples": {"t": [...], "q": [[theta1, theta2, theta3, theta4, q1], ...], "dq": [...],
+                 "ddq": [...], "torque": [[Gamma1..Gamma4], ...],
+                 "actuated_velocity": [[4 values], ...], "ground_reaction": [[Rx, Rz], ...]},
+     "impact": {"impulse": [Ix, Iz]}, "metrics": {...}, "options": {...}}
+
+Samples run from just after one impact to just before the next, inclusive, in time order
+(``t`` from 0 to ``period``), in the seed's coordinates. ``actuated_velocity`` is (alpha1dot,
+theta2dot, theta3dot, alpha2dot) for the four-bar robot and the theta rates for the revolute
+robot.
+
+**A gait file is data.** It records its robot either as a built-in name (``"revolute"``,
+``"fourbar"``) with its xacro arguments (``robot_urdf`` null), or, for any other robot, as the full
+URDF text it was computed with (``robot`` is then only a label; a URDF that refers to a mesh or
+any other file is refused when read). It never names a file: loading a gait never renders a xacro
+file (a xacro file is a program) and never reads another file.
+:meth:`Gait.load_robot` rebuilds the robot from that record.
+
+Version 1 (``bipedknee-gait/1``, no ``robot_urdf``) is still read, when its ``robot`` is a
+built-in name. A version 1 file whose ``robot`` is a path (to a xacro or URDF file) is refused:
+loading it used to render that file. If you trust the file it names, build the robot yourself and
+pass it: ``Gait.load(path, robot=load_biped(that_path))`` (saving the result writes version 2,
+with the URDF inside).
+
+Loading checks every field (finite numbers, shapes, ``t`` increasing from 0 to ``period``,
+positive period and step length) and bounds the sizes (:data:`MAX_GAIT_PERIOD`,
+:data:`MAX_GAIT_SAMPLES`, :data:`MAX_GAIT_FILE_BYTES`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_text
+from ..exceptions import GaitFileError, InvalidInput
+from .virtual_constraints import VirtualConstraints
+
+#: Format tag of gait files written by this version.
+GAIT_FORMAT = "bipedknee-gait/2"
+
+#: Format tags this version reads (version 1: robot by name only; see the module docstring).
+GAIT_FORMATS_READ = ("bipedknee-gait/1", GAIT_FORMAT)
+
+#: Longest step period accepted in a gait file [s]. Walking steps of a 1.6 m biped last 0.3-2 s;
+#: the optimiser's smallest q1 rate (``min_q1_rate``, 0.05 rad/s) bounds a step to about 40 s, and
+#: a replay draws ``steps * period * fps`` keyframes (a period of 1000 s took minutes and a GB).
+MAX_GAIT_PERIOD = 60.0
+
+#: Most time samples accepted in a gait file: the output grid has ``output_nodes`` samples, at
+#: most :data:`bipedknee.gait.options.MAX_OUTPUT_NODES`; this leaves room for other tools' finer grids
+#: while keeping a file's arrays (30 numbers a sample) to a few MB.
+MAX_GAIT_SAMPLES = 20_001
+
+#: Largest gait file read [bytes]: 20 001 samples of 30 numbers as JSON text are about 13 MB, and
+#: a recorded URDF about 50 kB; a bigger file is not a gait and would only exhaust memory.
+MAX_GAIT_FILE_BYTES = 32 * 1024 * 1024
+
+#: Relative tolerance on the first and last sample times (0 and ``period``): JSON keeps the 17
+#: digits of a float, so a file written by bipedknee matches exactly; 1e-6 admits other tools'
+#: rounding.
+SAMPLE_TIME_TOLERANCE = 1e-6
+
+#: Metrics the library reads from a gait (summary, report, warm starts).
+REQUIRED_METRICS = ("energy", "psi", "delta_h", "sigma_minus", "constraints", "parameters")
+
+#: Actuator names, in the order of Gamma.
+ACTUATORS = ("stance_knee", "stance_hip", "swing_hip", "swing_knee")
+
+
+@dataclass(frozen=True)
+class GaitSamples:
+    """Time samples of one step, just after an impact to just before the next (inclusive).
+
+    Attributes:
+        t: Time [s], shape (n,).
+        q: Theta [rad], (n, 5).
+        dq: Theta rate [rad/s], (n, 5).
+        ddq: Theta acceleration [rad/s^2], (n, 5).
+        torque: Motor torques Gamma [N m], (n, 4).
+        actuated_velocity: Rates of the actuated angles [rad/s], (n, 4).
+        ground_reaction: Stance-foot reaction (Rx, Rz) [N], (n, 2).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    torque: np.ndarray
+    actuated_velocity: np.ndarray
+    ground_reaction: np.ndarray
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GaitSamples):
+            return NotImplemented
+        return all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in self.__dataclass_fields__
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @property
+    def power(self) -> np.ndarray:
+        """Mechanical power of each actuator Gamma_i * alpha_i dot [W], (n, 4)."""
+        return self.torque * self.actuated_velocity
+
+
+@dataclass(frozen=True)
+class Gait:
+    """An energy-optimal cyclic gait and everything measured on it.
+
+    Attributes:
+        robot: Robot name: a built-in name when ``robot_urdf`` is ``None``, else a label.
+        robot_parameters: Xacro arguments the robot was built with.
+        speed: Walking speed = step length / period [m/s].
+        step_length: Distance between the feet at impact [m].
+        period: Step duration [s].
+        cost: C_W of eq. (30), actuator energy per distance [J/m].
+        delta: Impact ratio sigma+/sigma- (eq. 29); the orbit is stable when ``|delta| < 1``.
+        friction_coefficient: Friction coefficient used by the constraints.
+        virtual_constraints: The cubic polynomials of q1.
+        samples: Time samples of the step.
+        impulse: Impulsive reaction (Ix, Iz) on the landing foot [N s].
+        metrics: Energies, psi (eq. 36), Delta_H (eq. 37), constraint margins, optimiser summary.
+        options: Gait options used.
+        robot_urdf: The URDF text of the robot (with its ``<bipedknee>`` element) when it is not a
+            built-in robot, else ``None``; see :meth:`load_robot`.
+        result: SciPy's ``OptimizeResult`` (not saved to files).
+    """
+
+    robot: str
+    robot_parameters: Mapping[str, Any]
+    speed: float
+    step_length: float
+    period: float
+    cost: float
+    delta: float
+    friction_coefficient: float
+    virtual_constraints: VirtualConstraints
+    samples: GaitSamples
+    impulse: np.ndarray
+    metrics: Mapping[str, Any]
+    options: Mapping[str, Any]
+    robot_urdf: str | None = field(default=None, repr=False)
+    result: Any = field(default=None, compare=False, repr=False)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Gait):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # ------------------------------------------------------------------ checks
+    @property
+    def constraint_margins(self) -> dict[str, float]:
+        """Smallest margin of each constraint, normalised by its scale (>= 0 when satisfied)."""
+        return {k: v["margin"] / v["scale"] for k, v in self.metrics["constraints"].items()}
+
+    def max_violation(self) -> float:
+        """Largest normalised constraint violation (0 when every constraint holds)."""
+        worst = 0.0
+        for entry in self.metrics["constraints"].values():
+            margin = entry["margin"] / entry["scale"]
+            if entry.get("type", "ineq") == "eq":
+                worst = max(worst, abs(margin))
+            else:
+                worst = max(worst, -margin)
+        return worst
+
+    def is_feasible(self, tol: float = 1e-3) -> bool:
+        """Whether every constraint holds within ``tol`` (normalised) and the orbit exists."""
+        return bool(self.max_violation() <= tol and np.isfinite(self.cost))
+
+    @property
+    def energies(self) -> dict[str, float]:
+        """Energy of each actuator over the step, integral of ``|Gamma_i alpha_i dot| dt`` [J]."""
+        return dict(self.metrics["energy"])
+
+    @property
+    def psi(self) -> dict[str, float]:
+        """Share psi_i of each actuator in the step's actuator energy (eq. 36)."""
+        return dict(self.metrics["psi"])
+
+    @property
+    def delta_h(self) -> float:
+        """Vertical excursion of the centre of mass, max z_G - min z_G (eq. 37) [m]."""
+        return float(self.metrics["delta_h"])
+
+    @property
+    def impulse_norm(self) -> float:
+        """Norm of the impact impulse [N s]."""
+        return float(np.linalg.norm(self.impulse))
+
+    # ------------------------------------------------------------------ robot
+    def load_robot(self, **overrides: Any):
+        """The :class:`~bipedknee.model.biped.Biped` this gait was computed for, rebuilt from its record.
+
+        A built-in robot is loaded by name with the recorded xacro arguments (``overrides``
+        replace some of them); another robot is rebuilt from the recorded URDF text by
+        :meth:`Biped.from_urdf <bipedknee.model.biped.Biped.from_urdf>`. No file named by the gait is
+        read and no xacro file other than the installed built-in ones is rendered.
+
+        Args:
+            overrides: Xacro arguments over the recorded ones (built-in robots only).
+
+        Raises:
+            GaitFileError: The gait names a robot that is not built in and records no URDF.
+            UnknownParameter: ``overrides`` for a robot recorded as URDF text (it has no xacro
+                arguments) or not declared by the built-in robot.
+        """
+        from ..exceptions import UnknownParameter
+        from ..model.biped import Biped, load_biped
+        from ..model.description import ROBOT_FILES
+
+        if self.robot_urdf is not None:
+            if overrides:
+                raise UnknownParameter(
+                    next(iter(overrides)), (), context=f"the URDF recorded for {self.robot!r}"
+                )
+            return Biped.from_urdf(self.robot_urdf, name=self.robot)
+        if not isinstance(self.robot, str) or self.robot not in ROBOT_FILES:
+            raise GaitFileError(
+                "<gait>",
+                f"robot {self.robot!r} is not a built-in robot ({', '.join(sorted(ROBOT_FILES))}) "
+                "and the gait records no URDF; a gait never names a file to load (a xacro file "
+                "is a program): build the robot with load_biped(path) and pass it as robot=",
+            )
+        return load_biped(self.robot, **{**dict(self.robot_parameters), **overrides})
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        """The gait as the JSON-ready dictionary of the file format."""
+        s = self.samples
+        vc = self.virtual_constraints
+        return {
+            "format": GAIT_FORMAT,
+            "robot": self.robot,
+            "robot_parameters": _jsonable(dict(self.robot_parameters)),
+            "robot_urdf": self.robot_urdf,
+            "speed": float(self.speed),
+            "step_length": float(self.step_length),
+            "period": float(self.period),
+            "cost": float(self.cost),
+            "delta": float(self.delta),
+            "friction_coefficient": float(self.friction_coefficient),
+            "virtual_constraints": {
+                "q1_start": float(vc.q1_start),
+                "q1_end": float(vc.q1_end),
+                "coefficients": vc.coefficients.tolist(),
+            },
+            "samples": {
+                "t": s.t.tolist(),
+                "q": s.q.tolist(),
+                "dq": s.dq.tolist(),
+                "ddq": s.ddq.tolist(),
+                "torque": s.torque.tolist(),
+                "actuated_velocity": s.actuated_velocity.tolist(),
+                "ground_reaction": s.ground_reaction.tolist(),
+            },
+            "impact": {"impulse": [float(v) for v in self.impulse]},
+            "metrics": _jsonable(self.metrics),
+            "options": _jsonable(self.options),
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the gait file atomically (JSON, format ``bipedknee-gait/2``)."""
+        path = Path(path)
+        text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
+        atomic_write_text(path, text + "\n")
+        return path
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], path: Any = "<dict>", robot: Any = None) -> Gait:
+        """Build a gait from the file dictionary, checking every field.
+
+        Args:
+            data: The dictionary (``bipedknee-gait/2`` or ``/1``).
+            path: Where it came from, for the error messages.
+            robot: A :class:`~bipedknee.model.biped.Biped` that this gait belongs to; its record
+                (built-in name and arguments, or URDF text) replaces the file's. This is how a
+                version 1 file that names its robot by a path is read (see the module docstring).
+
+        Raises:
+            GaitFileError: Another format version, a missing field, a value that is not finite,
+                of the wrong shape or out of its bounds, or a robot recorded by path.
+        """
+        return _read_gait(cls, data, path, robot)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, robot: Any = None) -> Gait:
+        """Read a gait file.
+
+        Args:
+            path: The file.
+            robot: A :class:`~bipedknee.model.biped.Biped` that replaces the file's robot record (see
+                :meth:`from_dict`).
+
+        Raises:
+            GaitFileError: The file is missing, too large, not JSON, of another format version,
+                or holds an invalid field (see :meth:`from_dict`).
+        """
+        path = Path(path)
+        try:
+            size = path.stat().st_size
+            if size > MAX_GAIT_FILE_BYTES:
+                raise GaitFileError(
+                    path, f"{size} bytes, more than a gait file holds ({MAX_GAIT_FILE_BYTES})"
+                )
+            text = path.read_text()
+        except OSError as exc:
+            raise GaitFileError(path, f"cannot read: {exc.strerror or exc}") from exc
+        except UnicodeDecodeError as exc:
+            raise GaitFileError(path, f"not UTF-8 text ({exc.reason})") from exc
+        try:
+            data = json.loads(text)
+        except (json.JSONDecodeError, RecursionError) as exc:
+            raise GaitFileError(path, f"not valid JSON ({exc})") from exc
+        return cls.from_dict(data, path, robot=robot)
+
+    def summary(self) -> str:
+        """A one-screen text summary."""
+        lines = [
+            f"robot            {self.robot}",
+            f"speed            {self.speed:.4f} m/s",
+            f"step length      {self.step_length:.4f} m",
+            f"period           {self.period:.4f} s",
+            f"C_W              {self.cost:.3f} J/m",
+            f"delta            {self.delta:.4f} ({'stable' if abs(self.delta) < 1 else 'unstable'})",
+            f"Delta_H          {self.delta_h * 1000:.2f} mm",
+            f"impulse norm     {self.impulse_norm:.3f} N s",
+            "psi              " + ", ".join(f"{k} {v:.3f}" for k, v in self.psi.items()),
+            f"max violation    {self.max_violation():.2e}",
+            f"feasible         {self.is_feasible()}",
+        ]
+        return "\n".join(lines)
+
+
+def robot_record(biped: Any) -> tuple[str, dict[str, Any], str | None]:
+    """How a gait file records a biped: ``(robot, robot_parameters, robot_urdf)``.
+
+    A built-in robot loaded from its installed description is recorded by name and the xacro
+    arguments it was given; any other robot by its URDF text (and its name as a label).
+    """
+    from ..model.description import ROBOT_FILES, _format_argument, robots_directory, xacro_arguments
+
+    description = biped.description
+    source = description.source
+    parameters = dict(getattr(biped, "user_arguments", {}) or {})
+    if biped.name in ROBOT_FILES and source == robots_directory() / ROBOT_FILES[biped.name]:
+        # by name only if the name and these arguments rebuild this very description (a Biped
+        # made from load_description(name, **arguments) directly has no user_arguments)
+        rebuilt = {**xacro_arguments(source)}
+        rebuilt.update({k: _format_argument(v) for k, v in parameters.items()})
+        if dict(description.arguments) == rebuilt:
+            return biped.name, parameters, None
+    return str(biped.name), parameters, description.urdf
+
+
+def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
+    """The checks of :meth:`Gait.from_dict`."""
+    from ..model.description import ROBOT_FILES
+
+    def fail(reason: str) -> GaitFileError:
+        return GaitFileError(path, reason)
+
+    if not isinstance(data, Mapping):
+        raise fail("top level is not a JSON object")
+    fmt = data.get("format")
+    if fmt not in GAIT_FORMATS_READ:
+        raise fail(f"format {fmt!r} is not supported (expected one of {GAIT_FORMATS_READ})")
+    required = [
+        "robot", "robot_parameters", "speed", "step_length", "period", "cost", "delta",
+        "friction_coefficient", "virtual_constraints", "samples", "impact", "metrics", "options",
+    ]  # fmt: skip
+    if fmt == GAIT_FORMAT:
+        required.insert(2, "robot_urdf")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise fail(f"missing field(s) {', '.join(missing)}")
+
+    def number(key: str, value: Any, low: float | None = None, high: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise fail(f"{key} is {_short(value)}, expected a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise fail(f"{key} is {value}, expected a finite number")
+        if low is not None and not value > low:
+            raise fail(f"{key} is {value!r}, expected a number > {low:g}")
+        if high is not None and not value <= high:
+            raise fail(f"{key} is {value!r}, expected at most {high:g} (MAX_GAIT_PERIOD)")
+        return value
+
+    def mapping(key: str, value: Any) -> dict[str, Any]:
+        if not isinstance(value, Mapping):
+            raise fail(f"{key} is {_short(value)}, expected a JSON object")
+        return dict(value)
+
+    def array(key: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
+        try:
+            out = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise fail(f"{key} is {_short(value)}, expected an array of numbers") from None
+        expected = tuple(out.shape[i] if n is None else n for i, n in enumerate(shape))
+        if out.ndim != len(shape) or out.shape != expected:
+            raise fail(f"{key} has shape {out.shape}, expected {_shape_text(shape)}")
+        if not np.all(np.isfinite(out)):
+            raise fail(f"{key} holds non-finite values (NaN or infinity)")
+        return out
+
+    # --- the robot record: a built-in name and its arguments, or URDF text; never a path
+    if robot is not None:
+        from ..model.biped import Biped
+
+        if not isinstance(robot, Biped):
+            raise InvalidInput("robot", robot, "a Biped (see bipedknee.load_biped) or None")
+        name, parameters, urdf = robot_record(robot)
+    else:
+        name = data["robot"]
+        if not isinstance(name, str) or not name:
+            raise fail(f"robot is {_short(name)}, expected a robot name")
+        parameters = mapping("robot_parameters", data["robot_parameters"])
+        urdf = data.get("robot_urdf") if fmt == GAIT_FORMAT else None
+        if urdf is not None:
+            if not isinstance(urdf, str):
+                raise fail(f"robot_urdf is {_short(urdf)}, expected URDF text or null")
+            from ..exceptions import DescriptionError
+            from ..model.description import parse_semantics
+
+            try:
+                description = parse_semantics(urdf, name=name)
+            except DescriptionError as exc:
+                raise fail(f"robot_urdf: {exc.reason}") from exc
+            files = _referenced_files(description.urdf)
+            if files:
+                raise fail(
+                    f"robot_urdf refers to the file {files[0]!r}: a gait file's URDF must be "
+                    "self-contained (primitives), loading a gait reads no other file; load the "
+                    "robot yourself and pass it: Gait.load(file, robot=load_biped(description))"
+                )
+        elif name not in ROBOT_FILES:
+            why = (
+                "a version 1 file that names its robot by a path is refused: loading it would "
+                "render that file, and a xacro file is a program"
+                if fmt != GAIT_FORMAT
+                else "a gait records a built-in robot by name or another robot as URDF text"
+            )
+            raise fail(
+                f"robot {name!r} is not a built-in robot ({', '.join(sorted(ROBOT_FILES))}) and "
+                f"the file records no URDF; {why}. If you trust that description, load it "
+                "yourself and pass it: Gait.load(file, robot=load_biped(description))"
+            )
+        for key, value in parameters.items():
+            if not isinstance(value, (str, int, float, bool)) or (
+                isinstance(value, float) and not math.isfinite(value)
+            ):
+                raise fail(f"robot_parameters.{key} is {_short(value)}, expected a number")
+        if urdf is None:
+            from ..exceptions import BipedKneeError
+            from ..model.description import check_arguments, resolve_source
+
+            try:
+                parameters = check_arguments(name, resolve_source(name)[1], parameters)
+            except BipedKneeError as exc:
+                raise fail(f"robot_parameters: {exc}") from exc
+
+    # --- scalars
+    speed = number("speed", data["speed"], low=0.0)
+    step_length = number("step_length", data["step_length"], low=0.0)
+    period = number("period", data["period"], low=0.0, high=MAX_GAIT_PERIOD)
+    cost = number("cost", data["cost"])
+    delta = number("delta", data["delta"])
+    friction = number("friction_coefficient", data["friction_coefficient"], low=0.0)
+
+    # --- virtual constraints
+    vc = mapping("virtual_constraints", data["virtual_constraints"])
+    for key in ("q1_start", "q1_end", "coefficients"):
+        if key not in vc:
+            raise fail(f"missing field virtual_constraints.{key}")
+    q1_start = number("virtual_constraints.q1_start", vc["q1_start"])
+    q1_end = number("virtual_constraints.q1_end", vc["q1_end"])
+    if not q1_end < q1_start:
+        raise fail(f"virtual_constraints: q1_end {q1_end!r} is not below q1_start {q1_start!r}")
+    coefficients = array("virtual_constraints.coefficients", vc["coefficients"], (4, 4))
+
+    # --- samples
+    smp = mapping("samples", data["samples"])
+    missing = [k for k in GaitSamples.__dataclass_fields__ if k not in smp]
+    if missing:
+        raise fail(f"missing field(s) {', '.join('samples.' + k for k in missing)}")
+    t = array("samples.t", smp["t"], (None,))
+    n = t.shape[0]
+    if not 2 <= n <= MAX_GAIT_SAMPLES:
+        raise fail(
+            f"samples.t has {n} samples, expected 2 to {MAX_GAIT_SAMPLES} (MAX_GAIT_SAMPLES)"
+        )
+    if not np.all(np.diff(t) > 0):
+        k = int(np.argmin(np.diff(t)))
+        raise fail(f"samples.t is not increasing (t[{k}] = {t[k]!r}, t[{k + 1}] = {t[k + 1]!r})")
+    if abs(t[0]) > SAMPLE_TIME_TOLERANCE * period or abs(t[-1] - period) > (
+        SAMPLE_TIME_TOLERANCE * period
+    ):
+        raise fail(f"samples.t runs from {t[0]!r} to {t[-1]!r} s, expected 0 to period {period!r}")
+    widths = {"q": 5, "dq": 5, "ddq": 5, "torque": 4, "actuated_velocity": 4, "ground_reaction": 2}
+    arrays = {k: array(f"samples.{k}", smp[k], (n, w)) for k, w in widths.items()}
+    samples = GaitSamples(t=t, **arrays)
+
+    # --- impact, metrics, options
+    impact = mapping("impact", data["impact"])
+    if "impulse" not in impact:
+        raise fail("missing field impact.impulse")
+    impulse = array("impact.impulse", impact["impulse"], (2,))
+    metrics = mapping("metrics", data["metrics"])
+    missing = [k for k in REQUIRED_METRICS if k not in metrics]
+    if missing:
+        raise fail(f"missing field(s) {', '.join('metrics.' + k for k in missing)}")
+    number("metrics.delta_h", metrics["delta_h"])
+    number("metrics.sigma_minus", metrics["sigma_minus"])
+    for key in ("energy", "psi", "parameters"):
+        for sub, value in mapping(f"metrics.{key}", metrics[key]).items():
+            number(f"metrics.{key}.{sub}", value)
+    for key, entry in mapping("metrics.constraints", metrics["constraints"]).items():
+        entry = mapping(f"metrics.constraints.{key}", entry)
+        for sub in ("margin", "scale"):
+            if sub not in entry:
+                raise fail(f"missing field metrics.constraints.{key}.{sub}")
+        number(f"metrics.constraints.{key}.margin", entry["margin"])
+        number(f"metrics.constraints.{key}.scale", entry["scale"], low=0.0)
+    options = mapping("options", data["options"])
+    return cls(
+        robot=name,
+        robot_parameters=parameters,
+        speed=speed,
+        step_length=step_length,
+        period=period,
+        cost=cost,
+        delta=delta,
+        friction_coefficient=friction,
+        virtual_constraints=VirtualConstraints(q1_start, q1_end, coefficients),
+        samples=samples,
+        impulse=impulse,
+        metrics=metrics,
+        options=options,
+        robot_urdf=urdf,
+    )
+
+
+def _referenced_files(urdf: str) -> list[str]:
+    """Files a URDF refers to (``<mesh filename=...>``, textures...), which building its
+    geometries would read."""
+    import xml.etree.ElementTree as ET
+
+    return [e.get("filename") for e in ET.fromstring(urdf).iter() if e.get("filename")]
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    return (
+        "("
+        + ", ".join("n" if n is None else str(n) for n in shape)
+        + ("," if len(shape) == 1 else "")
+        + ")"
+    )
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    return value

@@ -1,0 +1,40 @@
+"""The robot model: descriptions, Pinocchio dynamics in the seed's coordinates, knees, impact.
+
+The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee.study` or
+:mod:`bipedknee.viz`.
+
+* :mod:`.description`: xacro/URDF robot descriptions and their bipedknee semantics;
+* :mod:`.biped`: :class:`Biped`, the dynamics in the seed's coordinates (eqs. 1-3, 6-10);
+* :mod:`.reduction`: holonomic constraints reduced to independent coordinates (Newton);
+* :mod:`.knee_maps`: the tree joints of a knee as explicit functions of its knee angle;
+* :mod:`.fourbar`: the four-bar knee's closure and instantaneous centre of rotation;
+* :mod:`.impact`: the impulsive impact (eqs. 4-5).
+"""
+
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "Biped": ".biped",
+    "GRAVITY": ".biped",
+    "ImpactResult": ".impact",
+    "JointLimits": ".biped",
+    "KneeMap": ".knee_maps",
+    "LEG_EXCHANGE": ".biped",
+    "LegSpec": ".description",
+    "LoopClosure": ".description",
+    "Reduction": ".reduction",
+    "RobotDescription": ".description",
+    "SupportState": ".reduction",
+    "THETA_NAMES": ".biped",
+    "describe": ".biped",
+    "generate_urdf": ".description",
+    "impact": ".impact",
+    "load_biped": ".biped",
+    "load_description": ".description",
+    "robot_names": ".description",
+    "urdf_path": ".description",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,0 +1,18 @@
+"""Studies over walking speed: the resumable runner, warm-start sweeps, the report of the seed's
+section V claims and its figures.
+
+The top analysis layer: imports :mod:`bipedknee.model` and :mod:`bipedknee.gait`.
+"""
+
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "StudyResult": ".runner",
+    "read_table": ".runner",
+    "run_study": ".runner",
+    "speed_range": ".runner",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
