@@ -7,6 +7,7 @@ The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee
 * :mod:`.biped`: :class:`Biped`, the dynamics in the seed's coordinates (eqs. 1-3, 6-10);
 * :mod:`.reduction`: holonomic constraints reduced to independent coordinates (Newton);
 * :mod:`.knee_maps`: the tree joints of a knee as explicit functions of its knee angle;
+* :mod:`.knee_geometry`: four-bar knees by their pivots, admissibility, mass law, descriptors;
 * :mod:`.fourbar`: the four-bar knee's closure and instantaneous centre of rotation;
 * :mod:`.impact`: the impulsive impact (eqs. 4-5).
 """
@@ -18,7 +19,12 @@ _EXPORTS = {
     "GRAVITY": ".biped",
     "ImpactResult": ".impact",
     "JointLimits": ".biped",
+    "Admissibility": ".knee_geometry",
+    "AdmissibilityCriteria": ".knee_geometry",
+    "KneeDescriptors": ".knee_geometry",
+    "KneeGeometry": ".knee_geometry",
     "KneeMap": ".knee_maps",
+    "MassLaw": ".knee_geometry",
     "LEG_EXCHANGE": ".biped",
     "LegSpec": ".description",
     "LoopClosure": ".description",
@@ -28,7 +34,9 @@ _EXPORTS = {
     "THETA_NAMES": ".biped",
     "describe": ".biped",
     "generate_urdf": ".description",
+    "check_admissible": ".knee_geometry",
     "impact": ".impact",
+    "knee_descriptors": ".knee_geometry",
     "load_biped": ".biped",
     "load_description": ".description",
     "robot_names": ".description",

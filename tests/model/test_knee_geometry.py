@@ -11,8 +11,6 @@ import xacro
 from helpers import random_theta
 
 import bipedknee
-from bipedknee import fourbar as fb
-from bipedknee.description import parse_semantics, resolve_source, xacro_arguments
 from bipedknee.exceptions import (
     AssemblyError,
     DescriptionError,
@@ -20,7 +18,9 @@ from bipedknee.exceptions import (
     InvalidInput,
     UnknownParameter,
 )
-from bipedknee.knee_geometry import (
+from bipedknee.model import fourbar as fb
+from bipedknee.model.description import parse_semantics, resolve_source, xacro_arguments
+from bipedknee.model.knee_geometry import (
     DEFAULT_KNEE_RANGE,
     DEFAULT_MASS_LAW,
     SEED_LENGTHS,
@@ -191,7 +191,9 @@ def test_general_pivots_build_a_robot_that_closes():
 
 def test_today_arguments_still_give_the_checked_in_urdf():
     """The pivot arguments default to "not given" and leave today's URDF unchanged."""
-    checked_in = (bipedknee.description.robots_directory() / "urdf" / "fourbar.urdf").read_text()
+    checked_in = (
+        bipedknee.model.description.robots_directory() / "urdf" / "fourbar.urdf"
+    ).read_text()
     assert bipedknee.generate_urdf("fourbar") == checked_in
 
 
@@ -508,7 +510,7 @@ def test_reconstruction_descriptors_match_issue_14():
 
 def test_shortening_and_centre_against_the_pinocchio_models(fourbar, revolute):
     """Leg length foot to hip and the centre of rotation, from the loaded robots' frames and
-    velocities (bipedknee.fourbar.instantaneous_center), against the closed form."""
+    velocities (bipedknee.model.fourbar.instantaneous_center), against the closed form."""
     g = KneeGeometry.reconstruction()
     flexion = np.array([0.0, 0.2, 0.6, 1.0, 1.4])
     four_bar, single = leg_shortening(g, flexion), single_axis_shortening(flexion)

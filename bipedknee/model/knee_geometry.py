@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import as_finite
+from ..exceptions import AssemblyError, InadmissibleKnee, InvalidInput
 from .description import PIVOT_ARGUMENTS, REPLACED_BY_PIVOTS, check_arguments, resolve_source
-from .exceptions import AssemblyError, InadmissibleKnee, InvalidInput
-from .validation import as_finite
 
 #: The four pivots, in the order P1, P2, P3, P4 (the frame names of ``fourbar.urdf.xacro``).
 PIVOT_NAMES = ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")
@@ -402,7 +402,7 @@ class KneeGeometry:
         """
         import pinocchio as pin
 
-        from .model import Biped
+        from .biped import Biped
 
         if not isinstance(biped, Biped):
             raise InvalidInput("biped", biped, "a Biped (see bipedknee.load_biped)")
@@ -432,7 +432,7 @@ class KneeGeometry:
                 the seed's masses).
             arguments: Other xacro arguments (``shin_length``, ``knee_lower``...).
         """
-        from .model import load_biped
+        from .biped import load_biped
 
         return load_biped("fourbar", **self.xacro_arguments(mass_law), **arguments)
 
@@ -900,7 +900,7 @@ def _hip_inertia(biped: Any, side: str = "left") -> float:
 @functools.cache
 def single_axis_hip_inertia() -> float:
     """The single-axis robot's leg inertia about the hip, leg straight [kg m^2] (computed once)."""
-    from .model import load_biped
+    from .biped import load_biped
 
     return _hip_inertia(load_biped("revolute"))
 
