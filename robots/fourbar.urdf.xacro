@@ -22,7 +22,7 @@
   intersection of the circles (P2, l_b) and (P1 - l_c e(beta_c), l_d) selected by knee_assembly.
   Alternatively the eight pivot arguments give P1..P4 themselves (any four-bar: the lengths and
   offsets follow, and knee_assembly must name the branch the pivots are on); bipedknee's
-  KneeGeometry (bipedknee/knee_geometry.py) converts between the two.
+  KneeGeometry (bipedknee/model/knee_geometry.py) converts between the two.
 -->
 <robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="biped_fourbar">
   <xacro:include filename="common.xacro"/>

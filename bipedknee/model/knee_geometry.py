@@ -202,22 +202,22 @@ class KneeGeometry:
 
     @property
     def l_a(self) -> float:
-        """Shin pivot segment |P1 - P2| [m]."""
+        """Shin pivot segment ``|P1 - P2|`` [m]."""
         return float(np.hypot(*(self.pivot("shin_pivot_d") - self.pivot("shin_pivot_b"))))
 
     @property
     def l_b(self) -> float:
-        """Bar b, |P3 - P2| [m]."""
+        """Bar b, ``|P3 - P2|`` [m]."""
         return float(np.hypot(*(self.pivot("thigh_pivot_b") - self.pivot("shin_pivot_b"))))
 
     @property
     def l_c(self) -> float:
-        """Thigh pivot segment |P4 - P3| [m]."""
+        """Thigh pivot segment ``|P4 - P3|`` [m]."""
         return float(np.hypot(*(self.pivot("thigh_pivot_d") - self.pivot("thigh_pivot_b"))))
 
     @property
     def l_d(self) -> float:
-        """Bar d (the motor's bar), |P4 - P1| [m]."""
+        """Bar d (the motor's bar), ``|P4 - P1|`` [m]."""
         return float(np.hypot(*(self.pivot("thigh_pivot_d") - self.pivot("shin_pivot_d"))))
 
     @property
@@ -576,7 +576,7 @@ class AdmissibilityCriteria:
             (the actuator's dead point). The three other pivot angles may approach zero
             harmlessly: bar d along the shin segment puts the centre on P2, bar b or bar d
             along the thigh segment puts it on P3, and in each case the ratio is finite and
-            non-zero (|P1 P2| / l_d, |P1 P3| / l_d) and the knee angle still determines the
+            non-zero (``|P1 P2| / l_d``, ``|P1 P3| / l_d``) and the knee angle still determines the
             linkage.
         box_width: Width (along x) of the box, centred on the knee point K_s, that holds every
             pivot at extension [m]; 8 cm keeps the linkage within the depth of a human-sized
