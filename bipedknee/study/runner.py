@@ -1268,8 +1268,9 @@ def feasible_ranges(
 
 def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda name: None):
     """Figures (when matplotlib is installed) and the report."""
+    from .claims import evaluate_claims
     from .figures import make_figures
-    from .report import PLOTS_EXTRA, evaluate_claims, write_report
+    from .report import PLOTS_EXTRA, write_report
 
     gaits = {}
     for robot in config.robots:

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from bipedknee.gait.options import MotorTemplate
-from bipedknee.study.report import Claim, evaluate_claims, template_utilisation, write_report
+from bipedknee.study.claims import Claim, evaluate_claims, template_utilisation
+from bipedknee.study.report import write_report
 
 KEYS = ["cost", "stability", "stance_knee_energy", "stance_leg_share", "delta_h", "impulse"]
 SPEEDS = [0.4, 0.6, 0.8, 1.0, 1.2]
