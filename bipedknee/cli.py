@@ -401,6 +401,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from .study.runner import run_study, speed_range
 
     speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
+    robot_arguments = None
+    if args.fourbar_args:
+        robot_arguments = {"fourbar": _read_arguments(args.fourbar_args)}
     result = run_study(
         robots=args.robots,
         speeds=speeds,
@@ -411,6 +414,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
+        robot_arguments=robot_arguments,
         **_gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]
@@ -425,6 +429,27 @@ def _cmd_study(args: argparse.Namespace) -> int:
     for path in result.report:
         print(f"  report: {path}")
     return 0
+
+
+def _read_arguments(path: str) -> dict[str, Any]:
+    """Xacro arguments from a JSON file (an object NAME: VALUE, e.g. a design folder's
+    ``best_design.json``): data, read and never executed.
+
+    Raises:
+        InvalidInput: The file is not JSON, or not an object of numbers.
+    """
+    from .exceptions import InvalidInput
+
+    try:
+        with open(path, encoding="utf-8") as handle:
+            data = json.load(handle)
+    except json.JSONDecodeError as exc:
+        raise InvalidInput("--fourbar-args", path, f"a JSON file ({exc})") from None
+    if not isinstance(data, dict) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in data.values()
+    ):
+        raise InvalidInput("--fourbar-args", path, "a JSON object of xacro arguments NAME: number")
+    return data
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -560,6 +585,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
     )
     p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
+    p.add_argument(
+        "--fourbar-args",
+        metavar="FILE",
+        default=None,
+        help="JSON object of xacro arguments of the four-bar robot, e.g. a design folder's "
+        "best_design.json (default: the reconstruction)",
+    )
     p.add_argument(
         "--no-probe", action="store_true", help="do not probe beyond the range (0.2-2.0 m/s)"
     )

@@ -27,14 +27,13 @@ import io
 import json
 import math
 import os
-import signal
 import sys
 import threading
 import time
 import warnings
 from collections.abc import Mapping, Sequence
 from concurrent import futures
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,7 +48,6 @@ from .._io import (
     inside,
     remove_temporary_files,
 )
-from .._lifetime import end_with_parent
 from ..exceptions import (
     BipedKneeError,
     GaitNotFound,
@@ -61,6 +59,10 @@ from ..exceptions import (
 from ..gait.options import GaitOptions
 from ..gait.result import ACTUATORS, Gait
 from ..model.description import robot_names
+from .executors import InlineExecutor as _InlineExecutor  # noqa: F401 (the study's names)
+from .executors import check_scheduler as _check_scheduler
+from .executors import make_executor as _executor
+from .folder_lock import FolderLock
 from .sweeps import Sweeper
 
 #: Columns of ``table.csv``, in order.
@@ -103,6 +105,9 @@ class StudyConfig:
             :attr:`~bipedknee.gait.options.GaitOptions.restart_tolerance`).
         sweeps: Return sweeps after the chains (not part of the digest: sweeping a folder again
             only keeps cheaper gaits).
+        robot_arguments: Xacro arguments of a robot by its name (e.g. a four-bar design's
+            pivots, ``bipedknee study --fourbar-args FILE``); a robot not named here is built on
+            its defaults. Part of the digest when not empty.
     """
 
     robots: tuple[str, ...]
@@ -112,6 +117,7 @@ class StudyConfig:
     options: Mapping[str, Any] = field(default_factory=dict)
     restarts: int = 2
     sweeps: bool = True
+    robot_arguments: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -122,13 +128,15 @@ class StudyConfig:
             "options": dict(self.options),
             "restarts": self.restarts,
             "sweeps": self.sweeps,
+            "robot_arguments": {r: dict(a) for r, a in self.robot_arguments.items()},
         }
 
     def digest(self) -> str:
         """Hash identifying the computation (the folder can only resume the same study)."""
-        text = json.dumps(
-            {"options": dict(self.options), "restarts": self.restarts}, sort_keys=True, default=str
-        )
+        record: dict[str, Any] = {"options": dict(self.options), "restarts": self.restarts}
+        if self.robot_arguments:  # absent from the default study's digest: its folders resume
+            record["robot_arguments"] = {r: dict(a) for r, a in self.robot_arguments.items()}
+        text = json.dumps(record, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -180,21 +188,37 @@ def point_name(robot: str, speed: float) -> str:
 _THREAD = threading.local()
 
 
-def _biped(robot: str):
-    """The robot, loaded once per worker thread: a Biped holds Pinocchio data (scratch space),
-    which threads of one process (a Dask worker with several threads) must not share."""
+def _biped(robot: str, arguments: Mapping[str, Any] | None = None):
+    """The robot (with its xacro arguments), loaded once per worker thread: a Biped holds
+    Pinocchio data (scratch space), which threads of one process (a Dask worker with several
+    threads) must not share."""
     from ..model.biped import load_biped
 
+    arguments = dict(arguments or {})
+    key = (robot, json.dumps(arguments, sort_keys=True))
     cache = _THREAD.__dict__.setdefault("bipeds", {})
-    if robot not in cache:
-        cache[robot] = load_biped(robot)
-    return cache[robot]
+    if key not in cache:
+        cache[key] = load_biped(robot, **arguments)
+    return cache[key]
 
 
 def solve_point(
-    robot: str, speed: float, options: Mapping[str, Any], restarts: int, x0: Sequence[float] | None
+    robot: str,
+    speed: float,
+    options: Mapping[str, Any],
+    restarts: int,
+    x0: Sequence[float] | None,
+    arguments: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Optimise one point (runs in a worker process). Never raises for an infeasible point.
+
+    Args:
+        robot: Robot name.
+        speed: Walking speed [m/s].
+        options: Gait options.
+        restarts: Restarts after the first start.
+        x0: Warm start (gait parameters) or None.
+        arguments: Xacro arguments of the robot (None: its defaults).
 
     Returns:
         ``{"row": ..., "gait": gait dict or None, "parameters": list or None}``.
@@ -205,7 +229,7 @@ def solve_point(
     try:
         # optimize_gait runs BLAS on one thread (bipedknee._blas)
         gait = optimize_gait(
-            _biped(robot),
+            _biped(robot, arguments),
             speed,
             x0=None if x0 is None else np.asarray(x0),
             restarts=restarts,
@@ -331,6 +355,11 @@ class StudyResult:
 #: Name of the lock file in a study folder: it holds the pid of the study writing the folder.
 LOCK_FILE = "study.lock"
 
+
+def _FolderLock(out: Path) -> FolderLock:  # noqa: N802 (the study's lock, by its old name)
+    return FolderLock(out, LOCK_FILE, "study")
+
+
 #: Sub-folders a study writes into.
 SUBFOLDERS = ("gaits", "rows", "figures")
 
@@ -351,89 +380,6 @@ def _check_output(out: Path) -> None:
             )
 
 
-class _FolderLock:
-    """The lock of a study folder: ``study.lock`` with the holder's pid, locked with ``flock``
-    where the platform has it (the kernel releases it when its holder dies, however it dies: a
-    stale file from a dead process is taken over), else by the pid's liveness alone."""
-
-    def __init__(self, out: Path):
-        self.path = out / LOCK_FILE
-        self.fd: int | None = None
-        self.stale: int | None = None  # pid of a dead holder whose lock was taken over
-
-    def acquire(self) -> None:
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - Windows
-            fcntl = None
-        for _ in range(10):
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                holder = _read_pid(fd)
-                if fcntl is not None:
-                    try:
-                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    except OSError:
-                        raise self._busy(holder) from None
-                    try:
-                        same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
-                    except FileNotFoundError:
-                        same = False
-                    if not same:  # released and removed by its holder meanwhile: lock anew
-                        os.close(fd)
-                        continue
-                elif holder not in (None, os.getpid()) and _alive(holder):  # pragma: no cover
-                    raise self._busy(holder)
-                if holder not in (None, os.getpid()) and (fcntl is not None or not _alive(holder)):
-                    self.stale = holder  # its holder ended without releasing it
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
-            except BaseException:
-                os.close(fd)
-                raise
-            self.fd = fd
-            return
-        raise self._busy(None)  # pragma: no cover - ten races in a row
-
-    def _busy(self, holder: int | None) -> StudyError:
-        who = f"process {holder}" if holder else "another process"
-        return StudyError(
-            f"another study ({who}) is writing into this folder; wait for it to finish, or use "
-            "another --out folder",
-            self.path.parent,
-        )
-
-    def release(self) -> None:
-        if self.fd is None:
-            return
-        try:
-            self.path.unlink(missing_ok=True)
-        except OSError:  # pragma: no cover - the folder became read-only
-            pass
-        os.close(self.fd)
-        self.fd = None
-
-
-def _read_pid(fd: int) -> int | None:
-    try:
-        text = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
-    except (OSError, AttributeError):  # pragma: no cover - no pread
-        return None
-    return int(text) if text.isdigit() else None
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # pragma: no cover - someone else's process
-        return True
-    except OSError:  # pragma: no cover - e.g. Windows
-        return False
-    return True
-
-
 def run_study(
     robots: Sequence[str] = ("revolute", "fourbar"),
     speeds: Sequence[float] | None = None,
@@ -448,6 +394,7 @@ def run_study(
     figures: bool = True,
     max_points: int | None = None,
     sweeps: bool = True,
+    robot_arguments: Mapping[str, Mapping[str, Any]] | None = None,
     **options: Any,
 ) -> StudyResult:
     """Run (or resume) the knee study.
@@ -472,6 +419,9 @@ def run_study(
         max_points: Stop after computing this many points (for tests of interruption).
         sweeps: After the chains, sweep each robot's gaits back along the speed axis, keeping
             cheaper gaits found from a neighbour's (see :mod:`.sweeps`).
+        robot_arguments: Xacro arguments by robot name, e.g. ``{"fourbar": json.load(f)}`` with
+            the best design of a knee design search (``best_design.json``); the robot keeps its
+            name in the table and its gait files record the arguments. A folder holds one set.
         options: Gait options (fields of :class:`~bipedknee.gait.options.GaitOptions`).
 
     Returns:
@@ -521,7 +471,10 @@ def run_study(
         if probe
         else ()
     )
-    config = StudyConfig(robots, speeds, low, high, dict(options), restarts, bool(sweeps))
+    arguments = _robot_arguments(robot_arguments, robots)
+    config = StudyConfig(
+        robots, speeds, low, high, dict(options), restarts, bool(sweeps), arguments
+    )
     if not isinstance(out, (str, os.PathLike)):
         raise InvalidInput("out", out, "the path of the output folder (str or os.PathLike)")
     out = Path(out)
@@ -597,7 +550,13 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
                     if max_points is not None and computed + len(pending) >= max_points:
                         return
                     fut = executor.submit(
-                        solve_point, chain.robot, speed, config.options, config.restarts, chain.x0
+                        solve_point,
+                        chain.robot,
+                        speed,
+                        config.options,
+                        config.restarts,
+                        chain.x0,
+                        config.robot_arguments.get(chain.robot),
                     )
                     pending[fut] = chain
                     return
@@ -628,7 +587,15 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
             write_table(out, sorted(done.values(), key=_row_key))
 
         def submit(robot: str, speed: float, x0: list[float] | None) -> Future:
-            return executor.submit(solve_point, robot, speed, config.options, 0, x0)
+            return executor.submit(
+                solve_point,
+                robot,
+                speed,
+                config.options,
+                0,
+                x0,
+                config.robot_arguments.get(robot),
+            )
 
         def replace(robot: str, speed: float, result: dict[str, Any], label: str) -> None:
             old = done[(robot, speed)]
@@ -751,6 +718,43 @@ def _with_rows(config: StudyConfig, done: Mapping[tuple[str, float], Mapping[str
     )
 
 
+def _robot_arguments(
+    robot_arguments: Mapping[str, Mapping[str, Any]] | None, robots: Sequence[str]
+) -> dict[str, dict[str, Any]]:
+    """The study's robot arguments, checked by building each robot with them (before anything is
+    written), as plain JSON numbers and text.
+
+    Raises:
+        InvalidInput, UnknownParameter, DescriptionError, AssemblyError: A robot the study does not
+            run, an argument the description does not declare, or a robot that cannot be built.
+    """
+    from ..model.biped import load_biped
+
+    if robot_arguments is None:
+        return {}
+    if not isinstance(robot_arguments, Mapping):
+        raise InvalidInput(
+            "robot_arguments", robot_arguments, "a mapping robot name -> xacro arguments"
+        )
+    out: dict[str, dict[str, Any]] = {}
+    for robot, arguments in robot_arguments.items():
+        if robot not in robots:
+            raise InvalidInput("robot_arguments", robot, f"a robot of the study {list(robots)}")
+        if not isinstance(arguments, Mapping):
+            raise InvalidInput(f"robot_arguments[{robot!r}]", arguments, "a mapping of arguments")
+        values: dict[str, Any] = {}
+        for name, value in arguments.items():
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, str, np.integer, np.floating)
+            ):
+                raise InvalidInput(f"robot_arguments[{robot!r}][{name!r}]", value, "a number")
+            values[str(name)] = value.item() if isinstance(value, np.generic) else value
+        load_biped(robot, **values)  # every error before anything is written
+        if values:
+            out[robot] = values
+    return out
+
+
 def _remove_gait(out: Path, gait_file: str) -> None:
     """Remove a gait file that no row names any more, if it lies in the folder's ``gaits/``."""
     try:
@@ -808,8 +812,9 @@ def _merge_manifest(
         return config, {}
     if digest != config.digest():
         raise StudyError(
-            "the folder holds a study with other gait options or restarts "
-            f"({held.get('options')}, restarts {held.get('restarts')}); use another --out folder",
+            "the folder holds a study with other gait options, restarts or robot arguments "
+            f"({held.get('options')}, restarts {held.get('restarts')}, robot arguments "
+            f"{held.get('robot_arguments', {})}); use another --out folder",
             out,
         )
     robots = [*config.robots, *(r for r in robots if r in robot_names() and r not in config.robots)]
@@ -829,6 +834,7 @@ def _extended(config, robots, speeds, low, high) -> StudyConfig:
         config.options,
         config.restarts,
         config.sweeps,
+        config.robot_arguments,
     )
 
 
@@ -985,90 +991,6 @@ def _parameters(out: Path, row: Mapping[str, Any]) -> list[float] | None:
     except BipedKneeError:
         return None
     return list(gait.metrics["parameters"].values())
-
-
-def _check_scheduler(scheduler: Any) -> None:
-    if not (
-        scheduler is None
-        or isinstance(scheduler, (str, Executor))
-        or callable(getattr(scheduler, "get_executor", None))  # a distributed.Client
-    ):
-        raise InvalidInput(
-            "scheduler",
-            scheduler,
-            "a Dask scheduler address tcp://HOST:PORT, a distributed.Client or a "
-            "concurrent.futures.Executor",
-        )
-
-
-def _executor(workers: int | None, scheduler: Any):
-    """The executor of the points and its shutdown: ``shutdown(interrupted)`` waits for the
-    workers, or ends them at once when the study was interrupted (local processes only)."""
-    if isinstance(scheduler, Executor):  # the caller's: not shut down here
-        return scheduler, lambda interrupted=False: None
-    if scheduler is not None and not isinstance(scheduler, str):  # a distributed.Client
-        return scheduler.get_executor(pure=False), lambda interrupted=False: None
-    if scheduler is not None:
-        try:
-            from distributed import Client
-        except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise ImportError(
-                "--scheduler needs dask.distributed: pip install bipedknee[distributed]"
-            ) from exc
-        client = Client(scheduler)
-        return client.get_executor(pure=False), lambda interrupted=False: client.close()
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise InvalidInput("workers", workers, "an integer >= 1")
-    if workers == 1:
-        return _InlineExecutor(), lambda interrupted=False: None
-    pool = ProcessPoolExecutor(
-        max_workers=workers or os.cpu_count() or 1,
-        initializer=_worker_init,
-        initargs=(os.getpid(),),
-    )
-
-    def shutdown(interrupted: bool = False) -> None:
-        if interrupted:  # end the points under way: they are computed again on resume
-            processes = getattr(pool, "_processes", None) or {}
-            for process in list(processes.values()):
-                _end_process(process)
-        pool.shutdown(wait=not interrupted, cancel_futures=True)
-
-    return pool, shutdown
-
-
-def _worker_init(parent: int) -> None:
-    """Start of a worker process: it ends with the study's process, however that ends (see
-    :mod:`._lifetime`), leaves Ctrl-C (sent to the whole terminal's process group) to it, and
-    ends quietly on SIGTERM (a handler of the command line's is inherited through ``fork``)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    end_with_parent(parent)
-
-
-def _end_process(process) -> None:
-    try:
-        process.terminate()
-        process.join(timeout=2.0)
-        if process.is_alive():  # pragma: no cover - a worker stuck in compiled code
-            process.kill()
-            process.join(timeout=2.0)
-    except (OSError, ValueError, AssertionError):  # already gone
-        pass
-
-
-class _InlineExecutor:
-    """Runs submitted calls at once in this process (``workers=1``)."""
-
-    def submit(self, fn, *args, **kwargs) -> Future:
-        fut: Future = Future()
-        try:
-            fut.set_result(fn(*args, **kwargs))
-        except Exception as exc:  # propagated by fut.result()
-            fut.set_exception(exc)
-        # Ctrl-C and SIGTERM (BaseException) propagate at once: the study ends now, not after
-        # one more point of every chain
-        return fut
 
 
 def _progress_bar(**kwargs: Any):

@@ -54,7 +54,7 @@ def no_local_pool(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("run_study started its own process pool")
 
-    monkeypatch.setattr("bipedknee.study.runner.ProcessPoolExecutor", refuse)
+    monkeypatch.setattr("bipedknee.study.executors.ProcessPoolExecutor", refuse)
 
 
 def test_thread_pool_executor(tmp_path, reference, no_local_pool):

@@ -173,3 +173,42 @@ def test_each_worker_thread_has_its_own_robot():
     thread.start()
     thread.join()
     assert other[0] is not mine and other[0].model is not mine.model
+
+
+def test_robot_arguments_build_the_robot_of_every_point(tmp_path):
+    """``robot_arguments`` (``study --fourbar-args``): the points are those of the robot built
+    with the arguments, the gait files record them, and a folder holds one set."""
+    from bipedknee.cli import main
+    from bipedknee.model.knee_geometry import KneeGeometry
+
+    arguments = KneeGeometry.open_variant().xacro_arguments()
+    tiny = dict(robots=("fourbar",), speeds=(1.0,), probe=False, restarts=0, sweeps=False)
+    run_study(
+        out=tmp_path, workers=1, progress=False, robot_arguments={"fourbar": arguments}, **tiny
+    )
+    (row,) = read_table(tmp_path)
+    gait = bk.Gait.load(tmp_path / row["gait_file"])
+    assert gait.robot == "fourbar"
+    assert gait.robot_parameters == pytest.approx(arguments)
+    direct = bk.optimize_gait(bk.load_biped("fourbar", **arguments), 1.0)
+    assert row["cost"] == pytest.approx(direct.cost, rel=1e-9)
+    default = bk.optimize_gait(bk.load_biped("fourbar"), 1.0)
+    assert abs(row["cost"] / default.cost - 1) > 1e-3  # another knee, another gait
+    with pytest.raises(bk.StudyError, match="robot arguments"):
+        run_study(out=tmp_path, workers=1, progress=False, **tiny)
+    with pytest.raises(bk.InvalidInput, match="a robot of the study"):
+        run_study(out=tmp_path / "x", robot_arguments={"revolute": {}}, **tiny)
+    assert not (tmp_path / "x").exists()
+    # the command line reads the arguments from a JSON file (a design's best_design.json)
+    path = tmp_path / "best.json"
+    path.write_text(json.dumps(arguments))
+    out = tmp_path / "cli"
+    code = main(
+        ["study", "--robots", "fourbar", "--speed-min", "1.0", "--speed-max", "1.0",
+         "--restarts", "0", "--no-probe", "--no-sweeps", "--workers", "1", "--quiet",
+         "--fourbar-args", str(path), "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    assert read_table(out)[0]["cost"] == pytest.approx(row["cost"], rel=1e-12)
+    path.write_text("[1, 2]")
+    assert main(["study", "--fourbar-args", str(path), "--out", str(tmp_path / "y")]) == 2

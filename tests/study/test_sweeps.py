@@ -22,7 +22,7 @@ def family_cost(family: str, speed: float) -> float:
 def fake_solver(calls):
     template = gait("revolute").to_dict()
 
-    def solve_point(robot, speed, options, restarts, x0):
+    def solve_point(robot, speed, options, restarts, x0, arguments=None):
         # the chains (restarts > 0) find family A, except at 0.4 m/s; a sweep (restarts = 0,
         # warm start only) stays in the family of its warm start, marked in the first parameter
         if restarts == 0:
