@@ -17,7 +17,7 @@ import pytest
 
 import bipedknee
 from bipedknee import _cache
-from bipedknee.gait import lane as fastlane
+from bipedknee.gait import compilation
 from bipedknee.gait.kernels import _jit
 from bipedknee.model import description as description_module
 from bipedknee.study import runner as study_module
@@ -94,33 +94,31 @@ def test_an_unwritable_cache_folder_gives_one_warning_and_still_works(clean_envi
 def test_importing_the_kernels_touches_no_source_file():
     sources = sorted((REPO / "bipedknee").rglob("*.py"))
     before = {p: p.stat().st_mtime_ns for p in sources}
-    code = "import bipedknee.gait.kernels, bipedknee.gait.lane"
+    code = "import bipedknee.gait.kernels, bipedknee.gait.compilation"
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
     assert {p: p.stat().st_mtime_ns for p in sources} == before
     assert not hasattr(_jit, "align_source_times")
 
 
 # --------------------------------------------------------------------------- never stale
-#: Prints the first scaled margin (step angle) and the cost of a batch at the initial guess,
-#: through the fast lane and the general route, and which kernels compiled in this process.
+#: Prints the first scaled margin (step angle) and the cost of a batch at the initial guess, as
+#: the optimiser reads them and in full evaluations, and which kernels compiled in this process.
 PROBE = textwrap.dedent(
     """
     import json, sys
     import numpy as np
     import bipedknee as bk
-    from bipedknee.gait import evaluation, lane as fastlane
     from bipedknee.gait.kernels import _jit
     from bipedknee.gait.problem import GaitProblem
     problem = GaitProblem(bk.load_biped("revolute"), 1.0)
     p = problem.initial_guess()
     P = np.vstack([p, p + 1e-3])
-    nodes = problem.options.nodes
-    lane = fastlane.lane(problem, P, nodes)
-    general = evaluation.scaled_steps(problem, P, nodes)
+    scaled = problem.scaled_batch(P)
+    full = problem.evaluate_batch(P)
     print(json.dumps({
-        "lane": [float(s.scaled_inequalities[0]) for s in lane],
-        "general": [float(s.scaled_inequalities[0]) for s in general],
-        "cost": [float(s.cost) for s in lane],
+        "scaled": [float(s.scaled_inequalities[0]) for s in scaled],
+        "full": [float(s.scaled_inequalities[0]) for s in full],
+        "cost": [float(s.cost) for s in scaled],
         "folder": str(_jit.cache_folder()),
         "compiled": _jit._announced,
         "file": bk.__file__,
@@ -128,7 +126,7 @@ PROBE = textwrap.dedent(
     """
 )
 
-#: The edit: one line before the return of step_margins, in kernels/step.py only (the lane's
+#: The edit: one line before the return of step_margins, in kernels/step.py only (the fused
 #: kernels in lane.py compile it in, which is what Numba's own check of a function's file misses).
 ANCHOR = "    return sc, vec, st, stacked, scaled, flags\n"
 EDIT = "    for b in range(nb):\n        scaled[b, 0] += 1000.0\n"
@@ -160,7 +158,7 @@ def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
     cache = tmp_path / "cache"
     cold = _probe(source, cache)
     assert Path(cold["file"]).is_relative_to(source)
-    assert cold["compiled"] and cold["lane"] == cold["general"]
+    assert cold["compiled"] and cold["scaled"] == cold["full"]
     warm = _probe(source, cache)
     assert not warm["compiled"], "a warm cache compiles nothing"
     assert warm == {**cold, "compiled": False}
@@ -175,8 +173,8 @@ def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
     edited = _probe(source, cache)
     assert edited["compiled"]
     assert edited["folder"] != cold["folder"], "a new source key, a new folder"
-    # both routes run the edited code: +1000 on the scaled step-angle margin, nothing else moved
-    for route in ("lane", "general"):
+    # both views run the edited code: +1000 on the scaled step-angle margin, nothing else moved
+    for route in ("scaled", "full"):
         assert edited[route] == pytest.approx([m + 1000.0 for m in cold[route]], abs=1e-9)
     assert edited["cost"] == cold["cost"]
     # and no source file's time was changed by any of the three processes
@@ -191,7 +189,7 @@ def test_an_edited_kernel_source_is_compiled_with_a_warm_cache(tmp_path):
 def test_compile_kernels_fills_the_cache_once(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["BIPEDKNEE_CACHE_DIR"] = str(tmp_path)
-    code = "from bipedknee.gait import lane as fastlane; print(fastlane.compile_kernels())"
+    code = "from bipedknee.gait import compilation; print(compilation.compile_kernels())"
     runs = [
         subprocess.run(
             [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
@@ -207,7 +205,7 @@ def test_compile_kernels_fills_the_cache_once(tmp_path):
 def test_a_study_compiles_the_kernels_before_it_starts_workers(monkeypatch, tmp_path):
     order = []
     monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
-    monkeypatch.setattr(fastlane, "compile_kernels", lambda *a: order.append("compile"))
+    monkeypatch.setattr(compilation, "compile_kernels", lambda *a: order.append("compile"))
     executor = study_module._executor
 
     def recorded(*args):
@@ -255,11 +253,11 @@ _COUNTS = """
 import json, sys, time
 from numba.core.registry import CPUDispatcher
 import bipedknee as bk
-from bipedknee.gait import lane as fastlane, kernels
+from bipedknee.gait import compilation, kernels
 from bipedknee.gait.kernels import _jit
 {setup}
 wall = time.perf_counter()
-fastlane.compile_kernels()
+compilation.compile_kernels()
 wall = time.perf_counter() - wall
 counts = {{}}
 for name in dir(kernels):
@@ -274,7 +272,7 @@ def _counts(cache, setup=""):
     """Run compile_kernels in a fresh process on the cache folder ``cache``: ``({kernel:
     [compiled here, loaded]}, stderr)``. The machine counts as idle (a loaded CI machine would
     otherwise compile in one process)."""
-    setup = "fastlane.busy = lambda: False\n" + setup
+    setup = "compilation.busy = lambda: False\n" + setup
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["BIPEDKNEE_CACHE_DIR"] = str(cache)
     done = subprocess.run(
@@ -290,17 +288,34 @@ def _counts(cache, setup=""):
     return out["counts"], done.stderr
 
 
+def _kernel_names() -> set[str]:
+    """Every kernel of the kernel modules compiled as a function of its own (not inlined)."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    names = set()
+    for path in (REPO / "bipedknee" / "gait" / "kernels").glob("*.py"):
+        module = importlib.import_module(f"bipedknee.gait.kernels.{path.stem}")
+        names |= {
+            n
+            for n, v in vars(module).items()
+            if isinstance(v, CPUDispatcher) and v.targetoptions.get("inline") != "always"
+        }
+    return names
+
+
 def _cache_files(cache):
     folder = cache / "kernels" / _jit.source_key()
     return sorted(p.name for p in folder.glob("*.nbc"))
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(fastlane.processors() < 2, reason="a helper needs two processors")
+@pytest.mark.skipif(compilation.processors() < 2, reason="a helper needs two processors")
 def test_a_cold_cache_compiles_every_kernel_once_across_the_helper_and_this_process(tmp_path):
     counts, stderr = _counts(tmp_path)
-    names = {name for name, _ in fastlane.HELPER_SIGNATURES} | {"profile_post", "step_margins"}
     waited = {"lane_margins", "profile_post", "step_margins"}
+    names = {name for name, _ in compilation.HELPER_SIGNATURES} | waited
     for name, (compiled, loaded) in counts.items():
         if name in waited:  # compiled by the helper, loaded here
             assert (compiled, loaded) == (0, 1), name
@@ -310,8 +325,8 @@ def test_a_cold_cache_compiles_every_kernel_once_across_the_helper_and_this_proc
     assert sum(counts["solve_in_place"]) <= 1
     assert stderr.count("compiling the evaluation kernels") == 1  # the helper logs nothing
     files = _cache_files(tmp_path)
-    # one compiled version of each of the 14 kernels: the helper's signatures are those of calls
-    assert len(files) == 14 and all(f.endswith(".1.nbc") for f in files), files
+    # one compiled version of each kernel: the helper's signatures are those of calls
+    assert len(files) == len(_kernel_names()) and all(f.endswith(".1.nbc") for f in files), files
     later, stderr = _counts(tmp_path)  # a later process compiles nothing, starts no helper
     assert all(compiled == 0 for compiled, _ in later.values()), later
     assert "compiling" not in stderr
@@ -319,12 +334,12 @@ def test_a_cold_cache_compiles_every_kernel_once_across_the_helper_and_this_proc
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(fastlane.processors() < 2, reason="a helper needs two processors")
+@pytest.mark.skipif(compilation.processors() < 2, reason="a helper needs two processors")
 @pytest.mark.parametrize(
     "helper", ["raise SystemExit('helper broken')", "import time; time.sleep(60)"]
 )
 def test_a_helper_that_fails_or_hangs_leaves_its_kernels_to_this_process(tmp_path, helper):
-    setup = f"fastlane._HELPER_CODE = {helper!r}; _jit.HELPER_TIMEOUT = 2.0"
+    setup = f"compilation._HELPER_CODE = {helper!r}; _jit.HELPER_TIMEOUT = 2.0"
     counts, stderr = _counts(tmp_path, setup)
     for name in ("lane_margins", "profile_post", "step_margins", "solve_in_place"):
         assert counts[name] == [1, 0], name  # compiled here after all
@@ -340,24 +355,24 @@ def test_no_helper_on_one_processor_a_busy_machine_an_unwritable_cache_or_a_seco
 ):
     started = []
     monkeypatch.setattr(
-        fastlane.subprocess, "Popen", lambda *a, **k: started.append(a) or pytest.fail("started")
+        compilation.subprocess, "Popen", lambda *a, **k: started.append(a) or pytest.fail("started")
     )
     monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
     monkeypatch.setattr(_jit, "is_cached", lambda kernel: False)
     monkeypatch.setattr(_jit, "_writable_cache_folder", lambda: tmp_path)
-    monkeypatch.setattr(fastlane, "processors", lambda: 1)
-    monkeypatch.setattr(fastlane, "_helper_started", False)
-    assert fastlane.compile_in_background() is False
-    monkeypatch.setattr(fastlane, "processors", lambda: 2)
-    assert fastlane.compile_in_background() is False  # once per process
-    monkeypatch.setattr(fastlane, "_helper_started", False)
-    monkeypatch.setattr(fastlane.os, "getloadavg", lambda: (2.0, 0.0, 0.0))
-    assert fastlane.busy() and fastlane.compile_in_background() is False
-    monkeypatch.setattr(fastlane.os, "getloadavg", lambda: (1.5, 0.0, 0.0))
-    assert not fastlane.busy()
-    monkeypatch.setattr(fastlane, "_helper_started", False)
+    monkeypatch.setattr(compilation, "processors", lambda: 1)
+    monkeypatch.setattr(compilation, "_helper_started", False)
+    assert compilation.compile_in_background() is False
+    monkeypatch.setattr(compilation, "processors", lambda: 2)
+    assert compilation.compile_in_background() is False  # once per process
+    monkeypatch.setattr(compilation, "_helper_started", False)
+    monkeypatch.setattr(compilation.os, "getloadavg", lambda: (2.0, 0.0, 0.0))
+    assert compilation.busy() and compilation.compile_in_background() is False
+    monkeypatch.setattr(compilation.os, "getloadavg", lambda: (1.5, 0.0, 0.0))
+    assert not compilation.busy()
+    monkeypatch.setattr(compilation, "_helper_started", False)
     monkeypatch.setattr(_jit, "_writable_cache_folder", lambda: None)
-    assert fastlane.compile_in_background() is False
+    assert compilation.compile_in_background() is False
     assert started == []
 
 
@@ -366,15 +381,15 @@ def test_the_helper_ends_with_its_parent(tmp_path):
     code = textwrap.dedent(
         """
         import os
-        from bipedknee.gait import lane as fastlane
+        from bipedknee.gait import compilation
         from bipedknee.gait.kernels import _jit
         # the real _helper_main (which sets up its end with the parent), then a long stay
-        fastlane._HELPER_CODE = fastlane._HELPER_CODE.replace(
-            "fastlane._helper_main", "fastlane.HELPER_SIGNATURES = (); fastlane._helper_main"
+        compilation._HELPER_CODE = compilation._HELPER_CODE.replace(
+            "compilation._helper_main", "compilation.HELPER_SIGNATURES = (); compilation._helper_main"
         ) + "; import time; time.sleep(60)"
-        fastlane.processors = lambda: 2
-        fastlane.busy = lambda: False
-        assert fastlane.compile_in_background()
+        compilation.processors = lambda: 2
+        compilation.busy = lambda: False
+        assert compilation.compile_in_background()
         print(_jit._helper[0].pid, flush=True)
         os._exit(0)
         """

@@ -1,21 +1,28 @@
 """Evaluation of gait steps: boundary, zero dynamics, torques and constraint margins.
 
-Several parameter vectors are evaluated at once (the finite differences of the optimiser evaluate
-a parameter vector and its perturbations together), in one pass (:func:`_run`) of arrays with a
-leading axis over the steps:
+The one route of every evaluation, for the optimiser and for the output grid alike: several
+parameter vectors at once (the finite differences of the optimiser evaluate a parameter vector
+and its perturbations together), through three fused compiled calls (:mod:`bipedknee.gait.kernels.lane`)
+around the two loops of Pinocchio calls of the fast single-support kinematics
+(:meth:`FastSingleSupport.impact_calls <bipedknee.gait.fast_profile.FastSingleSupport.impact_calls>` and
+:meth:`~bipedknee.gait.fast_profile.FastSingleSupport.tree_calls`):
 
-1. the boundary: the final configuration by the inverse geometric model, the impact per unit
-   pre-impact rate, the leg exchange and the initial state;
-2. the path: the virtual constraints on the collocation nodes of every step, one Pinocchio pass
-   over all their nodes (:meth:`FastSingleSupport.profile
-   <bipedknee.gait.fast_profile.FastSingleSupport.profile>`), the periodic zero dynamics, the torques and
-   every margin (:mod:`bipedknee.gait.kernels`).
+1. :func:`~bipedknee.gait.kernels.lane_start`: the final configuration by the inverse geometric model
+   and the tree angles of the distinct ones;
+2. :func:`~bipedknee.gait.kernels.lane_path`: the impact per unit pre-impact rate, the leg exchange,
+   the initial state and the virtual constraints with their tree angles on the nodes;
+3. :func:`~bipedknee.gait.kernels.lane_margins`: the path profile, the periodic zero dynamics, the
+   torques and every margin, of which it returns what the optimiser reads (cost, scaled margins
+   and flags: a :class:`ScaledStep`); a full :class:`StepEvaluation` makes its two calls
+   (:func:`~bipedknee.gait.kernels.profile_post` and :func:`~bipedknee.gait.kernels.step_margins`) apart,
+   to keep every per-node array.
 
-The pass is read in two ways: :func:`evaluate_steps` builds a full :class:`StepEvaluation` of each
-step, :func:`scaled_steps` only what the optimiser reads (a :class:`ScaledStep`: cost, scaled
-margins, status), without building any per-step arrays. A step that spoils its batch (a knee
-leaving its map, a singular matrix) is re-run alone, and a step that fails alone gives a failed
-evaluation with the reason and finite violated margins, never an exception.
+Every step reports its own status (:class:`~bipedknee.gait.kernels.layout.Status` and the flags of
+:func:`~bipedknee.gait.kernels.step_margins`): a step that cannot be built (a parameter that is not
+finite, legs that cannot reach, a knee outside its map, a singular impact, q1 not decreasing)
+gives a failed evaluation with the reason and finite violated margins, never an exception, and
+the other steps of its batch are evaluated as if it were not there. The :class:`Evaluator` of a
+problem owns every constant the kernels read.
 """
 
 from __future__ import annotations
@@ -25,11 +32,24 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..exceptions import BipedKneeError
+from ..exceptions import AssemblyError
 from ..model.biped import LEG_EXCHANGE
 from . import kernels
-from .kernels import MARGIN_GROUPS, margin_sizes
-from .profile import PathProfile, path_profile
+from .kernels import margin_sizes
+from .kernels.layout import (
+    MARGIN_GROUPS,
+    NODE_SCALARS,
+    NODE_VECTORS,
+    SETTINGS,
+    STEP_VALUES,
+    End,
+    Flag,
+    NodeVector,
+    PathColumn,
+    Status,
+    StepValue,
+)
+from .profile import PathProfile
 from .virtual_constraints import VirtualConstraints
 from .zero_dynamics import (
     OVERSAMPLING,
@@ -98,10 +118,6 @@ class ScaledStep(NamedTuple):
         )
 
 
-#: What a step that cannot be built raises (turned into a failed evaluation).
-_ERRORS = (BipedKneeError, np.linalg.LinAlgError, FloatingPointError)
-
-
 def _unchecked(cls, **values):
     """An instance of a frozen dataclass built without its ``__init__`` checks, for the views of
     one step into arrays that were built, and checked, for the whole batch."""
@@ -110,37 +126,328 @@ def _unchecked(cls, **values):
     return out
 
 
-def evaluate_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[StepEvaluation]:
-    """Evaluate the steps of the parameter vectors P (rows) of a problem on ``nodes`` nodes.
+class _Constants(NamedTuple):
+    """The fixed arguments of the kernels for one problem on one number of nodes."""
 
-    This is the uncached work behind :meth:`GaitProblem.evaluate_batch
-    <bipedknee.gait.problem.GaitProblem.evaluate_batch>`; it never raises for a bad step.
+    start: tuple  # of lane_start, after P: columns, fixed step, leg-shape table
+    angles: tuple  # the tree angles (A_y and the knee tables)
+    path: tuple  # of lane_path, after the impact calls: leg exchange, nodes, tree angles
+    robot: tuple  # mass, gravity, actuator rows
+    grids: tuple  # W, L, Lf
+    margins: tuple  # limits, settings, offsets, inverse scales
+    layout: tuple  # (name, start, end) of each group in the row of margins
+    inequalities: int  # margins of the row before the equalities
+    scales: dict  # the scale of each group
+
+
+#: ``exact_hips`` of :func:`~bipedknee.gait.kernels.lane_start` when none is given.
+_NO_HIPS = np.empty((0, 2))
+_OK, _LEG_TABLE = int(Status.OK), int(Status.LEG_TABLE)
+_DEFINED, _EXISTS = int(Flag.DELTA_DEFINED), int(Flag.ORBIT_EXISTS)
+_SINGULAR, _BAD = int(Flag.TORQUE_MAP_SINGULAR), int(Flag.BAD_MARGIN)
+
+
+class Evaluator:
+    """The evaluation of a problem's steps (see the module docstring).
+
+    Reads only the problem's public description: the robot and its fast single-support
+    kinematics, the stance, the speed, the options, the parameter names and the constraint
+    groups (``problem.specs``).
+
+    Args:
+        problem: The gait problem.
     """
-    return _outcomes(problem, np.asarray(P, dtype=float), nodes, _step_evaluation, lambda ev: ev)
+
+    def __init__(self, problem: GaitProblem):
+        self.problem = problem
+        self.fast = problem.fast
+        self._constants: dict[int, _Constants] = {}
+
+    # ------------------------------------------------------------------ constants
+    def constants(self, nodes: int) -> _Constants:
+        """The kernels' fixed arguments on ``nodes`` nodes (built once per node count)."""
+        if nodes not in self._constants:
+            self._constants[nodes] = self._build_constants(nodes)
+        return self._constants[nodes]
+
+    def _build_constants(self, nodes: int) -> _Constants:
+        problem, fast, biped = self.problem, self.fast, self.problem.biped
+        opt, motor = problem.options, problem.options.motor
+        points = opt.check_points
+        sizes = margin_sizes(points)
+        specs = problem.specs
+        # inequalities first, then equalities: the optimiser's two vectors are slices of one row
+        names = [n for n, spec in specs.items() if spec.kind != "eq"]
+        names += [n for n, spec in specs.items() if spec.kind == "eq"]
+        ends = np.cumsum([sizes[n] for n in names])
+        starts = dict(zip(names, ends - [sizes[n] for n in names]))
+        offsets = np.array([starts.get(g, -1) for g in MARGIN_GROUPS], dtype=np.int64)
+        scales = np.repeat([specs[n].scale for n in names], [sizes[n] for n in names])
+        inequalities = sum(sizes[n] for n in names if specs[n].kind != "eq")
+        settings = settings_vector(
+            friction_coefficient=opt.friction_coefficient,
+            min_step_angle=opt.min_step_angle,
+            min_q1_rate=opt.min_q1_rate,
+            min_landing_speed=opt.min_landing_speed,
+            max_delta=opt.max_delta or 0.0,
+            clearance=opt.clearance,
+            speed=problem.speed,
+            min_f_q1=getattr(opt, "min_f_q1", 0.1),
+            min_post_impact_rate=getattr(opt, "min_post_impact_rate", 0.05),
+            min_liftoff_speed=getattr(opt, "min_liftoff_speed", 1e-3),
+            stall_torque=motor.stall_torque,
+            torque_speed_slope=motor.stall_torque / motor.no_load_speed,
+        )
+        index = {n: i for i, n in enumerate(problem.parameter_names)}
+        columns = [index.get("step_length", -1), index["theta1_end"], index["theta4_end"]]
+        columns += [index["q5_end"]] + [index[f"slope{j}_end"] for j in range(1, 5)]
+        fixed_step = np.nan if problem.fixed_step is None else float(problem.fixed_step)
+        centre = 0.5 * (problem.upper + problem.lower)
+        radius = 0.5 * (problem.upper - problem.lower)
+        angles = fast.angle_tables
+        return _Constants(
+            start=(np.array(columns, dtype=np.int64), fixed_step, *fast.leg_table),
+            angles=angles,
+            path=(LEG_EXCHANGE, chebyshev_nodes(nodes), *angles),
+            robot=(biped.mass, biped.gravity, fast.S),
+            grids=(
+                cumulative_integration_matrix(nodes),
+                interpolation_matrix(nodes, points),
+                interpolation_matrix(nodes, OVERSAMPLING * nodes + 1),
+            ),
+            margins=(
+                np.array([centre, radius], dtype=float),
+                settings,
+                offsets,
+                1.0 / scales.astype(float),
+            ),
+            layout=tuple((n, int(starts[n]), int(end)) for n, end in zip(names, ends)),
+            inequalities=int(inequalities),
+            scales={n: specs[n].scale for n in names},
+        )
+
+    # ------------------------------------------------------------------ the route
+    def scaled(self, P: np.ndarray, nodes: int) -> list[ScaledStep]:
+        """Cost, scaled margins and status of the steps of P (rows) on ``nodes`` nodes."""
+        return self._run(P, nodes, full=False)
+
+    def full(self, P: np.ndarray, nodes: int) -> list[StepEvaluation]:
+        """Full evaluations of the steps of P (rows) on ``nodes`` nodes."""
+        return self._run(P, nodes, full=True)
+
+    def _run(self, P: np.ndarray, nodes: int, full: bool) -> list:
+        P = np.ascontiguousarray(P, dtype=float)  # one compiled layout of the kernels
+        fast, c = self.fast, self.constants(nodes)
+        status, ends, index, X_end, J_end = kernels.lane_start(P, *c.start, _NO_HIPS, *c.angles)
+        codes = status.tolist()  # plain integers: a NumPy comparison with an enum costs 3 us
+        reasons: dict[int, str] = {}
+        if _LEG_TABLE in codes:
+            status, ends, index, X_end, J_end = self._exact_hips(P, c, status, reasons)
+            codes = status.tolist()
+        rows, path, bad_node = [], None, None
+        if _OK in codes:
+            rows, bad_node, path, X, J, DX, DDX = kernels.lane_path(
+                status, ends, index, J_end, *fast.impact_calls(X_end), *c.path
+            )
+            codes = status.tolist()  # completed by lane_path
+        out: list = [None] * len(P)
+        if len(rows):
+            tree = fast.tree_calls(X, DX, DDX)
+            args = (X, J, DX, DDX, *tree, *c.robot, rows, ends, path, *c.grids, *c.margins)
+            if full:  # lane_margins in two calls, to keep every array
+                profile = kernels.profile_post(X, J, DX, DDX, *tree, *c.robot)
+                values = kernels.step_margins(
+                    profile, path, ends[rows], *c.robot[:2], c.grids, *c.margins
+                )
+                for k, b in enumerate(rows.tolist()):
+                    if codes[b] == _OK:
+                        out[b] = self._evaluation(P[b], nodes, k, ends[b], path, X, profile, values)
+            else:
+                cost, scaled, flags = kernels.lane_margins(*args)
+                ni, problem = c.inequalities, self.problem
+                for k, (b, f, cb) in enumerate(zip(rows.tolist(), flags.tolist(), cost.tolist())):
+                    if codes[b] != _OK:
+                        continue
+                    ok, reason, fatal = status_of(f, c.layout)
+                    if fatal:
+                        out[b] = ScaledStep.of(failed_evaluation(problem, P[b], nodes, reason))
+                    else:
+                        row = scaled[k]
+                        out[b] = ScaledStep(P[b], ok, reason, cb, row[:ni], row[ni:])
+        for b, code in enumerate(codes):
+            if code != _OK:
+                ev = self._failed(
+                    b, P[b], nodes, code, ends[b], reasons.get(b), path, rows, bad_node
+                )
+                out[b] = ev if full else ScaledStep.of(ev)
+        return out
+
+    def _exact_hips(self, P, c: _Constants, status, reasons: dict):
+        """:func:`~bipedknee.gait.kernels.lane_start` again with the exact hips (the kinematics) of
+        the steps whose knees lie outside the leg-shape interpolant; ``reasons`` receives the
+        failure of a step whose kinematics cannot be assembled there."""
+        d, knees, q5, _ = self.problem.unpack_many(P)
+        exact = np.full((2 * len(P), 2), np.nan)
+        for b in np.flatnonzero(status == Status.LEG_TABLE).tolist():
+            theta = np.zeros((2, 5))
+            theta[:, 0] = knees[b]
+            try:
+                exact[2 * b : 2 * b + 2] = self.fast.hip_position(theta)
+            except AssemblyError as exc:
+                reasons[b] = f"AssemblyError: {exc}"
+        return kernels.lane_start(P, *c.start, exact, *c.angles)
+
+    def _failed(self, b, p, nodes, code, end, reason, path, rows, bad_node) -> StepEvaluation:
+        """The failed evaluation of a step stopped with status ``code`` before its margins."""
+        problem = self.problem
+        theta_end = end[End.THETA_END : End.THETA_END + 5]
+        if code == Status.NOT_FINITE:
+            reason = f"non-finite parameters {p.tolist()}"
+        elif code == Status.UNREACHABLE:
+            d, lower, upper = end[End.D], end[End.REACH_LOWER], end[End.REACH_UPPER]
+            reason = (
+                f"InvalidInput: step_length = {float(d)!r} is not valid: expected a length in "
+                f"({lower:.3f}, {upper:.3f}) m"
+            )
+        elif code == Status.KNEE_MAP_END:
+            reason = self._knee_error(theta_end)
+        elif code == Status.SINGULAR_IMPACT:
+            reason = (
+                f"LinAlgError: singular impact system at Theta = {theta_end.tolist()} (eqs. 4-5)"
+            )
+        elif code == Status.KNEE_MAP_PATH:
+            k, node = int(np.searchsorted(rows, b)), int(bad_node[b])
+            reason = self._knee_error(path[k, node, PathColumn.THETA : PathColumn.THETA + 5])
+        elif code == Status.Q1_NOT_DECREASING:
+            theta_start = end[End.THETA_START : End.THETA_START + 5]
+            q1s, q1e = theta_start[4], theta_end[4]
+            ev = failed_evaluation(
+                problem,
+                p,
+                nodes,
+                f"q1 does not decrease over the step ({q1s:.3f} -> {q1e:.3f})",
+                step_length=float(end[End.D]),
+                theta_end=theta_end.copy(),
+                theta_start=theta_start.copy(),
+                post_impact_rate=end[End.W : End.W + 5].copy(),
+            )
+            ev.margins["step_angle"] = np.array([q1s - q1e - problem.options.min_step_angle])
+            return _with_scaled(problem, ev)
+        return failed_evaluation(problem, p, nodes, reason or "")
+
+    def _knee_error(self, theta: np.ndarray) -> str:
+        """The error of the knee maps at a configuration outside them."""
+        try:
+            self.fast.configuration(theta)
+        except AssemblyError as exc:
+            return f"AssemblyError: {exc}"
+        return "AssemblyError: a knee angle lies outside its knee map"  # pragma: no cover
+
+    def _evaluation(self, p, nodes, k, end, path, X, profile, values) -> StepEvaluation:
+        """The full evaluation of the k-th step evaluated (its boundary ``end``)."""
+        node_scalars, node_vectors, step_values, stacked, scaled, flags = values
+        c = self.constants(nodes)
+        ok, reason, fatal = status_of(flags[k].tolist(), c.layout)
+        if fatal:
+            return failed_evaluation(self.problem, p, nodes, reason)
+        n = nodes
+        nodal = dict(zip(NODE_SCALARS, node_scalars[k].T.copy()))
+        vectors = {
+            name: node_vectors[k, :, getattr(NodeVector, name.upper()) :][:, :width].copy()
+            for name, width in NODE_VECTORS.items()
+        }
+        step = {}
+        for name, width in STEP_VALUES.items():
+            i = getattr(StepValue, name.upper())
+            step[name] = float(step_values[k, i]) if width == 1 else step_values[k, i : i + width]
+        row, ni = stacked[k], c.inequalities
+        rows = slice(k * n, (k + 1) * n)
+        prof = _unchecked(
+            PathProfile, **{f: a[rows] for f, a in zip(_PROFILE_FIELDS, (X, *profile))}
+        )
+        zd = _unchecked(
+            ZeroDynamics,
+            q1=path[k, :, PathColumn.THETA + 4].copy(),
+            f=nodal["f"],
+            phi=nodal["phi"],
+            delta=step["delta_orbit"],
+            sigma_minus_squared=step["sigma_minus_squared"],
+            sigma_squared=nodal["sigma_squared"],
+            dq1=nodal["dq1_orbit"],
+            ddq1=nodal["ddq1_orbit"],
+            t=nodal["t"],
+            period=step["period_orbit"],
+        )
+        theta_start = end[End.THETA_START : End.THETA_START + 5].copy()
+        theta_end = end[End.THETA_END : End.THETA_END + 5].copy()
+        return StepEvaluation(
+            parameters=p,
+            ok=ok,
+            reason=reason,
+            cost=step["cost"],
+            step_length=float(end[End.D]),
+            period=step["period"],
+            speed=step["speed"],
+            delta=step["delta"],
+            theta_end=theta_end,
+            theta_start=theta_start,
+            virtual_constraints=_unchecked(
+                VirtualConstraints,
+                q1_start=float(theta_start[4]),
+                q1_end=float(theta_end[4]),
+                coefficients=end[End.COEFFICIENTS : End.COEFFICIENTS + 16].reshape(4, 4).copy(),
+            ),
+            post_impact_rate=end[End.W : End.W + 5].copy(),
+            q1_rate_end=float(nodal["dq1"][-1]),
+            profile=prof,
+            zero_dynamics=zd,
+            theta=path[k, :, PathColumn.THETA : PathColumn.THETA + 5].copy(),
+            dtheta=vectors["dtheta"],
+            ddtheta=vectors["ddtheta"],
+            torques=vectors["torques"],
+            actuated_velocity=vectors["actuated_velocity"],
+            ground_reaction=vectors["ground_reaction"],
+            energies=step["energies"].copy(),
+            impulse=step["impulse"].copy(),
+            rear_foot_velocity=step["rear"].copy(),
+            landing_velocity=step["landing"].copy(),
+            margins={name: row[i:j] for name, i, j in c.layout},
+            scaled_inequalities=scaled[k, :ni],
+            scaled_equalities=scaled[k, ni:],
+        )
 
 
-def scaled_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[ScaledStep]:
-    """Cost, scaled margins and status of the steps of P (rows): the values of
-    :func:`evaluate_steps`, without building the per-step arrays."""
-    return _outcomes(problem, np.asarray(P, dtype=float), nodes, _scaled_step, ScaledStep.of)
+#: The fields of a :class:`~bipedknee.gait.profile.PathProfile`: the tree points, then the outputs of
+#: :func:`~bipedknee.gait.kernels.profile_post` in order.
+_PROFILE_FIELDS = tuple(f.name for f in fields(PathProfile))
 
 
-def _outcomes(problem, P, nodes, view, of_failed) -> list:
-    """Run the batch; a batch spoilt by one step is run step by step."""
-    try:
-        failed, path = _run(problem, P, nodes)
-    except _ERRORS as exc:
-        if len(P) == 1:
-            reason = f"{type(exc).__name__}: {exc}"
-            return [of_failed(failed_evaluation(problem, P[0], nodes, reason))]
-        return [out for p in P for out in _outcomes(problem, p[None], nodes, view, of_failed)]
-    out = [None] * len(P)
-    for i, ev in failed.items():
-        out[i] = of_failed(ev)
-    if path is not None:
-        for k, i in enumerate(path["rows"].tolist()):
-            out[i] = view(problem, path, k, nodes)
-    return out
+def settings_vector(**values: float) -> np.ndarray:
+    """The ``settings`` of :func:`~bipedknee.gait.kernels.step_margins` from their names
+    (:data:`~bipedknee.gait.kernels.layout.SETTINGS`, every one required)."""
+    missing = set(SETTINGS) - set(values)
+    unknown = set(values) - set(SETTINGS)
+    if missing or unknown:
+        raise TypeError(f"settings: missing {sorted(missing)}, unknown {sorted(unknown)}")
+    return np.array([float(values[name]) for name in SETTINGS])
+
+
+def status_of(flags, layout) -> tuple[bool, str, bool]:
+    """``(ok, reason, fatal)`` of a step from its flags of :func:`kernels.step_margins
+    <bipedknee.gait.kernels.step_margins>` (a list, by :class:`~bipedknee.gait.kernels.layout.Flag`) and
+    the problem's margin ``layout`` (name, start, end); a fatal step is a failed evaluation."""
+    defined, exists = flags[_DEFINED], flags[_EXISTS]
+    singular, bad = flags[_SINGULAR], flags[_BAD]
+    if not defined:
+        return False, "f(q1_end) = 0: the impact ratio delta is undefined", True
+    if singular:
+        return False, "LinAlgError: the torque map D_Gamma is singular on the path", True
+    if bad >= 0:
+        name = next(name for name, i, j in layout if i <= bad < j)
+        return False, f"non-finite values in constraint {name}", False
+    if not exists:
+        return False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)", False
+    return True, "", False
 
 
 def failed_evaluation(problem: GaitProblem, p, nodes: int, reason: str, **values) -> StepEvaluation:
@@ -159,277 +466,7 @@ def _with_scaled(problem: GaitProblem, ev: StepEvaluation) -> StepEvaluation:
     return ev
 
 
-def _constants(problem: GaitProblem, nodes: int) -> tuple:
-    """The fixed arrays of :func:`kernels.step_margins <bipedknee.gait.kernels.step_margins>` for a
-    problem on ``nodes`` nodes (cached on the problem)."""
-    cache = problem._kernel_constants
-    if nodes not in cache:
-        opt, motor = problem.options, problem.options.motor
-        points = problem.dense_points(nodes)
-        sizes = margin_sizes(points)
-        # inequalities first, then equalities: the optimiser's two vectors are slices of one row
-        names = [n for n, spec in problem.specs.items() if spec.kind != "eq"]
-        names += [n for n, spec in problem.specs.items() if spec.kind == "eq"]
-        ends = np.cumsum([sizes[n] for n in names])
-        starts = dict(zip(names, ends - [sizes[n] for n in names]))
-        # where each group of the kernel's margins goes in the problem's row (-1: absent)
-        offsets = np.array([starts.get(g, -1) for g in MARGIN_GROUPS], dtype=np.int64)
-        scales = np.repeat([problem.specs[n].scale for n in names], [sizes[n] for n in names])
-        inequalities = sum(sizes[n] for n in names if problem.specs[n].kind != "eq")
-        centre = 0.5 * (problem.upper + problem.lower)
-        radius = 0.5 * (problem.upper - problem.lower)
-        settings = [
-            opt.friction_coefficient,
-            opt.min_step_angle,
-            opt.min_q1_rate,
-            opt.min_landing_speed,
-            opt.max_delta or 0.0,
-            opt.clearance,
-            problem.speed,
-        ]
-        cache[nodes] = (
-            chebyshev_nodes(nodes),
-            (
-                cumulative_integration_matrix(nodes),
-                interpolation_matrix(nodes, points),
-                interpolation_matrix(nodes, OVERSAMPLING * nodes + 1),
-                np.array([centre, radius], dtype=float),
-                np.array([motor.stall_torque, motor.stall_torque / motor.no_load_speed]),
-                np.array(settings, dtype=float),
-                offsets,
-                1.0 / scales.astype(float),
-            ),
-            [(n, starts[n], end) for n, end in zip(names, ends)],
-            inequalities,
-        )
-    return cache[nodes]
-
-
-def _run(problem: GaitProblem, P: np.ndarray, nodes: int):
-    """The batch: ``(failed steps {row: StepEvaluation}, path arrays of the others (a dict with
-    their ``rows``) or None)``."""
-    finite = np.isfinite(P).all(axis=1)
-    clean = finite.all()
-    geometry = P
-    if not clean:  # rows with non-finite values fail below; finite stand-ins meanwhile
-        stand_in = P[finite][0] if finite.any() else problem.initial_guess()
-        geometry = np.where(finite[:, None], P, stand_in)
-    d, knees, q5, slope_end = problem.unpack_many(geometry)
-    theta_end, reach, (lower, upper) = problem.final_configurations(d, knees, q5)
-    if not clean:
-        reach &= finite
-    if reach.all():
-        operators, index = problem.impact_operators(theta_end)
-    else:  # no operator (index -1) where the legs cannot reach
-        index = np.full(len(P), -1)
-        operators = np.zeros((1, 13, 5))
-        if reach.any():
-            operators, index[reach] = problem.impact_operators(theta_end[reach])
-    # C-contiguous arrays at every kernel call: the kernels then run the one compiled version the
-    # fast lane runs too (a strided column would compile each of them once more, about 4 s)
-    slope_end = np.ascontiguousarray(slope_end)
-    d = np.ascontiguousarray(d)
-    impact, theta_start, w, slope_start = kernels.boundary(
-        theta_end, slope_end, operators, index, LEG_EXCHANGE
-    )
-    good = reach & (theta_start[:, 4] - theta_end[:, 4] > 1e-3)
-    failed = {}
-    if not good.all():
-        failed = _failed_boundaries(
-            problem, P, nodes, ~finite, ~reach, ~good, d, (lower, upper), theta_start, theta_end, w
-        )
-    if not good.any():
-        return failed, None
-    rows = np.arange(len(P)) if not failed else np.flatnonzero(good)
-    arrays = (d, theta_start, theta_end, w, slope_start, slope_end, impact)
-    if failed:
-        arrays = tuple(a[rows] for a in arrays)
-    return failed, _path(problem, P[rows], rows, *arrays, nodes)
-
-
-def _failed_boundaries(
-    problem, P, nodes, nonfinite, unreachable, bad, d, bounds, theta_start, theta_end, w
-) -> dict:
-    """Failed evaluations {row: StepEvaluation} of the steps whose boundary cannot be built: the
-    rows ``bad``, for non-finite parameters, legs that cannot reach both feet (step lengths
-    outside ``bounds``) or q1 not decreasing over the step."""
-    failed = {}
-    q1s, q1e = theta_start[:, 4], theta_end[:, 4]
-    for b in np.flatnonzero(bad).tolist():
-        p = P[b]
-        if nonfinite[b]:
-            failed[b] = failed_evaluation(problem, p, nodes, f"non-finite parameters {p.tolist()}")
-        elif unreachable[b]:
-            lower, upper = bounds[0][b], bounds[1][b]
-            reason = (
-                f"InvalidInput: step_length = {float(d[b])!r} is not valid: expected a length in "
-                f"({lower:.3f}, {upper:.3f}) m"
-            )
-            failed[b] = failed_evaluation(problem, p, nodes, reason)
-        else:
-            ev = failed_evaluation(
-                problem,
-                p,
-                nodes,
-                f"q1 does not decrease over the step ({q1s[b]:.3f} -> {q1e[b]:.3f})",
-                step_length=float(d[b]),
-                theta_end=theta_end[b],
-                theta_start=theta_start[b],
-                post_impact_rate=w[b],
-            )
-            ev.margins["step_angle"] = np.array([q1s[b] - q1e[b] - problem.options.min_step_angle])
-            failed[b] = _with_scaled(problem, ev)
-    return failed
-
-
-def _path(problem, P, rows, d, theta_start, theta_end, w, slope_start, slope_end, impact, nodes):
-    """Virtual constraints, one Pinocchio pass over the nodes of every step, and the compiled
-    :func:`kernels.step_margins <bipedknee.gait.kernels.step_margins>`, for the steps ``rows``."""
-    biped = problem.biped
-    s_nodes, fixed, layout, inequalities = _constants(problem, nodes)
-    contiguous = np.ascontiguousarray  # one compiled version of each kernel, see _run
-    q1s, q1e = contiguous(theta_start[:, 4]), contiguous(theta_end[:, 4])
-    ends = tuple(
-        contiguous(a) for a in (theta_start[:, :4], slope_start, theta_end[:, :4], slope_end)
-    )
-    if problem.fast is not None:
-        coefficients, q1, th, d1, d2, *tree = problem.fast.path(q1s, q1e, *ends, s_nodes)
-        prof = problem.fast._tree_profile(*tree)
-    else:
-        coefficients, q1, th, d1, d2 = kernels.hermite_path(q1s, q1e, *ends, s_nodes)
-        flat = [a.reshape(len(rows) * nodes, 5) for a in (th, d1, d2)]
-        prof = path_profile(problem.reduction, *flat, problem.swing_foot_frame)
-    values = kernels.step_margins(
-        prof.q1_force, prof.q2_force, prof.gravity, prof.torque_map, prof.actuated_slope,
-        prof.com, prof.com1, prof.com2, prof.swing_foot, th, d1, d2,
-        theta_start, theta_end, w, d, impact, biped.mass, biped.gravity, *fixed,
-    )  # fmt: skip
-    node_scalars, node_vectors, step_values, stacked, scaled, flags = values
-    return dict(
-        rows=rows,
-        parameters=P,
-        nodes=nodes,
-        d=d,
-        theta_start=theta_start,
-        theta_end=theta_end,
-        w=w,
-        q1=q1,
-        coefficients=coefficients,
-        th=th,
-        profile=prof,
-        layout=layout,
-        inequalities=inequalities,
-        node_scalars=node_scalars,
-        node_vectors=node_vectors,
-        step_values=step_values,
-        stacked=stacked,
-        scaled=scaled,
-        flags=flags,
-    )
-
-
-def _status(path: dict, k: int) -> tuple[bool, str, bool]:
-    """``(ok, reason, fatal)`` of step k of a path; a fatal step is a failed evaluation."""
-    return status_of(path["flags"][k], path["layout"])
-
-
-def status_of(flags: np.ndarray, layout: list) -> tuple[bool, str, bool]:
-    """``(ok, reason, fatal)`` of a step from its flags of :func:`kernels.step_margins
-    <bipedknee.gait.kernels.step_margins>` and the problem's margin ``layout`` (name, start, end)."""
-    defined, exists, singular, bad = flags.tolist()
-    if not defined:
-        return False, "f(q1_end) = 0: the impact ratio delta is undefined", True
-    if singular:
-        return False, "LinAlgError: the torque map D_Gamma is singular on the path", True
-    if bad >= 0:
-        name = next(name for name, i, j in layout if i <= bad < j)
-        return False, f"non-finite values in constraint {name}", False
-    if not exists:
-        return False, "no periodic orbit (sigma^2 <= 0 or f <= 0 somewhere)", False
-    return True, "", False
-
-
-_COST = kernels.STEP_VALUES.index("cost")
-_NODE_VECTORS = tuple(kernels.NODE_VECTORS.items())
-_STEP_VECTORS = tuple(kernels.STEP_VECTORS.items())
-
-
-def _scaled_step(problem: GaitProblem, path: dict, k: int, nodes: int) -> ScaledStep:
-    ok, reason, fatal = _status(path, k)
-    if fatal:
-        return ScaledStep.of(failed_evaluation(problem, path["parameters"][k], nodes, reason))
-    row, ni = path["scaled"][k], path["inequalities"]
-    cost = float(path["step_values"][k, _COST])
-    return ScaledStep(path["parameters"][k], ok, reason, cost, row[:ni], row[ni:])
-
-
-def _step_evaluation(problem: GaitProblem, path: dict, k: int, nodes: int) -> StepEvaluation:
-    ok, reason, fatal = _status(path, k)
-    p = path["parameters"][k]
-    if fatal:
-        return failed_evaluation(problem, p, nodes, reason)
-    n = path["nodes"]
-    nodal = dict(zip(kernels.NODE_SCALARS, path["node_scalars"][k].T.copy()))
-    vectors = {name: path["node_vectors"][k, :, i:j].copy() for name, (i, j) in _NODE_VECTORS}
-    step = dict(zip(kernels.STEP_VALUES, path["step_values"][k].tolist()))
-    per_step = {name: path["step_values"][k, i:j].copy() for name, (i, j) in _STEP_VECTORS}
-    row, ni = path["stacked"][k], path["inequalities"]
-    prof = path["profile"]
-    profile = _unchecked(
-        PathProfile, **{f.name: getattr(prof, f.name)[k * n : (k + 1) * n] for f in fields(prof)}
-    )
-    zd = _unchecked(
-        ZeroDynamics,
-        q1=path["q1"][k],
-        f=nodal["f"],
-        phi=nodal["phi"],
-        delta=step["delta_orbit"],
-        sigma_minus_squared=step["sigma_minus_squared"],
-        sigma_squared=nodal["sigma_squared"],
-        dq1=nodal["dq1_orbit"],
-        ddq1=nodal["ddq1_orbit"],
-        t=nodal["t"],
-        period=step["period_orbit"],
-    )
-    theta_start, theta_end = path["theta_start"][k], path["theta_end"][k]
-    return StepEvaluation(
-        parameters=p,
-        ok=ok,
-        reason=reason,
-        cost=step["cost"],
-        step_length=float(path["d"][k]),
-        period=step["period"],
-        speed=step["speed"],
-        delta=step["delta"],
-        theta_end=theta_end,
-        theta_start=theta_start,
-        virtual_constraints=_unchecked(
-            VirtualConstraints,
-            q1_start=float(theta_start[4]),
-            q1_end=float(theta_end[4]),
-            coefficients=path["coefficients"][k],
-        ),
-        post_impact_rate=path["w"][k],
-        q1_rate_end=float(nodal["dq1"][-1]),
-        profile=profile,
-        zero_dynamics=zd,
-        theta=path["th"][k],
-        dtheta=vectors["dtheta"],
-        ddtheta=vectors["ddtheta"],
-        torques=vectors["torques"],
-        actuated_velocity=vectors["actuated_velocity"],
-        ground_reaction=vectors["ground_reaction"],
-        energies=per_step["energies"],
-        impulse=per_step["impulse"],
-        rear_foot_velocity=per_step["rear"],
-        landing_velocity=per_step["landing"],
-        margins={name: row[i:j] for name, i, j in path["layout"]},
-        scaled_inequalities=path["scaled"][k, :ni],
-        scaled_equalities=path["scaled"][k, ni:],
-    )
-
-
 def failed_margins(problem: GaitProblem, nodes: int) -> dict[str, np.ndarray]:
     """Margins of -1 (scaled) with the sizes of a problem's constraint groups."""
-    sizes = margin_sizes(problem.dense_points(nodes))
+    sizes = margin_sizes(problem.options.check_points)
     return {name: -spec.scale * np.ones(sizes[name]) for name, spec in problem.specs.items()}

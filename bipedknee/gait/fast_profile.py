@@ -96,12 +96,17 @@ class FastSingleSupport:
                 self._nonlinear.append((knee_map, col, rows))
         self._A_y = A_y
         self._knee_tables = _knee_tables(self._nonlinear, nx)
+        #: The tree angles as :func:`kernels.angles <bipedknee.gait.kernels.angles>` reads them:
+        #: ``(A_y, cheb, counts, bounds, cols, A_k)``.
+        self.angle_tables = (A_y, *self._knee_tables)
         self.S = biped.actuator_rows(stance)
         legs = biped.description.legs
         self.stance_foot = biped.frame_id(legs[s].foot)
         self.swing_foot = biped.frame_id(legs[o].foot)
         self.nx = nx
         self._leg_table = self._leg_shape_table(self.maps[0])
+        #: The leg-shape interpolant ``(coefficients, lower, upper)`` of :meth:`leg_hips`.
+        self.leg_table = self._leg_table
 
     def _leg_shape_table(self, knee_map: KneeMap, degree: int = 48) -> tuple:
         """Chebyshev interpolant of :meth:`hip_position` with the shin vertical, as a function of
@@ -140,10 +145,11 @@ class FastSingleSupport:
         zeros = None if dys is not None and ddys is not None else np.zeros(ys.shape)
         dys = zeros if dys is None else np.ascontiguousarray(dys, dtype=float)
         ddys = zeros if ddys is None else np.ascontiguousarray(ddys, dtype=float)
-        X, J, DX, DDX, bad = kernels.angles(ys, dys, ddys, self._A_y, *self._knee_tables)
-        if bad >= 0:
+        X, J, DX, DDX, bad = kernels.angles(ys, dys, ddys, *self.angle_tables)
+        if bad.any():
+            first = int(np.argmax(bad))
             for knee_map, col, _ in self._nonlinear:
-                knee_map.evaluate(ys[bad : bad + 1, col])  # raises AssemblyError with the range
+                knee_map.evaluate(ys[first : first + 1, col])  # raises AssemblyError: the range
         return X, J, DX, DDX
 
     def configuration(self, theta) -> np.ndarray:
@@ -189,22 +195,6 @@ class FastSingleSupport:
         """
         return self._tree_profile(*self._angles(ys, dys, ddys))
 
-    def path(self, q1s, q1e, theta_start, slope_start, theta_end, slope_end, s):
-        """Cubic virtual constraints of B steps on the Chebyshev nodes s and this robot's tree
-        angles along them (:func:`kernels.path_points <bipedknee.gait.kernels.path_points>`):
-        ``(coefficients, q1, theta, d1, d2, X, J, DX, DDX)``.
-
-        Raises:
-            AssemblyError: A knee angle lies outside its interpolated range.
-        """
-        *out, bad = kernels.path_points(
-            q1s, q1e, theta_start, slope_start, theta_end, slope_end, s,
-            self._A_y, *self._knee_tables,
-        )  # fmt: skip
-        if bad >= 0:
-            self._angles(out[2].reshape(-1, 5)[bad : bad + 1])  # raises with the range
-        return out
-
     def _tree_profile(self, X, J, DX, DDX) -> PathProfile:
         """:meth:`profile` from the tree angles of :meth:`_angles` (completed in place)."""
         out = kernels.profile_post(
@@ -241,48 +231,18 @@ class FastSingleSupport:
         mdx = pin.rneaInParallel(1, self._pool, X.T, np.zeros(DX.shape).T, DX.T).T
         return tau, mdx, np.concatenate(rows).reshape(len(X), 21, self.nx)
 
-    def impact_matrices(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Extended mass matrix and foot Jacobians of eq. (3) in ``X_e = (Theta, x_h, z_h)``.
-
-        Args:
-            theta: Configuration at impact (5,), or several (B, 5) [rad].
-
-        Returns:
-            ``(A_e (7, 7), J_R1 (2, 7) stance foot, J_R2 (2, 7) swing foot, X)``, each with a
-            leading axis (B) for several configurations.
-        """
-        theta = np.asarray(theta, dtype=float)
-        X, J, M, J1, J2 = self._impact_tree(np.atleast_2d(theta))
-        nb = X.shape[0]
-        Je = np.zeros((nb, self.nx, 7))
-        Je[:, 2:, :5] = J[:, 2:]
-        Je[:, 0, 5] = Je[:, 1, 6] = 1.0
-        Jet = np.swapaxes(Je, 1, 2)
-        out = (Jet @ M @ Je, J1[:, _XZ] @ Je, J2[:, _XZ] @ Je, X)
-        return tuple(o[0] for o in out) if theta.ndim == 1 else out
-
     def impact_operators(self, theta: np.ndarray) -> np.ndarray:
         """Impact per unit pre-impact rate at configurations (U, 5) (:func:`kernels.impact_operators
         <bipedknee.gait.kernels.impact_operators>`): operators (U, 13, 5) from dTheta- to the impulse,
         dX_e+, the rear-foot velocity after and the landing-foot velocity before the impact."""
-        theta = np.asarray(theta, dtype=float)
-        _, J, M, J1, J2 = self._impact_tree(theta, positions=False)
-        operators, ok = kernels.impact_operators(J, M, J1, J2)
+        theta = np.ascontiguousarray(theta, dtype=float)
+        X, J, _, _ = self._angles(theta)
+        operators, ok = kernels.impact_operators(J, *self.impact_calls(X))
         if not ok.all():
             raise np.linalg.LinAlgError(
                 f"singular impact system at Theta = {theta[~ok][0].tolist()} (eqs. 4-5)"
             )
         return operators
-
-    def _impact_tree(self, theta: np.ndarray, positions: bool = True):
-        """Tree quantities of the impact at configurations (B, 5): ``(X, J (B, nx, 5),
-        M (B, nx, nx), stance- and swing-foot Jacobians (B, 6, nx))``, with the base position
-        of X (which changes none of the others: the base is a translation) if ``positions``."""
-        X, J, _, _ = self._angles(theta)
-        M, J1, J2 = self.impact_calls(X)
-        if positions:
-            self._place_base(X)
-        return X, J, M, J1, J2
 
     def impact_calls(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The Pinocchio calls of the impact at tree points X (U, nx): ``(mass matrices (U, nx,

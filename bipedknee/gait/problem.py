@@ -25,10 +25,8 @@ import numpy as np
 from .._validation import as_positive
 from ..exceptions import InvalidInput
 from ..model.biped import Biped
-from ..model.impact import impact
 from . import kernels
-from . import lane as fastlane
-from .evaluation import ScaledStep, StepEvaluation, evaluate_steps
+from .evaluation import Evaluator, ScaledStep, StepEvaluation
 from .fast_profile import fast_profile
 from .options import GaitOptions
 
@@ -72,8 +70,9 @@ class GaitProblem:
         speed: Walking speed [m/s].
         options: Gait options.
         stance: Stance leg of the seed's coordinates.
-        fast: Use :class:`~bipedknee.gait.fast_profile.FastSingleSupport` (explicit kinematics); ``False``
-            uses the Newton-based reference implementation (slower, for cross-checks).
+
+    Steps are evaluated by the one route of :mod:`bipedknee.gait.evaluation`, on the explicit
+    kinematics of :class:`~bipedknee.gait.fast_profile.FastSingleSupport`.
     """
 
     def __init__(
@@ -82,7 +81,6 @@ class GaitProblem:
         speed: float,
         options: GaitOptions | None = None,
         stance: str = "left",
-        fast: bool = True,
     ):
         if not isinstance(biped, Biped):
             raise InvalidInput("robot", biped, "a Biped (see bipedknee.load_biped)")
@@ -96,7 +94,7 @@ class GaitProblem:
         self.lower = np.array([self.limits.lower[0], -hip, -hip, self.limits.lower[3]])
         self.upper = np.array([self.limits.upper[0], hip, hip, self.limits.upper[3]])
         self.reduction = biped.reduction("single_support", stance)
-        self.fast = fast_profile(biped, stance) if fast else None
+        self.fast = fast_profile(biped, stance)
         self.swing_foot_frame = biped.frame_id(biped.description.legs[self.swing].foot)
         m, g = biped.mass, biped.gravity
         self.weight = m * g
@@ -107,14 +105,6 @@ class GaitProblem:
         self.fixed_step = self.options.step_length
         self.parameter_names = tuple(
             n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
-        )
-        col = {n: i for i, n in enumerate(self.parameter_names)}.get
-        # columns of (step length, theta1, theta4, q5, slope1..4) in a parameter vector
-        self._columns = (
-            col("step_length"),
-            [col("theta1_end"), col("theta4_end")],
-            col("q5_end"),
-            [col(f"slope{j}_end") for j in range(1, 5)],
         )
         self.specs = OrderedDict(
             (s.name, s)
@@ -148,7 +138,8 @@ class GaitProblem:
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
-        self._kernel_constants: dict = {}  # per node count: evaluation._constants, fastlane._constants
+        #: The evaluation of the problem's steps (it owns the kernels' constants).
+        self.evaluator = Evaluator(self)
         self.evaluations = 0
 
     # ------------------------------------------------------------------ parameters
@@ -212,30 +203,13 @@ class GaitProblem:
 
     def unpack_many(self, P: np.ndarray):
         """:meth:`unpack` for the rows of P: arrays (B,), (B, 2), (B,), (B, 4)."""
-        step, knees, q5, slopes = self._columns
-        d = P[:, step] if step is not None else np.full(len(P), self.fixed_step)
-        return d, P[:, knees], P[:, q5], P[:, slopes]
+        col = {n: i for i, n in enumerate(self.parameter_names)}
+        d = P[:, col["step_length"]] if "step_length" in col else np.full(len(P), self.fixed_step)
+        knees = P[:, [col["theta1_end"], col["theta4_end"]]]
+        slopes = P[:, [col[f"slope{j}_end"] for j in range(1, 5)]]
+        return d, knees, P[:, col["q5_end"]], slopes
 
     # ------------------------------------------------------------------ geometry
-    def leg_shape(self, knee: float) -> tuple[float, float]:
-        """Foot-to-hip distance L [m] and its angle psi from the shin axis [rad] at a knee angle."""
-        L, psi = self.leg_shapes(np.array([knee], dtype=float))
-        return float(L[0]), float(psi[0])
-
-    def leg_shapes(self, knees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`leg_shape` at several knee angles (B,): arrays L (B,) [m], psi (B,) [rad]."""
-        hip = self._hip_positions(knees)
-        return np.hypot(hip[:, 0], hip[:, 1]), np.arctan2(-hip[:, 0], hip[:, 1])
-
-    def _hip_positions(self, knees: np.ndarray) -> np.ndarray:
-        """Hip (x, z) relative to the foot of a leg with its shin vertical, at knee angles (B,)."""
-        if self.fast is not None:
-            return self.fast.leg_hips(knees)
-        theta = np.zeros((knees.size, 5))
-        theta[:, 0] = knees
-        point = self.biped.description.hip
-        return np.array([self.biped.state(t, stance=self.stance).point(point) for t in theta])
-
     def final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:
         """Inverse geometric model: Theta at impact with the swing foot at (d, 0).
 
@@ -251,7 +225,7 @@ class GaitProblem:
     def final_configurations(self, d: np.ndarray, knees: np.ndarray, q5: np.ndarray):
         """:meth:`final_configuration` for several steps: ``(theta (B, 5), reachable (B,), (lower
         (B,), upper (B,)))``, where the step lengths d must lie in (lower, upper) [m]."""
-        hip = self._hip_positions(np.asarray(knees, dtype=float).ravel())
+        hip = self.fast.leg_hips(np.asarray(knees, dtype=float).ravel())
         theta, reach, lower, upper = kernels.inverse_geometry(
             hip,
             np.ascontiguousarray(d, dtype=float),  # C-contiguous: one compiled version
@@ -259,17 +233,6 @@ class GaitProblem:
             np.ascontiguousarray(q5, dtype=float),
         )
         return theta, reach, (lower, upper)
-
-    def clearance_floor(self, x: np.ndarray, d: float) -> np.ndarray:
-        """Lowest allowed swing-foot height at horizontal position x (eq. 35) [m].
-
-        The quartic with ``z = 0`` and ``dz/dx = 0`` at both ends of the swing foot's travel, from
-        the rear foot at ``-d`` to the landing point ``+d``, and ``z = h`` midway; zero outside.
-        """
-        h = self.options.clearance
-        u = (x + d) / (2 * d)  # 0 at lift-off, 1 at landing
-        z = 16.0 * h * u**2 * (1 - u) ** 2
-        return np.where((u > 0) & (u < 1), z, 0.0)
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, p, nodes: int | None = None) -> StepEvaluation:
@@ -287,7 +250,7 @@ class GaitProblem:
         All steps are evaluated together: one Pinocchio pass over all their nodes, and compiled
         array kernels over all steps (:mod:`bipedknee.gait.evaluation`).
         """
-        return self._cached(self._cache, evaluate_steps, P, nodes)
+        return self._cached(self._cache, self.evaluator.full, P, nodes)
 
     def scaled_batch(self, P, nodes: int | None = None) -> list[ScaledStep]:
         """What the optimiser reads of the steps of P (rows): cost, scaled margins and status.
@@ -295,7 +258,7 @@ class GaitProblem:
         The same values as :meth:`evaluate_batch`, without building each step's arrays (the
         objective, the constraints and their finite differences are computed this way).
         """
-        return self._cached(self._scaled_cache, fastlane.scaled_steps, P, nodes)
+        return self._cached(self._scaled_cache, self.evaluator.scaled, P, nodes)
 
     def _cached(self, cache: OrderedDict, compute, P, nodes: int | None) -> list:
         P = np.asarray(P, dtype=float)
@@ -312,7 +275,7 @@ class GaitProblem:
         if todo:
             self.evaluations += len(todo)
             rows = P if len(todo) == len(P) else P[todo]
-            for i, ev in zip(todo, compute(self, rows, nodes or self.options.nodes)):
+            for i, ev in zip(todo, compute(rows, nodes or self.options.nodes)):
                 out[i] = cache[keys[i]] = ev
             while len(cache) > 128:
                 cache.popitem(last=False)
@@ -321,73 +284,6 @@ class GaitProblem:
     def _key_suffix(self, nodes: int | None) -> bytes:
         """The node count's part of a cache key."""
         return int(nodes or self.options.nodes).to_bytes(4, "little")  # not % 256: 272 is not 16
-
-    def impact(self, theta: np.ndarray, dtheta: np.ndarray):
-        """Impact (eqs. 4-5): landing impulse, post-impact ``dX_e``, rear-foot velocity after and
-        landing-foot velocity before the impact."""
-        out = self.impact_many(np.asarray(theta)[None], np.asarray(dtheta)[None])[0]
-        return out[:2], out[2:9], out[9:11], out[11:]
-
-    def impact_many(self, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
-        """:meth:`impact` for several states (B, 5): rows (B, 13) holding the impulse, dX_e+, the
-        rear-foot velocity after and the landing-foot velocity before the impact."""
-        if self.fast is None:
-            return self._reference_impact(theta, dtheta)
-        operators, index = self.impact_operators(theta)
-        return np.einsum("bij,bj->bi", operators[index], dtheta)
-
-    def impact_operators(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The impact is linear in the pre-impact velocity: one operator (13, 5) per distinct
-        configuration of theta (B, 5), mapping dTheta- to the rows of :meth:`impact_many`.
-
-        The steps of a finite-difference batch share most of their final configurations.
-
-        Returns:
-            ``(operators (U, 13, 5), index (B,))``: the operator of row b is
-            ``operators[index[b]]``.
-        """
-        theta = np.asarray(theta, dtype=float)
-        if len(theta) == 1:
-            unique, index = theta, np.zeros(1, dtype=np.int64)
-        else:
-            seen: dict[bytes, int] = {}
-            firsts = []
-            index = np.empty(len(theta), dtype=np.int64)
-            for b, row in enumerate(theta):
-                u = seen.setdefault(row.tobytes(), len(firsts))
-                if u == len(firsts):
-                    firsts.append(b)
-                index[b] = u
-            unique = theta[firsts]
-        if self.fast is not None:
-            return self.fast.impact_operators(unique), index
-        # the Newton-based reference: the impact of each unit pre-impact velocity
-        eye = np.eye(5)
-        columns = [self._reference_impact(unique, np.repeat(e[None], len(unique), 0)) for e in eye]
-        return np.stack(columns, axis=-1), index
-
-    def _reference_impact(self, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
-        rows = []
-        for th, dth in zip(theta, dtheta):
-            res = impact(self.biped, th, dth, stance=self.stance)
-            swing = self.biped.swing_foot(th, dth, stance=self.stance)[1]
-            parts = [
-                res.impulse,
-                res.dtheta_plus,
-                res.hip_velocity_plus,
-                res.rear_foot_velocity,
-                swing,
-            ]
-            rows.append(np.concatenate(parts))
-        return np.array(rows)
-
-    def dense_points(self, nodes: int) -> int:
-        """Number of equally spaced points of the step where path constraints are checked.
-
-        The same points whatever the number of nodes (``options.check_points``), so that a step
-        feasible for the optimiser is feasible on the output grid up to interpolation error.
-        """
-        return self.options.check_points
 
     # ------------------------------------------------------------------ scaled problem
     def objective(self, p) -> float:

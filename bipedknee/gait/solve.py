@@ -14,7 +14,7 @@ from .._blas import one_blas_thread
 from .._validation import as_positive, as_vector
 from ..exceptions import GaitNotFound, InvalidInput
 from ..model.biped import Biped, load_biped
-from . import lane as fastlane
+from . import compilation
 from .options import MAX_NODES, GaitOptions
 from .problem import GaitProblem
 from .result import ACTUATORS, Gait, GaitSamples, robot_record
@@ -281,7 +281,7 @@ def optimize_gait(
     biped = robot if isinstance(robot, Biped) else load_biped(robot)
     if isinstance(x0, dict):
         x0 = np.array(list(x0.values()), dtype=float)
-    fastlane.compile_in_background()  # on a cold cache: half the kernels compile aside
+    compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
     if x0 is not None:
         try:

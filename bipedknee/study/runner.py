@@ -527,8 +527,8 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
     ):
         # workers on this machine: a cold kernel cache is filled here once (announced by one log
         # line), not by every worker at the same time; a filled one is not even loaded
+        from ..gait.compilation import compile_kernels
         from ..gait.kernels import _jit
-        from ..gait.lane import compile_kernels
 
         if not _jit.cache_is_complete():
             bar.phase("compiling the evaluation kernels (once per machine)")

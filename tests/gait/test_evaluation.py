@@ -104,15 +104,15 @@ def test_batched_kinematics_equal_single(robot):
     rng = np.random.default_rng(4)
     theta = np.array([-0.3, 0.1, -0.2, -0.1, 0.05]) + 0.1 * rng.standard_normal((4, 5))
     X = fast.configuration(theta)
-    A, J1, J2, _ = fast.impact_matrices(theta)
+    M, J1, J2 = fast.impact_calls(X)
     for k in range(4):
         np.testing.assert_allclose(X[k], fast.configuration(theta[k]), atol=1e-14)
-        a, j1, j2, _ = fast.impact_matrices(theta[k])
-        np.testing.assert_allclose(A[k], a, atol=1e-12)
-        np.testing.assert_allclose(J1[k], j1, atol=1e-14)
-        np.testing.assert_allclose(J2[k], j2, atol=1e-14)
+        m, j1, j2 = fast.impact_calls(X[k : k + 1])
+        np.testing.assert_allclose(M[k], m[0], atol=1e-12)
+        np.testing.assert_allclose(J1[k], j1[0], atol=1e-14)
+        np.testing.assert_allclose(J2[k], j2[0], atol=1e-14)
         np.testing.assert_allclose(X[k], biped(robot).configuration(theta[k]), atol=1e-9)
-    np.testing.assert_allclose(A, np.swapaxes(A, 1, 2), atol=1e-12)  # symmetric
+    np.testing.assert_allclose(M, np.swapaxes(M, 1, 2), atol=1e-12)  # symmetric
 
 
 def test_hermite_coefficients_solve_the_boundary_conditions():

@@ -16,7 +16,7 @@ from bipedknee.gait.zero_dynamics import (
     q1_grid,
     zero_dynamics,
 )
-from bipedknee.model.impact import impulsive_response
+from bipedknee.model.impact import impact
 
 ROBOTS = ["revolute", "fourbar"]
 
@@ -127,15 +127,27 @@ def test_leg_shape_interpolant_equals_the_kinematics(robot):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_impact_operators_equal_the_numpy_impulsive_response(robot):
+def test_impact_operators_equal_the_newton_impact(robot):
+    # the compiled operators (explicit kinematics, X_e of the tree) against bipedknee.impact.impact
+    # (the Newton reduction and the free-base model) applied to each unit pre-impact velocity
     problem = GaitProblem(biped(robot), 1.0)
     _, _, (theta, reach, _) = final_configurations(problem, 3, seed=6)
     assert reach.all()
-    A, J1, J2, _ = problem.fast.impact_matrices(theta)
-    E = np.concatenate([np.broadcast_to(np.eye(5), (3, 5, 5)), -J1[:, :, :5]], 1)
-    impulse, plus = impulsive_response(A, J2, E)
-    ref = np.concatenate([impulse, plus, J1 @ plus, J2 @ E], axis=1)
-    np.testing.assert_allclose(problem.fast.impact_operators(theta), ref, rtol=1e-9, atol=1e-9)
+    operators = problem.fast.impact_operators(theta)
+    for th, op in zip(theta, operators):
+        for j, e in enumerate(np.eye(5)):
+            res = impact(problem.biped, th, e, stance=problem.stance)
+            landing = problem.biped.swing_foot(th, e, stance=problem.stance)[1]
+            ref = np.concatenate(
+                [
+                    res.impulse,
+                    res.dtheta_plus,
+                    res.hip_velocity_plus,
+                    res.rear_foot_velocity,
+                    landing,
+                ]
+            )
+            np.testing.assert_allclose(op[:, j], ref, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -202,21 +214,6 @@ def test_the_scaled_view_equals_the_full_evaluation(robot):
         [ev.margins[n] / s.scale for n, s in problem.specs.items() if s.kind == "ineq"]
     )
     np.testing.assert_allclose(ev.scaled_inequalities, ineq, rtol=1e-15)
-
-
-@pytest.mark.parametrize("robot", ROBOTS)
-def test_impact_operators_are_shared_by_equal_configurations(robot):
-    problem = GaitProblem(biped(robot), 1.0)
-    _, _, (theta, _, _) = final_configurations(problem, 2, seed=11)
-    rows = theta[[0, 1, 0, 1, 1]]
-    operators, index = problem.impact_operators(rows)
-    assert operators.shape == (2, 13, 5) and index.tolist() == [0, 1, 0, 1, 1]
-    np.testing.assert_allclose(operators, problem.fast.impact_operators(theta), atol=0)
-    # the impact is linear in the pre-impact velocity, and impact_many applies the operators
-    dtheta = np.random.default_rng(12).standard_normal((5, 5))
-    out = problem.impact_many(rows, dtheta)
-    for b in range(5):
-        np.testing.assert_allclose(out[b], operators[index[b]] @ dtheta[b], rtol=1e-14, atol=0)
 
 
 def test_boundary_applies_the_impact_and_the_leg_exchange():

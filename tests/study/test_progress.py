@@ -189,13 +189,13 @@ def test_no_progress_shows_nothing(bars, tmp_path, capsys):
 def test_kernel_compilation_is_a_phase_before_the_clock(bars, tmp_path, capsys, monkeypatch):
     """A cold kernel cache is filled before the workers start, shown as a line of its own, and
     its time is not in the ETA (the bars start after it)."""
-    import bipedknee.gait.lane as fastlane
+    import bipedknee.gait.compilation as compilation
     from bipedknee.gait.kernels import _jit
 
     made, _ = bars
     compiled = []
     monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
-    monkeypatch.setattr(fastlane, "compile_kernels", lambda: compiled.append(time.time()))
+    monkeypatch.setattr(compilation, "compile_kernels", lambda: compiled.append(time.time()))
     run(tmp_path / "out", sweeps=False)
     assert len(compiled) == 1
     (points,) = made

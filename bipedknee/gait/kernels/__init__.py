@@ -20,22 +20,23 @@ pair together (tests/test_kernels.py):
   :func:`chebyshev_series` (against ``numpy.polynomial.chebyshev.chebval``), which also
   interpolates the leg shapes of the inverse geometric model;
 * step (:mod:`.step`): :func:`step_margins` (against
-  :func:`~bipedknee.zero_dynamics.zero_dynamics`, ``numpy.linalg.solve`` and
+  :func:`~bipedknee.gait.zero_dynamics.zero_dynamics`, ``numpy.linalg.solve`` and
   :func:`~bipedknee.gait.zero_dynamics.integrate_abs`), with the small dense solver
   :func:`solve_in_place`.
 
-The fused kernels of the optimiser's fast lane (:mod:`.lane`: :func:`lane_start`,
-:func:`lane_path`, :func:`lane_margins`) call the others and are held to the general route of
-the evaluation (tests/test_fastlane.py).
+The fused kernels of the one evaluation route (:mod:`.lane`: :func:`lane_start`,
+:func:`lane_path` and :func:`lane_margins`) call the others. Every column they
+exchange is named in :mod:`.layout`.
 
 Compiled code is cached on disk, in the package's cache folder under a key that hashes every
 kernel source (:mod:`._jit`), so only the first run on a machine pays the compilation, and an
 edit to any kernel recompiles them all; the kernels release the GIL.
 """
 
+from . import layout
 from ._jit import solve_in_place
 from .boundary import boundary, impact_operators, inverse_geometry
-from .lane import LANE_STATUS, lane_margins, lane_path, lane_start
+from .lane import lane_margins, lane_path, lane_start
 from .path import (
     angles,
     chebyshev_basis,
@@ -44,23 +45,9 @@ from .path import (
     path_points,
     profile_post,
 )
-from .step import (
-    MARGIN_GROUPS,
-    NODE_SCALARS,
-    NODE_VECTORS,
-    STEP_VALUES,
-    STEP_VECTORS,
-    margin_sizes,
-    step_margins,
-)
+from .step import margin_sizes, step_margins
 
 __all__ = [
-    "LANE_STATUS",
-    "MARGIN_GROUPS",
-    "NODE_SCALARS",
-    "NODE_VECTORS",
-    "STEP_VALUES",
-    "STEP_VECTORS",
     "angles",
     "boundary",
     "chebyshev_basis",
@@ -71,6 +58,7 @@ __all__ = [
     "lane_margins",
     "lane_path",
     "lane_start",
+    "layout",
     "margin_sizes",
     "path_points",
     "profile_post",

@@ -35,10 +35,10 @@ from ... import _cache
 #: finiteness). Caching is attached by :func:`kernel` (a cache of its own, see the module doc).
 JIT = {"nogil": True, "error_model": "numpy"}
 
-#: Measured first-use compilation of the kernels an optimisation needs (both routes), on the
+#: Measured first-use compilation of the kernels an optimisation needs, on the
 #: 2-core machine of the README's performance figures [s] (``benchmarks/bench_first_run.py``):
 #: in one process, and with a helper process compiling half of them on the second core
-#: (:func:`bipedknee.gait.lane.compile_in_background`).
+#: (:func:`bipedknee.gait.compilation.compile_in_background`).
 COMPILE_SECONDS = 13
 COMPILE_SECONDS_HELPED = 8
 
@@ -239,7 +239,7 @@ def announce_compilation() -> None:
 
 
 def cache_is_complete() -> bool:
-    """Whether :func:`bipedknee.gait.lane.compile_kernels` filled the kernels' cache folder (the
+    """Whether :func:`bipedknee.gait.compilation.compile_kernels` filled the kernels' cache folder (the
     one found when the kernels were imported)."""
     folder = _writable_cache_folder()
     return folder is not None and (folder / "complete").is_file()
@@ -261,9 +261,17 @@ def is_cached(dispatcher) -> bool:
     return isinstance(cache, _KernelCache) and os.path.isfile(cache._cache_file._index_path)
 
 
-def kernel(function):
-    """``numba.njit(**JIT)`` with the kernels' on-disk cache (compiled on first call)."""
-    dispatcher = njit(**JIT)(function)
+def kernel(function=None, *, inline: bool = False):
+    """``numba.njit(**JIT)`` with the kernels' on-disk cache (compiled on first call).
+
+    ``inline=True``: a helper of other kernels, inlined into each caller (Numba's
+    ``inline="always"``) rather than compiled as a function of its own, which costs a compilation
+    of its own (measured: five helpers of :func:`~.step.step_margins` compiled apart added 2.6 s
+    to a cold cache's 12 s).
+    """
+    if function is None:
+        return lambda f: kernel(f, inline=inline)
+    dispatcher = njit(**JIT, inline="always" if inline else "never")(function)
     try:
         cache = _KernelCache(dispatcher.py_func)
     except RuntimeError:  # no writable folder: Numba found no locator (one CacheWarning issued)

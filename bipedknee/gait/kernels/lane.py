@@ -1,14 +1,12 @@
-"""Fused kernels of the optimiser's fast lane (:mod:`bipedknee.gait.lane`).
+"""The fused kernels of the evaluation (:mod:`bipedknee.gait.evaluation`).
 
 Each one runs, in one compiled call, the kernels of the other modules that an evaluation calls
-between two loops of Pinocchio calls, and returns only what the next step reads: a batch of
-steps costs three kernel calls instead of eight, and only the arrays that cross into Python are
-boxed. They compute nothing of their own beyond unpacking the parameters and the status checks,
-so the values are those of the separate kernels, bit for bit (``tests/test_fastlane.py``).
+between two loops of Pinocchio calls, and returns only what the next one reads: a batch of steps
+costs three kernel calls, and only the arrays that cross into Python are boxed.
 
-Each returns a status first: 0 when every step of the batch is clean, else the first of
-:data:`LANE_STATUS` that applies, and the caller then evaluates the batch by the general route
-(:mod:`bipedknee.gait.evaluation`), which reports each step's own failure.
+Every step reports its own :class:`~.layout.Status`: a step that stops (a parameter that is not
+finite, legs that cannot reach, a knee outside its map, a singular impact, q1 not decreasing)
+is left out of the later stages, and the others of its batch go on.
 """
 
 from __future__ import annotations
@@ -17,42 +15,38 @@ import numpy as np
 
 from ._jit import kernel
 from .boundary import boundary, impact_operators, inverse_geometry
-from .path import angles, chebyshev_series, path_points, profile_post
-from .step import STEP_VALUES, step_margins
+from .layout import MIN_Q1_SPAN, End, PathColumn, Status
+from .layout import StepValue as SV
+from .path import angles, chebyshev_series, outside, path_points, profile_post
+from .step import step_margins
 
-#: Meaning of a nonzero status of the lane kernels.
-LANE_STATUS = {
-    1: "a parameter is not finite",
-    2: "a knee angle lies outside the leg-shape interpolant",
-    3: "the legs cannot reach both feet",
-    4: "a knee angle lies outside its knee map",
-    5: "the impact system is singular",
-    6: "q1 does not decrease over a step",
-}
-
-_COST = STEP_VALUES.index("cost")
+_END = int(End.WIDTH)
+_PATH = int(PathColumn.WIDTH)
 
 
 @kernel
-def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, A_y, cheb, counts, bounds, cols,
-               A_k):  # fmt: skip
-    """Parameters to final configurations and the tree angles of the distinct ones.
+def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, exact_hips, A_y, cheb, counts,
+               bounds, cols, A_k):  # fmt: skip
+    """Parameters to final configurations, and the tree angles of the distinct ones.
 
     Args:
         P: Parameter vectors, (B, size).
         columns: Columns of (step length (-1: fixed), theta1, theta4, q5, slope1..4) in P, (8,).
         fixed_step: The fixed step length [m] (read when ``columns[0] < 0``).
         leg, leg_lower, leg_upper: The leg-shape interpolant (``FastSingleSupport.leg_hips``).
+        exact_hips: Hips of the knees (stance and swing of each step in turn, (2B, 2)) to use
+            instead of the interpolant where they are finite, or an empty (0, 2) array.
         A_y, cheb, counts, bounds, cols, A_k: The tree angles (:func:`angles`).
 
     Returns:
-        ``(status, steps (B, 10), index (B,), X (U, nx), J (U, nx, 5))``: ``steps`` holds the
-        step length d, theta_end and slope_end of each step (packed, see :func:`lane_path`), X
-        and J the tree angles and Jacobians of the U distinct final configurations, and
-        ``index`` the one of each step.
+        ``(status (B,), ends (B, End.WIDTH), index (B,), X (U, nx), J (U, nx, 5))``: the status
+        of each step (``Status.LEG_TABLE`` where a knee lies outside the leg-shape interpolant
+        and no exact hip was given), its step length, final configuration, slopes and reachable
+        step lengths in ``ends``, X and J the tree angles and Jacobians of the U distinct final
+        configurations of the steps still OK, and ``index`` the one of each step (-1: none).
     """
     nb = P.shape[0]
-    status = 0
+    status = np.zeros(nb, dtype=np.int64)
     d = np.empty(nb)
     knees = np.empty((nb, 2))
     flat = np.empty(2 * nb)  # (stance, swing) knee of each step in turn
@@ -60,22 +54,30 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, A_y, cheb, cou
     for b in range(nb):
         for j in range(P.shape[1]):
             if not np.isfinite(P[b, j]):
-                status = 1
+                status[b] = Status.NOT_FINITE
         d[b] = P[b, columns[0]] if columns[0] >= 0 else fixed_step
         knees[b, 0], knees[b, 1], q5[b] = P[b, columns[1]], P[b, columns[2]], P[b, columns[3]]
         flat[2 * b], flat[2 * b + 1] = knees[b, 0], knees[b, 1]
-    hips, bad = chebyshev_series(flat, leg, leg_lower, leg_upper)
-    if status == 0 and bad >= 0:
-        status = 2
-    theta_end, reach, _, _ = inverse_geometry(hips, d, knees, q5)
+    hips, _ = chebyshev_series(flat, leg, leg_lower, leg_upper)
+    given = exact_hips.shape[0] > 0
     for b in range(nb):
-        if status == 0 and not reach[b]:
-            status = 3
+        for k in range(2):
+            r = 2 * b + k
+            if given and np.isfinite(exact_hips[r, 0]):
+                hips[r, 0], hips[r, 1] = exact_hips[r, 0], exact_hips[r, 1]
+            elif status[b] == Status.OK and outside(flat[r], leg_lower, leg_upper)[0]:
+                status[b] = Status.LEG_TABLE
+    theta_end, reach, lower, upper = inverse_geometry(hips, d, knees, q5)
+    for b in range(nb):
+        if status[b] == Status.OK and not reach[b]:
+            status[b] = Status.UNREACHABLE
     index = np.empty(nb, dtype=np.int64)
     firsts = np.empty(nb, dtype=np.int64)
     nu = 0
     for b in range(nb):
         index[b] = -1
+        if status[b] != Status.OK:
+            continue
         for u in range(nu):
             same = True
             for j in range(5):
@@ -94,24 +96,29 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, A_y, cheb, cou
             unique[u, j] = theta_end[firsts[u], j]
     zeros = np.zeros((nu, 5))
     X, J, _, _, bad = angles(unique, zeros, zeros, A_y, cheb, counts, bounds, cols, A_k)
-    if status == 0 and bad >= 0:
-        status = 4
-    steps = np.empty((nb, 10))
+    ends = np.empty((nb, _END))
+    ends[:] = np.nan
     for b in range(nb):
-        steps[b, 0] = d[b]
+        if index[b] >= 0 and bad[index[b]]:
+            status[b] = Status.KNEE_MAP_END
+        ends[b, End.D] = d[b]
+        ends[b, End.REACH_LOWER], ends[b, End.REACH_UPPER] = lower[b], upper[b]
         for j in range(5):
-            steps[b, 1 + j] = theta_end[b, j]
+            ends[b, End.THETA_END + j] = theta_end[b, j]
         for j in range(4):
-            steps[b, 6 + j] = P[b, columns[4 + j]]
-    return status, steps, index, X, J
+            ends[b, End.SLOPE_END + j] = P[b, columns[4 + j]]
+    return status, ends, index, X, J
 
 
 @kernel
-def lane_path(steps, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds, cols, A_k):
-    """Impact operators, the boundary of every step and the tree angles along its path.
+def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds, cols,
+              A_k):  # fmt: skip
+    """Impact operators, the boundary of every step and the tree angles along the path of the
+    steps still OK.
 
     Args:
-        steps, index: From :func:`lane_start`.
+        status, ends, index: From :func:`lane_start`; ``status`` and ``ends`` are completed in
+            place (the impact, theta_start and w of :func:`boundary`).
         J_end: Tree Jacobians of the distinct final configurations, (U, nx, 5).
         M, J1, J2: Their mass matrices and foot Jacobians (``FastSingleSupport.impact_calls``).
         leg: The leg exchange, (5, 5).
@@ -119,71 +126,87 @@ def lane_path(steps, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds,
         A_y, cheb, counts, bounds, cols, A_k: The tree angles (:func:`angles`).
 
     Returns:
-        ``(status, ends (B, 33), path (B, n, 15), X, J, DX, DDX (B n, ...))``: ``ends`` holds the
-        columns of ``steps``, then the impact (13 columns), theta_start and w of
-        :func:`boundary`, ``path`` theta, d1 and d2 of :func:`path_points` (packed: every array
-        that crosses into Python costs its boxing, and these only pass on to
-        :func:`lane_margins`).
+        ``(rows (R,), bad_node (B,), path (R, n, PathColumn.WIDTH), X, J, DX, DDX (R n, ...))``:
+        the steps whose path was built (still OK after the impact and the check of q1), their
+        theta, d1 and d2 of :func:`path_points` and tree angles; ``bad_node`` is the first node
+        outside a knee map of a step whose status became ``Status.KNEE_MAP_PATH`` (else -1).
     """
-    # every array handed on is C-contiguous: the other kernels then run the one compiled version
-    # the general route also runs (a strided slice would compile them all a second time)
-    theta_end, slope_end = steps[:, 1:6].copy(), steps[:, 6:].copy()
+    nb = ends.shape[0]
+    theta_end = ends[:, End.THETA_END : End.THETA_END + 5].copy()
+    slope_end = ends[:, End.SLOPE_END : End.SLOPE_END + 4].copy()
     operators, ok = impact_operators(J_end, M, J1, J2)
-    status = 0
-    for u in range(ok.shape[0]):
-        if not ok[u]:
-            status = 5
-    impact, theta_start, w, slope_start = boundary(theta_end, slope_end, operators, index, leg)
-    for b in range(theta_end.shape[0]):
-        if status == 0 and not theta_start[b, 4] - theta_end[b, 4] > 1e-3:
-            status = 6
-    _, _, th, d1, d2, X, J, DX, DDX, bad = path_points(
-        theta_start[:, 4].copy(), theta_end[:, 4].copy(), theta_start[:, :4].copy(), slope_start,
-        theta_end[:, :4].copy(), slope_end, s, A_y, cheb, counts, bounds, cols, A_k,
-    )  # fmt: skip
-    if status == 0 and bad >= 0:
-        status = 4
-    nb, n = th.shape[0], th.shape[1]
-    ends = np.empty((nb, 33))
-    path = np.empty((nb, n, 15))
     for b in range(nb):
-        for j in range(10):
-            ends[b, j] = steps[b, j]
-        for j in range(13):
-            ends[b, 10 + j] = impact[b, j]
+        if index[b] >= 0 and not ok[index[b]]:
+            status[b] = Status.SINGULAR_IMPACT
+            index[b] = -1
+    impact, theta_start, w, slope_start = boundary(theta_end, slope_end, operators, index, leg)
+    count = 0
+    for b in range(nb):
+        for j in range(impact.shape[1]):
+            ends[b, End.IMPACT + j] = impact[b, j]
         for j in range(5):
-            ends[b, 23 + j] = theta_start[b, j]
-            ends[b, 28 + j] = w[b, j]
+            ends[b, End.THETA_START + j] = theta_start[b, j]
+            ends[b, End.W + j] = w[b, j]
+        if status[b] == Status.OK and not theta_start[b, 4] - theta_end[b, 4] > MIN_Q1_SPAN:
+            status[b] = Status.Q1_NOT_DECREASING
+        if status[b] == Status.OK:
+            count += 1
+    rows = np.empty(count, dtype=np.int64)
+    k = 0
+    for b in range(nb):
+        if status[b] == Status.OK:
+            rows[k] = b
+            k += 1
+    q1s, q1e = np.empty(count), np.empty(count)
+    y0, m0 = np.empty((count, 4)), np.empty((count, 4))
+    y1, m1 = np.empty((count, 4)), np.empty((count, 4))
+    for k in range(count):
+        b = rows[k]
+        q1s[k], q1e[k] = theta_start[b, 4], theta_end[b, 4]
+        for j in range(4):
+            y0[k, j], m0[k, j] = theta_start[b, j], slope_start[b, j]
+            y1[k, j], m1[k, j] = theta_end[b, j], slope_end[b, j]
+    coef, _, th, d1, d2, X, J, DX, DDX, bad = path_points(
+        q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_k
+    )
+    n = s.shape[0]
+    bad_node = np.empty(nb, dtype=np.int64)
+    bad_node[:] = -1  # (np.full would compile an implementation of its own)
+    path = np.empty((count, n, _PATH))
+    for k in range(count):
+        b = rows[k]
+        for j in range(4):
+            for i in range(4):
+                ends[b, End.COEFFICIENTS + 4 * j + i] = coef[k, j, i]
         for i in range(n):
+            if bad[k * n + i] and bad_node[b] < 0:
+                bad_node[b] = i
+                status[b] = Status.KNEE_MAP_PATH
             for j in range(5):
-                path[b, i, j] = th[b, i, j]
-                path[b, i, 5 + j] = d1[b, i, j]
-                path[b, i, 10 + j] = d2[b, i, j]
-    return status, ends, path, X, J, DX, DDX
+                path[k, i, PathColumn.THETA + j] = th[k, i, j]
+                path[k, i, PathColumn.D1 + j] = d1[k, i, j]
+                path[k, i, PathColumn.D2 + j] = d2[k, i, j]
+    return rows, bad_node, path, X, J, DX, DDX
 
 
 @kernel
-def lane_margins(
-    X, J, DX, DDX, tau, mdx, frames, mass, gravity, S,
-    ends, path,
-    W, L, Lf, limits, motor, settings, offsets, inverse_scales,
-):  # fmt: skip
-    """:func:`profile_post` and :func:`step_margins` in one call: ``(cost (B,) [J/m], scaled
-    margins (B, M), flags (B, 4))`` (``ends`` and ``path`` from :func:`lane_path`; see
-    :func:`step_margins` for the other arguments and the flags)."""
-    Q1, Q2, G, D, slope, com, com1, com2, swing = profile_post(
-        X, J, DX, DDX, tau, mdx, frames, mass, gravity, S
-    )
-    d, theta_end, impact, theta_start, w = (
-        ends[:, 0].copy(),
-        ends[:, 1:6].copy(),
-        ends[:, 10:23].copy(),
-        ends[:, 23:28].copy(),
-        ends[:, 28:].copy(),
-    )  # C-contiguous, as in the general route (one compiled step_margins, see lane_path)
-    th, d1, d2 = path[:, :, :5].copy(), path[:, :, 5:10].copy(), path[:, :, 10:].copy()
-    _, _, st, _, scaled, flags = step_margins(
-        Q1, Q2, G, D, slope, com, com1, com2, swing, th, d1, d2, theta_start, theta_end, w, d,
-        impact, mass, gravity, W, L, Lf, limits, motor, settings, offsets, inverse_scales,
-    )  # fmt: skip
-    return st[:, _COST].copy(), scaled, flags
+def lane_margins(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S, rows, ends, path, W, L, Lf,
+                 limits, settings, offsets, inverse_scales):  # fmt: skip
+    """:func:`profile_post` and :func:`step_margins` of the steps ``rows`` (from
+    :func:`lane_path`) in one call: ``(cost (R,) [J/m], scaled margins (R, M), flags (R,
+    Flag.WIDTH))`` (see :func:`step_margins` for the other arguments and the flags)."""
+    profile = profile_post(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S)
+    _, _, st, _, scaled, flags = step_margins(profile, path, _rows_of(ends, rows), mass, gravity,
+                                              (W, L, Lf), limits, settings, offsets,
+                                              inverse_scales)  # fmt: skip
+    return st[:, SV.COST].copy(), scaled, flags
+
+
+@kernel(inline=True)
+def _rows_of(ends, rows):
+    """The rows ``rows`` of ``ends``, C-contiguous."""
+    picked = np.empty((rows.shape[0], _END))
+    for k in range(rows.shape[0]):
+        for j in range(_END):
+            picked[k, j] = ends[rows[k], j]
+    return picked

@@ -7,6 +7,20 @@ import numpy as np
 
 from ._jit import kernel
 
+#: How far (in the mapped variable on [-1, 1]) a point may lie outside an interpolant's interval
+#: and still count as inside: rounding of the mapping, not a modelling choice.
+EDGE_TOLERANCE = 1e-12
+
+
+@kernel(inline=True)
+def outside(x, lower, upper):
+    """Whether x lies outside [lower, upper] (or is not finite), and x mapped to [-1, 1] (clamped
+    to the nearest end when outside)."""
+    s = (2.0 * x - lower - upper) / (upper - lower)
+    if not abs(s) <= 1.0 + EDGE_TOLERANCE:
+        return True, (1.0 if s > 0 else -1.0)
+    return False, s
+
 
 @kernel
 def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
@@ -80,11 +94,9 @@ def chebyshev_series(x, coefficients, lower, upper):
     basis = np.empty(coefficients.shape[0])
     bad = -1
     for p in range(n):
-        s = (2.0 * x[p] - lower - upper) / (upper - lower)
-        if not abs(s) <= 1.0 + 1e-12:
-            if bad < 0:
-                bad = p
-            s = 1.0 if s > 0 else -1.0
+        out_of_range, s = outside(x[p], lower, upper)
+        if out_of_range and bad < 0:
+            bad = p
         chebyshev_basis(s, basis)
         for r in range(k):
             v = 0.0
@@ -113,15 +125,15 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
         A_k: Rows of each map's joints in X, (K, kmax, nx).
 
     Returns:
-        ``(X (N, nx), J (N, nx, 5), DX (N, nx), DDX (N, nx), bad)`` where ``bad`` is the index of
-        the first point whose knee angle lies outside its map (-1 if none).
+        ``(X (N, nx), J (N, nx, 5), DX (N, nx), DDX (N, nx), bad (N,))`` where ``bad`` is True at
+        the points whose knee angle lies outside its map (their angle is clamped to the map).
     """
     npt, nx = ys.shape[0], A_y.shape[1]
     X = np.zeros((npt, nx))
     J = np.empty((npt, nx, 5))
     DX = np.zeros((npt, nx))
     DDX = np.zeros((npt, nx))
-    bad = -1
+    bad = np.zeros(npt, dtype=np.bool_)
     ncoef = cheb.shape[1]
     basis = np.empty(ncoef)
     for p in range(npt):
@@ -132,13 +144,10 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
                 J[p, i, j] = A_y[j, i]
             X[p, i] = x
         for k in range(cheb.shape[0]):
-            lo, hi = bounds[k, 0], bounds[k, 1]
             col = cols[k]
-            s = (2.0 * ys[p, col] - lo - hi) / (hi - lo)
-            if not abs(s) <= 1.0 + 1e-12:
-                if bad < 0:
-                    bad = p
-                s = 1.0 if s > 0 else -1.0
+            out_of_range, s = outside(ys[p, col], bounds[k, 0], bounds[k, 1])
+            if out_of_range:
+                bad[p] = True
             chebyshev_basis(s, basis)
             nk = counts[k]
             slope = dys[p, col]

@@ -1,33 +1,52 @@
-"""Kernel of a step's zero dynamics, torques, integrals and constraint margins."""
+"""Kernel of a step's zero dynamics, torques, integrals and constraint margins.
+
+:func:`step_margins` runs, for every step of a batch, :func:`zero_dynamics_of_step`,
+:func:`node_quantities` and :func:`energies_of_step`, then writes the margins of each constraint
+group (:func:`boundary_margins` for the groups of the boundary, :func:`path_margins` for those
+checked along the path) where the problem's ``offsets`` put them. Every column is named in
+:mod:`.layout`; a new constraint group is one declaration in the registry plus its formula here.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ._jit import kernel, solve_in_place
-
-#: Canonical order of the margin groups written by :func:`step_margins`.
-MARGIN_GROUPS = (
-    "step_angle",
-    "post_impact_rate",
-    "f_positive",
-    "q1_rate",
-    "friction",
-    "impulse_friction",
-    "clearance",
-    "rear_foot_liftoff",
-    "landing_velocity",
-    "joint_limits",
-    "motor_template",
-    "max_delta",
-    "speed",
+from .layout import (
+    MARGIN_GROUPS,
+    Dense,
+    End,
+    Flag,
+    Group,
+    NodeScalar,
+    NodeVector,
+    PathColumn,
+    Setting,
 )
+from .layout import StepValue as SV
+
+#: Numerical guards (not modelling choices): |f(q1_end)| below which delta is undefined
+#: [kg m^2]; |1 - delta^2| below which the orbit's sigma-^2 is undefined; the sigma-^2 that
+#: stands for it then (a large negative value: no orbit).
+F_END_GUARD = 1e-9
+ONE_MINUS_DELTA2_GUARD = 1e-12
+NO_ORBIT_SIGMA2 = -1e9
+#: Floors of the finite surrogates of dq1 where the orbit does not exist (they keep the margins
+#: finite and informative for the optimiser): f [kg m^2] and sigma^2 [(kg m^2/s)^2].
+SURROGATE_F_FLOOR = 1e-3
+SURROGATE_SIGMA2_FLOOR = 1e-6
+#: Smallest |dq1+| per unit |dq1-| the post-impact-rate margin reads (a guard of its sign).
+POST_IMPACT_RATE_GUARD = 1e-6
+
+# widths as plain integers (array shapes)
+_NODE_SCALARS, _NODE_VECTORS = int(NodeScalar.WIDTH), int(NodeVector.WIDTH)
+_STEP_VALUES, _FLAGS, _DENSE = int(SV.WIDTH), int(Flag.WIDTH), int(Dense.WIDTH)
 
 
 def margin_sizes(points: int) -> dict[str, int]:
     """Number of margins of each group for ``points`` check points along the step."""
     m = points
-    return {
+    sizes = {
         "step_angle": 1,
         "post_impact_rate": 1,
         "f_positive": m,
@@ -42,214 +61,275 @@ def margin_sizes(points: int) -> dict[str, int]:
         "max_delta": 1,
         "speed": 1,
     }
+    return {name: sizes[name] for name in MARGIN_GROUPS}
 
 
-#: Columns of the per-node outputs of :func:`step_margins`.
-NODE_SCALARS = ("f", "phi", "sigma_squared", "dq1_orbit", "ddq1_orbit", "t", "dq1", "ddq1")
-NODE_VECTORS = {
-    "torques": (0, 4),
-    "actuated_velocity": (4, 8),
-    "ground_reaction": (8, 10),
-    "dtheta": (10, 15),
-    "ddtheta": (15, 20),
-}
-#: Columns of the per-step outputs of :func:`step_margins`.
-STEP_VALUES = ("delta", "delta_orbit", "sigma_minus_squared", "period_orbit", "period", "cost",
-               "speed")  # fmt: skip
-STEP_VECTORS = {"energies": (7, 11), "impulse": (11, 13), "rear": (13, 15), "landing": (15, 17)}
+@kernel(inline=True)
+def zero_dynamics_of_step(b, o, Q1, Q2, G, com, w, theta_start, theta_end, W, mass, gravity, sc,
+                          st, flags, integrand):  # fmt: skip
+    """The periodic zero dynamics of step b (its nodes from row o of the profile): the node
+    scalars ``sc[b]``, delta, sigma-^2 and the periods in ``st[b]``, and its flags of delta and
+    of the orbit (see :mod:`bipedknee.gait.zero_dynamics` for the formulas)."""
+    n = W.shape[0]
+    half = 0.5 * (theta_start[b, 4] - theta_end[b, 4])
+    for i in range(n):
+        sc[b, i, NodeScalar.F] = Q1[o + i, 4]
+        integrand[i] = -2.0 * mass * gravity * com[o + i, 0] * Q1[o + i, 4]
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += W[i, k] * integrand[k]
+        sc[b, i, NodeScalar.PHI] = half * acc
+    f_end = sc[b, n - 1, NodeScalar.F]
+    defined = abs(f_end) > F_END_GUARD
+    flags[b, Flag.DELTA_DEFINED] = defined
+    delta = sc[b, 0, NodeScalar.F] * -w[b, 4] / f_end if defined else np.inf
+    dz = delta if defined else 0.0
+    one_minus = 1.0 - dz * dz
+    if abs(one_minus) > ONE_MINUS_DELTA2_GUARD:
+        sms = sc[b, n - 1, NodeScalar.PHI] / one_minus
+    else:
+        sms = NO_ORBIT_SIGMA2
+    st[b, SV.DELTA], st[b, SV.DELTA_ORBIT], st[b, SV.SIGMA_MINUS_SQUARED] = delta, dz, sms
+    exists = True
+    for i in range(n):
+        fi = sc[b, i, NodeScalar.F]
+        s2 = dz * dz * sms + sc[b, i, NodeScalar.PHI]
+        sc[b, i, NodeScalar.SIGMA_SQUARED] = s2
+        if not (s2 > 0.0 and fi > 0.0):
+            exists = False
+        rate = -np.sqrt(s2) / fi if s2 > 0.0 else np.nan
+        sc[b, i, NodeScalar.DQ1_ORBIT] = rate
+        sc[b, i, NodeScalar.DDQ1_ORBIT] = -(Q2[o + i, 4] * rate * rate + G[o + i, 4]) / fi
+        integrand[i] = 1.0 / rate
+        # finite surrogates where the orbit does not exist, so that margins stay finite
+        f_safe = fi if fi > SURROGATE_F_FLOOR else SURROGATE_F_FLOOR
+        rate = -np.sqrt(max(s2, SURROGATE_SIGMA2_FLOOR)) / f_safe
+        sc[b, i, NodeScalar.DQ1] = rate
+        sc[b, i, NodeScalar.DDQ1] = -(Q2[o + i, 4] * rate * rate + G[o + i, 4]) / f_safe
+    flags[b, Flag.ORBIT_EXISTS] = exists
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += W[i, k] * integrand[k]
+        sc[b, i, NodeScalar.T] = half * acc
+    st[b, SV.PERIOD_ORBIT] = sc[b, n - 1, NodeScalar.T]
+    total = 0.0
+    for k in range(n):
+        total += W[n - 1, k] / abs(sc[b, k, NodeScalar.DQ1])
+    st[b, SV.PERIOD] = -half * total
+
+
+@kernel(inline=True)
+def node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, mass, gravity, sc,
+                    vec, flags, V, P):  # fmt: skip
+    """Torques (the four actuated rows), actuated rates, ground reaction and the rates of Theta at
+    the nodes of step b (``vec[b]``), the integrands of its actuator energies (columns
+    ``4b..4b+3`` of P) and its columns of V (``Dense.WIDTH`` per step) to interpolate to the check
+    points."""
+    n = th.shape[1]
+    A4 = np.empty((4, 4))
+    x4 = np.empty((4, 1))
+    c0 = _DENSE * b
+    for i in range(n):
+        rate, acc_q1 = sc[b, i, NodeScalar.DQ1], sc[b, i, NodeScalar.DDQ1]
+        for r in range(4):
+            for c in range(4):
+                A4[r, c] = D[o + i, r, c]
+            x4[r, 0] = Q1[o + i, r] * acc_q1 + Q2[o + i, r] * rate * rate + G[o + i, r]
+        if not solve_in_place(A4, x4):
+            flags[b, Flag.TORQUE_MAP_SINGULAR] = 1
+        for j in range(4):
+            vec[b, i, NodeVector.TORQUES + j] = x4[j, 0]
+            vec[b, i, NodeVector.ACTUATED_VELOCITY + j] = slope[o + i, j] * rate
+            P[i, 4 * b + j] = x4[j, 0] * slope[o + i, j]
+        for k in range(2):
+            vec[b, i, NodeVector.GROUND_REACTION + k] = mass * (
+                com1[o + i, k] * acc_q1 + com2[o + i, k] * rate * rate
+            )
+        vec[b, i, NodeVector.GROUND_REACTION + 1] += mass * gravity
+        for j in range(5):
+            vec[b, i, NodeVector.DTHETA + j] = d1[b, i, j] * rate
+            vec[b, i, NodeVector.DDTHETA + j] = d1[b, i, j] * acc_q1 + d2[b, i, j] * rate * rate
+        for j in range(4):
+            V[i, c0 + Dense.TORQUES + j] = vec[b, i, NodeVector.TORQUES + j]
+            V[i, c0 + Dense.ACTUATED_VELOCITY + j] = vec[b, i, NodeVector.ACTUATED_VELOCITY + j]
+            V[i, c0 + Dense.JOINTS + j] = th[b, i, j]
+        for k in range(2):
+            V[i, c0 + Dense.GROUND_REACTION + k] = vec[b, i, NodeVector.GROUND_REACTION + k]
+            V[i, c0 + Dense.SWING_FOOT + k] = swing[o + i, k]
+        V[i, c0 + Dense.F] = sc[b, i, NodeScalar.F]
+        V[i, c0 + Dense.SIGMA_SQUARED] = sc[b, i, NodeScalar.SIGMA_SQUARED]
+
+
+@kernel(inline=True)
+def energies_of_step(b, fine, q1_span, d, st):
+    """Actuator energies of step b (trapezoids of ``|Gamma alpha'|`` on the fine grid, exact where
+    it changes sign), the cost (their sum over the step length) and the mean speed."""
+    mf = fine.shape[0]
+    h = abs(q1_span) / (mf - 1)
+    e = 0.0
+    for j in range(4):
+        c = 4 * b + j
+        acc = 0.0
+        for i in range(mf - 1):
+            u, v = fine[i, c], fine[i + 1, c]
+            a, z = abs(u), abs(v)
+            acc += (a * a + z * z) / (a + z) if u * v < 0.0 else a + z
+        st[b, SV.ENERGIES + j] = 0.5 * h * acc
+        e += st[b, SV.ENERGIES + j]
+    st[b, SV.COST] = e / d
+    st[b, SV.SPEED] = d / st[b, SV.PERIOD]
+
+
+@kernel(inline=True)
+def boundary_margins(row, st_b, q1_span, w4, settings, offsets):
+    """The margins of the groups of the step's boundary (one value each, two for the impulse
+    cone) into ``row`` at ``offsets`` (a group at -1 is absent)."""
+    o = offsets[Group.STEP_ANGLE]
+    if o >= 0:
+        row[o] = q1_span - settings[Setting.MIN_STEP_ANGLE]
+    o = offsets[Group.POST_IMPACT_RATE]
+    if o >= 0:
+        rate = -w4 if abs(w4) > POST_IMPACT_RATE_GUARD else POST_IMPACT_RATE_GUARD
+        row[o] = rate - settings[Setting.MIN_POST_IMPACT_RATE]
+    o = offsets[Group.IMPULSE_FRICTION]
+    if o >= 0:
+        mu = settings[Setting.FRICTION_COEFFICIENT]
+        impulse_x, impulse_z = st_b[SV.IMPULSE], st_b[SV.IMPULSE + 1]
+        row[o] = mu * impulse_z - impulse_x
+        row[o + 1] = mu * impulse_z + impulse_x
+    o = offsets[Group.REAR_FOOT_LIFTOFF]
+    if o >= 0:
+        row[o] = st_b[SV.REAR + 1] - settings[Setting.MIN_LIFTOFF_SPEED]
+    o = offsets[Group.LANDING_VELOCITY]
+    if o >= 0:
+        row[o] = -st_b[SV.LANDING + 1] - settings[Setting.MIN_LANDING_SPEED]
+    o = offsets[Group.MAX_DELTA]
+    if o >= 0:
+        delta = st_b[SV.DELTA]
+        row[o] = settings[Setting.MAX_DELTA] - abs(delta) if np.isfinite(delta) else -1.0
+    o = offsets[Group.SPEED]
+    if o >= 0:
+        row[o] = st_b[SV.SPEED] - settings[Setting.SPEED]
+
+
+@kernel(inline=True)
+def path_margins(row, dense, c0, d, limits, settings, offsets):
+    """The margins of the groups checked along the path, from the step's columns ``c0 +
+    Dense.*`` of ``dense`` (its quantities at the check points), into ``row`` at ``offsets``."""
+    mc = dense.shape[0]
+    mu = settings[Setting.FRICTION_COEFFICIENT]
+    o = offsets[Group.F_POSITIVE]
+    if o >= 0:
+        for i in range(mc):
+            row[o + i] = dense[i, c0 + Dense.F] - settings[Setting.MIN_F_Q1]
+    o = offsets[Group.Q1_RATE]
+    if o >= 0:
+        for i in range(mc):
+            floor = settings[Setting.MIN_Q1_RATE] * max(dense[i, c0 + Dense.F], SURROGATE_F_FLOOR)
+            row[o + i] = dense[i, c0 + Dense.SIGMA_SQUARED] - floor * floor
+    o = offsets[Group.FRICTION]
+    if o >= 0:
+        for i in range(mc):
+            fx = dense[i, c0 + Dense.GROUND_REACTION]
+            fz = dense[i, c0 + Dense.GROUND_REACTION + 1]
+            row[o + i] = mu * fz - abs(fx)
+    o = offsets[Group.CLEARANCE]
+    if o >= 0:  # the quartic of eq. (35), zero outside the foot's travel (interior points)
+        h_clear = settings[Setting.CLEARANCE]
+        for i in range(1, mc - 1):
+            u = (dense[i, c0 + Dense.SWING_FOOT] + d) / (2.0 * d)
+            zf = 16.0 * h_clear * u * u * (1.0 - u) * (1.0 - u) if 0.0 < u < 1.0 else 0.0
+            row[o + i - 1] = dense[i, c0 + Dense.SWING_FOOT + 1] - zf
+    o = offsets[Group.JOINT_LIMITS]
+    if o >= 0:
+        for i in range(mc):
+            for j in range(4):
+                row[o + 4 * i + j] = limits[1, j] - abs(
+                    dense[i, c0 + Dense.JOINTS + j] - limits[0, j]
+                )
+    o = offsets[Group.MOTOR_TEMPLATE]
+    if o >= 0:
+        stall, kslope = settings[Setting.STALL_TORQUE], settings[Setting.TORQUE_SPEED_SLOPE]
+        for i in range(mc):
+            for j in range(4):
+                torque = abs(dense[i, c0 + Dense.TORQUES + j])
+                rate = abs(dense[i, c0 + Dense.ACTUATED_VELOCITY + j])
+                row[o + 4 * i + j] = stall - torque - kslope * rate
 
 
 @kernel
-def step_margins(
-    Q1, Q2, G, D, slope, com, com1, com2, swing, th, d1, d2,
-    theta_start, theta_end, w, d, impact,
-    mass, gravity, W, L, Lf, limits, motor, settings, offsets, inverse_scales,
-):  # fmt: skip
+def step_margins(profile, path, ends, mass, gravity, grids, limits, settings, offsets,
+                 inverse_scales):  # fmt: skip
     """Periodic zero dynamics, torques, integrals and every margin of B steps.
 
-    See :mod:`bipedknee.gait.zero_dynamics` for the formulas: ``Phi`` by spectral integration of
-    ``-2 m g x_G f``, ``delta = f_start dq1+ / (f_end dq1-)``, ``sigma-^2 = Phi_end / (1 -
-    delta^2)``, ``dq1 = -sigma / f``, ``ddq1`` from the fifth row; the torques solve the four
-    actuated rows; the energies integrate ``|Gamma alpha'|`` over q1 (``integrate_abs``); every
-    path margin is taken at the check points through the nodes' interpolant.
-
     Args:
-        Q1, Q2, G, D, slope, com, com1, com2, swing: Path profile at the B n nodes (step-major).
-        th, d1, d2: Theta(q1) and its q1-derivatives, (B, n, 5).
-        theta_start, theta_end: Configurations at the start and end, (B, 5) [rad].
-        w: dTheta+ per unit ``dq1- = -1 rad/s``, (B, 5).
-        d: Step lengths, (B,) [m].
-        impact: Impact rows of :func:`boundary` per unit ``|dq1-|``, (B, 13).
+        profile: Path profile at the B n nodes (step-major): ``(Q1, Q2, G, D, slope, com, com1,
+            com2, swing)`` of :func:`~bipedknee.gait.kernels.profile_post`.
+        path: Theta(q1) and its q1-derivatives, (B, n, ``PathColumn.WIDTH``).
+        ends: The boundary of each step, (B, ``End.WIDTH``) (:mod:`.layout`).
         mass, gravity: [kg], [m/s^2].
-        W: Cumulative integration matrix on the nodes, (n, n).
-        L: Interpolation to the check points, (mc, n); Lf: to the fine grid of
-            ``integrate_abs``, (mf, n).
+        grids: ``(W, L, Lf)``: the cumulative integration matrix on the nodes (n, n), the
+            interpolation to the check points (mc, n) and to the fine grid of the energies
+            (mf, n).
         limits: Centre and half-range of the joint stops, (2, 4) [rad].
-        motor: ``(stall torque [N m], stall torque / no-load speed [N m s])``.
-        settings: ``(friction coefficient, min step angle, min |dq1|, min landing speed,
-            max delta (0 if unbounded), clearance h, speed)``.
-        offsets: Position in the problem's row of margins of the first margin of each group of
-            :data:`MARGIN_GROUPS` (-1: a group the problem does not have), (13,).
+        settings: The scalar settings, (``len(Setting)``,), by :class:`~.layout.Setting`.
+        offsets: Where each group's margins start in the problem's row of margins, by
+            :class:`~.layout.Group` (-1: a group the problem does not have).
         inverse_scales: One over the scale of each margin of the row, (M,).
 
     Returns:
-        ``(node_scalars (B, n, 8), node_vectors (B, n, 20), step_values (B, 17), margins (B, M),
-        scaled margins (B, M), flags (B, 4))``: columns as in :data:`NODE_SCALARS`,
-        :data:`NODE_VECTORS`, :data:`STEP_VALUES` and :data:`STEP_VECTORS`; the flags are
-        ``(delta defined, orbit exists, torque map singular, first non-finite margin or -1)``.
-        ``dq1_orbit``, ``ddq1_orbit`` and ``t`` are NaN where the orbit does not exist; ``dq1``
-        and ``ddq1`` are finite surrogates there, which keep the margins finite.
+        ``(node_scalars (B, n, NodeScalar.WIDTH), node_vectors (B, n, NodeVector.WIDTH),
+        step_values (B, StepValue.WIDTH), margins (B, M), scaled margins (B, M), flags (B,
+        Flag.WIDTH))``, columns named in :mod:`.layout`; ``flags[:, Flag.BAD_MARGIN]`` is the
+        first non-finite margin of the step (-1: none), which is then set to -1 (scaled).
     """
-    nb, n = th.shape[0], th.shape[1]
-    mc, mf = L.shape[0], Lf.shape[0]
-    mu, min_step, min_rate, min_landing, max_delta, h_clear, speed_target = (
-        settings[0], settings[1], settings[2], settings[3], settings[4], settings[5], settings[6]
-    )  # fmt: skip
-    stall, kslope = motor[0], motor[1]
-    sc = np.empty((nb, n, 8))
-    vec = np.empty((nb, n, 20))
-    st = np.empty((nb, 17))
-    flags = np.zeros((nb, 4), dtype=np.int64)
-    V = np.empty((n, nb * 18))  # columns interpolated to the check points
+    Q1, Q2, G, D, slope, com, com1, com2, swing = profile
+    W, L, Lf = grids
+    nb, n = path.shape[0], path.shape[1]
+    th = path[:, :, PathColumn.THETA : PathColumn.THETA + 5]
+    d1 = path[:, :, PathColumn.D1 : PathColumn.D1 + 5]
+    d2 = path[:, :, PathColumn.D2 : PathColumn.D2 + 5]
+    theta_start = ends[:, End.THETA_START : End.THETA_START + 5]
+    theta_end = ends[:, End.THETA_END : End.THETA_END + 5]
+    w = ends[:, End.W : End.W + 5]
+    sc = np.empty((nb, n, _NODE_SCALARS))
+    vec = np.empty((nb, n, _NODE_VECTORS))
+    st = np.empty((nb, _STEP_VALUES))
+    flags = np.zeros((nb, _FLAGS), dtype=np.int64)
+    V = np.empty((n, nb * _DENSE))  # columns interpolated to the check points
     P = np.empty((n, nb * 4))  # integrands of the actuator energies
     integrand = np.empty(n)
-    A4 = np.empty((4, 4))
-    x4 = np.empty((4, 1))
     for b in range(nb):
-        q1s, q1e = theta_start[b, 4], theta_end[b, 4]
-        half = 0.5 * (q1s - q1e)
         o = b * n  # first node of the step in the profile
-        for i in range(n):
-            sc[b, i, 0] = Q1[o + i, 4]
-            integrand[i] = -2.0 * mass * gravity * com[o + i, 0] * Q1[o + i, 4]
-        for i in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += W[i, k] * integrand[k]
-            sc[b, i, 1] = half * acc
-        f_end = sc[b, n - 1, 0]
-        defined = abs(f_end) > 1e-9
-        flags[b, 0] = defined
-        delta = sc[b, 0, 0] * -w[b, 4] / f_end if defined else np.inf
-        dz = delta if defined else 0.0
-        one_minus = 1.0 - dz * dz
-        sms = sc[b, n - 1, 1] / one_minus if abs(one_minus) > 1e-12 else -1e9
-        st[b, 0], st[b, 1], st[b, 2] = delta, dz, sms
-        exists = True
-        for i in range(n):
-            fi = sc[b, i, 0]
-            s2 = dz * dz * sms + sc[b, i, 1]
-            sc[b, i, 2] = s2
-            if not (s2 > 0.0 and fi > 0.0):
-                exists = False
-            rate = -np.sqrt(s2) / fi if s2 > 0.0 else np.nan
-            sc[b, i, 3] = rate
-            sc[b, i, 4] = -(Q2[o + i, 4] * rate * rate + G[o + i, 4]) / fi
-            integrand[i] = 1.0 / rate
-            # finite surrogates where the orbit does not exist, so that margins stay finite
-            f_safe = fi if fi > 1e-3 else 1e-3
-            rate = -np.sqrt(max(s2, 1e-6)) / f_safe
-            sc[b, i, 6] = rate
-            sc[b, i, 7] = -(Q2[o + i, 4] * rate * rate + G[o + i, 4]) / f_safe
-        flags[b, 1] = exists
-        for i in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += W[i, k] * integrand[k]
-            sc[b, i, 5] = half * acc
-        st[b, 3] = sc[b, n - 1, 5]
-        total = 0.0
-        for k in range(n):
-            total += W[n - 1, k] / abs(sc[b, k, 6])
-        st[b, 4] = -half * total
-        c0 = 18 * b
-        for i in range(n):
-            rate, acc_q1 = sc[b, i, 6], sc[b, i, 7]
-            for r in range(4):
-                for c in range(4):
-                    A4[r, c] = D[o + i, r, c]
-                x4[r, 0] = Q1[o + i, r] * acc_q1 + Q2[o + i, r] * rate * rate + G[o + i, r]
-            if not solve_in_place(A4, x4):
-                flags[b, 2] = 1
-            for j in range(4):
-                vec[b, i, j] = x4[j, 0]
-                vec[b, i, 4 + j] = slope[o + i, j] * rate
-                P[i, 4 * b + j] = x4[j, 0] * slope[o + i, j]
-            for k in range(2):
-                vec[b, i, 8 + k] = mass * (com1[o + i, k] * acc_q1 + com2[o + i, k] * rate * rate)
-            vec[b, i, 9] += mass * gravity
-            for j in range(5):
-                vec[b, i, 10 + j] = d1[b, i, j] * rate
-                vec[b, i, 15 + j] = d1[b, i, j] * acc_q1 + d2[b, i, j] * rate * rate
-            for j in range(12):  # torques, actuated rates, reaction, swing foot
-                V[i, c0 + j] = vec[b, i, j] if j < 10 else swing[o + i, j - 10]
-            for j in range(4):
-                V[i, c0 + 12 + j] = th[b, i, j]
-            V[i, c0 + 16] = sc[b, i, 0]
-            V[i, c0 + 17] = sc[b, i, 2]
-        rate_end = abs(sc[b, n - 1, 6])
-        for k in range(6):  # impulse, rear-foot and landing-foot velocities
-            st[b, 11 + k] = impact[b, (0, 1, 9, 10, 11, 12)[k]] * rate_end
-    # actuator energies: trapezoids of |v| on the fine grid, exact where v changes sign
+        zero_dynamics_of_step(b, o, Q1, Q2, G, com, w, theta_start, theta_end, W, mass, gravity,
+                              sc, st, flags, integrand)  # fmt: skip
+        node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, mass, gravity,
+                        sc, vec, flags, V, P)  # fmt: skip
+        rate_end = abs(sc[b, n - 1, NodeScalar.DQ1])
+        for k in range(2):  # impulse, rear-foot and landing-foot velocities
+            st[b, SV.IMPULSE + k] = ends[b, End.IMPACT + k] * rate_end
+            st[b, SV.REAR + k] = ends[b, End.IMPACT + 9 + k] * rate_end
+            st[b, SV.LANDING + k] = ends[b, End.IMPACT + 11 + k] * rate_end
     fine = np.dot(Lf, P)
     for b in range(nb):
-        h = abs(theta_start[b, 4] - theta_end[b, 4]) / (mf - 1)
-        e = 0.0
-        for j in range(4):
-            c = 4 * b + j
-            acc = 0.0
-            for i in range(mf - 1):
-                u, v = fine[i, c], fine[i + 1, c]
-                a, z = abs(u), abs(v)
-                acc += (a * a + z * z) / (a + z) if u * v < 0.0 else a + z
-            st[b, 7 + j] = 0.5 * h * acc
-            e += st[b, 7 + j]
-        st[b, 5] = e / d[b]
-        st[b, 6] = d[b] / st[b, 4]
+        energies_of_step(b, fine, theta_start[b, 4] - theta_end[b, 4], ends[b, End.D], st)
     dense = np.dot(L, V)
     M = inverse_scales.shape[0]
     stacked = np.empty((nb, M))
     scaled = np.empty((nb, M))
-    o_step, o_rate, o_f, o_q1, o_fric, o_imp, o_clear, o_rear, o_land, o_joint, o_motor = (
-        offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5], offsets[6],
-        offsets[7], offsets[8], offsets[9], offsets[10],
-    )  # fmt: skip
-    o_delta, o_speed = offsets[11], offsets[12]
     for b in range(nb):
         row = stacked[b]
-        c0 = 18 * b
-        delta, impulse_x, impulse_z = st[b, 0], st[b, 11], st[b, 12]
-        row[o_step] = theta_start[b, 4] - theta_end[b, 4] - min_step
-        row[o_rate] = (-w[b, 4] if abs(w[b, 4]) > 1e-6 else 1e-6) - 0.05
-        for i in range(mc):
-            fq = dense[i, c0 + 16]
-            row[o_f + i] = fq - 0.1
-            floor = min_rate * max(fq, 1e-3)
-            row[o_q1 + i] = dense[i, c0 + 17] - floor * floor
-            row[o_fric + i] = mu * dense[i, c0 + 9] - abs(dense[i, c0 + 8])
-        row[o_imp] = mu * impulse_z - impulse_x
-        row[o_imp + 1] = mu * impulse_z + impulse_x
-        for i in range(1, mc - 1):
-            u = (dense[i, c0 + 10] + d[b]) / (2.0 * d[b])
-            zf = 16.0 * h_clear * u * u * (1.0 - u) * (1.0 - u) if 0.0 < u < 1.0 else 0.0
-            row[o_clear + i - 1] = dense[i, c0 + 11] - zf
-        row[o_rear] = st[b, 14] - 1e-3
-        row[o_land] = -st[b, 16] - min_landing
-        for i in range(mc):
-            for j in range(4):
-                row[o_joint + 4 * i + j] = limits[1, j] - abs(dense[i, c0 + 12 + j] - limits[0, j])
-                row[o_motor + 4 * i + j] = (
-                    stall - abs(dense[i, c0 + j]) - kslope * abs(dense[i, c0 + 4 + j])
-                )
-        if o_delta >= 0:
-            row[o_delta] = max_delta - abs(delta) if np.isfinite(delta) else -1.0
-        row[o_speed] = st[b, 6] - speed_target
-        flags[b, 3] = -1
+        q1_span = theta_start[b, 4] - theta_end[b, 4]
+        boundary_margins(row, st[b], q1_span, w[b, 4], settings, offsets)
+        path_margins(row, dense, _DENSE * b, ends[b, End.D], limits, settings, offsets)
+        flags[b, Flag.BAD_MARGIN] = -1
         for j in range(M):
             value = row[j]
             if not np.isfinite(value):
-                if flags[b, 3] < 0:
-                    flags[b, 3] = j
+                if flags[b, Flag.BAD_MARGIN] < 0:
+                    flags[b, Flag.BAD_MARGIN] = j
                 value = -1.0 / inverse_scales[j]  # never hand NaN to the optimiser
                 row[j] = value
             scaled[b, j] = value * inverse_scales[j]

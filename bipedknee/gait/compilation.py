@@ -1,15 +1,7 @@
-"""The optimiser's fast lane: what it reads of a batch of clean steps, in three compiled calls.
+"""Compilation of the evaluation kernels ahead of their first use.
 
-:func:`scaled_steps` gives the values of :func:`bipedknee.gait.evaluation.scaled_steps` (cost, scaled
-margins, status of each step), computed by the same kernels in the same order, but fused into
-three calls (:mod:`bipedknee.kernels.lane`) around the two loops of Pinocchio calls
-(:meth:`FastSingleSupport.impact_calls <bipedknee.gait.fast_profile.FastSingleSupport.impact_calls>` and
-:meth:`~bipedknee.gait.fast_profile.FastSingleSupport.tree_calls`), with no array of a step built in
-Python. A batch with any step that the lane does not handle (a parameter that is not finite, legs
-that cannot reach, a knee outside its map, a singular impact, q1 not decreasing) goes the general
-route, which reports each step's own failure; so does every batch of a problem without the fast
-path. A step whose zero dynamics fail (no periodic orbit, an undefined impact ratio) is reported by
-the lane itself, as by the general route.
+:func:`compile_kernels` compiles (or loads) every kernel an optimisation runs, once per machine;
+:func:`compile_in_background` splits a cold cache's compilation over two processors.
 """
 
 from __future__ import annotations
@@ -20,77 +12,15 @@ import sys
 import tempfile
 import threading
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..model.biped import LEG_EXCHANGE
-from . import evaluation, kernels
-from .evaluation import ScaledStep, failed_evaluation, status_of
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .problem import GaitProblem
-
-
-def scaled_steps(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[ScaledStep]:
-    """Cost, scaled margins and status of the steps of P (rows) on ``nodes`` nodes: the values of
-    :func:`bipedknee.gait.evaluation.scaled_steps`, by the lane when the whole batch is clean."""
-    P = np.ascontiguousarray(P, dtype=float)  # one compiled layout of the kernels
-    out = lane(problem, P, nodes) if problem.fast is not None else None
-    return out if out is not None else evaluation.scaled_steps(problem, P, nodes)
-
-
-def lane(problem: GaitProblem, P: np.ndarray, nodes: int) -> list[ScaledStep] | None:
-    """The lane's evaluation of the batch P, or None where a step needs the general route."""
-    fast = problem.fast
-    start, path, profile, margins, layout, ni = _constants(problem, nodes)
-    status, steps, index, X_end, J_end = kernels.lane_start(P, *start)
-    if status:
-        return None
-    status, ends, nodal, X, J, DX, DDX = kernels.lane_path(
-        steps, index, J_end, *fast.impact_calls(X_end), *path
-    )
-    if status:
-        return None
-    cost, scaled, flags = kernels.lane_margins(
-        X, J, DX, DDX, *fast.tree_calls(X, DX, DDX), *profile, ends, nodal, *margins
-    )
-    out = []
-    for p, c, row, f in zip(P, cost.tolist(), scaled, flags):
-        ok, reason, fatal = status_of(f, layout)
-        if fatal:
-            out.append(ScaledStep.of(failed_evaluation(problem, p, nodes, reason)))
-        else:
-            out.append(ScaledStep(p, ok, reason, c, row[:ni], row[ni:]))
-    return out
-
-
-def _constants(problem: GaitProblem, nodes: int) -> tuple:
-    """The fixed arguments of the lane kernels for a problem on ``nodes`` nodes (cached on the
-    problem next to those of :func:`bipedknee.gait.evaluation._constants`)."""
-    key = ("lane", nodes)
-    cache = problem._kernel_constants
-    if key not in cache:
-        fast, biped = problem.fast, problem.biped
-        s_nodes, fixed, layout, inequalities = evaluation._constants(problem, nodes)
-        step, knees, q5, slopes = problem._columns
-        columns = np.array([-1 if step is None else step, *knees, q5, *slopes], dtype=np.int64)
-        fixed_step = np.nan if problem.fixed_step is None else float(problem.fixed_step)
-        angles = (fast._A_y, *fast._knee_tables)
-        cache[key] = (
-            (columns, fixed_step, *fast._leg_table, *angles),
-            (LEG_EXCHANGE, s_nodes, *angles),
-            (biped.mass, biped.gravity, fast.S),
-            fixed,
-            layout,
-            inequalities,
-        )
-    return cache[key]
+from . import kernels
 
 
 def compile_kernels(robot: str = "revolute") -> bool:
     """Compile (the first time on a machine) or load every kernel an optimisation runs, in this
-    process: a batch through the lane, then through the general route, and one full evaluation.
+    process: a finite-difference batch and one full evaluation.
 
     The study calls it before it starts its worker processes, so that a cold cache is filled once
     (and announced once) instead of by every worker at the same time. The kernels are the same for
@@ -109,10 +39,7 @@ def compile_kernels(robot: str = "revolute") -> bool:
     compile_in_background()
     problem = GaitProblem(load_biped(robot), 1.0)
     p = problem.initial_guess()
-    P = np.vstack([p, p + 1e-6])
-    nodes = problem.options.nodes
-    lane(problem, P, nodes)
-    evaluation.scaled_steps(problem, P, nodes)
+    problem.scaled_batch(np.vstack([p, p + 1e-6]))
     problem.evaluate(p, problem.options.output_nodes)
     _jit.await_helper()  # complete only once the helper, if any, has saved everything
     _jit.mark_cache_complete()
@@ -136,8 +63,8 @@ HELPER_SIGNATURES = (
     (
         "lane_margins",
         "f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8[::1, :], f8[::1, :], "
-        "f8[:, :, ::1], f8, f8, f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], "
-        "f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], i8[::1], f8[::1]",
+        "f8[:, :, ::1], f8, f8, f8[:, ::1], i8[::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], "
+        "f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], i8[::1], f8[::1]",
     ),
 )
 
@@ -148,8 +75,8 @@ HELPER_KERNELS = tuple(
 )
 
 _HELPER_CODE = (
-    "import sys; sys.path.append(sys.argv[1]); from bipedknee.gait import lane; "
-    "lane._helper_main(*sys.argv[2:])"
+    "import sys; sys.path.append(sys.argv[1]); from bipedknee.gait import compilation; "
+    "compilation._helper_main(*sys.argv[2:])"
 )
 _helper_started = False
 _helper_lock = threading.Lock()
