@@ -9,8 +9,8 @@ Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
 * :mod:`.fast_profile`: the same through explicit kinematics (the optimiser's);
 * :mod:`.zero_dynamics`: the periodic zero dynamics (eqs. 14-29);
 * :mod:`.options`: the documented options of the problem;
-* :mod:`.problem`, :mod:`.evaluation`, :mod:`.lane`, :mod:`.kernels`: the gait problem and its
-  compiled evaluation;
+* :mod:`.problem`, :mod:`.evaluation`, :mod:`.kernels`: the gait problem and its one compiled
+  evaluation route; :mod:`.compilation`: the kernels' compilation ahead of their first use;
 * :mod:`.solve`: :func:`optimize_gait` (SciPy);
 * :mod:`.result`: :class:`Gait` and the gait file format;
 * :mod:`.simulate`: simulation of a gait under its own control law.
