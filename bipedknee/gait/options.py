@@ -86,6 +86,19 @@ class GaitOptions:
             real foot need); 5 cm/s.
         min_q1_rate: Smallest ``|dq1|`` allowed along the step, margin of eq. (31) [rad/s].
         min_step_angle: Smallest decrease of q1 over a step [rad].
+        min_f_q1: Smallest f(q1) of eq. (15) at the check points, the margin of eq. (32)
+            [kg m^2]. Eq. (32) asks f > 0; dq1 = -sigma / f (eq. 24) and ddq1 (eq. 27) divide by
+            f, so a positive floor keeps them bounded. 0.1: 1 % of the constraint's scale, while
+            f is tens of kg m^2 along the study's steps.
+        min_post_impact_rate: Smallest post-impact q1 rate per unit pre-impact rate,
+            ``-dq1+ / |dq1-|`` [1]: q1 must keep decreasing through the impact (the seed's
+            monotonic q1, section IV-A), and the next step's initial slopes dTheta+ / dq1+ grow
+            without bound as dq1+ vanishes. 0.05: those slopes stay within 20 times the
+            post-impact joint rates per unit |dq1-| (the study's steps have 0.6-1.7).
+        min_liftoff_speed: Smallest upward speed of the rear foot just after the impact [m/s].
+            The impact (eqs. 4-5) puts no impulse on the rear foot, which holds only if it leaves
+            the ground; 1 mm/s makes that strict inequality a margin, far below the study's
+            lift-off speeds (0.4-0.6 m/s): a numerical strictness, not a physical bound.
         nodes: Chebyshev nodes of the step used by the optimiser; 16: the margins agree with an
             81-node evaluation to 5e-6 of their scales and C_W to 5e-6 (measured at 0.6 m/s,
             both robots), far below the tolerances; 12 nodes would be 1e-4. 5 to
@@ -120,6 +133,9 @@ class GaitOptions:
     min_landing_speed: float = 0.05
     min_q1_rate: float = 0.05
     min_step_angle: float = 0.05
+    min_f_q1: float = 0.1
+    min_post_impact_rate: float = 0.05
+    min_liftoff_speed: float = 1e-3
     nodes: int = 16
     output_nodes: int = 81
     check_points: int = 161
@@ -137,6 +153,9 @@ class GaitOptions:
             "min_landing_speed",
             "min_q1_rate",
             "min_step_angle",
+            "min_f_q1",
+            "min_post_impact_rate",
+            "min_liftoff_speed",
             "tolerance",
             "feasibility_tolerance",
         )

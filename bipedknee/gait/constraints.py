@@ -1,0 +1,408 @@
+"""The constraint groups of the gait problem, each declared once (seed section IV-B).
+
+A gait is feasible when every margin ``g`` of every group holds: ``g >= 0`` for an inequality,
+``g = 0`` for an equality. Each :class:`ConstraintGroup` declares its name, unit, scale (the
+normalisation the optimiser and ``max_violation`` divide by), kind, the seed's equation number,
+the :class:`~bipedknee.gait.options.GaitOptions` fields that are its thresholds, its number of
+margins on ``m`` check points, and a plain NumPy :attr:`~ConstraintGroup.reference` of its
+margins, computed from the :class:`StepQuantities` of a step. The compiled kernels take their
+layout (the order of the groups, their sizes and offsets in the row of margins) from
+:data:`GROUPS` through :func:`layout`; the oracle :mod:`bipedknee.gait.reference` computes every
+margin through the reference functions.
+
+Adding a group is one declaration in :data:`GROUPS` (and its formula in the compiled kernel).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..exceptions import InvalidInput
+from .options import GaitOptions
+
+
+class ProblemLike(Protocol):
+    """What a constraint group reads of its problem (a :class:`~bipedknee.gait.problem.GaitProblem`
+    has all of it)."""
+
+    options: GaitOptions
+    speed: float  #: walking speed [m/s]
+    weight: float  #: m g [N]
+    lower: np.ndarray  #: lower stops of theta1..theta4 [rad]
+    upper: np.ndarray  #: upper stops of theta1..theta4 [rad]
+
+
+@dataclass(frozen=True)
+class StepQuantities:
+    """The quantities of one step that the margins read; path quantities at the m check points.
+
+    Attributes:
+        q1_start: q1 just after the impact that starts the step [rad].
+        q1_end: q1 just before the impact that ends it [rad].
+        post_impact_rate: dq1+ per unit pre-impact rate ``dq1- = -1 rad/s`` (the q1 row of
+            ``w``; negative when q1 keeps decreasing after the impact) [1].
+        f: f(q1) of eq. (15), (m,) [kg m^2].
+        sigma_squared: sigma^2(q1) of the periodic orbit, eqs. (20)-(21), (m,) [(kg m^2/s)^2].
+        ground_reaction: Stance-foot reaction (Rx, Rz), eq. (2), (m, 2) [N].
+        impulse: Impulse (Ix, Iz) on the landing foot, eqs. (4)-(5), (2,) [N s].
+        swing_foot: Swing-foot position (x, z), (m, 2) [m].
+        step_length: d [m].
+        rear_foot_velocity: Velocity (x, z) of the rear (old stance) foot after the impact [m/s].
+        landing_velocity: Velocity (x, z) of the landing foot just before the impact [m/s].
+        theta: theta1..theta4, (m, 4) [rad].
+        torques: Motor torques Gamma, (m, 4) [N m].
+        actuated_velocity: Rates of the actuated angles, (m, 4) [rad/s].
+        delta: sigma+ / sigma- of eq. (29) [1].
+        speed: d / T [m/s].
+    """
+
+    q1_start: float
+    q1_end: float
+    post_impact_rate: float
+    f: np.ndarray
+    sigma_squared: np.ndarray
+    ground_reaction: np.ndarray
+    impulse: np.ndarray
+    swing_foot: np.ndarray
+    step_length: float
+    rear_foot_velocity: np.ndarray
+    landing_velocity: np.ndarray
+    theta: np.ndarray
+    torques: np.ndarray
+    actuated_velocity: np.ndarray
+    delta: float
+    speed: float
+
+
+#: f is floored at this value [kg m^2] in the q1-rate margin, where ``|dq1| >= min_q1_rate`` is
+#: written ``sigma^2 >= (min_q1_rate f)^2``: the floor stays positive where f <= 0 (where the
+#: f_positive margin fails anyway). Not a modelling choice: no feasible gait reaches it.
+F_FLOOR = 1e-3
+
+#: |dq1+| below which the post-impact rate margin reads 1e-6 (the slopes of the next step divide
+#: by dq1+): a guard of the formula, not a threshold; no feasible gait reaches it.
+RATE_GUARD = 1e-6
+
+
+def clearance_floor(x: np.ndarray, d: float, h: float) -> np.ndarray:
+    """Lowest allowed swing-foot height at horizontal positions x, eq. (35) [m].
+
+    The quartic with ``z = 0`` and ``dz/dx = 0`` at both ends of the swing foot's travel, from the
+    rear foot at ``-d`` to the landing point ``+d``, and ``z = h`` midway; zero outside.
+
+    Args:
+        x: Horizontal positions of the swing foot [m].
+        d: Step length [m].
+        h: Clearance at mid-swing [m].
+    """
+    u = (np.asarray(x, dtype=float) + d) / (2.0 * d)  # 0 at lift-off, 1 at landing
+    inside = (u > 0.0) & (u < 1.0)
+    return np.where(inside, 16.0 * h * u**2 * (1.0 - u) ** 2, 0.0)
+
+
+def _step_angle(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    return np.array([s.q1_start - s.q1_end - p.options.min_step_angle])
+
+
+def _post_impact_rate(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    rate = -s.post_impact_rate if abs(s.post_impact_rate) > RATE_GUARD else RATE_GUARD
+    return np.array([rate - p.options.min_post_impact_rate])
+
+
+def _f_positive(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    return np.asarray(s.f, dtype=float) - p.options.min_f_q1
+
+
+def _q1_rate(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    floor = p.options.min_q1_rate * np.maximum(s.f, F_FLOOR)
+    return np.asarray(s.sigma_squared, dtype=float) - floor**2
+
+
+def _friction(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    R = np.asarray(s.ground_reaction, dtype=float)
+    return p.options.friction_coefficient * R[:, 1] - np.abs(R[:, 0])
+
+
+def _impulse_friction(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    mu, (ix, iz) = p.options.friction_coefficient, s.impulse
+    return np.array([mu * iz - ix, mu * iz + ix])
+
+
+def _clearance(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    foot = np.asarray(s.swing_foot, dtype=float)[1:-1]  # both ends are on the ground
+    return foot[:, 1] - clearance_floor(foot[:, 0], s.step_length, p.options.clearance)
+
+
+def _rear_foot_liftoff(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    return np.array([s.rear_foot_velocity[1] - p.options.min_liftoff_speed])
+
+
+def _landing_velocity(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    return np.array([-s.landing_velocity[1] - p.options.min_landing_speed])
+
+
+def _joint_limits(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    centre, radius = 0.5 * (p.upper + p.lower), 0.5 * (p.upper - p.lower)
+    return (radius - np.abs(np.asarray(s.theta, dtype=float) - centre)).ravel()
+
+
+def _motor_template(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    motor = p.options.motor
+    speed = np.abs(np.asarray(s.actuated_velocity, dtype=float))
+    return (motor.max_torque(speed) - np.abs(np.asarray(s.torques, dtype=float))).ravel()
+
+
+def _max_delta(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    bound = p.options.max_delta
+    return np.array([bound - abs(s.delta) if np.isfinite(s.delta) else -1.0])
+
+
+def _speed(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    return np.array([s.speed - p.speed])
+
+
+@dataclass(frozen=True)
+class ConstraintGroup:
+    """One group of margins ``g >= 0`` (``kind="ineq"``) or ``g = 0`` (``kind="eq"``).
+
+    Attributes:
+        name: Group name (the key of the margins everywhere: evaluations, gait files, reports).
+        unit: Unit of the margins.
+        scale: Normalisation of the margins [unit]: a number, or a rule of the problem (the weight
+            m g for friction, the stall torque for the motor template).
+        kind: ``"ineq"`` or ``"eq"``.
+        equation: The seed's equation number, ``""`` for a group the seed states without number
+            or that this project added (``doc`` says which).
+        doc: What the group expresses.
+        thresholds: Names of the :class:`GaitOptions` fields its margins read.
+        size: Number of margins on m check points.
+        reference: Plain NumPy margins ``(StepQuantities, problem) -> (size,)`` [unit].
+        optional: Whether the group is present only when its option is set (``max_delta``).
+    """
+
+    name: str
+    unit: str
+    scale: float | Callable[[ProblemLike], float]
+    kind: str
+    equation: str
+    doc: str
+    thresholds: tuple[str, ...]
+    size: Callable[[int], int]
+    reference: Callable[[StepQuantities, ProblemLike], np.ndarray]
+    optional: bool = False
+
+    def __post_init__(self):
+        if self.kind not in ("ineq", "eq"):
+            raise InvalidInput("kind", self.kind, "'ineq' or 'eq'")
+
+    def scale_of(self, problem: ProblemLike) -> float:
+        """The scale of the margins in this problem [unit]."""
+        return float(self.scale(problem) if callable(self.scale) else self.scale)
+
+    def present(self, options: GaitOptions) -> bool:
+        """Whether the group is part of a problem with these options."""
+        return not self.optional or all(getattr(options, t) is not None for t in self.thresholds)
+
+    def margins(self, quantities: StepQuantities, problem: ProblemLike) -> np.ndarray:
+        """The reference margins of a step [unit], checked for their size."""
+        out = np.asarray(self.reference(quantities, problem), dtype=float)
+        m = len(quantities.f)
+        if out.shape != (self.size(m),):
+            raise InvalidInput(f"{self.name} margins", out.shape, f"({self.size(m)},)")
+        return out
+
+
+def _one(m: int) -> int:
+    return 1
+
+
+#: The constraint groups, in the canonical order of the compiled kernel's margins.
+GROUPS: tuple[ConstraintGroup, ...] = (
+    ConstraintGroup(
+        "step_angle", "rad", 0.1, "ineq", "",
+        "q1 decreases over the step by at least min_step_angle (seed IV-A: q1 monotonic, "
+        "without an equation number)",
+        ("min_step_angle",), _one, _step_angle,
+    ),
+    ConstraintGroup(
+        "post_impact_rate", "1", 0.1, "ineq", "",
+        "q1 still decreases after the impact: -dq1+ / |dq1-| >= min_post_impact_rate (added by "
+        "this project: the next step's slopes divide by dq1+)",
+        ("min_post_impact_rate",), _one, _post_impact_rate,
+    ),
+    ConstraintGroup(
+        "f_positive", "kg m^2", 10.0, "ineq", "32",
+        "f(q1) >= min_f_q1 > 0 at every check point, eq. (32)",
+        ("min_f_q1",), lambda m: m, _f_positive,
+    ),
+    ConstraintGroup(
+        "q1_rate", "(kg m^2/s)^2", 2500.0, "ineq", "31",
+        "dq1 exists and |dq1| >= min_q1_rate: sigma^2 >= (min_q1_rate f)^2, eq. (31)",
+        ("min_q1_rate",), lambda m: m, _q1_rate,
+    ),
+    ConstraintGroup(
+        "friction", "N", lambda p: p.weight, "ineq", "33",
+        "stance-foot reaction inside the friction cone, mu Rz - |Rx| >= 0, eq. (33)",
+        ("friction_coefficient",), lambda m: m, _friction,
+    ),
+    ConstraintGroup(
+        "impulse_friction", "N s", 10.0, "ineq", "34",
+        "impact impulse inside the friction cone, mu Iz -+ Ix >= 0, eq. (34)",
+        ("friction_coefficient",), lambda m: 2, _impulse_friction,
+    ),
+    ConstraintGroup(
+        "clearance", "m", 0.01, "ineq", "35",
+        "swing foot above the quartic of eq. (35) at the inner check points",
+        ("clearance",), lambda m: m - 2, _clearance,
+    ),
+    ConstraintGroup(
+        "rear_foot_liftoff", "m/s", 0.1, "ineq", "",
+        "the rear foot leaves the ground after the impact, upward at >= min_liftoff_speed "
+        "(added by this project: the impact model puts no impulse on it)",
+        ("min_liftoff_speed",), _one, _rear_foot_liftoff,
+    ),
+    ConstraintGroup(
+        "landing_velocity", "m/s", 0.1, "ineq", "",
+        "the swing foot strikes the ground downward at >= min_landing_speed (added by this "
+        "project: a transversal impact)",
+        ("min_landing_speed",), _one, _landing_velocity,
+    ),
+    ConstraintGroup(
+        "joint_limits", "rad", 0.1, "ineq", "",
+        "theta1..theta4 within their stops (knee stops of the description, hip_range), point "
+        "by point (seed IV-B, without an equation number)",
+        ("hip_range",), lambda m: 4 * m, _joint_limits,
+    ),
+    ConstraintGroup(
+        "motor_template", "N m", lambda p: p.options.motor.stall_torque, "ineq", "",
+        "|Gamma| within the motor's torque-speed template, point by point (seed IV-B, without "
+        "an equation number)",
+        ("motor",), lambda m: 4 * m, _motor_template,
+    ),
+    ConstraintGroup(
+        "max_delta", "1", 0.1, "ineq", "29",
+        "|delta| of eq. (29) at most max_delta (added by this project, only when max_delta is "
+        "set: the seed reports delta)",
+        ("max_delta",), _one, _max_delta, optional=True,
+    ),
+    ConstraintGroup(
+        "speed", "m/s", 0.1, "eq", "",
+        "d / T equals the walking speed (added by this project: the problem's speed)",
+        (), _one, _speed,
+    ),
+)  # fmt: skip
+
+#: Group names in :data:`GROUPS` order.
+NAMES: tuple[str, ...] = tuple(g.name for g in GROUPS)
+_BY_NAME: Mapping[str, ConstraintGroup] = {g.name: g for g in GROUPS}
+
+
+def group(name: str) -> ConstraintGroup:
+    """The group of a name.
+
+    Raises:
+        InvalidInput: No group has this name.
+    """
+    if name not in _BY_NAME:
+        raise InvalidInput("constraint group", name, f"one of {', '.join(NAMES)}")
+    return _BY_NAME[name]
+
+
+def groups_of(options: GaitOptions) -> tuple[ConstraintGroup, ...]:
+    """The groups of a problem with these options, in :data:`GROUPS` order."""
+    return tuple(g for g in GROUPS if g.present(options))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each group's margins sit in a problem's row of margins: inequalities first, then
+    equalities (the optimiser's two vectors are slices of one row).
+
+    Attributes:
+        entries: ``(group, start, stop)`` in row order.
+        inequalities: Number of inequality margins (the equalities start there).
+        points: Number of check points m.
+    """
+
+    entries: tuple[tuple[ConstraintGroup, int, int], ...]
+    inequalities: int
+    points: int
+
+    @property
+    def size(self) -> int:
+        """Number of margins of the row."""
+        return self.entries[-1][2] if self.entries else 0
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Group names in row order."""
+        return tuple(g.name for g, _, _ in self.entries)
+
+    def slices(self) -> dict[str, slice]:
+        """The slice of the row holding each group's margins."""
+        return {g.name: slice(start, stop) for g, start, stop in self.entries}
+
+    def offsets(self, order: Sequence[str] = NAMES) -> np.ndarray:
+        """Start of each group of ``order`` in the row, -1 for a group the problem lacks (the
+        compiled kernel's offsets), (len(order),) int64."""
+        starts = {g.name: start for g, start, _ in self.entries}
+        return np.array([starts.get(name, -1) for name in order], dtype=np.int64)
+
+    def scales(self, problem: ProblemLike) -> np.ndarray:
+        """The scale of every margin of the row, (size,)."""
+        return np.repeat(
+            [g.scale_of(problem) for g, _, _ in self.entries],
+            [stop - start for _, start, stop in self.entries],
+        ).astype(float)
+
+    def split(self, row: np.ndarray) -> dict[str, np.ndarray]:
+        """A row of margins as ``{group name: its margins}`` (views)."""
+        return {g.name: row[start:stop] for g, start, stop in self.entries}
+
+
+def layout(options: GaitOptions, points: int) -> Layout:
+    """The row layout of a problem with these options on ``points`` check points."""
+    present = groups_of(options)
+    ordered = [g for g in present if g.kind == "ineq"] + [g for g in present if g.kind == "eq"]
+    entries, start = [], 0
+    for g in ordered:
+        entries.append((g, start, start + g.size(points)))
+        start += g.size(points)
+    inequalities = sum(stop - begin for g, begin, stop in entries if g.kind == "ineq")
+    return Layout(tuple(entries), inequalities, points)
+
+
+def sizes(options: GaitOptions, points: int) -> dict[str, int]:
+    """Number of margins of each group of a problem on ``points`` check points."""
+    return {g.name: g.size(points) for g in groups_of(options)}
+
+
+def reference_margins(quantities: StepQuantities, problem: ProblemLike) -> dict[str, np.ndarray]:
+    """Every group's margins of a step by the plain NumPy references [each group's unit]."""
+    return {g.name: g.margins(quantities, problem) for g in groups_of(problem.options)}
+
+
+def max_violation(scaled_inequalities, scaled_equalities) -> float:
+    """Largest normalised violation of a row: ``max(0, -min(inequalities), max|equalities|)``.
+
+    NaN when a margin is not finite (a row with a NaN is not a feasible gait).
+    """
+    ineq = np.asarray(scaled_inequalities, dtype=float)
+    eq = np.asarray(scaled_equalities, dtype=float)
+    if not (np.isfinite(ineq).all() and np.isfinite(eq).all()):
+        return float("nan")
+    return float(max(0.0, -ineq.min(initial=0.0), np.abs(eq).max(initial=0.0)))
+
+
+def is_feasible(scaled_inequalities, scaled_equalities, tolerance: float) -> bool:
+    """Whether a row of normalised margins is a feasible gait: every margin finite, every
+    inequality ``>= -tolerance`` and every equality within ``tolerance`` of 0.
+
+    This is the one definition of "feasible" (the optimiser's, the output grid's, a gait's).
+    """
+    violation = max_violation(scaled_inequalities, scaled_equalities)
+    return bool(violation <= tolerance)  # False for NaN
