@@ -30,6 +30,7 @@ _DESCRIPTION = (
 _EPILOG = """\
 examples:
   bipedknee study                                      # both robots, 0.4-1.4 m/s, into results/
+  bipedknee robustness                                 # the study under every variant: robustness/
   bipedknee describe --json                            # both robots' properties as JSON
   bipedknee optimize --robot fourbar --speed 1.0 --out gait.json
   bipedknee replay gait.json --html walk.html          # or without --html: live, until Ctrl-C
@@ -452,6 +453,54 @@ def _read_arguments(path: str) -> dict[str, Any]:
     return data
 
 
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    from .study.robustness import default_variants, run_robustness
+    from .study.runner import speed_range
+
+    declared = default_variants(args.design)
+    if args.list:
+        for v in declared:
+            why = v.unavailable()
+            status = f"skipped: {why}" if why else "runs"
+            print(f"{v.name:<22} {v.factor:<20} {v.changes()}  [{status}]")
+        return 0
+    chosen = declared
+    if args.variants:
+        known = {v.name: v for v in declared}
+        for name in args.variants:
+            if name not in known:
+                from .exceptions import UnknownParameter
+
+                raise UnknownParameter(name, known, "--variants")
+        baseline = [declared[0]] if declared[0].name not in args.variants else []
+        chosen = tuple(baseline + [known[n] for n in args.variants])
+    speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
+    result = run_robustness(
+        out=args.out,
+        variants=chosen,
+        speeds=speeds,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        restarts=args.restarts,
+        sweeps=not args.no_sweeps,
+        probe=args.probe,
+        progress=not args.quiet,
+        variant_reports=args.variant_reports,
+        **_gait_options(args.option),
+    )
+    print(
+        f"{len(result.studies)} variants in {result.out} ({result.computed} points computed now, "
+        f"{len(result.skipped)} variants skipped) in {result.wall_time:.1f} s"
+    )
+    for name, why in result.skipped.items():
+        print(f"  skipped {name}: {why}")
+    if result.matrix is not None:
+        print(result.matrix.paragraph())
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     from .gait.result import Gait
 
@@ -603,6 +652,57 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_study)
 
     p = command(
+        "robustness",
+        "the study under every variant of the open choices: the verdict matrix",
+        "Run (or resume) the knee study under each declared variant of the choices the seed "
+        "leaves open (friction, clearance and its span, motor template, landing speed, virtual "
+        "constraints, search, the knee design's best four-bar), one factor at a time around "
+        "the defaults, each into its own study folder (OUT/variants/NAME), then the verdict "
+        "matrix (matrix.json) and its report (report.md, report.html): the seed's claims as "
+        "rows, the variants as columns. A rerun resumes the folder; --list shows the variants.",
+        _options_epilog(),
+    )
+    p.add_argument("--out", default="robustness", help="output folder (resumable)")
+    p.add_argument(
+        "--variants",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="run only these variants, besides the defaults (default: every declared one)",
+    )
+    p.add_argument("--list", action="store_true", help="list the declared variants and exit")
+    p.add_argument(
+        "--design",
+        default=None,
+        help="knee design folder (bipedknee design) or JSON file of xacro arguments: its best "
+        "four-bar becomes a variant",
+    )
+    p.add_argument("--speed-min", type=float, default=0.4, help="lowest speed of the range [m/s]")
+    p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")
+    p.add_argument("--speed-step", type=float, default=0.1, help="speed step [m/s]")
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+    p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
+    p.add_argument("--probe", action="store_true", help="also probe beyond the range (slower)")
+    p.add_argument(
+        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
+    )
+    p.add_argument(
+        "--variant-reports",
+        action="store_true",
+        help="also write each variant's figures and study report (slower)",
+    )
+    _add_gait_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_robustness)
+
+    p = command(
         "describe",
         "print the properties and dynamics summary of robots",
         "Print each robot's mass, heights, coordinates, loop closures, and its mass matrix and "
@@ -700,7 +800,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
-    resume = "; rerun the same command to resume" if args.command == "study" else ""
+    resumable = ("study", "robustness")
+    resume = "; rerun the same command to resume" if args.command in resumable else ""
     previous = {}
     if threading.current_thread() is threading.main_thread():
         for signum in (signal.SIGINT, signal.SIGTERM):

@@ -7,8 +7,12 @@ The top analysis layer: imports :mod:`bipedknee.model` and :mod:`bipedknee.gait`
 from .._lazy import lazy_exports
 
 _EXPORTS = {
+    "RobustnessResult": ".robustness",
     "StudyResult": ".runner",
+    "VARIANTS": ".robustness",
+    "Variant": ".robustness",
     "read_table": ".runner",
+    "run_robustness": ".robustness",
     "run_study": ".runner",
     "speed_range": ".runner",
 }

@@ -413,7 +413,11 @@ def run_study(
         probe_max: Highest probe speed [m/s].
         restarts: Deterministic restarts per point.
         progress: Show the progress on stderr: the phase, a bar of the points and one of the
-            return sweeps, each with a total fixed from the start.
+            return sweeps, each with a total fixed from the start. A callable
+            ``progress(event, count)`` is told instead (no bars): ``("total", n)`` once, the
+            points and sweep re-solves the run can settle at most, then ``("point", k)`` and
+            ``("sweep", k)`` as they settle (:func:`~bipedknee.study.robustness.run_robustness`
+            counts them across its variants).
         figures: Write the figures (needs matplotlib, the ``plots`` extra) and the report (also
             without matplotlib) at the end.
         max_points: Stop after computing this many points (for tests of interruption).
@@ -1031,14 +1035,18 @@ class _StudyProgress:
     Args:
         points: Points of the chains.
         sweep_budgets: Robot -> most points of its sweeps (empty without sweeps).
-        enabled: Show anything at all.
+        enabled: Show anything at all; a callable gets the counts instead of bars (see the
+            ``progress`` of :func:`run_study`).
     """
 
-    def __init__(self, points: int, sweep_budgets: Mapping[str, int], enabled: bool = True):
+    def __init__(self, points: int, sweep_budgets: Mapping[str, int], enabled: Any = True):
         self.points_total = int(points)
         self.budgets = dict(sweep_budgets)
         self.sweeps_total = sum(self.budgets.values())
-        self.enabled = bool(enabled)
+        self.listener = enabled if callable(enabled) else None
+        self.enabled = bool(enabled) and self.listener is None
+        if self.listener is not None:
+            self.listener("total", self.points_total + self.sweeps_total)
         self.points_done = self.sweeps_done = self.skipped = 0
         self.failures = 0
         self.current = ""
@@ -1090,6 +1098,8 @@ class _StudyProgress:
         """Count points of the chains as settled (solved, resumed, or skipped probes)."""
         self.points_done += count
         self.skipped += count if skipped else 0
+        if self.listener is not None and count:
+            self.listener("point", count)
         if failures is not None:
             self.failures = failures
         if self.points_bar is not None:
@@ -1105,6 +1115,8 @@ class _StudyProgress:
         if self.sweeps_bar is not None and self.sweeps_done == 0 and self.sweeps_bar.n == 0:
             self.sweeps_bar.reset(total=self.sweeps_total)  # restarts the clock, same total
         self.sweeps_done += count
+        if self.listener is not None and count:
+            self.listener("sweep", count)
         if self.sweeps_bar is not None and count:
             self.sweeps_bar.update(count)
 

@@ -1,0 +1,598 @@
+"""The robustness run: the knee study repeated over the choices the seed leaves open.
+
+Every verdict of the study rests on choices the seed does not fix (friction, the clearance
+quartic, the motor template, the landing speed, the family of virtual constraints, the search,
+the four-bar geometry). A :class:`Variant` is one such choice, declared once (:data:`VARIANTS`):
+a name, the factor it belongs to, the gait options and/or robot arguments it changes from the
+defaults, and why it is a defensible alternative. :func:`run_robustness` runs the study for every
+variant, one factor at a time around the defaults, each into its own study folder
+(``variants/NAME/`` inside the robustness folder), on one set of workers (local processes, an
+``Executor``, a Dask ``Client`` or address), with one progress bar across all variants; then it
+writes the verdict matrix (:mod:`.verdict_matrix`): ``matrix.json`` and the report.
+
+A robustness folder resumes like a study folder: each variant's study resumes its own points, so
+an interrupted run, rerun with the same arguments, goes on where it stopped and ends with the same
+matrix. A variant that needs something this version does not have (a ``GaitOptions`` field, a
+knee design folder) is declared but skipped, with its reason in the report.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_write_text, check_output_folder, describe_os_error
+from ..exceptions import InvalidInput, OutputError, StudyError
+from ..gait.options import GaitOptions
+from .executors import check_scheduler, make_executor
+from .folder_lock import FolderLock
+from .runner import run_study, speed_range
+
+#: Name of the baseline variant (the defaults); the verdict flips are relative to it.
+BASELINE = "defaults"
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One open choice of the study, as a change from the defaults.
+
+    Attributes:
+        name: Short identifier, also the name of its study folder (letters, digits, ``_.-``).
+        factor: The choice it varies (``"friction"``, ``"clearance"``, ...); the report groups
+            variants by factor.
+        options: Gait options it changes (fields of :class:`~bipedknee.gait.options.GaitOptions`).
+        robot_arguments: Robot name -> xacro arguments it changes (e.g. another four-bar).
+        reason: Why it is a defensible alternative.
+        requires: What it needs that may not exist yet, in words (shown when it is skipped).
+    """
+
+    name: str
+    factor: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+    robot_arguments: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    reason: str = ""
+    requires: str = ""
+
+    def __post_init__(self):
+        if (
+            not isinstance(self.name, str)
+            or not self.name
+            or not all(c.isalnum() or c in "_.-" for c in self.name)
+        ):
+            raise InvalidInput("variant name", self.name, "letters, digits, '_', '.' or '-'")
+        if self.name in (".", ".."):
+            raise InvalidInput("variant name", self.name, "a name other than . and ..")
+        for name in ("options", "robot_arguments"):
+            if not isinstance(getattr(self, name), Mapping):
+                raise InvalidInput(f"variant {self.name}: {name}", getattr(self, name), "a mapping")
+
+    def unavailable(self) -> str | None:
+        """Why this variant cannot run in this version (None: it can)."""
+        known = {f.name for f in dataclasses.fields(GaitOptions)}
+        missing = [k for k in self.options if k not in known]
+        if missing:
+            needs = f" ({self.requires})" if self.requires else ""
+            return f"GaitOptions has no field {', '.join(missing)} in this version{needs}"
+        if self.requires and not self.options and not self.robot_arguments:
+            return self.requires
+        return None
+
+    def changes(self) -> str:
+        """What it changes, in words: ``friction_coefficient=0.5``."""
+        items = [f"{k}={_text(v)}" for k, v in self.options.items()]
+        for robot, arguments in self.robot_arguments.items():
+            items.append(f"{robot}: " + ", ".join(f"{k}={_text(v)}" for k, v in arguments.items()))
+        return "; ".join(items) or "none (the defaults)"
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k}: {_text(v)}" for k, v in value.items()) + "}"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+_BEZIER = "issue 15 item 1: Bezier virtual constraints"
+
+#: The declared variants of the default robustness run, one factor at a time around the defaults
+#: (the baseline first). Options named here that this version lacks skip their variant.
+VARIANTS: tuple[Variant, ...] = (
+    Variant(BASELINE, "defaults", reason="the documented defaults of GaitOptions"),
+    Variant(
+        "friction_0.5",
+        "friction",
+        {"friction_coefficient": 0.5},
+        reason="rubber on a wet or dusty floor: a stricter friction cone",
+    ),
+    Variant(
+        "friction_1.0",
+        "friction",
+        {"friction_coefficient": 1.0},
+        reason="a high-grip sole: the friction cone hardly binds",
+    ),
+    Variant(
+        "clearance_1cm",
+        "clearance",
+        {"clearance": 0.01},
+        reason="1 cm, human toe clearance: a flat floor",
+    ),
+    Variant(
+        "clearance_5cm",
+        "clearance",
+        {"clearance": 0.05},
+        reason="5 cm: a margin for uneven ground",
+    ),
+    Variant(
+        "clearance_span_0..d",
+        "clearance span",
+        {"clearance_span": "0..d"},
+        reason="the seed's eq. (35) literally: the quartic from the stance foot (x = 0) to the "
+        "landing point (x = d); the defaults span the swing foot's whole travel from -d",
+        requires="the clearance span option",
+    ),
+    Variant(
+        "motor_150_10",
+        "motor template",
+        {"motor": {"stall_torque": 150.0, "no_load_speed": 10.0}},
+        reason="a smaller drive, about human peak knee torque and speed",
+    ),
+    Variant(
+        "motor_none",
+        "motor template",
+        {"motor_constraint": False},
+        reason="no torque-speed limit: the seed calls the template an 'unnecessary' constraint",
+        requires="the option to drop the motor template",
+    ),
+    Variant(
+        "landing_0.02",
+        "landing speed",
+        {"min_landing_speed": 0.02},
+        reason="2 cm/s: closer to the grazing impact the seed does not exclude",
+    ),
+    Variant(
+        "landing_0.1",
+        "landing speed",
+        {"min_landing_speed": 0.1},
+        reason="10 cm/s: a firmer strike",
+    ),
+    *(
+        Variant(
+            f"bezier_{degree}",
+            "virtual constraints",
+            {"bezier_degree": degree},
+            reason=f"Bezier polynomials of degree {degree} in the normalised q1, the family of "
+            "the HZD literature (interior control points free)"
+            + (" (degree 3: the seed's cubic as a Bezier)" if degree == 3 else ""),
+            requires=_BEZIER,
+        )
+        for degree in (3, 4, 5, 6)
+    ),
+    Variant(
+        "search_global",
+        "search",
+        {"search": "global"},
+        reason="quasi-random starts over the whole parameter box (issue 15 item 3): does any "
+        "verdict depend on the search?",
+        requires="issue 15 item 3: global multi-start search",
+    ),
+)
+
+#: Name of the variant made from a knee design folder (its best four-bar).
+DESIGN_VARIANT = "design_best"
+
+
+def design_variant(design: str | os.PathLike | None) -> Variant:
+    """The variant of a knee design folder's best four-bar, beside the reconstruction.
+
+    Args:
+        design: A design folder (holding ``best_design.json``, the best design's xacro
+            arguments, as ``bipedknee design`` writes it), or a JSON file of xacro arguments (a flat object, or
+            one with the arguments under ``"xacro_arguments"`` or ``"arguments"``); None: no
+            design (the variant is declared and skipped).
+
+    Returns:
+        The variant (skipped, with the reason, when there is no usable design).
+    """
+    reason = "the best four-bar of the knee design search (issue 14) in place of the reconstruction"
+    requires = "a knee design folder (bipedknee design writes one; pass --design PATH)"
+    if design is None:
+        return Variant(DESIGN_VARIANT, "four-bar geometry", reason=reason, requires=requires)
+    path = Path(design)
+    if path.is_dir():
+        candidates = [path / "best_design.json", path / "best.json"]
+        path = next((p for p in candidates if p.is_file()), candidates[0])
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InvalidInput(
+            "design", str(design), f"a readable design file or folder ({exc})"
+        ) from None
+    if isinstance(data, Mapping):
+        for key in ("xacro_arguments", "arguments"):
+            if isinstance(data.get(key), Mapping):
+                data = data[key]
+                break
+    if (
+        not isinstance(data, Mapping)
+        or not data
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in data.values())
+    ):
+        raise InvalidInput("design", str(path), "a JSON object of numeric xacro arguments")
+    return Variant(
+        DESIGN_VARIANT, "four-bar geometry", robot_arguments={"fourbar": dict(data)}, reason=reason
+    )
+
+
+def default_variants(design: str | os.PathLike | None = None) -> tuple[Variant, ...]:
+    """:data:`VARIANTS` and the knee design's variant (:func:`design_variant`)."""
+    return (*VARIANTS, design_variant(design))
+
+
+@dataclass(frozen=True)
+class RobustnessResult:
+    """What a robustness run produced.
+
+    Attributes:
+        out: The robustness folder.
+        variants: Every declared variant, in order.
+        skipped: Name -> why it was not run.
+        studies: Name -> the study result of each variant run (its folder ``variants/NAME``).
+        matrix: The verdict matrix (None when the run was stopped by ``max_points``).
+        report: Paths of report.md and report.html (empty if not written).
+        figure: Files of the C_W ratio figure.
+        wall_time: Duration of this run [s].
+        computed: Points computed by this run over all variants.
+    """
+
+    out: Path
+    variants: tuple[Variant, ...]
+    skipped: Mapping[str, str]
+    studies: Mapping[str, Any]
+    matrix: Any
+    report: tuple[Path, ...]
+    figure: tuple[Path, ...]
+    wall_time: float
+    computed: int
+
+
+#: Name of the lock file of a robustness folder (one run at a time writes it).
+LOCK_FILE = "robustness.lock"
+
+
+def run_robustness(
+    out: str | os.PathLike = "robustness",
+    variants: Sequence[Variant] | None = None,
+    robots: Sequence[str] = ("revolute", "fourbar"),
+    speeds: Sequence[float] | None = None,
+    workers: int | None = None,
+    scheduler: str | Executor | Any | None = None,
+    restarts: int = 2,
+    sweeps: bool = True,
+    probe: bool = False,
+    design: str | os.PathLike | None = None,
+    progress: bool = True,
+    figures: bool = True,
+    variant_reports: bool = False,
+    max_points: int | None = None,
+    **options: Any,
+) -> RobustnessResult:
+    """Run (or resume) the study under every variant and write the verdict matrix.
+
+    Args:
+        out: The robustness folder; each variant's study goes to ``out/variants/NAME``.
+        variants: The variants, the baseline first (default: :func:`default_variants`, with the
+            design's variant when ``design`` is given); names must be distinct.
+        robots: Robot names (the claims compare ``revolute`` and ``fourbar``).
+        speeds: Main speeds [m/s] (default 0.4 to 1.4 by 0.1).
+        workers: Local worker processes shared by every variant (default: one per core);
+            1 runs in this process.
+        scheduler: A Dask scheduler address, a ``distributed.Client`` or a
+            ``concurrent.futures.Executor`` to run on instead (not shut down here).
+        restarts: Deterministic restarts per point.
+        sweeps: Return sweeps in each variant's study.
+        probe: Probe beyond the range in each study (the claims use the main range only).
+        design: A knee design folder or JSON file of xacro arguments (see :func:`design_variant`).
+        progress: One progress bar across all variants on stderr.
+        figures: Write the C_W ratio figure (needs matplotlib) and the report.
+        variant_reports: Also write each variant's own figures and study report (slower).
+        max_points: Stop after computing this many points over all variants (for tests of
+            interruption); the matrix and report are then not written.
+        options: Gait options shared by every variant (each variant's changes apply on top).
+
+    Returns:
+        The result, with the verdict matrix.
+
+    Raises:
+        InvalidInput, UnknownParameter, RobotNotFound, StudyError: before anything is computed.
+    """
+    tic = time.perf_counter()
+    variants = tuple(default_variants(design) if variants is None else variants)
+    if not variants:
+        raise InvalidInput("variants", variants, "at least one variant")
+    for v in variants:
+        if not isinstance(v, Variant):
+            raise InvalidInput("variants", v, "Variant records (bipedknee.study.robustness)")
+    names = [v.name for v in variants]
+    if len(set(names)) != len(names):
+        raise InvalidInput("variants", names, "distinct variant names")
+    speeds = speed_range() if speeds is None else tuple(float(s) for s in speeds)
+    check_scheduler(scheduler)
+    if max_points is not None and (not isinstance(max_points, int) or max_points < 0):
+        raise InvalidInput("max_points", max_points, "None or an integer >= 0")
+    skipped = {v.name: why for v in variants if (why := v.unavailable()) is not None}
+    for v in variants:  # every option checked before anything is written
+        if v.name not in skipped:
+            GaitOptions.from_kwargs(**{**options, **dict(v.options), "restarts": restarts})
+    if not isinstance(out, (str, os.PathLike)):
+        raise InvalidInput("out", out, "the path of the robustness folder (str or os.PathLike)")
+    out = Path(out)
+    try:
+        check_output_folder(out)
+    except OutputError as exc:
+        raise StudyError(f"robustness folder {exc.reason}", out) from exc
+    lock = FolderLock(out, LOCK_FILE, "robustness run")
+    lock.acquire()
+    try:
+        return _run(
+            out, variants, skipped, robots, speeds, workers, scheduler, restarts, sweeps, probe,
+            progress, figures, variant_reports, max_points, options, tic,
+        )  # fmt: skip
+    except OSError as exc:
+        raise StudyError(
+            f"cannot write the robustness folder ({describe_os_error(exc)}); rerun the same "
+            "command to resume",
+            out,
+        ) from exc
+    finally:
+        lock.release()
+
+
+def _run(out, variants, skipped, robots, speeds, workers, scheduler, restarts, sweeps, probe,
+         progress, figures, variant_reports, max_points, options, tic) -> RobustnessResult:  # fmt: skip
+    setup = {
+        "robots": list(robots),
+        "speeds": list(speeds),
+        "restarts": restarts,
+        "sweeps": bool(sweeps),
+        "probe": bool(probe),
+        "options": _jsonable(options),
+    }
+    _write_manifest(out, variants, skipped, setup)
+    (out / "variants").mkdir(exist_ok=True)
+    to_run = [v for v in variants if v.name not in skipped]
+    bar = _Progress(to_run, len(robots), len(speeds), sweeps, progress)
+    if workers == 1 and scheduler is None:
+        where: dict[str, Any] = {"workers": 1}
+        shutdown = None
+    else:  # one pool for every variant (its workers keep their robots and compiled kernels)
+        if scheduler is None:
+            _compile_kernels(bar)
+        executor, shutdown = make_executor(workers, scheduler)
+        where = {"scheduler": executor}
+    studies: dict[str, Any] = {}
+    computed = 0
+    try:
+        for v in to_run:
+            budget = None if max_points is None else max_points - computed
+            if budget is not None and budget <= 0:
+                break
+            bar.variant(v.name)
+            result = run_study(
+                robots=robots,
+                speeds=speeds,
+                out=out / "variants" / v.name,
+                probe=probe,
+                restarts=restarts,
+                progress=bar.listener,
+                figures=variant_reports,
+                max_points=budget,
+                sweeps=sweeps,
+                robot_arguments=dict(v.robot_arguments) or None,
+                **where,
+                **{**options, **dict(v.options)},
+            )
+            studies[v.name] = result
+            computed += result.computed
+            bar.variant_done()
+    except BaseException:
+        bar.close()
+        if shutdown is not None:
+            shutdown(True)  # the points under way end now: they are computed again on resume
+        raise
+    if shutdown is not None:
+        shutdown(False)
+    bar.close()
+    matrix, report, figure = None, (), ()
+    if max_points is None or computed < max_points:
+        matrix, report, figure = _write_outputs(out, variants, skipped, studies, setup, figures)
+    return RobustnessResult(
+        out,
+        tuple(variants),
+        dict(skipped),
+        studies,
+        matrix,
+        tuple(report),
+        tuple(figure),
+        time.perf_counter() - tic,
+        computed,
+    )
+
+
+def _compile_kernels(bar: _Progress) -> None:
+    """Fill a cold kernel cache here once, before the workers start (as the study does)."""
+    from ..gait.kernels import _jit
+    from ..gait.lane import compile_kernels
+
+    if not _jit.cache_is_complete():
+        bar.write("robustness: compiling the evaluation kernels (once per machine)")
+        compile_kernels()
+
+
+def _write_outputs(out, variants, skipped, studies, setup, figures):
+    """The verdict matrix (``matrix.json``), the C_W ratio figure and the report."""
+    from .._io import inside
+    from ..gait.result import Gait
+    from .claims import evaluate_claims
+    from .verdict_matrix import cw_ratio_figure, verdict_matrix, write_robustness_report
+
+    claims, tables = {}, {}
+    for v in variants:
+        if v.name not in studies:
+            continue
+        study = studies[v.name]
+        gaits = {}
+        for robot in ("revolute", "fourbar"):
+            good = [
+                r
+                for r in study.rows
+                if r["robot"] == robot
+                and r["status"] == "ok"
+                and r["feasible"]
+                and not r.get("probe")
+            ]
+            if good:
+                near = min(good, key=lambda r: abs(float(r["speed"]) - 1.0))
+                gaits[robot] = Gait.load(inside(study.out, near["gait_file"], "gait_file"))
+        claims[v.name] = evaluate_claims(study.rows, gaits=gaits)
+        tables[v.name] = study.rows
+    if not claims:
+        return None, (), ()
+    descriptions = {v.name: v.changes() for v in variants}
+    matrix = verdict_matrix(claims, descriptions)
+    atomic_write_text(out / "matrix.json", json.dumps(matrix.to_dict(), indent=1))
+    if not figures:
+        return matrix, (), ()
+    figure, missing = [], None
+    try:
+        figure = cw_ratio_figure(tables, {v.name: v.factor for v in variants}, out / "figures")
+    except ImportError:
+        from .report import PLOTS_EXTRA
+
+        missing = f"No figure: matplotlib is not installed ({PLOTS_EXTRA} adds it)."
+    rows = []
+    for v in variants:
+        report = out / "variants" / v.name / "report.md"
+        rows.append(
+            {
+                "name": v.name,
+                "factor": v.factor,
+                "changes": v.changes(),
+                "reason": v.reason,
+                "status": "run" if v.name in studies else f"skipped: {skipped.get(v.name, '')}",
+                "report": f"variants/{v.name}/report.md" if report.is_file() else "",
+            }
+        )
+    report = write_robustness_report(out, matrix, rows, setup, figure, missing)
+    return matrix, report, figure
+
+
+def _jsonable(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=lambda o: dataclasses.asdict(o)))
+
+
+def _write_manifest(out: Path, variants, skipped, setup) -> None:
+    """``robustness.json``: the declared variants, which are skipped and why, the shared set-up."""
+    from .report import provenance
+
+    record = {
+        "format": "bipedknee-robustness/1",
+        "setup": setup,
+        "variants": [
+            {
+                "name": v.name,
+                "factor": v.factor,
+                "options": _jsonable(dict(v.options)),
+                "robot_arguments": _jsonable(dict(v.robot_arguments)),
+                "reason": v.reason,
+                "skipped": skipped.get(v.name),
+            }
+            for v in variants
+        ],
+        "run": provenance(),
+    }
+    atomic_write_text(out / "robustness.json", json.dumps(record, indent=1))
+
+
+class _Progress:
+    """One bar across every variant: the points and sweep re-solves of all their studies.
+
+    The total is fixed from the start (per variant, its chains' points and its sweeps' budget,
+    as the study counts them); a variant whose study finds more (speeds of an earlier run in its
+    folder) corrects it when its count arrives, and one that settles fewer (sweeps it did not
+    need) is topped up when it ends.
+    """
+
+    def __init__(self, variants, robots: int, speeds: int, sweeps: bool, enabled: bool):
+        self.per_variant = robots * speeds + (robots * 2 * max(speeds - 1, 0) if sweeps else 0)
+        self.names = [v.name for v in variants]
+        self.enabled = bool(enabled)
+        self.expected = self.per_variant
+        self.done_in_variant = 0
+        self.index = 0
+        self.bar = None
+        if self.enabled and self.names:
+            from .runner import _progress_bar
+
+            self.bar = _progress_bar(
+                total=self.per_variant * len(self.names), unit="point", desc="robustness"
+            )
+
+    def write(self, text: str) -> None:
+        if self.enabled:
+            from tqdm.auto import tqdm
+
+            tqdm.write(text, file=sys.stderr)
+
+    def variant(self, name: str) -> None:
+        self.index += 1
+        self.expected, self.done_in_variant = self.per_variant, 0
+        if self.bar is not None:
+            self.bar.set_description(
+                f"robustness {self.index}/{len(self.names)}: {name}", refresh=True
+            )
+
+    def listener(self, event: str, count: int) -> None:
+        if event == "total":
+            if count != self.expected and self.bar is not None:
+                self.bar.total += count - self.expected
+                self.bar.refresh()
+            self.expected = count
+            return
+        self.done_in_variant += count
+        if self.bar is not None:
+            self.bar.update(count)
+
+    def variant_done(self) -> None:
+        rest = self.expected - self.done_in_variant
+        if rest > 0 and self.bar is not None:
+            self.bar.update(rest)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def read_matrix(out: str | os.PathLike) -> dict[str, Any]:
+    """The verdict matrix of a robustness folder (``matrix.json``)."""
+    return json.loads((Path(out) / "matrix.json").read_text())
+
+
+__all__ = [
+    "BASELINE",
+    "DESIGN_VARIANT",
+    "RobustnessResult",
+    "VARIANTS",
+    "Variant",
+    "default_variants",
+    "design_variant",
+    "read_matrix",
+    "run_robustness",
+]

@@ -1,0 +1,218 @@
+"""The robustness run: variants, the verdict matrix and its paragraph, resume, the command line."""
+
+import base64
+import json
+import multiprocessing
+import re
+
+import pytest
+
+from bipedknee.cli import main
+from bipedknee.exceptions import InvalidInput, StudyError
+from bipedknee.study.claims import evaluate_claims
+from bipedknee.study.robustness import (
+    BASELINE,
+    VARIANTS,
+    Variant,
+    default_variants,
+    design_variant,
+    read_matrix,
+    run_robustness,
+)
+from bipedknee.study.verdict_matrix import cw_ratios, verdict_matrix
+
+SPEEDS = (0.6, 0.8, 1.0)
+
+
+def row(robot, speed, cost, delta, knee=10.0, share=0.5, delta_h=0.01, impulse=20.0):
+    """A feasible main-range row with the quantities the claims read."""
+    return {
+        "robot": robot,
+        "speed": speed,
+        "status": "ok",
+        "feasible": True,
+        "probe": False,
+        "cost": cost,
+        "delta": delta,
+        "energy_stance_knee": knee,
+        "step_length": 0.4,
+        "psi_stance_knee": share / 2,
+        "psi_stance_hip": share / 2,
+        "delta_h": delta_h,
+        "impulse_norm": impulse,
+    }
+
+
+def table(fourbar_costs, revolute_costs=(10.0, 20.0, 40.0), fourbar_delta=0.9):
+    """Rows of both robots at SPEEDS: the revolute robot's delta is 0.95 everywhere (the
+    four-bar's is given, so stability does not hold when it is lower), the other quantities
+    equal (their claims do not hold: ties count against a claim)."""
+    rows = []
+    for speed, f, r in zip(SPEEDS, fourbar_costs, revolute_costs):
+        rows.append(row("fourbar", speed, f, fourbar_delta))
+        rows.append(row("revolute", speed, r, 0.95))
+    return rows
+
+
+def constructed_matrix():
+    """Three variants with known cost verdicts: holds (four-bar 10 % and 5 % cheaper), partly
+    (cheaper at one speed of three), does not hold (dearer everywhere)."""
+    tables = {
+        "defaults": table((9.0, 19.0, 38.0)),  # -10 %, -5 %, -5 %
+        "friction_0.5": table((9.0, 21.0, 44.0)),  # -10 %, +5 %, +10 %
+        "clearance_5cm": table((11.0, 22.0, 42.0)),  # +10 %, +10 %, +5 %
+    }
+    claims = {name: evaluate_claims(rows) for name, rows in tables.items()}
+    descriptions = {"friction_0.5": "friction_coefficient=0.5", "clearance_5cm": "clearance=0.05"}
+    return verdict_matrix(claims, descriptions), tables
+
+
+def test_matrix_cells_from_constructed_tables():
+    matrix, _ = constructed_matrix()
+    assert matrix.variants == ("defaults", "friction_0.5", "clearance_5cm")
+    assert matrix.claims[:2] == ("cost", "stability")
+    cost = {v: matrix.cells[("cost", v)] for v in matrix.variants}
+    assert [c.verdict for c in cost.values()] == ["holds", "partly", "does not hold"]
+    # relative differences (four-bar - revolute) / revolute by hand
+    assert cost["defaults"].low == pytest.approx(-10.0)
+    assert cost["defaults"].high == pytest.approx(-5.0)
+    assert cost["defaults"].text == "holds (-10.0 to -5.0 %)"
+    assert cost["friction_0.5"].text == "partly (-10.0 to +10.0 %)"
+    assert cost["clearance_5cm"].text == "does not hold (+5.0 to +10.0 %)"
+    # delta 0.9 against 0.95 everywhere: -5.26 %, the claim (higher delta) does not hold
+    stability = matrix.cells[("stability", "friction_0.5")]
+    assert stability.verdict == "does not hold"
+    assert stability.low == pytest.approx(100 * (0.9 - 0.95) / 0.95)
+    assert stability.text == "does not hold (-5.3 %)"
+    # shares of 50 % for both robots: the revolute part fails, the four-bar part holds
+    share = matrix.cells[("stance_leg_share", "defaults")]
+    assert share.verdict == "partly" and share.text == "partly (rev 50.0 %, 4b 50.0 %)"
+    # no gaits: the template claim is untested in every variant
+    assert {c.verdict for c in matrix.row("template")} == {"untested"}
+
+
+def test_matrix_paragraph_states_what_holds_and_what_flips():
+    matrix, _ = constructed_matrix()
+    assert matrix.stable() == {
+        "stability": "does not hold",
+        "stance_knee_energy": "does not hold",
+        "stance_leg_share": "partly",
+        "delta_h": "does not hold",
+        "impulse": "does not hold",
+        "template": "untested",
+    }
+    assert matrix.flips() == {
+        "cost": [("friction_0.5", "partly"), ("clearance_5cm", "does not hold")]
+    }
+    text = matrix.paragraph()
+    assert (
+        "The same verdict under every variant (3 run): stability, stance_knee_energy, delta_h "
+        "and impulse do not hold; stance_leg_share holds partly; template is untested." in text
+    )
+    assert (
+        "cost flips: holds under defaults, but does not hold under clearance_5cm "
+        "(clearance=0.05); partly under friction_0.5 (friction_coefficient=0.5) "
+        "(2 of 2 other variants)." in text
+    )
+    # one variant: nothing can flip, and the paragraph says so
+    alone = verdict_matrix({"defaults": evaluate_claims(table((9.0, 19.0, 38.0)))})
+    assert "Only one variant (defaults) was run" in alone.paragraph()
+    assert alone.flips() == {}
+
+
+def test_cw_ratio_over_speed():
+    _, tables = constructed_matrix()
+    speeds, ratios = cw_ratios(tables["defaults"])
+    assert speeds == list(SPEEDS)
+    assert ratios == pytest.approx([0.9, 0.95, 0.95])
+
+
+def test_declared_variants():
+    names = [v.name for v in VARIANTS]
+    assert names[0] == BASELINE and len(set(names)) == len(names)
+    factors = {v.factor for v in VARIANTS}
+    assert {"friction", "clearance", "motor template", "landing speed", "search"} <= factors
+    for v in VARIANTS:
+        assert v.reason, v.name
+        assert len(v.options) <= 1, "one factor at a time"
+    friction = sorted(v.options["friction_coefficient"] for v in VARIANTS if v.factor == "friction")
+    assert friction == [0.5, 1.0]  # and 0.7, the defaults
+    # a variant whose option does not exist is skipped with a reason naming it
+    bezier = next(v for v in VARIANTS if v.name == "bezier_5")
+    assert "bezier_degree" in bezier.unavailable() and "issue 15 item 1" in bezier.unavailable()
+    assert next(v for v in VARIANTS if v.name == "friction_0.5").unavailable() is None
+    assert default_variants()[-1].unavailable().startswith("a knee design folder")
+    with pytest.raises(InvalidInput):
+        Variant("../out", "x")
+
+
+def test_design_variant_reads_the_best_design(tmp_path):
+    (tmp_path / "best_design.json").write_text(json.dumps({"xacro_arguments": {"beta_c": 2.9}}))
+    v = design_variant(tmp_path)
+    assert v.robot_arguments == {"fourbar": {"beta_c": 2.9}} and v.unavailable() is None
+    (tmp_path / "bad.json").write_text(json.dumps({"beta_c": "x"}))
+    with pytest.raises(InvalidInput):
+        design_variant(tmp_path / "bad.json")
+
+
+#: Two variants, two speeds per robot, no restarts or sweeps (a point recomputed from the same
+#: warm start is the same to the last bit), a coarse check grid.
+TINY = dict(
+    speeds=(0.9, 1.0),
+    restarts=0,
+    sweeps=False,
+    progress=False,
+    check_points=41,
+)
+TWO = (VARIANTS[0], next(v for v in VARIANTS if v.name == "clearance_5cm"))
+
+
+def test_interrupted_run_resumes_to_the_same_matrix(tmp_path):
+    reference = run_robustness(tmp_path / "reference", variants=TWO, workers=2, **TINY)
+    assert reference.computed == 8 and reference.skipped == {}
+    assert not multiprocessing.active_children()  # no worker outlives the run
+    out = tmp_path / "interrupted"
+    first = run_robustness(out, variants=TWO, workers=2, max_points=5, **TINY)
+    assert first.computed == 5 and first.matrix is None
+    assert not (out / "matrix.json").exists()
+    assert not multiprocessing.active_children()
+    second = run_robustness(out, variants=TWO, workers=2, **TINY)
+    assert second.computed == 3  # only the points the first run did not finish
+    assert read_matrix(out) == read_matrix(tmp_path / "reference")
+    assert second.matrix.to_dict() == reference.matrix.to_dict()
+    # the clearance changes the gaits (each variant is its own study)
+    costs = {name: [r["cost"] for r in study.rows] for name, study in second.studies.items()}
+    assert costs["defaults"] != costs["clearance_5cm"]
+    assert (out / "variants" / "clearance_5cm" / "table.csv").is_file()
+    manifest = json.loads((out / "robustness.json").read_text())
+    assert [v["name"] for v in manifest["variants"]] == ["defaults", "clearance_5cm"]
+    with pytest.raises(StudyError):  # the variant's folder holds other options
+        run_robustness(out, variants=TWO, workers=1, **{**TINY, "check_points": 51})
+
+
+def test_command_line_end_to_end(tmp_path, capsys):
+    out = tmp_path / "robust"
+    args = ["robustness", "--out", str(out), "--variants", "friction_1.0", "bezier_4"]
+    args += ["--speed-min", "0.9", "--speed-max", "1.0", "--restarts", "0", "--no-sweeps"]
+    args += ["--quiet", "--workers", "1", "--option", "check_points=41"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "skipped bezier_4: GaitOptions has no field bezier_degree" in printed
+    matrix = read_matrix(out)
+    assert matrix["variants"] == ["defaults", "friction_1.0"]
+    assert matrix["cells"]["cost"]["defaults"]["verdict"] in ("holds", "partly", "does not hold")
+    md = (out / "report.md").read_text()
+    first_table = md[md.index("| Claim |") :].split("\n\n")[0]
+    assert first_table.splitlines()[0] == "| Claim | defaults | friction\\_1.0 |"
+    assert len(first_table.splitlines()) == 2 + 7  # header, rule, the seven claims
+    assert md.index("| Claim |") < md.index("figures/cw_ratio.png") < md.index("flips")
+    page = (out / "report.html").read_text()
+    png = re.search(r'src="data:image/png;base64,([^"]+)"', page).group(1)
+    assert base64.b64decode(png)[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "bezier_4" in page and "skipped" in page
+    # errors are one line with exit code 2
+    assert main(["robustness", "--out", str(out), "--variants", "nope", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope" in err[0]
+    assert main(["robustness", "--list"]) == 0
+    assert "clearance_5cm" in capsys.readouterr().out
