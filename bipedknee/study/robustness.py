@@ -428,7 +428,7 @@ def _run(out, variants, skipped, robots, speeds, workers, scheduler, restarts, s
 def _compile_kernels(bar: _Progress) -> None:
     """Fill a cold kernel cache here once, before the workers start (as the study does)."""
     from ..gait.kernels import _jit
-    from ..gait.lane import compile_kernels
+    from ..gait.compilation import compile_kernels
 
     if not _jit.cache_is_complete():
         bar.write("robustness: compiling the evaluation kernels (once per machine)")
