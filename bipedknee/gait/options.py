@@ -94,7 +94,7 @@ class GaitOptions:
             ``-dq1+ / |dq1-|`` [1]: q1 must keep decreasing through the impact (the seed's
             monotonic q1, section IV-A), and the next step's initial slopes dTheta+ / dq1+ grow
             without bound as dq1+ vanishes. 0.05: those slopes stay within 20 times the
-            post-impact joint rates per unit |dq1-| (the study's steps have 0.6-1.7).
+            post-impact joint rates per unit ``|dq1-|`` (the study's steps have 0.6-1.7).
         min_liftoff_speed: Smallest upward speed of the rear foot just after the impact [m/s].
             The impact (eqs. 4-5) puts no impulse on the rear foot, which holds only if it leaves
             the ground; 1 mm/s makes that strict inequality a margin, far below the study's
