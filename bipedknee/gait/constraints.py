@@ -83,7 +83,7 @@ class StepQuantities:
 #: f_positive margin fails anyway). Not a modelling choice: no feasible gait reaches it.
 F_FLOOR = 1e-3
 
-#: |dq1+| below which the post-impact rate margin reads 1e-6 (the slopes of the next step divide
+#: ``|dq1+|`` below which the post-impact rate margin reads 1e-6 (the slopes of the next step divide
 #: by dq1+): a guard of the formula, not a threshold; no feasible gait reaches it.
 RATE_GUARD = 1e-6
 
@@ -105,63 +105,76 @@ def clearance_floor(x: np.ndarray, d: float, h: float) -> np.ndarray:
 
 
 def _step_angle(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """q1 decreases over the step: ``q1_start - q1_end - min_step_angle`` [rad]."""
     return np.array([s.q1_start - s.q1_end - p.options.min_step_angle])
 
 
 def _post_impact_rate(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """``-dq1+ / |dq1-| - min_post_impact_rate`` (``RATE_GUARD`` where dq1+ vanishes) [1]."""
     rate = -s.post_impact_rate if abs(s.post_impact_rate) > RATE_GUARD else RATE_GUARD
     return np.array([rate - p.options.min_post_impact_rate])
 
 
 def _f_positive(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Eq. (32): ``f(q1) - min_f_q1`` at the check points [kg m^2]."""
     return np.asarray(s.f, dtype=float) - p.options.min_f_q1
 
 
 def _q1_rate(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Eq. (31) with a floor: ``sigma^2 - (min_q1_rate max(f, F_FLOOR))^2`` [(kg m^2/s)^2]."""
     floor = p.options.min_q1_rate * np.maximum(s.f, F_FLOOR)
     return np.asarray(s.sigma_squared, dtype=float) - floor**2
 
 
 def _friction(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Eq. (33): ``mu Rz - |Rx|`` at the check points [N]."""
     R = np.asarray(s.ground_reaction, dtype=float)
     return p.options.friction_coefficient * R[:, 1] - np.abs(R[:, 0])
 
 
 def _impulse_friction(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Eq. (34): ``(mu Iz - Ix, mu Iz + Ix)`` [N s]."""
     mu, (ix, iz) = p.options.friction_coefficient, s.impulse
     return np.array([mu * iz - ix, mu * iz + ix])
 
 
 def _clearance(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Eq. (35): swing-foot height above the quartic at the inner check points [m]."""
     foot = np.asarray(s.swing_foot, dtype=float)[1:-1]  # both ends are on the ground
     return foot[:, 1] - clearance_floor(foot[:, 0], s.step_length, p.options.clearance)
 
 
 def _rear_foot_liftoff(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Upward rear-foot speed after the impact less ``min_liftoff_speed`` [m/s]."""
     return np.array([s.rear_foot_velocity[1] - p.options.min_liftoff_speed])
 
 
 def _landing_velocity(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Downward landing-foot speed before the impact less ``min_landing_speed`` [m/s]."""
     return np.array([-s.landing_velocity[1] - p.options.min_landing_speed])
 
 
 def _joint_limits(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Distance of theta1..theta4 to their nearer stop, point-major (m, 4) raveled [rad]."""
     centre, radius = 0.5 * (p.upper + p.lower), 0.5 * (p.upper - p.lower)
     return (radius - np.abs(np.asarray(s.theta, dtype=float) - centre)).ravel()
 
 
 def _motor_template(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """Torque left under the template ``stall (1 - |w| / no_load)``, point-major [N m]."""
     motor = p.options.motor
     speed = np.abs(np.asarray(s.actuated_velocity, dtype=float))
     return (motor.max_torque(speed) - np.abs(np.asarray(s.torques, dtype=float))).ravel()
 
 
 def _max_delta(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """``max_delta - |delta|`` of eq. (29) (-1 where delta is not finite) [1]."""
     bound = p.options.max_delta
     return np.array([bound - abs(s.delta) if np.isfinite(s.delta) else -1.0])
 
 
 def _speed(s: StepQuantities, p: ProblemLike) -> np.ndarray:
+    """``d / T`` less the problem's walking speed [m/s]."""
     return np.array([s.speed - p.speed])
 
 

@@ -44,13 +44,16 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._io import atomic_write_text
 from ..exceptions import GaitFileError, InvalidInput
 from .virtual_constraints import VirtualConstraints
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .reference import GaitCheck
 
 #: Format tag of gait files written by this version.
 GAIT_FORMAT = "bipedknee-gait/2"
@@ -187,6 +190,34 @@ class Gait:
     def is_feasible(self, tol: float = 1e-3) -> bool:
         """Whether every constraint holds within ``tol`` (normalised) and the orbit exists."""
         return bool(self.max_violation() <= tol and np.isfinite(self.cost))
+
+    def check(self, biped: Any, tolerance: float = 1e-6, speed: float | None = None) -> GaitCheck:
+        """Recompute every margin from the gait's samples and parameters through the oracle.
+
+        The self-check that does not trust the stored margins: the oracle
+        (:mod:`bipedknee.gait.reference`, NumPy and Pinocchio, no compiled code) evaluates the
+        recorded parameters on as many nodes as the gait has samples; the samples must be its
+        samples, and the margins recomputed from the samples (torques, joint rates, reaction,
+        configurations, the swing foot by forward kinematics of ``q``, sigma = f dq1 of eq. 14)
+        must agree with the stored ones and be feasible (``options["feasibility_tolerance"]``).
+
+        Args:
+            biped: The gait's robot (:meth:`load_robot`).
+            tolerance: Largest normalised disagreement accepted (margins against the stored ones,
+                relative to each group's scale; samples against the oracle's, relative to each
+                array's largest value).
+            speed: The walking speed the gait was optimised for [m/s] (default: ``speed`` less
+                the stored residual of the speed equality; a gait records d / T).
+
+        Returns:
+            A :class:`~bipedknee.gait.reference.GaitCheck` (``ok``, ``reason``, worst margins).
+
+        Raises:
+            InvalidInput: ``biped`` is not a Biped, or ``tolerance`` is not positive.
+        """
+        from .reference import check_gait
+
+        return check_gait(self, biped, tolerance, speed)
 
     @property
     def energies(self) -> dict[str, float]:

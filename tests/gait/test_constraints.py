@@ -1,8 +1,6 @@
 """The constraint registry: layout, thresholds, and each group's reference margins against hand
 calculations."""
 
-import inspect
-
 import numpy as np
 import pytest
 from _gaits import biped
@@ -172,14 +170,10 @@ def test_the_new_thresholds_are_checked(name, bad):
 
 
 def test_the_defaults_are_the_kernels_former_literals():
-    """The three thresholds had been literals of the kernel; their defaults keep its values."""
+    """The three thresholds had been literals of the kernel (``f - 0.1``, ``- 0.05``,
+    ``- 1e-3``); their defaults keep its values, so the default study is unchanged."""
     opt = GaitOptions()
     assert (opt.min_f_q1, opt.min_post_impact_rate, opt.min_liftoff_speed) == (0.1, 0.05, 1e-3)
-    from bipedknee.gait.kernels import step
-
-    source = inspect.getsource(step)
-    if "fq - 0.1" in source:  # until the kernel reads them from the options
-        assert ") - 0.05" in source and "st[b, 14] - 1e-3" in source
 
 
 @pytest.mark.parametrize(
@@ -188,10 +182,6 @@ def test_the_defaults_are_the_kernels_former_literals():
      ("min_liftoff_speed", "rear_foot_liftoff", 0.009)],
 )  # fmt: skip
 def test_the_production_route_reads_the_thresholds(name, group, change):
-    from bipedknee.gait.kernels import step
-
-    if "fq - 0.1" in inspect.getsource(step):
-        pytest.skip("the kernel still holds the thresholds as literals")
     base = GaitProblem(biped("revolute"), 0.9)
     p = base.initial_guess()
     moved = GaitProblem(
