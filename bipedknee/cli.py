@@ -141,6 +141,11 @@ def _option_item(item: str) -> tuple[str, Any]:
             value = int(text)
         elif base is str:
             value = text
+        elif base is bool:
+            words = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
+            value = words[text.strip().lower()] if text.strip().lower() in words else None
+            if value is None:
+                raise ValueError
         else:  # a nested dataclass (the motor template): a JSON object of its fields
             value = json.loads(text)
             if not isinstance(value, dict):
@@ -177,6 +182,8 @@ def _expected(base: Any, optional: bool) -> str:
         kind = "an integer"
     elif base is str:
         kind = "a text"
+    elif base is bool:
+        kind = "true or false"
     else:
         kind = "a JSON object with fields " + ", ".join(f.name for f in dataclasses.fields(base))
     return kind + (" or none" if optional else "")

@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from ..exceptions import InvalidInput
-from .options import GaitOptions
+from .options import CLEARANCE_SPANS, GaitOptions
 
 
 class ProblemLike(Protocol):
@@ -88,18 +88,21 @@ F_FLOOR = 1e-3
 RATE_GUARD = 1e-6
 
 
-def clearance_floor(x: np.ndarray, d: float, h: float) -> np.ndarray:
+def clearance_floor(x: np.ndarray, d: float, h: float, start: float = -1.0) -> np.ndarray:
     """Lowest allowed swing-foot height at horizontal positions x, eq. (35) [m].
 
-    The quartic with ``z = 0`` and ``dz/dx = 0`` at both ends of the swing foot's travel, from the
-    rear foot at ``-d`` to the landing point ``+d``, and ``z = h`` midway; zero outside.
+    The quartic with ``z = 0`` and ``dz/dx = 0`` at both ends of its span, from ``start d`` to the
+    landing point ``+d``, and ``z = h`` midway; zero outside. ``start = -1`` (the default span
+    ``"-d..d"``) spans the swing foot's travel from the rear foot; ``start = 0`` is the seed's
+    eq. (35) over ``0..d`` (see ``GaitOptions.clearance_span``).
 
     Args:
         x: Horizontal positions of the swing foot [m].
         d: Step length [m].
         h: Clearance at mid-swing [m].
+        start: Start of the span in step lengths from the stance foot [-].
     """
-    u = (np.asarray(x, dtype=float) + d) / (2.0 * d)  # 0 at lift-off, 1 at landing
+    u = (np.asarray(x, dtype=float) - start * d) / ((1.0 - start) * d)  # 0 at start, 1 at landing
     inside = (u > 0.0) & (u < 1.0)
     return np.where(inside, 16.0 * h * u**2 * (1.0 - u) ** 2, 0.0)
 
@@ -141,7 +144,8 @@ def _impulse_friction(s: StepQuantities, p: ProblemLike) -> np.ndarray:
 def _clearance(s: StepQuantities, p: ProblemLike) -> np.ndarray:
     """Eq. (35): swing-foot height above the quartic at the inner check points [m]."""
     foot = np.asarray(s.swing_foot, dtype=float)[1:-1]  # both ends are on the ground
-    return foot[:, 1] - clearance_floor(foot[:, 0], s.step_length, p.options.clearance)
+    start = CLEARANCE_SPANS[p.options.clearance_span]
+    return foot[:, 1] - clearance_floor(foot[:, 0], s.step_length, p.options.clearance, start)
 
 
 def _rear_foot_liftoff(s: StepQuantities, p: ProblemLike) -> np.ndarray:
@@ -194,7 +198,8 @@ class ConstraintGroup:
         thresholds: Names of the :class:`GaitOptions` fields its margins read.
         size: Number of margins on m check points.
         reference: Plain NumPy margins ``(StepQuantities, problem) -> (size,)`` [unit].
-        optional: Whether the group is present only when its option is set (``max_delta``).
+        optional: Whether the group is present only when its options are set (``max_delta``
+            not None; the motor template while ``motor_constraint`` is not False).
     """
 
     name: str
@@ -218,7 +223,10 @@ class ConstraintGroup:
 
     def present(self, options: GaitOptions) -> bool:
         """Whether the group is part of a problem with these options."""
-        return not self.optional or all(getattr(options, t) is not None for t in self.thresholds)
+        if not self.optional:
+            return True  # an option None or False (motor_constraint) leaves an optional group out
+        return all(getattr(options, t) is not None and getattr(options, t) is not False
+                   for t in self.thresholds)  # fmt: skip
 
     def margins(self, quantities: StepQuantities, problem: ProblemLike) -> np.ndarray:
         """The reference margins of a step [unit], checked for their size."""
@@ -294,7 +302,7 @@ GROUPS: tuple[ConstraintGroup, ...] = (
         "motor_template", "N m", lambda p: p.options.motor.stall_torque, "ineq", "",
         "|Gamma| within the motor's torque-speed template, point by point (seed IV-B, without "
         "an equation number)",
-        ("motor",), lambda m: 4 * m, _motor_template,
+        ("motor", "motor_constraint"), lambda m: 4 * m, _motor_template, optional=True,
     ),
     ConstraintGroup(
         "max_delta", "1", 0.1, "ineq", "29",

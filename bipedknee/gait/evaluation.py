@@ -49,6 +49,7 @@ from .kernels.layout import (
     Status,
     StepValue,
 )
+from .options import CLEARANCE_SPANS
 from .profile import PathProfile
 from .virtual_constraints import VirtualConstraints
 from .zero_dynamics import (
@@ -197,6 +198,7 @@ class Evaluator:
             min_liftoff_speed=getattr(opt, "min_liftoff_speed", 1e-3),
             stall_torque=motor.stall_torque,
             torque_speed_slope=motor.stall_torque / motor.no_load_speed,
+            clearance_start=CLEARANCE_SPANS[opt.clearance_span],
         )
         index = {n: i for i, n in enumerate(problem.parameter_names)}
         columns = [index.get("step_length", -1), index["theta1_end"], index["theta4_end"]]

@@ -39,6 +39,11 @@ MAX_ITERATIONS = 10_000
 MAX_RESTARTS = 100
 
 
+#: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
+#: in step lengths d from the stance foot; it ends at the landing point, x = d.
+CLEARANCE_SPANS = {"-d..d": -1.0, "0..d": 0.0}
+
+
 @dataclass(frozen=True)
 class MotorTemplate:
     """Torque-speed template of a motor and gearbox: ``|Gamma| <= stall_torque (1 - |w| / no_load_speed)``.
@@ -75,12 +80,22 @@ class GaitOptions:
         clearance: Height h of the swing-foot clearance quartic at mid-swing, eq. (35) [m]. 3 cm:
             a point foot without an ankle needs a margin above ground irregularities; human toe
             clearance is 1-2 cm with a much longer foot.
+        clearance_span: Where the quartic of eq. (35) spans, in step lengths d from the stance
+            foot: ``"-d..d"`` (default), the swing foot's whole travel from the rear foot to the
+            landing point, so the foot must lift from the ground smoothly; or ``"0..d"``, the
+            seed's eq. (35) read literally (``z(0) = z(d) = 0``, ``z(d/2) = h``): no clearance is
+            asked behind the stance foot. The seed's x origin is not stated; the default asks
+            clearance over the whole swing, a point foot's only margin against stubbing.
         step_length: Fix the step length [m] (``None``: free, the optimiser chooses it).
         max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
             reports delta rather than constraining it).
         stance_knee_range, hip_range: Joint stops come from the robot description (knee stops)
             and from ``hip_range`` [rad] on theta2 and theta3 (``|theta| <= hip_range``).
         motor: Motor torque-speed template, applied to every actuator.
+        motor_constraint: Constrain the torques to the motor template (default). False drops
+            the template from the problem (torques unbounded): the seed calls it one of the
+            "unnecessary constraints which ensure a technological realistic gait", so the
+            verdicts must be checked without it; ``motor`` then only measures the utilisation.
         min_landing_speed: Smallest downward speed of the swing foot at impact [m/s]: the foot must
             strike the ground, not graze it (a transversal impact, which the hybrid model and a
             real foot need); 5 cm/s.
@@ -126,10 +141,12 @@ class GaitOptions:
 
     friction_coefficient: float = 0.7
     clearance: float = 0.03
+    clearance_span: str = "-d..d"
     step_length: float | None = None
     max_delta: float | None = None
     hip_range: float = 1.2
     motor: MotorTemplate = MotorTemplate()
+    motor_constraint: bool = True
     min_landing_speed: float = 0.05
     min_q1_rate: float = 0.05
     min_step_angle: float = 0.05
@@ -164,6 +181,13 @@ class GaitOptions:
             if not getattr(self, name) > 0:
                 raise InvalidInput(name, getattr(self, name), "a finite positive number")
         self._set("clearance", as_positive(self.clearance, "clearance", allow_zero=True))
+        if not isinstance(self.clearance_span, str) or self.clearance_span not in CLEARANCE_SPANS:
+            raise InvalidInput(
+                "clearance_span", self.clearance_span, f"one of {', '.join(CLEARANCE_SPANS)}"
+            )
+        if not isinstance(self.motor_constraint, (bool, np.bool_)):
+            raise InvalidInput("motor_constraint", self.motor_constraint, "True or False")
+        self._set("motor_constraint", bool(self.motor_constraint))
         for name in ("step_length", "max_delta"):
             if getattr(self, name) is not None:
                 expected = "None or a finite positive number" + (

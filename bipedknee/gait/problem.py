@@ -134,6 +134,7 @@ class GaitProblem:
                 ConstraintSpec("speed", "m/s", 0.1, kind="eq", doc="d / T = speed"),
             ]
             if not (s.name == "max_delta" and self.options.max_delta is None)
+            and not (s.name == "motor_template" and not self.options.motor_constraint)
         )
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()

@@ -135,7 +135,6 @@ VARIANTS: tuple[Variant, ...] = (
         {"clearance_span": "0..d"},
         reason="the seed's eq. (35) literally: the quartic from the stance foot (x = 0) to the "
         "landing point (x = d); the defaults span the swing foot's whole travel from -d",
-        requires="the clearance span option",
     ),
     Variant(
         "motor_150_10",
@@ -148,7 +147,6 @@ VARIANTS: tuple[Variant, ...] = (
         "motor template",
         {"motor_constraint": False},
         reason="no torque-speed limit: the seed calls the template an 'unnecessary' constraint",
-        requires="the option to drop the motor template",
     ),
     Variant(
         "landing_0.02",
@@ -427,8 +425,8 @@ def _run(out, variants, skipped, robots, speeds, workers, scheduler, restarts, s
 
 def _compile_kernels(bar: _Progress) -> None:
     """Fill a cold kernel cache here once, before the workers start (as the study does)."""
-    from ..gait.kernels import _jit
     from ..gait.compilation import compile_kernels
+    from ..gait.kernels import _jit
 
     if not _jit.cache_is_complete():
         bar.write("robustness: compiling the evaluation kernels (once per machine)")

@@ -72,6 +72,7 @@ SETTINGS = (
     "min_liftoff_speed",  # smallest upward speed of the rear foot after impact [m/s]
     "stall_torque",  # motor template [N m]
     "torque_speed_slope",  # stall torque / no-load speed [N m s]
+    "clearance_start",  # where the quartic of eq. (35) starts [step lengths from the stance foot]
 )
 Setting = _enum("Setting", SETTINGS)
 

@@ -236,10 +236,10 @@ def path_margins(row, dense, c0, d, limits, settings, offsets):
             fz = dense[i, c0 + Dense.GROUND_REACTION + 1]
             row[o + i] = mu * fz - abs(fx)
     o = offsets[Group.CLEARANCE]
-    if o >= 0:  # the quartic of eq. (35), zero outside the foot's travel (interior points)
-        h_clear = settings[Setting.CLEARANCE]
-        for i in range(1, mc - 1):
-            u = (dense[i, c0 + Dense.SWING_FOOT] + d) / (2.0 * d)
+    if o >= 0:  # the quartic of eq. (35) over [start d, d], zero outside (interior points)
+        h_clear, start = settings[Setting.CLEARANCE], settings[Setting.CLEARANCE_START]
+        for i in range(1, mc - 1):  # start -1 (the default span -d..d): u = (x + d) / (2 d)
+            u = (dense[i, c0 + Dense.SWING_FOOT] - start * d) / ((1.0 - start) * d)
             zf = 16.0 * h_clear * u * u * (1.0 - u) * (1.0 - u) if 0.0 < u < 1.0 else 0.0
             row[o + i - 1] = dense[i, c0 + Dense.SWING_FOOT + 1] - zf
     o = offsets[Group.JOINT_LIMITS]
