@@ -177,19 +177,24 @@ class Gait:
         return {k: v["margin"] / v["scale"] for k, v in self.metrics["constraints"].items()}
 
     def max_violation(self) -> float:
-        """Largest normalised constraint violation (0 when every constraint holds)."""
-        worst = 0.0
-        for entry in self.metrics["constraints"].values():
-            margin = entry["margin"] / entry["scale"]
-            if entry.get("type", "ineq") == "eq":
-                worst = max(worst, abs(margin))
-            else:
-                worst = max(worst, -margin)
-        return worst
+        """Largest normalised constraint violation (0 when every constraint holds, NaN when a
+        stored margin is not finite), by :func:`bipedknee.gait.constraints.max_violation`."""
+        from .constraints import max_violation
+
+        return max_violation(*self._scaled_margins())
 
     def is_feasible(self, tol: float = 1e-3) -> bool:
-        """Whether every constraint holds within ``tol`` (normalised) and the orbit exists."""
-        return bool(self.max_violation() <= tol and np.isfinite(self.cost))
+        """Whether every constraint holds within ``tol`` (normalised) and the orbit exists
+        (:func:`bipedknee.gait.constraints.is_feasible`, the one definition of feasible)."""
+        from .constraints import is_feasible
+
+        return bool(is_feasible(*self._scaled_margins(), tol) and np.isfinite(self.cost))
+
+    def _scaled_margins(self) -> tuple[list[float], list[float]]:
+        """The stored worst margins divided by their scales: (inequalities, equalities)."""
+        entries = self.metrics["constraints"].values()
+        scaled = [(e.get("type", "ineq"), e["margin"] / e["scale"]) for e in entries]
+        return [v for k, v in scaled if k != "eq"], [v for k, v in scaled if k == "eq"]
 
     def check(self, biped: Any, tolerance: float = 1e-6, speed: float | None = None) -> GaitCheck:
         """Recompute every margin from the gait's samples and parameters through the oracle.

@@ -200,3 +200,20 @@ def test_the_oracle_runs_no_compiled_code(monkeypatch):
         GaitProblem(biped("fourbar"), 1.1).evaluate(p)  # the production route is compiled
     ref = reference.evaluate(problem, p)
     assert ref.cost == pytest.approx(expected.cost, rel=1e-8)
+
+
+def test_a_gait_s_feasibility_is_the_registry_s():
+    g = gait("revolute", 1.0)
+    ineq = [
+        v["margin"] / v["scale"] for v in g.metrics["constraints"].values() if v["type"] == "ineq"
+    ]
+    eq = [v["margin"] / v["scale"] for v in g.metrics["constraints"].values() if v["type"] == "eq"]
+    assert g.max_violation() == constraints.max_violation(ineq, eq)
+    entries = {k: dict(v) for k, v in g.metrics["constraints"].items()}
+    entries["clearance"]["margin"] = float("nan")  # a NaN margin is not feasible
+    broken = dataclasses.replace(g, metrics={**g.metrics, "constraints": entries})
+    assert np.isnan(broken.max_violation()) and not broken.is_feasible()
+    entries["clearance"]["margin"] = -2e-3 * entries["clearance"]["scale"]
+    assert dataclasses.replace(
+        g, metrics={**g.metrics, "constraints": entries}
+    ).max_violation() == (pytest.approx(2e-3))
