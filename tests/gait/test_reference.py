@@ -81,6 +81,20 @@ def test_agreement_with_other_thresholds(robot):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize(
+    "changes",
+    [{"clearance_span": "0..d"}, {"motor_constraint": False}],
+    ids=["seed span", "no motor"],
+)
+def test_agreement_under_the_open_choices(robot, changes):
+    problem = GaitProblem(biped(robot), 1.0, GaitOptions(**changes))
+    p0 = centres(robot, problem)["optimum"]
+    for p in np.vstack([p0, perturbed(p0, 2, seed=3, size=0.5)]):
+        gaps = assert_agree(problem, p, problem.options.nodes)
+    assert ("motor_template" in gaps) == problem.options.motor_constraint
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
 def test_the_oracle_is_periodic_through_the_impact(robot):
     problem = GaitProblem(biped(robot), 1.0)
     b = biped(robot)
