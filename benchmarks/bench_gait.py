@@ -131,10 +131,10 @@ def optimisation_figures(robot: str, speed: float, runs: int) -> dict[str, float
         biped = bk.load_biped(robot)  # cold start: knee maps and caches rebuilt
         problem = GaitProblem(biped, speed)
         tic = time.perf_counter()
-        p, result, _ = solve_problem(problem)
+        solution = solve_problem(problem)  # on one BLAS thread, as every caller
         times.append(time.perf_counter() - tic)
-        nfev.append(result.nfev)
-        steps.append(problem.evaluations)
+        nfev.append(solution.result.nfev)
+        steps.append(solution.evaluations)
         gait = bk.optimize_gait(biped, speed) if gait is None else gait
     return {
         "median": statistics.median(times),

@@ -68,19 +68,36 @@ def test_overlapping_solves_keep_one_thread_until_the_last_ends(
     assert _blas_threads() == {2}
 
 
-def test_optimize_gait_solves_on_one_blas_thread(monkeypatch, two_blas_threads, revolute):
+@pytest.fixture
+def blas_seen_by_minimize(monkeypatch):
+    """The BLAS thread counts seen by every SciPy run of a solve."""
     seen = []
-    real = solve.solve_problem
+    real = solve._minimize
 
     def recording(*args, **kwargs):
         seen.append(_blas_threads())
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(solve, "solve_problem", recording)
+    monkeypatch.setattr(solve, "_minimize", recording)
+    return seen
+
+
+def test_optimize_gait_solves_on_one_blas_thread(two_blas_threads, blas_seen_by_minimize, revolute):
     gait = bk.optimize_gait(revolute, 1.0)
     assert gait.is_feasible()
-    assert seen == [{1}]
+    assert blas_seen_by_minimize and all(s == {1} for s in blas_seen_by_minimize)
     assert _blas_threads() == {2}
+
+
+def test_a_bare_solve_applies_the_policy_itself(two_blas_threads, blas_seen_by_minimize, revolute):
+    # the benchmarks, the study and the design runs call solve_problem without optimize_gait
+    from bipedknee.gait.problem import GaitProblem
+
+    solution = solve.solve_problem(GaitProblem(revolute, 1.0))
+    assert solution.feasible
+    assert len(blas_seen_by_minimize) == len(solution.starts) >= 1
+    assert all(s == {1} for s in blas_seen_by_minimize)
+    assert _blas.depth() == 0 and _blas_threads() == {2}
 
 
 def test_the_limit_is_released_when_no_gait_exists(two_blas_threads, revolute):

@@ -38,6 +38,13 @@ MAX_ITERATIONS = 10_000
 #: 100 bounds a point to minutes.
 MAX_RESTARTS = 100
 
+#: Most starts of a global search (``global_starts``): a start (feasibility phase and SLSQP) takes
+#: 1-5 s on one core, so 1024 (16x the default) bounds a point to about an hour.
+MAX_GLOBAL_STARTS = 1024
+
+#: The searches of :func:`~bipedknee.gait.solve.solve_problem` (``search``).
+SEARCHES = ("local", "global")
+
 
 #: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
 #: in step lengths d from the stance foot; it ends at the landing point, x = d.
@@ -137,6 +144,16 @@ class GaitOptions:
         restart_tolerance: The restarts stop as soon as the two cheapest feasible starts agree on
             C_W within this relative difference (the best one has been found twice); 0.5 %, well
             below the differences the study reports. 0 runs every restart.
+        search: Local or global search. ``"local"``: the starts above (warm start, default guess,
+            restarts), enough within the study, whose warm starts and return sweeps carry optima
+            between speeds; ``"global"``: those, then ``global_starts`` quasi-random starts over
+            the whole parameter box, each after a feasibility phase, to find optima far from the
+            guess (:func:`~bipedknee.gait.solve.solve_problem`).
+        global_starts: Starts of a global search, a scrambled Sobol sequence over the parameter
+            box; 64 (the budget of issue 15: 8 per parameter); 1 to :data:`MAX_GLOBAL_STARTS`.
+        global_seed: Seed of the global search's Sobol scrambling (same seed, same starts).
+        optima_tolerance: Two feasible end points of a search are distinct optima when their C_W
+            differ by more than this relative difference; 0.5 %, as ``restart_tolerance``.
     """
 
     friction_coefficient: float = 0.7
@@ -162,6 +179,10 @@ class GaitOptions:
     feasibility_tolerance: float = 1e-3
     restarts: int = 0
     restart_tolerance: float = 0.005
+    search: str = "local"
+    global_starts: int = 64
+    global_seed: int = 0
+    optima_tolerance: float = 0.005
 
     def __post_init__(self):
         positive = (
@@ -205,13 +226,15 @@ class GaitOptions:
             "check_points": (5, MAX_CHECK_POINTS, "MAX_CHECK_POINTS"),
             "max_iterations": (5, MAX_ITERATIONS, "MAX_ITERATIONS"),
             "restarts": (0, MAX_RESTARTS, "MAX_RESTARTS"),
+            "global_starts": (1, MAX_GLOBAL_STARTS, "MAX_GLOBAL_STARTS"),
+            "global_seed": (0, 2**32 - 1, "a 32-bit seed"),
         }
         for name, (low, high, constant) in bounds.items():
             self._set(name, as_count(getattr(self, name), name, low, high, constant))
-        self._set(
-            "restart_tolerance",
-            as_positive(self.restart_tolerance, "restart_tolerance", allow_zero=True),
-        )
+        for name in ("restart_tolerance", "optima_tolerance"):
+            self._set(name, as_positive(getattr(self, name), name, allow_zero=True))
+        if not isinstance(self.search, str) or self.search not in SEARCHES:
+            raise InvalidInput("search", self.search, "'local' or 'global'")
         if isinstance(self.motor, Mapping):
             known = {f.name for f in fields(MotorTemplate)}
             for key in self.motor:

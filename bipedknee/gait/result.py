@@ -385,6 +385,14 @@ class Gait:
             f"max violation    {self.max_violation():.2e}",
             f"feasible         {self.is_feasible()}",
         ]
+        search = self.metrics.get("search")
+        if isinstance(search, Mapping) and "distinct_optima" in search:
+            costs = search.get("optima_costs") or []
+            span = f" ({min(costs):.2f}-{max(costs):.2f} J/m)" if len(costs) > 1 else ""
+            lines.append(
+                f"search           {search.get('mode')}, {search.get('starts')} starts, "
+                f"{search['distinct_optima']} distinct optima{span}"
+            )
         return "\n".join(lines)
 
 

@@ -1,10 +1,32 @@
-"""Solving the gait problem with SciPy, and turning its solution into a :class:`Gait`."""
+"""Solving the gait problem with SciPy, and turning its solution into a :class:`Gait`.
+
+A :class:`~bipedknee.gait.problem.GaitProblem` is built first (robot, speed, options), then
+solved by :func:`solve_problem`, which returns a :class:`Solution`: the parameters, SciPy's
+result, the winning start, every start tried, the distinct optima found, timings and the
+evaluation count. :func:`build_gait` turns a solution into a :class:`Gait`;
+:func:`optimize_gait` does all three.
+
+Two searches (``GaitOptions.search``):
+
+* ``"local"`` (default): the warm start (if given), the default guess and up to
+  ``restarts`` deterministic perturbations of it, stopping once two agree;
+* ``"global"``: the same, then ``global_starts`` quasi-random starts spread over the whole
+  parameter box (a scrambled Sobol sequence, seeded by ``global_seed``), each after a
+  feasibility phase; the starts are independent and run on an executor when one is given. The
+  local starts are part of it, so a global search never returns a worse optimum than the local
+  one at the same point (under the same preference: feasible on the output grid first, then
+  cheapest).
+"""
 
 from __future__ import annotations
 
+import math
 import os
+import threading
 import time
 import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -18,6 +40,132 @@ from . import compilation
 from .options import MAX_NODES, GaitOptions
 from .problem import GaitProblem
 from .result import ACTUATORS, Gait, GaitSamples, robot_record
+
+
+@dataclass(frozen=True, eq=False)
+class StartOutcome:
+    """One start of a search and where its optimisation ended.
+
+    Attributes:
+        name: ``"warm"``, ``"given"``, ``"default"``, ``"restartK"`` or ``"sobolK"`` (the K-th
+            point of the global search's Sobol sequence, from 0).
+        start: The start's parameters (before any feasibility phase).
+        parameters: Where the optimisation ended.
+        cost: C_W at the end point [J/m] (``inf`` if its step cannot be built).
+        violation: Largest normalised constraint violation at the end point, optimiser's nodes.
+        feasible: The end point satisfies every constraint on the optimiser's nodes within
+            ``feasibility_tolerance``.
+        final: Feasible on the output grid too (no refinement needed).
+        converged: SciPy reported success (an optimum, not the iteration limit).
+        status: SciPy's status code of the (last) run.
+        iterations: SciPy's iterations, both runs of a continued start included.
+        evaluations: Steps evaluated for this start (finite differences included).
+        wall_time: Duration of this start, feasibility phase included [s].
+    """
+
+    name: str
+    start: np.ndarray
+    parameters: np.ndarray
+    cost: float
+    violation: float
+    feasible: bool
+    final: bool
+    converged: bool
+    status: int
+    iterations: int
+    evaluations: int
+    wall_time: float
+    result: Any = field(default=None, repr=False)
+
+    @property
+    def score(self) -> tuple[int, float]:
+        """The preference of a search: feasible on the output grid, then feasible, then the
+        least violating; among equals the cheapest."""
+        if self.feasible:
+            return (0 if self.final else 1, self.cost)
+        return (2, self.violation)
+
+
+@dataclass(frozen=True)
+class Optima:
+    """The distinct feasible optima that a search reached.
+
+    An optimum is the end point of a start that is feasible and where SciPy reported success (not
+    stopped by the iteration limit). Two optima are the same optimum when their C_W differ by at most
+    ``tolerance`` (relative to the cheaper): the feasible costs, sorted, are grouped from the
+    cheapest, and a cost opens a new optimum when it exceeds the first cost of the current one by
+    more than ``tolerance`` times that cost.
+
+    Attributes:
+        count: Number of distinct optima (0: no start converged to a feasible point).
+        costs: C_W of each distinct optimum, cheapest first [J/m].
+        hits: How many starts reached each optimum.
+        cost_spread: Costliest minus cheapest distinct optimum, relative to the cheapest [1].
+        parameter_distance: Largest distance from the cheapest optimum's parameters to another
+            optimum's, each parameter divided by the width of its box [1] (0 for one optimum).
+        tolerance: The relative tolerance that tells optima apart (``optima_tolerance``).
+    """
+
+    count: int
+    costs: tuple[float, ...]
+    hits: tuple[int, ...]
+    cost_spread: float
+    parameter_distance: float
+    tolerance: float
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """What :func:`solve_problem` found.
+
+    Attributes:
+        parameters: The best start's end point (read-only).
+        result: SciPy's ``OptimizeResult`` of the best start.
+        start: Name of the start that won (see :class:`StartOutcome`).
+        starts: Every start tried, in the order they were tried.
+        optima: The distinct feasible optima among them.
+        search: ``"local"`` or ``"global"``.
+        feasible: The best start is feasible on the optimiser's nodes.
+        wall_time: Duration of the whole search [s].
+        evaluations: Steps evaluated by every start in all (finite differences included), the
+            draws of the global starts included.
+        draws: Sobol points drawn to find the global starts (0 for a local search).
+    """
+
+    parameters: np.ndarray
+    result: Any = field(repr=False)
+    start: str
+    starts: tuple[StartOutcome, ...]
+    optima: Optima
+    search: str
+    feasible: bool
+    wall_time: float
+    evaluations: int
+    draws: int = 0
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready record of the search (``gait.metrics["search"]``)."""
+        return {
+            "mode": self.search,
+            "starts": len(self.starts),
+            "feasible_starts": sum(s.feasible for s in self.starts),
+            "converged_feasible_starts": sum(s.feasible and s.converged for s in self.starts),
+            "distinct_optima": self.optima.count,
+            "optima_costs": list(self.optima.costs),
+            "optima_hits": list(self.optima.hits),
+            "cost_spread": self.optima.cost_spread,
+            "parameter_distance": self.optima.parameter_distance,
+            "optima_tolerance": self.optima.tolerance,
+            "evaluations": self.evaluations,
+            "sobol_points_drawn": self.draws,
+            "search_time": self.wall_time,
+        }
+
+
+#: Largest normalised violation of a local start from which the optimiser starts directly;
+#: beyond it a feasibility phase comes first (SLSQP wanders from far outside the feasible set).
+#: Global starts always have the phase: a point drawn anywhere in the box is rarely near it.
+REPAIR_VIOLATION = 0.5
 
 
 def _minimize(problem: GaitProblem, x0: np.ndarray, method: str, max_iterations: int):
@@ -78,62 +226,264 @@ def _feasibility_phase(problem: GaitProblem, x0: np.ndarray) -> np.ndarray:
     return result.x
 
 
+def _run_start(
+    problem: GaitProblem,
+    name: str,
+    start: np.ndarray,
+    best_cost: float = math.inf,
+    repair: bool | None = None,
+) -> StartOutcome:
+    """Optimise from one start.
+
+    Args:
+        problem: The problem.
+        name: The start's name.
+        start: Its parameters.
+        best_cost: C_W of the cheapest feasible result so far [J/m]: a run that the iteration
+            limit stops at a cost below it is continued once, after a feasibility phase from where
+            it stopped (``inf``: whenever the limit stops it).
+        repair: Run a feasibility phase first (``None``: if the start violates a constraint by
+            more than :data:`REPAIR_VIOLATION`).
+    """
+    opt = problem.options
+    tic, evaluations = time.perf_counter(), problem.evaluations
+    x = np.asarray(start, dtype=float)
+    if repair or (repair is None and problem.violation(x) > REPAIR_VIOLATION):
+        x = _feasibility_phase(problem, x)
+    result = _minimize(problem, x, opt.method, opt.max_iterations)
+    if _cut_off(result, opt.method) and (
+        best_cost == math.inf or _cost(problem, result.x) < best_cost
+    ):
+        # stopped by the iteration limit short of an optimum cheaper than any found so far
+        # (SLSQP creeping along active constraints just outside the tolerance: the warm start
+        # of the revolute robot at 0.4 m/s): restore feasibility where it stopped, run again
+        repaired = _feasibility_phase(problem, result.x)
+        result = _continued(result, _minimize(problem, repaired, opt.method, opt.max_iterations))
+    p = np.array(result.x, dtype=float)
+    p.setflags(write=False)
+    tol = opt.feasibility_tolerance
+    violation = problem.violation(p)
+    feasible = bool(violation <= tol and problem.scaled(p).ok)
+    final = feasible and problem.violation(p, opt.output_nodes) <= tol
+    return StartOutcome(
+        name=name,
+        start=np.asarray(start, dtype=float),
+        parameters=p,
+        cost=_cost(problem, p),
+        violation=violation,
+        feasible=feasible,
+        final=final,
+        converged=bool(result.success),
+        status=int(result.status),
+        iterations=int(getattr(result, "nit", -1)),
+        evaluations=problem.evaluations - evaluations,
+        wall_time=time.perf_counter() - tic,
+        result=result,
+    )
+
+
+def _cost(problem: GaitProblem, p: np.ndarray) -> float:
+    """C_W at p [J/m], ``inf`` where the step cannot be built."""
+    cost = problem.scaled(p).cost
+    return float(cost) if math.isfinite(cost) else math.inf
+
+
+#: Most Sobol points a global search draws per start it needs: points whose step cannot be built
+#: are drawn again (measured at 0.6 m/s: 2 % of the box for the revolute robot, 59 % for the
+#: four-bar, whose knee maps end at the knee stops); 64 bounds the draws of a box where almost
+#: nothing can be built to seconds of evaluation.
+MAX_DRAWS_PER_START = 64
+
+
+def global_starts(problem: GaitProblem) -> tuple[list[tuple[str, np.ndarray]], int]:
+    """The quasi-random starts of the global search.
+
+    The points of a scrambled Sobol sequence (seed ``options.global_seed``) scaled to the
+    parameter box, in their order, keeping the first ``options.global_starts`` whose step can be
+    built (:func:`buildable`): at the others the evaluation fails and every margin is the same
+    constant, which gives a feasibility phase nothing to follow. At most
+    :data:`MAX_DRAWS_PER_START` points per start are drawn; fewer starts come back if that is
+    not enough.
+
+    Returns:
+        ``([("sobol0", p0), ("sobol1", p1), ...], points drawn)``, each start strictly inside
+        the box; ``sobolK`` is the K-th point drawn.
+    """
+    from scipy.stats import qmc
+
+    opt = problem.options
+    lo, hi = np.array(problem.bounds(), dtype=float).T
+    sampler = qmc.Sobol(problem.size, scramble=True, seed=opt.global_seed)
+    named: list[tuple[str, np.ndarray]] = []
+    drawn, limit = 0, MAX_DRAWS_PER_START * opt.global_starts
+    while len(named) < opt.global_starts and drawn < limit:
+        block = min(max(opt.global_starts, 64), limit - drawn)
+        with warnings.catch_warnings():
+            # balance properties need a power of two; any budget is still a valid design
+            warnings.simplefilter("ignore", UserWarning)
+            points = np.clip(qmc.scale(sampler.random(block), lo, hi), lo + 1e-6, hi - 1e-6)
+        steps = problem.scaled_batch(points)
+        for k, (point, step) in enumerate(zip(points, steps)):
+            if buildable(step) and len(named) < opt.global_starts:
+                named.append((f"sobol{drawn + k}", point))
+        drawn += block
+    return named, drawn
+
+
+def buildable(step: Any) -> bool:
+    """Whether a step could be built: its evaluation did not fail (a failed evaluation has every
+    scaled margin at -1, whatever the parameters: a knee left the range of the knee maps, a loop
+    could not close, the torque map was singular)."""
+    return not (np.all(step.scaled_inequalities == -1.0) and np.all(step.scaled_equalities == -1.0))
+
+
+def distinct_optima(
+    outcomes: Sequence[StartOutcome], bounds: Sequence[tuple[float, float]], tolerance: float
+) -> Optima:
+    """Group the feasible end points of a search into distinct optima (see :class:`Optima`).
+
+    Args:
+        outcomes: The starts of a search.
+        bounds: The parameter box (to normalise parameter distances).
+        tolerance: Relative C_W difference beyond which two optima are distinct [1].
+    """
+    feasible = sorted((s for s in outcomes if s.feasible and s.converged), key=lambda s: s.cost)
+    groups: list[list[StartOutcome]] = []
+    for s in feasible:
+        if groups and s.cost - groups[-1][0].cost <= tolerance * abs(groups[-1][0].cost):
+            groups[-1].append(s)
+        else:
+            groups.append([s])
+    if not groups:
+        return Optima(0, (), (), math.nan, math.nan, tolerance)
+    lo, hi = np.array(bounds, dtype=float).T
+    best = groups[0][0].parameters
+    distance = max(float(np.linalg.norm((g[0].parameters - best) / (hi - lo))) for g in groups)
+    first = groups[0][0].cost
+    return Optima(
+        count=len(groups),
+        costs=tuple(g[0].cost for g in groups),
+        hits=tuple(len(g) for g in groups),
+        cost_spread=(groups[-1][0].cost - first) / first if first > 0 else math.nan,
+        parameter_distance=distance,
+        tolerance=tolerance,
+    )
+
+
 def solve_problem(
-    problem: GaitProblem, x0: np.ndarray | None = None, warm_start: bool = False
-) -> tuple[np.ndarray, Any, str]:
+    problem: GaitProblem,
+    x0: np.ndarray | None = None,
+    warm_start: bool = False,
+    executor: Any = None,
+) -> Solution:
     """Solve a gait problem from several starts, with a feasibility phase, keeping the best.
 
-    The starts are the warm start (if given), the default initial guess and deterministic
+    The local starts are the warm start (if given), the default initial guess and deterministic
     perturbations of it. The first one is always tried; up to ``options.restarts`` more follow,
     stopping early once the two cheapest feasible results agree within
     ``options.restart_tolerance`` (the optimum has been reached from two starts); further starts
     are tried only while no feasible gait is found. A run that the iteration limit stops at a
     cost below every feasible result so far is continued once, after a feasibility phase from
-    where it stopped.
+    where it stopped. With ``options.search == "global"``, the :func:`global_starts` follow
+    (each with a feasibility phase first, each continued once if the limit stops it).
+
+    BLAS runs on one thread for the whole solve (:func:`bipedknee._blas.one_blas_thread`): the
+    problem's matrices are small, and every caller (the API, the command line, the study's
+    workers, the benchmarks) then runs at the same speed and gets the same numbers.
 
     Args:
         problem: The problem.
         x0: Starting parameters (default: :meth:`GaitProblem.initial_guess`).
         warm_start: ``x0`` comes from a neighbouring gait: try it before the default guess.
+        executor: Where the global starts run: a ``concurrent.futures.Executor`` or a
+            ``distributed.Client`` (not shut down here); ``None`` runs them here, one after the
+            other. The local starts always run here. The result is the same either way.
 
     Returns:
-        ``(parameters, scipy_result, start)`` of the best feasible solution, where ``start``
-        names the start that won; if none is feasible, the least-violating one.
+        The solution: the best feasible start (preferring one that is also feasible on the output
+        grid) or, if none is feasible, the least-violating one.
     """
     opt = problem.options
+    tic, evaluations = time.perf_counter(), problem.evaluations
     starts: list[tuple[str, np.ndarray]] = []
     if x0 is not None:
         starts.append(("warm" if warm_start else "given", np.asarray(x0, dtype=float)))
     starts.append(("default", problem.initial_guess()))
     starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 2)]
-    best = None
-    costs: list[float] = []  # of the feasible results
-    tol = opt.feasibility_tolerance
-    for index, (name, start) in enumerate(starts):
-        if costs and (index > opt.restarts or _confirmed(costs, opt.restart_tolerance)):
-            break
-        if problem.violation(start) > 0.5:
-            start = _feasibility_phase(problem, start)
-        result = _minimize(problem, start, opt.method, opt.max_iterations)
-        if _cut_off(result, opt.method) and (not costs or problem.objective(result.x) < min(costs)):
-            # stopped by the iteration limit short of an optimum cheaper than any found so far
-            # (SLSQP creeping along active constraints just outside the tolerance: the warm start
-            # of the revolute robot at 0.4 m/s): restore feasibility where it stopped, run again
-            repaired = _feasibility_phase(problem, result.x)
-            result = _continued(
-                result, _minimize(problem, repaired, opt.method, opt.max_iterations)
-            )
-        p = result.x
-        violation = problem.violation(p)
-        feasible = violation <= tol and problem.scaled(p).ok
-        if feasible:
-            costs.append(problem.objective(p))
-        # prefer results that also hold on the output grid (no refinement needed)
-        final = feasible and problem.violation(p, opt.output_nodes) <= tol
-        score = (0 if final else 1 if feasible else 2, costs[-1] if feasible else violation)
-        if best is None or score < best[0]:
-            best = (score, p, result, name)
-    return best[1], best[2], best[3]
+    outcomes: list[StartOutcome] = []
+    draws = 0
+    extra = 0  # evaluations of the global starts run elsewhere
+    with one_blas_thread():
+        for index, (name, start) in enumerate(starts):
+            costs = [s.cost for s in outcomes if s.feasible]
+            if costs and (index > opt.restarts or _confirmed(costs, opt.restart_tolerance)):
+                break
+            outcomes.append(_run_start(problem, name, start, min(costs, default=math.inf)))
+        if opt.search == "global":
+            named, draws = global_starts(problem)
+            if executor is None:
+                outcomes += [_run_start(problem, n, s, repair=True) for n, s in named]
+            else:
+                remote = _run_elsewhere(problem, named, executor)
+                extra = sum(s.evaluations for s in remote)
+                outcomes += remote
+    best = min(outcomes, key=lambda s: s.score)  # the first of equals: the order of the starts
+    return Solution(
+        parameters=best.parameters,
+        result=best.result,
+        start=best.name,
+        starts=tuple(outcomes),
+        optima=distinct_optima(outcomes, problem.bounds(), opt.optima_tolerance),
+        search=opt.search,
+        feasible=best.feasible,
+        wall_time=time.perf_counter() - tic,
+        evaluations=problem.evaluations - evaluations + extra,
+        draws=draws,
+    )
+
+
+def _run_elsewhere(
+    problem: GaitProblem, named: list[tuple[str, np.ndarray]], executor: Any
+) -> list[StartOutcome]:
+    """Run global starts on an executor (one task each), in their order."""
+    if callable(getattr(executor, "get_executor", None)):  # a distributed.Client
+        executor = executor.get_executor(pure=False)
+    record = robot_record(problem.biped)
+    futures = [
+        executor.submit(
+            _global_start_task, record, problem.speed, problem.options, problem.stance, n, s
+        )
+        for n, s in named
+    ]
+    return [f.result() for f in futures]
+
+
+_WORKER = threading.local()
+
+
+def _global_start_task(
+    record: tuple[str, dict[str, Any], str | None],
+    speed: float,
+    options: GaitOptions,
+    stance: str,
+    name: str,
+    start: np.ndarray,
+) -> StartOutcome:
+    """One global start in a worker: the problem is rebuilt from the robot's record (once per
+    worker thread: a Biped holds Pinocchio scratch data that threads must not share)."""
+    key = (record[0], tuple(sorted(record[1].items())), record[2], speed, options, stance)
+    problems = _WORKER.__dict__.setdefault("problems", {})
+    if key not in problems:
+        robot, parameters, urdf = record
+        biped = (
+            Biped.from_urdf(urdf, name=robot)
+            if urdf is not None
+            else load_biped(robot, **parameters)
+        )
+        problems.clear()
+        problems[key] = GaitProblem(biped, speed, options, stance=stance)
+    with one_blas_thread():
+        return _run_start(problems[key], name, start, repair=True)
 
 
 def _cut_off(result: Any, method: str) -> bool:
@@ -157,15 +507,21 @@ def _confirmed(costs: list[float], tolerance: float) -> bool:
     return second - first <= tolerance * abs(first)
 
 
-def build_gait(
-    problem: GaitProblem,
-    p: np.ndarray,
-    result: Any = None,
-    start: str = "",
-    wall_time: float = np.nan,
-) -> Gait:
-    """Evaluate a solution on the output grid and collect its samples and metrics."""
+def build_gait(problem: GaitProblem, solution: Solution, wall_time: float = np.nan) -> Gait:
+    """Evaluate a solution on the output grid and collect its samples and metrics.
+
+    Args:
+        problem: The problem that was solved.
+        solution: Its solution (:func:`solve_problem`).
+        wall_time: Recorded as ``metrics["wall_time"]`` [s] (default: the solution's).
+
+    Raises:
+        GaitNotFound: The solution's step cannot be built on the output grid.
+    """
     opt = problem.options
+    p, result, start = solution.parameters, solution.result, solution.start
+    if not math.isfinite(wall_time):
+        wall_time = solution.wall_time
     ev = problem.evaluate(p, nodes=opt.output_nodes)
     zd = ev.zero_dynamics
     if zd is None:
@@ -209,6 +565,7 @@ def build_gait(
         "start": start,
         "wall_time": wall_time,
         "optimizer": _result_summary(result),
+        "search": solution.summary(),
         "rear_foot_velocity": ev.rear_foot_velocity.tolist(),
         "landing_velocity": ev.landing_velocity.tolist(),
     }
@@ -252,6 +609,7 @@ def optimize_gait(
     robot: Biped | str | os.PathLike = "revolute",
     speed: float = 1.0,
     x0: np.ndarray | None = None,
+    executor: Any = None,
     **options: Any,
 ) -> Gait:
     """The energy-optimal cyclic gait of a robot at a walking speed (seed section IV).
@@ -260,15 +618,19 @@ def optimize_gait(
         robot: A :class:`Biped` or a robot name for :func:`~bipedknee.load_biped`.
         speed: Walking speed [m/s], > 0.
         x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``).
+        executor: Where the starts of a global search (``search="global"``) run: a
+            ``concurrent.futures.Executor`` or a ``distributed.Client`` (see
+            :func:`solve_problem`); ``None``: in this process.
         options: :class:`~bipedknee.gait.options.GaitOptions` fields, e.g. ``friction_coefficient=0.6``,
             ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``.
 
     Returns:
         The gait; ``gait.is_feasible()`` holds.
 
-    BLAS runs on one thread while the gait is solved (:func:`bipedknee._blas.one_blas_thread`):
-    the problem's matrices are small, and the API, the command line and the study's workers then
-    run at the same speed and give the same numbers.
+    The problem is built (:class:`~bipedknee.gait.problem.GaitProblem`), solved
+    (:func:`solve_problem`, on one BLAS thread) and its solution evaluated on the output grid
+    (:func:`build_gait`); ``gait.metrics["search"]`` records the search (starts, distinct optima,
+    evaluations, time).
 
     Raises:
         InvalidInput: A bad speed or option value.
@@ -290,23 +652,28 @@ def optimize_gait(
             raise InvalidInput(
                 "x0", x0, f"{problem.size} finite parameters {problem.parameter_names}"
             ) from None
-    with one_blas_thread():
+    with one_blas_thread():  # the solve holds it too; this covers the output grid and refinement
         tic = time.perf_counter()
-        p, result, start = solve_problem(problem, x0, warm_start=x0 is not None)
-        gait = build_gait(problem, p, result, start, wall_time=time.perf_counter() - tic)
+        solution = solve_problem(problem, x0, warm_start=x0 is not None, executor=executor)
+        gait = build_gait(problem, solution, wall_time=time.perf_counter() - tic)
+        result = solution.result
         if (
             not gait.is_feasible(opts.feasibility_tolerance)
-            and problem.violation(p) <= opts.feasibility_tolerance
+            and problem.violation(solution.parameters) <= opts.feasibility_tolerance
         ):
             # feasible on the optimiser's nodes but not on the output grid: the nodes under-resolve
             # the step; polish on twice as many nodes from the solution found
             fine = GaitProblem(
                 biped, speed, opts.with_changes(nodes=min(2 * opts.nodes, MAX_NODES))
             )
-            polished = _minimize(fine, p, opts.method, opts.max_iterations)
-            candidate = build_gait(
-                fine, polished.x, polished, start + "+refined", wall_time=time.perf_counter() - tic
+            polished = _minimize(fine, solution.parameters, opts.method, opts.max_iterations)
+            refined = replace(
+                solution,
+                parameters=polished.x,
+                result=polished,
+                start=solution.start + "+refined",
             )
+            candidate = build_gait(fine, refined, wall_time=time.perf_counter() - tic)
             if candidate.is_feasible(opts.feasibility_tolerance) or (
                 candidate.max_violation() < gait.max_violation()
             ):

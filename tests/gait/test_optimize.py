@@ -199,7 +199,8 @@ def test_a_run_cut_off_by_the_iteration_limit_is_repaired_and_continued(monkeypa
 
     monkeypatch.setattr(solve, "_minimize", spy_minimize)
     monkeypatch.setattr(solve, "_feasibility_phase", spy_feasibility)
-    p, result, start = solve.solve_problem(problem)
+    solution = solve.solve_problem(problem)
+    p, result, start = solution.parameters, solution.result, solution.start
     (_, status, nit, stopped), (x_second, _, nit_second, _) = runs[:2]
     assert status == 9 and nit == 5  # five SLSQP iterations do not reach the optimum
     # the repair starts where the first run stopped, and the second run from the repaired point
