@@ -231,3 +231,20 @@ def test_a_gait_s_feasibility_is_the_registry_s():
     assert dataclasses.replace(
         g, metrics={**g.metrics, "constraints": entries}
     ).max_violation() == (pytest.approx(2e-3))
+
+
+def test_a_saved_gait_checks_after_loading(tmp_path):
+    """What users get: a gait file read back (options as JSON, the robot rebuilt from its record),
+    here with a fixed step length (one parameter fewer)."""
+    import bipedknee as bk
+
+    g = bk.optimize_gait(biped("fourbar"), 0.8, step_length=0.4)
+    loaded = bk.Gait.load(g.save(tmp_path / "gait.json"))
+    check = loaded.check(loaded.load_robot())
+    assert "step_length" not in loaded.metrics["parameters"]
+    assert check.ok, check.reason
+    assert check.disagreement < 1e-9 and check.sample_disagreement < 1e-9
+    with pytest.raises(InvalidInput, match="robot"):
+        loaded.check("fourbar")
+    with pytest.raises(InvalidInput, match="tolerance"):
+        loaded.check(biped("fourbar"), tolerance=0.0)
