@@ -46,6 +46,7 @@ _EXPORTS = {
     "Variant": ".study.robustness",
     "VirtualConstraints": ".gait.virtual_constraints",
     "describe": ".model.biped",
+    "design_knee": ".study.design",
     "export_html": ".viz.replay",
     "generate_urdf": ".model.description",
     "impact": ".model.impact",

@@ -31,6 +31,7 @@ _EPILOG = """\
 examples:
   bipedknee study                                      # both robots, 0.4-1.4 m/s, into results/
   bipedknee robustness                                 # the study under every variant: robustness/
+  bipedknee design                                     # the best four-bar knee, into design/
   bipedknee describe --json                            # both robots' properties as JSON
   bipedknee optimize --robot fourbar --speed 1.0 --out gait.json
   bipedknee replay gait.json --html walk.html          # or without --html: live, until Ctrl-C
@@ -439,6 +440,60 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    import math
+
+    from .model.knee_geometry import AdmissibilityCriteria, MassLaw
+    from .study.design import DesignSpace, design_knee
+
+    criteria = AdmissibilityCriteria(
+        box_width=args.box_width,
+        box_height=args.box_height,
+        min_bar_angle=math.radians(args.min_bar_angle),
+        min_dead_point_angle=math.radians(args.min_dead_point_angle),
+        min_link_length=args.min_link_length,
+    )
+    law = MassLaw(
+        bar_b_density=None if args.seed_masses else args.bar_b_density,
+        bar_d_density=None if args.seed_masses else args.bar_d_density,
+        thigh_and_bars=None if args.seed_masses else args.thigh_and_bars,
+    )
+    result = design_knee(
+        out=args.out,
+        speeds=args.speeds,
+        designs=args.designs,
+        refine=args.refine,
+        refine_evaluations=args.refine_evaluations,
+        seed=args.seed,
+        space=DesignSpace(criteria, law),
+        family_separation=args.family_separation,
+        simplex=args.simplex,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        study=not args.no_study,
+        progress=not args.quiet,
+        **_gait_options(args.option),
+    )
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(result.counts.items()))
+    print(
+        f"{len(result.rows)} designs in {result.out} ({result.computed} computed now; {counts}) "
+        f"in {result.wall_time:.1f} s"
+    )
+    if result.best is None:
+        print("  no admissible design walks at every objective speed")
+        return 0
+    best = result.best
+    ratios = ", ".join(f"{v:g} m/s {100 * (best[f'ratio_{v:g}'] - 1):+.2f} %" for v in args.speeds)
+    print(
+        f"  best design {best['id']}: C_W {100 * (best['objective'] - 1):+.2f} % against the "
+        f"single-axis knee on average ({ratios})"
+    )
+    print(f"  xacro arguments: {result.out / 'best_design.json'}")
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
 def _read_arguments(path: str) -> dict[str, Any]:
     """Xacro arguments from a JSON file (an object NAME: VALUE, e.g. a design folder's
     ``best_design.json``): data, read and never executed.
@@ -658,6 +713,108 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
 
+    from .model.knee_geometry import DEFAULT_MASS_LAW
+    from .study import design as design_module
+
+    p = command(
+        "design",
+        "search the admissible four-bar knees for the least energy against the single axis",
+        "Search (or resume) the four-bar knee designs: a reference study of both robots, Sobol "
+        "exploration of the pivots in a box around the knee point (inadmissible designs are "
+        "rejected before any gait), Nelder-Mead refinement of the best families, every gait "
+        "warm-started from the reference gaits and feasible at every objective speed; the "
+        "objective is C_W averaged over the speeds relative to the single-axis robot. Writes "
+        "table.csv, best_design.json (xacro arguments: study --fourbar-args), a full study of "
+        "the best design, figures and report (report.md, report.html) into the folder.",
+        _options_epilog(),
+    )
+    p.add_argument("--out", default="design", help="design folder (resumable)")
+    p.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        default=list(design_module.DEFAULT_SPEEDS),
+        help="objective speeds [m/s]",
+    )
+    p.add_argument(
+        "--designs",
+        type=int,
+        default=design_module.DEFAULT_DESIGNS,
+        help="Sobol points of the exploration (inadmissible ones included)",
+    )
+    p.add_argument(
+        "--refine",
+        type=int,
+        default=design_module.DEFAULT_REFINE,
+        help="families refined (Nelder-Mead), each from one of the best designs",
+    )
+    p.add_argument(
+        "--refine-evaluations",
+        type=int,
+        default=design_module.DEFAULT_REFINE_EVALUATIONS,
+        help="most designs of one refinement",
+    )
+    p.add_argument("--seed", type=int, default=1, help="seed of the scrambled Sobol sequence")
+    p.add_argument(
+        "--family-separation",
+        type=float,
+        default=design_module.DEFAULT_FAMILY_SEPARATION,
+        help="least distance between refinement starts in the unit cube of the pivots",
+    )
+    p.add_argument(
+        "--simplex",
+        type=float,
+        default=design_module.DEFAULT_SIMPLEX,
+        help="edge of a refinement's initial simplex, a fraction of the box",
+    )
+    p.add_argument("--box-width", type=float, default=0.08, help="pivot box width (x) [m]")
+    p.add_argument("--box-height", type=float, default=0.12, help="pivot box height (z) [m]")
+    p.add_argument(
+        "--min-bar-angle", type=float, default=20.0, help="least angle between the bars [deg]"
+    )
+    p.add_argument(
+        "--min-dead-point-angle",
+        type=float,
+        default=20.0,
+        help="least angle between bar b and the shin segment (motor dead point) [deg]",
+    )
+    p.add_argument("--min-link-length", type=float, default=0.01, help="shortest link [m]")
+    p.add_argument(
+        "--bar-b-density",
+        type=float,
+        default=DEFAULT_MASS_LAW.bar_b_density,
+        help="bar b mass per length [kg/m] (the seed's m_b / l_b)",
+    )
+    p.add_argument(
+        "--bar-d-density",
+        type=float,
+        default=DEFAULT_MASS_LAW.bar_d_density,
+        help="bar d mass per length [kg/m] (the seed's m_d / l_d)",
+    )
+    p.add_argument(
+        "--thigh-and-bars",
+        type=float,
+        default=DEFAULT_MASS_LAW.thigh_and_bars,
+        help="thigh plus bars of one leg [kg] (the thigh takes what the bars do not)",
+    )
+    p.add_argument(
+        "--seed-masses",
+        action="store_true",
+        help="the seed's fixed masses (0.25, 0.35, 7.5 kg) whatever the lengths",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+    p.add_argument("--no-study", action="store_true", help="skip the full study of the best design")
+    _add_gait_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_design)
+
     p = command(
         "robustness",
         "the study under every variant of the open choices: the verdict matrix",
@@ -807,7 +964,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
-    resumable = ("study", "robustness")
+    resumable = ("study", "robustness", "design")
     resume = "; rerun the same command to resume" if args.command in resumable else ""
     previous = {}
     if threading.current_thread() is threading.main_thread():

@@ -7,10 +7,15 @@ The top analysis layer: imports :mod:`bipedknee.model` and :mod:`bipedknee.gait`
 from .._lazy import lazy_exports
 
 _EXPORTS = {
+    "DesignResult": ".design",
+    "DesignSpace": ".design",
     "RobustnessResult": ".robustness",
     "StudyResult": ".runner",
     "VARIANTS": ".robustness",
     "Variant": ".robustness",
+    "design_knee": ".design",
+    "read_best_design": ".design",
+    "read_design_table": ".design",
     "read_table": ".runner",
     "run_robustness": ".robustness",
     "run_study": ".runner",

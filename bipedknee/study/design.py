@@ -1,0 +1,618 @@
+"""The knee design search: which four-bar knee, if any, walks on less energy than the single axis
+(issue 14).
+
+A design is a four-bar knee given by its four pivots (:class:`~bipedknee.model.KneeGeometry`), each
+inside a box around the knee point: a point of the unit cube [0, 1]^8 (:class:`DesignSpace`). Its
+objective is the four-bar robot's energy per metre C_W averaged over a set of speeds, each
+relative to the single-axis robot's at the same speed and gait options::
+
+    objective = mean over v of C_W(design, v) / C_W(single axis, v)
+
+(1 is the single axis; 0.95 saves 5 %). The search has two phases:
+
+1. **Exploration**: ``designs`` quasi-random points (``scipy.stats.qmc.Sobol``, scrambled,
+   ``seed``). Each is checked by :func:`~bipedknee.model.check_admissible` first; an
+   inadmissible design is recorded with its reasons and never reaches a gait.
+2. **Refinement**: from the best ``refine`` admissible designs of distinct families (each at least
+   ``family_separation`` away from the others in the unit cube), Nelder-Mead (SciPy,
+   derivative-free, bounded to the cube) with at most ``refine_evaluations`` designs each. The
+   objective of a design is the result of gait optimisations (SLSQP, one per start and speed):
+   it is piecewise smooth in the geometry at best and steps where the optimiser changes family,
+   so its derivative is neither available nor reliable, and a simplex method that only compares
+   values is the defensible choice (COBYLA would build linear models from those steps). A
+   design that is inadmissible or has no feasible gait at some speed scores :data:`PENALTY`.
+
+Every gait is warm-started, at each objective speed, from the reference gaits: the
+reconstruction's and the single-axis robot's, found by a full study of both robots
+(``reference/``, the default ``bipedknee study``), and in the refinement also from the gait of
+the family's start; the cheapest feasible gait of the starts is kept. A design is ``ok`` only
+with a feasible gait at every objective speed (``infeasible`` otherwise, never scored).
+
+The folder (``out``) is data and resumes like a study's: each design's row is written at once
+and atomically (``rows/ID.json``, its id a hash of its geometry), then the tables
+(``table.csv``, ``table.json``); a rerun checks every row (schema, id against its geometry,
+digest of the search) and computes a corrupt or missing one again. The refinement replays
+from the rows it finds (Nelder-Mead is deterministic), so an interrupted search goes on where
+it stopped. ``design.lock`` keeps a second search out. Then ``best_design.json`` (the best
+design's xacro arguments: ``load_biped("fourbar", **json.load(f))``,
+``bipedknee study --fourbar-args FILE``), a full study of it (``best_study/``), the figures and
+the report (:mod:`.design_report`).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_text, check_output_folder, inside
+from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, OutputError, StudyError
+from ..gait.options import GaitOptions
+from ..model.knee_geometry import (
+    DEFAULT_MASS_LAW,
+    PIVOT_NAMES,
+    SEED_LENGTHS,
+    AdmissibilityCriteria,
+    KneeGeometry,
+    MassLaw,
+    check_admissible,
+)
+
+#: Default objective speeds [m/s] (issue 14): the main range's low end, middle and high end.
+DEFAULT_SPEEDS = (0.6, 1.0, 1.4)
+
+#: Default exploration budget: Sobol points drawn (a power of two keeps Sobol's balance); with
+#: the default box and criteria about one in six is admissible (87 of 512, seed 1).
+DEFAULT_DESIGNS = 512
+
+#: Default number of refined families and designs per refinement.
+DEFAULT_REFINE, DEFAULT_REFINE_EVALUATIONS = 3, 60
+
+#: Default least distance between the starts of two refinements, in the unit cube [-]: 0.3 is
+#: 2.4 cm of one pivot across the 8 cm box, or about 1 cm of every pivot at once.
+DEFAULT_FAMILY_SEPARATION = 0.3
+
+#: Default initial simplex of a refinement: each edge this fraction of the box [-] (8 mm across,
+#: 12 mm along the shin), large enough to leave a family's basin floor, small enough to stay in it.
+DEFAULT_SIMPLEX = 0.1
+
+#: The objective Nelder-Mead sees for a design without a score (inadmissible, infeasible at a
+#: speed, failed) [-]: far above any walking design (the worst admissible designs reach about
+#: 1.4), so the simplex moves away from it and never keeps it.
+PENALTY = 10.0
+
+#: Name of the lock file of a design folder.
+LOCK_FILE = "design.lock"
+
+#: File of the best design's xacro arguments.
+BEST_FILE = "best_design.json"
+
+#: Most Sobol points and refinement designs of a search (a design costs about a second).
+MAX_DESIGNS = 65536
+
+COORDINATES = tuple(f"{p}_{c}" for p in PIVOT_NAMES for c in ("x", "z"))
+
+
+# ------------------------------------------------------------------------------- design space
+@dataclass(frozen=True)
+class DesignSpace:
+    """The admissible space the search explores: pivots in a box, checked by criteria.
+
+    Attributes:
+        criteria: Admissibility thresholds; their box (``box_width`` x ``box_height``, centred
+            on the knee point) is also the box the pivots are drawn in.
+        mass_law: Bar and thigh masses of a design (default: bars by length at the seed's
+            densities, thigh + bars 8.1 kg, so every design weighs 66.51 kg).
+        l_e: Height of the thigh's reference point above the shin's at extension [m]: the
+            seed's 4 mm, fixed so that the extended leg stays 0.998 m long.
+    """
+
+    criteria: AdmissibilityCriteria = field(default_factory=AdmissibilityCriteria)
+    mass_law: MassLaw = DEFAULT_MASS_LAW
+    l_e: float = SEED_LENGTHS["l_e"]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.criteria, AdmissibilityCriteria):
+            raise InvalidInput("criteria", self.criteria, "an AdmissibilityCriteria")
+        if not isinstance(self.mass_law, MassLaw):
+            raise InvalidInput("mass_law", self.mass_law, "a MassLaw")
+        if not (isinstance(self.l_e, (int, float)) and math.isfinite(self.l_e) and self.l_e > 0):
+            raise InvalidInput("l_e", self.l_e, "a finite positive length [m]")
+
+    @property
+    def half_box(self) -> np.ndarray:
+        """Half the box, (x, z) [m]."""
+        return np.array([self.criteria.box_width, self.criteria.box_height]) / 2
+
+    def geometry(self, unit: Sequence[float]) -> KneeGeometry:
+        """The knee of a point of the unit cube (P1..P4, x then z each); its branch is the one
+        its pivots are on (+1 where the bars are parallel, which the check then rejects)."""
+        u = np.asarray(unit, dtype=float).reshape(4, 2)
+        points = (2 * u - 1) * self.half_box
+        branch = KneeGeometry(*points, l_e=self.l_e).branch
+        return KneeGeometry(*points, l_e=self.l_e, assembly=branch or 1)
+
+    def unit(self, geometry: KneeGeometry) -> np.ndarray:
+        """The point of the unit cube of a knee (outside [0, 1] when outside the box)."""
+        points = np.array([geometry.pivot(n) for n in PIVOT_NAMES])
+        return ((points / self.half_box + 1) / 2).reshape(8)
+
+    def to_dict(self) -> dict[str, Any]:
+        c = self.criteria
+        return {
+            "box_width": c.box_width,
+            "box_height": c.box_height,
+            "knee_range": list(c.knee_range),
+            "min_bar_angle": c.min_bar_angle,
+            "min_dead_point_angle": c.min_dead_point_angle,
+            "min_link_length": c.min_link_length,
+            "samples": c.samples,
+            "bar_b_density": self.mass_law.bar_b_density,
+            "bar_d_density": self.mass_law.bar_d_density,
+            "thigh_and_bars": self.mass_law.thigh_and_bars,
+            "l_e": self.l_e,
+        }
+
+
+def design_id(geometry: KneeGeometry) -> str:
+    """The id of a design: a hash of its exact pivots, l_e and branch (12 hex digits)."""
+    text = json.dumps(
+        [[repr(float(v)) for v in geometry.pivot(n)] for n in PIVOT_NAMES]
+        + [repr(geometry.l_e), geometry.assembly]
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _speed_key(speed: float) -> str:
+    return f"{speed:g}"
+
+
+# ------------------------------------------------------------------------------------- worker
+def evaluate_design(
+    pivots: Sequence[Sequence[float]],
+    l_e: float,
+    assembly: int,
+    mass_law: Mapping[str, Any],
+    speeds: Sequence[float],
+    options: Mapping[str, Any],
+    starts: Sequence[Sequence[tuple[str, Sequence[float]]]],
+) -> dict[str, Any]:
+    """Descriptors and gaits of one admissible design (runs in a worker). Never raises for a
+    design without a gait.
+
+    Args:
+        pivots: P1..P4 at extension [m].
+        l_e: See :class:`DesignSpace` [m].
+        assembly: Branch, +1 or -1.
+        mass_law: :class:`MassLaw` fields.
+        speeds: Objective speeds [m/s].
+        options: Gait options.
+        starts: Per speed, the warm starts (label, gait parameters) to optimise from.
+
+    Returns:
+        ``{"descriptors": {...}, "speeds": {speed: {...}}, "reason": str}``; each speed holds
+        ``cost``, ``delta``, ``step_length``, ``max_violation``, ``start`` and ``parameters``
+        of its cheapest feasible gait, or ``reason`` without one.
+    """
+    import time
+
+    from ..gait.solve import optimize_gait
+    from ..model.knee_geometry import knee_descriptors
+
+    tic = time.perf_counter()
+    geometry = KneeGeometry(*pivots, l_e=l_e, assembly=assembly)
+    law = MassLaw(**mass_law)
+    tolerance = GaitOptions.from_kwargs(**options).feasibility_tolerance
+    out: dict[str, Any] = {"descriptors": {}, "speeds": {}, "reason": ""}
+    try:
+        biped = geometry.load_biped(law)
+        out["descriptors"] = knee_descriptors(geometry, law).as_row()
+    except BipedKneeError as exc:
+        out["reason"] = f"{type(exc).__name__}: {exc}"
+        out["wall_time"] = time.perf_counter() - tic
+        return out
+    for speed, speed_starts in zip(speeds, starts, strict=True):
+        best, reasons = None, []
+        for label, x0 in speed_starts:
+            try:
+                gait = optimize_gait(biped, speed, x0=np.asarray(x0), **options)
+            except GaitNotFound as exc:
+                reasons.append(f"from {label}: {exc.reason}")
+                continue
+            except BipedKneeError as exc:
+                reasons.append(f"from {label}: {type(exc).__name__}: {exc}")
+                continue
+            if gait.is_feasible(tolerance) and (best is None or gait.cost < best[0].cost):
+                best = (gait, label)
+        if best is None:
+            out["speeds"][_speed_key(speed)] = {"reason": "; ".join(reasons) or "no start"}
+            continue
+        gait, label = best
+        out["speeds"][_speed_key(speed)] = {
+            "cost": gait.cost,
+            "delta": gait.delta,
+            "step_length": gait.step_length,
+            "max_violation": gait.max_violation(),
+            "start": label,
+            "parameters": [float(v) for v in gait.metrics["parameters"].values()],
+        }
+    out["wall_time"] = time.perf_counter() - tic
+    return out
+
+
+# -------------------------------------------------------------------------------- the result
+@dataclass(frozen=True)
+class DesignResult:
+    """What a design search produced.
+
+    Attributes:
+        out: The design folder.
+        rows: One row per design (see :data:`design_columns`), exploration then refinement.
+        best: The best design's row (None when no design is ``ok``).
+        best_arguments: Its xacro arguments (as in ``best_design.json``), or None.
+        references: Per objective speed, the single-axis and reconstruction C_W [J/m].
+        families: Per refinement: its start's id, its best design's id and objectives.
+        report: Paths of report.md and report.html (empty if not written).
+        wall_time: Duration of this run [s].
+        computed: Designs whose gaits this run computed (others were resumed).
+        notes: What this run found and repaired in the folder, one line each.
+        timings: Seconds of this run by phase (``reference``, ``search``: exploration and
+            refinement, ``best_study``, ``report``).
+    """
+
+    out: Path
+    rows: list[dict[str, Any]]
+    best: dict[str, Any] | None
+    best_arguments: dict[str, Any] | None
+    references: dict[str, dict[str, float]]
+    families: list[dict[str, Any]]
+    report: tuple[Path, ...]
+    wall_time: float
+    computed: int
+    notes: tuple[str, ...] = ()
+    timings: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Designs by status (``ok``, ``infeasible``, ``inadmissible``, ``failed``)."""
+        out: dict[str, int] = {}
+        for row in self.rows:
+            out[row["status"]] = out.get(row["status"], 0) + 1
+        return out
+
+
+def design_columns(speeds: Sequence[float]) -> tuple[str, ...]:
+    """Columns of ``table.csv`` for these objective speeds."""
+    from ..model.knee_geometry import SHORTENING_FLEXIONS
+
+    per_speed = []
+    for v in speeds:
+        k = _speed_key(v)
+        per_speed += [f"cost_{k}", f"ratio_{k}", f"delta_{k}", f"start_{k}"]
+    descriptors = []
+    for phi in SHORTENING_FLEXIONS:
+        descriptors += [f"shortening_{phi:g}", f"shortening_deficit_{phi:g}"]
+    return (
+        "id",
+        "phase",
+        "index",
+        "status",
+        "reason",
+        "checks",
+        "objective",
+        *per_speed,
+        *COORDINATES,
+        "knee_assembly",
+        "l_a",
+        "l_b",
+        "l_c",
+        "l_d",
+        "beta_a",
+        "beta_c",
+        "bar_b_mass",
+        "bar_d_mass",
+        "thigh_mass",
+        "min_bar_angle",
+        "min_dead_point_angle",
+        *descriptors,
+        "max_lengthening",
+        "flexion_for_target",
+        "icr_x",
+        "icr_z",
+        "icr_path_length",
+        "transmission_ratio_min",
+        "transmission_ratio_max",
+        "hip_inertia",
+        "hip_inertia_change",
+        "wall_time",
+    )
+
+
+_TEXT = ("id", "phase", "status", "reason", "checks")
+
+
+def _geometry_row(space: DesignSpace, geometry: KneeGeometry, phase: str, index: int):
+    admissibility = check_admissible(geometry, space.criteria)
+    row: dict[str, Any] = {
+        "id": design_id(geometry),
+        "phase": phase,
+        "index": index,
+        "status": "pending" if admissibility.admissible else "inadmissible",
+        "reason": "; ".join(admissibility.reasons),
+        "checks": " ".join(admissibility.checks),
+        "knee_assembly": geometry.assembly,
+        "min_bar_angle": admissibility.min_angles.get("bar_angle", math.nan),
+        "min_dead_point_angle": admissibility.min_angles.get("shin_b_angle", math.nan),
+    }
+    for name in PIVOT_NAMES:
+        row[f"{name}_x"], row[f"{name}_z"] = geometry.pivot(name)
+    row.update({k: v for k, v in geometry.lengths.items() if k != "l_e"})
+    try:
+        row.update(space.mass_law.masses(geometry))
+    except InvalidInput:
+        pass
+    return row, admissibility.admissible
+
+
+def _score(row: dict[str, Any], result: Mapping[str, Any], speeds, references) -> None:
+    """Fill a row from a worker's result: per-speed numbers, status, objective."""
+    row.update(result["descriptors"])
+    missing = []
+    ratios = []
+    for v in speeds:
+        k = _speed_key(v)
+        entry = result["speeds"].get(k)
+        if entry is None or "cost" not in entry:
+            missing.append(f"{k} m/s: {entry['reason'] if entry else 'not solved'}")
+            continue
+        row[f"cost_{k}"] = entry["cost"]
+        row[f"delta_{k}"] = entry["delta"]
+        row[f"start_{k}"] = entry["start"]
+        row[f"ratio_{k}"] = entry["cost"] / references[k]["revolute"]
+        ratios.append(row[f"ratio_{k}"])
+    row["parameters"] = {
+        k: e["parameters"] for k, e in result["speeds"].items() if "parameters" in e
+    }
+    if result["reason"]:
+        row["status"], row["reason"] = "failed", result["reason"]
+    elif missing:
+        row["status"] = "infeasible"
+        row["reason"] = "no feasible gait at " + "; ".join(missing)
+    else:
+        row["status"] = "ok"
+        row["objective"] = float(np.mean(ratios))
+
+
+# ------------------------------------------------------------------------------- the search
+def design_knee(
+    out: str | os.PathLike = "design",
+    speeds: Sequence[float] = DEFAULT_SPEEDS,
+    designs: int = DEFAULT_DESIGNS,
+    refine: int = DEFAULT_REFINE,
+    refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+    seed: int = 1,
+    space: DesignSpace | None = None,
+    family_separation: float = DEFAULT_FAMILY_SEPARATION,
+    simplex: float = DEFAULT_SIMPLEX,
+    workers: int | None = None,
+    scheduler: str | Executor | Any | None = None,
+    study: bool = True,
+    progress: bool = True,
+    figures: bool = True,
+    max_designs: int | None = None,
+    reference_study: Mapping[str, Any] | None = None,
+    **options: Any,
+) -> DesignResult:
+    """Search the admissible four-bar knees for the one that walks on the least energy relative
+    to the single-axis knee (or resume a search), see :mod:`bipedknee.study.design`.
+
+    Args:
+        out: The design folder (created; a rerun resumes it).
+        speeds: Objective speeds [m/s] (default 0.6, 1.0, 1.4).
+        designs: Sobol points of the exploration (inadmissible ones included).
+        refine: Refinements (families), each from one of the best exploration designs.
+        refine_evaluations: Most designs of one refinement (Nelder-Mead's ``maxfev``).
+        seed: Seed of the scrambled Sobol sequence.
+        space: The box, admissibility criteria, mass law and l_e (default :class:`DesignSpace`).
+        family_separation: Least distance between refinement starts in the unit cube [-].
+        simplex: Edge of a refinement's initial simplex, a fraction of the box [-].
+        workers: Local worker processes (default: all cores); 1 runs in this process.
+        scheduler: As in :func:`~bipedknee.study.runner.run_study`: a Dask scheduler address,
+            a ``distributed.Client`` or a ``concurrent.futures.Executor`` (the caller's: not
+            shut down).
+        study: Run the full study of the best design (``best_study/``) for the report.
+        progress: Show the progress on stderr.
+        figures: Write the figures (matplotlib) and the report at the end.
+        max_designs: Stop after computing this many designs (for tests of interruption).
+        reference_study: Arguments of the reference and best-design studies
+            (:func:`~bipedknee.study.runner.run_study`: ``speeds``, ``probe``, ``restarts``,
+            ``sweeps``); default the study's defaults (the objective speeds added to its range).
+        options: Gait options shared by every gait (fields of
+            :class:`~bipedknee.gait.options.GaitOptions`).
+
+    Returns:
+        The result.
+
+    Raises:
+        InvalidInput, UnknownParameter, StudyError: before anything is computed.
+    """
+    from .design_run import run_design
+
+    return run_design(
+        out=out,
+        speeds=speeds,
+        designs=designs,
+        refine=refine,
+        refine_evaluations=refine_evaluations,
+        seed=seed,
+        space=space,
+        family_separation=family_separation,
+        simplex=simplex,
+        workers=workers,
+        scheduler=scheduler,
+        study=study,
+        progress=progress,
+        figures=figures,
+        max_designs=max_designs,
+        reference_study=reference_study,
+        options=options,
+    )
+
+
+# ------------------------------------------------------------------------------- folder files
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_tables(out: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:
+    """Write ``table.csv`` and ``table.json`` atomically (every column, None for missing)."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
+    writer.writeheader()
+    records = []
+    for row in rows:
+        record = {c: _jsonable(row.get(c)) for c in columns}
+        records.append(record)
+        writer.writerow({c: "" if v is None else v for c, v in record.items()})
+    atomic_write_text(out / "table.csv", buffer.getvalue())
+    atomic_write_text(out / "table.json", json.dumps(records, indent=1))
+
+
+def read_design_table(out: str | os.PathLike) -> list[dict[str, Any]]:
+    """The rows of a design folder's ``table.json`` (None for missing numbers); reads nothing
+    else and never executes anything."""
+    folder = Path(out)
+    return json.loads(inside(folder, "table.json", "table.json").read_text())
+
+
+def read_best_design(out: str | os.PathLike) -> dict[str, Any]:
+    """The best design's xacro arguments from a design folder (``best_design.json``):
+    ``load_biped("fourbar", **read_best_design(folder))``.
+
+    Raises:
+        StudyError: The file is missing or not an object of numbers.
+    """
+    folder = Path(out)
+    try:
+        data = json.loads(inside(folder, BEST_FILE, BEST_FILE).read_text())
+    except (OSError, ValueError, InvalidInput) as exc:
+        raise StudyError(f"{BEST_FILE} is unreadable ({exc})", folder) from None
+    if not isinstance(data, dict) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in data.values()
+    ):
+        raise StudyError(f"{BEST_FILE} is not an object of xacro arguments", folder)
+    return data
+
+
+class _BadRow(Exception):
+    pass
+
+
+def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str, Any]:
+    """A row file of the folder, validated: a JSON object with every column of the right type,
+    its id that of its own geometry (recomputed from its pivots), the search's digest.
+
+    Raises:
+        _BadRow: With the reason.
+    """
+    try:
+        data = json.loads(path.read_bytes())
+    except (OSError, ValueError) as exc:
+        raise _BadRow(f"unreadable ({type(exc).__name__})") from None
+    if not isinstance(data, dict) or data.get("digest") != digest:
+        raise _BadRow("not a row of this search (another digest)")
+    row: dict[str, Any] = {}
+    for c in columns:
+        v = data.get(c)
+        if c in _TEXT or c.startswith("start_"):
+            if not isinstance(v, str) and not (v is None and c.startswith("start_")):
+                raise _BadRow(f"column {c} holds {v!r}")
+        elif v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise _BadRow(f"column {c} holds {v!r}")
+        row[c] = math.nan if v is None and c not in _TEXT and not c.startswith("start_") else v
+    if row["status"] not in ("ok", "infeasible", "inadmissible", "failed"):
+        raise _BadRow(f"status {row['status']!r}")
+    try:
+        points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
+        geometry = KneeGeometry(*points, l_e=space.l_e, assembly=int(row["knee_assembly"]))
+    except (BipedKneeError, TypeError, ValueError):
+        raise _BadRow("its pivots are not a knee") from None
+    if design_id(geometry) != row["id"] or path.name != f"{row['id']}.json":
+        raise _BadRow("its id is not that of its geometry")
+    if row["status"] == "ok" and not math.isfinite(row["objective"]):
+        raise _BadRow("an ok row without an objective")
+    parameters = data.get("parameters", {})
+    if not isinstance(parameters, dict) or not all(
+        isinstance(p, list) and all(isinstance(x, (int, float)) for x in p)
+        for p in parameters.values()
+    ):
+        raise _BadRow("its gait parameters are not lists of numbers")
+    row["parameters"] = parameters
+    return row
+
+
+def load_rows(out: Path, space: DesignSpace, digest: str, columns, notes: list[str]):
+    """The trustworthy rows of the folder by id; a bad one is left out (computed again), with a
+    line in ``notes``."""
+    done = {}
+    for path in sorted((out / "rows").glob("*.json")):
+        try:
+            path = inside(out, f"rows/{path.name}", "row file")
+            row = check_row(path, space, digest, columns)
+        except (_BadRow, InvalidInput) as exc:
+            notes.append(f"rows/{path.name}: {exc}; the design is computed again")
+            continue
+        done[row["id"]] = row
+    return done
+
+
+def row_record(row: Mapping[str, Any], columns, digest: str) -> dict[str, Any]:
+    record = {c: _jsonable(row.get(c)) for c in columns}
+    record["parameters"] = row.get("parameters", {})
+    record["digest"] = digest
+    return record
+
+
+def check_design_output(out: Path) -> None:
+    """Create the design folder and check it takes files, before anything is computed."""
+    try:
+        check_output_folder(out)
+    except OutputError as exc:
+        raise StudyError(f"output folder {exc.reason}", out) from exc
+    for name in ("rows", "figures", "reference", "best_study"):
+        sub = out / name
+        if sub.is_symlink() or (os.path.lexists(sub) and not sub.is_dir()):
+            raise StudyError(
+                f"{name} is not a folder of its own (a file or a symbolic link); a design folder "
+                "writes only inside itself: move it away or use another --out folder",
+                out,
+            )
+
+
+__all__ = [
+    "BEST_FILE",
+    "DEFAULT_SPEEDS",
+    "DesignResult",
+    "DesignSpace",
+    "PENALTY",
+    "design_columns",
+    "design_id",
+    "design_knee",
+    "evaluate_design",
+    "read_best_design",
+    "read_design_table",
+]

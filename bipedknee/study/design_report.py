@@ -1,0 +1,377 @@
+"""Figures and report of a knee design search (issue 14; see :mod:`.design`).
+
+The report (``report.md`` with figure links, ``report.html`` with the figures embedded) states the
+answer in numbers: the best admissible four-bar's C_W against the single-axis knee at every
+speed of the main range (from the full study of the best design), the seed's section V claims
+evaluated on that study (:func:`~bipedknee.study.claims.evaluate_claims`, the single-axis rows
+from the reference study), the families the refinement found, what the exploration rejected
+and why, and every parameter of the search.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_bytes, inside
+
+#: Figures of a design folder, name -> caption.
+DESIGN_FIGURES = {
+    "objective_vs_descriptors": (
+        "Objective (mean C_W relative to the single-axis knee, %) of every scored design "
+        "against its kinematic descriptors; rho is Spearman's rank correlation over the designs."
+    ),
+    "leg_shortening": (
+        "Leg shortening (foot to hip) against knee flexion: best and worst admissible designs, "
+        "the reconstruction and the single-axis leg."
+    ),
+    "best_linkage": (
+        "The best design's linkage at extension (solid) and at 0.5, 1.0, 1.5 rad of flexion "
+        "(faded), in the shin frame, with the path of its instantaneous centre of rotation over "
+        "the knee range (the reconstruction's dashed) and the admissible box."
+    ),
+    "cw_over_speed": (
+        "C_W over the study's speed range: the best design, the reconstruction and the "
+        "single-axis robot (top), and relative to the single-axis robot (bottom)."
+    ),
+}
+
+#: Descriptors plotted against the objective: column, label, scale.
+DESCRIPTORS = (
+    ("shortening_deficit_0.6", "shortening deficit at 0.6 rad [mm]", 1000.0),
+    ("flexion_for_target", "flexion for 3 cm of shortening [rad]", 1.0),
+    ("icr_z", "ICR height at extension [mm]", 1000.0),
+    ("icr_x", "ICR forward at extension [mm]", 1000.0),
+    ("icr_path_length", "ICR path length [mm]", 1000.0),
+    ("hip_inertia_change", "leg inertia about the hip vs single axis [%]", 100.0),
+)
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _good(rows, robot: str):
+    return sorted(
+        (
+            r
+            for r in rows
+            if r["robot"] == robot and r["status"] == "ok" and r["feasible"] and not r["probe"]
+        ),
+        key=lambda r: float(r["speed"]),
+    )
+
+
+def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best_rows):
+    """Write the figures of :data:`DESIGN_FIGURES` (PNG and SVG) into ``out/figures``.
+
+    Raises:
+        ImportError: matplotlib is not installed.
+    """
+    from ..model.knee_geometry import (
+        KneeGeometry,
+        knee_descriptors,
+        leg_shortening,
+        single_axis_shortening,
+    )
+    from .figures import DPI, _matplotlib, _save
+
+    mpl = _matplotlib()
+    folder = out / "figures"
+    folder.mkdir(exist_ok=True)
+    reconstruction = KneeGeometry.reconstruction()
+    recon_row = knee_descriptors(reconstruction, space.mass_law).as_row()
+    recon_objective = float(np.mean([v["fourbar"] / v["revolute"] for v in refs.values()]))
+    scored = [r for r in rows if r["status"] == "ok"]
+    written: dict[str, list[Path]] = {}
+
+    def figure(name, size=(6.4, 4.8)):
+        fig = mpl.figure.Figure(figsize=size, dpi=DPI, layout="constrained")
+        mpl.backends.backend_agg.FigureCanvasAgg(fig)
+        return fig
+
+    def save(fig, name):
+        written[name] = [_save(fig, folder / f"{name}.{fmt}", fmt) for fmt in ("png", "svg")]
+
+    from scipy.stats import spearmanr
+
+    fig = figure("objective_vs_descriptors", (11, 6.5))
+    axes = fig.subplots(2, 3)
+    y = np.array([100 * (r["objective"] - 1) for r in scored])
+    phases = sorted({r["phase"] for r in scored})
+    for ax, (column, label, scale) in zip(axes.flat, DESCRIPTORS, strict=True):
+        x = np.array([scale * r[column] if _finite(r[column]) else np.nan for r in scored])
+        for phase in phases:
+            mask = np.array([r["phase"] == phase for r in scored])
+            ax.scatter(
+                x[mask],
+                y[mask],
+                s=10 if phase == "explore" else 14,
+                c="0.6" if phase == "explore" else None,
+                label="exploration" if phase == "explore" else f"refinement {phase[6:]}",
+                alpha=0.8,
+            )
+        ax.scatter(scale * best[column], 100 * (best["objective"] - 1), marker="*", s=150,
+                   c="gold", edgecolors="k", zorder=5, label="best")  # fmt: skip
+        ax.scatter(scale * recon_row[column], 100 * (recon_objective - 1), marker="X", s=80,
+                   c="tab:red", edgecolors="k", zorder=5, label="reconstruction")  # fmt: skip
+        ok = np.isfinite(x) & np.isfinite(y)
+        rho = spearmanr(x[ok], y[ok]).statistic if ok.sum() > 2 else math.nan
+        ax.set_xlabel(label)
+        ax.set_ylabel("C_W vs single axis [%]")
+        ax.set_title(f"rho = {rho:+.2f}", fontsize=9)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=7)
+    save(fig, "objective_vs_descriptors")
+
+    flex = np.linspace(0.0, 1.5, 301)
+    fig = figure("leg_shortening")
+    ax = fig.add_subplot()
+    worst = max(scored, key=lambda r: r["objective"])
+    geometry = _geometry(best, space)
+    for row, label, style in ((best, "best", "-"), (worst, "worst admissible", ":")):
+        g = _geometry(row, space)
+        ax.plot(flex, 1000 * leg_shortening(g, flex), style,
+                label=f"{label} {row['id']} ({100 * (row['objective'] - 1):+.1f} %)")  # fmt: skip
+    ax.plot(flex, 1000 * leg_shortening(reconstruction, flex), "--", color="tab:red",
+            label=f"reconstruction ({100 * (recon_objective - 1):+.1f} %)")  # fmt: skip
+    ax.plot(flex, 1000 * single_axis_shortening(flex), "k-", lw=1, label="single axis")
+    ax.axhline(30.0, color="0.5", lw=0.6)
+    ax.set_xlabel("knee flexion -theta1 [rad]")
+    ax.set_ylabel("leg shortening [mm]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "leg_shortening")
+
+    fig = figure("best_linkage", (6.4, 6.4))
+    ax = fig.add_subplot()
+    half = space.half_box * 1000
+    ax.add_patch(mpl.patches.Rectangle((-half[0], -half[1]), 2 * half[0], 2 * half[1],
+                                       fill=False, ls=":", color="0.5"))  # fmt: skip
+    p = {n: 1000 * geometry.pivot(n) for n in geometry.pivots}
+    ax.plot(*np.array([p["shin_pivot_d"], p["shin_pivot_b"]]).T, "k-", lw=3, label="shin segment")
+    for phi, alpha in ((0.0, 1.0), (0.5, 0.35), (1.0, 0.25), (1.5, 0.15)):
+        pose = geometry.pose(phi)
+        q3, q4 = 1000 * pose.thigh_pivot_b[0], 1000 * pose.thigh_pivot_d[0]
+        kw = {"alpha": alpha}
+        ax.plot(*np.array([p["shin_pivot_b"], q3]).T, "-", color="tab:blue", lw=2, **kw,
+                label="bar b" if phi == 0 else None)  # fmt: skip
+        ax.plot(*np.array([p["shin_pivot_d"], q4]).T, "-", color="tab:orange", lw=2, **kw,
+                label="bar d (motor)" if phi == 0 else None)  # fmt: skip
+        ax.plot(*np.array([q3, q4]).T, "-", color="tab:green", lw=3, **kw,
+                label="thigh segment" if phi == 0 else None)  # fmt: skip
+    grid = np.linspace(0.0, 1.5, 301)
+    for g, style, label in ((geometry, "m-", "ICR path, best"),
+                            (reconstruction, "r--", "ICR path, reconstruction")):  # fmt: skip
+        pose = g.pose(grid)
+        icr = 1000 * pose.icr[pose.closes]
+        ax.plot(icr[:, 0], icr[:, 1], style, lw=1.2, label=label)
+        ax.plot(*icr[0], style[0] + "o", ms=5)
+    ax.plot(0, 0, "k+", ms=10, label="knee point K_s")
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.6 * half[0], 1.6 * half[0])
+    ax.set_ylim(-1.2 * half[1], 1.2 * half[1])
+    ax.set_xlabel("x (forward) [mm]")
+    ax.set_ylabel("z (along the shin) [mm]")
+    ax.set_title(f"best design {best['id']}", fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
+    save(fig, "best_linkage")
+
+    fig = figure("cw_over_speed", (6.4, 6.4))
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    revolute = {round(float(r["speed"]), 6): r["cost"] for r in _good(reference_rows, "revolute")}
+    series = (
+        ("single axis", _good(reference_rows, "revolute"), "k-o"),
+        ("reconstruction", _good(reference_rows, "fourbar"), "r--s"),
+        (f"best design {best['id']}", _good(best_rows, "fourbar"), "m-^"),
+    )
+    for label, good, style in series:
+        if not good:
+            continue
+        v = [float(r["speed"]) for r in good]
+        top.plot(v, [r["cost"] for r in good], style, ms=4, label=label)
+        common = [(s, r["cost"] / revolute[round(s, 6)]) for s, r in zip(v, good, strict=True)
+                  if round(s, 6) in revolute]  # fmt: skip
+        if common:
+            s, ratio = np.array(common).T
+            bottom.plot(s, 100 * (ratio - 1), style, ms=4, label=label)
+    top.set_ylabel("C_W [J/m]")
+    top.legend(fontsize=8)
+    bottom.axhline(0.0, color="k", lw=0.6)
+    bottom.set_xlabel("speed [m/s]")
+    bottom.set_ylabel("C_W vs single axis [%]")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    save(fig, "cw_over_speed")
+    return written
+
+
+def _geometry(row: Mapping[str, Any], space):
+    from ..model.knee_geometry import PIVOT_NAMES, KneeGeometry
+
+    points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
+    return KneeGeometry(*points, l_e=space.l_e, assembly=int(row["knee_assembly"]))
+
+
+def _pct(value: float) -> str:
+    return f"{100 * (value - 1):+.2f} %" if _finite(value) else "-"
+
+
+def write_design_report(
+    out: Path,
+    rows: Sequence[Mapping[str, Any]],
+    best: Mapping[str, Any],
+    config: Mapping[str, Any],
+    space,
+    refs: Mapping[str, Mapping[str, Any]],
+    families: Sequence[Mapping[str, Any]],
+    reference_rows: Sequence[Mapping[str, Any]],
+    best_rows: Sequence[Mapping[str, Any]],
+    best_study: str | None = None,
+) -> tuple[Path, Path]:
+    """Write the figures (when matplotlib is installed) and ``report.md``/``report.html``."""
+    from ..gait.result import Gait
+    from .claims import evaluate_claims
+    from .report import (
+        PLOTS_EXTRA,
+        _Block,
+        _FigureFiles,
+        _render_html,
+        _render_markdown,
+        _software_rows,
+        provenance,
+    )
+
+    try:
+        figures = make_design_figures(out, rows, best, space, refs, reference_rows, best_rows)
+        missing = None
+    except ImportError:
+        figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    checks: dict[str, int] = {}
+    for r in rows:
+        if r["status"] == "inadmissible":
+            for c in r["checks"].split():
+                checks[c] = checks.get(c, 0) + 1
+    explored = [r for r in rows if r["phase"] == "explore"]
+    speeds = config["speeds"]
+    b: list[Any] = [_Block("h1", "Knee design search: the best admissible four-bar knee")]
+    relative = best["objective"] - 1
+    answer = (
+        f"Over {len(rows)} designs ({len(explored)} Sobol points, "
+        f"{len(rows) - len(explored)} refinement designs), the best admissible four-bar knee "
+        f"({best['id']}) needs {abs(100 * relative):.2f} % {'less' if relative < 0 else 'more'} "
+        f"actuator energy per metre than the single-axis knee, averaged over "
+        f"{', '.join(f'{v:g}' for v in speeds)} m/s ("
+        + ", ".join(f"{v:g} m/s: {_pct(best[f'ratio_{v:g}'])}" for v in speeds)
+        + "). The reconstruction scores "
+        + _pct(float(np.mean([r["fourbar"] / r["revolute"] for r in refs.values()])))
+        + " on the same objective."
+    )
+    b.append(_Block("p", answer))
+    revolute = {round(float(r["speed"]), 6): r for r in _good(reference_rows, "revolute")}
+    recon = {round(float(r["speed"]), 6): r for r in _good(reference_rows, "fourbar")}
+    if best_rows:
+        main = []
+        for r in _good(best_rows, "fourbar"):
+            s = round(float(r["speed"]), 6)
+            if s in revolute:
+                rev = revolute[s]["cost"]
+                rc = recon.get(s, {}).get("cost", math.nan)
+                main.append((f"{s:g}", f"{rev:.2f}", f"{r['cost']:.2f}", _pct(r["cost"] / rev),
+                             f"{rc:.2f}", _pct(rc / rev)))  # fmt: skip
+        ratios = [float(m[3].split()[0]) for m in main]
+        if ratios:
+            b.append(_Block("p", (
+                f"On the full study of the best design ({best_study}), its C_W relative to the "
+                f"single-axis knee ranges from {min(ratios):+.2f} % to {max(ratios):+.2f} % over "
+                f"the {len(main)} speeds of the main range."
+            )))  # fmt: skip
+        b.append(_Block("h2", "The answer at each speed of the main range"))
+        b.append(_Block("table", header=("speed [m/s]", "C_W single axis [J/m]",
+                                         "C_W best [J/m]", "best vs single axis",
+                                         "C_W reconstruction [J/m]",
+                                         "reconstruction vs single axis"),
+                        rows=tuple(main)))  # fmt: skip
+        gaits = {}
+        for robot, folder, table in (
+            ("revolute", out / "reference", reference_rows),
+            ("fourbar", out / best_study, best_rows),
+        ):
+            good = _good(table, robot)
+            if good:
+                near = min(good, key=lambda r: abs(float(r["speed"]) - 1.0))
+                gaits[robot] = Gait.load(inside(folder, near["gait_file"], "gait_file"))
+        claims = evaluate_claims(
+            [*[r for r in reference_rows if r["robot"] == "revolute"], *best_rows], gaits=gaits
+        )
+        b.append(_Block("h2", "The seed's section V claims, with the best design"))
+        b.append(_Block("table", header=("Claim", "Verdict", "Evidence"),
+                        rows=tuple((c.statement, c.verdict, c.evidence) for c in claims)))  # fmt: skip
+    else:
+        b.append(_Block("p", "The full study of the best design was not run (study=False)."))
+    b.append(_Block("h2", "Families"))
+    b.append(_Block("p", (
+        "Each refinement (Nelder-Mead on the pivots in the unit cube, from one of the best "
+        "exploration designs, starts at least family_separation apart) is one family."
+    )))  # fmt: skip
+    by_id = {r["id"]: r for r in rows}
+    fam_rows = []
+    for f in families:
+        r = by_id[f["best"]]
+        fam_rows.append((str(f["family"]), f["start"], _pct(f["start_objective"]), f["best"],
+                         _pct(f["best_objective"]), str(f["evaluations"]),
+                         f"{1000 * r['icr_x']:.1f}, {1000 * r['icr_z']:.1f}",
+                         f"{1000 * r['shortening_deficit_0.6']:+.1f}",
+                         f"{100 * r['hip_inertia_change']:+.1f} %"))  # fmt: skip
+    b.append(_Block("table", header=("family", "start", "start objective", "refined",
+                                     "refined objective", "designs", "ICR at extension [mm]",
+                                     "shortening deficit at 0.6 rad [mm]",
+                                     "hip inertia vs single axis"),
+                    rows=tuple(fam_rows)))  # fmt: skip
+    b.append(_Block("h2", "What the exploration rejected"))
+    b.append(_Block("p", (
+        "Designs by status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        + ". Inadmissible designs by violated criterion (a design may violate several): "
+        + (", ".join(f"{k} {v}" for k, v in sorted(checks.items())) or "none")
+        + ". An inadmissible design never reaches a gait; an infeasible one has no feasible "
+        "gait at some objective speed and is not scored."
+    )))  # fmt: skip
+    b.append(_Block("figures"))
+    files = _FigureFiles(out)
+    for name, paths in figures.items():
+        written = [files.file(p) for p in paths]
+        png = next((f for f in written if f.suffix == ".png"), None)
+        others = tuple(f for f in written if f != png)
+        b.append(_Block("figure", text=DESIGN_FIGURES[name], image=png, others=others))
+    b.append(_Block("h2", "The ten best designs"))
+    top = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["objective"])[:10]
+    b.append(_Block("table", header=("id", "phase", "objective", *(f"{v:g} m/s" for v in speeds),
+                                     "l_a, l_b, l_c, l_d [mm]"),
+                    rows=tuple((r["id"], r["phase"], _pct(r["objective"]),
+                                *(_pct(r[f"ratio_{v:g}"]) for v in speeds),
+                                ", ".join(f"{1000 * r[k]:.1f}" for k in ("l_a", "l_b", "l_c", "l_d")))
+                               for r in top)))  # fmt: skip
+    b.append(_Block("h2", "Set-up"))
+    params = [(k, str(v)) for k, v in config.items() if k not in ("space", "reference_study")]
+    params += [(f"space.{k}", str(v)) for k, v in config["space"].items()]
+    params += [(f"reference_study.{k}", str(v)) for k, v in config["reference_study"].items()]
+    b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
+    b.append(_Block("table", header=("software", "version"),
+                    rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
+    if not figures:
+        index = next(i for i, x in enumerate(b) if x.kind == "figures")
+        b[index] = _Block("p", missing or "No figures were written.")
+    else:
+        b = [x for x in b if x.kind != "figures"]
+    md, html = out / "report.md", out / "report.html"
+    atomic_write_bytes(md, _render_markdown(b).encode("utf-8"))
+    atomic_write_bytes(html, _render_html(b).encode("utf-8"))
+    return md, html

@@ -1,0 +1,590 @@
+"""The knee design search's run: reference study, exploration, refinement, best design's study
+(see :mod:`.design` for what it computes and the folder it writes)."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+import threading
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_text, describe_os_error, inside, remove_temporary_files
+from ..exceptions import InvalidInput, StudyError
+from ..gait.options import GaitOptions
+from ..gait.result import Gait
+from .design import (
+    BEST_FILE,
+    LOCK_FILE,
+    MAX_DESIGNS,
+    PENALTY,
+    DesignResult,
+    DesignSpace,
+    _geometry_row,
+    _score,
+    _speed_key,
+    check_design_output,
+    design_columns,
+    evaluate_design,
+    load_rows,
+    row_record,
+    write_tables,
+)
+from .executors import check_scheduler, make_executor
+from .folder_lock import FolderLock
+
+#: Nelder-Mead's tolerances of a refinement, in the unit cube and on the objective: 1e-3 of the
+#: box is 0.08 mm across (below any manufacturing tolerance), 1e-4 of C_W is the scatter between
+#: starts that reach the same gait optimum (README, "return sweeps").
+XATOL, FATOL = 1e-3, 1e-4
+
+#: Folder of the reference study (single axis and reconstruction) inside the design folder.
+REFERENCE_FOLDER = "reference"
+
+
+class _Stop(Exception):
+    """Ends a refinement thread (the budget of this run is spent, or the run was interrupted)."""
+
+
+def _int(value: Any, name: str, low: int, high: int = MAX_DESIGNS) -> int:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, np.integer))
+        or not low <= value <= high
+    ):
+        raise InvalidInput(name, value, f"an integer in [{low}, {high}]")
+    return int(value)
+
+
+def _fraction(value: Any, name: str, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+        raise InvalidInput(name, value, f"a number in [{low:g}, {high:g}]")
+    return float(value)
+
+
+def run_design(
+    *,
+    out,
+    speeds,
+    designs,
+    refine,
+    refine_evaluations,
+    seed,
+    space,
+    family_separation,
+    simplex,
+    workers,
+    scheduler,
+    study,
+    progress,
+    figures,
+    max_designs,
+    reference_study,
+    options,
+) -> DesignResult:
+    """:func:`~bipedknee.study.design.design_knee` (its arguments checked here, before anything
+    is written)."""
+    from .runner import speed_range
+
+    tic = time.perf_counter()
+    try:
+        speeds = tuple(float(v) for v in speeds)
+    except (TypeError, ValueError):
+        raise InvalidInput("speeds", speeds, "objective speeds [m/s]") from None
+    if (
+        not speeds
+        or list(speeds) != sorted(set(speeds))
+        or not all(math.isfinite(v) and v > 0 for v in speeds)
+    ):
+        raise InvalidInput("speeds", speeds, "increasing, distinct speeds > 0 [m/s]")
+    designs = _int(designs, "designs", 1)
+    refine = _int(refine, "refine", 0, 64)
+    refine_evaluations = _int(refine_evaluations, "refine_evaluations", 1)
+    seed = _int(seed, "seed", 0, 2**32 - 1)
+    family_separation = _fraction(family_separation, "family_separation", 0.0, 3.0)
+    simplex = _fraction(simplex, "simplex", 1e-6, 0.5)
+    if max_designs is not None:
+        max_designs = _int(max_designs, "max_designs", 0)
+    space = DesignSpace() if space is None else space
+    if not isinstance(space, DesignSpace):
+        raise InvalidInput("space", space, "a DesignSpace")
+    GaitOptions.from_kwargs(**options)
+    check_scheduler(scheduler)
+    reference = {"probe": True, "restarts": 2, "sweeps": True}
+    if reference_study is not None:
+        if not isinstance(reference_study, Mapping) or not set(reference_study) <= {
+            *reference,
+            "speeds",
+        }:
+            raise InvalidInput(
+                "reference_study", reference_study, "a mapping of speeds, probe, restarts, sweeps"
+            )
+        reference.update(reference_study)
+    study_speeds = sorted({*(reference.pop("speeds", None) or speed_range()), *speeds})
+    reference["speeds"] = [round(v, 9) for v in study_speeds]
+    config = {
+        "speeds": list(speeds),
+        "designs": designs,
+        "refine": refine,
+        "refine_evaluations": refine_evaluations,
+        "seed": seed,
+        "space": space.to_dict(),
+        "family_separation": family_separation,
+        "simplex": simplex,
+        "options": dict(options),
+        "reference_study": reference,
+    }
+    if not isinstance(out, (str, os.PathLike)):
+        raise InvalidInput("out", out, "the path of the design folder (str or os.PathLike)")
+    out = Path(out)
+    check_design_output(out)
+    lock = FolderLock(out, LOCK_FILE, "design search")
+    lock.acquire()
+    try:
+        run = _Run(out, config, space, workers, scheduler, progress, max_designs, lock)
+        return run.execute(tic, study, figures)
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        raise StudyError(
+            f"cannot write the design folder ({describe_os_error(exc)}{where}); every design "
+            "finished so far is kept: fix the cause and rerun the same command to resume",
+            out,
+        ) from exc
+    finally:
+        lock.release()
+
+
+class _Run:
+    """One run over a locked design folder."""
+
+    def __init__(self, out, config, space, workers, scheduler, progress, max_designs, lock):
+        self.out, self.config, self.space = out, config, space
+        self.speeds = tuple(config["speeds"])
+        self.keys = [_speed_key(v) for v in self.speeds]
+        self.columns = design_columns(self.speeds)
+        self.workers, self.scheduler = workers, scheduler
+        self.progress, self.max_designs = progress, max_designs
+        self.digest = hashlib.sha256(
+            json.dumps(config, sort_keys=True, default=str).encode()
+        ).hexdigest()[:16]
+        self.notes: list[str] = []
+        if lock.stale is not None:
+            self.notes.append(
+                f"{LOCK_FILE}: left by process {lock.stale}, which has ended; taken over"
+            )
+        self.write_lock = threading.Lock()
+        self.stop = threading.Event()
+        self.computed = 0
+        self.submitted = 0
+        self.bar: Any = None
+
+    # --------------------------------------------------------------------------- plumbing
+    def phase(self, name: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description(f"knee design: {name}", refresh=True)
+        elif self.progress:
+            from tqdm.auto import tqdm
+
+            tqdm.write(f"knee design: {name}", file=sys.stderr)
+
+    def tick(self, count: int = 1) -> None:
+        if self.bar is not None and count:
+            self.bar.update(count)
+
+    def manifest(self) -> None:
+        from .report import provenance
+
+        path = self.out / "design.json"
+        old: dict[str, Any] = {}
+        if os.path.lexists(path):
+            try:
+                old = json.loads(inside(self.out, "design.json", "design.json").read_text())
+                if not isinstance(old, dict):
+                    raise ValueError("not an object")
+            except (OSError, ValueError, InvalidInput) as exc:
+                self.notes.append(f"design.json is unreadable ({exc}); it is rewritten")
+                old = {}
+            if old and old.get("digest") != self.digest:
+                raise StudyError(
+                    "the folder holds a design search with other parameters "
+                    f"({old.get('config')}); use another --out folder",
+                    self.out,
+                )
+        runs = old.get("runs") if isinstance(old.get("runs"), list) else []
+        record = {
+            "format": "bipedknee-design/1",
+            "digest": self.digest,
+            "config": self.config,
+            "runs": [*runs, provenance()][-100:],
+        }
+        atomic_write_text(path, json.dumps(record, indent=1))
+
+    def record(self, row: dict[str, Any]) -> None:
+        """Write a finished design: its row, then the tables."""
+        with self.write_lock:
+            if self.stop.is_set():
+                return
+            atomic_write_text(
+                self.out / "rows" / f"{row['id']}.json",
+                json.dumps(row_record(row, self.columns, self.digest)),
+            )
+            self.done[row["id"]] = row
+            write_tables(self.out, self.sorted_rows(), self.columns)
+
+    def sorted_rows(self) -> list[dict[str, Any]]:
+        def key(row):
+            phase = row["phase"]
+            return (phase != "explore", phase, row["index"])
+
+        return sorted(self.done.values(), key=key)
+
+    # --------------------------------------------------------------------------- references
+    def references(self, reference_rows) -> dict[str, dict[str, Any]]:
+        out = {}
+        folder = self.out / REFERENCE_FOLDER
+        for v, k in zip(self.speeds, self.keys, strict=True):
+            entry: dict[str, Any] = {}
+            for robot in ("revolute", "fourbar"):
+                rows = [
+                    r
+                    for r in reference_rows
+                    if r["robot"] == robot
+                    and abs(float(r["speed"]) - v) < 1e-9
+                    and r["status"] == "ok"
+                    and r["feasible"]
+                ]
+                if not rows:
+                    raise StudyError(
+                        f"the reference study has no feasible gait of {robot} at {v:g} m/s: "
+                        "choose other objective speeds",
+                        folder,
+                    )
+                gait = Gait.load(inside(folder, rows[0]["gait_file"], "gait_file"))
+                entry[robot] = float(rows[0]["cost"])
+                entry[f"{robot}_parameters"] = [
+                    float(x) for x in gait.metrics["parameters"].values()
+                ]
+            out[k] = entry
+        return out
+
+    def starts(self, own: Mapping[str, Sequence[float]] | None = None):
+        """Per objective speed, the warm starts: the family's own gait (refinement), the
+        reconstruction's, the single-axis robot's."""
+        out = []
+        for k in self.keys:
+            ref = self.refs[k]
+            speed_starts = []
+            if own and k in own:
+                speed_starts.append(("family", list(own[k])))
+            speed_starts.append(("reconstruction", ref["fourbar_parameters"]))
+            speed_starts.append(("single-axis", ref["revolute_parameters"]))
+            out.append(speed_starts)
+        return out
+
+    def submit(self, row: dict[str, Any], own=None) -> Future:
+        geometry = self.geometry_of(row)
+        self.submitted += 1
+        return self.executor.submit(
+            evaluate_design,
+            [
+                geometry.pivot(n).tolist()
+                for n in ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")
+            ],
+            geometry.l_e,
+            geometry.assembly,
+            {
+                "bar_b_density": self.space.mass_law.bar_b_density,
+                "bar_d_density": self.space.mass_law.bar_d_density,
+                "thigh_and_bars": self.space.mass_law.thigh_and_bars,
+            },
+            self.speeds,
+            self.config["options"],
+            self.starts(own),
+        )
+
+    def geometry_of(self, row: Mapping[str, Any]):
+        from ..model.knee_geometry import PIVOT_NAMES, KneeGeometry
+
+        points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
+        return KneeGeometry(*points, l_e=self.space.l_e, assembly=int(row["knee_assembly"]))
+
+    def budget_left(self) -> bool:
+        return self.max_designs is None or self.submitted < self.max_designs
+
+    def finish(self, row: dict[str, Any], result: Mapping[str, Any]) -> dict[str, Any]:
+        _score(row, result, self.speeds, self.refs)
+        row["wall_time"] = result.get("wall_time", math.nan)
+        self.computed += 1
+        self.record(row)
+        return row
+
+    # --------------------------------------------------------------------------- phases
+    def execute(self, tic: float, study: bool, figures: bool) -> DesignResult:
+        from tqdm.auto import tqdm
+
+        from .runner import read_table, run_study
+
+        self.manifest()
+        (self.out / "rows").mkdir(exist_ok=True)
+        for folder in (self.out, self.out / "rows"):
+            remove_temporary_files(folder)
+        self.done = load_rows(self.out, self.space, self.digest, self.columns, self.notes)
+        for note in self.notes:
+            print(f"bipedknee: {note}", file=sys.stderr, flush=True)
+        options = self.config["options"]
+        reference = dict(self.config["reference_study"])
+        timings: dict[str, float] = {}
+        clock = time.perf_counter()
+        self.phase("reference study (single axis and reconstruction)")
+        run_study(
+            robots=("revolute", "fourbar"),
+            out=self.out / REFERENCE_FOLDER,
+            workers=self.workers,
+            scheduler=self.scheduler,
+            progress=self.progress,
+            figures=False,
+            **reference,
+            **options,
+        )
+        reference_rows = read_table(self.out / REFERENCE_FOLDER)
+        timings["reference"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        self.refs = self.references(reference_rows)
+        total = self.config["designs"] + self.config["refine"] * self.config["refine_evaluations"]
+        self.bar = tqdm(
+            total=total,
+            unit="design",
+            desc="knee design: exploration",
+            disable=not self.progress,
+            dynamic_ncols=True,
+        )
+        self.executor, shutdown = make_executor(self.workers, self.scheduler)
+        complete = False
+        try:
+            self.explore()
+            families = self.refine() if self.budget_left() else []
+            complete = self.budget_left()
+        except BaseException:
+            self.stop.set()
+            self.bar.close()
+            self.bar = None
+            shutdown(True)
+            raise
+        shutdown(False)
+        timings["search"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        rows = self.sorted_rows()
+        with self.write_lock:
+            write_tables(self.out, rows, self.columns)
+        ok = [r for r in rows if r["status"] == "ok"]
+        best = min(ok, key=lambda r: r["objective"]) if ok else None
+        arguments = None
+        report: tuple[Path, ...] = ()
+        best_rows: list[dict[str, Any]] = []
+        if best is not None and complete:
+            arguments = {
+                k: (float(v) if k != "knee_assembly" else int(v))
+                for k, v in self.geometry_of(best).xacro_arguments(self.space.mass_law).items()
+            }
+            atomic_write_text(self.out / BEST_FILE, json.dumps(arguments, indent=1))
+            if study:
+                self.phase(f"full study of the best design {best['id']}")
+                self.bar.close()
+                self.bar = None
+                folder = self.out / f"best_study_{best['id']}"
+                run_study(
+                    robots=("fourbar",),
+                    out=folder,
+                    workers=self.workers,
+                    scheduler=self.scheduler,
+                    progress=self.progress,
+                    figures=False,
+                    robot_arguments={"fourbar": arguments},
+                    **reference,
+                    **options,
+                )
+                best_rows = read_table(folder)
+                timings["best_study"] = time.perf_counter() - clock
+                clock = time.perf_counter()
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        if figures and complete and best is not None:
+            from .design_report import write_design_report
+
+            self.phase("figures and report")
+            report = write_design_report(
+                self.out,
+                rows,
+                best,
+                self.config,
+                self.space,
+                self.refs,
+                families,
+                reference_rows,
+                best_rows,
+                best_study=f"best_study_{best['id']}" if best_rows else None,
+            )
+            timings["report"] = time.perf_counter() - clock
+        return DesignResult(
+            self.out,
+            rows,
+            best,
+            arguments,
+            {k: {r: v[r] for r in ("revolute", "fourbar")} for k, v in self.refs.items()},
+            families,
+            report,
+            time.perf_counter() - tic,
+            self.computed,
+            tuple(self.notes),
+            timings,
+        )
+
+    def explore(self) -> None:
+        from scipy.stats import qmc
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # a budget not a power of two
+            points = qmc.Sobol(8, scramble=True, seed=self.config["seed"]).random(
+                self.config["designs"]
+            )
+        pending: dict[Future, dict[str, Any]] = {}
+        settled = 0
+        for index, u in enumerate(points):
+            row, admissible = _geometry_row(self.space, self.space.geometry(u), "explore", index)
+            if row["id"] in self.done:
+                settled += 1
+                continue
+            if not admissible:
+                self.record(row)
+                settled += 1
+                continue
+            if not self.budget_left():
+                break
+            pending[self.submit(row)] = row
+        self.tick(settled)
+        self.phase("exploration")
+        while pending:
+            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                self.finish(pending.pop(fut), fut.result())
+                self.tick()
+
+    def family_starts(self) -> list[dict[str, Any]]:
+        """The best exploration designs, each at least ``family_separation`` from the others."""
+        ok = sorted(
+            (r for r in self.done.values() if r["phase"] == "explore" and r["status"] == "ok"),
+            key=lambda r: r["objective"],
+        )
+        chosen: list[dict[str, Any]] = []
+        for row in ok if self.config["refine"] else ():
+            u = self.space.unit(self.geometry_of(row))
+            if all(
+                np.linalg.norm(u - self.space.unit(self.geometry_of(c)))
+                >= self.config["family_separation"]
+                for c in chosen
+            ):
+                chosen.append(row)
+            if len(chosen) == self.config["refine"]:
+                break
+        return chosen
+
+    def refine(self) -> list[dict[str, Any]]:
+        starts = self.family_starts()
+        self.tick(
+            (self.config["refine"] - len(starts)) * self.config["refine_evaluations"]
+        )  # families the exploration did not find
+        if not starts:
+            return []
+        self.phase(f"refinement of {len(starts)} families (Nelder-Mead)")
+        pool = ThreadPoolExecutor(max_workers=len(starts), thread_name_prefix="refinement")
+        try:
+            futures = [pool.submit(self.family, k, row) for k, row in enumerate(starts)]
+            while True:  # a short timeout: Ctrl-C reaches this thread at once
+                finished, running = wait(futures, timeout=0.5)
+                if not running:
+                    break
+            families = [f.result() for f in futures]
+        except BaseException:
+            self.stop.set()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
+        return families
+
+    def family(self, k: int, start: dict[str, Any]) -> dict[str, Any]:
+        from scipy.optimize import minimize
+
+        u0 = np.clip(self.space.unit(self.geometry_of(start)), 0.0, 1.0)
+        own = start.get("parameters") or {}
+        counter = itertools.count()
+        evaluations = []
+        budget = self.config["refine_evaluations"]
+
+        def objective(u: np.ndarray) -> float:
+            if self.stop.is_set():
+                raise _Stop
+            index = next(counter)
+            row, admissible = _geometry_row(
+                self.space, self.space.geometry(np.clip(u, 0.0, 1.0)), f"refine{k}", index
+            )
+            if row["id"] in self.done:
+                row = self.done[row["id"]]
+            elif not admissible:
+                self.record(row)
+            else:
+                if not self.budget_left():
+                    raise _Stop
+                row = self.finish(row, self.submit(row, own).result())
+            if index < budget:
+                self.tick()
+            evaluations.append(row["id"])
+            return float(row["objective"]) if row["status"] == "ok" else PENALTY
+
+        simplex = [u0]
+        for i in range(8):
+            step = np.zeros(8)
+            step[i] = (
+                self.config["simplex"]
+                if u0[i] + self.config["simplex"] <= 1
+                else -self.config["simplex"]
+            )
+            simplex.append(u0 + step)
+        try:
+            minimize(
+                objective,
+                u0,
+                method="Nelder-Mead",
+                bounds=[(0.0, 1.0)] * 8,
+                options={
+                    "maxfev": budget,
+                    "initial_simplex": np.array(simplex),
+                    "xatol": XATOL,
+                    "fatol": FATOL,
+                },
+            )
+        except _Stop:
+            pass
+        self.tick(max(0, budget - len(evaluations)))
+        scored = [
+            self.done[i] for i in evaluations if i in self.done and self.done[i]["status"] == "ok"
+        ]
+        best = min(scored, key=lambda r: r["objective"]) if scored else start
+        return {
+            "family": k,
+            "start": start["id"],
+            "start_objective": start["objective"],
+            "best": best["id"],
+            "best_objective": best["objective"],
+            "evaluations": len(evaluations),
+        }

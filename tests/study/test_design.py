@@ -1,0 +1,280 @@
+"""The knee design search (issue 14): a small run end to end, interrupted and resumed, on local
+processes and on a Dask LocalCluster; its best design is a robot whose gaits pass the gait tests."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bipedknee as bk
+from bipedknee.model.knee_geometry import (
+    PIVOT_NAMES,
+    KneeGeometry,
+    check_admissible,
+    knee_descriptors,
+)
+from bipedknee.study.design import (
+    DesignSpace,
+    design_id,
+    design_knee,
+    read_best_design,
+    read_design_table,
+)
+from bipedknee.study.runner import read_table
+
+#: A small search: 16 Sobol points (2 admissible with seed 1), one refinement of 4 designs, one
+#: objective speed, a one-point reference study per robot.
+SMALL = dict(
+    speeds=(1.0,),
+    designs=16,
+    refine=1,
+    refine_evaluations=4,
+    seed=1,
+    reference_study=dict(speeds=(1.0,), probe=False, restarts=0, sweeps=False),
+    progress=False,
+)
+
+#: Columns that differ between runs.
+TIMINGS = {"wall_time"}
+
+
+def _geometry(row) -> KneeGeometry:
+    points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
+    return KneeGeometry(*points, assembly=row["knee_assembly"])
+
+
+def _assert_same_table(rows, reference) -> None:
+    assert [r["id"] for r in rows] == [r["id"] for r in reference]
+    for row, ref in zip(rows, reference, strict=True):
+        for key, value in ref.items():
+            if key in TIMINGS:
+                continue
+            if isinstance(value, float):
+                assert math.isclose(row[key], value, rel_tol=1e-9, abs_tol=1e-12), key
+            else:
+                assert row[key] == value, key
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    out = tmp_path_factory.mktemp("design")
+    return out, design_knee(out=out, workers=2, **SMALL)
+
+
+def test_small_search_end_to_end(small):
+    out, result = small
+    rows = read_design_table(out)
+    explore = [r for r in rows if r["phase"] == "explore"]
+    assert len(explore) == 16 and [r["index"] for r in explore] == list(range(16))
+    assert (out / "table.csv").read_text().count("\n") == len(rows) + 1
+    assert len(rows) == len(result.rows) and len(list((out / "rows").glob("*.json"))) == len(rows)
+    space = DesignSpace()
+    revolute = next(r for r in read_table(out / "reference") if r["robot"] == "revolute")
+    for row in rows:
+        geometry = _geometry(row)
+        assert design_id(geometry) == row["id"]
+        check = check_admissible(geometry)
+        if row["status"] == "inadmissible":  # rejected before any gait, with its reasons
+            assert not check.admissible and row["reason"] == "; ".join(check.reasons)
+            assert row["checks"] == " ".join(check.checks)
+            assert row["cost_1"] is None and row["objective"] is None
+            continue
+        assert check.admissible
+        assert row["status"] == "ok", row["reason"]
+        # the objective is C_W relative to the single-axis robot at the same speed and options
+        assert row["ratio_1"] == pytest.approx(row["cost_1"] / revolute["cost"], rel=1e-12)
+        assert row["objective"] == row["ratio_1"]
+        descriptors = knee_descriptors(geometry, space.mass_law).as_row()
+        for key in ("icr_x", "icr_z", "shortening_deficit_0.6", "hip_inertia_change"):
+            assert row[key] == pytest.approx(descriptors[key], rel=1e-12, abs=1e-15)
+        masses = space.mass_law.masses(geometry)
+        assert row["thigh_mass"] + row["bar_b_mass"] + row["bar_d_mass"] == pytest.approx(8.1)
+        assert row["bar_b_mass"] == pytest.approx(masses["bar_b_mass"])
+    counts = result.counts
+    assert counts["inadmissible"] == sum(
+        not check_admissible(_geometry(r)).admissible for r in rows
+    )
+    assert counts["ok"] >= 2 and sum(counts.values()) == len(rows)
+    refined = [r for r in rows if r["phase"] == "refine0"]
+    assert 1 <= len(refined) <= 4  # the start itself is the exploration's row
+    best = min((r for r in rows if r["status"] == "ok"), key=lambda r: r["objective"])
+    assert result.best["id"] == best["id"]
+    (family,) = result.families
+    assert family["best_objective"] == best["objective"] <= family["start_objective"]
+
+
+def test_objective_is_the_cheapest_warm_started_gait(small):
+    """Each gait is an optimisation from the reference gaits: solving the best design again
+    from the start that won gives the row's C_W; from the others, no lower one."""
+    out, result = small
+    best = result.best
+    robot = bk.load_biped("fourbar", **read_best_design(out))
+    starts = {}
+    for row in read_table(out / "reference"):
+        gait = bk.Gait.load(out / "reference" / row["gait_file"])
+        starts["single-axis" if row["robot"] == "revolute" else "reconstruction"] = gait
+    costs = {}
+    for label, gait in starts.items():
+        x0 = np.array(list(gait.metrics["parameters"].values()))
+        costs[label] = bk.optimize_gait(robot, 1.0, x0=x0).cost
+    if best["start_1"] in costs:
+        assert costs[best["start_1"]] == pytest.approx(best["cost_1"], rel=1e-9)
+    assert best["cost_1"] <= min(costs.values()) * (1 + 1e-9)
+
+
+def test_best_design_is_a_loadable_robot(small):
+    out, result = small
+    arguments = json.loads((out / "best_design.json").read_text())
+    assert arguments == read_best_design(out) == result.best_arguments
+    robot = bk.load_biped("fourbar", **arguments)
+    assert robot.mass == pytest.approx(66.51, abs=1e-9)  # the mass law keeps the total
+    geometry = KneeGeometry.from_biped(robot)
+    np.testing.assert_allclose(
+        [geometry.pivot(n) for n in PIVOT_NAMES],
+        [_geometry(result.best).pivot(n) for n in PIVOT_NAMES],
+        atol=1e-12,
+    )
+
+
+def _gait_tests():
+    path = Path(__file__).parents[1] / "gait" / "test_optimize.py"
+    spec = importlib.util.spec_from_file_location("_design_gait_tests", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_best_design_gaits_pass_the_gait_checks(small):
+    """The best design's gait from its full study passes the same checks as the default robots'
+    gaits (tests/gait/test_optimize.py), and the simulation measures delta^2."""
+    out, result = small
+    folder = out / f"best_study_{result.best['id']}"
+    (row,) = read_table(folder)
+    assert row["status"] == "ok" and row["feasible"]
+    gait = bk.Gait.load(folder / row["gait_file"])
+    assert gait.robot_parameters == pytest.approx(result.best_arguments)
+    robot = gait.load_robot()
+    pair = (robot, gait)
+    checks = _gait_tests()
+    for name in (
+        "test_gait_is_feasible_and_at_the_requested_speed",
+        "test_unactuated_force_vanishes",
+        "test_polynomials_meet_boundary_values_and_slopes",
+        "test_impact_and_leg_exchange_return_to_the_start",
+        "test_sigma_and_f_along_the_step",
+        "test_cost_matches_an_independent_quadrature",
+        "test_actuated_velocity_is_power_consistent",
+        "test_constraints_hold_on_the_samples",
+        "test_delta_h_and_impulse_metrics",
+    ):
+        getattr(checks, name)(pair)
+    sim = bk.simulate(gait, steps=10, perturbation=0.05)
+    assert abs(sim.multiplier - gait.delta**2) < 0.05
+
+
+def test_report_states_the_answer(small):
+    out, result = small
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    best = result.best
+    assert f"{abs(100 * (best['objective'] - 1)):.2f} %" in md
+    assert "section V claims" in md and "Families" in md
+    assert html.count("data:image/png;base64,") == 4  # the four figures, embedded
+    for name in ("objective_vs_descriptors", "leg_shortening", "best_linkage", "cw_over_speed"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_interrupted_search_resumes_and_repairs(small, tmp_path):
+    """Stopped after one design, then rerun with a corrupt and a foreign row: the same table."""
+    small_out, reference = small
+    out = tmp_path / "design"
+    first = design_knee(out=out, workers=2, max_designs=1, **SMALL)
+    assert first.computed == 1 and not first.report
+    assert not (out / "best_design.json").exists()
+    rows = sorted((out / "rows").glob("*.json"))
+    ok = [p for p in rows if json.loads(p.read_text())["status"] == "ok"]
+    ok[0].write_text(ok[0].read_text()[:50])  # truncated by a crash
+    (out / "rows" / "0123456789ab.json").write_text(json.dumps({"id": "0123456789ab"}))
+    second = design_knee(out=out, workers=2, **SMALL)
+    assert any("rows/" + ok[0].name in note for note in second.notes)
+    assert any("0123456789ab" in note for note in second.notes)
+    assert second.computed == len([r for r in reference.rows if r["status"] == "ok"])
+    _assert_same_table(read_design_table(out), read_design_table(small_out))
+    third = design_knee(out=out, workers=2, **SMALL)  # complete: nothing computed again
+    assert third.computed == 0 and third.best["id"] == reference.best["id"]
+    with pytest.raises(bk.StudyError, match="other parameters"):
+        design_knee(out=out, workers=2, **{**SMALL, "designs": 8})
+
+
+@pytest.mark.slow
+def test_dask_local_cluster(small, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    _, reference = small
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        design_knee(out=tmp_path, scheduler=client, **{**SMALL, "refine": 0})
+        assert client.status == "running"  # the caller's client, not closed
+        loaded = client.run(lambda: "bipedknee.study.design" in __import__("sys").modules)
+        assert any(loaded.values())  # the designs ran on the cluster's workers
+    explore = [r for r in reference.rows if r["phase"] == "explore"]
+    got = read_design_table(tmp_path)
+    assert [r["id"] for r in got] == [r["id"] for r in explore]
+    for row, ref in zip(got, explore, strict=True):
+        assert row["status"] == ref["status"]
+        if ref["status"] == "ok":
+            assert row["objective"] == pytest.approx(ref["objective"], rel=1e-9)
+
+
+def test_bad_input_is_refused_before_anything_is_written(tmp_path):
+    out = tmp_path / "never"
+    for bad, match in (
+        ({"speeds": ()}, "speeds"),
+        ({"speeds": (1.0, 0.5)}, "increasing"),
+        ({"designs": 0}, "designs"),
+        ({"refine": -1}, "refine"),
+        ({"scheduler": 42}, "Executor"),
+        ({"space": "box"}, "DesignSpace"),
+        ({"reference_study": {"nodes": 3}}, "reference_study"),
+        ({"clearance": -1.0}, "clearance"),
+    ):
+        with pytest.raises(bk.BipedKneeError, match=match):
+            design_knee(out=out, **{**SMALL, **bad})
+    assert not out.exists()
+
+
+def test_a_design_folder_is_data(tmp_path):
+    """Reading a folder reads its own files only; a best_design.json that is not an object of
+    numbers is refused."""
+    (tmp_path / "best_design.json").write_text('{"l_e": "__import__(\'os\')"}')
+    with pytest.raises(bk.StudyError, match="not an object of xacro arguments"):
+        read_best_design(tmp_path)
+    outside = tmp_path / "elsewhere.json"
+    outside.write_text("[]")
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    (folder / "table.json").symlink_to(outside)
+    with pytest.raises(bk.InvalidInput):
+        read_design_table(folder)
+
+
+def test_command_line(tmp_path, capsys):
+    from bipedknee.cli import main
+
+    assert main(["design", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for default in ("(default: 0.6 1.0 1.4)", "(default: 512)", "(default: design)"):
+        assert default in text
+    assert main(["design", "--designs", "0", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "designs" in err
+    assert not (tmp_path / "x").exists()
