@@ -175,7 +175,8 @@ class FastSingleSupport:
         return X
 
     def profile(self, ys: np.ndarray, dys: np.ndarray, ddys: np.ndarray) -> PathProfile:
-        """Path profile (see :class:`~bipedknee.gait.profile.PathProfile`) at points of a path.
+        """Path profile (see :class:`~bipedknee.gait.profile.PathProfile`) at points of a path:
+        the dynamics of eq. (1), for four-bar knees of eq. (6) with the loops closed.
 
         The base of the tree is a pure translation (two prismatic joints along the world axes),
         which changes neither the velocity-quadratic forces nor the classical accelerations of
@@ -247,7 +248,8 @@ class FastSingleSupport:
     def impact_calls(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The Pinocchio calls of the impact at tree points X (U, nx): ``(mass matrices (U, nx,
         nx), stance-foot and swing-foot Jacobians (U, 6, nx))``, as :func:`kernels.impact_operators
-        <bipedknee.gait.kernels.impact_operators>` reads them (none depends on the base position)."""
+        <bipedknee.gait.kernels.impact_operators>` reads them (none depends on the base position);
+        ``A_e`` and ``J_R`` of eq. (3) follow from them."""
         model, data = self.model, self.data
         M, J1, J2 = np.empty((len(X), self.nx, self.nx)), [], []
         for x, Mi in zip(X, M):

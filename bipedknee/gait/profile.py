@@ -56,6 +56,10 @@ class PathProfile:
 def path_profile(reduction: Reduction, ys, dys, ddys, swing_foot_frame: int) -> PathProfile:
     """Evaluate :class:`PathProfile` at points of a path (one Pinocchio pass per point).
 
+    The dynamics of eq. (1) (eq. (6) on the tree for four-bar knees, loops closed by the Newton
+    reduction) split by powers of the path rate: with the path parameter q1, the q1 row of
+    ``Q1 = A y'`` is f(q1) of eq. (15) and that of ``Q2`` is df/dq1 of eq. (16).
+
     Args:
         reduction: A single-support reduction.
         ys: Points of the path, (n, ny).

@@ -77,6 +77,10 @@ def simulate(
 ) -> SimulationResult:
     """Simulate a gait from a perturbed start for a number of steps.
 
+    The hybrid dynamics (eq. (1) in single support under the gait's control law, the impact of
+    eqs. (4)-(5)); the measured return-map multiplier of sigma^2 is the slope dP/dQ of eq. (28),
+    ``delta^2`` on the zero dynamics.
+
     Args:
         gait: The gait.
         steps: Number of impacts to simulate, 2 to :data:`MAX_SIMULATION_STEPS`.

@@ -510,6 +510,9 @@ def _confirmed(costs: list[float], tolerance: float) -> bool:
 def build_gait(problem: GaitProblem, solution: Solution, wall_time: float = np.nan) -> Gait:
     """Evaluate a solution on the output grid and collect its samples and metrics.
 
+    The metrics include the actuators' energy shares psi (eq. (36)) and the vertical excursion of
+    the centre of mass Delta_H (eq. (37)).
+
     Args:
         problem: The problem that was solved.
         solution: Its solution (:func:`solve_problem`).

@@ -35,7 +35,7 @@ class VirtualConstraints:
 
     @classmethod
     def from_boundary(cls, q1_start, q1_end, theta_start, slope_start, theta_end, slope_end):
-        """Cubic Hermite interpolation of the boundary values and slopes.
+        """Cubic Hermite interpolation of the boundary values and slopes (eq. (11)).
 
         Args:
             q1_start: q1 at the start [rad].
@@ -86,7 +86,8 @@ class VirtualConstraints:
 
 
 def hermite_coefficients(q0, q1, theta_start, slope_start, theta_end, slope_end) -> np.ndarray:
-    """Coefficients (a0..a3) of the cubics through boundary values and slopes, for many steps.
+    """Coefficients (a0..a3) of the cubics of eq. (11) through boundary values and slopes, for
+    many steps.
 
     Args:
         q0: q1 at the start, shape (...) [rad].
@@ -120,7 +121,8 @@ def hermite_coefficients(q0, q1, theta_start, slope_start, theta_end, slope_end)
 
 
 def polynomial_path(coefficients: np.ndarray, q1: np.ndarray):
-    """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives, for many steps.
+    """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives, for many steps (eq. (11),
+    and the factors of dq1 and ddq1 in eqs. (12)-(13)).
 
     Args:
         coefficients: Array (..., 4, 4) of :func:`hermite_coefficients`.

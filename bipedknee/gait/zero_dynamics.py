@@ -72,7 +72,8 @@ def q1_grid(q1_start: float, q1_end: float, n: int) -> np.ndarray:
 
 
 def integrate_cumulative(values: np.ndarray, q1_start, q1_end) -> np.ndarray:
-    """``int_{q1_start}^{q1_j} values dq1`` at each node (values at :func:`q1_grid` nodes).
+    """``int_{q1_start}^{q1_j} values dq1`` at each node (values at :func:`q1_grid` nodes): the
+    integral of eq. (20).
 
     Args:
         values: Values at the nodes, node axis last: (n,) or (..., n) for many steps.
@@ -99,7 +100,8 @@ OVERSAMPLING = 20
 def integrate_abs(
     values: np.ndarray, q1_start, q1_end, oversampling: int = OVERSAMPLING
 ) -> np.ndarray:
-    """``int |v| |dq1|`` over the step for smooth v given at the nodes (each column separately).
+    """``int |v| |dq1|`` over the step for smooth v given at the nodes (each column separately):
+    with ``v = Gamma_i alpha_i'``, the actuator energies of C_W, eq. (30).
 
     The nodes' interpolant of v (spectrally accurate) is sampled on a uniform grid
     ``oversampling`` times finer, and integrated piecewise linearly: the trapezoidal rule where v
@@ -171,6 +173,12 @@ def zero_dynamics(
     profile: PathProfile, q1: np.ndarray, delta, mass: float, gravity: float
 ) -> ZeroDynamics:
     """Periodic zero dynamics on a grid (see the module docstring).
+
+    ``sigma = f dq1`` (eq. (14)) with f the q1 row of ``Q1`` (eq. 15); gravity alone changes sigma
+    (eq. (17)), so ``d sigma^2/dq1 = -2 m g x_G f`` (eqs. (18)-(19)) and Phi is its integral
+    (eqs. (20)-(21)); ``dq1 = -sqrt(sigma^2) / f`` (eqs. (22)-(24)) and ``ddq1`` from the q1 row
+    of the dynamics (eqs. (25)-(27)); the periodic ``sigma-^2 = Phi_end / (1 - delta^2)`` is the
+    fixed point of the return map (eq. (28)) with delta of eq. (29).
 
     Every argument may carry a leading axis over several steps (profile arrays (B, n, ...), q1
     (B, n), delta (B,)); the result's arrays then carry it too.

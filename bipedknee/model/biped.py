@@ -205,7 +205,8 @@ class Biped:
         return np.array(rows)
 
     def actuator_rows(self, stance: str = "left") -> np.ndarray:
-        """Matrix S with actuated angles ``(alpha1|theta1, theta2, theta3, alpha2|theta4) = S @ X``."""
+        """Matrix S with actuated angles ``(alpha1|theta1, theta2, theta3, alpha2|theta4) = S @ X``
+        (for four-bar knees alpha1 and alpha2 of eqs. (7)-(9))."""
         s, o = self.stance_legs(stance)
         E = self.theta_rows(stance)
         legs = self.description.legs
@@ -281,11 +282,13 @@ class Biped:
         return self.state(theta, stance=stance).gravity
 
     def torque_map(self, theta, stance: str = "left") -> np.ndarray:
-        """D_Gamma: generalised forces per actuator torque, 5 x 4 (constant for revolute knees)."""
+        """D_Gamma of eq. (1): generalised forces per actuator torque, 5 x 4 (constant for revolute
+        knees; for four-bar knees reduced from eq. (10) through the loop closures)."""
         return self.state(theta, stance=stance).torque_map
 
     def inverse_dynamics(self, theta, dtheta, ddtheta, stance: str = "left") -> np.ndarray:
-        """Generalised forces Q = A ddTheta + C dTheta + G that realise a motion, shape (5,) [N m]."""
+        """Generalised forces Q = A ddTheta + C dTheta + G of eq. (1) that realise a motion, (5,)
+        [N m]."""
         return self.state(theta, dtheta, ddtheta, stance=stance).generalized_forces
 
     def actuator_torques(
@@ -300,7 +303,8 @@ class Biped:
         return self.state(theta, dtheta, ddtheta, stance=stance).actuator_torques()
 
     def forward_dynamics(self, theta, dtheta, torques, stance: str = "left") -> np.ndarray:
-        """ddTheta under motor torques Gamma (4 values [N m]) in single support [rad/s^2]."""
+        """ddTheta under motor torques Gamma (4 values [N m]) in single support [rad/s^2]: eq. (1),
+        for four-bar knees eq. (6) on the tree with its loops closed."""
         torques = as_vector(torques, 4, "torques")
         return self.state(theta, dtheta, stance=stance).forward_dynamics(torques)
 
@@ -320,7 +324,8 @@ class Biped:
         return st.point(self.description.legs[_OTHER[stance]].foot), jac @ st.dtheta, jac
 
     def angular_momentum(self, theta, dtheta, stance: str = "left") -> float:
-        """Angular momentum sigma about the stance foot, counterclockwise positive [kg m^2/s]."""
+        """Angular momentum sigma about the stance foot, counterclockwise positive [kg m^2/s]
+        (``sigma = f(q1) dq1`` along a path, eq. (14))."""
         return self.state(theta, dtheta, stance=stance).angular_momentum
 
     def kinetic_energy(self, theta, dtheta, stance: str = "left") -> float:

@@ -90,7 +90,7 @@ def impulsive_response(A: np.ndarray, J: np.ndarray, dq_minus: np.ndarray):
 
 
 def impact_matrices(biped: Biped, theta, stance: str = "left"):
-    """Extended mass matrix A_e and foot Jacobians at a configuration.
+    """Extended mass matrix A_e and foot Jacobians of eq. (3) at a configuration.
 
     Returns:
         ``(A_e, J_R1, J_R2, x_tree)`` with A_e (7 x 7) in ``(Theta, x_h, z_h)``, J_R1 (2 x 7) the
