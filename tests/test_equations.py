@@ -20,7 +20,9 @@ COLUMNS = ("Eq.", "In the seed", "Production route", "Oracle", "Tests")
 
 def _rows() -> dict[int, dict[str, str]]:
     """The table's rows by equation number: {column: cell text}."""
-    lines = [line for line in TABLE.read_text(encoding="utf-8").splitlines() if line.startswith("|")]
+    lines = [
+        line for line in TABLE.read_text(encoding="utf-8").splitlines() if line.startswith("|")
+    ]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     assert tuple(header) == COLUMNS, header
     rows = {}
@@ -56,7 +58,8 @@ def cited(text: str) -> set[int]:
     """The equation numbers a docstring cites: "eq. (21)", "eq. 6", "eqs. (4)-(5)", "eqs. 14-29",
     "eqs. (33), (34)"."""
     numbers: set[int] = set()
-    for run in re.findall(r"\beqs?\.\s*((?:\(?\d+\)?(?:\s*(?:-|–|,|and)\s*)?)+)", text or ""):
+    pattern = r"\beqs?\.\s*((?:\(?\d+\)?(?:\s*(?:-|–|,|and)\s*)?)+)"
+    for run in re.findall(pattern, text or "", flags=re.IGNORECASE):
         for a, b in re.findall(r"\(?(\d+)\)?\s*[-–]\s*\(?(\d+)\)?", run):
             numbers.update(range(int(a), int(b) + 1))
         numbers.update(int(n) for n in re.findall(r"\d+", run))
@@ -65,6 +68,7 @@ def cited(text: str) -> set[int]:
 
 def test_the_citation_parser():
     assert cited("eq. (21) and eq. 6") == {21, 6}
+    assert cited("Eq. (32): f - min_f_q1") == {32}
     assert cited("eqs. (4)-(5); eqs. 14-16") == {4, 5, 14, 15, 16}
     assert cited("eqs. (33), (34)") == {33, 34}
     assert cited("the seed's equation") == set() and cited(None) == set()

@@ -224,7 +224,7 @@ def evaluate(problem: GaitProblem, p, nodes: int | None = None) -> ReferenceStep
 
 
 def _dynamics(problem, p, d, theta_start, theta_end, w, coefficients, q1, th, d1, d2, prof, hit):
-    """Zero dynamics, torques, energies and margins of a step whose path profile is known.
+    """Zero dynamics, Theta's rates (eqs. 12-13), torques, energies and margins of a step.
 
     delta of eq. (29) from f (eqs. 14-15); Phi and sigma^2 (eqs. 20-21) and the periodic
     sigma-^2 by :func:`~bipedknee.gait.zero_dynamics.zero_dynamics`; dq1 (eq. 24) and ddq1

@@ -76,7 +76,7 @@ def seed_closure_residual(biped: Biped, theta, stance: str = "left") -> np.ndarr
 
 
 def tree_torque_map(biped: Biped, theta, stance: str = "left") -> np.ndarray:
-    """D_Gamma in the 9 tree coordinates of eq. (6), computed from the model (9 x 4)."""
+    """D_Gamma of eq. (10) in the 9 tree coordinates of eq. (6), from the model (9 x 4)."""
     _require_four_bar(biped)
     full, _, _ = biped.tree_coordinates(theta, stance=stance)
     return biped.reduction("tree", stance).state(full).torque_map

@@ -51,7 +51,7 @@ def inverse_geometry(hip, d, knees, q5):
 
 @kernel
 def impact_operators(J, M, J1, J2):
-    """Impact per unit pre-impact velocity (eqs. 4-5) at U configurations of single support.
+    """Impact per unit pre-impact velocity (eqs. 3-5) at U configurations of single support.
 
     The extended coordinates are ``X_e = (Theta, x_h, z_h)``: ``J_e = dX/dX_e`` (the angle rows
     of J, the identity on the base), ``A_e = J_e^T M J_e`` and the foot Jacobians
@@ -151,7 +151,7 @@ def impact_operators(J, M, J1, J2):
 
 @kernel
 def boundary(theta_end, slope_end, operators, index, leg):
-    """The boundary of B steps from their final configurations and the impact operators.
+    """The boundary of B steps from their final configurations and the impact (eqs. 4-5).
 
     Args:
         theta_end: Configuration at impact, (B, 5) [rad].

@@ -24,7 +24,7 @@ def outside(x, lower, upper):
 
 @kernel
 def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
-    """Cubic Hermite virtual constraints of B steps and Theta(q1) with two q1-derivatives.
+    """Cubics (eq. 11) of B steps and Theta(q1) with two q1-derivatives (for eqs. 12-13).
 
     Args:
         q1s, q1e: q1 at the start and end of each step, (B,) [rad].
@@ -108,7 +108,7 @@ def chebyshev_series(x, coefficients, lower, upper):
 
 @kernel
 def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
-    """Tree angles X (base left at 0), Jacobians J = dX/dTheta, and path velocities.
+    """Tree angles X (eq. 6; base left at 0), Jacobians J = dX/dTheta, and path velocities.
 
     ``X = Theta A_y + sum_k k(theta_k) A_k`` with the knee joints ``k`` of every nonlinear knee
     interpolated by its Chebyshev series (``KneeMap``); ``DX = J y'``, ``DDX = J y'' + b`` with
@@ -199,6 +199,9 @@ def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_
 @kernel
 def profile_post(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S):
     """Reduce Pinocchio's tree quantities (base at rest) to a path profile in Theta.
+
+    Eq. (1) by powers of the path rate: f of eq. (15) and df/dq1 of eq. (16) are the q1 rows of
+    Q1 and Q2; D_Gamma (eq. 10) and the slopes of the actuated angles (eqs. 7-9) come from S.
 
     The compiled body of ``FastSingleSupport.profile`` after its Pinocchio calls (see there for
     the Galilean argument). X, J and DX are completed in place with the base rows.

@@ -69,7 +69,7 @@ def zero_dynamics_of_step(b, o, Q1, Q2, G, com, w, theta_start, theta_end, W, ma
                           st, flags, integrand):  # fmt: skip
     """The periodic zero dynamics of step b (its nodes from row o of the profile): the node
     scalars ``sc[b]``, delta, sigma-^2 and the periods in ``st[b]``, and its flags of delta and
-    of the orbit (see :mod:`bipedknee.gait.zero_dynamics` for the formulas)."""
+    of the orbit (see :mod:`bipedknee.gait.zero_dynamics` for the formulas, eqs. 14-29)."""
     n = W.shape[0]
     half = 0.5 * (theta_start[b, 4] - theta_end[b, 4])
     for i in range(n):
@@ -123,10 +123,10 @@ def zero_dynamics_of_step(b, o, Q1, Q2, G, com, w, theta_start, theta_end, W, ma
 @kernel(inline=True)
 def node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, mass, gravity, sc,
                     vec, flags, V, P):  # fmt: skip
-    """Torques (the four actuated rows), actuated rates, ground reaction and the rates of Theta at
+    """Torques (actuated rows of eq. 1), actuated rates, ground reaction (eq. 2), Theta's rates at
     the nodes of step b (``vec[b]``), the integrands of its actuator energies (columns
     ``4b..4b+3`` of P) and its columns of V (``Dense.WIDTH`` per step) to interpolate to the check
-    points."""
+    points. Theta's rates are those of eqs. 12-13."""
     n = th.shape[1]
     A4 = np.empty((4, 4))
     x4 = np.empty((4, 1))
@@ -165,7 +165,7 @@ def node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, ma
 @kernel(inline=True)
 def energies_of_step(b, fine, q1_span, d, st):
     """Actuator energies of step b (trapezoids of ``|Gamma alpha'|`` on the fine grid, exact where
-    it changes sign), the cost (their sum over the step length) and the mean speed."""
+    it changes sign), the cost C_W of eq. 30 (their sum over the step length) and the mean speed."""
     mf = fine.shape[0]
     h = abs(q1_span) / (mf - 1)
     e = 0.0
@@ -185,7 +185,7 @@ def energies_of_step(b, fine, q1_span, d, st):
 @kernel(inline=True)
 def boundary_margins(row, st_b, q1_span, w4, settings, offsets):
     """The margins of the groups of the step's boundary (one value each, two for the impulse
-    cone) into ``row`` at ``offsets`` (a group at -1 is absent)."""
+    cone of eq. 34) into ``row`` at ``offsets`` (a group at -1 is absent)."""
     o = offsets[Group.STEP_ANGLE]
     if o >= 0:
         row[o] = q1_span - settings[Setting.MIN_STEP_ANGLE]
@@ -217,7 +217,8 @@ def boundary_margins(row, st_b, q1_span, w4, settings, offsets):
 @kernel(inline=True)
 def path_margins(row, dense, c0, d, limits, settings, offsets):
     """The margins of the groups checked along the path, from the step's columns ``c0 +
-    Dense.*`` of ``dense`` (its quantities at the check points), into ``row`` at ``offsets``."""
+    Dense.*`` of ``dense`` (its quantities at the check points), into ``row`` at ``offsets``
+    (the seed's eqs. 31-33 and 35 among them)."""
     mc = dense.shape[0]
     mu = settings[Setting.FRICTION_COEFFICIENT]
     o = offsets[Group.F_POSITIVE]
