@@ -34,8 +34,7 @@ import numpy as np
 
 from ..exceptions import AssemblyError
 from ..model.biped import LEG_EXCHANGE
-from . import kernels
-from .kernels import margin_sizes
+from . import constraints, kernels
 from .kernels.layout import (
     MARGIN_GROUPS,
     NODE_SCALARS,
@@ -138,7 +137,6 @@ class _Constants(NamedTuple):
     margins: tuple  # limits, settings, offsets, inverse scales
     layout: tuple  # (name, start, end) of each group in the row of margins
     inequalities: int  # margins of the row before the equalities
-    scales: dict  # the scale of each group
 
 
 #: ``exact_hips`` of :func:`~bipedknee.gait.kernels.lane_start` when none is given.
@@ -175,16 +173,11 @@ class Evaluator:
         problem, fast, biped = self.problem, self.fast, self.problem.biped
         opt, motor = problem.options, problem.options.motor
         points = opt.check_points
-        sizes = margin_sizes(points)
-        specs = problem.specs
-        # inequalities first, then equalities: the optimiser's two vectors are slices of one row
-        names = [n for n, spec in specs.items() if spec.kind != "eq"]
-        names += [n for n, spec in specs.items() if spec.kind == "eq"]
-        ends = np.cumsum([sizes[n] for n in names])
-        starts = dict(zip(names, ends - [sizes[n] for n in names]))
-        offsets = np.array([starts.get(g, -1) for g in MARGIN_GROUPS], dtype=np.int64)
-        scales = np.repeat([specs[n].scale for n in names], [sizes[n] for n in names])
-        inequalities = sum(sizes[n] for n in names if specs[n].kind != "eq")
+        # the registry's row: inequalities first, then equalities (the optimiser's two vectors
+        # are slices of one row)
+        row = constraints.layout(opt, points)
+        offsets = row.offsets(MARGIN_GROUPS)
+        scales = row.scales(problem)
         settings = settings_vector(
             friction_coefficient=opt.friction_coefficient,
             min_step_angle=opt.min_step_angle,
@@ -193,9 +186,9 @@ class Evaluator:
             max_delta=opt.max_delta or 0.0,
             clearance=opt.clearance,
             speed=problem.speed,
-            min_f_q1=getattr(opt, "min_f_q1", 0.1),
-            min_post_impact_rate=getattr(opt, "min_post_impact_rate", 0.05),
-            min_liftoff_speed=getattr(opt, "min_liftoff_speed", 1e-3),
+            min_f_q1=opt.min_f_q1,
+            min_post_impact_rate=opt.min_post_impact_rate,
+            min_liftoff_speed=opt.min_liftoff_speed,
             stall_torque=motor.stall_torque,
             torque_speed_slope=motor.stall_torque / motor.no_load_speed,
             clearance_start=CLEARANCE_SPANS[opt.clearance_span],
@@ -221,11 +214,10 @@ class Evaluator:
                 np.array([centre, radius], dtype=float),
                 settings,
                 offsets,
-                1.0 / scales.astype(float),
+                1.0 / scales,
             ),
-            layout=tuple((n, int(starts[n]), int(end)) for n, end in zip(names, ends)),
-            inequalities=int(inequalities),
-            scales={n: specs[n].scale for n in names},
+            layout=tuple((g.name, start, stop) for g, start, stop in row.entries),
+            inequalities=row.inequalities,
         )
 
     # ------------------------------------------------------------------ the route
@@ -470,5 +462,5 @@ def _with_scaled(problem: GaitProblem, ev: StepEvaluation) -> StepEvaluation:
 
 def failed_margins(problem: GaitProblem, nodes: int) -> dict[str, np.ndarray]:
     """Margins of -1 (scaled) with the sizes of a problem's constraint groups."""
-    sizes = margin_sizes(problem.options.check_points)
+    sizes = constraints.sizes(problem.options, problem.options.check_points)
     return {name: -spec.scale * np.ones(sizes[name]) for name, spec in problem.specs.items()}

@@ -25,7 +25,7 @@ import numpy as np
 from .._validation import as_positive
 from ..exceptions import InvalidInput
 from ..model.biped import Biped
-from . import kernels
+from . import constraints, kernels
 from .evaluation import Evaluator, ScaledStep, StepEvaluation
 from .fast_profile import fast_profile
 from .options import GaitOptions
@@ -45,14 +45,16 @@ PARAMETER_NAMES = (
 
 @dataclass(frozen=True)
 class ConstraintSpec:
-    """One group of constraints ``g >= 0`` (or ``g = 0``).
+    """One constraint group (``g >= 0`` or ``g = 0``) of a problem: its declaration in
+    :data:`bipedknee.gait.constraints.GROUPS` with the scale resolved for the problem.
 
     Attributes:
         name: Group name.
         unit: Unit of the margins.
         scale: Normalisation of the margins in the optimiser and in ``max_violation``.
         kind: ``"ineq"`` or ``"eq"``.
-        doc: What the constraint expresses (equation of the seed).
+        doc: What the constraint expresses.
+        equation: The seed's equation number (``""``: none).
     """
 
     name: str
@@ -60,6 +62,7 @@ class ConstraintSpec:
     scale: float
     kind: str = "ineq"
     doc: str = ""
+    equation: str = ""
 
 
 class GaitProblem:
@@ -106,35 +109,14 @@ class GaitProblem:
         self.parameter_names = tuple(
             n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
         )
+        #: The constraint groups of the problem (:mod:`bipedknee.gait.constraints`), by name, with
+        #: their scales resolved for this problem.
         self.specs = OrderedDict(
-            (s.name, s)
-            for s in [
-                ConstraintSpec("step_angle", "rad", 0.1, doc="q1 decreases over the step"),
-                ConstraintSpec("post_impact_rate", "1", 0.1, doc="dq1 < 0 after impact"),
-                ConstraintSpec("f_positive", "kg m^2", 10.0, doc="f(q1) > 0, eq. (32)"),
-                ConstraintSpec("q1_rate", "(kg m^2/s)^2", 2500.0, doc="dq1 exists, eq. (31)"),
-                ConstraintSpec("friction", "N", self.weight, doc="friction cone, eq. (33)"),
-                ConstraintSpec("impulse_friction", "N s", 10.0, doc="impulse cone, eq. (34)"),
-                ConstraintSpec("clearance", "m", 0.01, doc="swing foot above eq. (35)"),
-                ConstraintSpec("rear_foot_liftoff", "m/s", 0.1, doc="rear foot lifts off"),
-                ConstraintSpec(
-                    "landing_velocity",
-                    "m/s",
-                    0.1,
-                    doc="swing foot strikes the ground (transversal impact)",
-                ),
-                ConstraintSpec("joint_limits", "rad", 0.1, doc="joint stops"),
-                ConstraintSpec(
-                    "motor_template",
-                    "N m",
-                    self.options.motor.stall_torque,
-                    doc="torque-speed template",
-                ),
-                ConstraintSpec("max_delta", "1", 0.1, doc="optional delta bound"),
-                ConstraintSpec("speed", "m/s", 0.1, kind="eq", doc="d / T = speed"),
-            ]
-            if not (s.name == "max_delta" and self.options.max_delta is None)
-            and not (s.name == "motor_template" and not self.options.motor_constraint)
+            (
+                g.name,
+                ConstraintSpec(g.name, g.unit, g.scale_of(self), g.kind, g.doc, g.equation),
+            )
+            for g in constraints.groups_of(self.options)
         )
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()

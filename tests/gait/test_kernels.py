@@ -5,7 +5,7 @@ import pytest
 from _gaits import biped
 from numpy.polynomial import chebyshev as cheb
 
-from bipedknee.gait import kernels
+from bipedknee.gait import constraints, kernels
 from bipedknee.gait.evaluation import ScaledStep
 from bipedknee.gait.problem import GaitProblem
 from bipedknee.gait.virtual_constraints import hermite_coefficients, polynomial_path
@@ -208,8 +208,9 @@ def test_the_scaled_view_equals_the_full_evaluation(robot):
     assert not scaled[4].ok and "non-finite" in scaled[4].reason
     # the margins in the order of the problem's constraint groups, scaled by their scales
     ev = full[0]
+    sizes = constraints.sizes(problem.options, problem.options.check_points)
     for name in problem.specs:
-        assert ev.margins[name].size == kernels.margin_sizes(problem.options.check_points)[name]
+        assert ev.margins[name].size == sizes[name]
     ineq = np.concatenate(
         [ev.margins[n] / s.scale for n, s in problem.specs.items() if s.kind == "ineq"]
     )

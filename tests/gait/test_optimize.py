@@ -131,21 +131,6 @@ def test_delta_h_and_impulse_metrics(robot_gait):
     assert g.impulse_norm == pytest.approx(np.hypot(*g.impulse))
 
 
-@pytest.mark.skip(
-    reason="GaitProblem(fast=False) is gone (one evaluation route); the plain oracle "
-    "bipedknee.gait.reference replaces this cross-check when it lands"
-)
-@pytest.mark.parametrize("robot", ROBOTS)
-def test_fast_and_reference_problems_agree(robot):
-    b = biped(robot)
-    fast, ref = GaitProblem(b, 1.0), GaitProblem(b, 1.0, fast=False)
-    p = fast.initial_guess()
-    ef, er = fast.evaluate(p), ref.evaluate(p)
-    assert ef.cost == pytest.approx(er.cost, rel=1e-8)
-    assert ef.delta == pytest.approx(er.delta, rel=1e-8)
-    np.testing.assert_allclose(fast.inequalities(p), ref.inequalities(p), atol=1e-6)
-
-
 def test_problem_is_inspectable_before_solving():
     problem = GaitProblem(biped("revolute"), 0.8, bk.GaitOptions(step_length=0.4))
     assert "step_length" not in problem.parameter_names and problem.size == 7

@@ -45,7 +45,7 @@ from .path import (
     path_points,
     profile_post,
 )
-from .step import margin_sizes, step_margins
+from .step import step_margins
 
 __all__ = [
     "angles",
@@ -59,7 +59,6 @@ __all__ = [
     "lane_path",
     "lane_start",
     "layout",
-    "margin_sizes",
     "path_points",
     "profile_post",
     "solve_in_place",

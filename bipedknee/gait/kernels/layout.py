@@ -15,31 +15,19 @@ one place:
   (first column of each named block, and ``WIDTH``);
 * :class:`Status` and :class:`Flag`: what each step reports of its own evaluation.
 
-This module is hashed with the kernels (:func:`bipedknee.gait.kernels._jit.source_key`): a change of
-any index recompiles them.
+This module is hashed with the kernels, and the registry's group names with it
+(:func:`bipedknee.gait.kernels._jit.source_key`): a change of any index recompiles them.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
 
-#: The constraint groups written by :func:`~bipedknee.gait.kernels.step_margins`, in the order of the
-#: problem's registry.
-MARGIN_GROUPS = (
-    "step_angle",
-    "post_impact_rate",
-    "f_positive",
-    "q1_rate",
-    "friction",
-    "impulse_friction",
-    "clearance",
-    "rear_foot_liftoff",
-    "landing_velocity",
-    "joint_limits",
-    "motor_template",
-    "max_delta",
-    "speed",
-)
+from ..constraints import NAMES
+
+#: The constraint groups written by :func:`~bipedknee.gait.kernels.step_margins`, in the order
+#: of the registry (:data:`bipedknee.gait.constraints.NAMES`).
+MARGIN_GROUPS = NAMES
 
 
 def _enum(name: str, names) -> type[IntEnum]:

@@ -13,7 +13,6 @@ import numpy as np
 
 from ._jit import kernel, solve_in_place
 from .layout import (
-    MARGIN_GROUPS,
     Dense,
     End,
     Flag,
@@ -41,27 +40,6 @@ POST_IMPACT_RATE_GUARD = 1e-6
 # widths as plain integers (array shapes)
 _NODE_SCALARS, _NODE_VECTORS = int(NodeScalar.WIDTH), int(NodeVector.WIDTH)
 _STEP_VALUES, _FLAGS, _DENSE = int(SV.WIDTH), int(Flag.WIDTH), int(Dense.WIDTH)
-
-
-def margin_sizes(points: int) -> dict[str, int]:
-    """Number of margins of each group for ``points`` check points along the step."""
-    m = points
-    sizes = {
-        "step_angle": 1,
-        "post_impact_rate": 1,
-        "f_positive": m,
-        "q1_rate": m,
-        "friction": m,
-        "impulse_friction": 2,
-        "clearance": m - 2,
-        "rear_foot_liftoff": 1,
-        "landing_velocity": 1,
-        "joint_limits": 4 * m,
-        "motor_template": 4 * m,
-        "max_delta": 1,
-        "speed": 1,
-    }
-    return {name: sizes[name] for name in MARGIN_GROUPS}
 
 
 @kernel(inline=True)
