@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -136,6 +137,14 @@ class VerdictMatrix:
             )
         if n > 1 and not flips:
             parts.append("No verdict flips under any variant.")
+        never = [c for c in self.claims if all(x.verdict != "holds" for x in self.row(c))]
+        if len(never) == len(self.claims):
+            parts.append(f"No claim holds under any of the {n} variants.")
+        elif never:
+            parts.append(
+                f"{_claims_text(never)} {'holds' if len(never) == 1 else 'hold'} under none of "
+                f"the {n} variants."
+            )
         return " ".join(parts)
 
     def _describe(self, variant: str) -> str:
@@ -322,6 +331,8 @@ def cw_ratio_figure(
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
+    for ax in list(axes.flat)[: len(panels)]:
+        ax.xaxis.set_tick_params(labelbottom=True)  # also above a hidden panel
     fig.supxlabel("walking speed [m/s]")
     fig.supylabel(r"$C_W$ four-bar / $C_W$ single-axis [-]")
     out = Path(out_dir)
@@ -433,5 +444,18 @@ def write_robustness_report(
     ]
     md_path, html_path = out / "report.md", out / "report.html"
     atomic_write_bytes(md_path, _render_markdown(blocks).encode("utf-8"))
-    atomic_write_bytes(html_path, _render_html(blocks).encode("utf-8"))
+    atomic_write_bytes(html_path, _coloured(_render_html(blocks)).encode("utf-8"))
     return md_path, html_path
+
+
+def _coloured(page: str) -> str:
+    """The page with the matrix's cells (its first table) coloured by verdict, as the study's
+    report colours its verdict column."""
+    start = page.index("<table>")
+    end = page.index("</table>", start)
+    table = re.sub(
+        r"<td>(holds|does not hold|partly|untested)\b",
+        lambda m: f'<td class="verdict-{m.group(1).replace(" ", "-")}">{m.group(1)}',
+        page[start:end],
+    )
+    return page[:start] + table + page[end:]

@@ -4,6 +4,10 @@ import base64
 import json
 import multiprocessing
 import re
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -114,6 +118,10 @@ def test_matrix_paragraph_states_what_holds_and_what_flips():
         "(clearance=0.05); partly under friction_0.5 (friction_coefficient=0.5) "
         "(2 of 2 other variants)." in text
     )
+    assert text.endswith(
+        "stability, stance_knee_energy, stance_leg_share, delta_h, impulse and template hold "
+        "under none of the 3 variants."
+    )
     # one variant: nothing can flip, and the paragraph says so
     alone = verdict_matrix({"defaults": evaluate_claims(table((9.0, 19.0, 38.0)))})
     assert "Only one variant (defaults) was run" in alone.paragraph()
@@ -167,10 +175,23 @@ TINY = dict(
 TWO = (VARIANTS[0], next(v for v in VARIANTS if v.name == "clearance_5cm"))
 
 
-def test_interrupted_run_resumes_to_the_same_matrix(tmp_path):
-    reference = run_robustness(tmp_path / "reference", variants=TWO, workers=2, **TINY)
-    assert reference.computed == 8 and reference.skipped == {}
+#: The same on the command line.
+TINY_CLI = ["robustness", "--variants", "clearance_5cm", "--speed-min", "0.9", "--speed-max"]
+TINY_CLI += ["1.0", "--restarts", "0", "--no-sweeps", "--option", "check_points=41", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted tiny robustness run (read only)."""
+    result = run_robustness(
+        tmp_path_factory.mktemp("robust") / "ref", variants=TWO, workers=2, **TINY
+    )
+    assert result.computed == 8 and result.skipped == {}
     assert not multiprocessing.active_children()  # no worker outlives the run
+    return result
+
+
+def test_interrupted_run_resumes_to_the_same_matrix(reference, tmp_path):
     out = tmp_path / "interrupted"
     first = run_robustness(out, variants=TWO, workers=2, max_points=5, **TINY)
     assert first.computed == 5 and first.matrix is None
@@ -178,7 +199,7 @@ def test_interrupted_run_resumes_to_the_same_matrix(tmp_path):
     assert not multiprocessing.active_children()
     second = run_robustness(out, variants=TWO, workers=2, **TINY)
     assert second.computed == 3  # only the points the first run did not finish
-    assert read_matrix(out) == read_matrix(tmp_path / "reference")
+    assert read_matrix(out) == read_matrix(reference.out)
     assert second.matrix.to_dict() == reference.matrix.to_dict()
     # the clearance changes the gaits (each variant is its own study)
     costs = {name: [r["cost"] for r in study.rows] for name, study in second.studies.items()}
@@ -210,9 +231,45 @@ def test_command_line_end_to_end(tmp_path, capsys):
     png = re.search(r'src="data:image/png;base64,([^"]+)"', page).group(1)
     assert base64.b64decode(png)[:8] == b"\x89PNG\r\n\x1a\n"
     assert "bezier_4" in page and "skipped" in page
+    cells = re.findall(r'<td class="verdict-([a-z-]+)">([a-z ]+)', page)
+    assert len(cells) == 2 * 7 and all(c.replace("-", " ") == v.strip() for c, v in cells)
     # errors are one line with exit code 2
     assert main(["robustness", "--out", str(out), "--variants", "nope", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope" in err[0]
     assert main(["robustness", "--list"]) == 0
     assert "clearance_5cm" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_ends_every_process_and_the_run_resumes(reference, tmp_path, signum):
+    psutil = pytest.importorskip("psutil")
+    out = tmp_path / "robust"
+    command = [sys.executable, "-m", "bipedknee", *TINY_CLI, "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rows = out / "variants" / "defaults" / "rows"
+    deadline = time.monotonic() + 120
+    while not (rows.is_dir() and any(rows.glob("*.json"))) and proc.poll() is None:
+        assert time.monotonic() < deadline, "no point was written"
+        time.sleep(0.02)
+    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert len(family) >= 3, "the workers had not started"
+    word = "interrupted" if signum == signal.SIGINT else "terminated"
+    assert err.splitlines()[-1] == f"bipedknee: {word}; rerun the same command to resume"
+    assert proc.returncode == 128 + signum
+
+    def running(p):
+        try:
+            return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    deadline = time.monotonic() + 5
+    while any(running(p) for p in family[1:]):
+        assert time.monotonic() < deadline, "a worker outlived the run"
+        time.sleep(0.05)
+    assert not (out / "robustness.lock").exists() and not (out / "matrix.json").exists()
+    assert main([*TINY_CLI, "--out", str(out), "--workers", "2"]) == 0
+    assert read_matrix(out) == read_matrix(reference.out)
