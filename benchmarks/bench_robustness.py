@@ -2,7 +2,9 @@
 on a 2-core machine). Prints its figures; asserts nothing.
 
 The full run is every runnable variant of ``default_variants()`` (the study of both robots at
-0.4-1.4 m/s, 2 restarts, return sweeps, no probe, for each). On a shared machine this script runs a
+0.4-1.4 m/s, 2 restarts, return sweeps, no probe, for each); the global-search variant (64
+quasi-random starts a point) has a target of its own (15 more minutes) and is timed apart
+(``--variants search_global``). On a shared machine this script runs a
 fraction of them (``--variants``, default the defaults and two others) and extrapolates to the
 full run by the mean time per variant; it prints the load average before and after, which the
 extrapolation depends on. Per variant it prints the time and the SLSQP function evaluations per
@@ -64,11 +66,21 @@ def main() -> None:
         evaluations = f"{statistics.median(nfev):.0f} ({min(nfev)}-{max(nfev)})" if nfev else "-"
         timing = f"{statistics.median(per_point):.2f} ({max(per_point):.2f})"
         print(f"{name:<22} {seconds:8.1f} {points:6d} {swept:5d} {evaluations:>12} {timing:>14}")
-    mean = statistics.mean(r[1] for r in rows)
+    # the global search (64 starts a point) has its own target: 15 more minutes
+    searched = {v.name for v in runnable if v.options.get("search") == "global"}
+    local = [r[1] for r in rows if r[0] not in searched]
+    n_local = len(runnable) - len(searched)
+    mean = statistics.mean(local)
     print(
-        f"extrapolated    {len(runnable)} variants x {mean:.1f} s = {len(runnable) * mean:.0f} s "
-        f"({len(runnable) * mean / 60:.1f} min) for the default run (target 10 min)"
+        f"extrapolated    {n_local} variants x {mean:.1f} s = {n_local * mean:.0f} s "
+        f"({n_local * mean / 60:.1f} min) for the default run without the global search "
+        "(target 10 min)"
     )
+    for name, seconds, *_ in rows:
+        if name in searched:
+            print(
+                f"global search   {name}: {seconds:.0f} s ({seconds / 60:.1f} min; target 15 min)"
+            )
     print("s/point: median (max) optimiser wall time of a point, all its starts")
     print("nfev/gait: median (range) SLSQP function evaluations of the winning start")
     if result.matrix is not None:

@@ -527,15 +527,22 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
             print(f"{v.name:<22} {v.factor:<20} {v.changes()}  [{status}]")
         return 0
     chosen = declared
-    if args.variants:
-        known = {v.name: v for v in declared}
-        for name in args.variants:
+    known = {v.name: v for v in declared}
+    for flag, names in (("--variants", args.variants), ("--exclude", args.exclude)):
+        for name in names or ():
             if name not in known:
                 from .exceptions import UnknownParameter
 
-                raise UnknownParameter(name, known, "--variants")
+                raise UnknownParameter(name, known, flag)
+    if args.variants:
         baseline = [declared[0]] if declared[0].name not in args.variants else []
         chosen = tuple(baseline + [known[n] for n in args.variants])
+    if args.exclude:
+        if declared[0].name in args.exclude:
+            from .exceptions import InvalidInput
+
+            raise InvalidInput("--exclude", declared[0].name, "a variant other than the baseline")
+        chosen = tuple(v for v in chosen if v.name not in args.exclude)
     speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
     result = run_robustness(
         out=args.out,
@@ -834,12 +841,19 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME",
         help="run only these variants, besides the defaults (default: every declared one)",
     )
+    p.add_argument(
+        "--exclude",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="leave these variants out, e.g. search_global (64 starts a point: the slowest)",
+    )
     p.add_argument("--list", action="store_true", help="list the declared variants and exit")
     p.add_argument(
         "--design",
-        default=None,
-        help="knee design folder (bipedknee design) or JSON file of xacro arguments: its best "
-        "four-bar becomes a variant",
+        default="design",
+        help="knee design folder (bipedknee design --out) or JSON file of xacro arguments: its "
+        "best four-bar becomes a variant (skipped while the folder has no best_design.json)",
     )
     p.add_argument("--speed-min", type=float, default=0.4, help="lowest speed of the range [m/s]")
     p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")

@@ -185,38 +185,42 @@ VARIANTS: tuple[Variant, ...] = (
 #: Name of the variant made from a knee design folder (its best four-bar).
 DESIGN_VARIANT = "design_best"
 
+#: The file of a design folder that holds its best design's xacro arguments.
+DESIGN_FILE = "best_design.json"
+
 
 def design_variant(design: str | os.PathLike | None) -> Variant:
     """The variant of a knee design folder's best four-bar, beside the reconstruction.
 
     Args:
-        design: A design folder (holding ``best_design.json``, the best design's xacro
-            arguments, as ``bipedknee design`` writes it), or a JSON file of xacro arguments (a flat object, or
-            one with the arguments under ``"xacro_arguments"`` or ``"arguments"``); None: no
-            design (the variant is declared and skipped).
+        design: A design folder (``bipedknee design`` writes the best design's xacro arguments
+            to its ``best_design.json``), or a JSON file of xacro arguments (a flat object of
+            numbers, or one with them under ``"xacro_arguments"``); None, a folder that does not
+            exist or one without ``best_design.json``: no design yet (the variant is declared and
+            skipped, with the reason).
 
     Returns:
-        The variant (skipped, with the reason, when there is no usable design).
+        The variant (skipped, with the reason, when there is no design).
+
+    Raises:
+        InvalidInput: A design file that cannot be read or holds no numeric xacro arguments.
     """
     reason = "the best four-bar of the knee design search (issue 14) in place of the reconstruction"
-    requires = "a knee design folder (bipedknee design writes one; pass --design PATH)"
     if design is None:
+        requires = "a knee design folder (bipedknee design writes one; pass --design FOLDER)"
         return Variant(DESIGN_VARIANT, "four-bar geometry", reason=reason, requires=requires)
     path = Path(design)
-    if path.is_dir():
-        candidates = [path / "best_design.json", path / "best.json"]
-        path = next((p for p in candidates if p.is_file()), candidates[0])
+    if path.is_dir() or not path.exists():
+        if not (path / DESIGN_FILE).is_file():
+            requires = f"{path / DESIGN_FILE} (bipedknee design --out {path} writes it)"
+            return Variant(DESIGN_VARIANT, "four-bar geometry", reason=reason, requires=requires)
+        path = path / DESIGN_FILE
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise InvalidInput(
-            "design", str(design), f"a readable design file or folder ({exc})"
-        ) from None
-    if isinstance(data, Mapping):
-        for key in ("xacro_arguments", "arguments"):
-            if isinstance(data.get(key), Mapping):
-                data = data[key]
-                break
+        raise InvalidInput("design", str(path), f"a readable JSON file ({exc})") from None
+    if isinstance(data, Mapping) and isinstance(data.get("xacro_arguments"), Mapping):
+        data = data["xacro_arguments"]
     if (
         not isinstance(data, Mapping)
         or not data
@@ -224,7 +228,10 @@ def design_variant(design: str | os.PathLike | None) -> Variant:
     ):
         raise InvalidInput("design", str(path), "a JSON object of numeric xacro arguments")
     return Variant(
-        DESIGN_VARIANT, "four-bar geometry", robot_arguments={"fourbar": dict(data)}, reason=reason
+        DESIGN_VARIANT,
+        "four-bar geometry",
+        robot_arguments={"fourbar": dict(data)},
+        reason=f"{reason} ({path})",
     )
 
 

@@ -8,11 +8,13 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
 from bipedknee.cli import main
 from bipedknee.exceptions import InvalidInput, StudyError
+from bipedknee.gait.result import Gait
 from bipedknee.study.claims import evaluate_claims
 from bipedknee.study.robustness import (
     BASELINE,
@@ -158,6 +160,9 @@ def test_design_variant_reads_the_best_design(tmp_path):
     (tmp_path / "best_design.json").write_text(json.dumps({"xacro_arguments": {"beta_c": 2.9}}))
     v = design_variant(tmp_path)
     assert v.robot_arguments == {"fourbar": {"beta_c": 2.9}} and v.unavailable() is None
+    assert design_variant(tmp_path / "best_design.json").robot_arguments == v.robot_arguments
+    empty = design_variant(tmp_path / "nothing")
+    assert "best_design.json" in empty.unavailable() and not empty.robot_arguments
     (tmp_path / "bad.json").write_text(json.dumps({"beta_c": "x"}))
     with pytest.raises(InvalidInput):
         design_variant(tmp_path / "bad.json")
@@ -237,6 +242,8 @@ def test_command_line_end_to_end(tmp_path, capsys):
     assert main(["robustness", "--out", str(out), "--variants", "nope", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope" in err[0]
+    assert main(["robustness", "--out", str(out), "--exclude", "defaults", "--quiet"]) == 2
+    assert "baseline" in capsys.readouterr().err
     assert main(["robustness", "--list"]) == 0
     assert "clearance_5cm" in capsys.readouterr().out
 
@@ -273,3 +280,38 @@ def test_a_signal_ends_every_process_and_the_run_resumes(reference, tmp_path, si
     assert not (out / "robustness.lock").exists() and not (out / "matrix.json").exists()
     assert main([*TINY_CLI, "--out", str(out), "--workers", "2"]) == 0
     assert read_matrix(out) == read_matrix(reference.out)
+
+
+def test_the_design_variant_runs_its_four_bar(tmp_path):
+    (tmp_path / "design").mkdir()
+    (tmp_path / "design" / "best_design.json").write_text(json.dumps({"beta_c": 2.9}))
+    variants = (VARIANTS[0], design_variant(tmp_path / "design"))
+    result = run_robustness(tmp_path / "robust", variants=variants, workers=1, **TINY)
+    assert result.matrix.variants == ("defaults", "design_best")
+    study = result.studies["design_best"]
+    four = next(r for r in study.rows if r["robot"] == "fourbar")
+    assert Gait.load(study.out / four["gait_file"]).robot_parameters == {"beta_c": 2.9}
+    base = next(r for r in result.studies["defaults"].rows if r["robot"] == "fourbar")
+    assert four["cost"] != base["cost"]  # another four-bar was solved
+    revolute = [
+        [r["cost"] for r in result.studies[v].rows if r["robot"] == "revolute"]
+        for v in ("defaults", "design_best")
+    ]
+    assert revolute[0] == revolute[1]  # the single-axis robot is the same in both
+
+
+def test_on_a_caller_executor_and_a_dask_client(reference, tmp_path):
+    with ThreadPoolExecutor(2) as pool:
+        result = run_robustness(tmp_path / "threads", variants=TWO, scheduler=pool, **TINY)
+        assert pool.submit(lambda: 42).result() == 42  # the caller's pool is not shut down
+    assert result.matrix.to_dict() == reference.matrix.to_dict()
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        result = run_robustness(tmp_path / "dask", variants=TWO, scheduler=client, **TINY)
+        assert client.status == "running"
+    assert result.matrix.to_dict() == reference.matrix.to_dict()
