@@ -11,7 +11,8 @@ Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
 * :mod:`.options`: the documented options of the problem;
 * :mod:`.problem`, :mod:`.evaluation`, :mod:`.kernels`: the gait problem and its one compiled
   evaluation route; :mod:`.compilation`: the kernels' compilation ahead of their first use;
-* :mod:`.solve`: :func:`optimize_gait` (SciPy);
+* :mod:`.solve`: :func:`solve_problem` (a :class:`Solution`: local or global multi-start SLSQP) and
+  :func:`optimize_gait`;
 * :mod:`.result`: :class:`Gait` and the gait file format;
 * :mod:`.simulate`: simulation of a gait under its own control law.
 """
@@ -28,10 +29,12 @@ _EXPORTS = {
     "MotorTemplate": ".options",
     "PathProfile": ".profile",
     "SimulationResult": ".simulate",
+    "Solution": ".solve",
     "VirtualConstraints": ".virtual_constraints",
     "ZeroDynamics": ".zero_dynamics",
     "optimize_gait": ".solve",
     "simulate": ".simulate",
+    "solve_problem": ".solve",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -60,6 +60,10 @@ def test_the_gait_records_its_search(revolute):
     assert g.metrics["start"] == "default"
     again = bk.Gait.from_dict(g.to_dict())  # the record survives the gait file
     assert again.metrics["search"] == search
+    line = (
+        f"search           local, {search['starts']} starts, {search['distinct_optima']} distinct"
+    )
+    assert line in g.summary()
 
 
 def _outcome(cost, parameters, feasible=True):
@@ -210,4 +214,18 @@ def test_a_process_pool_and_a_custom_robot_give_the_same_global_search(revolute)
     assert [(o.name, o.cost, o.violation) for o in there.starts] == [
         (o.name, o.cost, o.violation) for o in here.starts
     ]
+    assert there.start == here.start and there.optima == here.optima
+
+
+@pytest.mark.slow
+def test_a_dask_client_gives_the_same_global_search(revolute):
+    distributed = pytest.importorskip("distributed")
+    options = bk.GaitOptions(search="global", global_starts=2)
+    here = solve.solve_problem(GaitProblem(revolute, 1.0, options))
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    with cluster, distributed.Client(cluster) as client:
+        there = solve.solve_problem(GaitProblem(revolute, 1.0, options), executor=client)
+    assert [(o.name, o.cost) for o in there.starts] == [(o.name, o.cost) for o in here.starts]
     assert there.start == here.start and there.optima == here.optima
