@@ -266,7 +266,7 @@ class FastSingleSupport:
     def dynamics(self, theta, dtheta):
         """Single-support dynamics at a state: ``(A, h, D_Gamma, swing-foot (x, z), its velocity)``.
 
-        ``A ddTheta + h = D_Gamma Gamma`` with ``h = C dTheta + G``.
+        ``A ddTheta + h = D_Gamma Gamma`` (eq. (1)) with ``h = C dTheta + G``.
         """
         model, data = self.model, self.data
         theta = np.asarray(theta, dtype=float)

@@ -288,7 +288,7 @@ class SupportState:
 
     @cached_property
     def mass_matrix(self) -> np.ndarray:
-        """A = J^T M J [kg m^2 (and kg, kg m for translations)]."""
+        """A = J^T M J of eq. (1) [kg m^2 (and kg, kg m for translations)]."""
         J = self.jacobian
         A = J.T @ self.tree_mass_matrix @ J
         return 0.5 * (A + A.T)
@@ -332,19 +332,21 @@ class SupportState:
 
     @cached_property
     def generalized_forces(self) -> np.ndarray:
-        """Q = A ddy + C dy + G = J^T rnea(X, dX, ddX) [N m]."""
+        """Q = A ddy + C dy + G = J^T rnea(X, dX, ddX), the left side of eq. (1) [N m]."""
         tau = pin.rnea(self.model, self.data, self.x, self.dx, self.ddx)
         return self.jacobian.T @ tau
 
     @cached_property
     def torque_map(self) -> np.ndarray:
-        """D_Gamma = J^T S^T: generalised forces per motor torque (n x 4)."""
+        """D_Gamma = J^T S^T of eq. (1): generalised forces per motor torque (n x 4); eq. (10) in
+        the tree coordinates of a four-bar robot."""
         S = self.biped.actuator_rows(self._stance)
         return self.jacobian.T @ S.T
 
     @cached_property
     def actuated_velocity(self) -> np.ndarray:
-        """Rates of the actuated angles (alpha1|theta1, theta2, theta3, alpha2|theta4) [rad/s]."""
+        """Rates of the actuated angles (alpha1|theta1, theta2, theta3, alpha2|theta4) [rad/s]
+        (alpha1, alpha2 of eqs. (7)-(9) for four-bar knees)."""
         return self.biped.actuator_rows(self._stance) @ self.dx
 
     def actuator_torques(self) -> tuple[np.ndarray, float]:
@@ -356,7 +358,7 @@ class SupportState:
         return gamma, float(Q[4] - D[4] @ gamma)
 
     def forward_dynamics(self, torques: np.ndarray) -> np.ndarray:
-        """ddy = A^-1 (D_Gamma Gamma - C dy - G)."""
+        """ddy = A^-1 (D_Gamma Gamma - C dy - G), eq. (1) solved for the accelerations."""
         return np.linalg.solve(self.mass_matrix, self.torque_map @ torques - self.nonlinear_effects)
 
     # ------------------------------------------------------------------ mechanics
@@ -399,7 +401,7 @@ class SupportState:
 
     @cached_property
     def angular_momentum(self) -> float:
-        """Angular momentum sigma about the stance foot (the origin) [kg m^2/s]."""
+        """Angular momentum sigma about the stance foot (the origin) [kg m^2/s], eq. (14)."""
         return self.angular_momentum_about(np.zeros(2))
 
     @cached_property
