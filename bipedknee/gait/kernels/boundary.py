@@ -7,6 +7,10 @@ import numpy as np
 
 from ._jit import kernel, solve_in_place
 
+#: |dq1+| per unit |dq1-| below which the next step's initial slopes are left at 0 (they divide
+#: by dq1+): a numerical guard; the post-impact-rate margin fails long before it.
+SLOPE_RATE_GUARD = 1e-9
+
 
 @kernel
 def inverse_geometry(hip, d, knees, q5):
@@ -196,7 +200,7 @@ def boundary(theta_end, slope_end, operators, index, leg):
             for c in range(5):
                 acc += leg[r, c] * impact[b, 2 + c]
             w[b, r] = acc
-        if abs(w[b, 4]) > 1e-9:
+        if abs(w[b, 4]) > SLOPE_RATE_GUARD:
             for c in range(4):
                 slope_start[b, c] = w[b, c] / w[b, 4]
     return impact, theta_start, w, slope_start

@@ -34,7 +34,11 @@ NO_ORBIT_SIGMA2 = -1e9
 #: finite and informative for the optimiser): f [kg m^2] and sigma^2 [(kg m^2/s)^2].
 SURROGATE_F_FLOOR = 1e-3
 SURROGATE_SIGMA2_FLOOR = 1e-6
-#: Smallest |dq1+| per unit |dq1-| the post-impact-rate margin reads (a guard of its sign).
+#: The floor of f in the q1-rate margin [kg m^2] and the smallest |dq1+| per unit |dq1-| the
+#: post-impact-rate margin reads: the guards of the registry's formulas
+#: (:data:`bipedknee.gait.constraints.F_FLOOR`, :data:`~bipedknee.gait.constraints.RATE_GUARD`,
+#: equal by test; written here so that the kernels' source key covers them).
+Q1_RATE_F_FLOOR = 1e-3
 POST_IMPACT_RATE_GUARD = 1e-6
 
 # widths as plain integers (array shapes)
@@ -206,7 +210,7 @@ def path_margins(row, dense, c0, d, limits, settings, offsets):
     o = offsets[Group.Q1_RATE]
     if o >= 0:
         for i in range(mc):
-            floor = settings[Setting.MIN_Q1_RATE] * max(dense[i, c0 + Dense.F], SURROGATE_F_FLOOR)
+            floor = settings[Setting.MIN_Q1_RATE] * max(dense[i, c0 + Dense.F], Q1_RATE_F_FLOOR)
             row[o + i] = dense[i, c0 + Dense.SIGMA_SQUARED] - floor * floor
     o = offsets[Group.FRICTION]
     if o >= 0:
