@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -39,6 +40,7 @@ def main() -> None:
         runnable if args.all else [runnable[0]] + [v for v in runnable if v.name in args.variants]
     )
     load_before = os.getloadavg()
+    cpu_before = _cpu_seconds()
     with tempfile.TemporaryDirectory() as scratch:
         out = args.out or scratch
         tic = time.perf_counter()
@@ -54,10 +56,15 @@ def main() -> None:
             per_point = [float(r["wall_time"]) for r in study.rows]
             rows.append((name, study.wall_time, len(study.rows), study.revisited, nfev, per_point))
     load_after = os.getloadavg()
+    cpu = _cpu_seconds() - cpu_before  # the workers have ended: their time is counted
     print(f"machine         {os.cpu_count()} cores, workers {args.workers}")
     print(f"load average    {load_before[0]:.2f} before, {load_after[0]:.2f} after (1 min)")
     print(f"variants run    {len(chosen)} of {len(runnable)} runnable ({len(declared)} declared)")
     print(f"wall time       {wall:.1f} s (matrix, figure and report included)")
+    print(
+        f"CPU time        {cpu:.1f} s in this process and its workers: at least "
+        f"{cpu / args.workers:.0f} s of wall time on {args.workers} idle cores"
+    )
     print(
         f"{'variant':<22} {'time [s]':>8} {'points':>6} {'swept':>5} {'nfev/gait':>12} "
         f"{'s/point':>14}"
@@ -85,6 +92,13 @@ def main() -> None:
     print("nfev/gait: median (range) SLSQP function evaluations of the winning start")
     if result.matrix is not None:
         print(result.matrix.paragraph())
+
+
+def _cpu_seconds() -> float:
+    """User and system CPU time of this process and of its ended child processes [s]."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
 
 from .._io import atomic_write_text, check_output_folder, describe_os_error
 from ..exceptions import InvalidInput, OutputError, StudyError
@@ -35,6 +36,9 @@ from ..gait.options import GaitOptions
 from .executors import check_scheduler, make_executor
 from .folder_lock import FolderLock
 from .runner import run_study, speed_range
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .verdict_matrix import VerdictMatrix
 
 #: Name of the baseline variant (the defaults); the verdict flips are relative to it.
 BASELINE = "defaults"
@@ -73,6 +77,15 @@ class Variant:
         for name in ("options", "robot_arguments"):
             if not isinstance(getattr(self, name), Mapping):
                 raise InvalidInput(f"variant {self.name}: {name}", getattr(self, name), "a mapping")
+        for name, value in self.robot_arguments.items():
+            if not isinstance(value, Mapping):
+                raise InvalidInput(
+                    f"variant {self.name}: robot_arguments[{name!r}]", value, "a mapping"
+                )
+        # read-only views: a declared variant cannot be changed in place
+        object.__setattr__(self, "options", MappingProxyType(dict(self.options)))
+        arguments = {k: MappingProxyType(dict(v)) for k, v in self.robot_arguments.items()}
+        object.__setattr__(self, "robot_arguments", MappingProxyType(arguments))
 
     def unavailable(self) -> str | None:
         """Why this variant cannot run in this version (None: it can)."""
@@ -260,7 +273,7 @@ class RobustnessResult:
     variants: tuple[Variant, ...]
     skipped: Mapping[str, str]
     studies: Mapping[str, Any]
-    matrix: Any
+    matrix: VerdictMatrix | None
     report: tuple[Path, ...]
     figure: tuple[Path, ...]
     wall_time: float
@@ -328,6 +341,7 @@ def run_robustness(
     if len(set(names)) != len(names):
         raise InvalidInput("variants", names, "distinct variant names")
     speeds = speed_range() if speeds is None else tuple(float(s) for s in speeds)
+    _check_study(tuple(robots), speeds)
     check_scheduler(scheduler)
     if max_points is not None and (not isinstance(max_points, int) or max_points < 0):
         raise InvalidInput("max_points", max_points, "None or an integer >= 0")
@@ -369,7 +383,7 @@ def _run(out, variants, skipped, robots, speeds, workers, scheduler, restarts, s
         "probe": bool(probe),
         "options": _jsonable(options),
     }
-    _write_manifest(out, variants, skipped, setup)
+    _write_manifest(out, variants, skipped, setup, _read_manifest(out, variants, setup))
     (out / "variants").mkdir(exist_ok=True)
     to_run = [v for v in variants if v.name not in skipped]
     bar = _Progress(to_run, len(robots), len(speeds), sweeps, progress)
@@ -502,25 +516,79 @@ def _jsonable(value: Any) -> Any:
     return json.loads(json.dumps(value, default=lambda o: dataclasses.asdict(o)))
 
 
-def _write_manifest(out: Path, variants, skipped, setup) -> None:
-    """``robustness.json``: the declared variants, which are skipped and why, the shared set-up."""
-    from .report import provenance
+def _check_study(robots: tuple[str, ...], speeds: tuple[float, ...]) -> None:
+    """The robots and speeds, checked before anything is written (as :func:`run_study` does)."""
+    from ..exceptions import RobotNotFound
+    from ..model.description import robot_names
+    from .runner import MAX_SPEEDS
 
+    if not robots:
+        raise InvalidInput("robots", robots, "at least one robot name")
+    for robot in robots:
+        if robot not in robot_names():
+            raise RobotNotFound(robot, robot_names())
+    if not speeds or len(speeds) > MAX_SPEEDS:
+        raise InvalidInput("speeds", speeds, f"1 to {MAX_SPEEDS} speeds [m/s] (MAX_SPEEDS)")
+    if any(not (s > 0 and s < float("inf")) for s in speeds) or list(speeds) != sorted(set(speeds)):
+        raise InvalidInput("speeds", speeds, "increasing, distinct speeds > 0 [m/s]")
+
+
+def _variant_record(v: Variant, skipped: Mapping[str, str]) -> dict[str, Any]:
+    return {
+        "name": v.name,
+        "factor": v.factor,
+        "options": _jsonable(dict(v.options)),
+        "robot_arguments": _jsonable({k: dict(a) for k, a in v.robot_arguments.items()}),
+        "reason": v.reason,
+        "skipped": skipped.get(v.name),
+    }
+
+
+def _read_manifest(out: Path, variants, setup) -> dict[str, Any] | None:
+    """The folder's ``robustness.json`` (None for a new folder or an unreadable one).
+
+    Raises:
+        StudyError: The folder holds a run with other shared options or restarts, or a variant
+            of the same name that changes something else.
+    """
+    try:
+        old = json.loads((out / "robustness.json").read_text())
+        held, declared = old["setup"], {v["name"]: v for v in old["variants"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    for key in ("options", "restarts"):
+        if held.get(key) != setup[key]:
+            raise StudyError(
+                f"the folder holds a robustness run with other {key} ({held.get(key)}, not "
+                f"{setup[key]}); use another --out folder",
+                out,
+            )
+    for v in variants:
+        mine, theirs = _variant_record(v, {}), declared.get(v.name)
+        if theirs is not None and any(
+            mine[k] != theirs.get(k) for k in ("options", "robot_arguments")
+        ):
+            raise StudyError(
+                f"variant {v.name} of this folder changes {theirs.get('options')} "
+                f"{theirs.get('robot_arguments') or ''}, not {mine['options']} "
+                f"{mine['robot_arguments'] or ''}; rename it or use another --out folder",
+                out,
+            )
+    return old
+
+
+def _write_manifest(out: Path, variants, skipped, setup, old: Mapping[str, Any] | None) -> None:
+    """``robustness.json``: the declared variants, which are skipped and why, the shared set-up,
+    and the runs over the folder (software and date, the last :data:`MAX_RECORDED_RUNS`)."""
+    from .report import provenance
+    from .runner import MAX_RECORDED_RUNS
+
+    runs = [r for r in (old or {}).get("runs", []) if isinstance(r, dict)]
     record = {
         "format": "bipedknee-robustness/1",
         "setup": setup,
-        "variants": [
-            {
-                "name": v.name,
-                "factor": v.factor,
-                "options": _jsonable(dict(v.options)),
-                "robot_arguments": _jsonable(dict(v.robot_arguments)),
-                "reason": v.reason,
-                "skipped": skipped.get(v.name),
-            }
-            for v in variants
-        ],
-        "run": provenance(),
+        "variants": [_variant_record(v, skipped) for v in variants],
+        "runs": [*runs, provenance()][-MAX_RECORDED_RUNS:],
     }
     atomic_write_text(out / "robustness.json", json.dumps(record, indent=1))
 

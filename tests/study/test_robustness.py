@@ -154,6 +154,8 @@ def test_declared_variants():
     assert default_variants()[-1].unavailable().startswith("a knee design folder")
     with pytest.raises(InvalidInput):
         Variant("../out", "x")
+    with pytest.raises(TypeError):  # a declared variant is read-only
+        VARIANTS[1].options["friction_coefficient"] = 0.9
 
 
 def test_design_variant_reads_the_best_design(tmp_path):
@@ -212,8 +214,15 @@ def test_interrupted_run_resumes_to_the_same_matrix(reference, tmp_path):
     assert (out / "variants" / "clearance_5cm" / "table.csv").is_file()
     manifest = json.loads((out / "robustness.json").read_text())
     assert [v["name"] for v in manifest["variants"]] == ["defaults", "clearance_5cm"]
-    with pytest.raises(StudyError):  # the variant's folder holds other options
+    with pytest.raises(StudyError, match="other options"):  # the folder's shared options
         run_robustness(out, variants=TWO, workers=1, **{**TINY, "check_points": 51})
+    renamed = (TWO[0], Variant("clearance_5cm", "clearance", {"clearance": 0.04}))
+    with pytest.raises(StudyError, match="variant clearance_5cm of this folder changes"):
+        run_robustness(out, variants=renamed, workers=1, **TINY)
+    assert read_matrix(out) == read_matrix(reference.out)  # the refused runs changed nothing
+    with pytest.raises(InvalidInput, match="speeds"):
+        run_robustness(tmp_path / "bad", variants=TWO, **{**TINY, "speeds": (1.0, 0.9)})
+    assert not (tmp_path / "bad").exists()
 
 
 def test_command_line_end_to_end(tmp_path, capsys):
