@@ -126,7 +126,7 @@ class FastSingleSupport:
         (:meth:`hip_position`) outside it."""
         knees = np.ascontiguousarray(knees, dtype=float).ravel()
         hips, bad = kernels.chebyshev_series(knees, *self._leg_table)
-        if bad < 0:
+        if not bad.any():
             return hips
         theta = np.zeros((knees.size, 5))
         theta[:, 0] = knees

@@ -105,11 +105,9 @@ def test_chebyshev_series_equals_numpy_and_flags_points_outside():
     values, bad = kernels.chebyshev_series(x, coefficients, -0.5, 2.0)
     s = (2.0 * x - 1.5) / 2.5
     np.testing.assert_allclose(values, cheb.chebval(s, coefficients).T, rtol=1e-13, atol=1e-13)
-    assert bad == -1
-    _, bad = kernels.chebyshev_series(np.array([0.0, 2.1, np.nan]), coefficients, -0.5, 2.0)
-    assert bad == 1
-    _, bad = kernels.chebyshev_series(np.array([0.0, np.nan]), coefficients, -0.5, 2.0)
-    assert bad == 1
+    assert not bad.any()
+    _, bad = kernels.chebyshev_series(np.array([0.0, 2.1, np.nan, -0.5]), coefficients, -0.5, 2.0)
+    assert bad.tolist() == [False, True, True, False]
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

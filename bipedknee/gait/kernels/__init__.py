@@ -15,7 +15,7 @@ pair together (tests/test_kernels.py):
 * path (:mod:`.path`): :func:`hermite_path` (against
   :func:`~bipedknee.gait.virtual_constraints.hermite_coefficients` and
   :func:`~bipedknee.gait.virtual_constraints.polynomial_path`), :func:`angles` (against ``KneeMap.evaluate``
-  and finite differences), :func:`path_points` (both in one call) and :func:`profile_post`
+  and finite differences) and :func:`profile_post`
   (the fast profile against the Newton-based :func:`~bipedknee.gait.profile.path_profile`), with
   :func:`chebyshev_series` (against ``numpy.polynomial.chebyshev.chebval``), which also
   interpolates the leg shapes of the inverse geometric model;
@@ -42,7 +42,6 @@ from .path import (
     chebyshev_basis,
     chebyshev_series,
     hermite_path,
-    path_points,
     profile_post,
 )
 from .step import step_margins
@@ -59,7 +58,6 @@ __all__ = [
     "lane_path",
     "lane_start",
     "layout",
-    "path_points",
     "profile_post",
     "solve_in_place",
     "step_margins",

@@ -17,7 +17,7 @@ from ._jit import kernel
 from .boundary import boundary, impact_operators, inverse_geometry
 from .layout import MIN_Q1_SPAN, End, PathColumn, Status
 from .layout import StepValue as SV
-from .path import angles, chebyshev_series, outside, path_points, profile_post
+from .path import angles, chebyshev_series, hermite_path, profile_post
 from .step import step_margins
 
 _END = int(End.WIDTH)
@@ -58,14 +58,14 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, exact_hips, A_
         d[b] = P[b, columns[0]] if columns[0] >= 0 else fixed_step
         knees[b, 0], knees[b, 1], q5[b] = P[b, columns[1]], P[b, columns[2]], P[b, columns[3]]
         flat[2 * b], flat[2 * b + 1] = knees[b, 0], knees[b, 1]
-    hips, _ = chebyshev_series(flat, leg, leg_lower, leg_upper)
+    hips, outside = chebyshev_series(flat, leg, leg_lower, leg_upper)
     given = exact_hips.shape[0] > 0
     for b in range(nb):
         for k in range(2):
             r = 2 * b + k
             if given and np.isfinite(exact_hips[r, 0]):
                 hips[r, 0], hips[r, 1] = exact_hips[r, 0], exact_hips[r, 1]
-            elif status[b] == Status.OK and outside(flat[r], leg_lower, leg_upper)[0]:
+            elif status[b] == Status.OK and outside[r]:
                 status[b] = Status.LEG_TABLE
     theta_end, reach, lower, upper = inverse_geometry(hips, d, knees, q5)
     for b in range(nb):
@@ -128,7 +128,7 @@ def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, 
     Returns:
         ``(rows (R,), bad_node (B,), path (R, n, PathColumn.WIDTH), X, J, DX, DDX (R n, ...))``:
         the steps whose path was built (still OK after the impact and the check of q1), their
-        theta, d1 and d2 of :func:`path_points` and tree angles; ``bad_node`` is the first node
+        theta, d1 and d2 of :func:`hermite_path` and their tree angles (:func:`angles`); ``bad_node`` is the first node
         outside a knee map of a step whose status became ``Status.KNEE_MAP_PATH`` (else -1).
     """
     nb = ends.shape[0]
@@ -166,13 +166,21 @@ def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, 
         for j in range(4):
             y0[k, j], m0[k, j] = theta_start[b, j], slope_start[b, j]
             y1[k, j], m1[k, j] = theta_end[b, j], slope_end[b, j]
-    coef, _, th, d1, d2, X, J, DX, DDX, bad = path_points(
-        q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_k
-    )
+    coef, _, th, d1, d2 = hermite_path(q1s, q1e, y0, m0, y1, m1, s)
     n = s.shape[0]
+    path = np.empty((count, n, _PATH))
+    # the nodes of all steps in one axis for the tree angles (copies, not reshapes: a reshape
+    # compiles Numba's string formatting of its error message)
+    ys, dys, ddys = np.empty((count * n, 5)), np.empty((count * n, 5)), np.empty((count * n, 5))
+    for k in range(count):
+        for i in range(n):
+            for j in range(5):
+                path[k, i, PathColumn.THETA + j] = ys[k * n + i, j] = th[k, i, j]
+                path[k, i, PathColumn.D1 + j] = dys[k * n + i, j] = d1[k, i, j]
+                path[k, i, PathColumn.D2 + j] = ddys[k * n + i, j] = d2[k, i, j]
+    X, J, DX, DDX, bad = angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k)
     bad_node = np.empty(nb, dtype=np.int64)
     bad_node[:] = -1  # (np.full would compile an implementation of its own)
-    path = np.empty((count, n, _PATH))
     for k in range(count):
         b = rows[k]
         for j in range(4):
@@ -182,10 +190,6 @@ def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, 
             if bad[k * n + i] and bad_node[b] < 0:
                 bad_node[b] = i
                 status[b] = Status.KNEE_MAP_PATH
-            for j in range(5):
-                path[k, i, PathColumn.THETA + j] = th[k, i, j]
-                path[k, i, PathColumn.D1 + j] = d1[k, i, j]
-                path[k, i, PathColumn.D2 + j] = d2[k, i, j]
     return rows, bad_node, path, X, J, DX, DDX
 
 

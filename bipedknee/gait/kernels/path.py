@@ -12,16 +12,6 @@ from ._jit import kernel
 EDGE_TOLERANCE = 1e-12
 
 
-@kernel(inline=True)
-def outside(x, lower, upper):
-    """Whether x lies outside [lower, upper] (or is not finite), and x mapped to [-1, 1] (clamped
-    to the nearest end when outside)."""
-    s = (2.0 * x - lower - upper) / (upper - lower)
-    if not abs(s) <= 1.0 + EDGE_TOLERANCE:
-        return True, (1.0 if s > 0 else -1.0)
-    return False, s
-
-
 @kernel
 def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
     """Cubics (eq. 11) of B steps and Theta(q1) with two q1-derivatives (for eqs. 12-13).
@@ -77,7 +67,7 @@ def chebyshev_basis(s, basis):
 
 @kernel
 def chebyshev_series(x, coefficients, lower, upper):
-    """Chebyshev series on [lower, upper] at the points x (N,): ``(values (N, k), bad)``.
+    """Chebyshev series on [lower, upper] at the points x (N,): ``(values (N, k), bad (N,))``.
 
     Args:
         x: Points, (N,).
@@ -86,17 +76,18 @@ def chebyshev_series(x, coefficients, lower, upper):
         lower, upper: Interval of the series.
 
     Returns:
-        The values, and the index of the first point outside the interval or not finite (-1 if
-        none; its row is then clamped to the nearest end).
+        The values, and True at the points outside the interval or not finite (their rows are
+        clamped to the nearest end).
     """
     n, k = x.shape[0], coefficients.shape[1]
     out = np.empty((n, k))
     basis = np.empty(coefficients.shape[0])
-    bad = -1
+    bad = np.zeros(n, dtype=np.bool_)
     for p in range(n):
-        out_of_range, s = outside(x[p], lower, upper)
-        if out_of_range and bad < 0:
-            bad = p
+        s = (2.0 * x[p] - lower - upper) / (upper - lower)
+        if not abs(s) <= 1.0 + EDGE_TOLERANCE:
+            bad[p] = True
+            s = 1.0 if s > 0 else -1.0
         chebyshev_basis(s, basis)
         for r in range(k):
             v = 0.0
@@ -144,10 +135,12 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
                 J[p, i, j] = A_y[j, i]
             X[p, i] = x
         for k in range(cheb.shape[0]):
+            lo, hi = bounds[k, 0], bounds[k, 1]
             col = cols[k]
-            out_of_range, s = outside(ys[p, col], bounds[k, 0], bounds[k, 1])
-            if out_of_range:
+            s = (2.0 * ys[p, col] - lo - hi) / (hi - lo)
+            if not abs(s) <= 1.0 + EDGE_TOLERANCE:
                 bad[p] = True
+                s = 1.0 if s > 0 else -1.0
             chebyshev_basis(s, basis)
             nk = counts[k]
             slope = dys[p, col]
@@ -175,25 +168,6 @@ def angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k):
             DDX[p, i] += ddx
         DX[p, 0] = DX[p, 1] = DDX[p, 0] = DDX[p, 1] = 0.0
     return X, J, DX, DDX, bad
-
-
-@kernel
-def path_points(q1s, q1e, y0, m0, y1, m1, s, A_y, cheb, counts, bounds, cols, A_k):
-    """:func:`hermite_path` and :func:`angles` on its nodes in one call: ``(coefficients, q1,
-    theta, d1, d2, X, J, DX, DDX, bad)`` with the node axes of all steps flattened for the
-    tree quantities (B n, ...)."""
-    coef, q1, th, d1, d2 = hermite_path(q1s, q1e, y0, m0, y1, m1, s)
-    nb, n = q1.shape
-    # copies, not reshapes: a reshape compiles Numba's string formatting of its error message
-    ys, dys, ddys = np.empty((nb * n, 5)), np.empty((nb * n, 5)), np.empty((nb * n, 5))
-    for b in range(nb):
-        for i in range(n):
-            for j in range(5):
-                ys[b * n + i, j] = th[b, i, j]
-                dys[b * n + i, j] = d1[b, i, j]
-                ddys[b * n + i, j] = d2[b, i, j]
-    X, J, DX, DDX, bad = angles(ys, dys, ddys, A_y, cheb, counts, bounds, cols, A_k)
-    return coef, q1, th, d1, d2, X, J, DX, DDX, bad
 
 
 @kernel
