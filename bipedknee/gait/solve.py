@@ -402,12 +402,26 @@ def solve_problem(
     Returns:
         The solution: the best feasible start (preferring one that is also feasible on the output
         grid) or, if none is feasible, the least-violating one.
+
+    Raises:
+        InvalidInput: Not a problem, an ``x0`` of the wrong size or not finite, or an executor
+            that is neither.
     """
+    if not isinstance(problem, GaitProblem):
+        raise InvalidInput("problem", problem, "a GaitProblem")
+    if executor is not None and not (
+        callable(getattr(executor, "submit", None))
+        or callable(getattr(executor, "get_executor", None))
+    ):
+        raise InvalidInput(
+            "executor", executor, "None, a concurrent.futures.Executor or a distributed.Client"
+        )
     opt = problem.options
     tic, evaluations = time.perf_counter(), problem.evaluations
     starts: list[tuple[str, np.ndarray]] = []
     if x0 is not None:
-        starts.append(("warm" if warm_start else "given", np.asarray(x0, dtype=float)))
+        x0 = as_vector(x0, problem.size, "x0")
+        starts.append(("warm" if warm_start else "given", x0))
     starts.append(("default", problem.initial_guess()))
     starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 2)]
     outcomes: list[StartOutcome] = []

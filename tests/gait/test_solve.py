@@ -158,6 +158,25 @@ def test_search_options_are_checked(name, value):
     assert info.value.name == name
 
 
+def test_bad_solve_inputs(revolute):
+    problem = GaitProblem(revolute, 1.0)
+    with pytest.raises(bk.InvalidInput) as info:
+        solve.solve_problem("revolute")
+    assert info.value.name == "problem"
+    with pytest.raises(bk.InvalidInput) as info:
+        solve.solve_problem(problem, x0=np.ones(3))
+    assert info.value.name == "x0"
+    with pytest.raises(bk.InvalidInput) as info:
+        solve.solve_problem(problem, x0=np.full(problem.size, np.nan))
+    assert info.value.name == "x0"
+    with pytest.raises(bk.InvalidInput) as info:
+        solve.solve_problem(problem, executor="tcp://127.0.0.1:1")
+    assert info.value.name == "executor"
+    with pytest.raises(bk.InvalidInput) as info:  # optimize_gait: before solving
+        bk.optimize_gait(revolute, 1.0, executor=4, search="global")
+    assert info.value.name == "executor"
+
+
 def test_an_executor_gives_the_same_global_search(revolute):
     options = bk.GaitOptions(search="global", global_starts=3)
     here = solve.solve_problem(GaitProblem(revolute, 1.0, options))
