@@ -6,6 +6,10 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -278,3 +282,40 @@ def test_command_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "designs" in err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL])
+def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, signum):
+    """Ctrl-C (or SIGKILL) during the search: the workers end with it, the lock is released (or
+    taken over), and a rerun completes the same table."""
+    psutil = pytest.importorskip("psutil")
+    small_out, _ = small
+    out = tmp_path / "design"
+    script = (
+        "import sys; from bipedknee.study.design import design_knee; "
+        f"design_knee(out=sys.argv[1], workers=2, **{SMALL!r})"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, str(out)], stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 180
+    rows = out / "rows"
+    while not (rows.is_dir() and len(list(rows.glob("*.json"))) >= 15) and proc.poll() is None:
+        assert time.monotonic() < deadline, "no design finished"
+        time.sleep(0.02)
+    assert proc.poll() is None, "the search ended before it was interrupted"
+    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+    assert len(family) >= 3, "the workers had not started"
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    deadline = time.monotonic() + 10
+    while [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]:
+        assert time.monotonic() < deadline, "a worker outlived the search"
+        time.sleep(0.05)
+    if signum == signal.SIGINT:
+        assert "KeyboardInterrupt" in err and not (out / "design.lock").exists()
+    assert not (out / "report.md").exists()
+    resumed = design_knee(out=out, workers=2, **SMALL)
+    assert resumed.computed < len([r for r in resumed.rows if r["status"] == "ok"])
+    _assert_same_table(read_design_table(out), read_design_table(small_out))
