@@ -193,27 +193,13 @@ def test_report_states_the_answer(small):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
 
 
-@pytest.mark.slow
-def test_interrupted_search_resumes_and_repairs(small, tmp_path):
-    """Stopped after one design, then rerun with a corrupt and a foreign row: the same table."""
-    small_out, reference = small
-    out = tmp_path / "design"
-    first = design_knee(out=out, workers=2, max_designs=1, **SMALL)
-    assert first.computed == 1 and not first.report
-    assert not (out / "best_design.json").exists()
-    rows = sorted((out / "rows").glob("*.json"))
-    ok = [p for p in rows if json.loads(p.read_text())["status"] == "ok"]
-    ok[0].write_text(ok[0].read_text()[:50])  # truncated by a crash
-    (out / "rows" / "0123456789ab.json").write_text(json.dumps({"id": "0123456789ab"}))
-    second = design_knee(out=out, workers=2, **SMALL)
-    assert any("rows/" + ok[0].name in note for note in second.notes)
-    assert any("0123456789ab" in note for note in second.notes)
-    assert second.computed == len([r for r in reference.rows if r["status"] == "ok"])
-    _assert_same_table(read_design_table(out), read_design_table(small_out))
-    third = design_knee(out=out, workers=2, **SMALL)  # complete: nothing computed again
-    assert third.computed == 0 and third.best["id"] == reference.best["id"]
+def test_a_complete_folder_is_not_computed_again(small):
+    out, result = small
+    again = design_knee(out=out, workers=1, **{**SMALL, "figures": False})
+    assert again.computed == 0 and again.best["id"] == result.best["id"]
+    assert again.best_arguments == result.best_arguments
     with pytest.raises(bk.StudyError, match="other parameters"):
-        design_knee(out=out, workers=2, **{**SMALL, "designs": 8})
+        design_knee(out=out, workers=1, **{**SMALL, "designs": 8})
 
 
 @pytest.mark.slow
@@ -316,6 +302,15 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
     if signum == signal.SIGINT:
         assert "KeyboardInterrupt" in err and not (out / "design.lock").exists()
     assert not (out / "report.md").exists()
+    # a row truncated by a crash and a foreign one are computed again, with a line each
+    statuses = {p: json.loads(p.read_text())["status"] for p in rows.glob("*.json")}
+    assert "ok" in statuses.values()  # at least one design with gaits was finished
+    bad = next(p for p, status in statuses.items() if status == "inadmissible")
+    bad.write_text(bad.read_text()[:50])
+    (rows / "0123456789ab.json").write_text(json.dumps({"id": "0123456789ab"}))
     resumed = design_knee(out=out, workers=2, **SMALL)
+    assert any("0123456789ab" in note for note in resumed.notes)
+    assert any(bad.name in note for note in resumed.notes)
+    # the designs finished before the signal are not computed again
     assert resumed.computed < len([r for r in resumed.rows if r["status"] == "ok"])
     _assert_same_table(read_design_table(out), read_design_table(small_out))
