@@ -179,6 +179,7 @@ def test_best_design_gaits_pass_the_gait_checks(small):
         getattr(checks, name)(pair)
     sim = bk.simulate(gait, steps=10, perturbation=0.05)
     assert abs(sim.multiplier - gait.delta**2) < 0.05
+    assert gait.check(robot).ok  # every margin recomputed by the plain oracle
 
 
 def test_report_states_the_answer(small):
