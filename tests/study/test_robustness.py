@@ -295,7 +295,7 @@ def test_the_design_variant_runs_its_four_bar(tmp_path):
     (tmp_path / "design").mkdir()
     (tmp_path / "design" / "best_design.json").write_text(json.dumps({"beta_c": 2.9}))
     variants = (VARIANTS[0], design_variant(tmp_path / "design"))
-    result = run_robustness(tmp_path / "robust", variants=variants, workers=1, **TINY)
+    result = run_robustness(tmp_path / "robust", variants=variants, workers=2, **TINY)
     assert result.matrix.variants == ("defaults", "design_best")
     study = result.studies["design_best"]
     four = next(r for r in study.rows if r["robot"] == "fourbar")
