@@ -154,6 +154,10 @@ def test_declared_variants():
     assert default_variants()[-1].unavailable().startswith("a knee design folder")
     with pytest.raises(InvalidInput):
         Variant("../out", "x")
+    changes = {v.name: v.changes() for v in VARIANTS}
+    assert changes["friction_1.0"] == "friction_coefficient=1.0"
+    assert changes["motor_150_10"] == "motor={stall_torque: 150.0, no_load_speed: 10.0}"
+    assert changes[BASELINE] == "none (the defaults)"
     with pytest.raises(TypeError):  # a declared variant is read-only
         VARIANTS[1].options["friction_coefficient"] = 0.9
 
