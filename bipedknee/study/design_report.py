@@ -166,20 +166,27 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
         ax.plot(*np.array([q3, q4]).T, "-", color="tab:green", lw=3, **kw,
                 label="thigh segment" if phi == 0 else None)  # fmt: skip
     grid = np.linspace(0.0, 1.5, 301)
+    shown = [np.array([-half, half])]  # what the axes must hold [mm]
     for g, style, label in ((geometry, "m-", "ICR path, best"),
                             (reconstruction, "r--", "ICR path, reconstruction")):  # fmt: skip
         pose = g.pose(grid)
         icr = 1000 * pose.icr[pose.closes]
+        icr = icr[np.all(np.abs(icr) <= 4 * half, axis=1)]  # near-parallel bars: far away
         ax.plot(icr[:, 0], icr[:, 1], style, lw=1.2, label=label)
-        ax.plot(*icr[0], style[0] + "o", ms=5)
+        if len(icr):
+            ax.plot(*icr[0], style[0] + "o", ms=5)
+            shown.append(icr)
+        shown.append(1000 * np.concatenate([pose.thigh_pivot_b, pose.thigh_pivot_d])[::50])
     ax.plot(0, 0, "k+", ms=10, label="knee point K_s")
     ax.set_aspect("equal")
-    ax.set_xlim(-1.6 * half[0], 1.6 * half[0])
-    ax.set_ylim(-1.2 * half[1], 1.2 * half[1])
+    points = np.concatenate(shown)
+    low, high = points.min(axis=0) - 5, points.max(axis=0) + 5
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
     ax.set_xlabel("x (forward) [mm]")
     ax.set_ylabel("z (along the shin) [mm]")
     ax.set_title(f"best design {best['id']}", fontsize=9)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="best")
     save(fig, "best_linkage")
 
     fig = figure("cw_over_speed", (6.4, 6.4))
@@ -209,6 +216,21 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
         ax.grid(alpha=0.3)
     save(fig, "cw_over_speed")
     return written
+
+
+def rank_correlations(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, float]]:
+    """Spearman's rank correlation of each descriptor of :data:`DESCRIPTORS` with the objective
+    over the scored (``ok``) rows, as (label, rho); NaN with fewer than three designs."""
+    from scipy.stats import spearmanr
+
+    scored = [r for r in rows if r["status"] == "ok"]
+    y = np.array([r["objective"] for r in scored], dtype=float)
+    out = []
+    for column, label, _ in DESCRIPTORS:
+        x = np.array([r[column] if _finite(r[column]) else np.nan for r in scored], dtype=float)
+        ok = np.isfinite(x) & np.isfinite(y)
+        out.append((label, float(spearmanr(x[ok], y[ok]).statistic) if ok.sum() > 2 else math.nan))
+    return out
 
 
 def _geometry(row: Mapping[str, Any], space):
@@ -317,6 +339,15 @@ def write_design_report(
                         rows=tuple((c.statement, c.verdict, c.evidence) for c in claims)))  # fmt: skip
     else:
         b.append(_Block("p", "The full study of the best design was not run (study=False)."))
+    b.append(_Block("h2", "Which kinematic property predicts the energy"))
+    b.append(_Block("p", (
+        "Spearman's rank correlation between each descriptor and the objective over the "
+        f"{counts.get('ok', 0)} scored designs (exploration and refinement; +1: the larger the "
+        "descriptor, the more energy)."
+    )))  # fmt: skip
+    b.append(_Block("table", header=("descriptor", "rank correlation with the objective"),
+                    rows=tuple((label, f"{rho:+.2f}")
+                               for label, rho in rank_correlations(rows))))  # fmt: skip
     b.append(_Block("h2", "Families"))
     b.append(_Block("p", (
         "Each refinement (Nelder-Mead on the pivots in the unit cube, from one of the best "

@@ -188,7 +188,7 @@ def test_report_states_the_answer(small):
     html = (out / "report.html").read_text()
     best = result.best
     assert f"{abs(100 * (best['objective'] - 1)):.2f} %" in md
-    assert "section V claims" in md and "Families" in md
+    assert "section V claims" in md and "Families" in md and "predicts the energy" in md
     assert html.count("data:image/png;base64,") == 4  # the four figures, embedded
     for name in ("objective_vs_descriptors", "leg_shortening", "best_linkage", "cw_over_speed"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
@@ -315,3 +315,22 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
     # the designs finished before the signal are not computed again
     assert resumed.computed < len([r for r in resumed.rows if r["status"] == "ok"])
     _assert_same_table(read_design_table(out), read_design_table(small_out))
+
+
+def test_rank_correlations_of_constructed_rows():
+    """Objective increasing with the ICR height and decreasing with the ICR path: rho = +1 and
+    -1; a descriptor missing on some rows is ranked over the others; inadmissible rows are out."""
+    from bipedknee.study.design_report import DESCRIPTORS, rank_correlations
+
+    rows = []
+    for k in range(6):
+        row = {c: 0.01 * ((7 * k) % 6) for c, _, _ in DESCRIPTORS}  # a permutation of 0..5
+        row.update(status="ok", objective=0.9 + 0.01 * k, icr_z=-0.05 + 0.01 * k)
+        row["icr_path_length"] = 0.2 - 0.03 * k if k != 2 else None
+        rows.append(row)
+    rows.append({**rows[0], "status": "inadmissible", "objective": None, "icr_z": 9.0})
+    rho = dict(rank_correlations(rows))
+    labels = {c: label for c, label, _ in DESCRIPTORS}
+    assert rho[labels["icr_z"]] == pytest.approx(1.0)
+    assert rho[labels["icr_path_length"]] == pytest.approx(-1.0)
+    assert rho[labels["icr_x"]] == pytest.approx(1.0)  # (7k mod 6) = k: the same order
