@@ -56,8 +56,9 @@ def compile_kernels(robot: str = "revolute") -> bool:
 #: saved it by then, else compiles it too), then :func:`~bipedknee.gait.kernels.lane_margins` with the
 #: kernels it calls, :func:`~bipedknee.gait.kernels.profile_post` and
 #: :func:`~bipedknee.gait.kernels.step_margins` (:data:`HELPER_KERNELS`: this process waits for the
-#: helper rather than compiling them too). The two halves take about the same time: 6.4 and
-#: 7.1 s of CPU on the 2-core machine (the helper's with its 0.7 s import), of a serial 12.4 s.
+#: helper rather than compiling them too). The two halves take about the same time: 5.8 s of CPU
+#: (``lane_start`` and ``lane_path`` with the kernels they call) and 6.0 s (``lane_margins``) on the
+#: 2-core machine at a load of 5, measured one after the other in one process.
 HELPER_SIGNATURES = (
     ("solve_in_place", "f8[:, ::1], f8[:, ::1]"),
     (
