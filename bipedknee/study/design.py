@@ -29,8 +29,8 @@ the family's start; the cheapest feasible gait of the starts is kept. A design i
 with a feasible gait at every objective speed (``infeasible`` otherwise, never scored).
 
 The folder (``out``) is data and resumes like a study's: each design's row is written at once
-and atomically (``rows/ID.json``, its id a hash of its geometry), then the tables
-(``table.csv``, ``table.json``); a rerun checks every row (schema, id against its geometry,
+and atomically (``rows/ID.json``, its id a hash of its geometry), the tables (``table.csv``,
+``table.json``) at most every few seconds and at the end of each phase; a rerun checks every row (schema, id against its geometry,
 digest of the search) and computes a corrupt or missing one again. The refinement replays
 from the rows it finds (Nelder-Mead is deterministic), so an interrupted search goes on where
 it stopped. ``design.lock`` keeps a second search out. Then ``best_design.json`` (the best

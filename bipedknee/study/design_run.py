@@ -48,6 +48,12 @@ from .folder_lock import FolderLock
 #: starts that reach the same gait optimum (README, "return sweeps").
 XATOL, FATOL = 1e-3, 1e-4
 
+#: Least time between two writes of the tables during a search [s]: the rows are written at once
+#: (each is the record a rerun resumes from), the tables (derived from them, about 0.1-0.3 s to
+#: write at 700 designs) at most this often and at the end of each phase, which kept a default
+#: search from spending a minute rewriting them.
+TABLE_INTERVAL = 5.0
+
 #: Folder of the reference study (single axis and reconstruction) inside the design folder.
 REFERENCE_FOLDER = "reference"
 
@@ -187,6 +193,7 @@ class _Run:
         self.computed = 0
         self.submitted = 0
         self.bar: Any = None
+        self.tables_written = -math.inf
 
     # --------------------------------------------------------------------------- plumbing
     def phase(self, name: str) -> None:
@@ -229,8 +236,9 @@ class _Run:
         }
         atomic_write_text(path, json.dumps(record, indent=1))
 
-    def record(self, row: dict[str, Any]) -> None:
-        """Write a finished design: its row, then the tables."""
+    def record(self, row: dict[str, Any], tables: bool = True) -> None:
+        """Write a finished design: its row, then the tables (unless ``tables`` is false: the
+        caller writes them after a batch)."""
         with self.write_lock:
             if self.stop.is_set():
                 return
@@ -239,7 +247,13 @@ class _Run:
                 json.dumps(row_record(row, self.columns, self.digest)),
             )
             self.done[row["id"]] = row
-            write_tables(self.out, self.sorted_rows(), self.columns)
+            if tables and time.monotonic() - self.tables_written >= TABLE_INTERVAL:
+                self.write_tables()
+
+    def write_tables(self) -> None:
+        """The tables of every row (the caller holds ``write_lock``)."""
+        write_tables(self.out, self.sorted_rows(), self.columns)
+        self.tables_written = time.monotonic()
 
     def sorted_rows(self) -> list[dict[str, Any]]:
         def key(row):
@@ -375,17 +389,19 @@ class _Run:
             families = self.refine() if self.budget_left() else []
             complete = self.budget_left()
         except BaseException:
-            self.stop.set()
+            with self.write_lock:  # what is finished, also in the tables
+                self.write_tables()
+                self.stop.set()
             self.bar.close()
             self.bar = None
             shutdown(True)
             raise
         shutdown(False)
+        with self.write_lock:
+            self.write_tables()
         timings["search"] = time.perf_counter() - clock
         clock = time.perf_counter()
         rows = self.sorted_rows()
-        with self.write_lock:
-            write_tables(self.out, rows, self.columns)
         ok = [r for r in rows if r["status"] == "ok"]
         best = min(ok, key=lambda r: r["objective"]) if ok else None
         arguments = None
@@ -465,13 +481,15 @@ class _Run:
             if row["id"] in self.done:
                 settled += 1
                 continue
-            if not admissible:
-                self.record(row)
+            if not admissible:  # recorded at once, the tables once after the batch
+                self.record(row, tables=False)
                 settled += 1
                 continue
             if not self.budget_left():
                 break
             pending[self.submit(row)] = row
+        with self.write_lock:
+            self.write_tables()
         self.tick(settled)
         self.phase("exploration")
         while pending:
@@ -479,6 +497,8 @@ class _Run:
             for fut in finished:
                 self.finish(pending.pop(fut), fut.result())
                 self.tick()
+        with self.write_lock:
+            self.write_tables()
 
     def family_starts(self) -> list[dict[str, Any]]:
         """The best exploration designs, each at least ``family_separation`` from the others."""
