@@ -207,8 +207,8 @@ def design_variant(design: str | os.PathLike | None) -> Variant:
 
     Args:
         design: A design folder (``bipedknee design`` writes the best design's xacro arguments
-            to its ``best_design.json``), or a JSON file of xacro arguments (a flat object of
-            numbers, or one with them under ``"xacro_arguments"``); None, a folder that does not
+            to its ``best_design.json``), or a JSON file of xacro arguments (an object of
+            numbers, as ``best_design.json`` holds them); None, a folder that does not
             exist or one without ``best_design.json``: no design yet (the variant is declared and
             skipped, with the reason).
 
@@ -216,6 +216,8 @@ def design_variant(design: str | os.PathLike | None) -> Variant:
         The variant (skipped, with the reason, when there is no design).
 
     Raises:
+        StudyError: A design folder whose ``best_design.json`` is unreadable, leads out of the
+            folder or is not an object of numbers.
         InvalidInput: A design file that cannot be read or holds no numeric xacro arguments.
     """
     reason = "the best four-bar of the knee design search (issue 14) in place of the reconstruction"
@@ -224,16 +226,21 @@ def design_variant(design: str | os.PathLike | None) -> Variant:
         return Variant(DESIGN_VARIANT, "four-bar geometry", reason=reason, requires=requires)
     path = Path(design)
     if path.is_dir() or not path.exists():
-        if not (path / DESIGN_FILE).is_file():
+        if not os.path.lexists(path / DESIGN_FILE):
             requires = f"{path / DESIGN_FILE} (bipedknee design --out {path} writes it)"
             return Variant(DESIGN_VARIANT, "four-bar geometry", reason=reason, requires=requires)
-        path = path / DESIGN_FILE
+        from .design import read_best_design  # the folder's file, kept inside the folder
+
+        return Variant(
+            DESIGN_VARIANT,
+            "four-bar geometry",
+            robot_arguments={"fourbar": read_best_design(path)},
+            reason=f"{reason} ({path / DESIGN_FILE})",
+        )
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise InvalidInput("design", str(path), f"a readable JSON file ({exc})") from None
-    if isinstance(data, Mapping) and isinstance(data.get("xacro_arguments"), Mapping):
-        data = data["xacro_arguments"]
     if (
         not isinstance(data, Mapping)
         or not data

@@ -163,12 +163,16 @@ def test_declared_variants():
 
 
 def test_design_variant_reads_the_best_design(tmp_path):
-    (tmp_path / "best_design.json").write_text(json.dumps({"xacro_arguments": {"beta_c": 2.9}}))
+    (tmp_path / "best_design.json").write_text(json.dumps({"beta_c": 2.9}))
     v = design_variant(tmp_path)
     assert v.robot_arguments == {"fourbar": {"beta_c": 2.9}} and v.unavailable() is None
     assert design_variant(tmp_path / "best_design.json").robot_arguments == v.robot_arguments
     empty = design_variant(tmp_path / "nothing")
     assert "best_design.json" in empty.unavailable() and not empty.robot_arguments
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "best_design.json").symlink_to(tmp_path / "best_design.json")
+    with pytest.raises(StudyError):  # a design folder's file must lie inside it
+        design_variant(tmp_path / "elsewhere")
     (tmp_path / "bad.json").write_text(json.dumps({"beta_c": "x"}))
     with pytest.raises(InvalidInput):
         design_variant(tmp_path / "bad.json")
