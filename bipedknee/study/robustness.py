@@ -98,11 +98,20 @@ class Variant:
             return self.requires
         return None
 
-    def changes(self) -> str:
-        """What it changes, in words: ``friction_coefficient=0.5``."""
+    def changes(self, short: bool = False) -> str:
+        """What it changes, in words: ``friction_coefficient=0.5``.
+
+        Args:
+            short: Name a robot's xacro arguments by their count when there are more than three
+                (a knee design has a dozen), as the report's paragraph does.
+        """
         items = [f"{k}={_text(v)}" for k, v in self.options.items()]
         for robot, arguments in self.robot_arguments.items():
-            items.append(f"{robot}: " + ", ".join(f"{k}={_text(v)}" for k, v in arguments.items()))
+            if short and len(arguments) > 3:
+                items.append(f"another {robot} robot ({len(arguments)} xacro arguments)")
+            else:
+                listed = ", ".join(f"{k}={_text(v)}" for k, v in arguments.items())
+                items.append(f"{robot}: {listed}")
         return "; ".join(items) or "none (the defaults)"
 
 
@@ -490,7 +499,7 @@ def _write_outputs(out, variants, skipped, studies, setup, figures):
         tables[v.name] = study.rows
     if not claims:
         return None, (), ()
-    descriptions = {v.name: v.changes() for v in variants}
+    descriptions = {v.name: v.changes(short=True) for v in variants}
     matrix = verdict_matrix(claims, descriptions)
     atomic_write_text(out / "matrix.json", json.dumps(matrix.to_dict(), indent=1))
     if not figures:

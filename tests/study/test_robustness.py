@@ -305,6 +305,9 @@ def test_the_design_variant_runs_its_four_bar(tmp_path):
     variants = (VARIANTS[0], design_variant(tmp_path / "design"))
     result = run_robustness(tmp_path / "robust", variants=variants, workers=2, **TINY)
     assert result.matrix.variants == ("defaults", "design_best")
+    assert variants[1].changes() == "fourbar: beta_c=2.9" == variants[1].changes(short=True)
+    many = Variant("x", "y", robot_arguments={"fourbar": dict.fromkeys("abcd", 1.0)})
+    assert many.changes(short=True) == "another fourbar robot (4 xacro arguments)"
     study = result.studies["design_best"]
     four = next(r for r in study.rows if r["robot"] == "fourbar")
     assert Gait.load(study.out / four["gait_file"]).robot_parameters == {"beta_c": 2.9}
