@@ -335,3 +335,38 @@ def test_on_a_caller_executor_and_a_dask_client(reference, tmp_path):
         result = run_robustness(tmp_path / "dask", variants=TWO, scheduler=client, **TINY)
         assert client.status == "running"
     assert result.matrix.to_dict() == reference.matrix.to_dict()
+
+
+def test_one_progress_bar_across_the_variants(reference, tmp_path, monkeypatch):
+    import io
+
+    from tqdm import tqdm
+
+    from bipedknee.study import runner
+
+    made = []
+
+    class Bar(tqdm):
+        def __init__(self, *args, **kwargs):
+            self.descriptions = []
+            super().__init__(*args, file=io.StringIO(), mininterval=0, **kwargs)
+            self.shown = not self.disable  # close() disables a bar
+            made.append(self)
+
+        def set_description(self, desc=None, refresh=True):
+            self.descriptions.append(desc)
+            super().set_description(desc, refresh)
+
+    monkeypatch.setattr(runner, "_progress_bar", Bar)
+    # sweeps on: each variant's total is 2 robots x 2 speeds + 2 sweeps x 1 point per robot
+    options = {**TINY, "progress": True, "sweeps": True}
+    run_robustness(tmp_path / "fresh", variants=TWO, workers=1, **options)
+    shown = [b for b in made if b.shown]
+    assert len(shown) == 1  # one bar; the studies' own are disabled
+    bar = shown[0]
+    assert bar.total == 2 * (4 + 4) and bar.n == bar.total
+    assert bar.descriptions == ["robustness 1/2: defaults", "robustness 2/2: clearance_5cm"]
+    made.clear()
+    run_robustness(tmp_path / "fresh", variants=TWO, workers=1, **options)  # all resumed
+    shown = [b for b in made if b.shown]
+    assert len(shown) == 1 and shown[0].n == shown[0].total == 16
