@@ -344,7 +344,7 @@ def test_a_helper_that_fails_or_hangs_leaves_its_kernels_to_this_process(tmp_pat
     for name in ("lane_margins", "profile_post", "step_margins", "solve_in_place"):
         assert counts[name] == [1, 0], name  # compiled here after all
     assert stderr.count("compiling the evaluation kernels") == 1
-    assert len(_cache_files(tmp_path)) == 14
+    assert len(_cache_files(tmp_path)) == len(_kernel_names())
     # and the cache it left serves a later process whole
     later, _ = _counts(tmp_path)
     assert all(compiled == 0 for compiled, _ in later.values()), later

@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import kernel, solve_in_place
+from .layout import ImpactRow
 
 #: |dq1+| per unit |dq1-| below which the next step's initial slopes are left at 0 (they divide
 #: by dq1+): a numerical guard; the post-impact-rate margin fails long before it.
 SLOPE_RATE_GUARD = 1e-9
+
+_ROWS, _DX = int(ImpactRow.WIDTH), int(ImpactRow.DX_PLUS)  # as plain integers (array shapes)
 
 
 @kernel
@@ -75,7 +78,7 @@ def impact_operators(J, M, J1, J2):
         ``ok`` is False where the impact system is singular.
     """
     nu, nx = M.shape[0], M.shape[1]
-    out = np.empty((nu, 13, 5))
+    out = np.empty((nu, _ROWS, 5))
     ok = np.ones(nu, dtype=np.bool_)
     Je = np.zeros((nx, 7))
     MJ = np.empty((nx, 7))
@@ -136,20 +139,20 @@ def impact_operators(J, M, J1, J2):
                 for r in range(7):
                     acc += R2[k, r] * E[r, c]
                 I[k, c] = -acc
-                out[u, 11 + k, c] = acc  # landing-foot velocity J_R2 E
+                out[u, ImpactRow.LANDING_VELOCITY + k, c] = acc  # J_R2 E
         if not solve_in_place(S, I):
             ok[u] = False
             continue
         for c in range(5):
             for r in range(7):
                 plus = E[r, c] + X[r, 0] * I[0, c] + X[r, 1] * I[1, c]
-                out[u, 2 + r, c] = plus
+                out[u, _DX + r, c] = plus
             for k in range(2):
-                out[u, k, c] = I[k, c]
+                out[u, ImpactRow.IMPULSE + k, c] = I[k, c]
                 acc = 0.0
                 for r in range(7):
-                    acc += R1[k, r] * out[u, 2 + r, c]
-                out[u, 9 + k, c] = acc
+                    acc += R1[k, r] * out[u, _DX + r, c]
+                out[u, ImpactRow.REAR_VELOCITY + k, c] = acc
     return out, ok
 
 
@@ -171,7 +174,7 @@ def boundary(theta_end, slope_end, operators, index, leg):
         ``dTheta+ / dq1+`` at the start of the next step (0 where ``dq1+`` vanishes).
     """
     nb = theta_end.shape[0]
-    impact = np.empty((nb, 13))
+    impact = np.empty((nb, _ROWS))
     impact[:] = np.nan  # (np.full would compile an implementation of its own)
     theta_start = np.empty((nb, 5))
     w = np.empty((nb, 5))
@@ -190,7 +193,7 @@ def boundary(theta_end, slope_end, operators, index, leg):
         for c in range(4):
             dtheta[c] = -slope_end[b, c]
         dtheta[4] = -1.0
-        for r in range(13):
+        for r in range(_ROWS):
             acc = 0.0
             for c in range(5):
                 acc += operators[u, r, c] * dtheta[c]
@@ -198,7 +201,7 @@ def boundary(theta_end, slope_end, operators, index, leg):
         for r in range(5):
             acc = 0.0
             for c in range(5):
-                acc += leg[r, c] * impact[b, 2 + c]
+                acc += leg[r, c] * impact[b, _DX + c]
             w[b, r] = acc
         if abs(w[b, 4]) > SLOPE_RATE_GUARD:
             for c in range(4):

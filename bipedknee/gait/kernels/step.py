@@ -17,6 +17,7 @@ from .layout import (
     End,
     Flag,
     Group,
+    ImpactRow,
     NodeScalar,
     NodeVector,
     PathColumn,
@@ -292,9 +293,10 @@ def step_margins(profile, path, ends, mass, gravity, grids, limits, settings, of
                         sc, vec, flags, V, P)  # fmt: skip
         rate_end = abs(sc[b, n - 1, NodeScalar.DQ1])
         for k in range(2):  # impulse, rear-foot and landing-foot velocities
-            st[b, SV.IMPULSE + k] = ends[b, End.IMPACT + k] * rate_end
-            st[b, SV.REAR + k] = ends[b, End.IMPACT + 9 + k] * rate_end
-            st[b, SV.LANDING + k] = ends[b, End.IMPACT + 11 + k] * rate_end
+            impact = End.IMPACT
+            st[b, SV.IMPULSE + k] = ends[b, impact + ImpactRow.IMPULSE + k] * rate_end
+            st[b, SV.REAR + k] = ends[b, impact + ImpactRow.REAR_VELOCITY + k] * rate_end
+            st[b, SV.LANDING + k] = ends[b, impact + ImpactRow.LANDING_VELOCITY + k] * rate_end
     fine = np.dot(Lf, P)
     for b in range(nb):
         energies_of_step(b, fine, theta_start[b, 4] - theta_end[b, 4], ends[b, End.D], st)
