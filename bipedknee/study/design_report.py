@@ -331,6 +331,22 @@ def write_design_report(
             if good:
                 near = min(good, key=lambda r: abs(float(r["speed"]) - 1.0))
                 gaits[robot] = Gait.load(inside(folder, near["gait_file"], "gait_file"))
+        checked = []  # the best design's gaits at the objective speeds, through the oracle
+        for r in _good(best_rows, "fourbar"):
+            if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
+                gait = Gait.load(inside(out / best_study, r["gait_file"], "gait_file"))
+                check = gait.check(gait.load_robot())
+                checked.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
+                                f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
+                                "ok" if check.ok else f"fails: {check.reason}"))  # fmt: skip
+        b.append(_Block("h2", "The best design's gaits, checked"))
+        b.append(_Block("p", (
+            "Each gait of the best design's study at an objective speed, with every margin "
+            "recomputed from its samples and parameters by the plain NumPy + Pinocchio oracle "
+            "(Gait.check; bipedknee.gait.reference)."
+        )))  # fmt: skip
+        b.append(_Block("table", header=("speed [m/s]", "C_W [J/m]", "largest violation",
+                                         "delta", "oracle"), rows=tuple(checked)))  # fmt: skip
         claims = evaluate_claims(
             [*[r for r in reference_rows if r["robot"] == "revolute"], *best_rows], gaits=gaits
         )

@@ -189,6 +189,7 @@ def test_report_states_the_answer(small):
     best = result.best
     assert f"{abs(100 * (best['objective'] - 1)):.2f} %" in md
     assert "section V claims" in md and "Families" in md and "predicts the energy" in md
+    assert "| 1 | " in md.split("gaits, checked")[1] and "| ok |" in md.split("gaits, checked")[1]
     assert html.count("data:image/png;base64,") == 4  # the four figures, embedded
     for name in ("objective_vs_descriptors", "leg_shortening", "best_linkage", "cw_over_speed"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
