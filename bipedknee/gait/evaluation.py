@@ -35,6 +35,7 @@ import numpy as np
 from ..exceptions import AssemblyError
 from ..model.biped import LEG_EXCHANGE
 from . import constraints, kernels
+from .kernels.boundary import SLOPE_RATE_GUARD
 from .kernels.layout import (
     MARGIN_GROUPS,
     NODE_SCALARS,
@@ -50,7 +51,12 @@ from .kernels.layout import (
 )
 from .options import CLEARANCE_SPANS
 from .profile import PathProfile
-from .virtual_constraints import VirtualConstraints
+from .virtual_constraints import (
+    VirtualConstraints,
+    bernstein,
+    bezier_control_points,
+    interior_names,
+)
 from .zero_dynamics import (
     OVERSAMPLING,
     ZeroDynamics,
@@ -196,6 +202,7 @@ class Evaluator:
         index = {n: i for i, n in enumerate(problem.parameter_names)}
         columns = [index.get("step_length", -1), index["theta1_end"], index["theta4_end"]]
         columns += [index["q5_end"]] + [index[f"slope{j}_end"] for j in range(1, 5)]
+        columns += [index[n] for n in interior_names(problem.degree)]
         fixed_step = np.nan if problem.fixed_step is None else float(problem.fixed_step)
         centre = 0.5 * (problem.upper + problem.lower)
         radius = 0.5 * (problem.upper - problem.lower)
@@ -203,7 +210,12 @@ class Evaluator:
         return _Constants(
             start=(np.array(columns, dtype=np.int64), fixed_step, *fast.leg_table),
             angles=angles,
-            path=(LEG_EXCHANGE, chebyshev_nodes(nodes), *angles),
+            path=(
+                LEG_EXCHANGE,
+                chebyshev_nodes(nodes),
+                interior_basis(problem.degree, nodes),
+                *angles,
+            ),  # fmt: skip
             robot=(biped.mass, biped.gravity, fast.S),
             grids=(
                 cumulative_integration_matrix(nodes),
@@ -329,6 +341,27 @@ class Evaluator:
             return _with_scaled(problem, ev)
         return failed_evaluation(problem, p, nodes, reason or "")
 
+    def _virtual_constraints(self, end, theta_start, theta_end) -> VirtualConstraints:
+        """The virtual constraints of a step whose path was built, from its boundary ``end``."""
+        degree = self.problem.degree
+        if degree == 3:
+            return _unchecked(
+                VirtualConstraints,
+                q1_start=float(theta_start[4]),
+                q1_end=float(theta_end[4]),
+                coefficients=end[End.COEFFICIENTS : End.COEFFICIENTS + 16].reshape(4, 4).copy(),
+                family="cubic",
+                control_points=None,
+            )
+        w = end[End.W : End.W + 5]
+        slope_start = w[:4] / w[4] if abs(w[4]) > SLOPE_RATE_GUARD else np.zeros(4)
+        offsets = end[End.OFFSETS : End.OFFSETS + 4 * (degree - 3)]
+        points = bezier_control_points(
+            theta_start[4], theta_end[4], theta_start[:4], slope_start, theta_end[:4],
+            end[End.SLOPE_END : End.SLOPE_END + 4], offsets,
+        )  # fmt: skip
+        return VirtualConstraints.bezier(theta_start[4], theta_end[4], points)
+
     def _knee_error(self, theta: np.ndarray) -> str:
         """The error of the knee maps at a configuration outside them."""
         try:
@@ -385,12 +418,7 @@ class Evaluator:
             delta=step["delta"],
             theta_end=theta_end,
             theta_start=theta_start,
-            virtual_constraints=_unchecked(
-                VirtualConstraints,
-                q1_start=float(theta_start[4]),
-                q1_end=float(theta_end[4]),
-                coefficients=end[End.COEFFICIENTS : End.COEFFICIENTS + 16].reshape(4, 4).copy(),
-            ),
+            virtual_constraints=self._virtual_constraints(end, theta_start, theta_end),
             post_impact_rate=end[End.W : End.W + 5].copy(),
             q1_rate_end=float(nodal["dq1"][-1]),
             profile=prof,
@@ -414,6 +442,18 @@ class Evaluator:
 #: The fields of a :class:`~bipedknee.gait.profile.PathProfile`: the tree points, then the outputs of
 #: :func:`~bipedknee.gait.kernels.profile_post` in order.
 _PROFILE_FIELDS = tuple(f.name for f in fields(PathProfile))
+
+
+def interior_basis(degree: int, nodes: int) -> np.ndarray:
+    """The interior Bernstein polynomials of degree ``degree`` and their first two derivatives at
+    the Chebyshev nodes of a step, in the normalised q1 (``basis`` of
+    :func:`~bipedknee.gait.kernels.bezier_offsets`): (3, nodes, degree - 3), empty for the cubic.
+
+    The nodes of :func:`~bipedknee.gait.zero_dynamics.chebyshev_nodes` run from the start (+1)
+    to the end (-1), at ``s = (1 - node) / 2`` of the step whatever its ends.
+    """
+    s = 0.5 * (1.0 - chebyshev_nodes(nodes))
+    return np.ascontiguousarray(bernstein(degree, s)[:, :, 2 : degree - 1])
 
 
 def settings_vector(**values: float) -> np.ndarray:

@@ -46,6 +46,10 @@ MAX_GLOBAL_STARTS = 1024
 SEARCHES = ("local", "global")
 
 
+#: Degrees of the virtual constraints (``GaitOptions.bezier_degree``): 3 is the seed's cubic of
+#: eq. (11); 4 to 6 are Bezier polynomials with 1 to 3 free interior control points per joint.
+BEZIER_DEGREES = (3, 4, 5, 6)
+
 #: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
 #: in step lengths d from the stance foot; it ends at the landing point, x = d.
 CLEARANCE_SPANS = {"-d..d": -1.0, "0..d": 0.0}
@@ -93,6 +97,14 @@ class GaitOptions:
             seed's eq. (35) read literally (``z(0) = z(d) = 0``, ``z(d/2) = h``): no clearance is
             asked behind the stance foot. The seed's x origin is not stated; the default asks
             clearance over the whole swing, a point foot's only margin against stubbing.
+        bezier_degree: Degree M of the virtual constraints, the polynomials of q1 that the
+            actuated joints follow (:mod:`bipedknee.gait.virtual_constraints`). 3 (default): the
+            seed's cubics of eq. (11), fixed by their boundary values and slopes, so the gait has
+            no freedom inside the step. 4 to 6: Bezier polynomials of degree M in the normalised
+            q1, the family of the HZD literature for exactly that reason: the first two and last
+            two control points of each joint stay tied to the impact and the leg exchange, and
+            the M - 3 interior ones become parameters (``alpha{j}_{k}``, their offsets from the
+            cubic's control points; zero offsets are the cubic gait).
         step_length: Fix the step length [m] (``None``: free, the optimiser chooses it).
         max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
             reports delta rather than constraining it).
@@ -159,6 +171,7 @@ class GaitOptions:
     friction_coefficient: float = 0.7
     clearance: float = 0.03
     clearance_span: str = "-d..d"
+    bezier_degree: int = 3
     step_length: float | None = None
     max_delta: float | None = None
     hip_range: float = 1.2
@@ -206,6 +219,18 @@ class GaitOptions:
             raise InvalidInput(
                 "clearance_span", self.clearance_span, f"one of {', '.join(CLEARANCE_SPANS)}"
             )
+        degree = self.bezier_degree
+        if (
+            isinstance(degree, (bool, np.bool_))
+            or not isinstance(degree, (int, np.integer))
+            or int(degree) not in BEZIER_DEGREES
+        ):
+            raise InvalidInput(
+                "bezier_degree",
+                degree,
+                "an integer degree in 3..6 (3: the seed's cubic; 4-6: Bezier polynomials)",
+            )
+        self._set("bezier_degree", int(degree))
         if not isinstance(self.motor_constraint, (bool, np.bool_)):
             raise InvalidInput("motor_constraint", self.motor_constraint, "True or False")
         self._set("motor_constraint", bool(self.motor_constraint))

@@ -5,7 +5,10 @@ Free parameters (the seed's reduction of its boundary parameters):
 * the final configuration, through the step length ``d``, the knee angles ``theta1``, ``theta4``
   and the trunk angle ``q5`` at impact; the inverse geometric model puts the swing foot on the
   ground at ``(d, 0)``, which fixes ``q1`` and the hip angles;
-* the final slopes ``d theta_j / d q1`` (j = 1..4).
+* the final slopes ``d theta_j / d q1`` (j = 1..4);
+* with Bezier virtual constraints of degree M (``GaitOptions.bezier_degree`` 4..6), the offsets
+  ``alpha{j}_{k}`` of their interior control points k = 2..M-2 of each joint j from the cubic's
+  (:func:`interior_names`).
 
 The impact and the leg exchange then give the initial configuration and slopes (eqs. 4-5), so the
 gait is cyclic by construction, and the periodic orbit has ``sigma-^2 = Phi_end / (1 - delta^2)``.
@@ -29,6 +32,7 @@ from . import constraints, kernels
 from .evaluation import Evaluator, ScaledStep, StepEvaluation
 from .fast_profile import fast_profile
 from .options import GaitOptions
+from .virtual_constraints import interior_names
 
 #: Names of the free parameters (``step_length`` is dropped when it is fixed).
 PARAMETER_NAMES = (
@@ -41,6 +45,16 @@ PARAMETER_NAMES = (
     "slope3_end",
     "slope4_end",
 )
+
+#: Bound on the offsets of the Bezier interior control points from the cubic's [rad]: a control
+#: point moves the path by at most ``max_s B_k^M(s)`` of its offset (0.375 for M = 4, 0.31 for
+#: M = 6), so 2 rad lets the path leave the cubic by 0.6-0.75 rad inside the step, more than half
+#: the hip range and beyond the knee ranges: the box does not bind any gait the joint stops allow.
+BEZIER_OFFSET_BOUND = 2.0
+
+#: Perturbation scale of the interior offsets in the restarts of :meth:`GaitProblem.initial_guess`
+#: [rad] (the angles' 0.05).
+BEZIER_OFFSET_PERTURBATION = 0.05
 
 
 @dataclass(frozen=True)
@@ -106,9 +120,11 @@ class GaitProblem:
         #: means the same on the objective and on the normalised constraints
         self.cost_scale = 0.01 * self.weight
         self.fixed_step = self.options.step_length
+        #: Degree of the virtual constraints (3: the seed's cubic; 4-6: Bezier).
+        self.degree = self.options.bezier_degree
         self.parameter_names = tuple(
             n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
-        )
+        ) + interior_names(self.degree)
         #: The constraint groups of the problem (:mod:`bipedknee.gait.constraints`), by name, with
         #: their scales resolved for this problem.
         self.specs = OrderedDict(
@@ -139,7 +155,11 @@ class GaitProblem:
             "theta4_end": (self.lower[3], self.upper[3]),
             "q5_end": (-0.6, 0.6),
         }
-        return [b.get(n, (-15.0, 15.0)) for n in self.parameter_names]
+        offset = (-BEZIER_OFFSET_BOUND, BEZIER_OFFSET_BOUND)
+        return [
+            b.get(n, offset if n.startswith("alpha") else (-15.0, 15.0))
+            for n in self.parameter_names
+        ]
 
     def initial_guess(self, variant: int = 0) -> np.ndarray:
         """A starting point that works for both robots over 0.4-1.4 m/s.
@@ -166,12 +186,19 @@ class GaitProblem:
             "slope3_end": -3.0,
             "slope4_end": -6.4,
         }
+        values.update(dict.fromkeys(interior_names(self.degree), 0.0))
         p = np.array([values[n] for n in self.parameter_names])
         if variant:
             rng = np.random.default_rng(1000 + variant)
             scale = np.array(
                 [
-                    0.04 if n == "step_length" else 0.05 if not n.startswith("slope") else 0.5
+                    0.04
+                    if n == "step_length"
+                    else BEZIER_OFFSET_PERTURBATION
+                    if n.startswith("alpha")
+                    else 0.05
+                    if not n.startswith("slope")
+                    else 0.5
                     for n in self.parameter_names
                 ]
             )
@@ -191,6 +218,13 @@ class GaitProblem:
         knees = P[:, [col["theta1_end"], col["theta4_end"]]]
         slopes = P[:, [col[f"slope{j}_end"] for j in range(1, 5)]]
         return d, knees, P[:, col["q5_end"]], slopes
+
+    def offsets(self, p: np.ndarray) -> np.ndarray:
+        """Offsets of the Bezier interior control points from the cubic's, (4, M - 3) [rad]
+        ((4, 0) for the cubic)."""
+        col = {n: i for i, n in enumerate(self.parameter_names)}
+        p = np.asarray(p, dtype=float)
+        return p[[col[n] for n in interior_names(self.degree)]].reshape(4, self.degree - 3)
 
     # ------------------------------------------------------------------ geometry
     def final_configuration(self, d: float, knees: np.ndarray, q5: float) -> np.ndarray:

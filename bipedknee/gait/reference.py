@@ -7,7 +7,10 @@ quantity its own way, one step at a time:
 * the boundary: the final configuration by a Newton solve on the single-support reduction (the
   swing foot on the ground at ``(d, 0)``), the impact by :func:`bipedknee.model.impact.impact`
   on the free-base reduction (eqs. 3-5), the leg exchange;
-* the cubic virtual constraints (eqs. 11-13) on Chebyshev nodes;
+* the virtual constraints (eqs. 11-13) on Chebyshev nodes: the cubics, or Bezier polynomials
+  whose control points it builds its own way (the cubic's by collocation, the ends' from the
+  boundary slopes) and evaluates by the Bernstein sums of the control points and of their
+  differences (:func:`bezier_reference`);
 * the path profile by the Newton reduction (:func:`~bipedknee.gait.profile.path_profile`, one
   Pinocchio pass per node), the periodic zero dynamics (eqs. 14-29,
   :func:`~bipedknee.gait.zero_dynamics.zero_dynamics`), the torques by ``numpy.linalg.solve``,
@@ -21,7 +24,8 @@ It is slow (milliseconds per node) and meant for tests and for :meth:`Gait.check
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from math import comb
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -77,7 +81,8 @@ class ReferenceStep:
         step_length: d [m].
         theta_start, theta_end: Theta after and before the impacts, (5,) [rad].
         post_impact_rate: dTheta+ after the leg exchange per unit ``dq1- = -1 rad/s``, (5,).
-        coefficients: Virtual constraints of eq. (11), (4, 4).
+        coefficients: The cubics of eq. (11) through the boundary, (4, 4) (for a Bezier family,
+            the cubic that zero offsets give).
         q1, theta, dtheta, ddtheta: Nodes of q1 (n,) [rad] and Theta, its rates, (n, 5).
         f, phi, sigma_squared: f (eq. 15), Phi (eq. 21), sigma^2 at the nodes (n,).
         torques, actuated_velocity, ground_reaction: At the nodes, (n, 4), (n, 4), (n, 2).
@@ -87,6 +92,7 @@ class ReferenceStep:
         quantities: What the margins read, at the check points.
         margins: Margins of every group {name: (size,)} [group unit].
         scaled: The margins divided by their group's scale.
+        control_points: Bezier family: the control points (4, M + 1) [rad]; None for the cubic.
     """
 
     parameters: np.ndarray
@@ -121,6 +127,7 @@ class ReferenceStep:
     quantities: StepQuantities
     margins: dict[str, np.ndarray]
     scaled: dict[str, np.ndarray]
+    control_points: np.ndarray | None = None
 
     @property
     def violation(self) -> float:
@@ -214,13 +221,62 @@ def evaluate(problem: GaitProblem, p, nodes: int | None = None) -> ReferenceStep
         q1s, q1e, theta_start[:4], slope_start, theta_end[:4], slope_end
     )
     q1 = q1_grid(q1s, q1e, n)
-    th, d1, d2 = polynomial_path(coefficients, q1)
+    control_points = None
+    if problem.degree == 3:
+        th, d1, d2 = polynomial_path(coefficients, q1)
+    else:
+        control_points = bezier_reference_points(
+            coefficients, q1s, q1e, theta_start[:4], slope_start, theta_end[:4], slope_end,
+            problem.offsets(p),
+        )  # fmt: skip
+        th, d1, d2 = bezier_reference(control_points, q1s, q1e, q1)
     swing_frame = biped.frame_id(biped.description.legs[biped.stance_legs(stance)[1]].foot)
     prof = path_profile(biped.reduction("single_support", stance), th, d1, d2, swing_frame)
-    return _dynamics(
+    step = _dynamics(
         problem, p, d, theta_start, theta_end, w, coefficients, q1, th, d1, d2, prof,
         (hit.impulse, hit.rear_foot_velocity, landing_unit, hit.delta),
     )  # fmt: skip
+    return replace(step, control_points=control_points)
+
+
+def bezier_reference_points(coefficients, q1s, q1e, y0, m0, y1, m1, offsets) -> np.ndarray:
+    """The control points (4, M + 1) of a step's Bezier virtual constraints, the oracle's way.
+
+    The interior ones: the cubic's (the Bernstein interpolant of degree M of the cubic
+    ``coefficients`` at M + 1 equally spaced points of the step, exact since the cubic is a
+    polynomial of degree M) plus the offsets (4, M - 3); the first two and last two: the boundary
+    values and the values less/plus the slopes times ``(q1e - q1s) / M``.
+    """
+    offsets = np.asarray(offsets, dtype=float)
+    m = offsets.shape[1] + 3
+    s = np.linspace(0.0, 1.0, m + 1)
+    q = q1s + s * (q1e - q1s)
+    values = sum(coefficients[:, k][None, :] * q[:, None] ** k for k in range(4))  # (M + 1, 4)
+    basis = np.array([[comb(m, k) * x**k * (1 - x) ** (m - k) for k in range(m + 1)] for x in s])
+    points = np.linalg.solve(basis, values).T
+    h = (q1e - q1s) / m
+    points[:, 0], points[:, 1] = y0, y0 + np.asarray(m0) * h
+    points[:, -1], points[:, -2] = y1, y1 - np.asarray(m1) * h
+    points[:, 2:-2] += offsets
+    return points
+
+
+def bezier_reference(points, q1s, q1e, q1):
+    """Theta(q1) and its two q1-derivatives, (n, 5) each, of Bezier polynomials with control
+    points (4, M + 1): the Bernstein sums of the points and of their first and second
+    differences (``dtheta/ds = M sum (a_{k+1} - a_k) B_k^{M-1}``)."""
+    m = points.shape[1] - 1
+    ds = 1.0 / (q1e - q1s)
+    s = (np.asarray(q1, dtype=float) - q1s) * ds
+
+    def bsum(a):
+        k = a.shape[1] - 1
+        return sum(comb(k, i) * np.outer(s**i * (1 - s) ** (k - i), a[:, i]) for i in range(k + 1))
+
+    first = np.diff(points, axis=1)
+    out = [bsum(points), m * bsum(first) * ds, m * (m - 1) * bsum(np.diff(first, axis=1)) * ds**2]
+    full = [np.column_stack([o, c]) for o, c in zip(out, (q1, np.ones_like(s), np.zeros_like(s)))]
+    return tuple(full)
 
 
 def _dynamics(problem, p, d, theta_start, theta_end, w, coefficients, q1, th, d1, d2, prof, hit):

@@ -1,13 +1,15 @@
 """Gait results, their metrics (seed eqs. 30, 36, 37) and the gait file format.
 
-A gait file is JSON with the layout ``bipedknee-gait/2``::
+A gait file is JSON with the layout ``bipedknee-gait/3``::
 
-    {"format": "bipedknee-gait/2", "robot": name, "robot_parameters": {xacro arguments},
+    {"format": "bipedknee-gait/3", "robot": name, "robot_parameters": {xacro arguments},
      "robot_urdf": null or the URDF text (with its <bipedknee> element),
      "speed": m/s, "step_length": m, "period": s, "cost": C_W in J/m, "delta": float,
      "friction_coefficient": float,
-     "virtual_constraints": {"q1_start": rad, "q1_end": rad,
-                             "coefficients": [[a0, a1, a2, a3] for theta1..theta4]},
+     "virtual_constraints": {"family": "cubic" or "bezier", "degree": M,
+                             "q1_start": rad, "q1_end": rad,
+                             "coefficients": [[a0, ..., aM] for theta1..theta4],
+                             "control_points": null or [[alpha0, ..., alphaM] for theta1..4]},
      "samples": {"t": [...], "q": [[theta1, theta2, theta3, theta4, q1], ...], "dq": [...],
                  "ddq": [...], "torque": [[Gamma1..Gamma4], ...],
                  "actuated_velocity": [[4 values], ...], "ground_reaction": [[Rx, Rz], ...]},
@@ -24,6 +26,12 @@ URDF text it was computed with (``robot`` is then only a label; a URDF that refe
 any other file is refused when read). It never names a file: loading a gait never renders a xacro
 file (a xacro file is a program) and never reads another file.
 :meth:`Gait.load_robot` rebuilds the robot from that record.
+
+The virtual constraints are the seed's cubics (``"family": "cubic"``, degree 3, evaluated from
+their ``coefficients`` in powers of q1) or Bezier polynomials of degree 4-6 in the normalised q1
+(``"family": "bezier"``, evaluated from their ``control_points``; ``coefficients`` then records
+the same polynomials in powers of q1 for other tools). Version 2 (``bipedknee-gait/2``: the
+cubics' ``coefficients`` only, no family) is still read, as cubics.
 
 Version 1 (``bipedknee-gait/1``, no ``robot_urdf``) is still read, when its ``robot`` is a
 built-in name. A version 1 file whose ``robot`` is a path (to a xacro or URDF file) is refused:
@@ -56,10 +64,11 @@ if TYPE_CHECKING:  # pragma: no cover
     from .reference import GaitCheck
 
 #: Format tag of gait files written by this version.
-GAIT_FORMAT = "bipedknee-gait/2"
+GAIT_FORMAT = "bipedknee-gait/3"
 
-#: Format tags this version reads (version 1: robot by name only; see the module docstring).
-GAIT_FORMATS_READ = ("bipedknee-gait/1", GAIT_FORMAT)
+#: Format tags this version reads (version 1: robot by name only; version 2: cubic virtual
+#: constraints only; see the module docstring).
+GAIT_FORMATS_READ = ("bipedknee-gait/1", "bipedknee-gait/2", GAIT_FORMAT)
 
 #: Longest step period accepted in a gait file [s]. Walking steps of a 1.6 m biped last 0.3-2 s;
 #: the optimiser's smallest q1 rate (``min_q1_rate``, 0.05 rad/s) bounds a step to about 40 s, and
@@ -137,7 +146,8 @@ class Gait:
         cost: C_W of eq. (30), actuator energy per distance [J/m].
         delta: Impact ratio sigma+/sigma- (eq. 29); the orbit is stable when ``|delta| < 1``.
         friction_coefficient: Friction coefficient used by the constraints.
-        virtual_constraints: The cubic polynomials of q1.
+        virtual_constraints: The polynomials of q1 the joints follow (the seed's cubics or
+            Bezier polynomials, ``GaitOptions.bezier_degree``).
         samples: Time samples of the step.
         impulse: Impulsive reaction (Ix, Iz) on the landing foot [N s].
         metrics: Energies, psi (eq. 36), Delta_H (eq. 37), constraint margins, optimiser summary.
@@ -297,9 +307,14 @@ class Gait:
             "delta": float(self.delta),
             "friction_coefficient": float(self.friction_coefficient),
             "virtual_constraints": {
+                "family": vc.family,
+                "degree": vc.degree,
                 "q1_start": float(vc.q1_start),
                 "q1_end": float(vc.q1_end),
                 "coefficients": vc.coefficients.tolist(),
+                "control_points": (
+                    None if vc.control_points is None else vc.control_points.tolist()
+                ),
             },
             "samples": {
                 "t": s.t.tolist(),
@@ -316,7 +331,7 @@ class Gait:
         }
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write the gait file atomically (JSON, format ``bipedknee-gait/2``)."""
+        """Write the gait file atomically (JSON, format ``bipedknee-gait/3``)."""
         path = Path(path)
         text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
         atomic_write_text(path, text + "\n")
@@ -327,7 +342,7 @@ class Gait:
         """Build a gait from the file dictionary, checking every field.
 
         Args:
-            data: The dictionary (``bipedknee-gait/2`` or ``/1``).
+            data: The dictionary (``bipedknee-gait/3``, ``/2`` or ``/1``).
             path: Where it came from, for the error messages.
             robot: A :class:`~bipedknee.model.biped.Biped` that this gait belongs to; its record
                 (built-in name and arguments, or URDF text) replaces the file's. This is how a
@@ -433,7 +448,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
         "robot", "robot_parameters", "speed", "step_length", "period", "cost", "delta",
         "friction_coefficient", "virtual_constraints", "samples", "impact", "metrics", "options",
     ]  # fmt: skip
-    if fmt == GAIT_FORMAT:
+    if fmt != "bipedknee-gait/1":
         required.insert(2, "robot_urdf")
     missing = [k for k in required if k not in data]
     if missing:
@@ -480,7 +495,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
         if not isinstance(name, str) or not name:
             raise fail(f"robot is {_short(name)}, expected a robot name")
         parameters = mapping("robot_parameters", data["robot_parameters"])
-        urdf = data.get("robot_urdf") if fmt == GAIT_FORMAT else None
+        urdf = data.get("robot_urdf") if fmt != "bipedknee-gait/1" else None
         if urdf is not None:
             if not isinstance(urdf, str):
                 raise fail(f"robot_urdf is {_short(urdf)}, expected URDF text or null")
@@ -502,7 +517,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
             why = (
                 "a version 1 file that names its robot by a path is refused: loading it would "
                 "render that file, and a xacro file is a program"
-                if fmt != GAIT_FORMAT
+                if fmt == "bipedknee-gait/1"
                 else "a gait records a built-in robot by name or another robot as URDF text"
             )
             raise fail(
@@ -541,7 +556,33 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     q1_end = number("virtual_constraints.q1_end", vc["q1_end"])
     if not q1_end < q1_start:
         raise fail(f"virtual_constraints: q1_end {q1_end!r} is not below q1_start {q1_start!r}")
-    coefficients = array("virtual_constraints.coefficients", vc["coefficients"], (4, 4))
+    family, degree = vc.get("family", "cubic"), vc.get("degree", 3)
+    if fmt == GAIT_FORMAT:
+        for key in ("family", "degree"):
+            if key not in vc:
+                raise fail(f"missing field virtual_constraints.{key}")
+    if family not in ("cubic", "bezier"):
+        raise fail(f"virtual_constraints.family is {_short(family)}, expected 'cubic' or 'bezier'")
+    expected_degrees = (3,) if family == "cubic" else (4, 5, 6)
+    if isinstance(degree, bool) or degree not in expected_degrees:
+        raise fail(
+            f"virtual_constraints.degree is {_short(degree)}, expected one of {expected_degrees} "
+            f"for the {family} family"
+        )
+    coefficients = array(
+        "virtual_constraints.coefficients", vc["coefficients"], (4, int(degree) + 1)
+    )
+    if family == "cubic":
+        if vc.get("control_points") is not None:
+            raise fail("virtual_constraints.control_points must be null for the cubic family")
+        constraints_ = VirtualConstraints(q1_start, q1_end, coefficients)
+    else:
+        if "control_points" not in vc:
+            raise fail("missing field virtual_constraints.control_points")
+        points = array(
+            "virtual_constraints.control_points", vc["control_points"], (4, int(degree) + 1)
+        )
+        constraints_ = VirtualConstraints.bezier(q1_start, q1_end, points)
 
     # --- samples
     smp = mapping("samples", data["samples"])
@@ -596,7 +637,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
         cost=cost,
         delta=delta,
         friction_coefficient=friction,
-        virtual_constraints=VirtualConstraints(q1_start, q1_end, coefficients),
+        virtual_constraints=constraints_,
         samples=samples,
         impulse=impulse,
         metrics=metrics,

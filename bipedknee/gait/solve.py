@@ -634,7 +634,10 @@ def optimize_gait(
     Args:
         robot: A :class:`Biped` or a robot name for :func:`~bipedknee.load_biped`.
         speed: Walking speed [m/s], > 0.
-        x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``).
+        x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``). A
+            dictionary is read by parameter name when it names them all; the offsets
+            ``alpha{j}_{k}`` of Bezier interior control points it lacks are then 0, so a cubic
+            gait's parameters start a Bezier problem (``bezier_degree`` 4-6) on the cubic gait.
         executor: Where the starts of a global search (``search="global"``) run: a
             ``concurrent.futures.Executor`` or a ``distributed.Client`` (see
             :func:`solve_problem`); ``None``: in this process.
@@ -658,10 +661,17 @@ def optimize_gait(
     speed = as_positive(speed, "speed")
     opts = GaitOptions.from_kwargs(**options)
     biped = robot if isinstance(robot, Biped) else load_biped(robot)
-    if isinstance(x0, dict):
-        x0 = np.array(list(x0.values()), dtype=float)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
+    if isinstance(x0, dict):
+        names = problem.parameter_names
+        if all(n in x0 or n.startswith("alpha") for n in names):
+            # by name: a gait of a lower degree starts a Bezier problem on its own path (the
+            # interior offsets it lacks are 0, the cubic's control points)
+            x0 = [x0.get(n, 0.0) for n in names]
+        else:
+            x0 = list(x0.values())
+        x0 = np.array(x0, dtype=float)
     if x0 is not None:
         try:
             x0 = as_vector(x0, problem.size, "x0")

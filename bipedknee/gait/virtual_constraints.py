@@ -1,37 +1,82 @@
-"""Virtual constraints: actuated coordinates as cubic polynomials of q1 (seed eqs. 11-13).
+"""Virtual constraints: actuated coordinates as polynomials of q1 (seed eqs. 11-13).
 
-Each actuated coordinate ``theta_j`` (j = 1..4) follows
+Two families (``GaitOptions.bezier_degree``):
 
-    theta_j(q1) = a0 + a1 q1 + a2 q1^2 + a3 q1^3                                   (11)
+* the seed's cubics (degree 3, the default): each actuated coordinate ``theta_j`` (j = 1..4)
+  follows
 
-fixed by its values and slopes ``d theta_j / d q1`` at the start ``q1_start`` and the end
-``q1_end`` of the step. Velocities and accelerations follow from q1's (eqs. 12-13):
-``dtheta_j = theta_j' dq1`` and ``ddtheta_j = theta_j' ddq1 + theta_j'' dq1^2``.
+      theta_j(q1) = a0 + a1 q1 + a2 q1^2 + a3 q1^3                                 (11)
+
+  fixed by its values and slopes ``d theta_j / d q1`` at the start ``q1_start`` and the end
+  ``q1_end`` of the step: the gait has no freedom inside the step;
+* Bezier polynomials of degree M = 4..6 in the normalised q1,
+  ``s = (q1_start - q1) / (q1_start - q1_end)`` (0 at the start, 1 at the end), the family of
+  the HZD literature (Westervelt, Grizzle et al.):
+
+      theta_j(s) = sum_k alpha_jk C(M, k) s^k (1 - s)^(M - k),   k = 0..M
+
+  whose first two and last two control points per joint follow from the same boundary values
+  and slopes (``alpha_j0 = theta_j(start)``, ``alpha_j1 = alpha_j0 + theta_j'(start) h / M`` with
+  ``h = q1_end - q1_start``, and symmetrically at the end), and whose M - 3 interior control
+  points are free. The cubic itself is a Bezier polynomial of every degree >= 3 (degree
+  elevation, :func:`cubic_control_points`): the optimiser's parameters are the offsets of the
+  interior control points from the cubic's (:func:`bezier_control_points`), so zero offsets are
+  the cubic gait.
+
+Velocities and accelerations follow from q1's (eqs. 12-13): ``dtheta_j = theta_j' dq1`` and
+``ddtheta_j = theta_j' ddq1 + theta_j'' dq1^2``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import comb
 
 import numpy as np
 
 from .._validation import as_vector
 from ..exceptions import InvalidInput
+from .options import BEZIER_DEGREES
+
+#: The virtual-constraint families (``VirtualConstraints.family``).
+FAMILIES = ("cubic", "bezier")
 
 
 @dataclass(frozen=True)
 class VirtualConstraints:
-    """Cubic polynomials of q1 for theta1..theta4.
+    """Polynomials of q1 for theta1..theta4: the seed's cubics or Bezier polynomials.
 
     Attributes:
         q1_start: q1 at the start of the step (just after impact) [rad].
         q1_end: q1 at the end of the step (just before impact) [rad]; ``q1_end < q1_start``.
-        coefficients: Array (4, 4): row j holds (a0, a1, a2, a3) of theta_{j+1} in powers of q1.
+        coefficients: Array (4, degree + 1): row j holds (a0, a1, ...) of theta_{j+1} in powers
+            of q1 (for a Bezier family, derived from the control points, which are evaluated).
+        family: ``"cubic"`` (eq. (11), evaluated from ``coefficients``) or ``"bezier"``.
+        control_points: Bezier family: array (4, degree + 1), row j the control points
+            alpha_j0..alpha_jM of theta_{j+1} in the normalised q1 [rad]; ``None`` for the cubic.
     """
 
     q1_start: float
     q1_end: float
-    coefficients: np.ndarray
+    coefficients: np.ndarray | None = None
+    family: str = "cubic"
+    control_points: np.ndarray | None = None
+
+    @classmethod
+    def bezier(cls, q1_start, q1_end, control_points) -> VirtualConstraints:
+        """Bezier polynomials of degree M (4..6) in the normalised q1 from their control points.
+
+        Args:
+            q1_start: q1 at the start [rad].
+            q1_end: q1 at the end [rad]; below ``q1_start``.
+            control_points: Array (4, M + 1) [rad].
+        """
+        return cls(float(q1_start), float(q1_end), None, "bezier", control_points)
+
+    @property
+    def degree(self) -> int:
+        """Degree of the polynomials."""
+        return int(np.shape(self.coefficients)[1]) - 1
 
     @classmethod
     def from_boundary(cls, q1_start, q1_end, theta_start, slope_start, theta_end, slope_end):
@@ -61,10 +106,32 @@ class VirtualConstraints:
         return cls(q0, q1, coefficients)
 
     def __post_init__(self):
-        c = np.asarray(self.coefficients, dtype=float)
-        if c.shape != (4, 4) or not np.all(np.isfinite(c)):
-            raise InvalidInput("coefficients", self.coefficients, "a finite (4, 4) array")
-        object.__setattr__(self, "coefficients", c)
+        if self.family not in FAMILIES:
+            raise InvalidInput("family", self.family, f"one of {', '.join(FAMILIES)}")
+        if self.family == "cubic":
+            c = np.asarray(self.coefficients, dtype=float)
+            if c.shape != (4, 4) or not np.all(np.isfinite(c)):
+                raise InvalidInput("coefficients", self.coefficients, "a finite (4, 4) array")
+            if self.control_points is not None:
+                raise InvalidInput("control_points", self.control_points, "None for a cubic")
+            object.__setattr__(self, "coefficients", c)
+            return
+        q0, q1 = self.q1_start, self.q1_end
+        if not (np.isfinite(q0) and np.isfinite(q1) and q1 < q0):
+            raise InvalidInput("q1_start, q1_end", (q0, q1), "finite angles with q1_end < q1_start")
+        a = np.asarray(self.control_points, dtype=float)
+        degrees = BEZIER_DEGREES[1:]
+        if (
+            a.ndim != 2
+            or a.shape[0] != 4
+            or a.shape[1] - 1 not in degrees
+            or not np.all(np.isfinite(a))
+        ):
+            raise InvalidInput(
+                "control_points", self.control_points, f"a finite (4, M + 1) array, M in {degrees}"
+            )
+        object.__setattr__(self, "control_points", a)
+        object.__setattr__(self, "coefficients", bezier_power_coefficients(q0, q1, a))
 
     def evaluate(self, q1):
         """Values, first and second derivatives with respect to q1 at the given q1.
@@ -77,12 +144,15 @@ class VirtualConstraints:
         """
         q = np.asarray(q1, dtype=float)
         scalar = q.ndim == 0
-        out = polynomial_path(self.coefficients, np.atleast_1d(q))
+        out = self.full(np.atleast_1d(q))
         return tuple(o[0, :4] for o in out) if scalar else tuple(o[:, :4] for o in out)
 
     def full(self, q1):
         """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives, shapes (n, 5)."""
-        return polynomial_path(self.coefficients, np.atleast_1d(np.asarray(q1, dtype=float)))
+        q = np.atleast_1d(np.asarray(q1, dtype=float))
+        if self.family == "cubic":
+            return polynomial_path(self.coefficients, q)
+        return bezier_path(self.control_points, self.q1_start, self.q1_end, q)
 
 
 def hermite_coefficients(q0, q1, theta_start, slope_start, theta_end, slope_end) -> np.ndarray:
@@ -141,3 +211,123 @@ def polynomial_path(coefficients: np.ndarray, q1: np.ndarray):
     out[2, ..., :4] = 2.0 * a[..., 2] + 6.0 * qc * a[..., 3]
     out[0, ..., 4], out[1, ..., 4], out[2, ..., 4] = q, 1.0, 0.0
     return out[0], out[1], out[2]
+
+
+def interior_names(degree: int) -> tuple[str, ...]:
+    """Names of the Bezier interior control points' offsets of a degree, joint by joint:
+    ``alpha{j}_{k}`` for theta_j (j = 1..4) and k = 2..M-2 (none for the cubic, M = 3)."""
+    return tuple(f"alpha{j}_{k}" for j in range(1, 5) for k in range(2, int(degree) - 1))
+
+
+def bernstein(degree: int, s: np.ndarray) -> np.ndarray:
+    """Bernstein polynomials of a degree and their first two derivatives in s.
+
+    Args:
+        degree: M >= 0.
+        s: Points, (n,) (the normalised q1 in [0, 1]).
+
+    Returns:
+        Array (3, n, M + 1): ``B_k^M(s)``, ``dB/ds`` and ``d2B/ds2`` for k = 0..M.
+    """
+    s = np.asarray(s, dtype=float)[:, None]
+    out = np.zeros((3, s.shape[0], degree + 1))
+
+    def basis(m: int) -> np.ndarray:
+        k = np.arange(m + 1)
+        binomial = np.array([comb(m, int(i)) for i in k], dtype=float)
+        return binomial * s**k * (1.0 - s) ** (m - k)
+
+    out[0] = basis(degree)
+    if degree >= 1:  # dB_k^M = M (B_{k-1}^{M-1} - B_k^{M-1})
+        b = basis(degree - 1)
+        out[1, :, 1:] += degree * b
+        out[1, :, :-1] -= degree * b
+    if degree >= 2:  # d2B_k^M = M (M - 1) (B_{k-2} - 2 B_{k-1} + B_k)^{M-2}
+        b = degree * (degree - 1) * basis(degree - 2)
+        out[2, :, 2:] += b
+        out[2, :, 1:-1] -= 2.0 * b
+        out[2, :, :-2] += b
+    return out
+
+
+def cubic_control_points(q0, q1, theta_start, slope_start, theta_end, slope_end, degree: int):
+    """Control points of the cubic of eq. (11) as a Bezier polynomial of a degree >= 3.
+
+    The cubic's own control points in the normalised q1 (``h = q1 - q0``) are ``y0``,
+    ``y0 + m0 h / 3``, ``y1 - m1 h / 3`` and ``y1``; each degree elevation from m to m + 1 gives
+    ``alpha'_k = k / (m + 1) alpha_{k-1} + (1 - k / (m + 1)) alpha_k``.
+
+    Args:
+        q0, q1: q1 at the start and the end [rad].
+        theta_start, slope_start, theta_end, slope_end: Boundary values [rad] and slopes
+            d theta / d q1, (4,) each.
+        degree: M >= 3.
+
+    Returns:
+        Array (4, M + 1) [rad].
+    """
+    h = float(q1) - float(q0)
+    y0, m0 = np.asarray(theta_start, dtype=float), np.asarray(slope_start, dtype=float)
+    y1, m1 = np.asarray(theta_end, dtype=float), np.asarray(slope_end, dtype=float)
+    a = np.stack([y0, y0 + m0 * h / 3.0, y1 - m1 * h / 3.0, y1], axis=-1)
+    for m in range(3, int(degree)):
+        k = np.arange(m + 2) / (m + 1)
+        padded = np.concatenate([np.zeros((4, 1)), a, np.zeros((4, 1))], axis=1)
+        a = k * padded[:, :-1] + (1.0 - k) * padded[:, 1:]
+    return a
+
+
+def bezier_control_points(q0, q1, theta_start, slope_start, theta_end, slope_end, offsets):
+    """Control points of the Bezier family from the boundary and the interior offsets.
+
+    The first two and last two control points of each joint follow from the boundary values and
+    slopes (as those of the cubic); the interior ones are the cubic's
+    (:func:`cubic_control_points`) plus ``offsets``.
+
+    Args:
+        q0, q1: q1 at the start and the end [rad].
+        theta_start, slope_start, theta_end, slope_end: Boundary values [rad] and slopes, (4,).
+        offsets: Offsets of the interior control points from the cubic's, (4, M - 3) [rad].
+
+    Returns:
+        Array (4, M + 1) [rad].
+    """
+    offsets = np.asarray(offsets, dtype=float).reshape(4, -1)
+    degree = offsets.shape[1] + 3
+    a = cubic_control_points(q0, q1, theta_start, slope_start, theta_end, slope_end, degree)
+    a[:, 2:-2] += offsets
+    return a
+
+
+def bezier_path(control_points: np.ndarray, q1_start: float, q1_end: float, q1: np.ndarray):
+    """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives of Bezier polynomials.
+
+    Args:
+        control_points: Array (4, M + 1) [rad].
+        q1_start, q1_end: The step's ends [rad] (``s = 0`` and ``s = 1``).
+        q1: q1 values, (n,) [rad].
+
+    Returns:
+        ``(theta, dtheta_dq1, d2theta_dq12)``, each (n, 5).
+    """
+    a = np.asarray(control_points, dtype=float)
+    q = np.asarray(q1, dtype=float)
+    ds = 1.0 / (q1_end - q1_start)  # ds/dq1
+    B = bernstein(a.shape[1] - 1, (q - q1_start) * ds)
+    out = np.empty((3, q.shape[0], 5))
+    out[:, :, :4] = B @ a.T
+    out[1, :, :4] *= ds
+    out[2, :, :4] *= ds * ds
+    out[0, :, 4], out[1, :, 4], out[2, :, 4] = q, 1.0, 0.0
+    return out[0], out[1], out[2]
+
+
+def bezier_power_coefficients(q1_start: float, q1_end: float, control_points) -> np.ndarray:
+    """Coefficients in powers of q1 of Bezier polynomials (for the record; the control points
+    are what is evaluated): array (4, M + 1), row j holds (a0, a1, ..., aM) of theta_{j+1}."""
+    a = np.asarray(control_points, dtype=float)
+    m = a.shape[1] - 1
+    # sample at M + 1 Chebyshev points of the step and solve the Vandermonde system exactly
+    q = 0.5 * (q1_start + q1_end) + 0.5 * (q1_start - q1_end) * np.cos(np.pi * np.arange(m + 1) / m)
+    values = bezier_path(a, q1_start, q1_end, q)[0][:, :4]
+    return np.linalg.solve(np.vander(q, m + 1, increasing=True), values).T

@@ -121,8 +121,6 @@ def _text(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-_BEZIER = "issue 15 item 1: Bezier virtual constraints"
-
 #: The declared variants of the default robustness run, one factor at a time around the defaults
 #: (the baseline first). Options named here that this version lacks skip their variant.
 VARIANTS: tuple[Variant, ...] = (
@@ -190,7 +188,6 @@ VARIANTS: tuple[Variant, ...] = (
             reason=f"Bezier polynomials of degree {degree} in the normalised q1, the family of "
             "the HZD literature (interior control points free)"
             + (" (degree 3: the seed's cubic as a Bezier)" if degree == 3 else ""),
-            requires=_BEZIER,
         )
         for degree in (3, 4, 5, 6)
     ),

@@ -49,6 +49,25 @@ def test_hermite_path_equals_the_numpy_virtual_constraints():
     np.testing.assert_allclose(d1[:, -1, :4], m1, atol=1e-11)
 
 
+@pytest.mark.parametrize("degree", [4, 5, 6])
+def test_bezier_offsets_give_the_numpy_bezier_path(degree):
+    from bipedknee.gait.evaluation import interior_basis
+    from bipedknee.gait.virtual_constraints import bezier_control_points, bezier_path
+
+    rng = np.random.default_rng(degree)
+    nb, n = 3, 13
+    q1s, q1e = 0.3 + 0.05 * rng.standard_normal(nb), -0.2 + 0.05 * rng.standard_normal(nb)
+    y0, m0, y1, m1 = rng.standard_normal((4, nb, 4))
+    offsets = rng.standard_normal((nb, 4, degree - 3))
+    _, q1, th, d1, d2 = kernels.hermite_path(q1s, q1e, y0, m0, y1, m1, chebyshev_nodes(n))
+    kernels.bezier_offsets(q1s, q1e, offsets, interior_basis(degree, n), th, d1, d2)
+    for b in range(nb):
+        points = bezier_control_points(q1s[b], q1e[b], y0[b], m0[b], y1[b], m1[b], offsets[b])
+        for a, r in zip((th[b], d1[b], d2[b]), bezier_path(points, q1s[b], q1e[b], q1[b])):
+            np.testing.assert_allclose(a, r, rtol=1e-12, atol=1e-11)
+    assert interior_basis(3, n).shape == (3, n, 0)
+
+
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_angles_compose_the_knee_maps(robot):
     # X = Theta A_y + sum k(theta) A_k, J = dX/dTheta, drift = k'' theta'^2 A_k, from the NumPy

@@ -25,7 +25,7 @@ def test_round_trip_is_exact(tmp_path):
 def test_file_layout(tmp_path):
     g = gait("fourbar")
     data = json.loads(g.save(tmp_path / "g.json").read_text())
-    assert data["format"] == "bipedknee-gait/2"
+    assert data["format"] == "bipedknee-gait/3"
     assert data["robot"] == "fourbar" and data["robot_urdf"] is None  # a built-in, by name
     assert set(data) == {
         "format",
@@ -53,19 +53,106 @@ def test_file_layout(tmp_path):
         "actuated_velocity",
         "ground_reaction",
     }
-    assert np.asarray(data["virtual_constraints"]["coefficients"]).shape == (4, 4)
+    vc = data["virtual_constraints"]
+    assert vc["family"] == "cubic" and vc["degree"] == 3 and vc["control_points"] is None
+    assert np.asarray(vc["coefficients"]).shape == (4, 4)
     assert np.asarray(data["samples"]["q"]).shape[1] == 5
     assert len(data["impact"]["impulse"]) == 2
 
 
 def test_other_format_version(tmp_path):
     data = gait("revolute").to_dict()
-    data["format"] = "bipedknee-gait/3"
-    path = tmp_path / "v3.json"
+    data["format"] = "bipedknee-gait/4"
+    path = tmp_path / "v4.json"
     path.write_text(json.dumps(data))
     with pytest.raises(bk.GaitFileError) as info:
         bk.Gait.load(path)
-    assert "bipedknee-gait/3" in str(info.value) and info.value.path == path
+    assert "bipedknee-gait/4" in str(info.value) and info.value.path == path
+
+
+def as_older_version(data: dict, version: int) -> dict:
+    """A version 3 gait dictionary in the layout of version 2 (cubics' coefficients only) or 1
+    (no robot_urdf either)."""
+    old = json.loads(json.dumps(data))
+    old["format"] = f"bipedknee-gait/{version}"
+    for key in ("family", "degree", "control_points"):
+        del old["virtual_constraints"][key]
+    if version == 1:
+        assert old.pop("robot_urdf") is None
+    return old
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_versions_1_and_2_are_read_as_cubics(tmp_path, version):
+    g = gait("revolute")
+    path = tmp_path / f"v{version}.json"
+    path.write_text(json.dumps(as_older_version(g.to_dict(), version)))
+    loaded = bk.Gait.load(path)
+    assert loaded == g  # saved again, it is the version 3 file
+    assert loaded.virtual_constraints.family == "cubic" and loaded.virtual_constraints.degree == 3
+    np.testing.assert_array_equal(
+        loaded.virtual_constraints.coefficients, g.virtual_constraints.coefficients
+    )
+
+
+def bezier_dict(robot: str = "revolute") -> dict:
+    """A version 3 file of a degree-5 Bezier gait."""
+    cubic = gait(robot)
+    g = bk.optimize_gait(robot, 1.0, x0=cubic.metrics["parameters"], bezier_degree=5)
+    return g, g.to_dict()
+
+
+def test_a_bezier_gait_file(tmp_path):
+    g, data = bezier_dict()
+    vc = data["virtual_constraints"]
+    assert data["format"] == "bipedknee-gait/3"
+    assert vc["family"] == "bezier" and vc["degree"] == 5
+    points, coefficients = np.asarray(vc["control_points"]), np.asarray(vc["coefficients"])
+    assert points.shape == coefficients.shape == (4, 6)
+    # the power coefficients are the same polynomials as the control points
+    q = g.samples.q[:, 4]
+    powers = sum(coefficients[:, k] * q[:, None] ** k for k in range(6))
+    np.testing.assert_allclose(powers, g.samples.q[:, :4], atol=1e-9)
+    loaded = bk.Gait.load(g.save(tmp_path / "b.json"))
+    assert loaded == g
+    np.testing.assert_array_equal(loaded.virtual_constraints.control_points, points)
+    assert loaded.options["bezier_degree"] == 5
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"family": "spline"}, "family"),
+        ({"degree": 7}, "degree"),
+        ({"degree": 3}, "degree"),
+        ({"control_points": None}, "control_points"),
+        ({"control_points": [[0.0] * 5] * 4}, "control_points"),
+        ({"control_points": [[float("nan")] * 6] * 4}, "control_points"),
+        ({"coefficients": [[0.0] * 4] * 4}, "coefficients"),
+    ],
+)
+def test_a_bad_bezier_record_is_refused(tmp_path, change, message):
+    _, data = bezier_dict()
+    data = json.loads(json.dumps(data))
+    data["virtual_constraints"].update(change)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(bk.GaitFileError, match=f"virtual_constraints.{message}"):
+        bk.Gait.load(path)
+
+
+def test_a_version_3_file_names_its_family(tmp_path):
+    data = gait("revolute").to_dict()
+    del data["virtual_constraints"]["family"]
+    path = tmp_path / "nofamily.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(bk.GaitFileError, match="virtual_constraints.family"):
+        bk.Gait.load(path)
+    cubic = gait("revolute").to_dict()
+    cubic["virtual_constraints"]["control_points"] = [[0.0] * 4] * 4
+    path.write_text(json.dumps(cubic))
+    with pytest.raises(bk.GaitFileError, match="control_points must be null"):
+        bk.Gait.load(path)
 
 
 @pytest.mark.parametrize("text", ["{not json", "[]", '{"format": "bipedknee-gait/1"}'])

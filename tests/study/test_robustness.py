@@ -148,8 +148,9 @@ def test_declared_variants():
     friction = sorted(v.options["friction_coefficient"] for v in VARIANTS if v.factor == "friction")
     assert friction == [0.5, 1.0]  # and 0.7, the defaults
     # a variant whose option does not exist is skipped with a reason naming it
-    bezier = next(v for v in VARIANTS if v.name == "bezier_5")
-    assert "bezier_degree" in bezier.unavailable() and "issue 15 item 1" in bezier.unavailable()
+    future = Variant("future", "x", {"no_such_option": 1}, requires="a later issue")
+    assert "no_such_option" in future.unavailable() and "a later issue" in future.unavailable()
+    assert next(v for v in VARIANTS if v.name == "bezier_5").unavailable() is None
     assert next(v for v in VARIANTS if v.name == "friction_0.5").unavailable() is None
     assert default_variants()[-1].unavailable().startswith("a knee design folder")
     with pytest.raises(InvalidInput):
@@ -235,12 +236,12 @@ def test_interrupted_run_resumes_to_the_same_matrix(reference, tmp_path):
 
 def test_command_line_end_to_end(tmp_path, capsys):
     out = tmp_path / "robust"
-    args = ["robustness", "--out", str(out), "--variants", "friction_1.0", "bezier_4"]
+    args = ["robustness", "--out", str(out), "--variants", "friction_1.0", "design_best"]
     args += ["--speed-min", "0.9", "--speed-max", "1.0", "--restarts", "0", "--no-sweeps"]
     args += ["--quiet", "--workers", "1", "--option", "check_points=41"]
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "skipped bezier_4: GaitOptions has no field bezier_degree" in printed
+    assert "skipped design_best: " in printed  # no knee design folder here
     matrix = read_matrix(out)
     assert matrix["variants"] == ["defaults", "friction_1.0"]
     assert matrix["cells"]["cost"]["defaults"]["verdict"] in ("holds", "partly", "does not hold")
@@ -252,7 +253,7 @@ def test_command_line_end_to_end(tmp_path, capsys):
     page = (out / "report.html").read_text()
     png = re.search(r'src="data:image/png;base64,([^"]+)"', page).group(1)
     assert base64.b64decode(png)[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "bezier_4" in page and "skipped" in page
+    assert "design_best" in page and "skipped" in page
     cells = re.findall(r'<td class="verdict-([a-z-]+)">([a-z ]+)', page)
     assert len(cells) == 2 * 7 and all(c.replace("-", " ") == v.strip() for c, v in cells)
     # errors are one line with exit code 2

@@ -14,7 +14,8 @@ pair together (tests/test_kernels.py):
   :func:`~bipedknee.model.impact.impulsive_response`) and :func:`boundary` (impact, leg exchange);
 * path (:mod:`.path`): :func:`hermite_path` (against
   :func:`~bipedknee.gait.virtual_constraints.hermite_coefficients` and
-  :func:`~bipedknee.gait.virtual_constraints.polynomial_path`), :func:`angles` (against ``KneeMap.evaluate``
+  :func:`~bipedknee.gait.virtual_constraints.polynomial_path`), :func:`bezier_offsets` (against
+  :func:`~bipedknee.gait.virtual_constraints.bezier_path`), :func:`angles` (against ``KneeMap.evaluate``
   and finite differences) and :func:`profile_post`
   (the fast profile against the Newton-based :func:`~bipedknee.gait.profile.path_profile`), with
   :func:`chebyshev_series` (against ``numpy.polynomial.chebyshev.chebval``), which also
@@ -39,6 +40,7 @@ from .boundary import boundary, impact_operators, inverse_geometry
 from .lane import lane_margins, lane_path, lane_start
 from .path import (
     angles,
+    bezier_offsets,
     chebyshev_basis,
     chebyshev_series,
     hermite_path,
@@ -48,6 +50,7 @@ from .step import step_margins
 
 __all__ = [
     "angles",
+    "bezier_offsets",
     "boundary",
     "chebyshev_basis",
     "chebyshev_series",

@@ -17,7 +17,7 @@ from ._jit import kernel
 from .boundary import boundary, impact_operators, inverse_geometry
 from .layout import MIN_Q1_SPAN, End, PathColumn, Status
 from .layout import StepValue as SV
-from .path import angles, chebyshev_series, hermite_path, profile_post
+from .path import angles, bezier_offsets, chebyshev_series, hermite_path, profile_post
 from .step import step_margins
 
 _END = int(End.WIDTH)
@@ -31,7 +31,8 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, exact_hips, A_
 
     Args:
         P: Parameter vectors, (B, size).
-        columns: Columns of (step length (-1: fixed), theta1, theta4, q5, slope1..4) in P, (8,).
+        columns: Columns of (step length (-1: fixed), theta1, theta4, q5, slope1..4, then the
+            offsets of the Bezier interior control points, joint by joint) in P, (8 + 4 K,).
         fixed_step: The fixed step length [m] (read when ``columns[0] < 0``).
         leg, leg_lower, leg_upper: The leg-shape interpolant (``FastSingleSupport.leg_hips``).
         exact_hips: Hips of the knees (stance and swing of each step in turn, (2B, 2)) to use
@@ -107,12 +108,14 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, exact_hips, A_
             ends[b, End.THETA_END + j] = theta_end[b, j]
         for j in range(4):
             ends[b, End.SLOPE_END + j] = P[b, columns[4 + j]]
+        for j in range(columns.shape[0] - 8):
+            ends[b, End.OFFSETS + j] = P[b, columns[8 + j]]
     return status, ends, index, X, J
 
 
 @kernel
-def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, bounds, cols,
-              A_k):  # fmt: skip
+def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, basis, A_y, cheb, counts, bounds,
+              cols, A_k):  # fmt: skip
     """Impact operators, the boundary of every step and the tree angles along the path of the
     steps still OK.
 
@@ -123,12 +126,14 @@ def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, 
         M, J1, J2: Their mass matrices and foot Jacobians (``FastSingleSupport.impact_calls``).
         leg: The leg exchange, (5, 5).
         s: Chebyshev-Lobatto nodes, (n,).
+        basis: The interior Bernstein polynomials of Bezier virtual constraints of degree M at the
+            nodes, (3, n, M - 3) (:func:`bezier_offsets`; (3, n, 0) for the seed's cubic).
         A_y, cheb, counts, bounds, cols, A_k: The tree angles (:func:`angles`).
 
     Returns:
         ``(rows (R,), bad_node (B,), path (R, n, PathColumn.WIDTH), X, J, DX, DDX (R n, ...))``:
         the steps whose path was built (still OK after the impact and the check of q1), their
-        theta, d1 and d2 of :func:`hermite_path` and their tree angles (:func:`angles`); ``bad_node`` is the first node
+        theta, d1 and d2 of :func:`hermite_path` (and :func:`bezier_offsets`) and their tree angles (:func:`angles`); ``bad_node`` is the first node
         outside a knee map of a step whose status became ``Status.KNEE_MAP_PATH`` (else -1).
     """
     nb = ends.shape[0]
@@ -167,6 +172,14 @@ def lane_path(status, ends, index, J_end, M, J1, J2, leg, s, A_y, cheb, counts, 
             y0[k, j], m0[k, j] = theta_start[b, j], slope_start[b, j]
             y1[k, j], m1[k, j] = theta_end[b, j], slope_end[b, j]
     coef, _, th, d1, d2 = hermite_path(q1s, q1e, y0, m0, y1, m1, s)
+    nk = basis.shape[2]
+    if nk > 0:  # Bezier: the cubic plus the interior control points' offsets
+        offsets = np.empty((count, 4, nk))
+        for k in range(count):
+            for j in range(4):
+                for c in range(nk):
+                    offsets[k, j, c] = ends[rows[k], End.OFFSETS + nk * j + c]
+        bezier_offsets(q1s, q1e, offsets, basis, th, d1, d2)
     n = s.shape[0]
     path = np.empty((count, n, _PATH))
     # the nodes of all steps in one axis for the tree angles (copies, not reshapes: a reshape

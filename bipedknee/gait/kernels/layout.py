@@ -106,7 +106,9 @@ ImpactRow = _blocks(
 #: (step length, final configuration and slopes, the step lengths the legs can reach) and
 #: :func:`~bipedknee.gait.kernels.lane_path` (the impact per unit pre-impact rate, the initial
 #: configuration, ``dTheta+`` per unit ``dq1- = -1 rad/s`` and the coefficients (4, 4) of the
-#: cubic virtual constraints of a step whose path was built).
+#: cubic virtual constraints of a step whose path was built); ``offsets`` holds the offsets of
+#: the interior control points of Bezier virtual constraints (4 joints x (M - 3), joint by joint,
+#: at most 12 for M = 6).
 End = _blocks(
     "End",
     {
@@ -119,6 +121,7 @@ End = _blocks(
         "theta_start": 5,
         "w": 5,
         "coefficients": 16,
+        "offsets": 12,
     },
 )
 

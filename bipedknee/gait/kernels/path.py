@@ -56,6 +56,40 @@ def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
 
 
 @kernel
+def bezier_offsets(q1s, q1e, offsets, basis, th, d1, d2):
+    """Add the interior control points' offsets of Bezier virtual constraints to B paths.
+
+    A Bezier polynomial of degree M whose interior control points lie ``offsets`` away from the
+    cubic's is the cubic plus ``sum_k offset_jk B_k^M(s)`` over the interior k = 2..M-2, with the
+    normalised ``s = (q1_start - q1) / (q1_start - q1_end)`` (``ds/dq1 = 1 / (q1_end -
+    q1_start)``); the cubic's part is :func:`hermite_path`'s.
+
+    Args:
+        q1s, q1e: q1 at the start and end of each step, (B,) [rad].
+        offsets: Offsets of the interior control points, (B, 4, M - 3) [rad].
+        basis: The interior Bernstein polynomials at the nodes and their first two s-derivatives,
+            (3, n, M - 3) (``bernstein(M, s)[:, :, 2:M-1]``).
+        th, d1, d2: The paths of :func:`hermite_path`, (B, n, 5), completed in place.
+    """
+    nb, nk, n = offsets.shape[0], offsets.shape[2], basis.shape[1]
+    for b in range(nb):
+        ds = 1.0 / (q1e[b] - q1s[b])
+        for i in range(n):
+            for j in range(4):
+                v = 0.0
+                dv = 0.0
+                d2v = 0.0
+                for c in range(nk):
+                    a = offsets[b, j, c]
+                    v += a * basis[0, i, c]
+                    dv += a * basis[1, i, c]
+                    d2v += a * basis[2, i, c]
+                th[b, i, j] += v
+                d1[b, i, j] += dv * ds
+                d2[b, i, j] += d2v * ds * ds
+
+
+@kernel
 def chebyshev_basis(s, basis):
     """Fill ``basis`` (n,) with T_0(s) .. T_{n-1}(s) by the three-term recurrence."""
     basis[0] = 1.0

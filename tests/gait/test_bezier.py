@@ -1,0 +1,190 @@
+"""Bezier virtual constraints of degree 4-6 (issue 15 item 1): the cubic as a special case,
+richer optima, and the same checks as the cubic gaits."""
+
+from functools import cache
+from math import comb
+
+import numpy as np
+import pytest
+from _gaits import biped, gait
+
+import bipedknee as bk
+from bipedknee.gait import constraints, reference
+from bipedknee.gait.options import GaitOptions
+from bipedknee.gait.problem import GaitProblem
+from bipedknee.gait.virtual_constraints import interior_names
+
+ROBOTS = ["revolute", "fourbar"]
+DEGREES = [4, 5, 6]
+
+#: Largest disagreement of the production route with the oracle (as tests/gait/test_reference.py).
+AGREEMENT = 1e-8
+
+
+@cache
+def bezier_gait(robot: str, degree: int, speed: float = 1.0) -> bk.Gait:
+    """The optimum over Bezier polynomials of a degree, from the cubic optimum (a point of the
+    family: its interior offsets are 0)."""
+    return bk.optimize_gait(
+        biped(robot), speed, x0=gait(robot, speed).metrics["parameters"], bezier_degree=degree
+    )
+
+
+def lifted(problem: GaitProblem, cubic_parameters: dict) -> np.ndarray:
+    """The cubic's parameters in a Bezier problem, interior offsets 0."""
+    return np.array([cubic_parameters.get(n, 0.0) for n in problem.parameter_names])
+
+
+def fitted_control_points(vc: bk.VirtualConstraints, degree: int) -> np.ndarray:
+    """The control points of degree ``degree`` of a cubic, by a least-squares fit of the Bernstein
+    basis to 50 samples of the cubic (independent of the library's degree elevation)."""
+    s = np.linspace(0.0, 1.0, 50)
+    q = vc.q1_start + s * (vc.q1_end - vc.q1_start)
+    values = vc.evaluate(q)[0]
+    basis = np.array([[comb(degree, k) * x**k * (1 - x) ** (degree - k) for k in range(degree + 1)]
+                      for x in s])  # fmt: skip
+    return np.linalg.lstsq(basis, values, rcond=None)[0].T
+
+
+def test_the_option_is_validated():
+    assert GaitOptions().bezier_degree == 3
+    for bad in (2, 7, 4.0, "5", True, None):
+        with pytest.raises(bk.InvalidInput, match="bezier_degree"):
+            GaitOptions(bezier_degree=bad)
+    assert GaitOptions(bezier_degree=np.int64(5)).bezier_degree == 5
+
+
+@pytest.mark.parametrize("degree", [3, *DEGREES])
+def test_parameters_bounds_and_guess(degree):
+    problem = GaitProblem(biped("revolute"), 1.0, GaitOptions(bezier_degree=degree))
+    cubic = GaitProblem(biped("revolute"), 1.0)
+    extra = problem.parameter_names[cubic.size :]
+    assert problem.parameter_names[: cubic.size] == cubic.parameter_names
+    assert extra == interior_names(degree) and len(extra) == 4 * (degree - 3)
+    if degree == 5:
+        assert extra == ("alpha1_2", "alpha1_3", "alpha2_2", "alpha2_3", "alpha3_2", "alpha3_3",
+                         "alpha4_2", "alpha4_3")  # fmt: skip
+    guess = problem.initial_guess()
+    np.testing.assert_array_equal(guess[: cubic.size], cubic.initial_guess())
+    np.testing.assert_array_equal(guess[cubic.size :], 0.0)  # the default start is the cubic
+    lo, hi = np.array(problem.bounds())[cubic.size :].T
+    assert np.all(lo == -2.0) and np.all(hi == 2.0)
+    assert problem.offsets(guess).shape == (4, degree - 3)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_degree_4_bezier_on_the_cubic_reproduces_the_cubic_gait(robot):
+    g = gait(robot)
+    cubic = GaitProblem(biped(robot), 1.0)
+    problem = GaitProblem(biped(robot), 1.0, GaitOptions(bezier_degree=4))
+    p3 = np.array([g.metrics["parameters"][n] for n in cubic.parameter_names])
+    p4 = lifted(problem, g.metrics["parameters"])
+    nodes = g.options["output_nodes"]
+    a, b = cubic.evaluate(p3, nodes), problem.evaluate(p4, nodes)
+    assert b.ok and b.cost == pytest.approx(g.cost, rel=1e-10, abs=0)
+    assert b.delta == pytest.approx(g.delta, rel=1e-10) and b.period == pytest.approx(g.period)
+    for name, margins in a.margins.items():
+        scale = constraints.group(name).scale_of(cubic)
+        assert np.max(np.abs(b.margins[name] - margins)) / scale < 1e-10, name
+    stored = {k: v["margin"] / v["scale"] for k, v in g.metrics["constraints"].items()}
+    for name, margin in stored.items():
+        spec = problem.specs[name]
+        worst = b.margins[name]
+        worst = worst[np.argmax(np.abs(worst))] if spec.kind == "eq" else worst.min()
+        assert abs(worst / spec.scale - margin) < 1e-10, name
+    # its control points are the cubic's, degree-elevated (checked by a least-squares fit)
+    vc = b.virtual_constraints
+    assert vc.family == "bezier" and vc.degree == 4
+    np.testing.assert_allclose(vc.control_points, fitted_control_points(g.virtual_constraints, 4),
+                               atol=1e-10)  # fmt: skip
+    # and the oracle, which builds and sums the Bernstein polynomials its own way, agrees
+    ref = reference.evaluate(problem, p4, 33)
+    assert ref.cost == pytest.approx(reference.evaluate(cubic, p3, 33).cost, rel=1e-10)
+    np.testing.assert_allclose(ref.control_points, vc.control_points, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("degree", DEGREES)
+def test_the_production_route_agrees_with_the_oracle(robot, degree):
+    problem = GaitProblem(biped(robot), 1.0, GaitOptions(bezier_degree=degree))
+    rng = np.random.default_rng(degree)
+    centre = lifted(problem, gait(robot).metrics["parameters"])
+    k = 4 * (degree - 3)
+    for _ in range(3):
+        p = centre.copy()
+        p[:-k] += 0.01 * rng.standard_normal(p.size - k)
+        p[-k:] = 0.05 * rng.standard_normal(k)  # off the cubic
+        for nodes in (16, 25):
+            ev, ref = problem.evaluate(p, nodes), reference.evaluate(problem, p, nodes)
+            assert ev.ok == ref.ok and ev.reason == ref.reason
+            for name in ("cost", "delta", "period"):
+                assert abs(getattr(ev, name) - getattr(ref, name)) <= AGREEMENT * abs(
+                    getattr(ref, name)
+                ), name
+            for name, margins in ev.margins.items():
+                scale = constraints.group(name).scale_of(problem)
+                assert np.max(np.abs(margins - ref.margins[name])) / scale <= AGREEMENT, name
+            np.testing.assert_allclose(ev.theta, ref.theta, atol=1e-12)
+            np.testing.assert_allclose(ev.ddtheta, ref.ddtheta, rtol=1e-9, atol=1e-8)
+            np.testing.assert_allclose(ev.virtual_constraints.control_points, ref.control_points,
+                                       atol=1e-12)  # fmt: skip
+            # the recorded polynomials are the ones evaluated on the nodes
+            np.testing.assert_allclose(ev.virtual_constraints.full(ev.theta[:, 4])[0], ev.theta,
+                                       atol=1e-12)  # fmt: skip
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_optimum_over_degree_5_is_no_worse_than_the_cubic(robot):
+    cubic, g5 = gait(robot), bezier_gait(robot, 5)
+    assert g5.is_feasible() and g5.speed == pytest.approx(1.0, abs=1e-4)
+    assert g5.cost <= cubic.cost * (1 + 1e-9)
+    # the interior control points moved: the optimum is not the cubic
+    offsets = [g5.metrics["parameters"][n] for n in interior_names(5)]
+    assert np.max(np.abs(offsets)) > 1e-3
+    # from the default start too (the cubic of the default guess)
+    default = bk.optimize_gait(biped(robot), 1.0, bezier_degree=5)
+    assert default.cost <= cubic.cost * (1 + 1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("degree", DEGREES)
+def test_bezier_gaits_pass_the_checks_of_the_cubic_gaits(robot, degree, tmp_path):
+    b, g = biped(robot), bezier_gait(robot, degree)
+    s = g.samples
+    assert g.is_feasible() and g.virtual_constraints.degree == degree
+    # the unactuated row of the equation of motion (Newton-based model)
+    for i in range(0, len(s.t), 8):
+        Q = b.inverse_dynamics(s.q[i], s.dq[i], s.ddq[i])
+        scale = np.abs(Q).max() + 1.0
+        np.testing.assert_allclose(Q, b.torque_map(s.q[i]) @ s.torque[i], atol=1e-7 * scale)
+        assert abs(Q[4]) < 1e-7 * scale
+    # the virtual constraints hold on the samples, with their slopes
+    th, d1, _ = g.virtual_constraints.full(s.q[:, 4])
+    np.testing.assert_allclose(th, s.q, atol=1e-10)
+    np.testing.assert_allclose(d1[:, :4] * s.dq[:, 4:5], s.dq[:, :4], atol=1e-8)
+    # periodic through the impact and the leg exchange
+    hit = bk.impact(b, s.q[-1], s.dq[-1])
+    np.testing.assert_allclose(hit.theta_next, s.q[0], atol=1e-10)
+    np.testing.assert_allclose(hit.dtheta_next, s.dq[0], rtol=1e-7, atol=1e-8)
+    assert hit.delta == pytest.approx(g.delta, rel=1e-8)
+    # C_W recomputed from the samples
+    energies = np.trapezoid(np.abs(s.torque * s.actuated_velocity), s.t, axis=0)
+    assert energies.sum() / g.step_length == pytest.approx(g.cost, rel=3e-3)
+    # every margin recomputed from the samples by the oracle
+    check = g.check(b)
+    assert check.ok, check.reason
+    assert check.disagreement < 1e-9 and check.sample_disagreement < 1e-9
+    # the gait file keeps the family and its control points exactly
+    loaded = bk.Gait.load(g.save(tmp_path / "g.json"))
+    assert loaded == g and loaded.virtual_constraints.family == "bezier"
+    np.testing.assert_array_equal(
+        loaded.virtual_constraints.control_points, g.virtual_constraints.control_points
+    )
+    # delta against the multiplier of the simulated closed loop (eqs. 28-29)
+    rng = np.random.default_rng(7)
+    kick = np.concatenate([np.zeros(5), 0.05 * rng.standard_normal(5)])
+    res = bk.simulate(loaded, steps=6, perturbation=0.05, state_perturbation=kick, robot=b)
+    assert not res.fell and res.converged
+    assert abs(res.multiplier - g.delta**2) < 0.05
+    assert res.max_output_error < 1e-6
