@@ -917,7 +917,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_gait_options(p)
     _add_xacro_args(p)
-    p.add_argument("--out", help="write the gait file (JSON, bipedknee-gait/2) here")
+    p.add_argument("--out", help="write the gait file (JSON, bipedknee-gait/3) here")
     p.set_defaults(func=_cmd_optimize)
 
     p = command(
@@ -927,7 +927,7 @@ def build_parser() -> argparse.ArgumentParser:
         "written as one self-contained HTML page (--html) that replays offline.",
         _robot_epilog("--robot-arg"),
     )
-    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/2 or /1)")
+    p.add_argument("gait", help="gait file (JSON, bipedknee-gait/3, /2 or /1)")
     _add_xacro_args(p, "--robot-arg", over=" over the gait's own robot parameters")
     p.add_argument("--steps", type=int, default=6, help="number of steps shown")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed (1 = real time)")

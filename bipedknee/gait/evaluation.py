@@ -137,7 +137,7 @@ class _Constants(NamedTuple):
 
     start: tuple  # of lane_start, after P: columns, fixed step, leg-shape table
     angles: tuple  # the tree angles (A_y and the knee tables)
-    path: tuple  # of lane_path, after the impact calls: leg exchange, nodes, tree angles
+    path: tuple  # of lane_path, after the impact calls: leg exchange, nodes, Bezier basis, angles
     robot: tuple  # mass, gravity, actuator rows
     grids: tuple  # W, L, Lf
     margins: tuple  # limits, settings, offsets, inverse scales
