@@ -242,7 +242,7 @@ def test_a_dask_client_gives_the_same_global_search(revolute):
     options = bk.GaitOptions(search="global", global_starts=2)
     here = solve.solve_problem(GaitProblem(revolute, 1.0, options))
     cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     )
     with cluster, distributed.Client(cluster) as client:
         there = solve.solve_problem(GaitProblem(revolute, 1.0, options), executor=client)
