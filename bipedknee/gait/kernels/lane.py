@@ -98,8 +98,9 @@ def lane_start(P, columns, fixed_step, leg, leg_lower, leg_upper, exact_hips, A_
     zeros = np.zeros((nu, 5))
     X, J, _, _, bad = angles(unique, zeros, zeros, A_y, cheb, counts, bounds, cols, A_k)
     ends = np.empty((nb, _END))
-    ends[:] = np.nan
     for b in range(nb):
+        for j in range(_END):  # (a loop: a 2-D fill compiles an implementation of its own)
+            ends[b, j] = np.nan
         if index[b] >= 0 and bad[index[b]]:
             status[b] = Status.KNEE_MAP_END
         ends[b, End.D] = d[b]
@@ -213,17 +214,11 @@ def lane_margins(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S, rows, ends, 
     :func:`lane_path`) in one call: ``(cost (R,) [J/m], scaled margins (R, M), flags (R,
     Flag.WIDTH))`` (see :func:`step_margins` for the other arguments and the flags)."""
     profile = profile_post(X, J, DX, DDX, tau, mdx, frames, mass, gravity, S)
-    _, _, st, _, scaled, flags = step_margins(profile, path, _rows_of(ends, rows), mass, gravity,
-                                              (W, L, Lf), limits, settings, offsets,
-                                              inverse_scales)  # fmt: skip
-    return st[:, SV.COST].copy(), scaled, flags
-
-
-@kernel(inline=True)
-def _rows_of(ends, rows):
-    """The rows ``rows`` of ``ends``, C-contiguous."""
-    picked = np.empty((rows.shape[0], _END))
+    picked = np.empty((rows.shape[0], _END))  # the rows evaluated, C-contiguous
     for k in range(rows.shape[0]):
         for j in range(_END):
             picked[k, j] = ends[rows[k], j]
-    return picked
+    _, _, st, _, scaled, flags = step_margins(profile, path, picked, mass, gravity,
+                                              (W, L, Lf), limits, settings, offsets,
+                                              inverse_scales)  # fmt: skip
+    return st[:, SV.COST].copy(), scaled, flags
