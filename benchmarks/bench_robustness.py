@@ -73,21 +73,40 @@ def main() -> None:
         evaluations = f"{statistics.median(nfev):.0f} ({min(nfev)}-{max(nfev)})" if nfev else "-"
         timing = f"{statistics.median(per_point):.2f} ({max(per_point):.2f})"
         print(f"{name:<22} {seconds:8.1f} {points:6d} {swept:5d} {evaluations:>12} {timing:>14}")
-    # the global search (64 starts a point) has its own target: 15 more minutes
-    searched = {v.name for v in runnable if v.options.get("search") == "global"}
-    local = [r[1] for r in rows if r[0] not in searched]
-    n_local = len(runnable) - len(searched)
-    mean = statistics.mean(local)
+    # the global search (64 starts a point) has its own target: 15 more minutes; a Bezier degree
+    # above 3 adds parameters (a gait costs 2-6 times the cubic's), so each kind is extrapolated
+    # from its own measured variants only
+    measured = {name: seconds for name, seconds, *_ in rows}
+    kinds: dict[str, list] = {}
+    for v in runnable:
+        if v.options.get("search") == "global":
+            kind = "global search"
+        elif v.options.get("bezier_degree", 3) > 3:
+            kind = "Bezier degree > 3"
+        else:
+            kind = "cubic, local search"
+        kinds.setdefault(kind, []).append(v.name)
+    total, complete = 0.0, True
+    for kind, names in kinds.items():
+        got = [measured[n] for n in names if n in measured]
+        if not got:
+            complete = complete and kind == "global search"
+            print(f"{kind:<22} {len(names)} variants, none measured (--variants {names[0]} ...)")
+            continue
+        estimate = sum(got) + statistics.mean(got) * (len(names) - len(got))
+        print(
+            f"{kind:<22} {len(names)} variants: {estimate:.0f} s ({len(got)} measured, the "
+            f"others at their mean {statistics.mean(got):.1f} s)"
+        )
+        if kind != "global search":
+            total += estimate
     print(
-        f"extrapolated    {n_local} variants x {mean:.1f} s = {n_local * mean:.0f} s "
-        f"({n_local * mean / 60:.1f} min) for the default run without the global search "
-        "(target 10 min)"
+        f"default run            {total:.0f} s ({total / 60:.1f} min) without the global search "
+        f"(target 10 min){'' if complete else '; a kind was not measured'}"
     )
     for name, seconds, *_ in rows:
-        if name in searched:
-            print(
-                f"global search   {name}: {seconds:.0f} s ({seconds / 60:.1f} min; target 15 min)"
-            )
+        if name in kinds.get("global search", ()):
+            print(f"global search          {name}: {seconds:.0f} s (target 15 more min)")
     print("s/point: median (max) optimiser wall time of a point, all its starts")
     print("nfev/gait: median (range) SLSQP function evaluations of the winning start")
     if result.matrix is not None:
