@@ -89,6 +89,11 @@ MAX_GAIT_FILE_BYTES = 32 * 1024 * 1024
 #: rounding.
 SAMPLE_TIME_TOLERANCE = 1e-6
 
+#: Largest difference on the step between a Bezier gait's recorded powers of q1 and its control
+#: points' polynomials, relative to the path's size: the powers are derived from the points by a
+#: Vandermonde solve of degree <= 6 (rounding about 1e-13); 1e-9 refuses a tampered record.
+COEFFICIENT_TOLERANCE = 1e-9
+
 #: Metrics the library reads from a gait (summary, report, warm starts).
 REQUIRED_METRICS = ("energy", "psi", "delta_h", "sigma_minus", "constraints", "parameters")
 
@@ -399,6 +404,8 @@ class Gait:
             "psi              " + ", ".join(f"{k} {v:.3f}" for k, v in self.psi.items()),
             f"max violation    {self.max_violation():.2e}",
             f"feasible         {self.is_feasible()}",
+            f"virtual constr.  {self.virtual_constraints.family}, degree "
+            f"{self.virtual_constraints.degree}",
         ]
         search = self.metrics.get("search")
         if isinstance(search, Mapping) and "distinct_optima" in search:
@@ -583,6 +590,17 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
             "virtual_constraints.control_points", vc["control_points"], (4, int(degree) + 1)
         )
         constraints_ = VirtualConstraints.bezier(q1_start, q1_end, points)
+        # the recorded powers of q1 must be the same polynomials (they are derived, for other
+        # tools): compared on the step, relative to the path's size
+        q = np.linspace(q1_end, q1_start, 2 * int(degree) + 1)
+        powers = np.polynomial.polynomial.polyval(q, coefficients.T).T
+        path = constraints_.evaluate(q)[0]
+        gap = float(np.max(np.abs(powers - path)))
+        if not gap <= COEFFICIENT_TOLERANCE * (1.0 + float(np.max(np.abs(path)))):
+            raise fail(
+                f"virtual_constraints.coefficients differ from the control points' polynomials "
+                f"by {gap:.3g} rad on the step"
+            )
 
     # --- samples
     smp = mapping("samples", data["samples"])

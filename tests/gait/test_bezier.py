@@ -188,3 +188,16 @@ def test_bezier_gaits_pass_the_checks_of_the_cubic_gaits(robot, degree, tmp_path
     assert not res.fell and res.converged
     assert abs(res.multiplier - g.delta**2) < 0.05
     assert res.max_output_error < 1e-6
+
+
+def test_a_bezier_gait_replays(tmp_path):
+    from bipedknee.viz.replay import page_info, playback
+
+    b, g = biped("fourbar"), bezier_gait("fourbar", 6)
+    loaded = bk.Gait.load(g.save(tmp_path / "g.json"))
+    track = playback(loaded, b, steps=2, fps=30.0)
+    assert track.duration == pytest.approx(2 * g.period)
+    assert np.all(np.isfinite(track.configurations))
+    assert np.all(np.diff(track.configurations[:, 0]) > 0)  # the hip advances
+    page = bk.export_html(loaded, tmp_path / "g.html", robot=b, steps=2)
+    assert page_info(page.read_text())["steps"] == 2

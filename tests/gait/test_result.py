@@ -117,6 +117,9 @@ def test_a_bezier_gait_file(tmp_path):
     assert loaded == g
     np.testing.assert_array_equal(loaded.virtual_constraints.control_points, points)
     assert loaded.options["bezier_degree"] == 5
+    assert (
+        "bezier, degree 5" in loaded.summary() and "cubic, degree 3" in gait("revolute").summary()
+    )
 
 
 @pytest.mark.parametrize(
@@ -129,6 +132,7 @@ def test_a_bezier_gait_file(tmp_path):
         ({"control_points": [[0.0] * 5] * 4}, "control_points"),
         ({"control_points": [[float("nan")] * 6] * 4}, "control_points"),
         ({"coefficients": [[0.0] * 4] * 4}, "coefficients"),
+        ({"coefficients": [[0.0] * 6] * 4}, "coefficients differ"),
     ],
 )
 def test_a_bad_bezier_record_is_refused(tmp_path, change, message):
