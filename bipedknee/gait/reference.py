@@ -262,7 +262,8 @@ def bezier_reference_points(coefficients, q1s, q1e, y0, m0, y1, m1, offsets) -> 
 
 
 def bezier_reference(points, q1s, q1e, q1):
-    """Theta(q1) and its two q1-derivatives, (n, 5) each, of Bezier polynomials with control
+    """Theta(q1) and its two q1-derivatives, (n, 5) each (the Bezier family of eq. (11), the
+    factors of eqs. (12)-(13)), of Bezier polynomials with control
     points (4, M + 1): the Bernstein sums of the points and of their first and second
     differences (``dtheta/ds = M sum (a_{k+1} - a_k) B_k^{M-1}``)."""
     m = points.shape[1] - 1

@@ -57,7 +57,8 @@ def hermite_path(q1s, q1e, y0, m0, y1, m1, s):
 
 @kernel
 def bezier_offsets(q1s, q1e, offsets, basis, th, d1, d2):
-    """Add the interior control points' offsets of Bezier virtual constraints to B paths.
+    """Add the interior control points' offsets of Bezier virtual constraints to B paths (the
+    Bezier family of the virtual constraints of eq. (11), with their q1-derivatives of eqs. 12-13).
 
     A Bezier polynomial of degree M whose interior control points lie ``offsets`` away from the
     cubic's is the cubic plus ``sum_k offset_jk B_k^M(s)`` over the interior k = 2..M-2, with the
