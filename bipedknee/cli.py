@@ -443,7 +443,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_design(args: argparse.Namespace) -> int:
     import math
 
-    from .model.knee_geometry import AdmissibilityCriteria, MassLaw
+    from .model.knee_admissibility import AdmissibilityCriteria
+    from .model.knee_geometry import MassLaw
     from .study.design import DesignSpace, design_knee
 
     criteria = AdmissibilityCriteria(

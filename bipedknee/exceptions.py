@@ -227,12 +227,12 @@ class OutputError(BipedKneeError):
 
 class InadmissibleKnee(BipedKneeError, ValueError):
     """A four-bar knee geometry that fails the admissibility check (see
-    :func:`bipedknee.model.knee_geometry.check_admissible`).
+    :func:`bipedknee.model.knee_admissibility.check_admissible`).
 
     Attributes:
         geometry: The :class:`~bipedknee.model.knee_geometry.KneeGeometry` checked.
         violations: Every failed criterion, as
-            :class:`~bipedknee.model.knee_geometry.Violation` records (check, value, limit, message).
+            :class:`~bipedknee.model.knee_admissibility.Violation` records (check, value, limit, message).
     """
 
     def __init__(self, geometry: Any, violations: Sequence[Any]):

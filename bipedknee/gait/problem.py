@@ -326,10 +326,10 @@ class GaitProblem:
 
     def violation(self, p, nodes: int | None = None) -> float:
         """Largest scaled constraint violation at p (on ``nodes`` nodes, default the
-        optimiser's)."""
+        optimiser's): :func:`bipedknee.gait.constraints.max_violation` of the step's row (the
+        route hands the optimiser finite margins only, so this is never NaN)."""
         ev = self.scaled(p, nodes)
-        ineq, eq = ev.scaled_inequalities, ev.scaled_equalities
-        return float(max(0.0, -ineq.min(initial=0.0), np.abs(eq).max(initial=0.0)))
+        return constraints.max_violation(ev.scaled_inequalities, ev.scaled_equalities)
 
     def finite_differences(self, p, measure) -> tuple[np.ndarray, np.ndarray]:
         """Value and forward-difference Jacobian of ``measure(step) -> (m,) array`` at p.

@@ -7,7 +7,9 @@ The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee
 * :mod:`.biped`: :class:`Biped`, the dynamics in the seed's coordinates (eqs. 1-3, 6-10);
 * :mod:`.reduction`: holonomic constraints reduced to independent coordinates (Newton);
 * :mod:`.knee_maps`: the tree joints of a knee as explicit functions of its knee angle;
-* :mod:`.knee_geometry`: four-bar knees by their pivots, admissibility, mass law, descriptors;
+* :mod:`.knee_geometry`: four-bar knees by their pivots, and their mass law;
+* :mod:`.knee_admissibility`: whether a four-bar design is admissible, without dynamics;
+* :mod:`.knee_descriptors`: kinematic descriptors of a design, without gaits;
 * :mod:`.fourbar`: the four-bar knee's closure and instantaneous centre of rotation;
 * :mod:`.impact`: the impulsive impact (eqs. 4-5).
 """
@@ -19,9 +21,9 @@ _EXPORTS = {
     "GRAVITY": ".biped",
     "ImpactResult": ".impact",
     "JointLimits": ".biped",
-    "Admissibility": ".knee_geometry",
-    "AdmissibilityCriteria": ".knee_geometry",
-    "KneeDescriptors": ".knee_geometry",
+    "Admissibility": ".knee_admissibility",
+    "AdmissibilityCriteria": ".knee_admissibility",
+    "KneeDescriptors": ".knee_descriptors",
     "KneeGeometry": ".knee_geometry",
     "KneeMap": ".knee_maps",
     "MassLaw": ".knee_geometry",
@@ -34,9 +36,9 @@ _EXPORTS = {
     "THETA_NAMES": ".biped",
     "describe": ".biped",
     "generate_urdf": ".description",
-    "check_admissible": ".knee_geometry",
+    "check_admissible": ".knee_admissibility",
     "impact": ".impact",
-    "knee_descriptors": ".knee_geometry",
+    "knee_descriptors": ".knee_descriptors",
     "load_biped": ".biped",
     "load_description": ".description",
     "robot_names": ".description",

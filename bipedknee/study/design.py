@@ -58,15 +58,8 @@ import numpy as np
 from .._io import atomic_write_text, check_output_folder, inside
 from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, OutputError, StudyError
 from ..gait.options import GaitOptions
-from ..model.knee_geometry import (
-    DEFAULT_MASS_LAW,
-    PIVOT_NAMES,
-    SEED_LENGTHS,
-    AdmissibilityCriteria,
-    KneeGeometry,
-    MassLaw,
-    check_admissible,
-)
+from ..model.knee_admissibility import AdmissibilityCriteria, check_admissible
+from ..model.knee_geometry import DEFAULT_MASS_LAW, PIVOT_NAMES, SEED_LENGTHS, KneeGeometry, MassLaw
 
 #: Default objective speeds [m/s] (issue 14): the main range's low end, middle and high end.
 DEFAULT_SPEEDS = (0.6, 1.0, 1.4)
@@ -207,7 +200,7 @@ def evaluate_design(
     import time
 
     from ..gait.solve import optimize_gait
-    from ..model.knee_geometry import knee_descriptors
+    from ..model.knee_descriptors import knee_descriptors
 
     tic = time.perf_counter()
     geometry = KneeGeometry(*pivots, l_e=l_e, assembly=assembly)
@@ -293,7 +286,7 @@ class DesignResult:
 
 def design_columns(speeds: Sequence[float]) -> tuple[str, ...]:
     """Columns of ``table.csv`` for these objective speeds."""
-    from ..model.knee_geometry import SHORTENING_FLEXIONS
+    from ..model.knee_descriptors import SHORTENING_FLEXIONS
 
     per_speed = []
     for v in speeds:

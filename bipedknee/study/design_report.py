@@ -72,12 +72,8 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
     Raises:
         ImportError: matplotlib is not installed.
     """
-    from ..model.knee_geometry import (
-        KneeGeometry,
-        knee_descriptors,
-        leg_shortening,
-        single_axis_shortening,
-    )
+    from ..model.knee_descriptors import knee_descriptors, leg_shortening, single_axis_shortening
+    from ..model.knee_geometry import KneeGeometry
     from .figures import DPI, _matplotlib, _save
 
     mpl = _matplotlib()

@@ -20,18 +20,22 @@ from bipedknee.exceptions import (
 )
 from bipedknee.model import fourbar as fb
 from bipedknee.model.description import parse_semantics, resolve_source, xacro_arguments
-from bipedknee.model.knee_geometry import (
+from bipedknee.model.knee_admissibility import (
     DEFAULT_KNEE_RANGE,
-    DEFAULT_MASS_LAW,
-    SEED_LENGTHS,
-    SEED_MASSES,
     AdmissibilityCriteria,
-    KneeGeometry,
-    MassLaw,
     check_admissible,
+)
+from bipedknee.model.knee_descriptors import (
     knee_descriptors,
     leg_shortening,
     single_axis_shortening,
+)
+from bipedknee.model.knee_geometry import (
+    DEFAULT_MASS_LAW,
+    SEED_LENGTHS,
+    SEED_MASSES,
+    KneeGeometry,
+    MassLaw,
 )
 
 # Seed section II, written out here independently of the module.

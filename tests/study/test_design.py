@@ -16,12 +16,9 @@ import numpy as np
 import pytest
 
 import bipedknee as bk
-from bipedknee.model.knee_geometry import (
-    PIVOT_NAMES,
-    KneeGeometry,
-    check_admissible,
-    knee_descriptors,
-)
+from bipedknee.model.knee_admissibility import check_admissible
+from bipedknee.model.knee_descriptors import knee_descriptors
+from bipedknee.model.knee_geometry import PIVOT_NAMES, KneeGeometry
 from bipedknee.study.design import (
     DesignSpace,
     design_id,
