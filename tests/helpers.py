@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 
 #: Bounds of the random walking configurations: knees flexed (negative theta1, theta4), hips and
@@ -68,3 +70,10 @@ def chromium_screenshot_command(chromium, url: str, png, profile, budget_ms: int
         f"--screenshot={png}",
         url,
     ]
+
+
+def restore_ctrl_c() -> None:
+    """``preexec_fn`` of a child that a test interrupts with SIGINT: a process started from a
+    background shell (CI runners, ``nohup``, ``cmd &``) inherits an ignored SIGINT, and Python then
+    installs no KeyboardInterrupt handler; a user's terminal gives the default disposition."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -13,7 +13,7 @@ import time
 import uuid
 
 import pytest
-from helpers import assert_same_table
+from helpers import assert_same_table, restore_ctrl_c
 
 import bipedknee as bk
 from bipedknee.cli import main
@@ -50,7 +50,11 @@ def run(*args, **kwargs):
 
 def start(*args):
     return subprocess.Popen(
-        command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        command(*args),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=restore_ctrl_c,
     )
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import restore_ctrl_c
 
 import bipedknee as bk
 from bipedknee.model.knee_admissibility import check_admissible
@@ -282,7 +283,10 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
         f"design_knee(out=sys.argv[1], workers=2, **{SMALL!r})"
     )
     proc = subprocess.Popen(
-        [sys.executable, "-c", script, str(out)], stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", script, str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=restore_ctrl_c,
     )
     deadline = time.monotonic() + 180
     rows = out / "rows"

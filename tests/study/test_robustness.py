@@ -11,6 +11,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
+from helpers import restore_ctrl_c
 
 from bipedknee.cli import main
 from bipedknee.exceptions import InvalidInput, StudyError
@@ -271,7 +272,13 @@ def test_a_signal_ends_every_process_and_the_run_resumes(reference, tmp_path, si
     psutil = pytest.importorskip("psutil")
     out = tmp_path / "robust"
     command = [sys.executable, "-m", "bipedknee", *TINY_CLI, "--out", str(out), "--workers", "2"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=restore_ctrl_c,
+    )
     rows = out / "variants" / "defaults" / "rows"
     deadline = time.monotonic() + 120
     while not (rows.is_dir() and any(rows.glob("*.json"))) and proc.poll() is None:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from helpers import chromium_screenshot_command
+from helpers import chromium_screenshot_command, restore_ctrl_c
 
 import bipedknee as bk
 from bipedknee.cli import main
@@ -463,8 +463,7 @@ def test_cli_serves_until_interrupted(gait_file):
         command + ["--port", str(port)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        # a child inherits an ignored SIGINT (e.g. under a background shell): restore Ctrl-C
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=restore_ctrl_c,
     )
     try:
         text = _read_until(proc, "until Ctrl-C", timeout=60)
