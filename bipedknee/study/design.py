@@ -55,11 +55,12 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text, check_output_folder, inside
-from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, OutputError, StudyError
+from .._io import atomic_write_text, inside
+from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, StudyError
 from ..gait.options import GaitOptions
 from ..model.knee_admissibility import AdmissibilityCriteria, check_admissible
 from ..model.knee_geometry import DEFAULT_MASS_LAW, PIVOT_NAMES, SEED_LENGTHS, KneeGeometry, MassLaw
+from .folder_lock import check_results_folder
 
 #: Default objective speeds [m/s] (issue 14): the main range's low end, middle and high end.
 DEFAULT_SPEEDS = (0.6, 1.0, 1.4)
@@ -580,20 +581,13 @@ def row_record(row: Mapping[str, Any], columns, digest: str) -> dict[str, Any]:
     return record
 
 
+#: Sub-folders a design search writes into.
+DESIGN_SUBFOLDERS = ("rows", "figures", "reference", "best_study")
+
+
 def check_design_output(out: Path) -> None:
     """Create the design folder and check it takes files, before anything is computed."""
-    try:
-        check_output_folder(out)
-    except OutputError as exc:
-        raise StudyError(f"output folder {exc.reason}", out) from exc
-    for name in ("rows", "figures", "reference", "best_study"):
-        sub = out / name
-        if sub.is_symlink() or (os.path.lexists(sub) and not sub.is_dir()):
-            raise StudyError(
-                f"{name} is not a folder of its own (a file or a symbolic link); a design folder "
-                "writes only inside itself: move it away or use another --out folder",
-                out,
-            )
+    check_results_folder(out, DESIGN_SUBFOLDERS, "design")
 
 
 __all__ = [

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_bytes, inside
+from .._io import inside
 
 #: Figures of a design folder, name -> caption.
 DESIGN_FIGURES = {
@@ -259,10 +259,10 @@ def write_design_report(
         PLOTS_EXTRA,
         _Block,
         _FigureFiles,
-        _render_html,
-        _render_markdown,
+        _figures_or_note,
         _software_rows,
         provenance,
+        write_pages,
     )
 
     try:
@@ -409,12 +409,4 @@ def write_design_report(
     b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
     b.append(_Block("table", header=("software", "version"),
                     rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
-    if not figures:
-        index = next(i for i, x in enumerate(b) if x.kind == "figures")
-        b[index] = _Block("p", missing or "No figures were written.")
-    else:
-        b = [x for x in b if x.kind != "figures"]
-    md, html = out / "report.md", out / "report.html"
-    atomic_write_bytes(md, _render_markdown(b).encode("utf-8"))
-    atomic_write_bytes(html, _render_html(b).encode("utf-8"))
-    return md, html
+    return write_pages(out, _figures_or_note(b, figures, missing))

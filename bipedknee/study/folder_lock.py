@@ -1,11 +1,41 @@
-"""The lock of a results folder (a study's, a design search's): one writer at a time."""
+"""A results folder (a study's, a design search's): its lock, one writer at a time, and the
+check that it takes files before anything is computed."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
-from ..exceptions import StudyError
+from .._io import check_output_folder
+from ..exceptions import OutputError, StudyError
+
+
+def check_results_folder(out: Path, subfolders: Sequence[str], what: str = "study") -> None:
+    """Create a results folder and check that it takes files, before anything is computed: the
+    folder itself (:func:`bipedknee._io.check_output_folder`) and each of its ``subfolders``,
+    which must not be a file or a symbolic link (a results folder writes only inside itself).
+
+    Args:
+        out: The folder.
+        subfolders: The sub-folders it writes into.
+        what: What writes it, for the error (``"study"``, ``"design"``).
+
+    Raises:
+        StudyError: The folder or a sub-folder cannot be written as such.
+    """
+    try:
+        check_output_folder(out)
+    except OutputError as exc:
+        raise StudyError(f"output folder {exc.reason}", out) from exc
+    for name in subfolders:
+        sub = out / name
+        if sub.is_symlink() or (os.path.lexists(sub) and not sub.is_dir()):
+            raise StudyError(
+                f"{name} is not a folder of its own (a file or a symbolic link); a {what} folder "
+                "writes only inside itself: move it away or use another --out folder",
+                out,
+            )
 
 
 class FolderLock:

@@ -19,7 +19,7 @@ import math
 import os
 import platform
 import urllib.parse
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -163,15 +163,37 @@ def write_report(
     run = provenance() if run is None else run
     files = _FigureFiles(out)
     blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
-    if not figures:
-        note = missing_figures or "No figures were written."
-        index = next(i for i, b in enumerate(blocks) if b.kind == "figures")
-        blocks[index] = _Block("p", note)
-    else:
-        blocks = [b for b in blocks if b.kind != "figures"]
+    return write_pages(out, _figures_or_note(blocks, figures, missing_figures))
+
+
+def _figures_or_note(blocks: list[_Block], figures: Any, missing: str | None) -> list[_Block]:
+    """The blocks with the ``"figures"`` placeholder dropped, or replaced by the reason there
+    are no figures when none were written."""
+    if figures:
+        return [b for b in blocks if b.kind != "figures"]
+    index = next(i for i, b in enumerate(blocks) if b.kind == "figures")
+    return [
+        *blocks[:index],
+        _Block("p", missing or "No figures were written."),
+        *blocks[index + 1 :],
+    ]
+
+
+def write_pages(
+    out: Path, blocks: Sequence[_Block], html: Callable[[str], str] | None = None
+) -> tuple[Path, Path]:
+    """Write ``report.md`` and a self-contained ``report.html`` of the blocks into ``out``
+    (atomically), the HTML page passed through ``html`` when given (e.g. cell colours).
+
+    The study, the design search and the robustness run write their reports with it.
+
+    Returns:
+        ``(report.md, report.html)`` paths.
+    """
     md_path, html_path = out / "report.md", out / "report.html"
+    page = _render_html(blocks)
     atomic_write_bytes(md_path, _render_markdown(blocks).encode("utf-8"))
-    atomic_write_bytes(html_path, _render_html(blocks).encode("utf-8"))
+    atomic_write_bytes(html_path, (html(page) if html else page).encode("utf-8"))
     return md_path, html_path
 
 

@@ -42,7 +42,6 @@ import numpy as np
 
 from .._io import (
     atomic_write_text,
-    check_output_folder,
     describe_os_error,
     file_sha256,
     inside,
@@ -52,7 +51,6 @@ from ..exceptions import (
     BipedKneeError,
     GaitNotFound,
     InvalidInput,
-    OutputError,
     RobotNotFound,
     StudyError,
 )
@@ -62,7 +60,7 @@ from ..model.description import robot_names
 from .executors import InlineExecutor as _InlineExecutor  # noqa: F401 (the study's names)
 from .executors import check_scheduler as _check_scheduler
 from .executors import make_executor as _executor
-from .folder_lock import FolderLock
+from .folder_lock import FolderLock, check_results_folder
 from .sweeps import Sweeper
 
 #: Columns of ``table.csv``, in order.
@@ -366,18 +364,7 @@ SUBFOLDERS = ("gaits", "rows", "figures")
 
 def _check_output(out: Path) -> None:
     """Create the output folder and check that it takes files, before anything is computed."""
-    try:
-        check_output_folder(out)
-    except OutputError as exc:
-        raise StudyError(f"output folder {exc.reason}", out) from exc
-    for name in SUBFOLDERS:
-        sub = out / name
-        if sub.is_symlink() or (os.path.lexists(sub) and not sub.is_dir()):
-            raise StudyError(
-                f"{name} is not a folder of its own (a file or a symbolic link); a study folder "
-                "writes only inside itself: move it away or use another --out folder",
-                out,
-            )
+    check_results_folder(out, SUBFOLDERS, "study")
 
 
 def run_study(

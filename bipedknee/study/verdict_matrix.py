@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_bytes
 from ..exceptions import InvalidInput
 from .claims import FOURBAR, REVOLUTE, VERDICTS, Claim
 
@@ -375,10 +374,9 @@ def write_robustness_report(
         _Block,
         _FigureFiles,
         _flatten,
-        _render_html,
-        _render_markdown,
         _software_rows,
         provenance,
+        write_pages,
     )
 
     out = Path(out_dir)
@@ -442,10 +440,7 @@ def write_robustness_report(
         _Block("p", "Software that produced these results:"),
         _Block("table", header=("Item", "Version"), rows=tuple(_software_rows(run, ()))),
     ]
-    md_path, html_path = out / "report.md", out / "report.html"
-    atomic_write_bytes(md_path, _render_markdown(blocks).encode("utf-8"))
-    atomic_write_bytes(html_path, _coloured(_render_html(blocks)).encode("utf-8"))
-    return md_path, html_path
+    return write_pages(out, blocks, html=_coloured)
 
 
 def _coloured(page: str) -> str:
