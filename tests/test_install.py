@@ -1,12 +1,18 @@
 """What users get: the built wheel installed non-editable, used from another folder, and a
 read-only install with a read-only home.
 
-The wheel is installed with ``pip install --no-deps`` into a fresh virtual environment created
-with ``--system-site-packages``, so that the dependencies come from the machine instead of being
-downloaded (a full resolution of Pinocchio, Numba and SciPy would take minutes); the tests assert
-that the environment's own copy of bipedknee is the one imported (not the editable checkout).
-That the dependencies a plain ``pip install`` brings are exactly what the library imports is
-checked separately, against every import statement of the source, function-level ones included
+The wheel is installed with ``pip install --no-deps`` into a fresh virtual environment whose
+dependencies are the running environment's: a ``.pth`` file in the new environment adds the
+site-packages folders of the interpreter that runs the tests (``site.addsitedir``, so the
+``.pth`` files there are processed too, as Pinocchio's cmeel layout needs). That works the same
+whether pytest runs in a virtual environment (the usual way, and the README's) or in a base
+interpreter; ``--system-site-packages`` would not: made from inside a virtual environment it
+sees the *base* interpreter's packages. A full resolution of Pinocchio, Numba and SciPy would
+take minutes, which is why nothing is downloaded. The new environment's own site-packages come
+first on its path, so its copy of bipedknee is the one imported, and the tests assert that it is
+(not the editable checkout, nor another install of the running environment). That the
+dependencies a plain ``pip install`` brings are exactly what the library imports is checked
+separately, against every import statement of the source, function-level ones included
 (:func:`test_dependencies_are_the_imports`). (A run-time check of ``sys.modules`` cannot do it:
 the dependencies import optional modules of their own when present, e.g. NumPy's f2py imports
 charset_normalizer.)
@@ -19,6 +25,7 @@ import json
 import os
 import re
 import shutil
+import site
 import subprocess
 import sys
 import textwrap
@@ -118,20 +125,73 @@ def wheel(tmp_path_factory) -> Path:
     return found
 
 
+def running_site_folders() -> list[str]:
+    """The site-packages folders of the interpreter that runs the tests: a virtual
+    environment's (with the base interpreter's when it was made with
+    ``--system-site-packages``) or the base interpreter's, and the user's when Python uses it."""
+    folders = list(site.getsitepackages())
+    if site.ENABLE_USER_SITE and os.path.isdir(site.getusersitepackages()):
+        folders.append(site.getusersitepackages())
+    return [f for f in folders if os.path.isdir(f)]
+
+
 @pytest.fixture(scope="module")
 def venv(tmp_path_factory, wheel) -> Path:
-    """A fresh virtual environment with the wheel installed (not editable)."""
+    """A fresh virtual environment with the wheel installed (not editable) and the running
+    environment's packages for its dependencies."""
     root = tmp_path_factory.mktemp("venv") / "env"
-    subprocess.run(
-        [sys.executable, "-m", "venv", "--system-site-packages", str(root)], check=True, timeout=300
-    )
+    subprocess.run([sys.executable, "-m", "venv", str(root)], check=True, timeout=300)
     python = root / "bin" / "python"
+    purelib = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    ).stdout.strip()
+    lines = [f"import site; site.addsitedir({folder!r})" for folder in running_site_folders()]
+    (Path(purelib) / "_running_environment.pth").write_text("\n".join(lines) + "\n")
     subprocess.run(
         [str(python), "-m", "pip", "install", "--no-deps", "--quiet", str(wheel)],
         check=True,
         timeout=300,
     )
     return root
+
+
+def test_the_child_environment_has_the_running_environment_s_packages(venv, tmp_path):
+    """The child sees the dependencies where the tests run (here a virtual environment or
+    not), and its own site-packages come before them."""
+    code = (
+        "import json, sys, pinocchio, numba, scipy; print(json.dumps({'pin': pinocchio.__file__,"
+        " 'numba': numba.__file__, 'scipy': scipy.__file__, 'path': sys.path}))"
+    )
+    done = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", code],
+        cwd=tmp_path,
+        env=_environment(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-4000:]
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    import numba
+    import pinocchio
+    import scipy
+
+    for name, module in (("pin", pinocchio), ("numba", numba), ("scipy", scipy)):
+        assert Path(found[name]).resolve() == Path(module.__file__).resolve(), name
+    own = [
+        i for i, p in enumerate(found["path"]) if Path(p).resolve().is_relative_to(venv.resolve())
+    ]
+    theirs = [
+        i
+        for i, p in enumerate(found["path"])
+        if os.path.abspath(p) in map(os.path.abspath, running_site_folders())
+    ]
+    assert own and theirs and max(own) < min(theirs), found["path"]
 
 
 #: Run in the installed environment, from a folder outside the checkout: import, both robots, a
