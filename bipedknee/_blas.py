@@ -21,10 +21,18 @@ Here the first solve to start sets the process-wide limit and the last to end re
 time after releasing the controlling thread (``OpenBLASController.clear_controlling_thread``, the
 documented way to reset it), and every solve also limits its own thread for BLAS libraries whose
 limits are per thread (an OpenMP-threaded OpenBLAS).
+
+Finding the BLAS libraries means scanning every shared library the process has loaded, which
+``threadpool_limits`` does on every call (3.4 ms per call measured here, more under load, and a
+solve made three such calls). One ``threadpoolctl.ThreadpoolController`` is kept instead and its
+``limit`` used (0.08 ms); it is made again only when modules have been imported since it was
+made, because a BLAS library is loaded by the extension module that links it, so a library
+loaded after the first solve is still found.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -33,6 +41,24 @@ from typing import Any
 _lock = threading.Lock()
 _depth = 0
 _shared: Any = None
+_controller: Any = None
+_modules_seen = -1  # len(sys.modules) when _controller was made
+
+
+def controller() -> Any:
+    """The process's ``ThreadpoolController``, made again when modules were imported since."""
+    with _lock:
+        return _controller_locked()
+
+
+def _controller_locked() -> Any:
+    global _controller, _modules_seen
+    if _controller is None or len(sys.modules) != _modules_seen:
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+        _modules_seen = len(sys.modules)
+    return _controller
 
 
 def _release_control() -> None:
@@ -48,18 +74,17 @@ def _release_control() -> None:
 @contextmanager
 def one_blas_thread() -> Iterator[None]:
     """Limit BLAS to one thread until the last concurrent user of this context has left it."""
-    from threadpoolctl import threadpool_limits
-
     global _depth, _shared
     with _lock:
+        pools = _controller_locked()
         if _depth == 0:
             _release_control()
-            _shared = threadpool_limits(limits=1, user_api="blas")
+            _shared = pools.limit(limits=1, user_api="blas")
             _release_control()
         _depth += 1
     try:
         # per-thread pools; for a process-wide pool this sets the limit it already has
-        with threadpool_limits(limits=1, user_api="blas"):
+        with pools.limit(limits=1, user_api="blas"):
             yield
     finally:
         with _lock:

@@ -106,3 +106,31 @@ def test_the_limit_is_released_when_no_gait_exists(two_blas_threads, revolute):
         bk.optimize_gait(revolute, 1.0, step_length=5.0)
     assert _blas.depth() == 0
     assert _blas_threads() == {2}
+
+
+def test_the_libraries_are_scanned_once_until_a_module_is_imported(monkeypatch):
+    """``threadpool_limits`` scans every loaded library on each call; the limit is set through
+    one ``ThreadpoolController``, made again only after an import."""
+    import sys
+    import types
+
+    import threadpoolctl
+
+    made = []
+    real = threadpoolctl.ThreadpoolController
+
+    def counting():
+        made.append(1)
+        return real()
+
+    monkeypatch.setattr(threadpoolctl, "ThreadpoolController", counting)
+    monkeypatch.setattr(_blas, "_controller", None)
+    for _ in range(5):
+        with _blas.one_blas_thread():
+            pass
+    assert len(made) == 1
+    monkeypatch.setitem(sys.modules, "_bipedknee_test_new_module", types.ModuleType("new"))
+    with _blas.one_blas_thread():
+        pass
+    assert len(made) == 2
+    assert _blas.depth() == 0

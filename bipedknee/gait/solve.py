@@ -35,7 +35,7 @@ from scipy import optimize as sciopt
 from .._blas import one_blas_thread
 from .._validation import as_positive, as_vector
 from ..exceptions import GaitNotFound, InvalidInput
-from ..model.biped import Biped, load_biped
+from ..model.biped import Biped, load_biped, shared_biped
 from . import compilation
 from .options import MAX_NODES, GaitOptions
 from .problem import GaitProblem
@@ -660,7 +660,7 @@ def optimize_gait(
     """
     speed = as_positive(speed, "speed")
     opts = GaitOptions.from_kwargs(**options)
-    biped = robot if isinstance(robot, Biped) else load_biped(robot)
+    biped = robot if isinstance(robot, Biped) else shared_biped(robot)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
     if isinstance(x0, dict):

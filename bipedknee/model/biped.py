@@ -21,7 +21,10 @@ counterclockwise positive; ``Theta = (theta1, theta2, theta3, theta4, q1)`` with
 from __future__ import annotations
 
 import functools
+import json
 import os
+import threading
+from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -31,7 +34,13 @@ import pinocchio as pin
 
 from .._validation import as_vector
 from ..exceptions import AssemblyError, DescriptionError, FrameNotFound, InvalidInput
-from .description import RobotDescription, check_arguments, load_description, resolve_source
+from .description import (
+    ROBOT_FILES,
+    RobotDescription,
+    check_arguments,
+    load_description,
+    resolve_source,
+)
 from .reduction import Constraint, Reduction, SupportState
 
 #: Standard gravity used by every model [m/s^2].
@@ -588,6 +597,54 @@ def load_biped(robot: str | os.PathLike = "revolute", **arguments: Any) -> Biped
         arguments = check_arguments(name, path, arguments)
     biped = Biped(load_description(robot, **arguments))
     biped.user_arguments = dict(arguments)  # what reproduces this robot: load_biped(name, **these)
+    return biped
+
+
+#: Robots :func:`shared_biped` keeps per thread, least recently used first out (a design
+#: search's workers see hundreds of robots; each Biped holds a few hundred kB).
+MAX_SHARED_BIPEDS = 16
+
+_SHARED = threading.local()
+
+
+def shared_biped(robot: str | os.PathLike, arguments: Mapping[str, Any] | None = None) -> Biped:
+    """A robot built once per thread and kept: what :func:`load_biped` gives, without
+    reading, parsing and building it again on every call.
+
+    ``optimize_gait("revolute", ...)`` and the study's workers call this, so that a gait by name
+    costs what a gait by :class:`Biped` object costs once the robot is warm. A Biped holds
+    Pinocchio data (scratch space), which threads must not share: each thread has its own. A
+    user's xacro or URDF file is kept by its path, modification time and size (an edited file
+    is read again; an edit of a file it includes is not seen); arguments that are not plain JSON values (NumPy arrays, NaN) are never
+    kept: they give a new :func:`load_biped` each call, which checks them.
+
+    Args:
+        robot: A built-in robot name (``"revolute"``, ``"fourbar"``) or a path.
+        arguments: Xacro arguments, as for :func:`load_biped`.
+
+    Returns:
+        The biped. Callers share it: do not change it.
+    """
+    arguments = dict(arguments or {})
+    try:
+        key = (robot, json.dumps(arguments, sort_keys=True, allow_nan=False))
+    except (TypeError, ValueError):  # NumPy arrays, NaN: built each time (and checked there)
+        return load_biped(robot, **arguments)
+    if not (isinstance(robot, str) and robot in ROBOT_FILES):
+        _, path = resolve_source(robot)
+        try:
+            stat = path.stat()
+        except OSError:
+            return load_biped(robot, **arguments)
+        key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, key[1])
+    cache = _SHARED.__dict__.setdefault("bipeds", OrderedDict())
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    biped = load_biped(robot, **arguments)
+    cache[key] = biped
+    while len(cache) > MAX_SHARED_BIPEDS:
+        cache.popitem(last=False)
     return biped
 
 

@@ -187,17 +187,12 @@ _THREAD = threading.local()
 
 
 def _biped(robot: str, arguments: Mapping[str, Any] | None = None):
-    """The robot (with its xacro arguments), loaded once per worker thread: a Biped holds
-    Pinocchio data (scratch space), which threads of one process (a Dask worker with several
-    threads) must not share."""
-    from ..model.biped import load_biped
+    """The robot (with its xacro arguments), loaded once per worker thread
+    (:func:`bipedknee.model.biped.shared_biped`: a Biped holds Pinocchio scratch data, which
+    threads of one process, a Dask worker with several threads, must not share)."""
+    from ..model.biped import shared_biped
 
-    arguments = dict(arguments or {})
-    key = (robot, json.dumps(arguments, sort_keys=True))
-    cache = _THREAD.__dict__.setdefault("bipeds", {})
-    if key not in cache:
-        cache[key] = load_biped(robot, **arguments)
-    return cache[key]
+    return shared_biped(robot, arguments)
 
 
 def solve_point(

@@ -289,3 +289,16 @@ def test_a_delta_bound_holds_and_costs_energy():
     assert g.delta <= bound + 1e-4  # feasibility tolerance 1e-3 x scale 0.1
     assert g.metrics["constraints"]["max_delta"]["margin"] == pytest.approx(0.0, abs=1e-4)
     assert g.cost >= free.cost * (1 - 1e-4)  # a tighter problem cannot be cheaper
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_gait_by_name_is_the_gait_by_object_bit_for_bit(robot):
+    """A robot named to optimize_gait is kept per thread (model.biped.shared_biped); the gait is
+    the one a caller's own Biped gives, to the last bit."""
+    by_name = bk.optimize_gait(robot, speed=1.0)
+    again = bk.optimize_gait(robot, speed=1.0)
+    by_object = bk.optimize_gait(bk.load_biped(robot), speed=1.0)
+    for other in (again, by_object):
+        assert other.cost == by_name.cost and other.delta == by_name.delta
+        assert other.metrics["parameters"] == by_name.metrics["parameters"]
+        np.testing.assert_array_equal(other.samples.torque, by_name.samples.torque)

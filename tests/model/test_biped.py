@@ -525,3 +525,62 @@ def test_configuration_accuracy_after_tiny_step(biped):
     _, velocity, _ = biped.swing_foot(theta, direction)
     fd = central_difference(lambda t: biped.swing_foot(t)[0], theta, direction, h)
     np.testing.assert_allclose(velocity, fd, rtol=0, atol=1e-8)
+
+
+# --------------------------------------------------------------------------- kept robots
+def test_a_robot_by_name_is_built_once_per_thread(monkeypatch):
+    import threading
+
+    from bipedknee.model import biped as module
+
+    monkeypatch.setattr(module, "_SHARED", threading.local())
+    first = module.shared_biped("fourbar")
+    assert module.shared_biped("fourbar") is first
+    assert module.shared_biped("fourbar", {"l_b": 0.031}) is not first
+    other = []
+    thread = threading.Thread(target=lambda: other.append(module.shared_biped("fourbar")))
+    thread.start()
+    thread.join(60)
+    assert other and other[0] is not first  # a Biped holds Pinocchio scratch data
+    # the same robot as load_biped's
+    fresh = bipedknee.load_biped("fourbar")
+    assert first.description.urdf == fresh.description.urdf and first.mass == fresh.mass
+    # NumPy values are not kept but still work, NaN is refused by load_biped
+    assert module.shared_biped("revolute", {"shin_length": np.array(0.52)}).mass > 0
+    with pytest.raises(bipedknee.InvalidInput):
+        module.shared_biped("revolute", {"shin_length": float("nan")})
+
+
+def test_a_kept_robot_file_is_read_again_when_it_changes(tmp_path, monkeypatch):
+    import os
+    import threading
+
+    from bipedknee.model import biped as module
+
+    monkeypatch.setattr(module, "_SHARED", threading.local())
+    path = tmp_path / "mine.urdf"
+    text = bipedknee.load_biped("revolute").description.urdf
+    path.write_text(text)
+    first = module.shared_biped(path)
+    assert module.shared_biped(str(path)) is first
+    heavier = text.replace('<mass value="43.35"/>', '<mass value="44.35"/>', 1)
+    assert heavier != text
+    path.write_text(heavier)
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 10**9))
+    second = module.shared_biped(path)
+    assert second is not first
+    np.testing.assert_allclose(second.mass - first.mass, 1.0, atol=1e-12)
+
+
+def test_kept_robots_are_bounded(monkeypatch):
+    import threading
+
+    from bipedknee.model import biped as module
+
+    monkeypatch.setattr(module, "_SHARED", threading.local())
+    monkeypatch.setattr(module, "MAX_SHARED_BIPEDS", 2)
+    a = module.shared_biped("revolute", {"shin_length": 0.50})
+    module.shared_biped("revolute", {"shin_length": 0.51})
+    module.shared_biped("revolute", {"shin_length": 0.52})
+    assert len(module._SHARED.bipeds) == 2
+    assert module.shared_biped("revolute", {"shin_length": 0.50}) is not a
