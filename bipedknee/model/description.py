@@ -20,6 +20,7 @@ the URDF text and never round-trips a description through yourdfpy.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -171,6 +172,9 @@ def robot_names() -> tuple[str, ...]:
 def xacro_arguments(path: str | os.PathLike) -> dict[str, str]:
     """Arguments declared by a xacro file and their defaults.
 
+    A file is parsed once per modification time and size (every gait records its robot through
+    these, so a warm ``optimize_gait`` reads no file).
+
     Args:
         path: Path of a xacro file.
 
@@ -179,13 +183,23 @@ def xacro_arguments(path: str | os.PathLike) -> dict[str, str]:
     """
     path = Path(path)
     try:
+        stat = path.stat()
+    except OSError as exc:
+        raise DescriptionError(f"cannot read xacro file: {exc}", path) from exc
+    return dict(_declared_arguments(str(path.resolve()), stat.st_mtime_ns, stat.st_size))
+
+
+@functools.lru_cache(maxsize=64)
+def _declared_arguments(path: str, mtime_ns: int, size: int) -> tuple[tuple[str, str], ...]:
+    """The ``xacro:arg`` names and defaults of a file (cached by its stamp)."""
+    try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:
-        raise DescriptionError(f"cannot read xacro file: {exc}", path) from exc
-    out = {}
-    for element in root.iter(f"{{{_XACRO_NS}}}arg"):
-        out[element.get("name")] = element.get("default", "")
-    return out
+        raise DescriptionError(f"cannot read xacro file: {exc}", Path(path)) from exc
+    return tuple(
+        (element.get("name"), element.get("default", ""))
+        for element in root.iter(f"{{{_XACRO_NS}}}arg")
+    )
 
 
 def resolve_source(robot: str | os.PathLike) -> tuple[str, Path]:

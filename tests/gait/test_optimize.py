@@ -302,3 +302,27 @@ def test_a_gait_by_name_is_the_gait_by_object_bit_for_bit(robot):
         assert other.cost == by_name.cost and other.delta == by_name.delta
         assert other.metrics["parameters"] == by_name.metrics["parameters"]
         np.testing.assert_array_equal(other.samples.torque, by_name.samples.torque)
+
+
+def test_a_warm_gait_by_name_reads_no_file(tmp_path):
+    """Once the robot and the kernels are warm, a gait by name opens, lists or runs nothing
+    (audit events of a fresh process, which cannot be removed once added)."""
+    import json
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys\n"
+        "import bipedknee as bk\n"
+        "for robot in ('revolute', 'fourbar'): bk.optimize_gait(robot, speed=1.0)\n"
+        "seen = []\n"
+        "events = ('open', 'os.listdir', 'os.scandir', 'subprocess.Popen', 'os.exec')\n"
+        "sys.addaudithook(lambda e, a: seen.append([e, str(a)[:200]]) if e in events else None)\n"
+        "for robot in ('revolute', 'fourbar'): bk.optimize_gait(robot, speed=1.0)\n"
+        "print(json.dumps(seen))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == []
