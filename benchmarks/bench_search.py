@@ -1,5 +1,7 @@
-"""Global multi-start search (issue 15 item 3) against the default local search, one
-``optimize_gait`` call per point: C_W, distinct optima, evaluations and time.
+"""Global multi-start search against the default local search, one ``optimize_gait`` call per
+point: C_W, distinct optima, evaluations and time; and a second solve of each point from a
+neighbour's warm start, as a study's return sweep makes it, with the global starts taken from the
+point's gait (``reuse=``) and run again, side by side (``resolve [s]``: reused / run).
 
     python benchmarks/bench_search.py                  # 64 starts, both robots, 0.6 / 1.0 / 1.4 m/s
     python benchmarks/bench_search.py --starts 8 --speeds 0.6
@@ -27,7 +29,7 @@ def main() -> None:
     print(
         f"{'robot':<10}{'speed':>6}{'local C_W':>11}{'[s]':>7}{'global C_W':>12}{'[s]':>7}"
         f"{'won by':>10}{'feasible':>10}{'optima':>8}{'spread':>8}{'distance':>10}{'drawn':>7}"
-        f"{'evals':>8}"
+        f"{'evals':>8}{'resolve [s]':>16}"
     )
     for robot in args.robots:
         biped = bk.load_biped(robot)
@@ -41,19 +43,30 @@ def main() -> None:
             )
             global_time = time.perf_counter() - tic
             s = found.metrics["search"]
+            warm = local.metrics["parameters"]  # a neighbour's gait stands in for the sweep's
+            options = dict(search="global", global_starts=args.starts, global_seed=args.seed)
+            tic = time.perf_counter()
+            reused = bk.optimize_gait(biped, speed, x0=warm, reuse=found, **options)
+            reused_time = time.perf_counter() - tic
+            tic = time.perf_counter()
+            rerun = bk.optimize_gait(biped, speed, x0=warm, **options)
+            rerun_time = time.perf_counter() - tic
+            assert reused.cost == rerun.cost, (reused.cost, rerun.cost)
             print(
                 f"{robot:<10}{speed:>6.2f}{local.cost:>11.3f}{local_time:>7.2f}"
                 f"{found.cost:>12.3f}{global_time:>7.1f}{found.metrics['start']:>10}"
                 f"{s['feasible_starts']:>6}/{s['starts']:<3}{s['distinct_optima']:>8}"
                 f"{s['cost_spread']:>8.3f}{s['parameter_distance']:>10.3f}"
                 f"{s['sobol_points_drawn']:>7}{s['evaluations']:>8}"
+                f"{reused_time:>8.2f} /{rerun_time:>6.1f}"
             )
     print(
         "C_W [J/m]; won by: the start of the returned gait; feasible: feasible starts / starts"
         " (local ones included);\noptima: distinct optima (C_W apart by more than"
         " optima_tolerance); spread: (costliest - cheapest) / cheapest;\ndistance: largest"
         " distance from the cheapest optimum to another, in box widths; drawn: Sobol points"
-        " drawn;\nevals: steps evaluated by the global search (finite differences included)"
+        " drawn;\nevals: steps evaluated by the global search (finite differences included);"
+        " resolve: the second solve with the global starts reused / run (same C_W, asserted)"
     )
 
 

@@ -25,7 +25,7 @@ import os
 import threading
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -36,7 +36,7 @@ from .._blas import one_blas_thread
 from .._validation import as_positive, as_vector
 from ..exceptions import GaitNotFound, InvalidInput
 from ..model.biped import Biped, load_biped, shared_biped
-from . import compilation
+from . import compilation, search_record
 from .options import MAX_NODES, GaitOptions
 from .problem import GaitProblem
 from .result import ACTUATORS, Gait, GaitSamples, robot_record
@@ -130,6 +130,9 @@ class Solution:
         evaluations: Steps evaluated by every start in all (finite differences included), the
             draws of the global starts included.
         draws: Sobol points drawn to find the global starts (0 for a local search).
+        global_record: Where each global start ended, for a later solve of the same problem
+            (:mod:`bipedknee.gait.search_record`; ``None`` for a local search).
+        reused: Global starts taken from a record instead of run (0: all were run).
     """
 
     parameters: np.ndarray
@@ -142,6 +145,8 @@ class Solution:
     wall_time: float
     evaluations: int
     draws: int = 0
+    global_record: Mapping[str, Any] | None = field(default=None, repr=False)
+    reused: int = 0
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready record of the search (``gait.metrics["search"]``)."""
@@ -159,6 +164,11 @@ class Solution:
             "evaluations": self.evaluations,
             "sobol_points_drawn": self.draws,
             "search_time": self.wall_time,
+            **(
+                {"reused_global_starts": self.reused, "global_record": self.global_record}
+                if self.global_record is not None
+                else {}
+            ),
         }
 
 
@@ -375,6 +385,7 @@ def solve_problem(
     x0: np.ndarray | None = None,
     warm_start: bool = False,
     executor: Any = None,
+    reuse: Mapping[str, Any] | None = None,
 ) -> Solution:
     """Solve a gait problem from several starts, with a feasibility phase, keeping the best.
 
@@ -398,6 +409,10 @@ def solve_problem(
         executor: Where the global starts run: a ``concurrent.futures.Executor`` or a
             ``distributed.Client`` (not shut down here); ``None`` runs them here, one after the
             other. The local starts always run here. The result is the same either way.
+        reuse: The record of an earlier global search (``gait.metrics["search"]["global_record"]``):
+            where its starts ended is taken instead of running them when it belongs to this
+            very problem (:func:`bipedknee.gait.search_record.reuse`, which evaluates every end
+            point again); otherwise ignored. The result is the same either way.
 
     Returns:
         The solution: the best feasible start (preferring one that is also feasible on the output
@@ -425,7 +440,8 @@ def solve_problem(
     starts.append(("default", problem.initial_guess()))
     starts += [(f"restart{k}", problem.initial_guess(k)) for k in range(1, opt.restarts + 2)]
     outcomes: list[StartOutcome] = []
-    draws = 0
+    draws = reused = 0
+    record = None
     extra = 0  # evaluations of the global starts run elsewhere
     with one_blas_thread():
         for index, (name, start) in enumerate(starts):
@@ -434,13 +450,19 @@ def solve_problem(
                 break
             outcomes.append(_run_start(problem, name, start, min(costs, default=math.inf)))
         if opt.search == "global":
-            named, draws = global_starts(problem)
-            if executor is None:
-                outcomes += [_run_start(problem, n, s, repair=True) for n, s in named]
+            known = None if reuse is None else search_record.reuse(problem, reuse)
+            if known is not None:
+                found, draws = known
+                reused = len(found)
             else:
-                remote = _run_elsewhere(problem, named, executor)
-                extra = sum(s.evaluations for s in remote)
-                outcomes += remote
+                named, draws = global_starts(problem)
+                if executor is None:
+                    found = [_run_start(problem, n, s, repair=True) for n, s in named]
+                else:
+                    found = _run_elsewhere(problem, named, executor)
+                    extra = sum(s.evaluations for s in found)
+            outcomes += found
+            record = search_record.make_record(problem, found, draws)
     best = min(outcomes, key=lambda s: s.score)  # the first of equals: the order of the starts
     return Solution(
         parameters=best.parameters,
@@ -453,6 +475,8 @@ def solve_problem(
         wall_time=time.perf_counter() - tic,
         evaluations=problem.evaluations - evaluations + extra,
         draws=draws,
+        global_record=record,
+        reused=reused,
     )
 
 
@@ -627,6 +651,7 @@ def optimize_gait(
     speed: float = 1.0,
     x0: np.ndarray | None = None,
     executor: Any = None,
+    reuse: Gait | Mapping[str, Any] | None = None,
     **options: Any,
 ) -> Gait:
     """The energy-optimal cyclic gait of a robot at a walking speed (seed section IV).
@@ -641,6 +666,10 @@ def optimize_gait(
         executor: Where the starts of a global search (``search="global"``) run: a
             ``concurrent.futures.Executor`` or a ``distributed.Client`` (see
             :func:`solve_problem`); ``None``: in this process.
+        reuse: A gait of the same robot, speed and options found by a global search (or its
+            ``metrics["search"]["global_record"]``): where its global starts ended is taken
+            instead of running them again (:mod:`bipedknee.gait.search_record`; every end
+            point is evaluated again, and a record of another problem is ignored).
         options: :class:`~bipedknee.gait.options.GaitOptions` fields, e.g. ``friction_coefficient=0.6``,
             ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``.
 
@@ -660,6 +689,10 @@ def optimize_gait(
     """
     speed = as_positive(speed, "speed")
     opts = GaitOptions.from_kwargs(**options)
+    if isinstance(reuse, Gait):
+        reuse = (reuse.metrics.get("search") or {}).get("global_record")
+    elif reuse is not None and not isinstance(reuse, Mapping):
+        raise InvalidInput("reuse", reuse, "None, a Gait or a global search record (a mapping)")
     biped = robot if isinstance(robot, Biped) else shared_biped(robot)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
@@ -681,7 +714,9 @@ def optimize_gait(
             ) from None
     with one_blas_thread():  # the solve holds it too; this covers the output grid and refinement
         tic = time.perf_counter()
-        solution = solve_problem(problem, x0, warm_start=x0 is not None, executor=executor)
+        solution = solve_problem(
+            problem, x0, warm_start=x0 is not None, executor=executor, reuse=reuse
+        )
         gait = build_gait(problem, solution, wall_time=time.perf_counter() - tic)
         result = solution.result
         if (

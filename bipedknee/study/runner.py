@@ -202,6 +202,7 @@ def solve_point(
     restarts: int,
     x0: Sequence[float] | None,
     arguments: Mapping[str, Any] | None = None,
+    reuse: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Optimise one point (runs in a worker process). Never raises for an infeasible point.
 
@@ -212,6 +213,8 @@ def solve_point(
         restarts: Restarts after the first start.
         x0: Warm start (gait parameters) or None.
         arguments: Xacro arguments of the robot (None: its defaults).
+        reuse: The global search record of the point's own gait (a sweep re-solving a point of
+            a global search), see :func:`bipedknee.gait.solve.optimize_gait`.
 
     Returns:
         ``{"row": ..., "gait": gait dict or None, "parameters": list or None}``.
@@ -225,6 +228,7 @@ def solve_point(
             _biped(robot, arguments),
             speed,
             x0=None if x0 is None else np.asarray(x0),
+            reuse=reuse,
             restarts=restarts,
             **options,
         )
@@ -573,6 +577,11 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
             write_table(out, sorted(done.values(), key=_row_key))
 
         def submit(robot: str, speed: float, x0: list[float] | None) -> Future:
+            # a global search's point already knows where its global starts end: the sweep
+            # takes them from its gait instead of running them again (same result)
+            reuse = None
+            if config.options.get("search") == "global":
+                reuse = _global_record(out, done.get((robot, speed)))
             return executor.submit(
                 solve_point,
                 robot,
@@ -581,6 +590,7 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
                 0,
                 x0,
                 config.robot_arguments.get(robot),
+                reuse,
             )
 
         def replace(robot: str, speed: float, result: dict[str, Any], label: str) -> None:
@@ -969,6 +979,18 @@ def _row_record(row: Mapping[str, Any], digest: str | None = None) -> dict[str, 
     if digest is not None or row.get("digest"):
         record["digest"] = digest or row["digest"]
     return record
+
+
+def _global_record(out: Path, row: Mapping[str, Any] | None) -> Mapping[str, Any] | None:
+    """The global search record of a row's gait (``None`` if it has none or is unreadable)."""
+    if not row or row.get("status") != "ok" or not row.get("gait_file"):
+        return None
+    try:
+        gait = Gait.load(inside(out, row["gait_file"], "gait_file"))
+    except BipedKneeError:
+        return None
+    record = (gait.metrics.get("search") or {}).get("global_record")
+    return record if isinstance(record, Mapping) else None
 
 
 def _parameters(out: Path, row: Mapping[str, Any]) -> list[float] | None:

@@ -53,7 +53,7 @@ class RecordingBar(tqdm):
 def fake_solver(calls):
     template = gait("revolute").to_dict()
 
-    def solve_point(robot, speed, options, restarts, x0, arguments=None):
+    def solve_point(robot, speed, options, restarts, x0, arguments=None, reuse=None):
         calls.append((speed, restarts, time.time()))
         if speed > LAST_GAIT:
             return {

@@ -22,7 +22,7 @@ def family_cost(family: str, speed: float) -> float:
 def fake_solver(calls):
     template = gait("revolute").to_dict()
 
-    def solve_point(robot, speed, options, restarts, x0, arguments=None):
+    def solve_point(robot, speed, options, restarts, x0, arguments=None, reuse=None):
         # the chains (restarts > 0) find family A, except at 0.4 m/s; a sweep (restarts = 0,
         # warm start only) stays in the family of its warm start, marked in the first parameter
         if restarts == 0:
@@ -110,3 +110,40 @@ def test_no_sweeps(tmp_path, fake):
     result = run(tmp_path, sweeps=False)
     assert result.revisited == 0
     assert all(r == 2 for _, r, _ in fake)
+
+
+@pytest.mark.slow
+def test_sweeps_of_a_global_search_reuse_its_starts_to_the_same_table(tmp_path, monkeypatch):
+    """A sweep re-solving a point of a global search takes where the point's global starts
+    ended from its gait (bipedknee.gait.search_record) instead of running them again: the
+    table is the one of a study that runs them."""
+    small = dict(
+        robots=("revolute", "fourbar"),
+        speeds=(0.9, 1.0),
+        workers=2,
+        probe=False,
+        restarts=0,
+        progress=False,
+        search="global",
+        global_starts=4,
+        check_points=41,
+    )
+    handed = []
+    real = study._global_record
+    monkeypatch.setattr(
+        study, "_global_record", lambda out, row: handed.append(real(out, row)) or handed[-1]
+    )
+    run_study(out=tmp_path / "reused", **small)
+    # every sweep re-solve (one per robot and direction here) was handed its point's starts
+    assert len(handed) == 4 and all(r and len(r["starts"]) == 4 for r in handed)
+    monkeypatch.setattr(study, "_global_record", lambda out, row: None)
+    run_study(out=tmp_path / "run", **small)
+    reused, run = read_table(tmp_path / "reused"), read_table(tmp_path / "run")
+    assert len(reused) == len(run) == 4
+    for a, b in zip(reused, run):
+        for column in ("robot", "speed", "status", "cost", "delta", "step_length", "start"):
+            assert a[column] == b[column], column
+    sweeps = json.loads((tmp_path / "reused" / "sweeps.json").read_text())
+    assert sweeps  # the sweeps ran
+    solved = [Gait.load(p) for p in (tmp_path / "reused" / "gaits").glob("*.json")]
+    assert all(g.metrics["search"]["global_record"]["starts"] for g in solved)
