@@ -4,6 +4,7 @@ Google docstrings, executes the notebooks and shows the replay of notebook 03 of
 from __future__ import annotations
 
 import html
+import json
 import os
 import re
 import shutil
@@ -41,6 +42,16 @@ def _tree(folder: Path) -> dict[str, int]:
 def site(tmp_path_factory) -> Path:
     """``sphinx-build -W --keep-going -b html docs <tmp>``: the build the README documents."""
     out = tmp_path_factory.mktemp("docs") / "html"
+    # the notebooks' "python3" kernel is this interpreter: a user's or the machine's kernelspec
+    # of that name (found before the environment's own) could run another one
+    jupyter = tmp_path_factory.mktemp("jupyter")
+    spec = jupyter / "path" / "kernels" / "python3"
+    spec.mkdir(parents=True)
+    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    spec.joinpath("kernel.json").write_text(
+        json.dumps({"argv": argv, "display_name": "python3", "language": "python"})
+    )
+    kernel = {"JUPYTER_DATA_DIR": str(jupyter / "data"), "JUPYTER_PATH": str(jupyter / "path")}
     sources = (DOCS, ROOT / "notebooks")
     before = [_tree(folder) for folder in sources]
     result = subprocess.run(
@@ -48,7 +59,7 @@ def site(tmp_path_factory) -> Path:
         capture_output=True,
         text=True,
         cwd=tmp_path_factory.getbasetemp(),
-        env={**os.environ, "MPLBACKEND": "Agg"},
+        env={**os.environ, "MPLBACKEND": "Agg", **kernel},
         timeout=600,
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-5000:]

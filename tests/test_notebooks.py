@@ -4,8 +4,10 @@ notebook 03's output embeds the replay page so that it shows without a kernel or
 from __future__ import annotations
 
 import html
+import json
 import re
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,6 +19,31 @@ nbclient = pytest.importorskip("nbclient")
 
 FOLDER = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = ("01_inspect_dynamics.ipynb", "02_optimize_gait.ipynb", "03_replay.ipynb")
+#: The kernel the notebooks run in: this interpreter's, under a name of its own. A kernel
+#: named "python3" can be a user's or the machine's kernelspec (~/.local/share/jupyter, found
+#: before the environment's own), and run another interpreter without these packages.
+KERNEL = "bipedknee-tests"
+
+
+@pytest.fixture
+def this_interpreter_kernel(tmp_path, monkeypatch) -> str:
+    """A kernelspec that runs ``sys.executable``, found through ``JUPYTER_PATH``."""
+    spec = tmp_path / "jupyter" / "kernels" / KERNEL
+    spec.mkdir(parents=True)
+    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    spec.joinpath("kernel.json").write_text(
+        json.dumps({"argv": argv, "display_name": KERNEL, "language": "python"})
+    )
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    return KERNEL
+
+
+def test_the_notebooks_kernel_is_this_interpreter(this_interpreter_kernel, tmp_path):
+    notebook = nbformat.v4.new_notebook()
+    notebook.cells = [nbformat.v4.new_code_cell("import sys; print(sys.executable)")]
+    client = nbclient.NotebookClient(notebook, timeout=120, kernel_name=this_interpreter_kernel)
+    client.execute(cwd=str(tmp_path))
+    assert notebook.cells[0].outputs[0]["text"].strip() == sys.executable
 
 
 def test_notebooks_are_stored_without_outputs():
@@ -32,9 +59,9 @@ def test_notebooks_are_stored_without_outputs():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NOTEBOOKS)
-def test_notebook_runs(name, tmp_path, monkeypatch):
-    """Execute a copy (outputs are never written back) in a python3 kernel, with a temporary
-    folder of its own that must be as empty after the run as before."""
+def test_notebook_runs(name, tmp_path, monkeypatch, this_interpreter_kernel):
+    """Execute a copy (outputs are never written back) in a kernel of this interpreter, with a
+    temporary folder of its own that must be as empty after the run as before."""
     work = tmp_path / "notebooks"
     shutil.copytree(FOLDER, work)
     temp = tmp_path / "tmp"
@@ -45,7 +72,7 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
     client = nbclient.NotebookClient(
         notebook,
         timeout=300,
-        kernel_name="python3",
+        kernel_name=this_interpreter_kernel,
         resources={"metadata": {"path": str(work)}},
     )
     client.execute()  # raises CellExecutionError on the first failing cell
