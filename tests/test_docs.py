@@ -108,10 +108,27 @@ def test_function_page_has_its_parameters_and_errors(site):
         assert part in entry
 
 
-def test_readme_content_and_citation(site):
-    assert "bk.optimize_gait(robot, speed=1.0)" in _text(site, "tour")
-    assert "theta1 = q1 - q2" in _text(site, "modelling")
-    assert "none of the paper's section V" in _text(site, "results")
+@pytest.mark.parametrize(
+    ("page", "part"),
+    [
+        ("tour", "bk.optimize_gait(robot, speed=1.0)"),
+        ("install", "BIPEDKNEE_CACHE_DIR"),
+        ("command_line", "--option NAME=VALUE"),
+        ("study_folder", "study.lock"),
+        ("design_search", "best_design.json"),
+        ("robustness", "bipedknee robustness --list"),
+        ("results", "none of the paper's section V"),
+        ("gait_files", "bipedknee-gait/3"),
+        ("modelling", "theta1 = q1 - q2"),
+        ("performance", "bench_first_run.py"),
+        ("architecture", "tests/test_layers.py"),
+    ],
+)
+def test_the_pages_hold_their_text(site, page, part):
+    assert part in _text(site, page)
+
+
+def test_citation(site):
     citing = _text(site, "citing")
     for part in ("Hamon", "Aoustin", "Study of different structures of the knee joint", "2009"):
         assert part in citing

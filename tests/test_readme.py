@@ -70,10 +70,11 @@ def test_the_readme_is_one_page_and_the_docs_hold_the_rest():
     lines = README.read_text().splitlines()
     assert len(lines) <= MAX_README_LINES, f"README.md has {len(lines)} lines"
     for page in DOCS.glob("*.md"):
-        text = page.read_text()
-        assert "README.md" not in re.sub(r"`[^`]*`", "", text), (
-            f"{page.name} includes or links the README: the docs stand on their own"
-        )
+        included = re.findall(r"^```\{(?:include|literalinclude)\}\s+(\S+)", page.read_text(), re.M)
+        for name in included:
+            assert (page.parent / name).resolve() != README, (
+                f"{page.name} includes the README: the docs pages stand on their own"
+            )
 
 
 def test_every_link_leads_to_a_file_and_every_page_is_built():
@@ -85,6 +86,7 @@ def test_every_link_leads_to_a_file_and_every_page_is_built():
                 continue
             target = (page.parent / link.split("#")[0]).resolve()
             assert target.exists(), f"{page.name} links {link}, which does not exist"
+            assert target != README or page == README, f"{page.name} sends the reader to the README"
             if target.parent == DOCS and target.suffix == ".md" and target.stem != "index":
                 assert target.stem in pages, f"{link} is not in the toctree of docs/index.md"
     for name in pages:
@@ -98,7 +100,9 @@ def _command_lines() -> list[tuple[str, str]]:
     found = []
     for page in _pages():
         for block in _blocks(page, "bash"):
-            found += [(page.name, line) for line in block.splitlines() if line.startswith("bipedknee ")]
+            found += [
+                (page.name, line) for line in block.splitlines() if line.startswith("bipedknee ")
+            ]
     return found
 
 
