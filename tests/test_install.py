@@ -255,7 +255,7 @@ def _check_result(result: dict, root: Path) -> None:
     for name, mass in result["masses"].items():
         assert abs(mass - 66.51) < 1e-6, (name, mass)
     assert result["shin"] == 0.52
-    # the revolute gait at 1 m/s of the README's table (C_W = 47.0 J/m)
+    # the revolute gait at 1 m/s of the table of docs/results.md (C_W = 47.0 J/m)
     assert result["feasible"]
     assert abs(result["cost"] - 46.97) < 0.05, result["cost"]
 

@@ -45,7 +45,7 @@ from .folder_lock import FolderLock
 
 #: Nelder-Mead's tolerances of a refinement, in the unit cube and on the objective: 1e-3 of the
 #: box is 0.08 mm across (below any manufacturing tolerance), 1e-4 of C_W is the scatter between
-#: starts that reach the same gait optimum (README, "return sweeps").
+#: starts that reach the same gait optimum (docs/modelling.md, "return sweeps").
 XATOL, FATOL = 1e-3, 1e-4
 
 #: Least time between two writes of the tables during a search [s]: the rows are written at once

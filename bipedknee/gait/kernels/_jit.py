@@ -36,7 +36,7 @@ from ... import _cache
 JIT = {"nogil": True, "error_model": "numpy"}
 
 #: Measured first-use compilation of the kernels an optimisation needs, on the
-#: 2-core machine of the README's performance figures [s] (``benchmarks/bench_first_run.py``):
+#: 2-core machine of the figures of docs/performance.md [s] (``benchmarks/bench_first_run.py``):
 #: in one process, and with a helper process compiling half of them on the second core
 #: (:func:`bipedknee.gait.compilation.compile_in_background`).
 COMPILE_SECONDS = 13
