@@ -87,6 +87,66 @@ class DescriptionError(BipedKneeError):
         super().__init__(f"{where}{reason}")
 
 
+class UnphysicalDescription(DescriptionError):
+    """A URDF value that no physical robot has, or that its parser would not read: a mass that is
+    not finite and positive, an inertia that is not positive definite or breaks the triangle
+    inequality of its principal moments, a joint origin, axis or limit that is not finite, or a
+    number, vector or element the URDF parser (urdfdom) would refuse (see
+    :func:`bipedknee.model.urdf_check.check_urdf`).
+
+    Attributes:
+        path: The file concerned, if any.
+        reason: What is wrong.
+        element: The URDF element kind, ``"link"``, ``"joint"``, ``"material"`` or ``"robot"``.
+        name: Its name (``""`` when it has none).
+        field: The value concerned, e.g. ``"inertial/mass value"`` or ``"origin xyz"``.
+        value: The value found (the text, or the numbers read from it).
+    """
+
+    def __init__(self, element: str, name: str, field: str, value: Any, expected: str, path=None):
+        self.element = element
+        self.name = name
+        self.field = field
+        self.value = value
+        where = f"{element} {name!r}" if name else element
+        super().__init__(
+            f"{where}: {field} is {_short_repr(value)}, expected {expected}", path
+        )
+
+
+class RobotMismatch(BipedKneeError):
+    """A gait shown, simulated, resumed or loaded on a robot it does not belong to (see
+    :meth:`bipedknee.Gait.check_fit`).
+
+    Attributes:
+        check: The check that failed: ``"description"`` (the gait's recorded robot is not this
+            one) or ``"dynamics"`` (its samples do not satisfy this robot's equations of motion).
+        reason: What differs.
+        robot: The name of the robot it was checked against.
+        gait_robot: The robot the gait records.
+        disagreement: The largest normalised difference between the samples and the oracle's
+            on this robot (NaN for the description check, or when the oracle cannot run).
+    """
+
+    def __init__(
+        self,
+        check: str,
+        reason: str,
+        robot: str,
+        gait_robot: str,
+        disagreement: float = float("nan"),
+    ):
+        self.check = check
+        self.reason = reason
+        self.robot = robot
+        self.gait_robot = gait_robot
+        self.disagreement = disagreement
+        super().__init__(
+            f"the gait of {gait_robot!r} does not fit robot {robot!r} ({check} check): {reason}; "
+            "pass check_robot=False (command line: --any-robot) to use it on this robot anyway"
+        )
+
+
 class InvalidInput(BipedKneeError, ValueError):
     """An argument with a wrong shape, type or value (NaN, infinite, out of range).
 

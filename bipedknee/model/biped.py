@@ -33,6 +33,7 @@ from .._validation import as_vector
 from ..exceptions import AssemblyError, DescriptionError, FrameNotFound, InvalidInput
 from .description import RobotDescription, check_arguments, load_description, resolve_source
 from .reduction import Constraint, Reduction, SupportState
+from .urdf_check import check_urdf
 
 #: Standard gravity used by every model [m/s^2].
 GRAVITY = 9.81
@@ -93,6 +94,8 @@ class Biped:
     def __init__(self, description: RobotDescription):
         self.name = description.name
         self.description = description
+        # before urdfdom, which prints to stderr and drops (or keeps) what it cannot use
+        check_urdf(description.urdf, description.source)
         try:
             tree = pin.buildModelFromXML(description.urdf)
         except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
@@ -127,6 +130,8 @@ class Biped:
 
         Raises:
             DescriptionError: The text is not a bipedknee URDF.
+            UnphysicalDescription: A mass, inertia, origin or limit no physical robot has, or a
+                value urdfdom would not read (the error names the link or joint and the value).
             AssemblyError: A loop does not close at its declared reference.
         """
         from .description import parse_semantics
@@ -576,6 +581,9 @@ def load_biped(robot: str | os.PathLike = "revolute", **arguments: Any) -> Biped
         RobotNotFound: An unknown robot name.
         DescriptionError: The description cannot be built (e.g. a four-bar that cannot
             assemble at extension).
+        UnphysicalDescription: A URDF (a file, or the xacro's output) with a mass, inertia,
+            origin or limit no physical robot has, naming the link or joint and the value
+            (:func:`bipedknee.model.urdf_check.check_urdf`).
         AssemblyError: A loop does not close at the description's reference configuration.
 
     Examples:

@@ -233,7 +233,7 @@ def generate_urdf(robot: str | os.PathLike = "revolute", **arguments: Any) -> st
     if path.suffix != ".xacro":
         if arguments:
             raise UnknownParameter(next(iter(arguments)), (), context=f"plain URDF {path}")
-        return path.read_text()
+        return _read_urdf_file(path)
     arguments = check_arguments(name, path, arguments)
     import xacro
 
@@ -256,6 +256,25 @@ def generate_urdf(robot: str | os.PathLike = "revolute", **arguments: Any) -> st
     )
     document.insertBefore(header, document.documentElement)
     return document.toprettyxml(indent="  ")
+
+
+def _read_urdf_file(path: Path) -> str:
+    """The text of a plain URDF file, within :data:`~bipedknee.model.urdf_check.MAX_URDF_CHARS`.
+
+    Raises:
+        DescriptionError: The file cannot be read, is too large or is not UTF-8 text.
+    """
+    from .urdf_check import MAX_URDF_CHARS
+
+    try:
+        size = path.stat().st_size
+        if size > MAX_URDF_CHARS:
+            raise DescriptionError(f"{size} bytes, more than a URDF holds ({MAX_URDF_CHARS})", path)
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DescriptionError(f"cannot read: {exc.strerror or exc}", path) from exc
+    except UnicodeDecodeError as exc:
+        raise DescriptionError(f"not UTF-8 text ({exc.reason})", path) from exc
 
 
 def check_arguments(name: str, path: Path, arguments: Mapping[str, Any]) -> dict[str, Any]:
@@ -432,13 +451,17 @@ def parse_semantics(
 ) -> RobotDescription:
     """Read the ``<bipedknee>`` element of a URDF.
 
+    The URDF is read within bounds and checked before anything else reads it
+    (:func:`bipedknee.model.urdf_check.check_urdf`: physical masses, inertias, origins and limits,
+    nothing urdfdom would refuse).
+
     Raises:
-        DescriptionError: The element is missing or malformed.
+        DescriptionError: The element is missing or malformed, or the text is not a URDF.
+        UnphysicalDescription: A value no physical robot has (naming the link or joint).
     """
-    try:
-        root = ET.fromstring(urdf)
-    except ET.ParseError as exc:
-        raise DescriptionError(f"invalid URDF XML: {exc}", source) from exc
+    from .urdf_check import check_urdf, parse_urdf
+
+    root = parse_urdf(urdf, source)
     error = root.find("bipedknee_error")
     if error is not None:
         raise DescriptionError(error.get("message", "the description reports an error"), source)
@@ -449,6 +472,7 @@ def parse_semantics(
             "see robots/README.md for its format",
             source,
         )
+    check_urdf(root, source)  # a physical robot that urdfdom reads without a message
     legs = {}
     for element in semantics.findall("leg"):
         attributes = _attributes(
