@@ -586,10 +586,14 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         check_output_file(args.html, size=PAGE_BYTES)
     gait = Gait.load(args.gait)
     biped = gait.load_robot(**dict(args.robot_arg))  # never a file the gait names
+    check = not args.any_robot
+    if check:  # before any server starts or any page is written
+        gait.check_fit(biped)
     if args.html:
         path = export_html(
-            gait, args.html, robot=biped, steps=args.steps, fps=args.fps, rate=args.rate
-        )
+            gait, args.html, robot=biped, steps=args.steps, fps=args.fps, rate=args.rate,
+            check_robot=False,
+        )  # fmt: skip
         print(f"replay written to {path}")
         return 0
     vis = replay(
@@ -600,6 +604,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         fps=args.fps,
         port=args.port,
         open=args.open,
+        check_robot=False,
     )
     try:
         print("serving the replay until Ctrl-C", flush=True)
@@ -942,6 +947,12 @@ def build_parser() -> argparse.ArgumentParser:
         "a port in use is an error)",
     )
     p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    p.add_argument(
+        "--any-robot",
+        action="store_true",
+        help="show the gait even if it does not belong to the robot (by default its recorded "
+        "description and its samples are checked against the robot's dynamics)",
+    )
     p.set_defaults(func=_cmd_replay)
 
     p = command(

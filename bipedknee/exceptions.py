@@ -109,9 +109,7 @@ class UnphysicalDescription(DescriptionError):
         self.field = field
         self.value = value
         where = f"{element} {name!r}" if name else element
-        super().__init__(
-            f"{where}: {field} is {_short_repr(value)}, expected {expected}", path
-        )
+        super().__init__(f"{where}: {field} is {_short_repr(value)}, expected {expected}", path)
 
 
 class RobotMismatch(BipedKneeError):

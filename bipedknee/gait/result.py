@@ -239,6 +239,30 @@ class Gait:
 
         return check_gait(self, biped, tolerance, speed)
 
+    def check_fit(self, biped: Any, tolerance: float | None = None) -> GaitCheck:
+        """Check that this gait belongs to a robot before it is shown or simulated on it.
+
+        Its recorded description must be the robot's, and its samples must satisfy the robot's
+        equations of motion: the oracle of :meth:`check` recomputes the step on ``biped`` and the
+        samples must agree within ``tolerance`` (see :mod:`bipedknee.gait.fit`).
+
+        Args:
+            biped: The robot.
+            tolerance: Largest normalised difference of the samples [1] (default
+                :data:`~bipedknee.gait.fit.FIT_TOLERANCE`).
+
+        Returns:
+            The oracle's :class:`~bipedknee.gait.reference.GaitCheck`.
+
+        Raises:
+            RobotMismatch: The description or the dynamics check failed (its ``check`` says
+                which).
+            InvalidInput: ``biped`` is not a Biped, or ``tolerance`` is not positive.
+        """
+        from .fit import FIT_TOLERANCE, check_fit
+
+        return check_fit(self, biped, FIT_TOLERANCE if tolerance is None else tolerance)
+
     @property
     def energies(self) -> dict[str, float]:
         """Energy of each actuator over the step, integral of ``|Gamma_i alpha_i dot| dt`` [J]."""
@@ -343,7 +367,13 @@ class Gait:
         return path
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], path: Any = "<dict>", robot: Any = None) -> Gait:
+    def from_dict(
+        cls,
+        data: Mapping[str, Any],
+        path: Any = "<dict>",
+        robot: Any = None,
+        check_robot: bool = True,
+    ) -> Gait:
         """Build a gait from the file dictionary, checking every field.
 
         Args:
@@ -352,25 +382,42 @@ class Gait:
             robot: A :class:`~bipedknee.model.biped.Biped` that this gait belongs to; its record
                 (built-in name and arguments, or URDF text) replaces the file's. This is how a
                 version 1 file that names its robot by a path is read (see the module docstring).
+            check_robot: With ``robot``: check that the gait belongs to it first
+                (:meth:`check_fit`: the file's recorded description, unless it is a version 1
+                path, and the samples against the robot's dynamics). False takes the gait as
+                the robot's without a check.
 
         Raises:
             GaitFileError: Another format version, a missing field, a value that is not finite,
                 of the wrong shape or out of its bounds, or a robot recorded by path.
+            RobotMismatch: The gait does not belong to ``robot`` (with ``check_robot``).
         """
-        return _read_gait(cls, data, path, robot)
+        gait = _read_gait(cls, data, path, robot)
+        if robot is not None:
+            if not isinstance(check_robot, bool):
+                raise InvalidInput("check_robot", check_robot, "True or False")
+            if check_robot:
+                _check_file_record(data, robot, path)
+                from .fit import check_fit
+
+                check_fit(gait, robot, description=False)  # the record was just replaced
+        return gait
 
     @classmethod
-    def load(cls, path: str | os.PathLike, robot: Any = None) -> Gait:
+    def load(cls, path: str | os.PathLike, robot: Any = None, check_robot: bool = True) -> Gait:
         """Read a gait file.
 
         Args:
             path: The file.
             robot: A :class:`~bipedknee.model.biped.Biped` that replaces the file's robot record (see
                 :meth:`from_dict`).
+            check_robot: With ``robot``: check that the gait belongs to it (see
+                :meth:`from_dict`; the oracle's step adds 0.05-0.15 s to the load).
 
         Raises:
             GaitFileError: The file is missing, too large, not JSON, of another format version,
                 or holds an invalid field (see :meth:`from_dict`).
+            RobotMismatch: The gait does not belong to ``robot`` (with ``check_robot``).
         """
         path = Path(path)
         try:
@@ -388,7 +435,7 @@ class Gait:
             data = json.loads(text)
         except (json.JSONDecodeError, RecursionError) as exc:
             raise GaitFileError(path, f"not valid JSON ({exc})") from exc
-        return cls.from_dict(data, path, robot=robot)
+        return cls.from_dict(data, path, robot=robot, check_robot=check_robot)
 
     def summary(self) -> str:
         """A one-screen text summary."""
@@ -437,6 +484,27 @@ def robot_record(biped: Any) -> tuple[str, dict[str, Any], str | None]:
         if dict(description.arguments) == rebuilt:
             return biped.name, parameters, None
     return str(biped.name), parameters, description.urdf
+
+
+def _check_file_record(data: Mapping[str, Any], biped: Any, path: Any) -> None:
+    """The description check of ``Gait.load(path, robot=biped)``: the file's own robot record
+    (before ``biped``'s replaced it) must describe ``biped``; a version 1 file that names its
+    robot by a path has no description to compare (the dynamics check still runs).
+
+    Raises:
+        RobotMismatch: The record describes another robot.
+    """
+    from ..exceptions import RobotMismatch
+    from ..model.description import ROBOT_FILES
+    from .fit import description_mismatch
+
+    name = data.get("robot")
+    urdf = data.get("robot_urdf") if data.get("format") != "bipedknee-gait/1" else None
+    if urdf is None and data.get("format") == "bipedknee-gait/1" and name not in ROBOT_FILES:
+        return
+    reason = description_mismatch(name, data.get("robot_parameters"), urdf, biped)
+    if reason:
+        raise RobotMismatch("description", f"{path}: {reason}", biped.name, str(name))
 
 
 def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:

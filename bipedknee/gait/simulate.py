@@ -74,6 +74,7 @@ def simulate(
     robot: Biped | None = None,
     gains=(1600.0, 80.0),
     rtol: float = 1e-9,
+    check_robot: bool = True,
 ) -> SimulationResult:
     """Simulate a gait from a perturbed start for a number of steps.
 
@@ -89,12 +90,16 @@ def simulate(
         robot: The biped (default: rebuilt from the gait's record, :meth:`Gait.load_robot`).
         gains: (Kp [1/s^2], Kd [1/s]) of the output controller.
         rtol: Relative tolerance of the integrator (absolute = rtol too).
+        check_robot: Check first that the gait belongs to the robot (:meth:`Gait.check_fit`:
+            its recorded description, and its samples against the robot's equations of motion);
+            False simulates it on another robot on purpose.
 
     Returns:
         The simulation result.
 
     Raises:
         InvalidInput: A bad argument (its name and value are in the message).
+        RobotMismatch: The gait does not belong to ``robot`` (with ``check_robot``).
     """
     from scipy.integrate import solve_ivp  # here: it doubles the package's import time
 
@@ -115,7 +120,11 @@ def simulate(
     rtol = as_positive(rtol, "rtol")
     if robot is not None and not isinstance(robot, Biped):
         raise InvalidInput("robot", robot, "a Biped (see bipedknee.load_biped) or None")
+    if not isinstance(check_robot, bool):
+        raise InvalidInput("check_robot", check_robot, "True or False")
     biped = robot if robot is not None else gait.load_robot()
+    if check_robot:
+        gait.check_fit(biped)
     fast = fast_profile(biped, "left")
     vc = gait.virtual_constraints
     q1_mid = 0.5 * (vc.q1_start + vc.q1_end)

@@ -51,6 +51,7 @@ from ..exceptions import (
     BipedKneeError,
     GaitNotFound,
     InvalidInput,
+    RobotMismatch,
     RobotNotFound,
     StudyError,
 )
@@ -499,7 +500,7 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
     for folder in (out, *(out / name for name in SUBFOLDERS)):
         if folder.is_dir():  # what a killed run was writing (this process holds the lock)
             remove_temporary_files(folder)
-    done = _load_rows(out, config.digest(), notes)
+    done = _load_rows(out, config.digest(), notes, config.robot_arguments)
     config = _with_rows(config, done)
     main = {round(v, 9) for v in config.speeds}
     for (_, speed), row in done.items():  # a probe of an earlier run may lie in today's range
@@ -872,14 +873,21 @@ _TEXT_COLUMNS = ("robot", "status", "reason", "start", "gait_file")
 _BOOL_COLUMNS = ("probe", "feasible")
 
 
-def _load_rows(out: Path, digest: str, notes: list[str]) -> dict[tuple[str, float], dict[str, Any]]:
+def _load_rows(
+    out: Path,
+    digest: str,
+    notes: list[str],
+    robot_arguments: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[tuple[str, float], dict[str, Any]]:
     """The trustworthy rows of the folder, by (robot, speed); a row that is not (corrupt, foreign,
-    truncated, or whose gait file is missing, changed or outside the folder) is left out, so that
-    its point is computed again, with one line in ``notes``."""
+    truncated, or whose gait file is missing, changed, outside the folder or of another robot
+    than the study's, :meth:`Gait.check_fit`) is left out, so that its point is computed again,
+    with one line in ``notes``."""
     done = {}
     for path in sorted((out / "rows").glob("*.json")):
         try:
             row, upgraded = _check_row(out, path, digest)
+            _check_fit(out, row, (robot_arguments or {}).get(row["robot"]))
         except _BadRow as exc:
             notes.append(f"rows/{path.name}: {exc}; the point is computed again")
             continue
@@ -964,6 +972,27 @@ def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool
         raise _BadRow(f"gait file {row['gait_file']} is another point's")
     row["gait_sha256"] = file_sha256(gait_path)
     return row, True
+
+
+def _check_fit(out: Path, row: Mapping[str, Any], arguments: Mapping[str, Any] | None) -> None:
+    """An ok row's gait belongs to the study's robot: its description and its dynamics
+    (:meth:`Gait.check_fit`, the oracle's step: 0.05-0.15 s a row).
+
+    Raises:
+        _BadRow: With the check that failed.
+    """
+    if row["status"] != "ok":
+        return
+    try:
+        gait = Gait.load(inside(out, row["gait_file"], "gait_file"))
+        gait.check_fit(_biped(row["robot"], arguments))
+    except RobotMismatch as exc:
+        raise _BadRow(
+            f"gait file {row['gait_file']} does not fit the study's {row['robot']} robot "
+            f"({exc.check} check)"
+        ) from None
+    except BipedKneeError:
+        raise _BadRow(f"gait file {row['gait_file']} is corrupt") from None
 
 
 def _row_record(row: Mapping[str, Any], digest: str | None = None) -> dict[str, Any]:

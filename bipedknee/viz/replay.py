@@ -168,6 +168,7 @@ def replay(
     zmq_url: str | None = None,
     port: int | None = None,
     fps: float = 30.0,
+    check_robot: bool = True,
 ) -> BipedVisualizer:
     """Replay a gait in a live Meshcat scene.
 
@@ -188,6 +189,10 @@ def replay(
         port: HTTP port of the viewer page; ``None`` takes the first free port from 7000. It is
             checked before anything starts.
         fps: Keyframes per second of gait time, at most :data:`MAX_FPS` [1/s].
+        check_robot: Check first that the gait belongs to the robot
+            (:meth:`Gait.check_fit <bipedknee.gait.result.Gait.check_fit>`: its recorded
+            description, and its samples against the robot's equations of motion); False shows
+            it on another robot on purpose.
 
     Returns:
         The scene's visualizer, a Pinocchio ``MeshcatVisualizer`` (:class:`BipedVisualizer`) to
@@ -200,8 +205,9 @@ def replay(
         InvalidInput: Invalid ``steps``, ``rate``, ``fps`` or ``port``.
         ReplayError: The port is in use, or the Meshcat server does not start or answer.
         ImportError: meshcat is not installed.
+        RobotMismatch: The gait does not belong to the robot (with ``check_robot``).
     """
-    gait, biped = _resolve(gait, robot)
+    gait, biped = _resolve(gait, robot, check_robot)
     steps, fps, rate = _check_timing(steps, fps, rate)
     check_server_arguments(zmq_url, port)
     import_meshcat()
@@ -216,6 +222,7 @@ def export_html(
     steps: int = 6,
     fps: float = 30.0,
     rate: float = 1.0,
+    check_robot: bool = True,
 ) -> Path:
     """Write a self-contained HTML page that replays a gait offline, in a loop.
 
@@ -231,17 +238,19 @@ def export_html(
         steps: Number of steps, 1 to :data:`MAX_STEPS`.
         fps: Keyframes per second of gait time [1/s] (the browser interpolates between them).
         rate: Playback speed relative to real time, > 0.
+        check_robot: As for :func:`replay`.
 
     Returns:
         The path written.
 
     Raises:
-        GaitFileError, RobotNotFound, InvalidInput, ReplayError, ImportError: As for :func:`replay`.
+        GaitFileError, RobotNotFound, InvalidInput, ReplayError, ImportError, RobotMismatch: As
+            for :func:`replay`; nothing is written.
         OutputError: ``path`` cannot be written (a folder, a full or read-only disk); after the
             work, its ``saved_to`` says where the page went instead.
     """
     path = check_output_file(path, size=PAGE_BYTES)  # before the work, not after it
-    gait, biped = _resolve(gait, robot)
+    gait, biped = _resolve(gait, robot, check_robot)
     steps, fps, rate = _check_timing(steps, fps, rate)
     import_meshcat()
     track = playback(gait, biped, steps=steps, fps=fps)
@@ -411,16 +420,23 @@ def page_info(html: str) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- inputs
-def _resolve(gait, robot) -> tuple[Gait, Biped]:
+def _resolve(gait, robot, check_robot: bool = True) -> tuple[Gait, Biped]:
+    """The gait and its robot, checked to belong together (unless ``check_robot`` is False)."""
+    if not isinstance(check_robot, bool):
+        raise InvalidInput("check_robot", check_robot, "True or False")
     if isinstance(gait, (str, os.PathLike)):
         gait = Gait.load(gait)
     if not isinstance(gait, Gait):
         raise InvalidInput("gait", gait, "a Gait or the path of a gait file")
     if isinstance(robot, Biped):
-        return gait, robot
-    if robot is None:  # the gait's own record: a built-in name or URDF text, never a path
-        return gait, gait.load_robot()
-    return gait, load_biped(robot, **dict(gait.robot_parameters))  # named by the caller
+        biped = robot
+    elif robot is None:  # the gait's own record: a built-in name or URDF text, never a path
+        biped = gait.load_robot()
+    else:
+        biped = load_biped(robot, **dict(gait.robot_parameters))  # named by the caller
+    if check_robot:
+        gait.check_fit(biped)
+    return gait, biped
 
 
 def _check_timing(steps, fps, rate) -> tuple[int, float, float]:
