@@ -473,6 +473,11 @@ def parse_semantics(
             source,
         )
     check_urdf(root, source)  # a physical robot that urdfdom reads without a message
+    if semantics.get("version", "1") != "1":
+        raise DescriptionError(
+            f"<bipedknee version={semantics.get('version')!r}> is not supported (expected 1)",
+            source,
+        )
     legs = {}
     for element in semantics.findall("leg"):
         attributes = _attributes(
@@ -508,7 +513,12 @@ def parse_semantics(
                 try:
                     geometry[key] = float(value)
                 except ValueError:
-                    geometry[key] = value
+                    geometry[key] = value  # a frame name
+                    continue
+                if not math.isfinite(geometry[key]):
+                    raise DescriptionError(
+                        f"<four_bar> attribute {key}={value!r} is not a finite number", source
+                    )
         closures.append(
             LoopClosure(
                 **attributes,
