@@ -101,6 +101,7 @@ class UnphysicalDescription(DescriptionError):
         name: Its name (``""`` when it has none).
         field: The value concerned, e.g. ``"inertial/mass value"`` or ``"origin xyz"``.
         value: The value found (the text, or the numbers read from it).
+        expected: What was expected instead.
     """
 
     def __init__(self, element: str, name: str, field: str, value: Any, expected: str, path=None):
@@ -108,6 +109,7 @@ class UnphysicalDescription(DescriptionError):
         self.name = name
         self.field = field
         self.value = value
+        self.expected = expected
         where = f"{element} {name!r}" if name else element
         super().__init__(f"{where}: {field} is {_short_repr(value)}, expected {expected}", path)
 
