@@ -47,10 +47,11 @@
     com_z: z of the centre of mass in the link frame [m]; com_x: its x [m];
     inertia: moment of inertia about the CoM around y [kg m^2] (the planar dynamics only uses Iyy;
     Ixx and Izz are set equal to it so that the 3D inertia is valid);
-    z_low, z_high: extent of the box along z [m]; width: box size along x and y [m].
+    z_low, z_high: extent of the box along z [m]; box_x: x of the box's axis [m]; width: box size
+    along x and y [m].
   -->
   <xacro:macro name="planar_link" params="name mass com_x:=0 com_z inertia z_low z_high
-                                          width:=${link_depth} y:=0 material">
+                                          box_x:=0 width:=${link_depth} y:=0 material">
     <link name="${name}">
       <inertial>
         <origin xyz="${com_x} 0 ${com_z}" rpy="0 0 0"/>
@@ -58,7 +59,7 @@
         <inertia ixx="${inertia}" ixy="0" ixz="0" iyy="${inertia}" iyz="0" izz="${inertia}"/>
       </inertial>
       <visual name="${name}_body">
-        <origin xyz="0 ${y} ${(z_low + z_high) / 2}" rpy="0 0 0"/>
+        <origin xyz="${box_x} ${y} ${(z_low + z_high) / 2}" rpy="0 0 0"/>
         <geometry><box size="${width} ${width} ${z_high - z_low}"/></geometry>
         <material name="${material}"/>
       </visual>
