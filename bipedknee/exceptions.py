@@ -227,10 +227,12 @@ class OutputError(BipedKneeError):
 
 class InadmissibleKnee(BipedKneeError, ValueError):
     """A four-bar knee geometry that fails the admissibility check (see
-    :func:`bipedknee.model.knee_admissibility.check_admissible`).
+    :func:`bipedknee.model.knee_admissibility.check_admissible`), or a single-axis knee
+    (:func:`bipedknee.model.knee_axis.check_admissible`).
 
     Attributes:
-        geometry: The :class:`~bipedknee.model.knee_geometry.KneeGeometry` checked.
+        geometry: The :class:`~bipedknee.model.knee_geometry.KneeGeometry` or
+            :class:`~bipedknee.model.knee_axis.KneeAxis` checked.
         violations: Every failed criterion, as
             :class:`~bipedknee.model.knee_admissibility.Violation` records (check, value, limit, message).
     """
@@ -239,4 +241,5 @@ class InadmissibleKnee(BipedKneeError, ValueError):
         self.geometry = geometry
         self.violations = tuple(violations)
         reasons = "; ".join(str(getattr(v, "message", v)) for v in self.violations)
-        super().__init__(f"inadmissible four-bar knee: {reasons}")
+        structure = getattr(geometry, "structure", "four-bar")
+        super().__init__(f"inadmissible {structure} knee: {reasons}")
