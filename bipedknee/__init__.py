@@ -29,6 +29,7 @@ _EXPORTS = {
     "InadmissibleKnee": ".exceptions",
     "InvalidInput": ".exceptions",
     "JointLimits": ".model.biped",
+    "KneeAxis": ".model.knee_axis",
     "KneeGeometry": ".model.knee_geometry",
     "LEG_EXCHANGE": ".model.biped",
     "LegSpec": ".model.description",

@@ -9,6 +9,7 @@ The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee
 * :mod:`.knee_maps`: the tree joints of a knee as explicit functions of its knee angle;
 * :mod:`.knee_geometry`: four-bar knees by their pivots, and their mass law;
 * :mod:`.knee_admissibility`: whether a four-bar design is admissible, without dynamics;
+* :mod:`.knee_axis`: single-axis knees moved in the sagittal plane, their mass law and box;
 * :mod:`.knee_descriptors`: kinematic descriptors of a design, without gaits;
 * :mod:`.fourbar`: the four-bar knee's closure and instantaneous centre of rotation;
 * :mod:`.impact`: the impulsive impact (eqs. 4-5).
@@ -22,7 +23,10 @@ _EXPORTS = {
     "ImpactResult": ".impact",
     "JointLimits": ".biped",
     "Admissibility": ".knee_admissibility",
+    "AxisBox": ".knee_axis",
+    "AxisMassLaw": ".knee_axis",
     "AdmissibilityCriteria": ".knee_admissibility",
+    "KneeAxis": ".knee_axis",
     "KneeDescriptors": ".knee_descriptors",
     "KneeGeometry": ".knee_geometry",
     "KneeMap": ".knee_maps",

@@ -98,9 +98,11 @@ MIN_SEGMENT_LENGTH = 0.25
 AXIS_BOX_MARGIN = 0.01
 
 #: Sobol points of the four-bar search's pivot box drawn to find the centres' extremes:
-#: 2^14, 32 times the search's own exploration (512), since the extremes keep growing with the
-#: sample (the lowest centre is 52, 144 and 158 mm below K_s in 512, 16384 and 65536 points).
-ICR_SAMPLE_DESIGNS = 16384
+#: 2^16, 128 times the search's own exploration (512), since the extremes keep growing with the
+#: sample (the lowest centre is 52, 144 and 158 mm below K_s in 512, 16384 and 65536 points; the
+#: rearmost 41, 99 and 159 mm behind it): a smaller sample left centres of other draws of 1024
+#: points outside its box.
+ICR_SAMPLE_DESIGNS = 65536
 
 #: Seed of that scrambled Sobol sequence (the four-bar search's default seed).
 ICR_SAMPLE_SEED = 1
@@ -571,12 +573,12 @@ def fourbar_sample(
         warnings.simplefilter("ignore", UserWarning)  # a budget not a power of two
         points = qmc.Sobol(8, scramble=True, seed=int(seed)).random(int(designs))
     half = np.array([criteria.box_width, criteria.box_height]) / 2
-    out = []
-    for u in points:
-        pivots = (2 * u.reshape(4, 2) - 1) * half
-        branch = KneeGeometry(*pivots, l_e=l_e).branch
-        out.append(KneeGeometry(*pivots, l_e=l_e, assembly=branch or 1))
-    return out
+    pivots = (2 * points.reshape(-1, 4, 2) - 1) * half
+    b, d = pivots[:, 2] - pivots[:, 1], pivots[:, 3] - pivots[:, 0]
+    branch = np.sign(b[:, 0] * d[:, 1] - b[:, 1] * d[:, 0])  # KneeGeometry.branch, at once
+    return [
+        KneeGeometry(*p, l_e=l_e, assembly=int(s) or 1) for p, s in zip(pivots, branch, strict=True)
+    ]
 
 
 def icr_at_extension(geometry: KneeGeometry) -> np.ndarray:
@@ -601,7 +603,8 @@ def fourbar_icr_range(
     The four-bars of :func:`fourbar_sample`, each checked by the four-bar's
     :func:`~bipedknee.model.knee_admissibility.check_admissible`; the centre of every admissible
     one from :func:`icr_at_extension`. ``print(fourbar_icr_range().summary())`` prints the
-    numbers behind :data:`DEFAULT_AXIS_BOX` (about 25 s on one core).
+    numbers behind :data:`DEFAULT_AXIS_BOX` (about 1 ms per point: 65536 points took 130 s on a
+    loaded core).
 
     Args:
         criteria: The four-bars' criteria (default ``AdmissibilityCriteria()``, the search's).
@@ -658,16 +661,16 @@ def _criteria(criteria: AdmissibilityCriteria | None) -> AdmissibilityCriteria:
     return criteria
 
 
-#: The centres' extremes of ``fourbar_icr_range()`` on its defaults (16384 Sobol points, seed 1,
-#: the search's 8 x 12 cm pivot box and criteria; 2749 admissible) [m]: x from -98.52 to
-#: 110.47 mm, z from -143.53 to 150.51 mm relative to K_s, rounded outwards to 0.1 mm.
+#: The centres' extremes of ``fourbar_icr_range()`` on its defaults (65536 Sobol points, seed 1,
+#: the search's 8 x 12 cm pivot box and criteria; 10815 admissible) [m]: x from -158.79 to
+#: 166.90 mm, z from -157.70 to 150.51 mm relative to K_s, rounded outwards to 0.1 mm.
 #: ``tests/model/test_knee_axis.py`` recomputes them.
-DEFAULT_ICR_X_RANGE = (-0.0986, 0.1105)
-DEFAULT_ICR_Z_RANGE = (-0.1436, 0.1506)
+DEFAULT_ICR_X_RANGE = (-0.1588, 0.1669)
+DEFAULT_ICR_Z_RANGE = (-0.1578, 0.1506)
 
 #: The default single-axis box: :data:`DEFAULT_ICR_X_RANGE` and :data:`DEFAULT_ICR_Z_RANGE`
-#: widened by :data:`AXIS_BOX_MARGIN` on every side (x in [-108.6, 120.5] mm, z in
-#: [-153.6, 160.6] mm relative to K_s).
+#: widened by :data:`AXIS_BOX_MARGIN` on every side (x in [-168.8, 176.9] mm, z in
+#: [-167.8, 160.6] mm relative to K_s: a 34.6 x 32.8 cm box).
 DEFAULT_AXIS_BOX = AxisBox(
     x_range=(DEFAULT_ICR_X_RANGE[0] - AXIS_BOX_MARGIN, DEFAULT_ICR_X_RANGE[1] + AXIS_BOX_MARGIN),
     z_range=(DEFAULT_ICR_Z_RANGE[0] - AXIS_BOX_MARGIN, DEFAULT_ICR_Z_RANGE[1] + AXIS_BOX_MARGIN),

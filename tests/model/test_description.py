@@ -316,7 +316,19 @@ def test_unknown_xacro_argument():
     with pytest.raises(bipedknee.UnknownParameter) as info:
         bipedknee.load_biped("revolute", shin_lenght=0.5)
     assert info.value.name == "shin_lenght"
-    assert info.value.valid == ("knee_lower", "knee_upper", "shin_length", "thigh_mass")
+    assert info.value.valid == (
+        "knee_axis_x",
+        "knee_axis_z",
+        "knee_lower",
+        "knee_upper",
+        "shin_com",
+        "shin_inertia",
+        "shin_length",
+        "shin_mass",
+        "thigh_com",
+        "thigh_inertia",
+        "thigh_mass",
+    )
     with pytest.raises(bipedknee.UnknownParameter) as info:
         bipedknee.generate_urdf("fourbar", l_f=0.1)
     assert {"l_a", "l_b", "l_c", "l_d", "l_e", "shin_length", "thigh_mass"} <= set(info.value.valid)

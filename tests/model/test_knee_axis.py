@@ -399,7 +399,10 @@ def test_icr_range_of_a_small_sample_by_hand():
 @pytest.mark.slow
 def test_default_box_is_the_computed_range():
     result = fourbar_icr_range()
-    for got, stored in ((result.x_range, DEFAULT_ICR_X_RANGE), (result.z_range, DEFAULT_ICR_Z_RANGE)):
+    for got, stored in (
+        (result.x_range, DEFAULT_ICR_X_RANGE),
+        (result.z_range, DEFAULT_ICR_Z_RANGE),
+    ):
         # the stored extremes are the computed ones rounded outwards to 0.1 mm
         assert stored[0] <= got[0] < stored[0] + 1e-4
         assert stored[1] - 1e-4 < got[1] <= stored[1]
