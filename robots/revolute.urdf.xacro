@@ -21,15 +21,15 @@
 <robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="biped_revolute">
   <xacro:include filename="common.xacro"/>
 
-  <xacro:arg name="shin_length" default="0.501"/>   <!-- l1 = l4, knee to foot [m] -->
+  <xacro:arg name="shin_length" default="0.501"/>   <!-- l1 = l4, foot to knee point K_s [m] -->
   <xacro:arg name="thigh_mass" default="8.1"/>      <!-- m2 = m3 [kg] -->
   <xacro:arg name="knee_axis_x" default="0"/>       <!-- knee axis forward of K_s, leg straight [m] -->
   <xacro:arg name="knee_axis_z" default="0"/>       <!-- knee axis above K_s, leg straight [m] -->
-  <xacro:arg name="thigh_com" default="${thigh_com}"/>  <!-- s2, hip down to the thigh CoM [m] -->
-  <xacro:arg name="shin_com" default="${shin_com}"/>    <!-- s1, K_s down to the shin CoM [m] -->
-  <xacro:arg name="shin_mass" default="${shin_mass}"/>  <!-- m1 = m4 [kg] -->
-  <xacro:arg name="thigh_inertia" default="${thigh_inertia}"/>  <!-- I2 about its CoM [kg m^2] -->
-  <xacro:arg name="shin_inertia" default="${shin_inertia}"/>    <!-- I1 about its CoM [kg m^2] -->
+  <xacro:arg name="thigh_com" default="0.215"/>     <!-- s2, hip down to the thigh CoM [m] -->
+  <xacro:arg name="shin_com" default="0.215"/>      <!-- s1, K_s down to the shin CoM [m] -->
+  <xacro:arg name="shin_mass" default="3.48"/>      <!-- m1 = m4 [kg] -->
+  <xacro:arg name="thigh_inertia" default="0.145"/> <!-- I2 about the thigh CoM [kg m^2] -->
+  <xacro:arg name="shin_inertia" default="0.058"/>  <!-- I1 about the shin CoM [kg m^2] -->
   <xacro:arg name="knee_lower" default="-1.5"/>     <!-- knee stop, flexion [rad] -->
   <xacro:arg name="knee_upper" default="0.0"/>      <!-- knee stop, extension [rad] -->
 

@@ -94,7 +94,9 @@ class MassLaw:
     seed's linear density (m_b / l_b, m_d / l_d, seed section II), and the thigh's mass is
     reduced so that thigh and bars stay 8.1 kg, the single-axis robot's thigh, as in the seed
     (both robots, and every design, weigh 66.51 kg). The thigh's centre of mass and inertia about
-    it stay the seed's (s2, I2), and each bar is a uniform rod (inertia m l^2 / 12).
+    it stay the seed's (s2, I2), and each bar is a uniform rod (inertia m l^2 / 12). The
+    single-axis knee's law, when its axis moves, is
+    :class:`~bipedknee.model.knee_axis.AxisMassLaw` (every segment kept by default, 66.51 kg).
 
     Attributes:
         bar_b_density: Linear density of bar b [kg/m]; ``None`` keeps the seed's 0.25 kg
