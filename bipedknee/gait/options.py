@@ -46,9 +46,17 @@ MAX_GLOBAL_STARTS = 1024
 SEARCHES = ("local", "global")
 
 
+#: Highest degree of the virtual constraints (``GaitOptions.bezier_degree``): 8 gives 5 free
+#: interior control points per joint (28 parameters), where the optimum at 1.0 m/s has converged
+#: to within a few tenths of a percent per degree (``benchmarks/bench_bezier.py``); the kernels'
+#: boundary record holds 4 (M - 3) offsets (``kernels.layout.End``), SLSQP's subproblem grows as
+#: the parameters squared, and the Vandermonde solve of the recorded powers of q1 loses about
+#: one digit per degree.
+MAX_BEZIER_DEGREE = 8
+
 #: Degrees of the virtual constraints (``GaitOptions.bezier_degree``): 3 is the seed's cubic of
-#: eq. (11); 4 to 6 are Bezier polynomials with 1 to 3 free interior control points per joint.
-BEZIER_DEGREES = (3, 4, 5, 6)
+#: eq. (11); 4 to 8 are Bezier polynomials with 1 to 5 free interior control points per joint.
+BEZIER_DEGREES = tuple(range(3, MAX_BEZIER_DEGREE + 1))
 
 #: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
 #: in step lengths d from the stance foot; it ends at the landing point, x = d.
@@ -100,11 +108,20 @@ class GaitOptions:
         bezier_degree: Degree M of the virtual constraints, the polynomials of q1 that the
             actuated joints follow (:mod:`bipedknee.gait.virtual_constraints`). 3 (default): the
             seed's cubics of eq. (11), fixed by their boundary values and slopes, so the gait has
-            no freedom inside the step. 4 to 6: Bezier polynomials of degree M in the normalised
-            q1, the family of the HZD literature for exactly that reason: the first two and last
-            two control points of each joint stay tied to the impact and the leg exchange, and
-            the M - 3 interior ones become parameters (``alpha{j}_{k}``, their offsets from the
-            cubic's control points; zero offsets are the cubic gait).
+            no freedom inside the step. 4 to 8 (:data:`MAX_BEZIER_DEGREE`): Bezier polynomials of
+            degree M in the normalised q1, the family of the HZD literature for exactly that
+            reason: the first two and last two control points of each joint stay tied to the
+            impact and the leg exchange, and the M - 3 interior ones become parameters
+            (``alpha{j}_{k}``, their offsets from the cubic's control points; zero offsets are
+            the cubic gait).
+        bezier_chain: Start a Bezier gait of degree M > 3 also from the optimum of degree M - 1
+            elevated exactly (the same curve, so a feasible start at that optimum's C_W), itself
+            found the same way: the chain 3 -> 4 -> ... -> M, each degree solved along the way
+            with these options (:func:`~bipedknee.gait.solve.optimize_gait`). The optimum then
+            cannot get worse with the degree (default True). The start is named ``"elevated"``
+            and tried first, beside the warm start, the default guess and the restarts; the
+            gait records the chain (``metrics["chain"]``). False: today's starts only (one
+            solve instead of M - 2).
         step_length: Fix the step length [m] (``None``: free, the optimiser chooses it).
         max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
             reports delta rather than constraining it).
@@ -172,6 +189,7 @@ class GaitOptions:
     clearance: float = 0.03
     clearance_span: str = "-d..d"
     bezier_degree: int = 3
+    bezier_chain: bool = True
     step_length: float | None = None
     max_delta: float | None = None
     hip_range: float = 1.2
@@ -228,12 +246,14 @@ class GaitOptions:
             raise InvalidInput(
                 "bezier_degree",
                 degree,
-                "an integer degree in 3..6 (3: the seed's cubic; 4-6: Bezier polynomials)",
+                f"an integer degree in 3..{MAX_BEZIER_DEGREE} (3: the seed's cubic; "
+                f"4-{MAX_BEZIER_DEGREE}: Bezier polynomials)",
             )
         self._set("bezier_degree", int(degree))
-        if not isinstance(self.motor_constraint, (bool, np.bool_)):
-            raise InvalidInput("motor_constraint", self.motor_constraint, "True or False")
-        self._set("motor_constraint", bool(self.motor_constraint))
+        for name in ("motor_constraint", "bezier_chain"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise InvalidInput(name, getattr(self, name), "True or False")
+            self._set(name, bool(getattr(self, name)))
         for name in ("step_length", "max_delta"):
             if getattr(self, name) is not None:
                 expected = "None or a finite positive number" + (

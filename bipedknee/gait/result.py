@@ -28,7 +28,7 @@ file (a xacro file is a program) and never reads another file.
 :meth:`Gait.load_robot` rebuilds the robot from that record.
 
 The virtual constraints are the seed's cubics (``"family": "cubic"``, degree 3, evaluated from
-their ``coefficients`` in powers of q1) or Bezier polynomials of degree 4-6 in the normalised q1
+their ``coefficients`` in powers of q1) or Bezier polynomials of degree 4-8 in the normalised q1
 (``"family": "bezier"``, evaluated from their ``control_points``; ``coefficients`` then records
 the same polynomials in powers of q1 for other tools). Version 2 (``bipedknee-gait/2``: the
 cubics' ``coefficients`` only, no family) is still read, as cubics.
@@ -58,6 +58,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..exceptions import GaitFileError, InvalidInput
+from .options import BEZIER_DEGREES
 from .virtual_constraints import VirtualConstraints
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -570,7 +571,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
                 raise fail(f"missing field virtual_constraints.{key}")
     if family not in ("cubic", "bezier"):
         raise fail(f"virtual_constraints.family is {_short(family)}, expected 'cubic' or 'bezier'")
-    expected_degrees = (3,) if family == "cubic" else (4, 5, 6)
+    expected_degrees = (3,) if family == "cubic" else BEZIER_DEGREES[1:]
     if isinstance(degree, bool) or degree not in expected_degrees:
         raise fail(
             f"virtual_constraints.degree is {_short(degree)}, expected one of {expected_degrees} "

@@ -16,6 +16,13 @@ Two searches (``GaitOptions.search``):
   local starts are part of it, so a global search never returns a worse optimum than the local
   one at the same point (under the same preference: feasible on the output grid first, then
   cheapest).
+
+A Bezier problem of degree M > 3 (``GaitOptions.bezier_chain``, default) also starts, first and
+beside those, from the optimum of degree M - 1 elevated exactly (``"elevated"``), which
+:func:`optimize_gait` finds the same way: the chain 3 -> 4 -> ... -> M. That start is the lower
+degree's gait itself, feasible at its C_W; where every start ends costlier on the output grid
+(or infeasible), :func:`optimize_gait` keeps that point (``"elevated+kept"``), so the optimum
+never gets worse with the degree.
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ from . import compilation
 from .options import MAX_NODES, GaitOptions
 from .problem import GaitProblem
 from .result import ACTUATORS, Gait, GaitSamples, robot_record
+from .virtual_constraints import elevate_parameters, interior_names
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,8 +55,9 @@ class StartOutcome:
     """One start of a search and where its optimisation ended.
 
     Attributes:
-        name: ``"warm"``, ``"given"``, ``"default"``, ``"restartK"`` or ``"sobolK"`` (the K-th
-            point of the global search's Sobol sequence, from 0).
+        name: ``"elevated"`` (the optimum of the degree below, elevated), ``"warm"``,
+            ``"given"``, ``"default"``, ``"restartK"`` or ``"sobolK"`` (the K-th point of the
+            global search's Sobol sequence, from 0).
         start: The start's parameters (before any feasibility phase).
         parameters: Where the optimisation ended.
         cost: C_W at the end point [J/m] (``inf`` if its step cannot be built).
@@ -130,6 +139,9 @@ class Solution:
         evaluations: Steps evaluated by every start in all (finite differences included), the
             draws of the global starts included.
         draws: Sobol points drawn to find the global starts (0 for a local search).
+        chain: The degrees below of the chain of ``GaitOptions.bezier_chain``, lowest first:
+            ``{"degree", "cost" (None: no gait), "start", "wall_time"}`` each; empty when the
+            problem had no elevated start.
     """
 
     parameters: np.ndarray
@@ -142,6 +154,7 @@ class Solution:
     wall_time: float
     evaluations: int
     draws: int = 0
+    chain: tuple[dict[str, Any], ...] = ()
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready record of the search (``gait.metrics["search"]``)."""
@@ -159,6 +172,7 @@ class Solution:
             "evaluations": self.evaluations,
             "sobol_points_drawn": self.draws,
             "search_time": self.wall_time,
+            "start_costs": {s.name: s.cost if s.feasible else None for s in self.starts},
         }
 
 
@@ -375,6 +389,8 @@ def solve_problem(
     x0: np.ndarray | None = None,
     warm_start: bool = False,
     executor: Any = None,
+    elevated: np.ndarray | None = None,
+    chain: Sequence[dict[str, Any]] = (),
 ) -> Solution:
     """Solve a gait problem from several starts, with a feasibility phase, keeping the best.
 
@@ -398,6 +414,10 @@ def solve_problem(
         executor: Where the global starts run: a ``concurrent.futures.Executor`` or a
             ``distributed.Client`` (not shut down here); ``None`` runs them here, one after the
             other. The local starts always run here. The result is the same either way.
+        elevated: The optimum of the degree below, elevated to this problem's degree
+            (:func:`~bipedknee.gait.virtual_constraints.elevate_parameters`): always tried,
+            first, outside the restarts' count.
+        chain: The record of the degrees below (:attr:`Solution.chain`).
 
     Returns:
         The solution: the best feasible start (preferring one that is also feasible on the output
@@ -428,6 +448,9 @@ def solve_problem(
     draws = 0
     extra = 0  # evaluations of the global starts run elsewhere
     with one_blas_thread():
+        if elevated is not None:
+            elevated = as_vector(elevated, problem.size, "elevated")
+            outcomes.append(_run_start(problem, "elevated", elevated))
         for index, (name, start) in enumerate(starts):
             costs = [s.cost for s in outcomes if s.feasible]
             if costs and (index > opt.restarts or _confirmed(costs, opt.restart_tolerance)):
@@ -453,6 +476,7 @@ def solve_problem(
         wall_time=time.perf_counter() - tic,
         evaluations=problem.evaluations - evaluations + extra,
         draws=draws,
+        chain=tuple(dict(c) for c in chain),
     )
 
 
@@ -569,6 +593,7 @@ def build_gait(problem: GaitProblem, solution: Solution, wall_time: float = np.n
             "type": spec.kind,
         }
     metrics = {
+        **({"chain": [dict(c) for c in solution.chain]} if solution.chain else {}),
         "energy": energies,
         "psi": {k: v / total if total > 0 else 0.0 for k, v in energies.items()},
         "delta_h": float(com[:, 1].max() - com[:, 1].min()),
@@ -637,7 +662,11 @@ def optimize_gait(
         x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``). A
             dictionary is read by parameter name when it names them all; the offsets
             ``alpha{j}_{k}`` of Bezier interior control points it lacks are then 0, so a cubic
-            gait's parameters start a Bezier problem (``bezier_degree`` 4-6) on the cubic gait.
+            gait's parameters start a Bezier problem (``bezier_degree`` 4-8) on the cubic gait.
+            With ``bezier_chain`` (default), the degrees below are solved first, each from the
+            same ``x0`` when it is a dictionary of a gait of that degree or lower (else from
+            their default starts), and their optimum, elevated, is a start too
+            (``metrics["chain"]`` records them, ``metrics["start"]`` the start that won).
         executor: Where the starts of a global search (``search="global"``) run: a
             ``concurrent.futures.Executor`` or a ``distributed.Client`` (see
             :func:`solve_problem`); ``None``: in this process.
@@ -663,6 +692,7 @@ def optimize_gait(
     biped = robot if isinstance(robot, Biped) else load_biped(robot)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
+    given = dict(x0) if isinstance(x0, dict) else None
     if isinstance(x0, dict):
         names = problem.parameter_names
         if all(n in x0 or n.startswith("alpha") for n in names):
@@ -679,9 +709,15 @@ def optimize_gait(
             raise InvalidInput(
                 "x0", x0, f"{problem.size} finite parameters {problem.parameter_names}"
             ) from None
+    elevated, chain = None, ()
+    if opts.bezier_chain and opts.bezier_degree > 3:
+        elevated, chain = _chain_start(problem, given, executor)
     with one_blas_thread():  # the solve holds it too; this covers the output grid and refinement
         tic = time.perf_counter()
-        solution = solve_problem(problem, x0, warm_start=x0 is not None, executor=executor)
+        solution = solve_problem(
+            problem, x0, warm_start=x0 is not None, executor=executor, elevated=elevated,
+            chain=chain,
+        )  # fmt: skip
         gait = build_gait(problem, solution, wall_time=time.perf_counter() - tic)
         result = solution.result
         if (
@@ -705,6 +741,18 @@ def optimize_gait(
                 candidate.max_violation() < gait.max_violation()
             ):
                 gait, result = candidate, polished
+        if elevated is not None:
+            # the chain's promise on the output grid: the degree below's gait, elevated, is a gait
+            # of this degree; keep it where the search ended costlier or infeasible
+            kept = build_gait(
+                problem,
+                replace(solution, parameters=elevated, start="elevated+kept"),
+                wall_time=time.perf_counter() - tic,
+            )
+            tol = opts.feasibility_tolerance
+            if kept.is_feasible(tol) and (not gait.is_feasible(tol) or kept.cost < gait.cost):
+                run = next(s for s in solution.starts if s.name == "elevated")
+                gait, result = kept, run.result
         if not gait.is_feasible(opts.feasibility_tolerance):
             worst = min(
                 gait.constraint_margins.items(),
@@ -717,3 +765,42 @@ def optimize_gait(
             )
             raise GaitNotFound(biped.name, speed, reason, best=gait, result=result)
     return gait
+
+
+def _chain_start(
+    problem: GaitProblem, given: dict[str, Any] | None, executor: Any
+) -> tuple[np.ndarray | None, tuple[dict[str, Any], ...]]:
+    """The start of the chain of ``GaitOptions.bezier_chain`` for a problem of degree M > 3.
+
+    The gait of degree M - 1 is optimised with the same options (:func:`optimize_gait`, so with
+    its own chain below it) from ``given`` when that is a dictionary of a gait of degree M - 1
+    or lower, and elevated exactly (:func:`~bipedknee.gait.virtual_constraints.elevate_parameters`).
+
+    Returns:
+        ``(elevated parameters (size,) or None where no gait of degree M - 1 was found, the
+        chain's record: one entry per degree 3..M - 1)``.
+    """
+    opt = problem.options
+    lower = opt.bezier_degree - 1
+    x0 = None
+    if given is not None:
+        alphas = {str(n) for n in given if str(n).startswith("alpha")}
+        if any(alphas == set(interior_names(m)) for m in range(3, lower + 1)):
+            x0 = given
+    options = {**opt.to_dict(), "bezier_degree": lower}
+    try:
+        below = optimize_gait(problem.biped, problem.speed, x0=x0, executor=executor, **options)
+    except GaitNotFound as exc:
+        best = exc.best
+        record = list(best.metrics.get("chain", [])) if best is not None else []
+        entry = {"degree": lower, "cost": None, "start": None, "wall_time": None}
+        return None, (*record, entry)
+    entry = {
+        "degree": lower,
+        "cost": float(below.cost),
+        "start": below.metrics["start"],
+        "wall_time": below.metrics["wall_time"],
+    }
+    values = elevate_parameters(below.metrics["parameters"], opt.bezier_degree)
+    start = np.array([values[n] for n in problem.parameter_names], dtype=float)
+    return start, (*below.metrics.get("chain", []), entry)

@@ -9,7 +9,7 @@ Two families (``GaitOptions.bezier_degree``):
 
   fixed by its values and slopes ``d theta_j / d q1`` at the start ``q1_start`` and the end
   ``q1_end`` of the step: the gait has no freedom inside the step;
-* Bezier polynomials of degree M = 4..6 in the normalised q1,
+* Bezier polynomials of degree M = 4..8 in the normalised q1,
   ``s = (q1_start - q1) / (q1_start - q1_end)`` (0 at the start, 1 at the end), the family of
   the HZD literature (Westervelt, Grizzle et al.):
 
@@ -18,10 +18,17 @@ Two families (``GaitOptions.bezier_degree``):
   whose first two and last two control points per joint follow from the same boundary values
   and slopes (``alpha_j0 = theta_j(start)``, ``alpha_j1 = alpha_j0 + theta_j'(start) h / M`` with
   ``h = q1_end - q1_start``, and symmetrically at the end), and whose M - 3 interior control
-  points are free. The cubic itself is a Bezier polynomial of every degree >= 3 (degree
-  elevation, :func:`cubic_control_points`): the optimiser's parameters are the offsets of the
-  interior control points from the cubic's (:func:`bezier_control_points`), so zero offsets are
-  the cubic gait.
+  points are free. The cubic itself is a Bezier polynomial of every degree >= 3 (its degree-3
+  control points :func:`cubic_bezier_points`, raised by :func:`elevate_degree`;
+  :func:`cubic_control_points`): the optimiser's parameters are the offsets of the interior
+  control points from the cubic's (:func:`bezier_control_points`), so zero offsets are the cubic
+  gait.
+
+Degree elevation is exact: the control points of degree M + 1,
+``b'_i = i / (M + 1) b_{i-1} + (1 - i / (M + 1)) b_i`` (i = 0..M + 1), describe the same curve.
+It keeps the first two and last two control points tied to the same boundary values and slopes,
+so a gait of degree M is a gait of degree M + 1 whose offsets are :func:`elevate_offsets` of its
+own (:func:`elevate_parameters`): the start of the chain of ``GaitOptions.bezier_chain``.
 
 Velocities and accelerations follow from q1's (eqs. 12-13): ``dtheta_j = theta_j' dq1`` and
 ``ddtheta_j = theta_j' ddq1 + theta_j'' dq1^2``.
@@ -36,7 +43,7 @@ import numpy as np
 
 from .._validation import as_vector
 from ..exceptions import InvalidInput
-from .options import BEZIER_DEGREES
+from .options import BEZIER_DEGREES, MAX_BEZIER_DEGREE
 
 #: The virtual-constraint families (``VirtualConstraints.family``).
 FAMILIES = ("cubic", "bezier")
@@ -64,7 +71,7 @@ class VirtualConstraints:
 
     @classmethod
     def bezier(cls, q1_start, q1_end, control_points) -> VirtualConstraints:
-        """Bezier polynomials of degree M (4..6) in the normalised q1 from their control points.
+        """Bezier polynomials of degree M (4..8) in the normalised q1 from their control points.
 
         Args:
             q1_start: q1 at the start [rad].
@@ -146,6 +153,34 @@ class VirtualConstraints:
         scalar = q.ndim == 0
         out = self.full(np.atleast_1d(q))
         return tuple(o[0, :4] for o in out) if scalar else tuple(o[:, :4] for o in out)
+
+    def elevated(self, degree: int) -> VirtualConstraints:
+        """The same polynomials as Bezier polynomials of a higher degree (exact degree
+        elevation: the curve and its derivatives are unchanged, up to rounding).
+
+        Args:
+            degree: M, from the current degree (at least 4) to :data:`MAX_BEZIER_DEGREE`.
+
+        Raises:
+            InvalidInput: A degree below the current one or 4, or above the bound.
+        """
+        low = max(self.degree, 4)
+        if (
+            isinstance(degree, (bool, np.bool_))
+            or not isinstance(degree, (int, np.integer))
+            or not low <= int(degree) <= MAX_BEZIER_DEGREE
+        ):
+            raise InvalidInput(
+                "degree", degree, f"an integer degree in {low}..{MAX_BEZIER_DEGREE} (elevation)"
+            )
+        points = (
+            cubic_bezier_points(self.q1_start, self.q1_end, self.coefficients)
+            if self.family == "cubic"
+            else self.control_points
+        )
+        return VirtualConstraints.bezier(
+            self.q1_start, self.q1_end, elevate_degree(points, int(degree))
+        )
 
     def full(self, q1):
         """Theta(q1) = (theta1..4, q1) and its first two q1-derivatives, shapes (n, 5)."""
@@ -250,6 +285,128 @@ def bernstein(degree: int, s: np.ndarray) -> np.ndarray:
     return out
 
 
+def elevate_degree(control_points, degree: int) -> np.ndarray:
+    """Exact Bezier degree elevation of rows of control points to a higher degree.
+
+    One elevation from degree m to m + 1 gives ``b'_i = i / (m + 1) b_{i-1} + (1 - i / (m + 1))
+    b_i`` for i = 0..m + 1 (``b_{-1}`` and ``b_{m+1}`` are 0): the Bernstein polynomials of
+    degree m are combinations of those of degree m + 1, so the curve and all its derivatives are
+    unchanged; the ends and the end slopes (``m (b_1 - b_0)``) with them.
+
+    Args:
+        control_points: Array (k, m + 1) of k polynomials of degree m >= 0 (e.g. (4, M + 1)).
+        degree: The degree wanted, m to :data:`~bipedknee.gait.options.MAX_BEZIER_DEGREE`.
+
+    Returns:
+        Array (k, degree + 1), a new array.
+
+    Raises:
+        InvalidInput: Not a finite 2-D array, or a degree below m or above the bound.
+    """
+    a = np.array(control_points, dtype=float)
+    if a.ndim != 2 or a.shape[1] < 1 or not np.all(np.isfinite(a)):
+        raise InvalidInput("control_points", control_points, "a finite (k, m + 1) array")
+    m = a.shape[1] - 1
+    if (
+        isinstance(degree, (bool, np.bool_))
+        or not isinstance(degree, (int, np.integer))
+        or not m <= int(degree) <= MAX_BEZIER_DEGREE
+    ):
+        raise InvalidInput(
+            "degree", degree, f"an integer degree in {m}..{MAX_BEZIER_DEGREE} (elevation)"
+        )
+    zeros = np.zeros((a.shape[0], 1))
+    for j in range(m, int(degree)):  # from degree j to j + 1
+        k = np.arange(j + 2) / (j + 1)
+        padded = np.concatenate([zeros, a, zeros], axis=1)
+        a = k * padded[:, :-1] + (1.0 - k) * padded[:, 1:]
+    return a
+
+
+def cubic_bezier_points(q1_start: float, q1_end: float, coefficients) -> np.ndarray:
+    """The cubics of eq. (11), given in powers of q1, as Bezier polynomials of degree 3 in the
+    normalised q1 ``s = (q1_start - q1) / (q1_start - q1_end)``, exactly.
+
+    A cubic is fixed by its values and slopes at both ends (Hermite), and so are the control
+    points of degree 3: ``y0``, ``y0 + y0' h / 3``, ``y1 - y1' h / 3``, ``y1`` with
+    ``h = q1_end - q1_start`` and ``'`` the q1-derivative.
+
+    Args:
+        q1_start, q1_end: The step's ends [rad] (``s = 0`` and ``s = 1``), distinct.
+        coefficients: Array (4, 4): row j holds (a0, a1, a2, a3) of theta_{j+1}.
+
+    Returns:
+        Array (4, 4) [rad].
+
+    Raises:
+        InvalidInput: Ends that are not distinct finite angles, or coefficients of another
+            shape or not finite.
+    """
+    q0, q1 = float(q1_start), float(q1_end)
+    if not np.isfinite(q0) or not np.isfinite(q1) or abs(q0 - q1) < 1e-9:
+        raise InvalidInput("q1_start, q1_end", (q1_start, q1_end), "two distinct finite angles")
+    c = np.asarray(coefficients, dtype=float)
+    if c.shape != (4, 4) or not np.all(np.isfinite(c)):
+        raise InvalidInput("coefficients", coefficients, "a finite (4, 4) array")
+    theta, slope, _ = polynomial_path(c, np.array([q0, q1]))
+    h = q1 - q0
+    y0, y1, m0, m1 = theta[0, :4], theta[1, :4], slope[0, :4], slope[1, :4]
+    return np.stack([y0, y0 + m0 * h / 3.0, y1 - m1 * h / 3.0, y1], axis=-1)
+
+
+def elevate_offsets(offsets, degree: int) -> np.ndarray:
+    """The interior offsets of Bezier virtual constraints of degree M, elevated to a higher degree.
+
+    The control points of degree M are the cubic's plus the offsets on the interior points
+    (:func:`bezier_control_points`); elevation is linear and the cubic's points of degree M
+    elevate to the cubic's of the higher degree (:func:`cubic_control_points`), so the offsets
+    elevate as control points whose first two and last two are 0, and those stay 0: the result
+    is the higher degree's interior offsets of the same curve.
+
+    Args:
+        offsets: Offsets of the interior control points from the cubic's, (4, M - 3) [rad]
+            ((4, 0) for the cubic itself).
+        degree: The higher degree, M to :data:`~bipedknee.gait.options.MAX_BEZIER_DEGREE`.
+
+    Returns:
+        Array (4, degree - 3) [rad].
+    """
+    d = np.asarray(offsets, dtype=float)
+    if d.ndim != 2 or d.shape[0] != 4:
+        raise InvalidInput("offsets", offsets, "an array (4, M - 3)")
+    zeros = np.zeros((4, 2))
+    points = elevate_degree(np.concatenate([zeros, d, zeros], axis=1), degree)
+    return points[:, 2:-2]
+
+
+def elevate_parameters(parameters, degree: int) -> dict[str, float]:
+    """A gait's parameters (by name, ``gait.metrics["parameters"]``) as those of the same gait
+    with Bezier virtual constraints of a higher degree (:func:`elevate_offsets`): the boundary
+    parameters are kept, the interior offsets ``alpha{j}_{k}`` replaced.
+
+    Args:
+        parameters: Mapping name -> value of a gait of degree M (3: no ``alpha`` names).
+        degree: The higher degree, M to :data:`~bipedknee.gait.options.MAX_BEZIER_DEGREE`.
+
+    Raises:
+        InvalidInput: Interior offsets that are not those of one degree (``interior_names``) or
+            not finite, or a degree out of range.
+    """
+    values = dict(parameters)
+    alphas = [n for n in values if n.startswith("alpha")]
+    m = 3 + len(alphas) // 4
+    if set(alphas) != set(interior_names(m)):
+        raise InvalidInput(
+            "parameters", sorted(alphas), "the interior offsets alpha{j}_{k} of one degree"
+        )
+    offsets = np.array([values.pop(n) for n in interior_names(m)], dtype=float).reshape(4, m - 3)
+    if not np.all(np.isfinite(offsets)):
+        raise InvalidInput("parameters", offsets, "finite interior offsets")
+    elevated = elevate_offsets(offsets, degree)
+    values.update(zip(interior_names(degree), elevated.ravel().tolist()))
+    return values
+
+
 def cubic_control_points(q0, q1, theta_start, slope_start, theta_end, slope_end, degree: int):
     """Control points of the cubic of eq. (11) as a Bezier polynomial of a degree >= 3.
 
@@ -270,11 +427,7 @@ def cubic_control_points(q0, q1, theta_start, slope_start, theta_end, slope_end,
     y0, m0 = np.asarray(theta_start, dtype=float), np.asarray(slope_start, dtype=float)
     y1, m1 = np.asarray(theta_end, dtype=float), np.asarray(slope_end, dtype=float)
     a = np.stack([y0, y0 + m0 * h / 3.0, y1 - m1 * h / 3.0, y1], axis=-1)
-    for m in range(3, int(degree)):
-        k = np.arange(m + 2) / (m + 1)
-        padded = np.concatenate([np.zeros((4, 1)), a, np.zeros((4, 1))], axis=1)
-        a = k * padded[:, :-1] + (1.0 - k) * padded[:, 1:]
-    return a
+    return elevate_degree(a, int(degree))
 
 
 def bezier_control_points(q0, q1, theta_start, slope_start, theta_end, slope_end, offsets):

@@ -50,11 +50,13 @@ _announced = False
 @lru_cache(maxsize=1)
 def source_key() -> str:
     """Hash of the source of every kernel module, of the registry's order of the constraint
-    groups and of the Numba version (16 hex digits)."""
-    from .layout import MARGIN_GROUPS  # the registry's order: Group's values in the kernels
+    groups, of the highest Bezier degree (the width of ``End``) and of the Numba version (16 hex
+    digits)."""
+    from .layout import MARGIN_GROUPS, End  # the registry's order: Group's values in the kernels
 
     digest = hashlib.sha256(f"numba {numba.__version__}\0".encode())
     digest.update(("\0".join(MARGIN_GROUPS) + "\0").encode())
+    digest.update(f"End.WIDTH {int(End.WIDTH)}\0".encode())  # set from options.MAX_BEZIER_DEGREE
     for path in sorted(_SOURCES.glob("*.py")):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()[:16]

@@ -24,6 +24,7 @@ from __future__ import annotations
 from enum import IntEnum
 
 from ..constraints import NAMES
+from ..options import MAX_BEZIER_DEGREE
 
 #: The constraint groups written by :func:`~bipedknee.gait.kernels.step_margins`, in the order
 #: of the registry (:data:`bipedknee.gait.constraints.NAMES`).
@@ -108,7 +109,7 @@ ImpactRow = _blocks(
 #: configuration, ``dTheta+`` per unit ``dq1- = -1 rad/s`` and the coefficients (4, 4) of the
 #: cubic virtual constraints of a step whose path was built); ``offsets`` holds the offsets of
 #: the interior control points of Bezier virtual constraints (4 joints x (M - 3), joint by joint,
-#: at most 12 for M = 6).
+#: at most 20 for M = :data:`~bipedknee.gait.options.MAX_BEZIER_DEGREE` = 8).
 End = _blocks(
     "End",
     {
@@ -121,7 +122,7 @@ End = _blocks(
         "theta_start": 5,
         "w": 5,
         "coefficients": 16,
-        "offsets": 12,
+        "offsets": 4 * (MAX_BEZIER_DEGREE - 3),
     },
 )
 
