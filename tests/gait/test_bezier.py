@@ -1,5 +1,6 @@
-"""Bezier virtual constraints of degree 4-6 (issue 15 item 1): the cubic as a special case,
-richer optima, and the same checks as the cubic gaits."""
+"""Bezier virtual constraints of degree 4-8 (issue 15 item 1, issue 20 item 1): the cubic as a
+special case, richer optima, the chain of exact degree elevations, and the same checks as the
+cubic gaits."""
 
 from functools import cache
 from math import comb
@@ -10,9 +11,10 @@ from _gaits import biped, gait
 
 import bipedknee as bk
 from bipedknee.gait import constraints, reference
+from bipedknee.gait import solve as solve_module
 from bipedknee.gait.options import GaitOptions
 from bipedknee.gait.problem import GaitProblem
-from bipedknee.gait.virtual_constraints import interior_names
+from bipedknee.gait.virtual_constraints import elevate_parameters, interior_names
 
 ROBOTS = ["revolute", "fourbar"]
 DEGREES = [4, 5, 6]
@@ -48,13 +50,19 @@ def fitted_control_points(vc: bk.VirtualConstraints, degree: int) -> np.ndarray:
 
 def test_the_option_is_validated():
     assert GaitOptions().bezier_degree == 3
-    for bad in (2, 7, 4.0, "5", True, None):
-        with pytest.raises(bk.InvalidInput, match="bezier_degree"):
+    for bad in (2, 9, 4.0, "5", True, None):
+        with pytest.raises(bk.InvalidInput, match="bezier_degree") as info:
             GaitOptions(bezier_degree=bad)
+        assert "3..8" in str(info.value)
     assert GaitOptions(bezier_degree=np.int64(5)).bezier_degree == 5
+    assert GaitOptions(bezier_degree=8).bezier_degree == 8
+    assert GaitOptions().bezier_chain is True
+    for bad in (1, "yes", None):
+        with pytest.raises(bk.InvalidInput, match="bezier_chain"):
+            GaitOptions(bezier_chain=bad)
 
 
-@pytest.mark.parametrize("degree", [3, *DEGREES])
+@pytest.mark.parametrize("degree", [3, *DEGREES, 7, 8])
 def test_parameters_bounds_and_guess(degree):
     problem = GaitProblem(biped("revolute"), 1.0, GaitOptions(bezier_degree=degree))
     cubic = GaitProblem(biped("revolute"), 1.0)
@@ -201,3 +209,159 @@ def test_a_bezier_gait_replays(tmp_path):
     assert np.all(np.diff(track.configurations[:, 0]) > 0)  # the hip advances
     page = bk.export_html(loaded, tmp_path / "g.html", robot=b, steps=2)
     assert page_info(page.read_text())["steps"] == 2
+
+
+# ---------------------------------------------------------------------- the chain of degrees
+
+
+@cache
+def chain_gait(robot: str, degree: int) -> bk.Gait:
+    """The optimum of a degree at 1.0 m/s with its default starts, the chain 3 -> ... -> degree
+    among them."""
+    return bk.optimize_gait(biped(robot), 1.0, bezier_degree=degree)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("degree", [3, 5, 7])
+def test_an_elevated_gait_is_the_same_step(robot, degree):
+    """The parameters of a gait of degree M, elevated, give the same step in the problem of every
+    higher degree: the same C_W, delta and margins (the route evaluates another polynomial basis,
+    so only rounding differs)."""
+    low = GaitProblem(biped(robot), 1.0, GaitOptions(bezier_degree=degree))
+    rng = np.random.default_rng(degree)
+    p = lifted(low, gait(robot).metrics["parameters"])
+    k = 4 * (degree - 3)
+    if k:
+        p[-k:] = 0.05 * rng.standard_normal(k)  # off the cubic
+    nodes = 33
+    a = low.evaluate(p, nodes)
+    assert a.ok
+    for higher in range(degree + 1, 9):
+        high = GaitProblem(biped(robot), 1.0, GaitOptions(bezier_degree=higher))
+        values = elevate_parameters(dict(zip(low.parameter_names, p)), higher)
+        q = np.array([values[n] for n in high.parameter_names])
+        b = high.evaluate(q, nodes)
+        assert b.ok and b.virtual_constraints.degree == higher
+        for name in ("cost", "delta", "period", "step_length"):
+            assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-10), name
+        for name, margins in a.margins.items():
+            scale = constraints.group(name).scale_of(low)
+            assert np.max(np.abs(b.margins[name] - margins)) / scale < 1e-10, name
+        np.testing.assert_allclose(b.theta, a.theta, atol=1e-12)
+        np.testing.assert_allclose(b.ddtheta, a.ddtheta, rtol=1e-9, atol=1e-8)
+
+
+def check_chain(g: bk.Gait, robot: str, degree: int) -> None:
+    """The chain recorded by a gait of a degree: every degree below, each no costlier than the one
+    before it, the gait no costlier than the last, and the cubic the study's cubic."""
+    chain = g.metrics["chain"]
+    assert [c["degree"] for c in chain] == list(range(3, degree))
+    costs = [c["cost"] for c in chain] + [g.cost]
+    assert all(np.isfinite(costs))
+    for lower, higher in zip(costs, costs[1:]):
+        assert higher <= lower * (1 + 1e-9), costs
+    # the chain's cubic is the cubic gait optimised on its own (same options, same starts)
+    assert costs[0] == pytest.approx(gait(robot).cost, rel=1e-9)
+    # the elevated start was tried beside the default one, and the winner is recorded
+    tried = g.metrics["search"]["start_costs"]
+    assert "elevated" in tried and "default" in tried
+    assert g.metrics["start"] in ("elevated", "default", "elevated+kept")
+    assert g.is_feasible() and g.virtual_constraints.degree == degree
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_chain_never_gets_worse_up_to_degree_6(robot):
+    g = chain_gait(robot, 6)
+    check_chain(g, robot, 6)
+    # the degrees of the chain are the gaits optimize_gait finds at each degree
+    g4 = chain_gait(robot, 4)
+    assert g.metrics["chain"][1]["cost"] == pytest.approx(g4.cost, rel=1e-9)
+    # richer families walk cheaper at 1.0 m/s: at least 20 % below the cubic at degree 6
+    assert g.cost < 0.8 * g.metrics["chain"][0]["cost"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_chain_never_gets_worse_up_to_degree_8(robot, tmp_path):
+    g = chain_gait(robot, 8)
+    check_chain(g, robot, 8)
+    check = g.check(biped(robot))
+    assert check.ok, check.reason
+    loaded = bk.Gait.load(g.save(tmp_path / "g.json"))
+    assert loaded == g and loaded.metrics["chain"] == g.metrics["chain"]
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_degree_8_gait_passes_the_check_saves_and_loads(robot, tmp_path):
+    b = biped(robot)
+    g = bk.optimize_gait(b, 1.0, x0=gait(robot).metrics["parameters"], bezier_degree=8,
+                         bezier_chain=False)  # fmt: skip
+    assert g.is_feasible() and g.virtual_constraints.degree == 8 and "chain" not in g.metrics
+    assert g.virtual_constraints.control_points.shape == (4, 9)
+    assert g.cost < 0.8 * gait(robot).cost
+    check = g.check(b)
+    assert check.ok, check.reason
+    assert check.disagreement < 1e-8 and check.sample_disagreement < 1e-8
+    # the samples follow the recorded polynomials, with their slopes
+    th, d1, _ = g.virtual_constraints.full(g.samples.q[:, 4])
+    np.testing.assert_allclose(th, g.samples.q, atol=1e-10)
+    np.testing.assert_allclose(d1[:, :4] * g.samples.dq[:, 4:5], g.samples.dq[:, :4], atol=1e-8)
+    path = g.save(tmp_path / "g8.json")
+    loaded = bk.Gait.load(path)
+    assert loaded == g and loaded.virtual_constraints.degree == 8
+    np.testing.assert_array_equal(
+        loaded.virtual_constraints.control_points, g.virtual_constraints.control_points
+    )
+    assert loaded.check(b).ok
+    # a degree beyond the bound is refused when read
+    import json
+
+    data = json.loads(path.read_text())
+    data["virtual_constraints"]["degree"] = 9
+    with pytest.raises(bk.GaitFileError, match="degree"):
+        bk.Gait.from_dict(data)
+
+
+def test_the_chain_keeps_the_elevated_gait_where_the_search_ends_costlier(monkeypatch):
+    """Where SLSQP leaves every start of degree 5 for a costlier point, the gait of degree 4,
+    elevated, is the gait of degree 5 ("elevated+kept"): the chain's promise holds whatever the
+    optimiser does."""
+    real = solve_module._minimize
+
+    def spoiled(problem, x0, method, max_iterations):
+        result = real(problem, x0, method, max_iterations)
+        if problem.degree == 5:  # end at the start, shifted off the optimum
+            result.x = np.asarray(x0, dtype=float) + 0.02
+            result.status, result.success = 8, False
+        return result
+
+    monkeypatch.setattr(solve_module, "_minimize", spoiled)
+    g = bk.optimize_gait(biped("revolute"), 1.0, bezier_degree=5)
+    assert g.metrics["start"] == "elevated+kept"
+    assert [c["degree"] for c in g.metrics["chain"]] == [3, 4]
+    assert g.cost == pytest.approx(g.metrics["chain"][-1]["cost"], rel=1e-9)
+    assert g.is_feasible() and g.virtual_constraints.degree == 5
+    assert g.check(biped("revolute")).ok
+    # and without the chain there is nothing to keep
+    with pytest.raises(bk.GaitNotFound):
+        bk.optimize_gait(biped("revolute"), 1.0, bezier_degree=5, bezier_chain=False)
+
+
+@pytest.mark.slow
+def test_the_chain_runs_in_the_study_beside_the_warm_starts(tmp_path):
+    from bipedknee.study.runner import read_table, run_study
+
+    run_study(out=tmp_path, robots=("revolute",), speeds=(0.9, 1.0, 1.1), workers=1,
+              probe=False, restarts=0, sweeps=False, progress=False, bezier_degree=5)  # fmt: skip
+    rows = read_table(tmp_path)
+    assert [r["status"] for r in rows] == ["ok"] * 3
+    warm = 0
+    for row in rows:
+        g = bk.Gait.load(tmp_path / row["gait_file"])
+        assert g.virtual_constraints.degree == 5 and row["start"] == g.metrics["start"]
+        tried = g.metrics["search"]["start_costs"]
+        assert "elevated" in tried
+        warm += "warm" in tried  # the neighbour's gait still starts the next speed
+        costs = [c["cost"] for c in g.metrics["chain"]] + [g.cost]
+        assert all(b <= a * (1 + 1e-9) for a, b in zip(costs, costs[1:])), costs
+    assert warm >= 1  # the chains of speeds start next to the middle and walk outwards
