@@ -105,8 +105,8 @@ class GaitOptions:
             seed's eq. (35) read literally (``z(0) = z(d) = 0``, ``z(d/2) = h``): no clearance is
             asked behind the stance foot. The seed's x origin is not stated; the default asks
             clearance over the whole swing, a point foot's only margin against stubbing.
-        bezier_degree: Degree M of the virtual constraints, the polynomials of q1 that the
-            actuated joints follow (:mod:`bipedknee.gait.virtual_constraints`). 3 (default): the
+        bezier_degree: Degree M of the virtual constraints, 3 to 8, the polynomials of q1 that
+            the actuated joints follow (:mod:`bipedknee.gait.virtual_constraints`). 3 (default): the
             seed's cubics of eq. (11), fixed by their boundary values and slopes, so the gait has
             no freedom inside the step. 4 to 8 (:data:`MAX_BEZIER_DEGREE`): Bezier polynomials of
             degree M in the normalised q1, the family of the HZD literature for exactly that
@@ -118,10 +118,10 @@ class GaitOptions:
             elevated exactly (the same curve, so a feasible start at that optimum's C_W), itself
             found the same way: the chain 3 -> 4 -> ... -> M, each degree solved along the way
             with these options (:func:`~bipedknee.gait.solve.optimize_gait`). The optimum then
-            cannot get worse with the degree (default True). The start is named ``"elevated"``
+            cannot get worse with the degree (default True; a degree-8 gait costs the six solves). The start is named ``"elevated"``
             and tried first, beside the warm start, the default guess and the restarts; the
-            gait records the chain (``metrics["chain"]``). False: today's starts only (one
-            solve instead of M - 2).
+            gait's metrics record the chain (``chain``: degree, C_W and winning start of each
+            degree below). False: those other starts only (one solve instead of M - 2).
         step_length: Fix the step length [m] (``None``: free, the optimiser chooses it).
         max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
             reports delta rather than constraining it).

@@ -126,8 +126,9 @@ def test_a_bezier_gait_file(tmp_path):
     "change, message",
     [
         ({"family": "spline"}, "family"),
-        ({"degree": 7}, "degree"),
+        ({"degree": 9}, "degree"),
         ({"degree": 3}, "degree"),
+        ({"degree": 8}, "coefficients"),  # a degree of the family, not of the record's arrays
         ({"control_points": None}, "control_points"),
         ({"control_points": [[0.0] * 5] * 4}, "control_points"),
         ({"control_points": [[float("nan")] * 6] * 4}, "control_points"),
