@@ -5,7 +5,7 @@ Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
 :mod:`bipedknee.viz`).
 
 * :mod:`.virtual_constraints`: the virtual constraints Theta(q1) (eqs. 11-13), the seed's
-  cubics or Bezier polynomials of degree 4-6;
+  cubics or Bezier polynomials of degree 4-8;
 * :mod:`.profile`: the dynamics along a path (Newton reduction);
 * :mod:`.fast_profile`: the same through explicit kinematics (the optimiser's);
 * :mod:`.zero_dynamics`: the periodic zero dynamics (eqs. 14-29);

@@ -47,11 +47,12 @@ SEARCHES = ("local", "global")
 
 
 #: Highest degree of the virtual constraints (``GaitOptions.bezier_degree``): 8 gives 5 free
-#: interior control points per joint (28 parameters), where the optimum at 1.0 m/s has converged
-#: to within a few tenths of a percent per degree (``benchmarks/bench_bezier.py``); the kernels'
-#: boundary record holds 4 (M - 3) offsets (``kernels.layout.End``), SLSQP's subproblem grows as
-#: the parameters squared, and the Vandermonde solve of the recorded powers of q1 loses about
-#: one digit per degree.
+#: interior control points per joint (28 parameters). At 1.0 m/s the optimum still falls by 1-4 %
+#: from degree 7 to 8 (``benchmarks/bench_bezier.py``), but every degree adds 4 parameters to the
+#: finite-difference gradients and to SLSQP's subproblem, the default 16 nodes resolve C_W to
+#: 1 % only at degree 8 (see ``bezier_degree``), and the Vandermonde solve of a gait file's
+#: powers of q1 loses about one digit per degree. The kernels' boundary record holds
+#: 4 (M - 3) offsets (``kernels.layout.End``).
 MAX_BEZIER_DEGREE = 8
 
 #: Degrees of the virtual constraints (``GaitOptions.bezier_degree``): 3 is the seed's cubic of
@@ -113,7 +114,9 @@ class GaitOptions:
             reason: the first two and last two control points of each joint stay tied to the
             impact and the leg exchange, and the M - 3 interior ones become parameters
             (``alpha{j}_{k}``, their offsets from the cubic's control points; zero offsets are
-            the cubic gait).
+            the cubic gait). The optimiser's 16 ``nodes`` put C_W 0.1-0.2 % below its value on
+            the 81 nodes of the output grid at degree 6 and 0.5-0.9 % at degree 8 (both robots,
+            1.0 m/s; 24 nodes: 0.02 %); the gait reports the output grid's.
         bezier_chain: Start a Bezier gait of degree M > 3 also from the optimum of degree M - 1
             elevated exactly (the same curve, so a feasible start at that optimum's C_W), itself
             found the same way: the chain 3 -> 4 -> ... -> M, each degree solved along the way

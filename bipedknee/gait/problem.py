@@ -6,7 +6,7 @@ Free parameters (the seed's reduction of its boundary parameters):
   and the trunk angle ``q5`` at impact; the inverse geometric model puts the swing foot on the
   ground at ``(d, 0)``, which fixes ``q1`` and the hip angles;
 * the final slopes ``d theta_j / d q1`` (j = 1..4);
-* with Bezier virtual constraints of degree M (``GaitOptions.bezier_degree`` 4..6), the offsets
+* with Bezier virtual constraints of degree M (``GaitOptions.bezier_degree`` 4..8), the offsets
   ``alpha{j}_{k}`` of their interior control points k = 2..M-2 of each joint j from the cubic's
   (:func:`interior_names`).
 
@@ -120,7 +120,7 @@ class GaitProblem:
         #: means the same on the objective and on the normalised constraints
         self.cost_scale = 0.01 * self.weight
         self.fixed_step = self.options.step_length
-        #: Degree of the virtual constraints (3: the seed's cubic; 4-6: Bezier).
+        #: Degree of the virtual constraints (3: the seed's cubic; 4-8: Bezier).
         self.degree = self.options.bezier_degree
         self.parameter_names = tuple(
             n for n in PARAMETER_NAMES if not (n == "step_length" and self.fixed_step is not None)
