@@ -48,8 +48,9 @@ PARAMETER_NAMES = (
 
 #: Bound on the offsets of the Bezier interior control points from the cubic's [rad]: a control
 #: point moves the path by at most ``max_s B_k^M(s)`` of its offset (0.375 for M = 4, 0.31 for
-#: M = 6), so 2 rad lets the path leave the cubic by 0.6-0.75 rad inside the step, more than half
-#: the hip range and beyond the knee ranges: the box does not bind any gait the joint stops allow.
+#: M = 6, 0.27-0.31 for M = 8), so 2 rad lets the path leave the cubic by 0.55-0.75 rad inside
+#: the step, about half the hip range and beyond the knee ranges: the box does not bind any gait
+#: the joint stops allow (the optima of degree 8 at 0.6-1.4 m/s have offsets of 0.83 rad at most).
 BEZIER_OFFSET_BOUND = 2.0
 
 #: Perturbation scale of the interior offsets in the restarts of :meth:`GaitProblem.initial_guess`
