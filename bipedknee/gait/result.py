@@ -92,7 +92,8 @@ SAMPLE_TIME_TOLERANCE = 1e-6
 
 #: Largest difference on the step between a Bezier gait's recorded powers of q1 and its control
 #: points' polynomials, relative to the path's size: the powers are derived from the points by a
-#: Vandermonde solve of degree <= 6 (rounding about 1e-13); 1e-9 refuses a tampered record.
+#: Vandermonde solve of degree <= 8 (rounding about 1e-13; 1e-15 measured on the degree-8 optima
+#: at 1.0 m/s, whose powers reach 1e5); 1e-9 refuses a tampered record.
 COEFFICIENT_TOLERANCE = 1e-9
 
 #: Metrics the library reads from a gait (summary, report, warm starts).
