@@ -159,7 +159,8 @@ class VirtualConstraints:
         elevation: the curve and its derivatives are unchanged, up to rounding).
 
         Args:
-            degree: M, from the current degree (at least 4) to :data:`MAX_BEZIER_DEGREE`.
+            degree: M, from the current degree (at least 4) to
+                :data:`~bipedknee.gait.options.MAX_BEZIER_DEGREE`.
 
         Raises:
             InvalidInput: A degree below the current one or 4, or above the bound.
