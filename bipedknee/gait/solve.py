@@ -32,6 +32,7 @@ import os
 import threading
 import time
 import warnings
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -767,6 +768,15 @@ def optimize_gait(
     return gait
 
 
+#: Most gaits of the degrees below that a thread keeps from its chains (``bezier_chain``): a solve
+#: is deterministic, and the study's return sweeps (the same point again) or a caller going up
+#: the degrees at one speed would solve the same degrees below again; 32 cover a few points of a
+#: study at degree 8 and bound the memory to a few MB.
+CHAIN_MEMO = 32
+
+_CHAINS = threading.local()
+
+
 def _chain_start(
     problem: GaitProblem, given: dict[str, Any] | None, executor: Any
 ) -> tuple[np.ndarray | None, tuple[dict[str, Any], ...]]:
@@ -775,6 +785,8 @@ def _chain_start(
     The gait of degree M - 1 is optimised with the same options (:func:`optimize_gait`, so with
     its own chain below it) from ``given`` when that is a dictionary of a gait of degree M - 1
     or lower, and elevated exactly (:func:`~bipedknee.gait.virtual_constraints.elevate_parameters`).
+    The outcome is kept for the same robot (the same object), speed, options and start
+    (:data:`CHAIN_MEMO`).
 
     Returns:
         ``(elevated parameters (size,) or None where no gait of degree M - 1 was found, the
@@ -787,11 +799,30 @@ def _chain_start(
         alphas = {str(n) for n in given if str(n).startswith("alpha")}
         if any(alphas == set(interior_names(m)) for m in range(3, lower + 1)):
             x0 = given
-    options = {**opt.to_dict(), "bezier_degree": lower}
+    options = opt.with_changes(bezier_degree=lower)
     try:
-        below = optimize_gait(problem.biped, problem.speed, x0=x0, executor=executor, **options)
-    except GaitNotFound as exc:
-        best = exc.best
+        start_key = None if x0 is None else tuple(sorted((str(k), float(v)) for k, v in x0.items()))
+    except (TypeError, ValueError):
+        start_key = ()  # not numbers: optimize_gait says what is wrong, nothing is kept
+    key = (id(problem.biped), problem.speed, options, start_key)
+    memo = _CHAINS.__dict__.setdefault("memo", OrderedDict())
+    hit = memo.get(key)
+    if hit is not None and hit[0] is problem.biped:
+        memo.move_to_end(key)
+        below = hit[1]
+    else:
+        try:
+            below = optimize_gait(
+                problem.biped, problem.speed, x0=x0, executor=executor, **options.to_dict()
+            )
+        except GaitNotFound as exc:
+            below = exc
+        if start_key != ():
+            memo[key] = (problem.biped, below)  # the robot too: its id is not reused meanwhile
+            while len(memo) > CHAIN_MEMO:
+                memo.popitem(last=False)
+    if isinstance(below, GaitNotFound):
+        best = below.best
         record = list(best.metrics.get("chain", [])) if best is not None else []
         entry = {"degree": lower, "cost": None, "start": None, "wall_time": None}
         return None, (*record, entry)

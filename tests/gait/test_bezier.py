@@ -347,6 +347,28 @@ def test_the_chain_keeps_the_elevated_gait_where_the_search_ends_costlier(monkey
         bk.optimize_gait(biped("revolute"), 1.0, bezier_degree=5, bezier_chain=False)
 
 
+def test_a_thread_keeps_the_degrees_below_of_its_chains():
+    """The degrees below of a chain are solved once per robot object, speed, options and start:
+    the same call again reuses them (the same gaits, the same recorded solve times); another
+    robot object or other options solve them again."""
+    b = biped("revolute")
+    first = bk.optimize_gait(b, 0.95, bezier_degree=5)
+    again = bk.optimize_gait(b, 0.95, bezier_degree=5)
+    assert again.metrics["chain"] == first.metrics["chain"]  # wall times included
+    assert again.cost == first.cost
+    other = bk.optimize_gait(bk.load_biped("revolute"), 0.95, bezier_degree=5)
+    np.testing.assert_allclose(  # a solve is deterministic
+        [c["cost"] for c in other.metrics["chain"]] + [other.cost],
+        [c["cost"] for c in first.metrics["chain"]] + [first.cost],
+        rtol=1e-12,
+    )
+    assert [c["wall_time"] for c in other.metrics["chain"]] != [
+        c["wall_time"] for c in first.metrics["chain"]
+    ]
+    tighter = bk.optimize_gait(b, 0.95, bezier_degree=5, clearance=0.035)
+    assert tighter.metrics["chain"][0]["cost"] != first.metrics["chain"][0]["cost"]
+
+
 @pytest.mark.slow
 def test_the_chain_runs_in_the_study_beside_the_warm_starts(tmp_path):
     from bipedknee.study.runner import read_table, run_study
