@@ -409,6 +409,15 @@ class Gait:
             f"virtual constr.  {self.virtual_constraints.family}, degree "
             f"{self.virtual_constraints.degree}",
         ]
+        chain = self.metrics.get("chain")
+        if isinstance(chain, list) and chain and all(isinstance(c, Mapping) for c in chain):
+            costs = [c.get("cost") for c in chain] + [self.cost]
+            lines.append(
+                f"chain            degree {chain[0].get('degree')} -> "
+                f"{self.virtual_constraints.degree}: "
+                + ", ".join("-" if not isinstance(c, (int, float)) else f"{c:.2f}" for c in costs)
+                + f" J/m; start {self.metrics.get('start')}"
+            )
         search = self.metrics.get("search")
         if isinstance(search, Mapping) and "distinct_optima" in search:
             costs = search.get("optima_costs") or []

@@ -267,6 +267,8 @@ def check_chain(g: bk.Gait, robot: str, degree: int) -> None:
     assert "elevated" in tried and "default" in tried
     assert g.metrics["start"] in ("elevated", "default", "elevated+kept")
     assert g.is_feasible() and g.virtual_constraints.degree == degree
+    line = next(x for x in g.summary().splitlines() if x.startswith("chain"))
+    assert f"degree 3 -> {degree}: " in line and f"{costs[-1]:.2f} J/m" in line
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
