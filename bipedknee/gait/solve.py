@@ -662,8 +662,9 @@ def optimize_gait(
         speed: Walking speed [m/s], > 0.
         x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``). A
             dictionary is read by parameter name when it names them all; the offsets
-            ``alpha{j}_{k}`` of Bezier interior control points it lacks are then 0, so a cubic
-            gait's parameters start a Bezier problem (``bezier_degree`` 4-8) on the cubic gait.
+            ``alpha{j}_{k}`` of Bezier interior control points of a gait of a lower degree are
+            elevated exactly (a cubic's are 0), so its parameters start a Bezier problem
+            (``bezier_degree`` 4-8) on that gait's own path.
             With ``bezier_chain`` (default), the degrees below are solved first, each from the
             same ``x0`` when it is a dictionary of a gait of that degree or lower (else from
             their default starts), and their optimum, elevated, is a start too
@@ -696,14 +697,19 @@ def optimize_gait(
     given = dict(x0) if isinstance(x0, dict) else None
     if isinstance(x0, dict):
         names = problem.parameter_names
+        alphas = {str(n) for n in x0 if str(n).startswith("alpha")}
+        if any(alphas == set(interior_names(m)) for m in range(3, opts.bezier_degree)):
+            try:  # a gait of a lower degree: its own path, elevated exactly
+                x0 = elevate_parameters(x0, opts.bezier_degree)
+            except InvalidInput:
+                pass  # not finite numbers: the check below names x0
         if all(n in x0 or n.startswith("alpha") for n in names):
-            # by name: a gait of a lower degree starts a Bezier problem on its own path (the
-            # interior offsets it lacks are 0, the cubic's control points)
+            # by name: a gait of a lower degree starts a Bezier problem on its own path (its
+            # interior offsets elevated; a cubic's are 0, the cubic's control points)
             x0 = [x0.get(n, 0.0) for n in names]
         else:
             x0 = list(x0.values())
-        x0 = np.array(x0, dtype=float)
-    if x0 is not None:
+    if x0 is not None:  # (as_vector converts, and names x0 when it cannot)
         try:
             x0 = as_vector(x0, problem.size, "x0")
         except InvalidInput:

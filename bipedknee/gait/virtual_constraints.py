@@ -400,9 +400,13 @@ def elevate_parameters(parameters, degree: int) -> dict[str, float]:
         raise InvalidInput(
             "parameters", sorted(alphas), "the interior offsets alpha{j}_{k} of one degree"
         )
-    offsets = np.array([values.pop(n) for n in interior_names(m)], dtype=float).reshape(4, m - 3)
+    raw = [values.pop(n) for n in interior_names(m)]
+    try:
+        offsets = np.array(raw, dtype=float).reshape(4, m - 3)
+    except (TypeError, ValueError):
+        raise InvalidInput("parameters", raw, "finite interior offsets") from None
     if not np.all(np.isfinite(offsets)):
-        raise InvalidInput("parameters", offsets, "finite interior offsets")
+        raise InvalidInput("parameters", raw, "finite interior offsets")
     elevated = elevate_offsets(offsets, degree)
     values.update(zip(interior_names(degree), elevated.ravel().tolist()))
     return values

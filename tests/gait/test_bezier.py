@@ -349,6 +349,31 @@ def test_the_chain_keeps_the_elevated_gait_where_the_search_ends_costlier(monkey
         bk.optimize_gait(biped("revolute"), 1.0, bezier_degree=5, bezier_chain=False)
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_lower_degree_gait_starts_a_higher_degree_on_its_own_path(robot, monkeypatch):
+    """``x0`` by name from a gait of a lower degree: its offsets are elevated exactly, so the
+    start is that gait (the same C_W), not a gait whose offsets were read into other control
+    points."""
+    g5 = bezier_gait(robot, 5)
+    seen = {}
+    real = solve_module.solve_problem
+
+    def spy(problem, x0=None, **kwargs):
+        seen["problem"], seen["x0"] = problem, x0
+        return real(problem, x0, **kwargs)
+
+    monkeypatch.setattr(solve_module, "solve_problem", spy)
+    g7 = bk.optimize_gait(biped(robot), 1.0, x0=g5.metrics["parameters"], bezier_degree=7,
+                          bezier_chain=False)  # fmt: skip
+    start = seen["problem"].evaluate(seen["x0"], g5.options["output_nodes"])
+    assert start.ok and start.cost == pytest.approx(g5.cost, rel=1e-10)
+    np.testing.assert_allclose(start.theta, g5.samples.q, atol=1e-10)
+    assert g7.metrics["search"]["start_costs"]["warm"] is not None
+    with pytest.raises(bk.InvalidInput, match="x0"):
+        bk.optimize_gait(biped(robot), 1.0, x0={**g5.metrics["parameters"], "alpha1_2": "a"},
+                         bezier_degree=7, bezier_chain=False)  # fmt: skip
+
+
 def test_a_thread_keeps_the_degrees_below_of_its_chains():
     """The degrees below of a chain are solved once per robot object, speed, options and start:
     the same call again reuses them (the same gaits, the same recorded solve times); another

@@ -280,5 +280,7 @@ def test_bad_elevation_input():
         elevate_parameters({"alpha1_2": 0.1, "alpha2_2": 0.1}, 6)
     with pytest.raises(bk.InvalidInput, match="parameters"):
         elevate_parameters(dict.fromkeys(interior_names(4), np.nan), 6)
+    with pytest.raises(bk.InvalidInput, match="parameters"):
+        elevate_parameters(dict.fromkeys(interior_names(4), "a lot"), 6)
     with pytest.raises(bk.InvalidInput, match="degree"):  # lower than the parameters'
         elevate_parameters(dict.fromkeys(interior_names(6), 0.0), 5)
