@@ -46,9 +46,18 @@ MAX_GLOBAL_STARTS = 1024
 SEARCHES = ("local", "global")
 
 
+#: Highest degree of the virtual constraints (``GaitOptions.bezier_degree``): 8 gives 5 free
+#: interior control points per joint (28 parameters). At 1.0 m/s the optimum still falls by 1-4 %
+#: from degree 7 to 8 (``benchmarks/bench_bezier.py``), but every degree adds 4 parameters to the
+#: finite-difference gradients and to SLSQP's subproblem, the default 16 nodes resolve C_W to
+#: 1 % only at degree 8 (see ``bezier_degree``), and the Vandermonde solve of a gait file's
+#: powers of q1 loses about one digit per degree. The kernels' boundary record holds
+#: 4 (M - 3) offsets (``kernels.layout.End``).
+MAX_BEZIER_DEGREE = 8
+
 #: Degrees of the virtual constraints (``GaitOptions.bezier_degree``): 3 is the seed's cubic of
-#: eq. (11); 4 to 6 are Bezier polynomials with 1 to 3 free interior control points per joint.
-BEZIER_DEGREES = (3, 4, 5, 6)
+#: eq. (11); 4 to 8 are Bezier polynomials with 1 to 5 free interior control points per joint.
+BEZIER_DEGREES = tuple(range(3, MAX_BEZIER_DEGREE + 1))
 
 #: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
 #: in step lengths d from the stance foot; it ends at the landing point, x = d.
@@ -97,14 +106,25 @@ class GaitOptions:
             seed's eq. (35) read literally (``z(0) = z(d) = 0``, ``z(d/2) = h``): no clearance is
             asked behind the stance foot. The seed's x origin is not stated; the default asks
             clearance over the whole swing, a point foot's only margin against stubbing.
-        bezier_degree: Degree M of the virtual constraints, the polynomials of q1 that the
-            actuated joints follow (:mod:`bipedknee.gait.virtual_constraints`). 3 (default): the
+        bezier_degree: Degree M of the virtual constraints, 3 to 8, the polynomials of q1 that
+            the actuated joints follow (:mod:`bipedknee.gait.virtual_constraints`). 3 (default): the
             seed's cubics of eq. (11), fixed by their boundary values and slopes, so the gait has
-            no freedom inside the step. 4 to 6: Bezier polynomials of degree M in the normalised
-            q1, the family of the HZD literature for exactly that reason: the first two and last
-            two control points of each joint stay tied to the impact and the leg exchange, and
-            the M - 3 interior ones become parameters (``alpha{j}_{k}``, their offsets from the
-            cubic's control points; zero offsets are the cubic gait).
+            no freedom inside the step. 4 to 8 (:data:`MAX_BEZIER_DEGREE`): Bezier polynomials of
+            degree M in the normalised q1, the family of the HZD literature for exactly that
+            reason: the first two and last two control points of each joint stay tied to the
+            impact and the leg exchange, and the M - 3 interior ones become parameters
+            (``alpha{j}_{k}``, their offsets from the cubic's control points; zero offsets are
+            the cubic gait). The optimiser's 16 ``nodes`` put C_W 0.1-0.2 % below its value on
+            the 81 nodes of the output grid at degree 6 and 0.5-0.9 % at degree 8 (both robots,
+            1.0 m/s; 24 nodes: 0.02 %); the gait reports the output grid's.
+        bezier_chain: Start a Bezier gait of degree M > 3 also from the optimum of degree M - 1
+            elevated exactly (the same curve, so a feasible start at that optimum's C_W), itself
+            found the same way: the chain 3 -> 4 -> ... -> M, each degree solved along the way
+            with these options (:func:`~bipedknee.gait.solve.optimize_gait`). The optimum then
+            cannot get worse with the degree (default True; a degree-8 gait costs the six solves). The start is named ``"elevated"``
+            and tried first, beside the warm start, the default guess and the restarts; the
+            gait's metrics record the chain (``chain``: degree, C_W and winning start of each
+            degree below). False: those other starts only (one solve instead of M - 2).
         step_length: Fix the step length [m] (``None``: free, the optimiser chooses it).
         max_delta: Optional upper bound on delta (``None``: unconstrained, as in the seed, which
             reports delta rather than constraining it).
@@ -172,6 +192,7 @@ class GaitOptions:
     clearance: float = 0.03
     clearance_span: str = "-d..d"
     bezier_degree: int = 3
+    bezier_chain: bool = True
     step_length: float | None = None
     max_delta: float | None = None
     hip_range: float = 1.2
@@ -228,12 +249,14 @@ class GaitOptions:
             raise InvalidInput(
                 "bezier_degree",
                 degree,
-                "an integer degree in 3..6 (3: the seed's cubic; 4-6: Bezier polynomials)",
+                f"an integer degree in 3..{MAX_BEZIER_DEGREE} (3: the seed's cubic; "
+                f"4-{MAX_BEZIER_DEGREE}: Bezier polynomials)",
             )
         self._set("bezier_degree", int(degree))
-        if not isinstance(self.motor_constraint, (bool, np.bool_)):
-            raise InvalidInput("motor_constraint", self.motor_constraint, "True or False")
-        self._set("motor_constraint", bool(self.motor_constraint))
+        for name in ("motor_constraint", "bezier_chain"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise InvalidInput(name, getattr(self, name), "True or False")
+            self._set(name, bool(getattr(self, name)))
         for name in ("step_length", "max_delta"):
             if getattr(self, name) is not None:
                 expected = "None or a finite positive number" + (

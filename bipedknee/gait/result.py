@@ -28,7 +28,7 @@ file (a xacro file is a program) and never reads another file.
 :meth:`Gait.load_robot` rebuilds the robot from that record.
 
 The virtual constraints are the seed's cubics (``"family": "cubic"``, degree 3, evaluated from
-their ``coefficients`` in powers of q1) or Bezier polynomials of degree 4-6 in the normalised q1
+their ``coefficients`` in powers of q1) or Bezier polynomials of degree 4-8 in the normalised q1
 (``"family": "bezier"``, evaluated from their ``control_points``; ``coefficients`` then records
 the same polynomials in powers of q1 for other tools). Version 2 (``bipedknee-gait/2``: the
 cubics' ``coefficients`` only, no family) is still read, as cubics.
@@ -58,6 +58,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..exceptions import GaitFileError, InvalidInput
+from .options import BEZIER_DEGREES
 from .virtual_constraints import VirtualConstraints
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -91,7 +92,8 @@ SAMPLE_TIME_TOLERANCE = 1e-6
 
 #: Largest difference on the step between a Bezier gait's recorded powers of q1 and its control
 #: points' polynomials, relative to the path's size: the powers are derived from the points by a
-#: Vandermonde solve of degree <= 6 (rounding about 1e-13); 1e-9 refuses a tampered record.
+#: Vandermonde solve of degree <= 8 (rounding about 1e-13; 1e-15 measured on the degree-8 optima
+#: at 1.0 m/s, whose powers reach 1e5); 1e-9 refuses a tampered record.
 COEFFICIENT_TOLERANCE = 1e-9
 
 #: Metrics the library reads from a gait (summary, report, warm starts).
@@ -454,6 +456,15 @@ class Gait:
             f"virtual constr.  {self.virtual_constraints.family}, degree "
             f"{self.virtual_constraints.degree}",
         ]
+        chain = self.metrics.get("chain")
+        if isinstance(chain, list) and chain and all(isinstance(c, Mapping) for c in chain):
+            costs = [c.get("cost") for c in chain] + [self.cost]
+            lines.append(
+                f"chain            degree {chain[0].get('degree')} -> "
+                f"{self.virtual_constraints.degree}: "
+                + ", ".join("-" if not isinstance(c, (int, float)) else f"{c:.2f}" for c in costs)
+                + f" J/m; start {self.metrics.get('start')}"
+            )
         search = self.metrics.get("search")
         if isinstance(search, Mapping) and "distinct_optima" in search:
             costs = search.get("optima_costs") or []
@@ -638,7 +649,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
                 raise fail(f"missing field virtual_constraints.{key}")
     if family not in ("cubic", "bezier"):
         raise fail(f"virtual_constraints.family is {_short(family)}, expected 'cubic' or 'bezier'")
-    expected_degrees = (3,) if family == "cubic" else (4, 5, 6)
+    expected_degrees = (3,) if family == "cubic" else BEZIER_DEGREES[1:]
     if isinstance(degree, bool) or degree not in expected_degrees:
         raise fail(
             f"virtual_constraints.degree is {_short(degree)}, expected one of {expected_degrees} "
