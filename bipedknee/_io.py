@@ -10,7 +10,9 @@ write fails anyway is written next to its destination or to the cache folder
 from __future__ import annotations
 
 import hashlib
+import json
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path, PurePosixPath
@@ -28,6 +30,7 @@ __all__ = [
     "describe_os_error",
     "file_sha256",
     "inside",
+    "read_json",
     "remove_temporary_files",
     "write_or_rescue",
 ]
@@ -35,6 +38,15 @@ __all__ = [
 #: Bytes written (and removed again) by the check of an output's folder: a full disk is found
 #: before the work, not after it. About a gait file's size (60 kB) rounded up.
 PROBE_BYTES = 64 * 1024
+
+#: Largest JSON file of a results folder read as a row, a manifest or ``best_design.json``
+#: [bytes]: bipedknee writes them at a few kB (``study.json`` with its 100 recorded runs about
+#: 100 kB); a bigger one is not such a file and would only exhaust memory.
+MAX_JSON_BYTES = 16 * 1024 * 1024
+
+#: Largest ``table.json`` read [bytes]: a design table of ``MAX_DESIGNS`` (65 536) rows of about
+#: 70 columns is about 150 MB as indented JSON.
+MAX_TABLE_BYTES = 256 * 1024 * 1024
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -119,6 +131,38 @@ def inside(folder: str | os.PathLike, relative: Any, name: str = "path") -> Path
     if os.path.commonpath([real, real_base]) != real_base or real == real_base:
         raise InvalidInput(name, relative, expected)
     return path
+
+
+def read_json(path: str | os.PathLike, limit: int = MAX_JSON_BYTES) -> Any:
+    """The JSON document of a file from others (a folder's row, manifest or table), read as data.
+
+    Args:
+        path: The file.
+        limit: Largest size read [bytes]; a bigger file is refused before it is read.
+
+    Returns:
+        The document (any JSON type: the caller checks it).
+
+    Raises:
+        OSError: The file cannot be read.
+        ValueError: Not a regular file, bigger than ``limit``, not UTF-8, not JSON, or nested deeper than Python's
+            parser goes (its RecursionError): every way a file can be corrupt is one ValueError
+            (``json.JSONDecodeError`` and ``UnicodeDecodeError`` are ValueErrors too), which the
+            readers of folder files already treat as a corrupt file.
+    """
+    info = os.stat(path)
+    if not stat.S_ISREG(info.st_mode):  # a FIFO or a device would block or never end
+        raise ValueError("not a regular file")
+    if info.st_size > limit:
+        raise ValueError(f"{info.st_size} bytes, more than such a file holds ({limit})")
+    with open(path, "rb") as handle:
+        data = handle.read(info.st_size + 1)  # +1: a file that grew since is refused
+    if len(data) > info.st_size:
+        raise ValueError("the file changed while it was read")
+    try:
+        return json.loads(data.decode("utf-8"))
+    except RecursionError:
+        raise ValueError("JSON nested too deeply to be read") from None
 
 
 def describe_os_error(exc: OSError) -> str:

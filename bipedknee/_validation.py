@@ -53,6 +53,17 @@ def is_number(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is a real number (see :func:`is_number`) that a float holds finitely (an
+    integer too large for a float, as JSON can write, is not)."""
+    if not is_number(value):
+        return False
+    try:
+        return math.isfinite(float(scalar(value)))
+    except OverflowError:
+        return False
+
+
 def as_finite(value: Any, name: str, expected: str = "a finite number") -> float:
     """A finite real number as a Python float (Python or NumPy numbers, 0-d arrays).
 
@@ -62,12 +73,9 @@ def as_finite(value: Any, name: str, expected: str = "a finite number") -> float
     Raises:
         InvalidInput: Not a real number (a bool, a string, an array), NaN or infinite.
     """
-    if not is_number(value):
+    if not is_finite_number(value):
         raise InvalidInput(name, value, expected)
-    number = float(scalar(value))
-    if not math.isfinite(number):
-        raise InvalidInput(name, value, expected)
-    return number
+    return float(scalar(value))
 
 
 def as_positive(value: Any, name: str, allow_zero: bool = False) -> float:

@@ -502,16 +502,15 @@ def _read_arguments(path: str) -> dict[str, Any]:
     Raises:
         InvalidInput: The file is not JSON, or not an object of numbers.
     """
+    from ._io import read_json
     from .exceptions import InvalidInput
+    from .study.design import is_xacro_arguments
 
     try:
-        with open(path, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except json.JSONDecodeError as exc:
+        data = read_json(path)
+    except ValueError as exc:  # not UTF-8, not JSON, too big or too deep (OSError: one line)
         raise InvalidInput("--fourbar-args", path, f"a JSON file ({exc})") from None
-    if not isinstance(data, dict) or not all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) for v in data.values()
-    ):
+    if not is_xacro_arguments(data):
         raise InvalidInput("--fourbar-args", path, "a JSON object of xacro arguments NAME: number")
     return data
 

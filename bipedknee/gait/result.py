@@ -49,6 +49,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -374,7 +375,10 @@ class Gait:
         """
         path = Path(path)
         try:
-            size = path.stat().st_size
+            info = path.stat()
+            if not stat.S_ISREG(info.st_mode):  # a FIFO or a device would block or never end
+                raise GaitFileError(path, "is not a regular file")
+            size = info.st_size
             if size > MAX_GAIT_FILE_BYTES:
                 raise GaitFileError(
                     path, f"{size} bytes, more than a gait file holds ({MAX_GAIT_FILE_BYTES})"
@@ -386,8 +390,8 @@ class Gait:
             raise GaitFileError(path, f"not UTF-8 text ({exc.reason})") from exc
         try:
             data = json.loads(text)
-        except (json.JSONDecodeError, RecursionError) as exc:
-            raise GaitFileError(path, f"not valid JSON ({exc})") from exc
+        except (ValueError, RecursionError) as exc:  # ValueError: also an integer of >4300 digits
+            raise GaitFileError(path, f"not valid JSON ({_short(str(exc))})") from exc
         return cls.from_dict(data, path, robot=robot)
 
     def summary(self) -> str:

@@ -55,7 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text, inside
+from .._io import atomic_write_text, inside, read_json
+from .._validation import is_finite_number
 from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, StudyError
 from ..gait.options import GaitOptions
 from ..model.knee_admissibility import AdmissibilityCriteria, check_admissible
@@ -488,9 +489,15 @@ def write_tables(out: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence
 
 def read_design_table(out: str | os.PathLike) -> list[dict[str, Any]]:
     """The rows of a design folder's ``table.json`` (None for missing numbers); reads nothing
-    else and never executes anything."""
-    folder = Path(out)
-    return json.loads(inside(folder, "table.json", "table.json").read_text())
+    else and never executes anything.
+
+    Raises:
+        InvalidInput: ``table.json`` leads out of the folder (a link).
+        StudyError: It is missing, unreadable, or not a JSON array of rows.
+    """
+    from .runner import read_rows_file
+
+    return read_rows_file(Path(out), "table.json")
 
 
 def read_best_design(out: str | os.PathLike) -> dict[str, Any]:
@@ -502,14 +509,19 @@ def read_best_design(out: str | os.PathLike) -> dict[str, Any]:
     """
     folder = Path(out)
     try:
-        data = json.loads(inside(folder, BEST_FILE, BEST_FILE).read_text())
+        data = read_json(inside(folder, BEST_FILE, BEST_FILE))
     except (OSError, ValueError, InvalidInput) as exc:
         raise StudyError(f"{BEST_FILE} is unreadable ({exc})", folder) from None
-    if not isinstance(data, dict) or not all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) for v in data.values()
-    ):
+    if not is_xacro_arguments(data):
         raise StudyError(f"{BEST_FILE} is not an object of xacro arguments", folder)
     return data
+
+
+def is_xacro_arguments(data: Any) -> bool:
+    """Whether a document read from a file is an object of xacro arguments NAME: finite number
+    (``best_design.json``, ``--fourbar-args``): NaN, infinities and integers no float holds are
+    refused where the file is read."""
+    return isinstance(data, dict) and all(is_finite_number(v) for v in data.values())
 
 
 class _BadRow(Exception):
@@ -524,7 +536,7 @@ def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str,
         _BadRow: With the reason.
     """
     try:
-        data = json.loads(path.read_bytes())
+        data = read_json(path)
     except (OSError, ValueError) as exc:
         raise _BadRow(f"unreadable ({type(exc).__name__})") from None
     if not isinstance(data, dict) or data.get("digest") != digest:
@@ -535,8 +547,8 @@ def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str,
         if c in _TEXT or c.startswith("start_"):
             if not isinstance(v, str) and not (v is None and c.startswith("start_")):
                 raise _BadRow(f"column {c} holds {v!r}")
-        elif v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise _BadRow(f"column {c} holds {v!r}")
+        elif v is not None and not is_finite_number(v):  # NaN, inf, an int no float holds
+            raise _BadRow(f"column {c} holds {v!r:.80}")
         row[c] = math.nan if v is None and c not in _TEXT and not c.startswith("start_") else v
     if row["status"] not in ("ok", "infeasible", "inadmissible", "failed"):
         raise _BadRow(f"status {row['status']!r}")
@@ -551,7 +563,7 @@ def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str,
         raise _BadRow("an ok row without an objective")
     parameters = data.get("parameters", {})
     if not isinstance(parameters, dict) or not all(
-        isinstance(p, list) and all(isinstance(x, (int, float)) for x in p)
+        isinstance(p, list) and all(is_finite_number(x) for x in p)
         for p in parameters.values()
     ):
         raise _BadRow("its gait parameters are not lists of numbers")

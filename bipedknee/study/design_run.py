@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text, describe_os_error, inside, remove_temporary_files
+from .._io import atomic_write_text, describe_os_error, inside, read_json, remove_temporary_files
 from ..exceptions import InvalidInput, StudyError
 from ..gait.options import GaitOptions
 from ..gait.result import Gait
@@ -215,7 +215,7 @@ class _Run:
         old: dict[str, Any] = {}
         if os.path.lexists(path):
             try:
-                old = json.loads(inside(self.out, "design.json", "design.json").read_text())
+                old = read_json(inside(self.out, "design.json", "design.json"))
                 if not isinstance(old, dict):
                     raise ValueError("not an object")
             except (OSError, ValueError, InvalidInput) as exc:

@@ -30,7 +30,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from .._io import atomic_write_text, check_output_folder, describe_os_error
+from .._io import atomic_write_text, check_output_folder, describe_os_error, read_json
 from ..exceptions import InvalidInput, OutputError, StudyError
 from ..gait.options import GaitOptions
 from .executors import check_scheduler, make_executor
@@ -243,15 +243,13 @@ def design_variant(design: str | os.PathLike | None) -> Variant:
             robot_arguments={"fourbar": read_best_design(path)},
             reason=f"{reason} ({path / DESIGN_FILE})",
         )
+    from .design import is_xacro_arguments
+
     try:
-        data = json.loads(path.read_text())
+        data = read_json(path)
     except (OSError, ValueError) as exc:
         raise InvalidInput("design", str(path), f"a readable JSON file ({exc})") from None
-    if (
-        not isinstance(data, Mapping)
-        or not data
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in data.values())
-    ):
+    if not data or not is_xacro_arguments(data):
         raise InvalidInput("design", str(path), "a JSON object of numeric xacro arguments")
     return Variant(
         DESIGN_VARIANT,
@@ -565,8 +563,10 @@ def _read_manifest(out: Path, variants, setup) -> dict[str, Any] | None:
             of the same name that changes something else.
     """
     try:
-        old = json.loads((out / "robustness.json").read_text())
+        old = read_json(out / "robustness.json")
         held, declared = old["setup"], {v["name"]: v for v in old["variants"]}
+        if not isinstance(held, dict) or not all(isinstance(v, dict) for v in declared.values()):
+            raise TypeError("not a robustness manifest")
     except (OSError, ValueError, KeyError, TypeError):
         return None
     for key in ("options", "restarts"):
@@ -596,7 +596,8 @@ def _write_manifest(out: Path, variants, skipped, setup, old: Mapping[str, Any] 
     from .report import provenance
     from .runner import MAX_RECORDED_RUNS
 
-    runs = [r for r in (old or {}).get("runs", []) if isinstance(r, dict)]
+    runs = (old or {}).get("runs")
+    runs = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
     record = {
         "format": "bipedknee-robustness/1",
         "setup": setup,
@@ -667,8 +668,18 @@ class _Progress:
 
 
 def read_matrix(out: str | os.PathLike) -> dict[str, Any]:
-    """The verdict matrix of a robustness folder (``matrix.json``)."""
-    return json.loads((Path(out) / "matrix.json").read_text())
+    """The verdict matrix of a robustness folder (``matrix.json``).
+
+    Raises:
+        StudyError: The file is missing, unreadable or not a JSON object.
+    """
+    try:
+        data = read_json(Path(out) / "matrix.json")
+    except (OSError, ValueError) as exc:
+        raise StudyError(f"matrix.json is unreadable ({exc})", Path(out)) from None
+    if not isinstance(data, dict):
+        raise StudyError("matrix.json is not a JSON object", Path(out))
+    return data
 
 
 __all__ = [

@@ -41,12 +41,15 @@ from typing import Any
 import numpy as np
 
 from .._io import (
+    MAX_TABLE_BYTES,
     atomic_write_text,
     describe_os_error,
     file_sha256,
     inside,
+    read_json,
     remove_temporary_files,
 )
+from .._validation import is_finite_number
 from ..exceptions import (
     BipedKneeError,
     GaitNotFound,
@@ -789,7 +792,7 @@ def _merge_manifest(
     if not os.path.lexists(manifest):
         return config, None
     try:
-        old = json.loads(inside(out, "study.json", "study.json").read_text())
+        old = read_json(inside(out, "study.json", "study.json"))
         if not isinstance(old, dict) or not isinstance(old.get("config"), dict):
             raise ValueError("not a study manifest")
         held = old["config"]
@@ -831,9 +834,9 @@ def _extended(config, robots, speeds, low, high) -> StudyConfig:
 
 def _speed(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"speed {value!r} is not a number")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"speed {value!r} is not a positive number")
+        raise TypeError(f"speed {value!r:.80} is not a number")
+    if not is_finite_number(value) or value <= 0:  # NaN, inf, an int no float holds
+        raise ValueError(f"speed {value!r:.80} is not a positive number")
     return round(float(value), 9)
 
 
@@ -904,7 +907,7 @@ def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool
     except InvalidInput:
         raise _BadRow("a link that leads out of the folder") from None
     try:
-        data = json.loads(path.read_bytes())
+        data = read_json(path)
     except (OSError, ValueError) as exc:
         raise _BadRow(f"unreadable ({type(exc).__name__})") from None
     if not isinstance(data, dict):
@@ -921,11 +924,11 @@ def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool
             ok = isinstance(v, str)
         elif c in _BOOL_COLUMNS:
             ok = isinstance(v, bool)
-        else:
-            ok = v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
-            v = float("nan") if v is None else float(v)
+        else:  # checked before it is converted (a list, or an integer no float holds)
+            ok = v is None or is_finite_number(v)
+            v = float(v) if ok and v is not None else float("nan") if ok else v
         if not ok:
-            raise _BadRow(f"column {c} holds {v!r}")
+            raise _BadRow(f"column {c} holds {v!r:.80}")
         row[c] = v
     if row["robot"] not in robot_names():
         raise _BadRow(f"unknown robot {row['robot']!r}")
@@ -1151,8 +1154,30 @@ def write_table(out: Path, rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 def read_table(out: str | os.PathLike) -> list[dict[str, Any]]:
-    """Rows of a study's ``table.json`` (None for missing numbers)."""
-    return json.loads((Path(out) / "table.json").read_text())
+    """Rows of a study's ``table.json`` (None for missing numbers).
+
+    Raises:
+        StudyError: The file is missing, unreadable, or not a JSON array of objects.
+    """
+    return read_rows_file(Path(out), "table.json")
+
+
+def read_rows_file(folder: Path, name: str) -> list[dict[str, Any]]:
+    """The JSON array of objects of ``folder/name`` (a study's or a design's ``table.json``), read
+    as data: bounded (:data:`~bipedknee._io.MAX_TABLE_BYTES`), never followed out of ``folder``.
+
+    Raises:
+        InvalidInput: The file leads out of the folder (a link).
+        StudyError: The file is missing, unreadable, or not a JSON array of objects.
+    """
+    path = inside(folder, name, name)
+    try:
+        data = read_json(path, MAX_TABLE_BYTES)
+    except (OSError, ValueError) as exc:
+        raise StudyError(f"{name} is unreadable ({exc})", folder) from None
+    if not isinstance(data, list) or not all(isinstance(row, dict) for row in data):
+        raise StudyError(f"{name} is not a JSON array of rows (objects)", folder)
+    return data
 
 
 def feasible_ranges(
@@ -1231,7 +1256,7 @@ def _recorded_runs(out: Path) -> list[dict[str, Any]]:
     """The runs recorded in ``study.json`` (software and date), oldest first; none for a folder
     written before bipedknee recorded them."""
     try:
-        runs = json.loads((out / "study.json").read_text()).get("runs")
-    except (OSError, json.JSONDecodeError, AttributeError):
+        runs = read_json(out / "study.json").get("runs")
+    except (OSError, ValueError, AttributeError):
         return []
     return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
