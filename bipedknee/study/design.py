@@ -563,8 +563,7 @@ def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str,
         raise _BadRow("an ok row without an objective")
     parameters = data.get("parameters", {})
     if not isinstance(parameters, dict) or not all(
-        isinstance(p, list) and all(is_finite_number(x) for x in p)
-        for p in parameters.values()
+        isinstance(p, list) and all(is_finite_number(x) for x in p) for p in parameters.values()
     ):
         raise _BadRow("its gait parameters are not lists of numbers")
     row["parameters"] = parameters
