@@ -1,8 +1,10 @@
-"""Helpers shared by the test modules (random walking configurations, finite differences)."""
+"""Helpers shared by the test modules (random walking configurations, finite differences, the
+processes of the fault tests)."""
 
 from __future__ import annotations
 
 import signal
+import time
 
 import numpy as np
 
@@ -77,3 +79,88 @@ def restore_ctrl_c() -> None:
     background shell (CI runners, ``nohup``, ``cmd &``) inherits an ignored SIGINT, and Python then
     installs no KeyboardInterrupt handler; a user's terminal gives the default disposition."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+# ---------------------------------------------------------------------- processes (fault tests)
+def family(pid: int) -> list:
+    """The process ``pid`` and every process under it (psutil.Process objects)."""
+    import psutil
+
+    parent = psutil.Process(pid)
+    return [parent, *parent.children(recursive=True)]
+
+
+def alive(processes) -> list:
+    """Processes still running (a zombie has ended: only its exit status is left)."""
+    import psutil
+
+    out = []
+    for p in processes:
+        try:
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                out.append(p)
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+def wait_gone(processes, timeout: float = 5.0) -> list:
+    """Wait up to ``timeout`` [s] for the processes to end; those still running."""
+    deadline = time.monotonic() + timeout
+    while alive(processes) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return alive(processes)
+
+
+def wait_for(predicate, timeout: float = 120.0, what: str = "condition") -> None:
+    """Poll ``predicate`` every 20 ms until it holds (AssertionError after ``timeout`` [s])."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def kill_when(proc, predicate, what: str, workers: int = 2, timeout: float = 180.0) -> list:
+    """SIGKILL the subprocess ``proc`` (a ``subprocess.Popen``) once ``predicate()`` holds, and
+    check that it and every process under it end (its workers end with it).
+
+    Args:
+        proc: The running command.
+        predicate: When to kill it (e.g. "a row of the exploration exists").
+        what: The phase, for the messages.
+        workers: Processes expected under it (the worker pool), at least.
+        timeout: Longest wait for the phase [s].
+
+    Returns:
+        The processes that were killed or ended with it.
+    """
+    wait_for(lambda: predicate() or proc.poll() is not None, timeout, what)
+    assert proc.poll() is None, f"the command ended before {what}"
+    processes = family(proc.pid)
+    assert len(processes) >= 1 + workers, f"the workers had not started at {what}"
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    assert wait_gone(processes, 10.0) == [], f"processes outlived a SIGKILL at {what}"
+    return processes
+
+
+#: Columns of a design table that differ between runs (durations).
+DESIGN_TIMINGS = ("wall_time",)
+
+
+def assert_same_design_table(rows, reference) -> None:
+    """Two design tables hold the same designs in the same order with the same values (floats
+    to 1e-9 relative; the durations aside)."""
+    import math
+
+    assert [r["id"] for r in rows] == [r["id"] for r in reference]
+    for row, ref in zip(rows, reference, strict=True):
+        for key, value in ref.items():
+            if key in DESIGN_TIMINGS:
+                continue
+            if isinstance(value, float):
+                assert math.isclose(row[key], value, rel_tol=1e-9, abs_tol=1e-12), key
+            else:
+                assert row[key] == value, key

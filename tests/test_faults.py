@@ -13,7 +13,7 @@ import time
 import uuid
 
 import pytest
-from helpers import assert_same_table, restore_ctrl_c
+from helpers import assert_same_table, restore_ctrl_c, wait_for, wait_gone
 
 import bipedknee as bk
 from bipedknee.cli import main
@@ -56,33 +56,6 @@ def start(*args):
         text=True,
         preexec_fn=restore_ctrl_c,
     )
-
-
-def alive(processes):
-    """Processes still running (a zombie has ended: only its exit status is left)."""
-    out = []
-    for p in processes:
-        try:
-            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
-                out.append(p)
-        except psutil.NoSuchProcess:
-            pass
-    return out
-
-
-def wait_gone(processes, timeout=5.0):
-    deadline = time.monotonic() + timeout
-    while alive(processes) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return alive(processes)
-
-
-def wait_for(predicate, timeout=120.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
 
 
 def rows_in(out):

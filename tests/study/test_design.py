@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import math
 import signal
 import subprocess
 import sys
@@ -14,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import restore_ctrl_c
+from helpers import assert_same_design_table, restore_ctrl_c
 
 import bipedknee as bk
 from bipedknee.model.knee_admissibility import check_admissible
@@ -41,25 +40,10 @@ SMALL = dict(
     progress=False,
 )
 
-#: Columns that differ between runs.
-TIMINGS = {"wall_time"}
-
 
 def _geometry(row) -> KneeGeometry:
     points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
     return KneeGeometry(*points, assembly=row["knee_assembly"])
-
-
-def _assert_same_table(rows, reference) -> None:
-    assert [r["id"] for r in rows] == [r["id"] for r in reference]
-    for row, ref in zip(rows, reference, strict=True):
-        for key, value in ref.items():
-            if key in TIMINGS:
-                continue
-            if isinstance(value, float):
-                assert math.isclose(row[key], value, rel_tol=1e-9, abs_tol=1e-12), key
-            else:
-                assert row[key] == value, key
 
 
 @pytest.fixture(scope="module")
@@ -316,7 +300,7 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
     assert any(bad.name in note for note in resumed.notes)
     # the designs finished before the signal are not computed again
     assert resumed.computed < len([r for r in resumed.rows if r["status"] == "ok"])
-    _assert_same_table(read_design_table(out), read_design_table(small_out))
+    assert_same_design_table(read_design_table(out), read_design_table(small_out))
 
 
 def test_rank_correlations_of_constructed_rows():

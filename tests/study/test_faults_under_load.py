@@ -1,0 +1,214 @@
+"""Faults under load (issue 24 item 5): a Dask worker process killed in the middle of a design
+search and of a robustness run, and the commands killed (SIGKILL) at each of their phases; every
+run finishes with every row and the same results as an undisturbed run, and no process is left.
+
+The knee design search runs as a subprocess of :func:`~bipedknee.study.design.design_knee` with
+a small configuration (the one ``bipedknee design`` calls; the command has no option for a small
+reference study, whose default is the full study); the robustness run is the command itself.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+import pytest
+from helpers import (
+    alive,
+    assert_same_design_table,
+    assert_same_table,
+    family,
+    kill_when,
+    restore_ctrl_c,
+    wait_for,
+    wait_gone,
+)
+
+from bipedknee.study.design import design_knee, read_design_table
+from bipedknee.study.robustness import VARIANTS, read_matrix, run_robustness
+
+psutil = pytest.importorskip("psutil")
+distributed = pytest.importorskip("distributed")
+
+pytestmark = pytest.mark.slow
+
+#: A small search (as in test_design.py): 16 Sobol points (2 admissible with seed 1), one
+#: refinement of 4 designs, one objective speed, one-point reference and best-design studies.
+SEARCH = dict(
+    speeds=(1.0,),
+    designs=16,
+    refine=1,
+    refine_evaluations=4,
+    seed=1,
+    reference_study=dict(speeds=(1.0,), probe=False, restarts=0, sweeps=False),
+    progress=False,
+)
+
+#: A tiny robustness run (as in test_robustness.py): two variants, both robots at two speeds.
+ROBUST = dict(speeds=(0.9, 1.0), restarts=0, sweeps=False, progress=False, check_points=41)
+TWO = (VARIANTS[0], next(v for v in VARIANTS if v.name == "clearance_5cm"))
+ROBUST_CLI = ["robustness", "--variants", "clearance_5cm", "--speed-min", "0.9", "--speed-max"]
+ROBUST_CLI += ["1.0", "--restarts", "0", "--no-sweeps", "--option", "check_points=41", "--quiet"]
+
+#: Columns of a study table compared between runs (the rest are durations or follow from them).
+COMPARED = ("status", "start", "cost", "delta", "step_length", "impulse_norm", "delta_h")
+
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory):
+    """The small search and the tiny robustness run on local processes, undisturbed."""
+    root = tmp_path_factory.mktemp("undisturbed")
+    design_knee(out=root / "design", workers=2, **SEARCH)
+    run_robustness(root / "robust", variants=TWO, workers=2, **ROBUST)
+    return root
+
+
+def _rows(folder):
+    return list(folder.glob("*.json")) if folder.is_dir() else []
+
+
+def _phases(folder):
+    """The design rows' phases (``explore``, ``refine0``, ...)."""
+    out = set()
+    for path in _rows(folder / "rows"):
+        try:
+            out.add(json.loads(path.read_text())["phase"])
+        except (OSError, ValueError, KeyError):  # a row being replaced
+            pass
+    return out
+
+
+# ------------------------------------------------------------------------ a Dask worker killed
+def _cluster():
+    return distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+    )
+
+
+def _kill_a_busy_worker(client, ready, done) -> int | None:
+    """Once ``ready()`` holds, SIGKILL the process of a worker that is running a task; its pid
+    (None if the run ended first)."""
+    while not done.is_set():
+        if ready():
+            busy = [w for w, keys in client.processing().items() if keys]
+            if busy:
+                pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                psutil.Process(pid).send_signal(signal.SIGKILL)
+                return pid
+        done.wait(0.02)
+    return None
+
+
+def _run_killing_a_worker(run, ready):
+    """``run(client)`` on a 2-worker LocalCluster while one worker process is killed once
+    ``ready()`` holds; returns the killed pid and checks that no process outlives the cluster."""
+    with _cluster() as cluster, distributed.Client(cluster) as client:
+        processes = family(os.getpid())[1:]
+        assert len(processes) >= 2, "the cluster's worker processes had not started"
+        done = threading.Event()
+        killed: list = []
+        killer = threading.Thread(
+            target=lambda: killed.append(_kill_a_busy_worker(client, ready, done)), daemon=True
+        )
+        killer.start()
+        try:
+            run(client)
+        finally:
+            done.set()
+            killer.join(30)
+        pid = killed[0]
+        assert pid is not None, "the run ended before a worker could be killed"
+        wait_for(lambda: len(client.scheduler_info()["workers"]) == 2, 60, "a new worker")
+        processes += family(os.getpid())[1:]  # the worker its nanny started again
+    assert wait_gone(processes, 10.0) == []
+    assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    return pid
+
+
+def test_a_worker_killed_during_a_design_search(undisturbed, tmp_path):
+    out = tmp_path / "design"
+
+    def exploring():  # the reference study is done and the first designs are under way
+        return (out / "reference" / "table.json").is_file() and _rows(out / "rows")
+
+    result = {}
+    _run_killing_a_worker(
+        lambda client: result.update(run=design_knee(out=out, scheduler=client, **SEARCH)),
+        exploring,
+    )
+    reference = read_design_table(undisturbed / "design")
+    assert len(result["run"].rows) == len(reference)  # every row
+    assert_same_design_table(read_design_table(out), reference)
+    assert_same_table(out / "best_study", undisturbed / "design" / "best_study", COMPARED, 1e-9)
+    ref_best = json.loads((undisturbed / "design" / "best_design.json").read_text())
+    assert json.loads((out / "best_design.json").read_text()) == ref_best
+
+
+def test_a_worker_killed_during_a_robustness_run(undisturbed, tmp_path):
+    out = tmp_path / "robust"
+    result = {}
+    _run_killing_a_worker(
+        lambda client: result.update(
+            run=run_robustness(out, variants=TWO, scheduler=client, **ROBUST)
+        ),
+        lambda: _rows(out / "variants" / "defaults" / "rows"),
+    )
+    assert result["run"].computed == 8  # every point
+    assert read_matrix(out) == read_matrix(undisturbed / "robust")
+    for variant in ("defaults", "clearance_5cm"):
+        got, ref = out / "variants" / variant, undisturbed / "robust" / "variants" / variant
+        assert_same_table(got, ref, COMPARED, rtol=1e-9)
+
+
+# ------------------------------------------------------------------------ the commands killed
+def _start(args):
+    return subprocess.Popen(
+        args,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=restore_ctrl_c,
+    )
+
+
+def test_a_design_search_killed_at_each_phase_resumes(undisturbed, tmp_path):
+    out = tmp_path / "design"
+    script = (
+        "import sys; from bipedknee.study.design import design_knee; "
+        f"design_knee(out=sys.argv[1], workers=2, **{SEARCH!r})"
+    )
+    command = [sys.executable, "-c", script, str(out)]
+    phases = {
+        "the reference study": lambda: _rows(out / "reference" / "rows"),
+        "the exploration": lambda: _rows(out / "rows"),
+        "the refinement": lambda: any(p.startswith("refine") for p in _phases(out)),
+        "the best design's study": lambda: (out / "best_study" / "study.json").is_file(),
+    }
+    for what, predicate in phases.items():
+        kill_when(_start(command), predicate, what)
+        assert not (out / "report.md").exists(), f"the search ended before {what}"
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert_same_design_table(read_design_table(out), read_design_table(undisturbed / "design"))
+    assert_same_table(out / "best_study", undisturbed / "design" / "best_study", COMPARED, 1e-9)
+    assert (out / "report.md").is_file() and not list(out.rglob(".*.tmp"))
+
+
+def test_a_robustness_run_killed_in_each_variant_resumes(undisturbed, tmp_path):
+    out = tmp_path / "robust"
+    command = [sys.executable, "-m", "bipedknee", *ROBUST_CLI, "--out", str(out), "--workers", "2"]
+    for variant in ("defaults", "clearance_5cm"):
+        rows = out / "variants" / variant / "rows"
+        kill_when(_start(command), lambda rows=rows: _rows(rows), f"the variant {variant}")
+        assert not (out / "matrix.json").exists()
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert read_matrix(out) == read_matrix(undisturbed / "robust")
+    for variant in ("defaults", "clearance_5cm"):
+        got, ref = out / "variants" / variant, undisturbed / "robust" / "variants" / variant
+        assert_same_table(got, ref, COMPARED, rtol=1e-9)
+    assert not alive(family(os.getpid())[1:])
