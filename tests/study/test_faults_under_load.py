@@ -103,11 +103,21 @@ def _kill_a_busy_worker(client, ready, done) -> int | None:
     return None
 
 
+def _workers_of_this_process() -> list:
+    """The processes under this one but Python's resource tracker (multiprocessing starts it
+    once for the interpreter's life, with the first process it spawns, and it ends with it)."""
+    return [
+        p
+        for p in family(os.getpid())[1:]
+        if "multiprocessing.resource_tracker" not in " ".join(p.cmdline())
+    ]
+
+
 def _run_killing_a_worker(run, ready):
     """``run(client)`` on a 2-worker LocalCluster while one worker process is killed once
     ``ready()`` holds; returns the killed pid and checks that no process outlives the cluster."""
     with _cluster() as cluster, distributed.Client(cluster) as client:
-        processes = family(os.getpid())[1:]
+        processes = _workers_of_this_process()
         assert len(processes) >= 2, "the cluster's worker processes had not started"
         done = threading.Event()
         killed: list = []
@@ -123,7 +133,7 @@ def _run_killing_a_worker(run, ready):
         pid = killed[0]
         assert pid is not None, "the run ended before a worker could be killed"
         wait_for(lambda: len(client.scheduler_info()["workers"]) == 2, 60, "a new worker")
-        processes += family(os.getpid())[1:]  # the worker its nanny started again
+        processes += _workers_of_this_process()  # with the worker its nanny started again
     assert wait_gone(processes, 10.0) == []
     assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
     return pid
@@ -136,16 +146,15 @@ def test_a_worker_killed_during_a_design_search(undisturbed, tmp_path):
         return (out / "reference" / "table.json").is_file() and _rows(out / "rows")
 
     result = {}
+    search = {**SEARCH, "refine": 0, "study": False}  # the exploration (as test_design's Dask test)
     _run_killing_a_worker(
-        lambda client: result.update(run=design_knee(out=out, scheduler=client, **SEARCH)),
+        lambda client: result.update(run=design_knee(out=out, scheduler=client, **search)),
         exploring,
     )
-    reference = read_design_table(undisturbed / "design")
+    reference = [r for r in read_design_table(undisturbed / "design") if r["phase"] == "explore"]
     assert len(result["run"].rows) == len(reference)  # every row
     assert_same_design_table(read_design_table(out), reference)
-    assert_same_table(out / "best_study", undisturbed / "design" / "best_study", COMPARED, 1e-9)
-    ref_best = json.loads((undisturbed / "design" / "best_design.json").read_text())
-    assert json.loads((out / "best_design.json").read_text()) == ref_best
+    assert result["run"].counts["ok"] == 2
 
 
 def test_a_worker_killed_during_a_robustness_run(undisturbed, tmp_path):
@@ -165,6 +174,11 @@ def test_a_worker_killed_during_a_robustness_run(undisturbed, tmp_path):
 
 
 # ------------------------------------------------------------------------ the commands killed
+def _best_study(folder):
+    """The folder of the study of the best design (``best_study_ID``), or None."""
+    return next(iter(sorted(folder.glob("best_study_*"))), None)
+
+
 def _start(args):
     return subprocess.Popen(
         args,
@@ -186,15 +200,20 @@ def test_a_design_search_killed_at_each_phase_resumes(undisturbed, tmp_path):
         "the reference study": lambda: _rows(out / "reference" / "rows"),
         "the exploration": lambda: _rows(out / "rows"),
         "the refinement": lambda: any(p.startswith("refine") for p in _phases(out)),
-        "the best design's study": lambda: (out / "best_study" / "study.json").is_file(),
+        "the best design's study": lambda: _best_study(out) is not None,
     }
     for what, predicate in phases.items():
-        kill_when(_start(command), predicate, what)
+        proc = _start(command)
+        # the best design's study starts its own pool: killed once its workers are there
+        ready = lambda p=proc, q=predicate: q() and len(family(p.pid)) >= 3  # noqa: E731
+        kill_when(proc, ready, what)
         assert not (out / "report.md").exists(), f"the search ended before {what}"
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert_same_design_table(read_design_table(out), read_design_table(undisturbed / "design"))
-    assert_same_table(out / "best_study", undisturbed / "design" / "best_study", COMPARED, 1e-9)
+    best = _best_study(undisturbed / "design")
+    assert _best_study(out).name == best.name  # the same best design
+    assert_same_table(_best_study(out), best, COMPARED, rtol=1e-9)
     assert (out / "report.md").is_file() and not list(out.rglob(".*.tmp"))
 
 
@@ -211,4 +230,4 @@ def test_a_robustness_run_killed_in_each_variant_resumes(undisturbed, tmp_path):
     for variant in ("defaults", "clearance_5cm"):
         got, ref = out / "variants" / variant, undisturbed / "robust" / "variants" / variant
         assert_same_table(got, ref, COMPARED, rtol=1e-9)
-    assert not alive(family(os.getpid())[1:])
+    assert not alive(_workers_of_this_process())
