@@ -6,14 +6,16 @@ The valid files are made by the real code once per module (a tiny knee design se
 robots (and one that records its robot as URDF text), study rows and ``study.json``, design rows,
 ``design.json``, ``table.json`` and ``best_design.json``, and ``robustness.json``. Hypothesis
 mutates them, as JSON (a value replaced by another type, NaN, infinities, huge or tiny numbers,
-unicode, a key removed or added, a list emptied or grown, a wrong top-level type) and as text
-(truncated, a byte changed, bytes that are not UTF-8, a value nested thousands of levels deep, a
-number of thousands of digits, a duplicated key, NaN literals). The assertions hold whatever the
+unicode; every number of a part replaced at once; a key removed or added; a list or a text grown
+or cut short, the recorded URDF too; a wrong top-level type) and as text (truncated, a byte
+changed, bytes that are not UTF-8, a value nested 100 000 levels deep, a number of 5000 digits, a
+duplicated key, NaN literals). The assertions hold whatever the
 rows hold (they only ask "accepted, or a project exception"), so they stand when the formats
 grow fields.
 
 Every example runs with a fixed seed and no example database (``derandomize=True``), so CI runs
-the same few thousand examples on every machine.
+the same examples (about 1900) on every machine. FIFOs and files past their size bound are
+given to every reader too.
 """
 
 from __future__ import annotations
@@ -43,8 +45,9 @@ from bipedknee.study import robustness as robustness_module  # noqa: E402
 from bipedknee.study import runner  # noqa: E402
 from bipedknee.study.design_run import _Run  # noqa: E402
 
-#: Examples of each property test: 13 tests, about 2200 examples in all (about 60 s on 2 cores).
-EXAMPLES = 170
+#: Examples of each property test: 13 tests, about 1900 examples in all (about 60 s on 2 cores;
+#: the gait with its URDF costs most, a parse of the URDF each).
+EXAMPLES = 150
 
 #: Longest one reader may take on one mutated file [s]: a valid gait file loads in about 20 ms;
 #: 10 s leaves room for a loaded CI machine and still catches a hang.
@@ -237,6 +240,12 @@ def _structural(draw, valid):
         node.extend([node[-1]] * draw(st.sampled_from([1, 100, 30_000])))
     elif action == "numbers":  # every number under the node (one field is seldom drawn)
         doc = _every_number(doc, node, value)
+    elif action == "grow" and isinstance(node, str) and draw(st.booleans()):  # cut short
+        replacement = node[: draw(st.integers(0, max(len(node) - 1, 0)))]
+        if parent is None:
+            doc = replacement
+        else:
+            parent[key] = replacement
     elif action == "grow" and isinstance(node, str):
         replacement = node * draw(st.sampled_from([2, 1000]))
         if parent is None:

@@ -468,7 +468,10 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     def number(key: str, value: Any, low: float | None = None, high: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise fail(f"{key} is {_short(value)}, expected a number")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer no float holds (JSON writes any number of digits)
+            value = math.inf
         if not math.isfinite(value):
             raise fail(f"{key} is {value}, expected a finite number")
         if low is not None and not value > low:
@@ -485,7 +488,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     def array(key: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
         try:
             out = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an int no float holds
             raise fail(f"{key} is {_short(value)}, expected an array of numbers") from None
         expected = tuple(out.shape[i] if n is None else n for i, n in enumerate(shape))
         if out.ndim != len(shape) or out.shape != expected:

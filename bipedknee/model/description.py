@@ -320,7 +320,7 @@ def check_arguments(name: str, path: Path, arguments: Mapping[str, Any]) -> dict
 
 def _convert_argument(key: str, value: Any, default: str) -> Any:
     """One xacro argument as a Python number (or text, for a non-numeric argument)."""
-    from .._validation import is_number, scalar
+    from .._validation import is_finite_number, is_number, scalar
 
     value = scalar(value)
     numeric_default = _number_or_none(default) is not None or default.strip().startswith("${")
@@ -335,7 +335,7 @@ def _convert_argument(key: str, value: Any, default: str) -> Any:
         if isinstance(value, bool) and not numeric_default:
             return value
         raise InvalidInput(key, value, "a number (Python or NumPy, or its text)")
-    if not math.isfinite(value):
+    if not is_finite_number(value):  # NaN, inf, or an int no float holds (OverflowError)
         raise InvalidInput(key, value, "a finite number")
     if key in POSITIVE_ARGUMENTS and not value > 0:
         raise InvalidInput(key, value, "a finite positive length [m] or mass [kg]")
