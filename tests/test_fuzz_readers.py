@@ -720,3 +720,123 @@ def test_special_files_are_refused_without_blocking(study, design, robust_copy):
             path.write_bytes(saved)
         assert not blocked, f"reading a FIFO as {path.name} blocked"
         assert _refused(outcome[0]), (path.name, outcome)
+
+
+# ------------------------------------------------------------------------------ found by fuzzing
+def _with(doc, text_of_value, *keys):
+    """The text of ``doc`` with the value at ``keys`` written as ``text_of_value`` (JSON text)."""
+    doc = copy.deepcopy(doc)
+    node = doc
+    for key in keys[:-1]:
+        node = node[key]
+    node[keys[-1]] = _SENTINEL
+    return json.dumps(doc).replace(_SENTINEL_JSON, text_of_value).encode()
+
+
+DEEP = "[" * 100_000 + "]" * 100_000
+DIGITS = "9" * 5000
+HUGE = "1" + "0" * 400
+
+
+@pytest.mark.parametrize(
+    ("robot", "text", "keys"),
+    [
+        ("revolute", DIGITS, ("speed",)),  # ValueError of int() past 4300 digits
+        ("revolute", HUGE, ("speed",)),  # OverflowError of float()
+        ("fourbar", HUGE, ("impact", "impulse", 0)),  # OverflowError of np.asarray
+        ("fourbar", HUGE, ("robot_parameters", "beta_c")),  # OverflowError of the xacro check
+        ("urdf", DEEP, ("metrics",)),
+    ],
+)
+def test_gait_files_found_by_fuzzing(gait_docs, tmp_path, robot, text, keys):
+    path = _write(tmp_path / "gait.json", _with(gait_docs[robot], text, *keys))
+    assert isinstance(bounded(bk.Gait.load, path), bk.GaitFileError)
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [("[]", "speed"), ('""', "speed"), (HUGE, "speed"), (HUGE, "cost"), (DEEP, "reason")],
+)
+def test_study_rows_found_by_fuzzing(study, text, key):
+    name = "revolute_v1.000.json"
+    path = _write(study.out / "rows" / name, _with(json.loads(study.rows[name]), text, key))
+    notes: list[str] = []
+    try:
+        done = bounded(runner._load_rows, study.out, study.config.digest(), notes)
+    finally:
+        path.write_bytes(study.rows[name])
+    assert len(done) == 1 and [n for n in notes if n.startswith(f"rows/{name}: ")]
+
+
+def test_study_manifest_found_by_fuzzing(study, quick_provenance):
+    path = study.out / "study.json"
+    _write(path, _with(json.loads(study.manifest), f"[{HUGE}]", "config", "speeds"))
+    notes: list[str] = []
+    try:  # OverflowError of math.isfinite: now an unreadable manifest, rewritten
+        config, old = bounded(runner._merge_manifest, study.out, study.config, notes)
+    finally:
+        path.write_bytes(study.manifest)
+    assert old == {} and config == study.config and "study.json is unreadable" in notes[0]
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [("Infinity", "knee_assembly"), (HUGE, "objective"), (HUGE, "l_a"), (DEEP, "parameters")],
+)
+def test_design_rows_found_by_fuzzing(design, text, key):
+    name = design.ok[0]
+    path = _write(design.out / "rows" / name, _with(json.loads(design.rows[name]), text, key))
+    notes: list[str] = []
+    try:
+        done = bounded(
+            design_module.load_rows, design.out, design.space, design.digest, design.columns, notes
+        )
+    finally:
+        path.write_bytes(design.rows[name])
+    assert name[:-5] not in done and len(done) == len(design.rows) - 1
+    assert [n for n in notes if n.startswith(f"rows/{name}: ")]
+
+
+@pytest.mark.parametrize("key", ["setup", "runs"])
+def test_robustness_manifest_found_by_fuzzing(folders, tmp_path, quick_provenance, key):
+    out = tmp_path / "robust"
+    shutil.copytree(folders.robust, out)
+    valid = json.loads((out / "robustness.json").read_text())
+    _write(out / "robustness.json", _with(valid, "null", key))
+    variants = robustness_module.VARIANTS[:2]
+    old = robustness_module._read_manifest(out, variants, valid["setup"])  # AttributeError
+    robustness_module._write_manifest(out, variants, {}, valid["setup"], old)  # TypeError
+    assert json.loads((out / "robustness.json").read_text())["setup"] == valid["setup"]
+
+
+def test_best_design_found_by_fuzzing(design, tmp_path):
+    folder = tmp_path / "folder"
+    valid = json.loads(design.files["best_design.json"])
+    for text, refused in (
+        (b'{"beta_c": NaN}', "not an object of xacro arguments"),  # NaN passed silently
+        (b'{"beta_c": ' + HUGE.encode() + b"}", "not an object of xacro arguments"),
+        (DEEP.encode(), "unreadable"),  # RecursionError
+    ):
+        path = _write(folder / "best_design.json", text)
+        outcomes = _best_readers(folder, path)
+        assert all(isinstance(o, BipedKneeError) for o in outcomes), outcomes
+        assert refused in str(outcomes[0])
+    # --fourbar-args of bytes that are not UTF-8: UnicodeDecodeError
+    with pytest.raises(bk.InvalidInput, match="--fourbar-args"):
+        _read_arguments(str(_write(folder / "args.json", b'{"beta_c": 2.9\xff}')))
+    # a key named like load_biped's own parameter: TypeError of load_biped(robot, **arguments)
+    with pytest.raises(bk.UnknownParameter, match="'robot'"):
+        runner._robot_arguments({"fourbar": {**valid, "robot": 1.0}}, ("fourbar",))
+
+
+def test_tables_found_by_fuzzing(design, study, tmp_path):
+    for text in (b"{}", b"[1, 2]", b"", DEEP.encode()):
+        folder = tmp_path / f"t{len(text)}"
+        _write(folder / "table.json", text)
+        for read in (design_module.read_design_table, runner.read_table):
+            with pytest.raises(bk.StudyError, match="table.json"):
+                read(folder)
+        _write(folder / "matrix.json", text)
+        if text != b"{}":
+            with pytest.raises(bk.StudyError, match="matrix.json"):
+                robustness_module.read_matrix(folder)

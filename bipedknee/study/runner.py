@@ -723,6 +723,7 @@ def _robot_arguments(
             run, an argument the description does not declare, or a robot that cannot be built.
     """
     from ..model.biped import load_biped
+    from ..model.description import check_arguments, resolve_source
 
     if robot_arguments is None:
         return {}
@@ -743,6 +744,9 @@ def _robot_arguments(
             ):
                 raise InvalidInput(f"robot_arguments[{robot!r}][{name!r}]", value, "a number")
             values[str(name)] = value.item() if isinstance(value, np.generic) else value
+        # the names first: one named like load_biped's own parameter ("robot", from a file
+        # such as --fourbar-args) raised TypeError there
+        check_arguments(robot, resolve_source(robot)[1], values)
         load_biped(robot, **values)  # every error before anything is written
         if values:
             out[robot] = values

@@ -180,12 +180,9 @@ def _best_study(folder):
 
 
 def _start(args):
+    """A command to kill (its output is not read: a full pipe would stop it)."""
     return subprocess.Popen(
-        args,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=restore_ctrl_c,
+        args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=restore_ctrl_c
     )
 
 
