@@ -49,6 +49,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -423,7 +424,10 @@ class Gait:
         """
         path = Path(path)
         try:
-            size = path.stat().st_size
+            info = path.stat()
+            if not stat.S_ISREG(info.st_mode):  # a FIFO or a device would block or never end
+                raise GaitFileError(path, "is not a regular file")
+            size = info.st_size
             if size > MAX_GAIT_FILE_BYTES:
                 raise GaitFileError(
                     path, f"{size} bytes, more than a gait file holds ({MAX_GAIT_FILE_BYTES})"
@@ -435,8 +439,8 @@ class Gait:
             raise GaitFileError(path, f"not UTF-8 text ({exc.reason})") from exc
         try:
             data = json.loads(text)
-        except (json.JSONDecodeError, RecursionError) as exc:
-            raise GaitFileError(path, f"not valid JSON ({exc})") from exc
+        except (ValueError, RecursionError) as exc:  # ValueError: also an integer of >4300 digits
+            raise GaitFileError(path, f"not valid JSON ({_short(str(exc))})") from exc
         return cls.from_dict(data, path, robot=robot, check_robot=check_robot)
 
     def summary(self) -> str:
@@ -543,7 +547,10 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     def number(key: str, value: Any, low: float | None = None, high: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise fail(f"{key} is {_short(value)}, expected a number")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer no float holds (JSON writes any number of digits)
+            value = math.inf
         if not math.isfinite(value):
             raise fail(f"{key} is {value}, expected a finite number")
         if low is not None and not value > low:
@@ -560,7 +567,7 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     def array(key: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
         try:
             out = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an int no float holds
             raise fail(f"{key} is {_short(value)}, expected an array of numbers") from None
         expected = tuple(out.shape[i] if n is None else n for i, n in enumerate(shape))
         if out.ndim != len(shape) or out.shape != expected:
