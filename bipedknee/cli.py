@@ -570,6 +570,31 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_convergence(args: argparse.Namespace) -> int:
+    from .study.convergence import run_convergence
+
+    result = run_convergence(
+        robots=args.robots,
+        speeds=args.speeds,
+        degrees=args.degrees,
+        free=not args.no_free,
+        out=args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        **_gait_options(args.option),
+    )
+    print(
+        f"{len(result.rows)} gaits in {result.out} ({result.computed} points computed now) in "
+        f"{result.wall_time:.1f} s"
+    )
+    for robot, degree in result.converged_degree.items():
+        within = f"Bezier degree {degree}" if degree is not None else "no degree of the run"
+        print(f"  {robot}: {within} within 1 % of the free-trajectory optimum at every speed")
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     from .gait.result import Gait
 
@@ -886,6 +911,49 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_robustness)
 
     p = command(
+        "convergence",
+        "C_W against the gait family: cubic, Bezier degrees, the free-trajectory limit",
+        "Find each robot's energy-optimal gait at each speed in every family: the seed's cubic "
+        "(Bezier degree 3), the Bezier degrees above it (each started from the degree below, "
+        "elevated exactly) and the free-trajectory gait of direct collocation (IPOPT; the free "
+        "extra), then the table, the figure and the report (report.md, report.html): the degree "
+        "at which each robot comes within 1 % of its free-trajectory optimum. A rerun resumes "
+        "the folder.",
+        _options_epilog(),
+    )
+    from .study import convergence
+
+    p.add_argument(
+        "--robots", nargs="+", default=list(convergence.DEFAULT_ROBOTS), help="robot names"
+    )
+    p.add_argument(
+        "--speeds",
+        nargs="+",
+        type=float,
+        default=list(convergence.DEFAULT_SPEEDS),
+        help="walking speeds [m/s]",
+    )
+    p.add_argument(
+        "--degrees",
+        nargs="+",
+        type=int,
+        default=list(convergence.DEFAULT_DEGREES),
+        help="Bezier degrees (3: the seed's cubic)",
+    )
+    p.add_argument("--no-free", action="store_true", help="leave out the free-trajectory gait")
+    p.add_argument("--out", default=convergence.DEFAULT_OUT, help="output folder (resumable)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+    _add_gait_options(p)
+    p.set_defaults(func=_cmd_convergence)
+
+    p = command(
         "describe",
         "print the properties and dynamics summary of robots",
         "Print each robot's mass, heights, coordinates, loop closures, and its mass matrix and "
@@ -989,7 +1057,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
-    resumable = ("study", "robustness", "design")
+    resumable = ("study", "robustness", "design", "convergence")
     resume = "; rerun the same command to resume" if args.command in resumable else ""
     previous = {}
     if threading.current_thread() is threading.main_thread():
