@@ -588,6 +588,9 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
         f"{result.wall_time:.1f} s"
     )
     for robot, degree in result.converged_degree.items():
+        if not any(r.robot == robot and r.family == "free" and r.ok for r in result.rows):
+            print(f"  {robot}: no checked free-trajectory gait to compare with")
+            continue
         within = f"Bezier degree {degree}" if degree is not None else "no degree of the run"
         print(f"  {robot}: {within} within 1 % of the free-trajectory optimum at every speed")
     for path in result.report:
