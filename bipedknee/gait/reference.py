@@ -368,8 +368,9 @@ class GaitCheck:
     """The outcome of :meth:`Gait.check <bipedknee.gait.result.Gait.check>`.
 
     Attributes:
-        ok: Whether the gait passes: its samples are the oracle's (within ``tolerance``), the
-            margins recomputed from them agree with the stored ones and are feasible.
+        ok: Whether the gait passes: its cost, delta, step length and period and its samples
+            are the oracle's (within ``tolerance``), the margins recomputed from them agree with
+            the stored ones and are feasible.
         reason: Why not, when not ok.
         worst: Worst normalised margin of each group recomputed from the samples (the smallest
             margin; for an equality, the largest residual with its sign).
@@ -399,7 +400,8 @@ def _worst(values: np.ndarray, kind: str) -> float:
 
 
 def check_gait(gait, biped: Biped, tolerance: float = 1e-6, speed: float | None = None):
-    """Recompute every margin of a gait from its samples and parameters through the oracle.
+    """Recompute every margin of a gait from its samples and parameters through the oracle, and
+    its cost (eq. 30), delta (eq. 29), step length and period.
 
     Args:
         gait: A :class:`~bipedknee.gait.result.Gait`.
@@ -486,8 +488,24 @@ def check_gait(gait, biped: Biped, tolerance: float = 1e-6, speed: float | None 
     ineq = [scaled[n] for n, g in groups.items() if g.kind == "ineq"]
     eq = [scaled[n] for n, g in groups.items() if g.kind == "eq"]
     violation = constraints.max_violation(np.concatenate(ineq), np.concatenate(eq))
+    # the step's numbers against the oracle's (the cost of eq. 30, delta of eq. 29, d and T)
+    scalars = {
+        name: abs(float(getattr(gait, name)) - value) / max(abs(value), 1e-12)
+        for name, value in (
+            ("cost", oracle.cost),
+            ("delta", oracle.delta),
+            ("step_length", oracle.step_length),
+            ("period", oracle.period),
+        )
+    }
+    worst_scalar = max(scalars, key=lambda name: np.nan_to_num(scalars[name], nan=np.inf))
     reason = ""
-    if differences[worst_samples] > tolerance:
+    if not scalars[worst_scalar] <= tolerance:
+        reason = (
+            f"its {worst_scalar} {float(getattr(gait, worst_scalar)):.9g} is not the oracle's "
+            f"(relative difference {scalars[worst_scalar]:.3g})"
+        )
+    elif differences[worst_samples] > tolerance:
         reason = (
             f"samples {worst_samples} differ from the oracle's by {differences[worst_samples]:.3g} "
             f"of their largest value"

@@ -28,10 +28,16 @@ reconstruction's and the single-axis robot's, found by a full study of both robo
 the family's start; the cheapest feasible gait of the starts is kept. A design is ``ok`` only
 with a feasible gait at every objective speed (``infeasible`` otherwise, never scored).
 
-The folder (``out``) is data and resumes like a study's: each design's row is written at once
-and atomically (``rows/ID.json``, its id a hash of its geometry), the tables (``table.csv``,
-``table.json``) at most every few seconds and at the end of each phase; a rerun checks every row (schema, id against its geometry,
-digest of the search) and computes a corrupt or missing one again. The refinement replays
+The folder (``out``) is data and resumes like a study's: each design's gaits are written at
+once and atomically (``gaits/ID_vSPEED.json``), then its row (``rows/ID.json``, its id a hash of
+its geometry, with each gait file's SHA-256, as a study's rows), the tables (``table.csv``,
+``table.json``) at most every few seconds and at the end of each phase; a rerun checks every row
+(schema, id against its geometry, digest of the search, its gait files' hashes, its C_W and delta
+against its gait files', its robot against its geometry, its objective and ratios recomputed from
+its own C_W and the reference study's, :func:`check_objective`) and computes a corrupt, missing or
+tampered one again, with one line saying so. Before the best design is stated, its gaits pass
+:meth:`Gait.check <bipedknee.gait.result.Gait.check>` (a design whose gaits fail is computed
+again, and never reported while they fail). The refinement replays
 from the rows it finds (Nelder-Mead is deterministic), so an interrupted search goes on where
 it stopped. ``design.lock`` keeps a second search out. Then ``best_design.json`` (the best
 design's xacro arguments: ``load_biped("fourbar", **json.load(f))``,
@@ -61,6 +67,7 @@ from ..gait.options import GaitOptions
 from ..model.knee_admissibility import AdmissibilityCriteria, check_admissible
 from ..model.knee_geometry import DEFAULT_MASS_LAW, PIVOT_NAMES, SEED_LENGTHS, KneeGeometry, MassLaw
 from .folder_lock import check_results_folder
+from .runner import _BadRow, check_gait_file, point_name
 
 #: Default objective speeds [m/s] (issue 14): the main range's low end, middle and high end.
 DEFAULT_SPEEDS = (0.6, 1.0, 1.4)
@@ -195,8 +202,9 @@ def evaluate_design(
 
     Returns:
         ``{"descriptors": {...}, "speeds": {speed: {...}}, "reason": str}``; each speed holds
-        ``cost``, ``delta``, ``step_length``, ``max_violation``, ``start`` and ``parameters``
-        of its cheapest feasible gait, or ``reason`` without one.
+        ``cost``, ``delta``, ``step_length``, ``max_violation``, ``start``, ``parameters``
+        and ``gait`` (its dictionary, the file the row records) of its cheapest feasible gait,
+        or ``reason`` without one.
     """
     import time
 
@@ -239,6 +247,7 @@ def evaluate_design(
             "max_violation": gait.max_violation(),
             "start": label,
             "parameters": [float(v) for v in gait.metrics["parameters"].values()],
+            "gait": gait.to_dict(),
         }
     out["wall_time"] = time.perf_counter() - tic
     return out
@@ -292,7 +301,7 @@ def design_columns(speeds: Sequence[float]) -> tuple[str, ...]:
     per_speed = []
     for v in speeds:
         k = _speed_key(v)
-        per_speed += [f"cost_{k}", f"ratio_{k}", f"delta_{k}", f"start_{k}"]
+        per_speed += [f"cost_{k}", f"ratio_{k}", f"delta_{k}", f"start_{k}", f"gait_{k}"]
     descriptors = []
     for phi in SHORTENING_FLEXIONS:
         descriptors += [f"shortening_{phi:g}", f"shortening_deficit_{phi:g}"]
@@ -373,9 +382,13 @@ def _score(row: dict[str, Any], result: Mapping[str, Any], speeds, references) -
         row[f"delta_{k}"] = entry["delta"]
         row[f"start_{k}"] = entry["start"]
         row[f"ratio_{k}"] = entry["cost"] / references[k]["revolute"]
+        row[f"gait_{k}"] = entry.get("gait_file")
         ratios.append(row[f"ratio_{k}"])
     row["parameters"] = {
         k: e["parameters"] for k, e in result["speeds"].items() if "parameters" in e
+    }
+    row["gait_sha256"] = {
+        k: e["gait_sha256"] for k, e in result["speeds"].items() if "gait_sha256" in e
     }
     if result["reason"]:
         row["status"], row["reason"] = "failed", result["reason"]
@@ -385,6 +398,58 @@ def _score(row: dict[str, Any], result: Mapping[str, Any], speeds, references) -
     else:
         row["status"] = "ok"
         row["objective"] = float(np.mean(ratios))
+
+
+def gait_file(design: str, speed_key: str) -> str:
+    """The gait file of a design at an objective speed, relative to the design folder."""
+    return f"gaits/{point_name(design, float(speed_key))}.json"
+
+
+#: Largest relative difference between a row's ratio or objective and the same number recomputed
+#: from its C_W and the reference study's [-]: recomputed the way it was computed, it is equal to
+#: the bit; 1e-9 leaves room for round-off in another order of summation and is far below the
+#: 1e-4 that separates two designs (``design_run.FATOL``).
+OBJECTIVE_TOLERANCE = 1e-9
+
+
+def check_objective(
+    row: Mapping[str, Any], keys: Sequence[str], references: Mapping[str, Mapping[str, Any]]
+) -> str:
+    """Why a row's ratios and objective are not those of its own C_W and the reference costs
+    (empty when they are): ``ratio_K = cost_K / C_W(single axis, K)`` at each objective speed K
+    with a C_W, and for an ``ok`` row ``objective`` their mean.
+
+    Args:
+        row: A row (as :func:`check_row` returns it).
+        keys: The objective speeds' keys (``"1"``, ``"0.6"``).
+        references: Per key, ``{"revolute": C_W [J/m], ...}`` of the reference study.
+    """
+
+    def close(a: float, b: float) -> bool:
+        return math.isclose(a, b, rel_tol=OBJECTIVE_TOLERANCE)
+
+    ratios = []
+    for k in keys:
+        cost, ratio = row.get(f"cost_{k}", math.nan), row.get(f"ratio_{k}", math.nan)
+        if not math.isfinite(cost):
+            if math.isfinite(ratio):
+                return f"a ratio at {k} m/s without a C_W ({ratio!r})"
+            continue
+        expected = cost / references[k]["revolute"]
+        if not close(ratio, expected):
+            return (
+                f"its ratio at {k} m/s ({ratio!r}) is not its C_W over the single axis's "
+                f"({expected!r})"
+            )
+        ratios.append(expected)
+    objective = row.get("objective", math.nan)
+    if row.get("status") == "ok":
+        expected = float(np.mean(ratios)) if len(ratios) == len(keys) else math.nan
+        if not (math.isfinite(expected) and close(objective, expected)):
+            return f"its objective ({objective!r}) is not the mean of its ratios ({expected!r})"
+    elif math.isfinite(objective):
+        return f"a {row.get('status')} row with an objective ({objective!r})"
+    return ""
 
 
 # ------------------------------------------------------------------------------- the search
@@ -512,38 +577,59 @@ def read_best_design(out: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
-class _BadRow(Exception):
-    pass
+def _text_or_none(column: str) -> bool:
+    return column.startswith(("start_", "gait_"))
 
 
-def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str, Any]:
+def check_row(
+    path: Path, space: DesignSpace, digest: str, columns, out: Path | None = None
+) -> dict[str, Any]:
     """A row file of the folder, validated: a JSON object with every column of the right type,
-    its id that of its own geometry (recomputed from its pivots), the search's digest.
+    its id that of its own geometry (recomputed from its pivots), the search's digest, and each
+    of its gait files inside the folder's ``gaits/``, of the SHA-256 it records, a gait of its
+    own four-bar (the xacro arguments of its geometry) whose C_W and delta are the row's. The
+    objective is checked once the reference costs are known (:func:`check_objective`).
+
+    Args:
+        path: The row file.
+        space: The search's design space.
+        digest: The search's digest.
+        columns: The table's columns (:func:`design_columns`).
+        out: The design folder (default: the folder of ``path``'s folder).
 
     Raises:
-        _BadRow: With the reason.
+        StudyError: Its reason says what is wrong (the rows reader raises nothing else).
     """
+    from ..gait.result import Gait
+    from .backing import ROW_TOLERANCE
+
+    out = path.parent.parent if out is None else out
     try:
         data = json.loads(path.read_bytes())
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         raise _BadRow(f"unreadable ({type(exc).__name__})") from None
     if not isinstance(data, dict) or data.get("digest") != digest:
         raise _BadRow("not a row of this search (another digest)")
     row: dict[str, Any] = {}
     for c in columns:
         v = data.get(c)
-        if c in _TEXT or c.startswith("start_"):
-            if not isinstance(v, str) and not (v is None and c.startswith("start_")):
-                raise _BadRow(f"column {c} holds {v!r}")
+        if c in _TEXT or _text_or_none(c):
+            if not isinstance(v, str) and not (v is None and _text_or_none(c)):
+                raise _BadRow(f"column {c} holds {_short(v)}")
         elif v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise _BadRow(f"column {c} holds {v!r}")
-        row[c] = math.nan if v is None and c not in _TEXT and not c.startswith("start_") else v
+            raise _BadRow(f"column {c} holds {_short(v)}")
+        elif v is not None:
+            try:
+                v = float(v) if c not in ("index", "knee_assembly") else v
+            except OverflowError:
+                raise _BadRow(f"column {c} holds {_short(v)}") from None
+        row[c] = math.nan if v is None and c not in _TEXT and not _text_or_none(c) else v
     if row["status"] not in ("ok", "infeasible", "inadmissible", "failed"):
-        raise _BadRow(f"status {row['status']!r}")
+        raise _BadRow(f"status {_short(row['status'])}")
     try:
         points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
         geometry = KneeGeometry(*points, l_e=space.l_e, assembly=int(row["knee_assembly"]))
-    except (BipedKneeError, TypeError, ValueError):
+    except (BipedKneeError, TypeError, ValueError, OverflowError):
         raise _BadRow("its pivots are not a knee") from None
     if design_id(geometry) != row["id"] or path.name != f"{row['id']}.json":
         raise _BadRow("its id is not that of its geometry")
@@ -551,22 +637,73 @@ def check_row(path: Path, space: DesignSpace, digest: str, columns) -> dict[str,
         raise _BadRow("an ok row without an objective")
     parameters = data.get("parameters", {})
     if not isinstance(parameters, dict) or not all(
-        isinstance(p, list) and all(isinstance(x, (int, float)) for x in p)
+        isinstance(p, list)
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in p)
         for p in parameters.values()
     ):
         raise _BadRow("its gait parameters are not lists of numbers")
     row["parameters"] = parameters
+    hashes = data.get("gait_sha256", {})
+    if not isinstance(hashes, dict):
+        raise _BadRow("its gait files' hashes are not an object")
+    row["gait_sha256"] = {}
+    expected = None
+    for c in columns:
+        if not c.startswith("gait_"):
+            continue
+        k = c.removeprefix("gait_")
+        name, cost = row[c], row[f"cost_{k}"]
+        if name is None:
+            if math.isfinite(cost) or row["status"] == "ok":
+                raise _BadRow(f"its C_W at {k} m/s is backed by no gait file (an older row)")
+            continue
+        if name != gait_file(row["id"], k):
+            raise _BadRow(f"its gait file at {k} m/s is {_short(name)}, not its own")
+        if not isinstance(hashes.get(k), str):
+            raise _BadRow(f"its gait file {name} has no recorded hash")
+        try:
+            gait = Gait.load(check_gait_file(out, name, hashes[k]))
+        except BipedKneeError as exc:
+            if isinstance(exc, _BadRow):
+                raise
+            raise _BadRow(f"its gait file {name} is not a gait ({type(exc).__name__})") from None
+        if expected is None:
+            try:
+                expected = geometry.xacro_arguments(space.mass_law)
+            except BipedKneeError:
+                raise _BadRow("its geometry has no masses") from None
+        held = dict(gait.robot_parameters)
+        if (
+            gait.robot != "fourbar"
+            or set(held) != set(expected)
+            or not all(
+                math.isclose(
+                    float(held[a]), float(expected[a]), rel_tol=ROW_TOLERANCE, abs_tol=1e-15
+                )
+                for a in expected
+            )
+        ):
+            raise _BadRow(f"its gait file {name} is a gait of another robot")
+        for column, value in ((f"cost_{k}", gait.cost), (f"delta_{k}", gait.delta)):
+            if not math.isclose(row[column], value, rel_tol=ROW_TOLERANCE):
+                raise _BadRow(f"its {column} ({row[column]!r}) is not its gait file's ({value!r})")
+        row["gait_sha256"][k] = hashes[k]
     return row
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def load_rows(out: Path, space: DesignSpace, digest: str, columns, notes: list[str]):
-    """The trustworthy rows of the folder by id; a bad one is left out (computed again), with a
-    line in ``notes``."""
+    """The trustworthy rows of the folder by id (:func:`check_row`); a bad one is left out
+    (computed again), with a line in ``notes``."""
     done = {}
     for path in sorted((out / "rows").glob("*.json")):
         try:
             path = inside(out, f"rows/{path.name}", "row file")
-            row = check_row(path, space, digest, columns)
+            row = check_row(path, space, digest, columns, out)
         except (_BadRow, InvalidInput) as exc:
             notes.append(f"rows/{path.name}: {exc}; the design is computed again")
             continue
@@ -577,12 +714,13 @@ def load_rows(out: Path, space: DesignSpace, digest: str, columns, notes: list[s
 def row_record(row: Mapping[str, Any], columns, digest: str) -> dict[str, Any]:
     record = {c: _jsonable(row.get(c)) for c in columns}
     record["parameters"] = row.get("parameters", {})
+    record["gait_sha256"] = row.get("gait_sha256", {})
     record["digest"] = digest
     return record
 
 
 #: Sub-folders a design search writes into.
-DESIGN_SUBFOLDERS = ("rows", "figures", "reference", "best_study")
+DESIGN_SUBFOLDERS = ("rows", "gaits", "figures", "reference", "best_study")
 
 
 def check_design_output(out: Path) -> None:
@@ -596,6 +734,7 @@ __all__ = [
     "DesignResult",
     "DesignSpace",
     "PENALTY",
+    "check_objective",
     "design_columns",
     "design_id",
     "design_knee",

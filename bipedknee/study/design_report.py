@@ -251,9 +251,16 @@ def write_design_report(
     reference_rows: Sequence[Mapping[str, Any]],
     best_rows: Sequence[Mapping[str, Any]],
     best_study: str | None = None,
+    unbacked: Mapping[str, str] | None = None,
 ) -> tuple[Path, Path]:
-    """Write the figures (when matplotlib is installed) and ``report.md``/``report.html``."""
-    from ..gait.result import Gait
+    """Write the figures (when matplotlib is installed) and ``report.md``/``report.html``.
+
+    Every number the report states comes from gaits that pass the oracle: ``best`` and the
+    designs of ``unbacked`` were checked by the run (design id -> why its gaits fail: left out of
+    every table and figure, and named), the rows of the reference and best-design studies are
+    checked here (:func:`~.backing.backed_rows`: a row whose gait fails is not reported).
+    """
+    from .backing import backed_rows, checked_gait
     from .claims import evaluate_claims
     from .report import (
         PLOTS_EXTRA,
@@ -261,10 +268,19 @@ def write_design_report(
         _FigureFiles,
         _figures_or_note,
         _software_rows,
+        oracle_paragraph,
         provenance,
         write_pages,
     )
 
+    unbacked = dict(unbacked or {})
+    notes = [f"design {i}: {reason}" for i, reason in unbacked.items()]
+    rows = [r for r in rows if r["id"] not in unbacked]
+    reference_rows, left_out = backed_rows(out / "reference", reference_rows)
+    notes += [f"reference study, {note}" for note in left_out]
+    if best_study:
+        best_rows, left_out = backed_rows(out / best_study, best_rows)
+        notes += [f"{best_study}, {note}" for note in left_out]
     try:
         figures = make_design_figures(out, rows, best, space, refs, reference_rows, best_rows)
         missing = None
@@ -326,15 +342,14 @@ def write_design_report(
             good = _good(table, robot)
             if good:
                 near = min(good, key=lambda r: abs(float(r["speed"]) - 1.0))
-                gaits[robot] = Gait.load(inside(folder, near["gait_file"], "gait_file"))
-        checked = []  # the best design's gaits at the objective speeds, through the oracle
+                gaits[robot] = checked_gait(inside(folder, near["gait_file"], "gait_file"))[0]
+        oracle = []  # the best design's gaits at the objective speeds, through the oracle
         for r in _good(best_rows, "fourbar"):
             if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
-                gait = Gait.load(inside(out / best_study, r["gait_file"], "gait_file"))
-                check = gait.check(gait.load_robot())
-                checked.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
-                                f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
-                                "ok" if check.ok else f"fails: {check.reason}"))  # fmt: skip
+                _, reason = checked_gait(inside(out / best_study, r["gait_file"], "gait_file"))
+                oracle.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
+                               f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
+                               reason or "ok"))  # fmt: skip
         b.append(_Block("h2", "The best design's gaits, checked"))
         b.append(_Block("p", (
             "Each gait of the best design's study at an objective speed, with every margin "
@@ -342,7 +357,7 @@ def write_design_report(
             "(Gait.check; bipedknee.gait.reference)."
         )))  # fmt: skip
         b.append(_Block("table", header=("speed [m/s]", "C_W [J/m]", "largest violation",
-                                         "delta", "oracle"), rows=tuple(checked)))  # fmt: skip
+                                         "delta", "oracle"), rows=tuple(oracle)))  # fmt: skip
         claims = evaluate_claims(
             [*[r for r in reference_rows if r["robot"] == "revolute"], *best_rows], gaits=gaits
         )
@@ -351,6 +366,18 @@ def write_design_report(
                         rows=tuple((c.statement, c.verdict, c.evidence) for c in claims)))  # fmt: skip
     else:
         b.append(_Block("p", "The full study of the best design was not run (study=False)."))
+    stated = {r["id"] for r in sorted((r for r in rows if r["status"] == "ok"),
+                                      key=lambda r: r["objective"])[:10]}  # fmt: skip
+    stated |= {best["id"], *(f["start"] for f in families), *(f["best"] for f in families)}
+    checked = len(stated) * len(speeds) + sum(
+        r["status"] == "ok" for r in (*reference_rows, *best_rows)
+    )
+    b.append(_Block("h2", "Gaits behind the numbers"))
+    b.append(_Block("p", oracle_paragraph(checked, notes) + (
+        " The rank correlations and the objective figure are over every scored design's row, "
+        "whose C_W and delta are those of its gait files (hashes and values checked on every "
+        "run), not each put through the oracle."
+    )))  # fmt: skip
     b.append(_Block("h2", "Which kinematic property predicts the energy"))
     b.append(_Block("p", (
         "Spearman's rank correlation between each descriptor and the objective over the "
@@ -368,7 +395,11 @@ def write_design_report(
     by_id = {r["id"]: r for r in rows}
     fam_rows = []
     for f in families:
-        r = by_id[f["best"]]
+        r = by_id.get(f["best"])
+        if r is None or f["start"] not in by_id:  # its gaits fail the oracle: named above
+            fam_rows.append((str(f["family"]), f["start"], "not reported", f["best"],
+                             "not reported", str(f["evaluations"]), "-", "-", "-"))  # fmt: skip
+            continue
         fam_rows.append((str(f["family"]), f["start"], _pct(f["start_objective"]), f["best"],
                          _pct(f["best_objective"]), str(f["evaluations"]),
                          f"{1000 * r['icr_x']:.1f}, {1000 * r['icr_z']:.1f}",

@@ -34,14 +34,17 @@ from .design import (
     _score,
     _speed_key,
     check_design_output,
+    check_objective,
     design_columns,
     evaluate_design,
+    gait_file,
     load_rows,
     row_record,
     write_tables,
 )
 from .executors import check_scheduler, make_executor
 from .folder_lock import FolderLock
+from .runner import point_name, save_gait
 
 #: Nelder-Mead's tolerances of a refinement, in the unit cube and on the objective: 1e-3 of the
 #: box is 0.08 mm across (below any manufacturing tolerance), 1e-4 of C_W is the scatter between
@@ -53,6 +56,10 @@ XATOL, FATOL = 1e-3, 1e-4
 #: write at 700 designs) at most this often and at the end of each phase, which kept a default
 #: search from spending a minute rewriting them.
 TABLE_INTERVAL = 5.0
+
+#: Designs the report states by their numbers, best first (its table of the ten best); their
+#: gaits, and those of the families' starts and bests, pass the oracle before it is written.
+STATED_DESIGNS = 10
 
 #: Folder of the reference study (single axis and reconstruction) inside the design folder.
 REFERENCE_FOLDER = "reference"
@@ -194,6 +201,8 @@ class _Run:
         self.submitted = 0
         self.bar: Any = None
         self.tables_written = -math.inf
+        self.unbacked: dict[str, str] = {}  # design id -> why its gaits back no number
+        self.unbacked_reference: tuple[str, float, str] | None = None
 
     # --------------------------------------------------------------------------- plumbing
     def phase(self, name: str) -> None:
@@ -203,6 +212,14 @@ class _Run:
             from tqdm.auto import tqdm
 
             tqdm.write(f"knee design: {name}", file=sys.stderr)
+
+    def note(self, text: str) -> None:
+        """A line of what this run found and repaired: in the result's notes and on stderr."""
+        self.notes.append(text)
+        if self.bar is not None:
+            self.bar.write(f"bipedknee: {text}", file=sys.stderr)
+        else:
+            print(f"bipedknee: {text}", file=sys.stderr, flush=True)
 
     def tick(self, count: int = 1) -> None:
         if self.bar is not None and count:
@@ -264,7 +281,17 @@ class _Run:
 
     # --------------------------------------------------------------------------- references
     def references(self, reference_rows) -> dict[str, dict[str, Any]]:
+        """Per objective speed, the reference costs and warm starts, each from a gait that
+        passes the oracle (:func:`~.backing.backing_reason`).
+
+        Raises:
+            StudyError: A robot without a feasible gait at an objective speed, or one whose gait
+                fails the oracle (:attr:`unbacked` names its row file).
+        """
+        from .backing import backing_reason
+
         out = {}
+        self.unbacked_reference = None
         folder = self.out / REFERENCE_FOLDER
         for v, k in zip(self.speeds, self.keys, strict=True):
             entry: dict[str, Any] = {}
@@ -281,6 +308,20 @@ class _Run:
                     raise StudyError(
                         f"the reference study has no feasible gait of {robot} at {v:g} m/s: "
                         "choose other objective speeds",
+                        folder,
+                    )
+                reason = backing_reason(
+                    folder,
+                    rows[0]["gait_file"],
+                    {"cost": rows[0]["cost"], "delta": rows[0]["delta"]},
+                    rows[0].get("gait_sha256"),
+                    robot,
+                )
+                if reason:
+                    self.unbacked_reference = (robot, v, reason)
+                    raise StudyError(
+                        f"the reference study's {robot} row at {v:g} m/s cannot back an "
+                        f"objective: {reason}",
                         folder,
                     )
                 gait = Gait.load(inside(folder, rows[0]["gait_file"], "gait_file"))
@@ -336,6 +377,16 @@ class _Run:
         return self.max_designs is None or self.submitted < self.max_designs
 
     def finish(self, row: dict[str, Any], result: Mapping[str, Any]) -> dict[str, Any]:
+        """Write a computed design: its gait files (one per objective speed with a gait), then
+        its row with their hashes (:meth:`record`)."""
+        for k, entry in result["speeds"].items():
+            if "gait" in entry:
+                name = gait_file(row["id"], k)
+                with self.write_lock:
+                    if self.stop.is_set():
+                        return row
+                    entry["gait_sha256"] = save_gait(self.out, name, entry.pop("gait"))
+                entry["gait_file"] = name
         _score(row, result, self.speeds, self.refs)
         row["wall_time"] = result.get("wall_time", math.nan)
         self.computed += 1
@@ -346,11 +397,12 @@ class _Run:
     def execute(self, tic: float, study: bool, figures: bool) -> DesignResult:
         from tqdm.auto import tqdm
 
-        from .runner import read_table, run_study
+        from .runner import run_study
 
         self.manifest()
-        (self.out / "rows").mkdir(exist_ok=True)
-        for folder in (self.out, self.out / "rows"):
+        for name in ("rows", "gaits"):
+            (self.out / name).mkdir(exist_ok=True)
+        for folder in (self.out, self.out / "rows", self.out / "gaits"):
             remove_temporary_files(folder)
         self.done = load_rows(self.out, self.space, self.digest, self.columns, self.notes)
         for note in self.notes:
@@ -360,20 +412,35 @@ class _Run:
         timings: dict[str, float] = {}
         clock = time.perf_counter()
         self.phase("reference study (single axis and reconstruction)")
-        run_study(
-            robots=("revolute", "fourbar"),
-            out=self.out / REFERENCE_FOLDER,
-            workers=self.workers,
-            scheduler=self.scheduler,
-            progress=self.progress,
-            figures=False,
-            **reference,
-            **options,
-        )
-        reference_rows = read_table(self.out / REFERENCE_FOLDER)
+        for attempt in range(2):  # a reference gait that fails the oracle is computed again
+            reference_rows = run_study(
+                robots=("revolute", "fourbar"),
+                out=self.out / REFERENCE_FOLDER,
+                workers=self.workers,
+                scheduler=self.scheduler,
+                progress=self.progress,
+                figures=False,
+                **reference,
+                **options,
+            ).rows
+            try:
+                self.refs = self.references(reference_rows)
+                break
+            except StudyError as exc:
+                if self.unbacked_reference is None or attempt:
+                    raise
+                robot, speed, _ = self.unbacked_reference
+                self.note(f"{exc.reason}; the point is computed again")
+                (self.out / REFERENCE_FOLDER / "rows" / f"{point_name(robot, speed)}.json").unlink(
+                    missing_ok=True
+                )
         timings["reference"] = time.perf_counter() - clock
         clock = time.perf_counter()
-        self.refs = self.references(reference_rows)
+        for row in list(self.done.values()):  # the objective, from the row's own costs
+            reason = check_objective(row, self.keys, self.refs)
+            if reason:
+                self.note(f"rows/{row['id']}.json: {reason}; the design is computed again")
+                del self.done[row["id"]]
         total = self.config["designs"] + self.config["refine"] * self.config["refine_evaluations"]
         self.bar = tqdm(
             total=total,
@@ -396,14 +463,21 @@ class _Run:
             self.bar = None
             shutdown(True)
             raise
+        try:
+            if complete:
+                best = self.backed_best(families)
+            else:  # no best_design.json, no report: the run goes on when rerun
+                ok = [r for r in self.done.values() if r["status"] == "ok"]
+                best = min(ok, key=lambda r: r["objective"]) if ok else None
+        except BaseException:
+            shutdown(True)
+            raise
         shutdown(False)
         with self.write_lock:
             self.write_tables()
         timings["search"] = time.perf_counter() - clock
         clock = time.perf_counter()
         rows = self.sorted_rows()
-        ok = [r for r in rows if r["status"] == "ok"]
-        best = min(ok, key=lambda r: r["objective"]) if ok else None
         arguments = None
         report: tuple[Path, ...] = ()
         best_rows: list[dict[str, Any]] = []
@@ -418,7 +492,7 @@ class _Run:
                 self.bar.close()
                 self.bar = None
                 folder = self.out / f"best_study_{best['id']}"
-                run_study(
+                best_rows = run_study(
                     robots=("fourbar",),
                     out=folder,
                     workers=self.workers,
@@ -428,8 +502,7 @@ class _Run:
                     robot_arguments={"fourbar": arguments},
                     **reference,
                     **options,
-                )
-                best_rows = read_table(folder)
+                ).rows
                 timings["best_study"] = time.perf_counter() - clock
                 clock = time.perf_counter()
         if self.bar is not None:
@@ -450,6 +523,7 @@ class _Run:
                 reference_rows,
                 best_rows,
                 best_study=f"best_study_{best['id']}" if best_rows else None,
+                unbacked=self.unbacked,
             )
             timings["report"] = time.perf_counter() - clock
         return DesignResult(
@@ -465,6 +539,87 @@ class _Run:
             tuple(self.notes),
             timings,
         )
+
+    def gaits_reason(self, row: Mapping[str, Any]) -> str:
+        """Why a row's numbers are not backed by gaits that pass the oracle (empty when they
+        are): each of its gait files, against its C_W and delta (:func:`~.backing.backing_reason`)."""
+        from .backing import backing_reason
+
+        for k in self.keys:
+            name = row.get(f"gait_{k}")
+            if not isinstance(name, str):
+                return f"no gait file at {k} m/s"
+            reason = backing_reason(
+                self.out,
+                name,
+                {"cost": row[f"cost_{k}"], "delta": row[f"delta_{k}"]},
+                row.get("gait_sha256", {}).get(k),
+                "fourbar",
+            )
+            if reason:
+                return reason
+        return ""
+
+    def recompute(self, row: Mapping[str, Any], families) -> dict[str, Any]:
+        """Compute a design again, from the warm starts it was computed from (a refinement's
+        design also from its family's start)."""
+        fresh, _ = _geometry_row(self.space, self.geometry_of(row), row["phase"], row["index"])
+        own = None
+        if row["phase"].startswith("refine"):
+            family = next((f for f in families if f"refine{f['family']}" == row["phase"]), None)
+            if family is not None and family["start"] in self.done:
+                own = self.done[family["start"]].get("parameters") or None
+        return self.finish(fresh, self.submit(fresh, own).result())
+
+    def backed_best(self, families) -> dict[str, Any] | None:
+        """The best design whose gaits pass the oracle (:meth:`gaits_reason`), also checked for
+        the ten best and the families' designs the report states: a design whose gaits fail is
+        computed again (one line says so), and if its new gaits fail too it is not reported
+        (:attr:`unbacked`, the report says why)."""
+        self.unbacked = {}
+        retried: set[str] = set()
+        changed = True
+        while changed:  # until the designs stated are all backed
+            ok = sorted(
+                (
+                    r
+                    for r in self.done.values()
+                    if r["status"] == "ok" and r["id"] not in self.unbacked
+                ),
+                key=lambda r: r["objective"],
+            )
+            stated = {r["id"] for r in ok[:STATED_DESIGNS]}
+            for f in families:
+                stated |= {f["start"], f["best"]}
+            changed = False
+            for row in [r for r in ok if r["id"] in stated]:
+                reason = self.gaits_reason(row)
+                if not reason:
+                    continue
+                changed = True
+                if row["id"] in retried:
+                    self.unbacked[row["id"]] = reason
+                    self.note(f"design {row['id']}: {reason}; it is not reported")
+                else:
+                    retried.add(row["id"])
+                    self.note(f"rows/{row['id']}.json: {reason}; the design is computed again")
+                    self.recompute(row, families)
+                break
+        for f in families:  # their best designs, after any design computed again
+            scored = [
+                self.done[i]
+                for i in f["designs"]
+                if i in self.done and self.done[i]["status"] == "ok" and i not in self.unbacked
+            ]
+            start = self.done.get(f["start"], {})
+            f["start_objective"] = start.get("objective", math.nan)
+            if scored:
+                best = min(scored, key=lambda r: r["objective"])
+                f["best"], f["best_objective"] = best["id"], best["objective"]
+        backed = [
+            r for r in self.done.values() if r["status"] == "ok" and r["id"] not in self.unbacked
+        ]
+        return min(backed, key=lambda r: r["objective"]) if backed else None
 
     def explore(self) -> None:
         from scipy.stats import qmc
@@ -607,4 +762,5 @@ class _Run:
             "best": best["id"],
             "best_objective": best["objective"],
             "evaluations": len(evaluations),
+            "designs": list(dict.fromkeys([start["id"], *evaluations])),
         }

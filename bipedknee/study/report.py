@@ -129,6 +129,7 @@ def write_report(
     run: Mapping[str, Any] | None = None,
     runs: Sequence[Mapping[str, Any]] = (),
     missing_figures: str | None = None,
+    unbacked: Sequence[str] | None = None,
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` atomically in ``out_dir``.
 
@@ -154,6 +155,10 @@ def write_report(
             mentioned in the software table when there are any.
         missing_figures: Why there are no figures (shown in their place), e.g. matplotlib not
             installed.
+        unbacked: The rows left out because their gaits fail the oracle, one line each (see
+            :func:`~bipedknee.study.backing.backed_rows`); given, the report says that its
+            numbers come from gaits that pass :meth:`Gait.check
+            <bipedknee.gait.result.Gait.check>` and lists these; None says nothing of it.
 
     Returns:
         ``(report.md, report.html)`` paths.
@@ -163,7 +168,28 @@ def write_report(
     run = provenance() if run is None else run
     files = _FigureFiles(out)
     blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
+    if unbacked is not None:
+        at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
+        checked = sum(1 for r in rows if r.get("status") == "ok")
+        blocks.insert(at, _Block("p", oracle_paragraph(checked, unbacked)))
     return write_pages(out, _figures_or_note(blocks, figures, missing_figures))
+
+
+def oracle_paragraph(checked: int, unbacked: Sequence[str]) -> str:
+    """What a report says of the gaits behind its numbers: how many pass the oracle
+    (``checked``), and the rows left out because theirs do not (``unbacked``, one line each)."""
+    text = (
+        f"Every number of this report comes from a gait that passes Gait.check ({checked} gait "
+        f"file{'s' if checked != 1 else ''}: the plain NumPy + Pinocchio oracle recomputes each "
+        "gait's margins, cost and delta from its samples and parameters)."
+    )
+    if unbacked:
+        text += (
+            f" Not reported as results ({len(unbacked)}, shown as failed below): "
+            + "; ".join(unbacked)
+            + "."
+        )
+    return text
 
 
 def _figures_or_note(blocks: list[_Block], figures: Any, missing: str | None) -> list[_Block]:

@@ -468,22 +468,29 @@ def _compile_kernels(bar: _Progress) -> None:
 
 
 def _write_outputs(out, variants, skipped, studies, setup, figures):
-    """The verdict matrix (``matrix.json``), the C_W ratio figure and the report."""
+    """The verdict matrix (``matrix.json``), the C_W ratio figure and the report, of the rows
+    whose gaits back them (:func:`~.backing.backed_rows`: a variant's row whose gait fails the
+    oracle is not reported, and the report says so)."""
     from .._io import inside
     from ..gait.result import Gait
+    from .backing import backed_rows
     from .claims import evaluate_claims
     from .verdict_matrix import cw_ratio_figure, verdict_matrix, write_robustness_report
 
-    claims, tables = {}, {}
+    claims, tables, unbacked = {}, {}, []
     for v in variants:
         if v.name not in studies:
             continue
         study = studies[v.name]
+        rows, notes = backed_rows(study.out, study.rows)
+        for note in notes:
+            print(f"bipedknee: variant {v.name}: {note}", file=sys.stderr, flush=True)
+        unbacked += [f"{v.name}: {note}" for note in notes]
         gaits = {}
         for robot in ("revolute", "fourbar"):
             good = [
                 r
-                for r in study.rows
+                for r in rows
                 if r["robot"] == robot
                 and r["status"] == "ok"
                 and r["feasible"]
@@ -492,8 +499,8 @@ def _write_outputs(out, variants, skipped, studies, setup, figures):
             if good:
                 near = min(good, key=lambda r: abs(float(r["speed"]) - 1.0))
                 gaits[robot] = Gait.load(inside(study.out, near["gait_file"], "gait_file"))
-        claims[v.name] = evaluate_claims(study.rows, gaits=gaits)
-        tables[v.name] = study.rows
+        claims[v.name] = evaluate_claims(rows, gaits=gaits)
+        tables[v.name] = rows
     if not claims:
         return None, (), ()
     descriptions = {v.name: v.changes(short=True) for v in variants}
@@ -521,7 +528,10 @@ def _write_outputs(out, variants, skipped, studies, setup, figures):
                 "report": f"variants/{v.name}/report.md" if report.is_file() else "",
             }
         )
-    report = write_robustness_report(out, matrix, rows, setup, figure, missing)
+    checked = sum(r.get("status") == "ok" for t in tables.values() for r in t)
+    report = write_robustness_report(
+        out, matrix, rows, setup, figure, missing, checked=checked, unbacked=unbacked
+    )
     return matrix, report, figure
 
 

@@ -568,8 +568,7 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
             row["speed"] = speed
             if result["gait"] is not None:
                 row["gait_file"] = gait_file
-                path = Gait.from_dict(result["gait"]).save(inside(out, gait_file, "gait_file"))
-                row["gait_sha256"] = file_sha256(path)
+                row["gait_sha256"] = save_gait(out, gait_file, result["gait"])
             atomic_write_text(
                 out / "rows" / f"{point_name(robot, speed)}.json",
                 json.dumps(_row_record(row, digest)),
@@ -863,8 +862,9 @@ def _write_manifest(out: Path, config: StudyConfig, old: Mapping[str, Any] | Non
     atomic_write_text(out / "study.json", json.dumps(record, indent=1))
 
 
-class _BadRow(Exception):
-    """A row file that cannot be trusted (its reason is the message)."""
+class _BadRow(StudyError):
+    """A row file that cannot be trusted (its reason is the message); a project error, so that a
+    reader of rows raises nothing else."""
 
 
 #: Columns that are text in a row; the others are numbers (None when missing) or booleans.
@@ -944,16 +944,9 @@ def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool
         raise _BadRow(f"status {row['status']!r} is neither ok nor failed")
     if not math.isfinite(row["cost"]):
         raise _BadRow("an ok row without a cost")
-    try:
-        gait_path = inside(out, row["gait_file"], "gait_file")
-    except InvalidInput:
-        raise _BadRow(f"gait file {row['gait_file']!r} is not inside the folder") from None
-    if not row["gait_file"].startswith("gaits/") or not gait_path.is_file():
-        raise _BadRow(f"gait file {row['gait_file']} is missing")
     recorded = data.get("gait_sha256")
+    gait_path = check_gait_file(out, row["gait_file"], recorded)
     if recorded is not None:
-        if not isinstance(recorded, str) or file_sha256(gait_path) != recorded:
-            raise _BadRow(f"gait file {row['gait_file']} is not the one computed (hash differs)")
         row["gait_sha256"] = recorded
         return row, False
     try:  # an older row without a hash: the gait file must load and match it
@@ -964,6 +957,40 @@ def _check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool
         raise _BadRow(f"gait file {row['gait_file']} is another point's")
     row["gait_sha256"] = file_sha256(gait_path)
     return row, True
+
+
+def check_gait_file(out: Path, gait_file: Any, recorded: Any) -> Path:
+    """The gait file a row of a results folder names, checked: inside the folder's ``gaits/``,
+    present, and of the SHA-256 the row records (not compared when ``recorded`` is None: a row of
+    an older study folder). The study's rows and the knee design search's use it.
+
+    Returns:
+        The file's path.
+
+    Raises:
+        _BadRow: With the reason.
+    """
+    try:
+        gait_path = inside(out, gait_file, "gait_file")
+    except InvalidInput:
+        raise _BadRow(f"gait file {gait_file!r} is not inside the folder") from None
+    if not gait_file.startswith("gaits/") or not gait_path.is_file():
+        raise _BadRow(f"gait file {gait_file} is missing")
+    if recorded is not None and (
+        not isinstance(recorded, str) or file_sha256(gait_path) != recorded
+    ):
+        raise _BadRow(f"gait file {gait_file} is not the one computed (hash differs)")
+    return gait_path
+
+
+def save_gait(out: Path, gait_file: str, gait: Mapping[str, Any]) -> str:
+    """Write a gait (its dictionary, as a worker returns it) to ``out / gait_file`` atomically.
+
+    Returns:
+        The SHA-256 of the file written, which the row records.
+    """
+    path = Gait.from_dict(gait).save(inside(out, gait_file, "gait_file"))
+    return file_sha256(path)
 
 
 def _row_record(row: Mapping[str, Any], digest: str | None = None) -> dict[str, Any]:
@@ -1188,11 +1215,18 @@ def feasible_ranges(
 
 
 def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda name: None):
-    """Figures (when matplotlib is installed) and the report."""
+    """Figures (when matplotlib is installed) and the report, of the rows whose gaits back them
+    (:func:`~.backing.backed_rows`: a row whose gait fails the oracle is not reported)."""
+    from .backing import backed_rows
     from .claims import evaluate_claims
     from .figures import make_figures
     from .report import PLOTS_EXTRA, write_report
 
+    phase("checking the gaits (oracle)")
+    rows, unbacked = backed_rows(out, rows)
+    for note in unbacked:
+        print(f"bipedknee: {note}", file=sys.stderr, flush=True)
+    ranges = feasible_ranges(rows, config)
     gaits = {}
     for robot in config.robots:
         candidates = [
@@ -1222,8 +1256,9 @@ def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda na
     runs = _recorded_runs(out)
     run = runs[-1] if runs else None
     report = write_report(
-        out, rows, setup, figures, claims, ranges, run=run, runs=runs, missing_figures=missing
-    )
+        out, rows, setup, figures, claims, ranges, run=run, runs=runs, missing_figures=missing,
+        unbacked=unbacked,
+    )  # fmt: skip
     return figures, tuple(report)
 
 

@@ -348,6 +348,8 @@ def write_robustness_report(
     figure: Sequence[str | os.PathLike] = (),
     missing_figure: str | None = None,
     run: Mapping[str, Any] | None = None,
+    checked: int | None = None,
+    unbacked: Sequence[str] = (),
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` of a robustness run atomically in ``out_dir``.
 
@@ -366,6 +368,9 @@ def write_robustness_report(
         figure: Files of the C_W ratio figure (PNG embedded, others linked).
         missing_figure: Why there is no figure (shown in its place).
         run: Software and date (default: now, :func:`~.report.provenance`).
+        checked: How many gaits back the matrix (each passed the oracle, see
+            :func:`~bipedknee.study.backing.backed_rows`); None says nothing of it.
+        unbacked: The variants' rows left out because their gaits fail the oracle, one line each.
 
     Returns:
         ``(report.md, report.html)``.
@@ -375,6 +380,7 @@ def write_robustness_report(
         _FigureFiles,
         _flatten,
         _software_rows,
+        oracle_paragraph,
         provenance,
         write_pages,
     )
@@ -411,6 +417,11 @@ def write_robustness_report(
     blocks += [
         _Block("h2", "What holds and what flips"),
         _Block("p", matrix.paragraph()),
+        *(
+            [_Block("p", oracle_paragraph(checked or 0, unbacked))]
+            if checked is not None or unbacked
+            else []
+        ),
         _Block("h2", "Claims"),
         _Block(
             "table",

@@ -1,0 +1,225 @@
+"""Numbers a report prints, backed by gaits that pass the oracle (issue 24 item 1).
+
+A row of a study (or a design) is data that may come from elsewhere: its gait file's SHA-256
+tells that the file is the one the row was written with, not that the file is a gait. Before a
+report states a result, :func:`backed_rows` loads the gait file behind each row whose numbers it
+prints, checks that the row's numbers are the gait's (:data:`ROW_TOLERANCE`) and that the gait
+passes :meth:`Gait.check <bipedknee.gait.result.Gait.check>` (the plain NumPy + Pinocchio oracle
+recomputes every margin, the cost and delta from the samples and parameters) on the robot it
+records. A row that fails is not reported as a result: the report says which and why instead.
+
+The outcome of each check is kept for the process by the file's path and SHA-256
+(:data:`MAX_REMEMBERED` of them), so that a robustness run, which reports its variants' studies
+again, checks each gait once.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from .._io import file_sha256, inside
+from ..exceptions import BipedKneeError, InvalidInput
+
+#: Largest relative difference between a number a row reports and the same number of its gait
+#: file [-]: both are written from one gait object and JSON keeps a float to the bit, so any
+#: difference beyond round-off (1e-16) is an edit; 1e-9 leaves room for a table written by another
+#: tool, far below the 1e-4 that separates two designs (``design_run.FATOL``).
+ROW_TOLERANCE = 1e-9
+
+#: Gait checks remembered per process (path, SHA-256 -> outcome): a default robustness run
+#: reports about 350 gaits, a design report about 80.
+MAX_REMEMBERED = 4096
+
+#: Numeric columns of a study row that its gait file also holds (see :func:`runner.gait_row`).
+_NUMBERS = (
+    "cost",
+    "delta",
+    "step_length",
+    "period",
+    "delta_h",
+    "impulse_norm",
+    "max_torque",
+    "max_violation",
+)
+
+_remembered: OrderedDict[tuple[str, str], str] = OrderedDict()
+_robots: dict[str, Any] = {}
+
+
+def _close(a: Any, b: Any) -> bool:
+    try:
+        a, b = float(a), float(b)
+    except (TypeError, ValueError):
+        return False
+    if math.isnan(a) and math.isnan(b):
+        return True
+    return math.isclose(a, b, rel_tol=ROW_TOLERANCE, abs_tol=1e-300)
+
+
+def _robot(gait: Any):
+    """The gait's robot, rebuilt from its record once per process and record."""
+    import json
+
+    key = json.dumps([gait.robot, dict(gait.robot_parameters), gait.robot_urdf], sort_keys=True)
+    if key not in _robots:
+        if len(_robots) >= 64:  # a bound: a design report meets a few robots
+            _robots.clear()
+        _robots[key] = gait.load_robot()
+    return _robots[key]
+
+
+def checked_gait(path: Path, sha256: str | None = None) -> tuple[Any, str]:
+    """A gait file, loaded and put through the oracle.
+
+    Args:
+        path: The gait file.
+        sha256: The hash its row records (None: not compared).
+
+    Returns:
+        ``(gait, reason)``: the gait (None when it cannot be read) and why it cannot back a
+        number (empty when it passes :meth:`Gait.check <bipedknee.gait.result.Gait.check>`).
+    """
+    from ..gait.result import Gait
+
+    try:
+        digest = file_sha256(path)
+    except OSError as exc:
+        return None, f"cannot be read ({exc.strerror or exc})"
+    if sha256 is not None and digest != sha256:
+        return None, "is not the one its row records (hash differs)"
+    try:
+        gait = Gait.load(path)
+    except BipedKneeError as exc:
+        return None, f"is not a gait ({exc})"
+    key = (os.path.realpath(path), digest)
+    if key in _remembered:
+        _remembered.move_to_end(key)
+        return gait, _remembered[key]
+    try:
+        check = gait.check(_robot(gait))
+        reason = "" if check.ok else f"fails the oracle's check ({check.reason})"
+    except BipedKneeError as exc:
+        reason = f"fails the oracle's check ({type(exc).__name__}: {exc})"
+    _remembered[key] = reason
+    while len(_remembered) > MAX_REMEMBERED:
+        _remembered.popitem(last=False)
+    return gait, reason
+
+
+def gait_numbers(gait: Any) -> dict[str, float]:
+    """The numbers of a gait that a study row reports (column -> value)."""
+    from ..gait.result import ACTUATORS
+
+    out = {
+        "cost": gait.cost,
+        "delta": gait.delta,
+        "step_length": gait.step_length,
+        "period": gait.period,
+        "delta_h": gait.delta_h,
+        "impulse_norm": gait.impulse_norm,
+        "max_torque": max(gait.metrics["max_torque"].values()),
+        "max_violation": gait.max_violation(),
+    }
+    for a in ACTUATORS:
+        out[f"psi_{a}"] = gait.psi[a]
+        out[f"energy_{a}"] = gait.energies[a]
+        out[f"max_torque_{a}"] = gait.metrics["max_torque"][a]
+    return out
+
+
+def backing_reason(
+    folder: str | os.PathLike,
+    gait_file: Any,
+    numbers: Mapping[str, Any],
+    sha256: str | None = None,
+    robot: str | None = None,
+) -> str:
+    """Why a row's numbers are not backed by its gait file (empty when they are).
+
+    Args:
+        folder: The folder the row was read from (its gait file must lie inside it).
+        gait_file: The gait file the row names, relative to ``folder``.
+        numbers: The row's numbers that its gait also holds (columns of :func:`gait_numbers`;
+            others are ignored).
+        sha256: The hash the row records for the file (None: not compared).
+        robot: The robot the row is of (None: not compared).
+
+    Returns:
+        The reason, in words (it names the file), or ``""``.
+    """
+    try:
+        path = inside(Path(folder), gait_file, "gait_file")
+    except InvalidInput:
+        return f"its gait file {gait_file!r} is not inside the folder"
+    gait, reason = checked_gait(path, sha256)
+    if reason:
+        return f"its gait file {gait_file} {reason}"
+    if robot is not None and gait.robot != robot:
+        return f"its gait file {gait_file} is a gait of robot {gait.robot!r}, not {robot!r}"
+    held = gait_numbers(gait)
+    for name, value in numbers.items():
+        if name in held and not _close(value, held[name]):
+            return f"its {name} {value!r} is not its gait file's ({held[name]!r})"
+    return ""
+
+
+def backed_rows(
+    folder: str | os.PathLike, rows: Sequence[Mapping[str, Any]]
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """The rows of a study folder as a report may state them.
+
+    A row with a gait (``status == "ok"``) is kept when :func:`backing_reason` finds nothing;
+    otherwise it becomes a ``failed`` row without numbers whose reason says why it is not
+    reported, so that claims, figures and tables leave it out and show the reason.
+
+    Args:
+        folder: The study folder.
+        rows: Its rows (as the runner holds them, with ``gait_sha256`` when recorded, or as
+            ``table.json`` holds them).
+
+    Returns:
+        ``(rows, notes)``: the rows in the same order, and one line per row not reported.
+    """
+    from .runner import COLUMNS
+
+    out, notes = [], []
+    for row in rows:
+        row = dict(row)
+        if row.get("status") != "ok":
+            out.append(row)
+            continue
+        numbers = {c: row.get(c) for c in COLUMNS if c in _NUMBERS or c.startswith(_PREFIXES)}
+        reason = backing_reason(
+            folder, row.get("gait_file"), numbers, row.get("gait_sha256"), row.get("robot")
+        )
+        if reason:
+            text = f"not reported: {reason}"
+            notes.append(f"{row.get('robot')} at {float(row.get('speed')):g} m/s: {text}")
+            failed = {c: math.nan for c in COLUMNS}
+            failed.update(
+                {k: row.get(k) for k in ("robot", "speed", "probe", "wall_time", "gait_file")},
+                status="failed",
+                reason=text,
+                start="",
+                feasible=False,
+            )
+            row = failed
+        out.append(row)
+    return out, notes
+
+
+_PREFIXES = ("psi_", "energy_", "max_torque_")
+
+__all__ = [
+    "MAX_REMEMBERED",
+    "ROW_TOLERANCE",
+    "backed_rows",
+    "backing_reason",
+    "gait_numbers",
+    "checked_gait",
+]
