@@ -275,6 +275,7 @@ def write_design_report(
 
     unbacked = dict(unbacked or {})
     notes = [f"design {i}: {reason}" for i, reason in unbacked.items()]
+    every = list(rows)  # the counts are of every design; the numbers of backed ones only
     rows = [r for r in rows if r["id"] not in unbacked]
     reference_rows, left_out = backed_rows(out / "reference", reference_rows)
     notes += [f"reference study, {note}" for note in left_out]
@@ -287,20 +288,20 @@ def write_design_report(
     except ImportError:
         figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
     counts: dict[str, int] = {}
-    for r in rows:
+    for r in every:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     checks: dict[str, int] = {}
-    for r in rows:
+    for r in every:
         if r["status"] == "inadmissible":
             for c in r["checks"].split():
                 checks[c] = checks.get(c, 0) + 1
-    explored = [r for r in rows if r["phase"] == "explore"]
+    explored = [r for r in every if r["phase"] == "explore"]
     speeds = config["speeds"]
     b: list[Any] = [_Block("h1", "Knee design search: the best admissible four-bar knee")]
     relative = best["objective"] - 1
     answer = (
-        f"Over {len(rows)} designs ({len(explored)} Sobol points, "
-        f"{len(rows) - len(explored)} refinement designs), the best admissible four-bar knee "
+        f"Over {len(every)} designs ({len(explored)} Sobol points, "
+        f"{len(every) - len(explored)} refinement designs), the best admissible four-bar knee "
         f"({best['id']}) needs {abs(100 * relative):.2f} % {'less' if relative < 0 else 'more'} "
         f"actuator energy per metre than the single-axis knee, averaged over "
         f"{', '.join(f'{v:g}' for v in speeds)} m/s ("
@@ -381,7 +382,8 @@ def write_design_report(
     b.append(_Block("h2", "Which kinematic property predicts the energy"))
     b.append(_Block("p", (
         "Spearman's rank correlation between each descriptor and the objective over the "
-        f"{counts.get('ok', 0)} scored designs (exploration and refinement; +1: the larger the "
+        f"{sum(r['status'] == 'ok' for r in rows)} scored designs (exploration and refinement; "
+        "+1: the larger the "
         "descriptor, the more energy)."
     )))  # fmt: skip
     b.append(_Block("table", header=("descriptor", "rank correlation with the objective"),

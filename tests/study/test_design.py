@@ -336,3 +336,181 @@ def test_rank_correlations_of_constructed_rows():
     assert rho[labels["icr_z"]] == pytest.approx(1.0)
     assert rho[labels["icr_path_length"]] == pytest.approx(-1.0)
     assert rho[labels["icr_x"]] == pytest.approx(1.0)  # (7k mod 6) = k: the same order
+
+
+# --------------------------------------------------------------- rows backed by gaits (issue 24)
+def _copy(small, tmp_path):
+    import shutil
+
+    out, result = small
+    copy = tmp_path / "design"
+    shutil.copytree(out, copy)
+    return copy, result
+
+
+def _tamper_samples(path: Path) -> str:
+    """Scale a gait file's torque samples by 1 %, leaving its cost and margins: only the oracle
+    can tell. Returns the new file's SHA-256."""
+    import hashlib
+
+    data = json.loads(path.read_text())
+    data["samples"]["torque"] = (1.01 * np.array(data["samples"]["torque"])).tolist()
+    path.write_text(json.dumps(data))
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_rows_record_their_gaits(small):
+    """Every scored design's row names its gait file at each objective speed with its SHA-256;
+    the gait is the design's own four-bar and holds the row's C_W and delta."""
+    import hashlib
+
+    out, result = small
+    space = DesignSpace()
+    scored = [r for r in read_design_table(out) if r["status"] == "ok"]
+    assert len(scored) >= 2
+    for row in scored:
+        record = json.loads((out / "rows" / f"{row['id']}.json").read_text())
+        assert row["gait_1"] == record["gait_1"] == f"gaits/{row['id']}_v1.000.json"
+        path = out / row["gait_1"]
+        assert record["gait_sha256"] == {"1": hashlib.sha256(path.read_bytes()).hexdigest()}
+        gait = bk.Gait.load(path)
+        assert gait.cost == row["cost_1"] and gait.delta == row["delta_1"]
+        expected = _geometry(row).xacro_arguments(space.mass_law)
+        assert gait.robot == "fourbar"
+        assert gait.robot_parameters == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    for row in read_design_table(out):
+        if row["status"] == "inadmissible":
+            assert row["gait_1"] is None
+
+
+def test_a_tampered_row_is_computed_again_and_is_not_the_best(small, tmp_path, capsys):
+    """A row whose objective and ratio say 0.5 (nothing else edited) is found on the rerun of the
+    same search (its ratio is not its C_W over the single axis's), computed again with one line
+    saying so, and the best design stays the one the search found."""
+    out, result = _copy(small, tmp_path)
+    worst = max((r for r in result.rows if r["status"] == "ok"), key=lambda r: r["objective"])
+    assert worst["id"] != result.best["id"] and worst["objective"] > result.best["objective"]
+    path = out / "rows" / f"{worst['id']}.json"
+    record = json.loads(path.read_text())
+    record["objective"] = record["ratio_1"] = 0.5
+    path.write_text(json.dumps(record))
+    capsys.readouterr()
+    again = design_knee(out=out, workers=1, **SMALL)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if worst["id"] in line]
+    assert len(lines) == 1 and "is not its C_W over the single axis's" in lines[0], err
+    assert "computed again" in lines[0]
+    assert again.computed == 1
+    assert again.best["id"] == result.best["id"]
+    assert again.best["objective"] == pytest.approx(result.best["objective"], rel=1e-12)
+    (fixed,) = [r for r in read_design_table(out) if r["id"] == worst["id"]]
+    revolute = next(r for r in read_table(out / "reference") if r["robot"] == "revolute")
+    assert fixed["objective"] == pytest.approx(worst["objective"], rel=1e-9)
+    assert fixed["ratio_1"] == pytest.approx(fixed["cost_1"] / revolute["cost"], rel=1e-12)
+    md = (out / "report.md").read_text()
+    assert "50.00 %" not in md
+    assert f"{abs(100 * (result.best['objective'] - 1)):.2f} %" in md
+    assert read_best_design(out) == result.best_arguments
+
+
+def test_a_row_whose_cost_is_not_its_gait_s_is_computed_again(small, tmp_path):
+    """C_W, ratio and objective edited together (consistent with each other and the reference):
+    the row's C_W is not its gait file's, and the design is computed again."""
+    out, result = _copy(small, tmp_path)
+    best = result.best
+    path = out / "rows" / f"{best['id']}.json"
+    record = json.loads(path.read_text())
+    factor = 0.5 / record["ratio_1"]
+    record["cost_1"] *= factor
+    record["ratio_1"] = record["objective"] = 0.5
+    path.write_text(json.dumps(record))
+    again = design_knee(out=out, workers=1, **{**SMALL, "figures": False})
+    (note,) = [n for n in again.notes if best["id"] in n]
+    assert "cost_1" in note and "not its gait file's" in note
+    assert again.computed == 1 and again.best["objective"] == pytest.approx(best["objective"])
+
+
+def test_a_tampered_gait_behind_the_best_design_is_not_reported(small, tmp_path, capsys):
+    """The best design's gait file with its samples changed and its hash in the row updated (only
+    the oracle can tell): the rerun finds it before stating the best, computes the design again
+    (one line), and the report's gaits pass the oracle."""
+    from bipedknee.study.backing import checked_gait
+
+    out, result = _copy(small, tmp_path)
+    best = result.best
+    gait_path = out / "gaits" / f"{best['id']}_v1.000.json"
+    row_path = out / "rows" / f"{best['id']}.json"
+    record = json.loads(row_path.read_text())
+    record["gait_sha256"]["1"] = _tamper_samples(gait_path)
+    row_path.write_text(json.dumps(record))
+    tampered = bk.Gait.load(gait_path)
+    assert tampered.cost == best["cost_1"]  # the row's numbers are the file's
+    check = tampered.check(tampered.load_robot())
+    assert not check.ok and "torque" in check.reason
+    capsys.readouterr()
+    again = design_knee(out=out, workers=1, **SMALL)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if best["id"] in line]
+    assert len(lines) == 1 and "fails the oracle's check" in lines[0], err
+    assert again.computed == 1 and again.best["id"] == best["id"]
+    gait, reason = checked_gait(gait_path)
+    assert reason == "" and gait.cost == pytest.approx(best["cost_1"], rel=1e-9)
+    assert json.loads(row_path.read_text())["gait_sha256"]["1"] != record["gait_sha256"]["1"]
+    md = (out / "report.md").read_text()
+    assert "not reported" not in md and "passes Gait.check" in md
+
+
+def test_a_design_whose_gaits_keep_failing_is_not_reported(small, tmp_path, monkeypatch):
+    """If the gaits of the best design fail the oracle even when computed again, the design is
+    not stated: the next backed design is the best, and the report names the one left out."""
+    import bipedknee.study.backing as backing
+
+    out, result = _copy(small, tmp_path)
+    bad = result.best["id"]
+    real = backing.checked_gait
+
+    def oracle(path, sha256=None):
+        gait, reason = real(path, sha256)
+        return (
+            (gait, "fails the oracle's check (made to fail)")
+            if bad in path.name
+            else (gait, reason)
+        )
+
+    monkeypatch.setattr(backing, "checked_gait", oracle)
+    again = design_knee(out=out, workers=1, **SMALL)
+    assert again.computed == 1  # computed again once, then left out
+    others = [r for r in again.rows if r["status"] == "ok" and r["id"] != bad]
+    assert again.best["id"] == min(others, key=lambda r: r["objective"])["id"] != bad
+    assert read_best_design(out) == again.best_arguments != result.best_arguments
+    assert any(bad in n and "not reported" in n for n in again.notes)
+    md = (out / "report.md").read_text()
+    assert f"design {bad}: its gait file" in md and "(made to fail)" in md
+    top = md.split("The ten best designs")[1].split("Set-up")[0]
+    assert bad not in top and again.best["id"] in top
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "[" * 100000 + "]" * 100000,
+        '{"id": ' + "9" * 5000 + "}",
+        "\udcff not json",
+        '{"digest": null}',
+        "",
+    ],
+)
+def test_the_row_reader_raises_only_the_project_s_errors(small, tmp_path, text):
+    from bipedknee.study.design import check_row, design_columns
+
+    path = tmp_path / "rows" / "0123456789ab.json"
+    path.parent.mkdir()
+    path.write_text(text, errors="surrogateescape")
+    with pytest.raises(bk.StudyError):
+        check_row(path, DesignSpace(), "0" * 16, design_columns((1.0,)))
+    out, _ = small
+    record = json.loads(next((out / "rows").glob("*.json")).read_text())
+    record["cost_1"] = 10**400  # a number no float holds
+    path.write_text(json.dumps(record))
+    with pytest.raises(bk.StudyError):
+        check_row(path, DesignSpace(), record["digest"], design_columns((1.0,)))
