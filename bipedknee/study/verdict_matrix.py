@@ -326,7 +326,8 @@ def cw_ratio_figure(
             else:
                 ax.plot([], [], linestyle="--", label=f"{name} (no common speed)", **style)
         ax.set_title(factor, fontsize=9)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:  # nothing to name without a common speed
+            ax.legend(fontsize=7)
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)

@@ -182,6 +182,18 @@ def test_a_gait_with_tampered_samples_fails_its_check(robot):
     assert not check.ok and check.worst_group == "friction" and "friction" in check.reason
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("name", ["cost", "delta", "step_length", "period"])
+def test_a_gait_whose_numbers_are_not_its_step_s_fails_its_check(robot, name):
+    """The cost (eq. 30), delta (eq. 29), d and T are recomputed by the oracle: a gait file whose
+    C_W says 1 % less, samples and margins intact, fails."""
+    g = gait(robot, 1.0)
+    bad = dataclasses.replace(g, **{name: 0.99 * getattr(g, name)})
+    check = bad.check(biped(robot))
+    assert not check.ok and check.reason.startswith(f"its {name} ")
+    assert "relative difference 0.01" in check.reason
+
+
 def test_the_oracle_imports_no_compiled_code():
     code = (
         "import sys, bipedknee.gait.reference; "
