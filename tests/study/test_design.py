@@ -434,8 +434,6 @@ def test_a_tampered_gait_behind_the_best_design_is_not_reported(small, tmp_path,
     """The best design's gait file with its samples changed and its hash in the row updated (only
     the oracle can tell): the rerun finds it before stating the best, computes the design again
     (one line), and the report's gaits pass the oracle."""
-    from bipedknee.study.backing import checked_gait
-
     out, result = _copy(small, tmp_path)
     best = result.best
     gait_path = out / "gaits" / f"{best['id']}_v1.000.json"
@@ -453,8 +451,9 @@ def test_a_tampered_gait_behind_the_best_design_is_not_reported(small, tmp_path,
     lines = [line for line in err.splitlines() if best["id"] in line]
     assert len(lines) == 1 and "fails the oracle's check" in lines[0], err
     assert again.computed == 1 and again.best["id"] == best["id"]
-    gait, reason = checked_gait(gait_path)
-    assert reason == "" and gait.cost == pytest.approx(best["cost_1"], rel=1e-9)
+    gait = bk.Gait.load(gait_path)
+    assert gait.check(gait.load_robot()).ok
+    assert gait.cost == pytest.approx(best["cost_1"], rel=1e-9)
     assert json.loads(row_path.read_text())["gait_sha256"]["1"] != record["gait_sha256"]["1"]
     md = (out / "report.md").read_text()
     assert "not reported" not in md and "passes Gait.check" in md
