@@ -31,7 +31,7 @@ from ..exceptions import BipedKneeError, InvalidInput
 #: tool, far below the 1e-4 that separates two designs (``design_run.FATOL``).
 ROW_TOLERANCE = 1e-9
 
-#: Gait checks remembered per process (path, SHA-256 -> outcome): a default robustness run
+#: Gait checks remembered per process, by the file's path and SHA-256: a default robustness run
 #: reports about 350 gaits, a design report about 80.
 MAX_REMEMBERED = 4096
 

@@ -673,16 +673,14 @@ def check_row(
             except BipedKneeError:
                 raise _BadRow("its geometry has no masses") from None
         held = dict(gait.robot_parameters)
-        if (
-            gait.robot != "fourbar"
-            or set(held) != set(expected)
-            or not all(
-                math.isclose(
-                    float(held[a]), float(expected[a]), rel_tol=ROW_TOLERANCE, abs_tol=1e-15
-                )
+        try:
+            same = set(held) == set(expected) and all(
+                math.isclose(float(held[a]), expected[a], rel_tol=ROW_TOLERANCE, abs_tol=1e-15)
                 for a in expected
             )
-        ):
+        except (TypeError, ValueError, OverflowError):  # an argument that is not a number
+            same = False
+        if gait.robot != "fourbar" or not same:
             raise _BadRow(f"its gait file {name} is a gait of another robot")
         for column, value in ((f"cost_{k}", gait.cost), (f"delta_{k}", gait.delta)):
             if not math.isclose(row[column], value, rel_tol=ROW_TOLERANCE):

@@ -513,3 +513,50 @@ def test_the_row_reader_raises_only_the_project_s_errors(small, tmp_path, text):
     path.write_text(json.dumps(record))
     with pytest.raises(bk.StudyError):
         check_row(path, DesignSpace(), record["digest"], design_columns((1.0,)))
+
+
+def _with_hash(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize(
+    ("damage", "reason"),
+    [
+        ("another design's gait", "is a gait of another robot"),
+        ("no hash", "has no recorded hash"),
+        ("no gait file", "backed by no gait file"),
+        ("a path out", "not its own"),
+        ("gait file removed", "is missing"),
+        ("gait file changed", "hash differs"),
+    ],
+)
+def test_a_row_s_gait_files_are_checked(small, tmp_path, damage, reason):
+    """What the reader of a row checks of its gait files, one damage at a time."""
+    from bipedknee.study.design import check_row, design_columns
+
+    out, result = _copy(small, tmp_path)
+    best = result.best
+    other = next(r for r in result.rows if r["status"] == "ok" and r["id"] != best["id"])
+    path = out / "rows" / f"{best['id']}.json"
+    record = json.loads(path.read_text())
+    gait_path = out / record["gait_1"]
+    columns = design_columns((1.0,))
+    check_row(path, DesignSpace(), record["digest"], columns, out)  # as written: valid
+    if damage == "another design's gait":
+        gait_path.write_bytes((out / other["gait_1"]).read_bytes())
+        record["gait_sha256"]["1"] = _with_hash(gait_path)
+    elif damage == "no hash":
+        del record["gait_sha256"]
+    elif damage == "no gait file":
+        record["gait_1"] = None
+    elif damage == "a path out":
+        record["gait_1"] = "../table.json"
+    elif damage == "gait file removed":
+        gait_path.unlink()
+    else:
+        gait_path.write_text(gait_path.read_text().replace('"cost": ', '"cost":  ', 1))
+    path.write_text(json.dumps(record))
+    with pytest.raises(bk.StudyError, match=reason):
+        check_row(path, DesignSpace(), record["digest"], columns, out)
