@@ -10,15 +10,18 @@ records. A row that fails is not reported as a result: the report says which and
 
 The outcome of each check is kept for the process by the file's path and SHA-256
 (:data:`MAX_REMEMBERED` of them), so that a robustness run, which reports its variants' studies
-again, checks each gait once.
+again, checks each gait once; :func:`check_ahead` runs the checks of many files on the workers of
+a run (about 0.1 s of one core per gait, 0.25 s on a loaded machine) before it reports.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 from collections import OrderedDict
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,8 +66,6 @@ def _close(a: Any, b: Any) -> bool:
 
 def _robot(gait: Any):
     """The gait's robot, rebuilt from its record once per process and record."""
-    import json
-
     key = json.dumps([gait.robot, dict(gait.robot_parameters), gait.robot_urdf], sort_keys=True)
     if key not in _robots:
         if len(_robots) >= 64:  # a bound: a design report meets a few robots
@@ -100,15 +101,89 @@ def checked_gait(path: Path, sha256: str | None = None) -> tuple[Any, str]:
     if key in _remembered:
         _remembered.move_to_end(key)
         return gait, _remembered[key]
+    reason = _verdict(gait)
+    _remember(key, reason)
+    return gait, reason
+
+
+def _verdict(gait: Any) -> str:
+    """Why a gait fails :meth:`Gait.check <bipedknee.gait.result.Gait.check>` on its own
+    recorded robot (empty when it passes)."""
     try:
         check = gait.check(_robot(gait))
-        reason = "" if check.ok else f"fails the oracle's check ({check.reason})"
     except BipedKneeError as exc:
-        reason = f"fails the oracle's check ({type(exc).__name__}: {exc})"
+        return f"fails the oracle's check ({type(exc).__name__}: {exc})"
+    return "" if check.ok else f"fails the oracle's check ({check.reason})"
+
+
+def _remember(key: tuple[str, str], reason: str) -> None:
     _remembered[key] = reason
     while len(_remembered) > MAX_REMEMBERED:
         _remembered.popitem(last=False)
-    return gait, reason
+
+
+def check_text(data: bytes) -> str:
+    """The oracle's verdict on a gait file's bytes (runs in a worker: nothing is read there).
+
+    Returns:
+        Why it cannot back a number, as :func:`checked_gait` says it (empty when it passes).
+    """
+    from ..gait.result import Gait
+
+    try:
+        gait = Gait.from_dict(json.loads(data.decode("utf-8")), "<gait file>")
+    except (ValueError, RecursionError, BipedKneeError) as exc:
+        return f"is not a gait ({exc})"
+    return _verdict(gait)
+
+
+def check_ahead(executor: Any, paths: Iterable[str | os.PathLike]) -> int:
+    """Put gait files through the oracle on an executor's workers, the outcomes remembered for
+    :func:`checked_gait` (which then does not check them again). A file that cannot be read, or
+    whose check fails to run on a worker, is left to :func:`checked_gait`.
+
+    Args:
+        executor: A ``concurrent.futures.Executor`` (or a ``distributed.Client``).
+        paths: Gait files (each read here, its bytes sent to a worker).
+
+    Returns:
+        How many files were checked on the workers.
+    """
+    from ..gait.result import MAX_GAIT_FILE_BYTES
+
+    futures = {}
+    for path in paths:
+        try:
+            if os.path.getsize(path) > MAX_GAIT_FILE_BYTES:
+                continue  # refused by Gait.load, with its reason, when reported
+            data = Path(path).read_bytes()
+        except OSError:
+            continue
+        key = (os.path.realpath(path), hashlib.sha256(data).hexdigest())
+        if key not in _remembered and key not in futures:
+            futures[key] = executor.submit(check_text, data)
+    checked = 0
+    for key, future in futures.items():
+        try:
+            reason = future.result()
+        except Exception:  # a lost worker: checked in this process when reported
+            continue
+        _remember(key, reason)
+        checked += 1
+    return checked
+
+
+def gait_paths(folder: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> list[Path]:
+    """The gait files behind a study's ``ok`` rows that lie inside its folder (for
+    :func:`check_ahead`)."""
+    out = []
+    for row in rows:
+        if row.get("status") == "ok":
+            try:
+                out.append(inside(Path(folder), row.get("gait_file"), "gait_file"))
+            except InvalidInput:
+                pass  # not reported, with the reason, by backed_rows
+    return out
 
 
 def gait_numbers(gait: Any) -> dict[str, float]:
@@ -220,6 +295,9 @@ __all__ = [
     "ROW_TOLERANCE",
     "backed_rows",
     "backing_reason",
+    "check_ahead",
+    "check_text",
+    "gait_paths",
     "gait_numbers",
     "checked_gait",
 ]

@@ -465,6 +465,7 @@ class _Run:
             raise
         try:
             if complete:
+                self.check_stated(families, reference_rows)
                 best = self.backed_best(families)
             else:  # no best_design.json, no report: the run goes on when rerun
                 ok = [r for r in self.done.values() if r["status"] == "ok"]
@@ -570,6 +571,23 @@ class _Run:
             if family is not None and family["start"] in self.done:
                 own = self.done[family["start"]].get("parameters") or None
         return self.finish(fresh, self.submit(fresh, own).result())
+
+    def check_stated(self, families, reference_rows) -> None:
+        """Put the gaits the report is likely to state (the ten best designs', the families',
+        the reference study's) through the oracle on the workers (:func:`~.backing.check_ahead`);
+        :meth:`backed_best` and the report then find the outcomes."""
+        from .backing import check_ahead, gait_paths
+
+        ok = sorted(
+            (r for r in self.done.values() if r["status"] == "ok"), key=lambda r: r["objective"]
+        )
+        stated = {r["id"] for r in ok[:STATED_DESIGNS]}
+        for f in families:
+            stated |= {f["start"], f["best"]}
+        paths = [self.out / gait_file(i, k) for i in sorted(stated) for k in self.keys]
+        self.phase("checking the gaits (oracle)")
+        check_ahead(self.executor, paths)
+        check_ahead(self.executor, gait_paths(self.out / REFERENCE_FOLDER, reference_rows))
 
     def backed_best(self, families) -> dict[str, Any] | None:
         """The best design whose gaits pass the oracle (:meth:`gaits_reason`), also checked for

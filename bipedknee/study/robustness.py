@@ -433,6 +433,12 @@ def _run(out, variants, skipped, robots, speeds, workers, scheduler, restarts, s
             studies[v.name] = result
             computed += result.computed
             bar.variant_done()
+        if shutdown is not None and (max_points is None or computed < max_points):
+            from .backing import check_ahead, gait_paths  # the matrix's gaits, on the workers
+
+            bar.write("robustness: checking the gaits (oracle)")
+            for study in studies.values():
+                check_ahead(where["scheduler"], gait_paths(study.out, study.rows))
     except BaseException:
         bar.close()
         if shutdown is not None:

@@ -655,6 +655,11 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
                 sweep_finished_robots()
         revisited = sweeper.solved
         optimiser_time += sweeper.seconds
+        if figures and max_points is None:  # the report's gaits, on the workers (see .backing)
+            from .backing import check_ahead, gait_paths
+
+            bar.phase("checking the gaits (oracle)")
+            check_ahead(executor, gait_paths(out, done.values()))
     except BaseException:
         bar.close()
         shutdown(True)  # the points under way end now: they are computed again on resume
