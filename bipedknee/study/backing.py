@@ -20,6 +20,7 @@ import hashlib
 import json
 import math
 import os
+import threading
 from collections import OrderedDict
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -51,7 +52,8 @@ _NUMBERS = (
 )
 
 _remembered: OrderedDict[tuple[str, str], str] = OrderedDict()
-_robots: dict[str, Any] = {}
+_LOCK = threading.Lock()  # of _remembered
+_THREAD = threading.local()  # robots by thread: a Biped's Pinocchio data is scratch space
 
 
 def _close(a: Any, b: Any) -> bool:
@@ -65,13 +67,15 @@ def _close(a: Any, b: Any) -> bool:
 
 
 def _robot(gait: Any):
-    """The gait's robot, rebuilt from its record once per process and record."""
+    """The gait's robot, rebuilt from its record once per thread and record (the threads of an
+    executor must not share a Biped: its Pinocchio data is scratch space)."""
+    robots = _THREAD.__dict__.setdefault("robots", {})
     key = json.dumps([gait.robot, dict(gait.robot_parameters), gait.robot_urdf], sort_keys=True)
-    if key not in _robots:
-        if len(_robots) >= 64:  # a bound: a design report meets a few robots
-            _robots.clear()
-        _robots[key] = gait.load_robot()
-    return _robots[key]
+    if key not in robots:
+        if len(robots) >= 64:  # a bound: a design report meets a few robots
+            robots.clear()
+        robots[key] = gait.load_robot()
+    return robots[key]
 
 
 def checked_gait(path: Path, sha256: str | None = None) -> tuple[Any, str]:
@@ -98,9 +102,10 @@ def checked_gait(path: Path, sha256: str | None = None) -> tuple[Any, str]:
     except BipedKneeError as exc:
         return None, f"is not a gait ({exc})"
     key = (os.path.realpath(path), digest)
-    if key in _remembered:
-        _remembered.move_to_end(key)
-        return gait, _remembered[key]
+    with _LOCK:
+        if key in _remembered:
+            _remembered.move_to_end(key)
+            return gait, _remembered[key]
     reason = _verdict(gait)
     _remember(key, reason)
     return gait, reason
@@ -117,9 +122,10 @@ def _verdict(gait: Any) -> str:
 
 
 def _remember(key: tuple[str, str], reason: str) -> None:
-    _remembered[key] = reason
-    while len(_remembered) > MAX_REMEMBERED:
-        _remembered.popitem(last=False)
+    with _LOCK:
+        _remembered[key] = reason
+        while len(_remembered) > MAX_REMEMBERED:
+            _remembered.popitem(last=False)
 
 
 def check_text(data: bytes) -> str:
@@ -160,7 +166,9 @@ def check_ahead(executor: Any, paths: Iterable[str | os.PathLike]) -> int:
         except OSError:
             continue
         key = (os.path.realpath(path), hashlib.sha256(data).hexdigest())
-        if key not in _remembered and key not in futures:
+        with _LOCK:
+            known = key in _remembered
+        if not known and key not in futures:
             futures[key] = executor.submit(check_text, data)
     checked = 0
     for key, future in futures.items():

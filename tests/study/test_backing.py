@@ -147,3 +147,25 @@ def test_a_check_is_remembered_by_the_file_s_hash(study, tmp_path):
     path.write_text("{")
     assert "is not a gait" in checked_gait(path)[1]
     assert set(COLUMNS) >= {"cost", "delta", "gait_file"}
+
+
+def test_checks_on_the_threads_of_an_executor_agree_with_one_thread(study, tmp_path):
+    """check_ahead on four threads at once (each thread its own robot: a Biped's Pinocchio data
+    is scratch space) gives the verdicts of the checks in this thread, for honest and tampered
+    gaits of both robots."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from bipedknee.study import backing
+
+    folders = [_copy(study, tmp_path / f"copy{k}") for k in range(4)]
+    _tamper(folders[1], "fourbar")
+    _tamper(folders[2], "revolute", scale=0.999)
+    paths = [f / "gaits" / f"{r}_v1.000.json" for f in folders for r in ("revolute", "fourbar")]
+    backing._remembered.clear()
+    with ThreadPoolExecutor(4) as pool:
+        assert backing.check_ahead(pool, paths * 3) == len(paths)  # each content once
+    ahead = [checked_gait(p)[1] for p in paths]
+    backing._remembered.clear()
+    alone = [checked_gait(p)[1] for p in paths]
+    assert ahead == alone
+    assert [bool(r) for r in alone] == [False, False, False, True, True, False, False, False]
