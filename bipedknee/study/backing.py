@@ -41,6 +41,7 @@ MAX_REMEMBERED = 4096
 
 #: Numeric columns of a study row that its gait file also holds (see :func:`runner.gait_row`).
 _NUMBERS = (
+    "feasible",
     "cost",
     "delta",
     "step_length",
@@ -59,11 +60,11 @@ _THREAD = threading.local()  # robots by thread: a Biped's Pinocchio data is scr
 def _close(a: Any, b: Any) -> bool:
     try:
         a, b = float(a), float(b)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return False
     if math.isnan(a) and math.isnan(b):
         return True
-    return math.isclose(a, b, rel_tol=ROW_TOLERANCE, abs_tol=1e-300)
+    return math.isclose(a, b, rel_tol=ROW_TOLERANCE)
 
 
 def _robot(gait: Any):
@@ -195,10 +196,12 @@ def gait_paths(folder: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> 
 
 
 def gait_numbers(gait: Any) -> dict[str, float]:
-    """The numbers of a gait that a study row reports (column -> value)."""
+    """The numbers of a gait that a study row reports (column -> value; ``feasible`` as 1.0 or
+    0.0)."""
     from ..gait.result import ACTUATORS
 
     out = {
+        "feasible": float(gait.is_feasible()),
         "cost": gait.cost,
         "delta": gait.delta,
         "step_length": gait.step_length,
@@ -221,6 +224,7 @@ def backing_reason(
     numbers: Mapping[str, Any],
     sha256: str | None = None,
     robot: str | None = None,
+    speed: float | None = None,
 ) -> str:
     """Why a row's numbers are not backed by its gait file (empty when they are).
 
@@ -231,6 +235,8 @@ def backing_reason(
             others are ignored).
         sha256: The hash the row records for the file (None: not compared).
         robot: The robot the row is of (None: not compared).
+        speed: The speed the row is at [m/s], that the gait was optimised for (its d / T less
+            its speed residual; None: not compared).
 
     Returns:
         The reason, in words (it names the file), or ``""``.
@@ -244,6 +250,10 @@ def backing_reason(
         return f"its gait file {gait_file} {reason}"
     if robot is not None and gait.robot != robot:
         return f"its gait file {gait_file} is a gait of robot {gait.robot!r}, not {robot!r}"
+    if speed is not None:
+        optimised = gait.speed - gait.metrics["constraints"]["speed"]["margin"]
+        if not _close(optimised, speed):
+            return f"its gait file {gait_file} is a gait at {optimised:.9g} m/s, not {speed:g}"
     held = gait_numbers(gait)
     for name, value in numbers.items():
         if name in held and not _close(value, held[name]):
@@ -277,12 +287,16 @@ def backed_rows(
             out.append(row)
             continue
         numbers = {c: row.get(c) for c in COLUMNS if c in _NUMBERS or c.startswith(_PREFIXES)}
+        try:
+            speed = float(row.get("speed"))
+        except (TypeError, ValueError):
+            speed = math.nan
         reason = backing_reason(
-            folder, row.get("gait_file"), numbers, row.get("gait_sha256"), row.get("robot")
+            folder, row.get("gait_file"), numbers, row.get("gait_sha256"), row.get("robot"), speed
         )
         if reason:
             text = f"not reported: {reason}"
-            notes.append(f"{row.get('robot')} at {float(row.get('speed')):g} m/s: {text}")
+            notes.append(f"{row.get('robot')} at {speed:g} m/s: {text}")
             failed = {c: math.nan for c in COLUMNS}
             failed.update(
                 {k: row.get(k) for k in ("robot", "speed", "probe", "wall_time", "gait_file")},

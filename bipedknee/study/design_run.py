@@ -316,6 +316,7 @@ class _Run:
                     {"cost": rows[0]["cost"], "delta": rows[0]["delta"]},
                     rows[0].get("gait_sha256"),
                     robot,
+                    v,
                 )
                 if reason:
                     self.unbacked_reference = (robot, v, reason)
@@ -556,6 +557,7 @@ class _Run:
                 {"cost": row[f"cost_{k}"], "delta": row[f"delta_{k}"]},
                 row.get("gait_sha256", {}).get(k),
                 "fourbar",
+                float(k),
             )
             if reason:
                 return reason

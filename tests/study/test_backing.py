@@ -76,7 +76,9 @@ def test_a_row_whose_numbers_are_not_its_gait_s_is_not_reported(study, column):
     edited = {**row, column: 0.5 * row[column]}
     reason = backing_reason(study, row["gait_file"], edited, robot="fourbar")
     assert f"its {column} {0.5 * row[column]!r} is not its gait file's" in reason
-    assert backing_reason(study, row["gait_file"], row, robot="fourbar") == ""
+    assert backing_reason(study, row["gait_file"], row, robot="fourbar", speed=1.0) == ""
+    assert "a gait at 1 m/s, not 0.9" in backing_reason(study, row["gait_file"], row, speed=0.9)
+    assert "its feasible False" in backing_reason(study, row["gait_file"], {"feasible": False})
     assert "not 'revolute'" in backing_reason(study, row["gait_file"], row, robot="revolute")
     assert "not inside" in backing_reason(study, "../elsewhere.json", row)
     sha = hashlib.sha256((study / row["gait_file"]).read_bytes()).hexdigest()
