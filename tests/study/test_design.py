@@ -560,3 +560,24 @@ def test_a_row_s_gait_files_are_checked(small, tmp_path, damage, reason):
     path.write_text(json.dumps(record))
     with pytest.raises(bk.StudyError, match=reason):
         check_row(path, DesignSpace(), record["digest"], columns, out)
+
+
+def test_a_tampered_reference_gait_is_computed_again(small, tmp_path, capsys):
+    """The single-axis gait behind every ratio, its samples changed and its hash in the reference
+    study's row updated: the rerun finds it before scoring anything, computes that point again
+    (one line), and the designs' objectives, recomputed against it, stand."""
+    out, result = _copy(small, tmp_path)
+    reference = out / "reference"
+    row_path = reference / "rows" / "revolute_v1.000.json"
+    record = json.loads(row_path.read_text())
+    record["gait_sha256"] = _tamper_samples(reference / record["gait_file"])
+    row_path.write_text(json.dumps(record))
+    capsys.readouterr()
+    again = design_knee(out=out, workers=1, **{**SMALL, "figures": False})
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "reference study's revolute row" in line]
+    assert len(lines) == 1 and "fails the oracle's check" in lines[0], err
+    assert again.computed == 0 and again.best["id"] == result.best["id"]
+    assert again.references["1"] == pytest.approx(result.references["1"], rel=1e-9)
+    gait = bk.Gait.load(reference / record["gait_file"])
+    assert gait.check(gait.load_robot()).ok
