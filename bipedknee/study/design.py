@@ -585,7 +585,9 @@ def check_row(
     path: Path, space: DesignSpace, digest: str, columns, out: Path | None = None
 ) -> dict[str, Any]:
     """A row file of the folder, validated: a JSON object with every column of the right type,
-    its id that of its own geometry (recomputed from its pivots), the search's digest, and each
+    its id that of its own geometry (recomputed from its pivots), its status, failed checks,
+    lengths and masses those :func:`~bipedknee.model.check_admissible` and the mass law give its
+    geometry now, the search's digest, and each
     of its gait files inside the folder's ``gaits/``, of the SHA-256 it records, a gait of its
     own four-bar (the xacro arguments of its geometry) whose C_W and delta are the row's. The
     objective is checked once the reference costs are known (:func:`check_objective`).
@@ -633,6 +635,23 @@ def check_row(
         raise _BadRow("its pivots are not a knee") from None
     if design_id(geometry) != row["id"] or path.name != f"{row['id']}.json":
         raise _BadRow("its id is not that of its geometry")
+    try:  # what check_admissible finds now, and the numbers of the geometry
+        fresh, admissible = _geometry_row(space, geometry, row["phase"], 0)
+    except (BipedKneeError, ArithmeticError, ValueError):
+        raise _BadRow("its geometry cannot be checked") from None
+    inadmissible = row["status"] == "inadmissible"
+    if (
+        inadmissible == admissible
+        or row["checks"] != fresh["checks"]
+        or (inadmissible and row["reason"] != fresh["reason"])
+    ):
+        raise _BadRow(
+            f"its status {row['status']} ({row['checks'] or 'no check'}) is not what "
+            f"check_admissible finds ({fresh['checks'] or 'admissible'})"
+        )
+    for column, value in fresh.items():
+        if column not in _TEXT and column != "index" and not _same(row.get(column), value):
+            raise _BadRow(f"its {column} ({_short(row.get(column))}) is not its geometry's")
     if row["status"] == "ok" and not math.isfinite(row["objective"]):
         raise _BadRow("an ok row without an objective")
     parameters = data.get("parameters", {})
@@ -687,6 +706,18 @@ def check_row(
                 raise _BadRow(f"its {column} ({row[column]!r}) is not its gait file's ({value!r})")
         row["gait_sha256"][k] = hashes[k]
     return row
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Two numbers of a row equal to :data:`~bipedknee.study.backing.ROW_TOLERANCE` (NaN equals
+    NaN: a number the geometry does not have)."""
+    from .backing import ROW_TOLERANCE
+
+    try:
+        a, b = float(a), float(b)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=ROW_TOLERANCE)
 
 
 def _short(value: Any) -> str:

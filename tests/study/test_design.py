@@ -581,3 +581,40 @@ def test_a_tampered_reference_gait_is_computed_again(small, tmp_path, capsys):
     assert again.references["1"] == pytest.approx(result.references["1"], rel=1e-9)
     gait = bk.Gait.load(reference / record["gait_file"])
     assert gait.check(gait.load_robot()).ok
+
+
+def test_a_row_whose_admissibility_was_edited_is_computed_again(small, tmp_path):
+    """A scored design's row made 'inadmissible' (objective removed), and an inadmissible one
+    whose failed checks were edited: check_admissible, run again on every design, finds both."""
+    out, result = _copy(small, tmp_path)
+    hidden = max((r for r in result.rows if r["status"] == "ok"), key=lambda r: r["objective"])
+    rejected = next(r for r in result.rows if r["status"] == "inadmissible")
+    for row, changes in (
+        (hidden, {"status": "inadmissible", "objective": None, "checks": "bar_angle"}),
+        (rejected, {"checks": "link_length", "reason": "a link under 1 cm"}),
+    ):
+        path = out / "rows" / f"{row['id']}.json"
+        path.write_text(json.dumps({**json.loads(path.read_text()), **changes}))
+    again = design_knee(out=out, workers=1, **{**SMALL, "figures": False})
+    for row in (hidden, rejected):
+        (note,) = [n for n in again.notes if row["id"] in n]
+        assert "is not what check_admissible finds" in note and "computed again" in note
+    assert again.computed == 1  # the scored design's gaits; the rejected one needs none
+    table = {r["id"]: r for r in read_design_table(out)}
+    assert table[hidden["id"]]["status"] == "ok"
+    assert table[hidden["id"]]["objective"] == pytest.approx(hidden["objective"], rel=1e-9)
+    assert table[rejected["id"]]["checks"] == rejected["checks"]
+    assert table[rejected["id"]]["reason"] == rejected["reason"]
+
+
+@pytest.mark.parametrize("column", ["l_a", "bar_b_mass", "min_bar_angle"])
+def test_a_row_s_geometry_numbers_are_its_geometry_s(small, tmp_path, column):
+    from bipedknee.study.design import check_row, design_columns
+
+    out, result = _copy(small, tmp_path)
+    path = out / "rows" / f"{result.best['id']}.json"
+    record = json.loads(path.read_text())
+    record[column] *= 1.1
+    path.write_text(json.dumps(record))
+    with pytest.raises(bk.StudyError, match=f"its {column} .* is not its geometry's"):
+        check_row(path, DesignSpace(), record["digest"], design_columns((1.0,)), out)
