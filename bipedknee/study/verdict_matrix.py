@@ -326,7 +326,8 @@ def cw_ratio_figure(
             else:
                 ax.plot([], [], linestyle="--", label=f"{name} (no common speed)", **style)
         ax.set_title(factor, fontsize=9)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:  # nothing to name without a common speed
+            ax.legend(fontsize=7)
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
@@ -348,6 +349,8 @@ def write_robustness_report(
     figure: Sequence[str | os.PathLike] = (),
     missing_figure: str | None = None,
     run: Mapping[str, Any] | None = None,
+    checked: int | None = None,
+    unbacked: Sequence[str] = (),
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` of a robustness run atomically in ``out_dir``.
 
@@ -366,6 +369,9 @@ def write_robustness_report(
         figure: Files of the C_W ratio figure (PNG embedded, others linked).
         missing_figure: Why there is no figure (shown in its place).
         run: Software and date (default: now, :func:`~.report.provenance`).
+        checked: How many gaits back the matrix (each passed the oracle, see
+            :func:`~bipedknee.study.backing.backed_rows`); None says nothing of it.
+        unbacked: The variants' rows left out because their gaits fail the oracle, one line each.
 
     Returns:
         ``(report.md, report.html)``.
@@ -375,6 +381,7 @@ def write_robustness_report(
         _FigureFiles,
         _flatten,
         _software_rows,
+        oracle_paragraph,
         provenance,
         write_pages,
     )
@@ -411,6 +418,11 @@ def write_robustness_report(
     blocks += [
         _Block("h2", "What holds and what flips"),
         _Block("p", matrix.paragraph()),
+        *(
+            [_Block("p", oracle_paragraph(checked or 0, unbacked))]
+            if checked is not None or unbacked
+            else []
+        ),
         _Block("h2", "Claims"),
         _Block(
             "table",
