@@ -11,7 +11,8 @@ The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee
 * :mod:`.knee_admissibility`: whether a four-bar design is admissible, without dynamics;
 * :mod:`.knee_descriptors`: kinematic descriptors of a design, without gaits;
 * :mod:`.fourbar`: the four-bar knee's closure and instantaneous centre of rotation;
-* :mod:`.impact`: the impulsive impact (eqs. 4-5).
+* :mod:`.impact`: the impulsive impact (eqs. 4-5);
+* :mod:`.derivatives`: analytical derivatives of the single-support dynamics and the impact.
 """
 
 from .._lazy import lazy_exports
@@ -34,6 +35,8 @@ _EXPORTS = {
     "RobotDescription": ".description",
     "SupportState": ".reduction",
     "THETA_NAMES": ".biped",
+    "DerivativeEvaluator": ".derivatives",
+    "DynamicsDerivatives": ".derivatives",
     "describe": ".biped",
     "generate_urdf": ".description",
     "check_admissible": ".knee_admissibility",

@@ -308,6 +308,34 @@ class Biped:
         torques = as_vector(torques, 4, "torques")
         return self.state(theta, dtheta, stance=stance).forward_dynamics(torques)
 
+    def dynamics_derivatives(self, theta, dtheta, torques, stance: str = "left"):
+        """ddTheta = f(Theta, dTheta, Gamma) in single support and its analytical derivatives.
+
+        From Pinocchio's RNEA and kinematics derivatives, mapped through the reduction to Theta
+        and the loop closures (:mod:`bipedknee.model.derivatives`).
+
+        Args:
+            theta: Theta [rad], (5,).
+            dtheta: dTheta [rad/s], (5,).
+            torques: Motor torques Gamma [N m], (4,).
+            stance: Stance leg.
+
+        Returns:
+            A :class:`~bipedknee.model.derivatives.DynamicsDerivatives`.
+        """
+        return self.derivative_evaluator(stance).forward_dynamics(theta, dtheta, torques)
+
+    def derivative_evaluator(self, stance: str = "left"):
+        """The :class:`~bipedknee.model.derivatives.DerivativeEvaluator` of a stance leg (path
+        quantities and the impact with their derivatives), made once."""
+        from .derivatives import DerivativeEvaluator
+
+        self.stance_legs(stance)
+        cache = self.__dict__.setdefault("_derivative_evaluators", {})
+        if stance not in cache:
+            cache[stance] = DerivativeEvaluator(self, stance)
+        return cache[stance]
+
     def center_of_mass(self, theta, dtheta=None, ddtheta=None, stance: str = "left"):
         """CoM position, velocity and acceleration (x, z) [m, m/s, m/s^2]."""
         st = self.state(theta, dtheta, ddtheta, stance=stance)

@@ -1,0 +1,359 @@
+"""Analytical derivatives of the single-support dynamics and of the impact, in the seed's Theta.
+
+The reduced dynamics of :mod:`bipedknee.model.reduction` live on the tree: ``X(Theta)`` solves the
+constraints ``c(X) = 0`` (stance foot pinned, four-bar loops closed) with ``E X = Theta``, and
+
+    dX = J dTheta,   ddX = J ddTheta + b,   r = J^T (tau(X, dX, ddX) - S^T Gamma) = 0
+
+is eq. (1) (``tau`` is Pinocchio's RNEA; ``J^T`` removes the constraint forces since ``K J = 0``).
+Every derivative below is the chain rule through that construction, from Pinocchio's analytical
+derivatives (``computeRNEADerivatives``, ``computeForwardKinematicsDerivatives``,
+``computeJointJacobiansTimeVariation``, ``computeGeneralizedGravityDerivatives``) on the tree of
+separate base joints (a composite root joint would give wrong RNEA derivatives in Pinocchio 4.1):
+
+* ``dJ/dTheta_k = -[K; E]^-1 [dK_k; 0] J`` with ``dK_k = dK/dX . J_k``, the time variation of the
+  constraint Jacobians at the velocity ``J_k`` (the k-th column of J);
+* ``[K; E] b = [-a(X, dX); 0]`` with ``a`` the classical acceleration of the constraint points at
+  ``ddX = 0``, differentiated through ``a``'s partial derivatives and ``dK_k``;
+* ``ddTheta = f(Theta, dTheta, Gamma)`` solves ``r = 0``, so ``df = -A^-1 dr`` (``A = J^T M J``).
+
+The ground reaction on the stance foot is ``tau[0:2]`` (the prismatic base rows: ``m (a_G + g)``
+of eq. 2), the actuated velocity ``S J dTheta``; the impact (eqs. 3-5) is differentiated through
+its linear system ``[A_e, -J_R2^T; J_R2, 0] [dX_e+; I] = [A_e dX_e-; 0]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import as_vector
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_XZ = [0, 2]
+
+
+@dataclass(frozen=True)
+class DynamicsDerivatives:
+    """Forward dynamics ``ddTheta = f(Theta, dTheta, Gamma)`` in single support and its derivatives.
+
+    Attributes:
+        ddtheta: ddTheta [rad/s^2], (5,).
+        d_theta: d ddTheta / d Theta [1/s^2], (5, 5).
+        d_dtheta: d ddTheta / d dTheta [1/s], (5, 5).
+        d_torques: d ddTheta / d Gamma [rad/(s^2 N m)], (5, 4).
+    """
+
+    ddtheta: np.ndarray
+    d_theta: np.ndarray
+    d_dtheta: np.ndarray
+    d_torques: np.ndarray
+
+
+@dataclass(frozen=True)
+class PathDerivatives:
+    """Every single-support quantity a collocation point reads, with its derivatives.
+
+    Derivatives are with respect to the point's ``z = (Theta, dTheta, Gamma)`` (14 columns).
+
+    Attributes:
+        x: Tree coordinates [m, rad].
+        dynamics: The forward dynamics and its derivatives.
+        ground_reaction: Stance-foot reaction (Rx, Rz) of eq. (2) [N], (2,).
+        d_ground_reaction: Its derivative, (2, 14).
+        actuated_velocity: Rates of the actuated angles [rad/s], (4,).
+        d_actuated_velocity: Its derivative, (4, 14).
+        swing_foot: Swing-foot position (x, z) [m], (2,).
+        d_swing_foot: Its derivative, (2, 14).
+        swing_foot_velocity: Swing-foot velocity (x, z) [m/s], (2,).
+        d_swing_foot_velocity: Its derivative, (2, 14).
+    """
+
+    x: np.ndarray
+    dynamics: DynamicsDerivatives
+    ground_reaction: np.ndarray
+    d_ground_reaction: np.ndarray
+    actuated_velocity: np.ndarray
+    d_actuated_velocity: np.ndarray
+    swing_foot: np.ndarray
+    d_swing_foot: np.ndarray
+    swing_foot_velocity: np.ndarray
+    d_swing_foot_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class ImpactDerivatives:
+    """The impact of eqs. (3)-(5) from ``(Theta, dTheta-)`` and its derivatives (10 columns).
+
+    Attributes:
+        dtheta_plus: Theta rate just after the impact, pre-impact labels [rad/s], (5,).
+        d_dtheta_plus: Its derivative with respect to ``(Theta, dTheta-)``, (5, 10).
+        impulse: Impulse (Ix, Iz) on the landing foot [N s], (2,).
+        d_impulse: Its derivative, (2, 10).
+        rear_foot_velocity: Velocity of the old stance foot after the impact [m/s], (2,).
+        d_rear_foot_velocity: Its derivative, (2, 10).
+    """
+
+    dtheta_plus: np.ndarray
+    d_dtheta_plus: np.ndarray
+    impulse: np.ndarray
+    d_impulse: np.ndarray
+    rear_foot_velocity: np.ndarray
+    d_rear_foot_velocity: np.ndarray
+
+
+class _Directions:
+    """A reduction's Jacobian J at X and its derivatives along its own columns."""
+
+    def __init__(self, reduction, x: np.ndarray, data, frames: tuple[int, ...]):
+        model = reduction.model
+        self.reduction = reduction
+        n, nc = reduction.n, reduction.nc
+        reduction._kinematics(x)
+        K = reduction.constraint_jacobian()
+        self.aug = np.vstack([K, reduction.rows])
+        rhs = np.zeros((model.nv, n))
+        rhs[nc:] = np.eye(n)
+        self.J = np.linalg.solve(self.aug, rhs)
+        self.frame_jacobians = {}
+        pin.computeJointJacobians(model, data, x)
+        pin.updateFramePlacements(model, data)
+        for f in frames:
+            self.frame_jacobians[f] = pin.getFrameJacobian(model, data, f, _LWA)[_XZ].copy()
+        self.positions = {f: data.oMf[f].translation[_XZ].copy() for f in frames}
+        # dK_k and the frames' dJf_k: time variations at the velocity J_k
+        self.dK = np.empty((n, nc, model.nv))
+        self.dF = {f: np.empty((n, 2, model.nv)) for f in frames}
+        for k in range(n):
+            pin.computeJointJacobiansTimeVariation(model, data, x, self.J[:, k])
+            pin.updateFramePlacements(model, data)
+            for i, c in enumerate(reduction.constraints):
+                d = pin.getFrameJacobianTimeVariation(model, data, c.frame1, _LWA)[_XZ]
+                if c.frame2 is not None:
+                    d = d - pin.getFrameJacobianTimeVariation(model, data, c.frame2, _LWA)[_XZ]
+                self.dK[k, 2 * i : 2 * i + 2] = d
+            for f in frames:
+                self.dF[f][k] = pin.getFrameJacobianTimeVariation(model, data, f, _LWA)[_XZ]
+        # dJ_k = -aug^-1 [dK_k J; 0], stacked (n, nv, n)
+        top = np.zeros((n, model.nv, n))
+        top[:, :nc] = self.dK @ self.J
+        self.dJ = -np.linalg.solve(self.aug[None], top)
+
+
+def _drift_derivatives(reduction, x, dx, dirs: _Directions, data):
+    """Drift b (ddX = J ddy + b) and its derivatives along y_k (holding dy) and dy.
+
+    Returns:
+        ``(b, db_dy, db_ddy)``: (nv,), (nv, n), (nv, n).
+    """
+    model = reduction.model
+    nv, nc, n = model.nv, reduction.nc, reduction.n
+    zero = np.zeros(nv)
+    pin.computeForwardKinematicsDerivatives(model, data, x, dx, zero)
+    pin.forwardKinematics(model, data, x, dx, zero)
+    pin.updateFramePlacements(model, data)
+    a = np.empty(nc)
+    da_dx = np.empty((nc, nv))
+    da_dv = np.empty((nc, nv))
+    for i, c in enumerate(reduction.constraints):
+        pairs = [(c.frame1, 1.0)] + ([(c.frame2, -1.0)] if c.frame2 is not None else [])
+        rows = slice(2 * i, 2 * i + 2)
+        a[rows] = 0.0
+        da_dx[rows] = 0.0
+        da_dv[rows] = 0.0
+        for frame, sign in pairs:
+            acc, dq, dv = _classical_acceleration_derivatives(model, data, frame)
+            a[rows] += sign * acc
+            da_dx[rows] += sign * dq
+            da_dv[rows] += sign * dv
+    rhs = np.zeros(nv)
+    rhs[:nc] = -a
+    b = np.linalg.solve(dirs.aug, rhs)
+    # along y_k (dy held): dX moves by dJ_k dy
+    dy = reduction.rows @ dx  # E J = I
+    ddx_k = dirs.dJ @ dy  # (n, nv): d(dX)/dy_k
+    rhs_k = np.zeros((n, nv))
+    rhs_k[:, :nc] = -(da_dx @ dirs.J).T - ddx_k @ da_dv.T - dirs.dK @ b
+    db_dy = np.linalg.solve(dirs.aug, rhs_k.T)
+    rhs_v = np.zeros((nv, n))
+    rhs_v[:nc] = -da_dv @ dirs.J
+    db_ddy = np.linalg.solve(dirs.aug, rhs_v)
+    return b, db_dy, db_ddy
+
+
+def _classical_acceleration_derivatives(model, data, frame: int):
+    """Classical acceleration (x, z) of a frame origin at ddX = 0 and its partial derivatives
+    with respect to X and dX, after ``computeForwardKinematicsDerivatives``,
+    ``forwardKinematics`` and ``updateFramePlacements``.
+
+    Computed in the LOCAL frame, ``c = a_lin + omega x v_lin``, then rotated to the world:
+    ``d(R c)/dq_j = R (dc/dq_j + omega_j x c)`` with ``omega_j`` the local angular Jacobian
+    column. Pinocchio 4.1's LOCAL_WORLD_ALIGNED acceleration derivatives with respect to q were
+    measured wrong here (errors of order 1 against central differences); the LOCAL ones are
+    right to 1e-10.
+    """
+    local = pin.ReferenceFrame.LOCAL
+    v_dq, a_dq, a_dv, _ = pin.getFrameAccelerationDerivatives(model, data, frame, local)
+    vel = pin.getFrameVelocity(model, data, frame, local)
+    acc = pin.getFrameAcceleration(model, data, frame, local)
+    J = pin.getFrameJacobian(model, data, frame, local)
+    R = data.oMf[frame].rotation
+    v, w = vel.linear, vel.angular
+    c = acc.linear + np.cross(w, v)
+    dq = a_dq[:3] + np.cross(v_dq[3:].T, v).T + np.cross(w, v_dq[:3].T).T
+    dq += np.cross(J[3:].T, c).T
+    dv = a_dv[:3] + np.cross(J[3:].T, v).T + np.cross(w, J[:3].T).T
+    return (R @ c)[_XZ], (R @ dq)[_XZ], (R @ dv)[_XZ]
+
+
+class DerivativeEvaluator:
+    """Derivatives of the single-support dynamics and of the impact of one biped and stance leg.
+
+    Holds its own Pinocchio data (the biped's reductions keep theirs).
+
+    Args:
+        biped: The biped.
+        stance: Stance leg.
+    """
+
+    def __init__(self, biped, stance: str = "left"):
+        self.biped = biped
+        self.stance = stance
+        self.support = biped.reduction("single_support", stance)
+        self.free = biped.reduction("free", stance)
+        self.model = biped.model
+        self.data = self.model.createData()
+        s, o = biped.stance_legs(stance)
+        legs = biped.description.legs
+        self.stance_foot = biped.frame_id(legs[s].foot)
+        self.swing_foot = biped.frame_id(legs[o].foot)
+        self.S = biped.actuator_rows(stance)
+
+    def path(self, theta, dtheta, torques) -> PathDerivatives:
+        """Forward dynamics, ground reaction, actuated velocity and swing foot with derivatives.
+
+        Args:
+            theta: Theta [rad], (5,).
+            dtheta: dTheta [rad/s], (5,).
+            torques: Gamma [N m], (4,).
+        """
+        theta = as_vector(theta, 5, "theta")
+        dtheta = as_vector(dtheta, 5, "dtheta")
+        torques = as_vector(torques, 4, "torques")
+        model, data, red = self.model, self.data, self.support
+        x = red.solve(theta)
+        dirs = _Directions(red, x, data, (self.swing_foot,))
+        J, dJ = dirs.J, dirs.dJ
+        dx = J @ dtheta
+        b, db_dy, db_ddy = _drift_derivatives(red, x, dx, dirs, data)
+        M = pin.crba(model, data, x).copy()
+        A = J.T @ M @ J
+        h = pin.nonLinearEffects(model, data, x, dx)
+        gen = self.S.T @ torques
+        ddtheta = np.linalg.solve(A, J.T @ (gen - h - M @ b))
+        ddx = J @ ddtheta + b
+        tau = pin.rnea(model, data, x, dx, ddx).copy()
+        t_q, t_v, _ = (m.copy() for m in pin.computeRNEADerivatives(model, data, x, dx, ddx))
+        # partial derivatives of the residual r = J^T (tau - S^T Gamma) at fixed ddTheta
+        d_dx = dJ @ dtheta  # (5, nv): d(dX)/dTheta_k
+        d_ddx = dJ @ ddtheta + db_dy.T  # (5, nv): d(ddX)/dTheta_k at fixed ddTheta
+        dtau_k = (t_q @ J).T + d_dx @ t_v.T + d_ddx @ M.T  # (5, nv)
+        r_theta = np.einsum("kvn,v->nk", dJ, tau - gen) + J.T @ dtau_k.T
+        r_dtheta = J.T @ (t_v @ J + M @ db_ddy)
+        r_torques = -J.T @ self.S.T
+        A_inv = np.linalg.inv(A)
+        f_theta = -A_inv @ r_theta
+        f_dtheta = -A_inv @ r_dtheta
+        f_torques = -A_inv @ r_torques
+        dynamics = DynamicsDerivatives(ddtheta, f_theta, f_dtheta, f_torques)
+        # total derivatives of the tree accelerations, then of tau (the base rows: R)
+        ddx_z = np.hstack([d_ddx.T + J @ f_theta, db_ddy + J @ f_dtheta, J @ f_torques])
+        dx_z = np.hstack([d_dx.T, J, np.zeros((model.nv, 4))])
+        x_z = np.hstack([J, np.zeros((model.nv, 9))])
+        dtau_z = t_q @ x_z + t_v @ dx_z + M @ ddx_z
+        omega = self.S @ dx
+        d_omega = self.S @ dx_z
+        Jf = dirs.frame_jacobians[self.swing_foot]
+        foot_v = Jf @ dx
+        d_foot_v = np.hstack([(dirs.dF[self.swing_foot] @ dx).T + Jf @ d_dx.T,
+                              Jf @ J, np.zeros((2, 4))])  # fmt: skip
+        return PathDerivatives(
+            x=x,
+            dynamics=dynamics,
+            ground_reaction=tau[:2],
+            d_ground_reaction=dtau_z[:2],
+            actuated_velocity=omega,
+            d_actuated_velocity=d_omega,
+            swing_foot=dirs.positions[self.swing_foot],
+            d_swing_foot=Jf @ x_z,
+            swing_foot_velocity=foot_v,
+            d_swing_foot_velocity=d_foot_v,
+        )
+
+    def forward_dynamics(self, theta, dtheta, torques) -> DynamicsDerivatives:
+        """ddTheta = f(Theta, dTheta, Gamma) in single support and its derivatives."""
+        return self.path(theta, dtheta, torques).dynamics
+
+    def impact(self, theta, dtheta_minus) -> ImpactDerivatives:
+        """The impact of the swing foot at ``(Theta, dTheta-)`` and its derivatives.
+
+        Args:
+            theta: Configuration at impact [rad], (5,).
+            dtheta_minus: Theta rate just before the impact [rad/s], (5,).
+        """
+        theta = as_vector(theta, 5, "theta")
+        dtheta = as_vector(dtheta_minus, 5, "dtheta_minus")
+        model, data = self.model, self.data
+        x = self.support.solve(theta)
+        ss = _Directions(self.support, x, data, ())
+        fr = _Directions(self.free, x, data, (self.stance_foot, self.swing_foot))
+        Je = fr.J
+        M = pin.crba(model, data, x).copy()
+        Ae = Je.T @ M @ Je
+        F2 = fr.frame_jacobians[self.swing_foot]
+        F1 = fr.frame_jacobians[self.stance_foot]
+        J2, J1 = F2 @ Je, F1 @ Je
+        u = np.concatenate([dtheta, ss.J[:2] @ dtheta])  # (Theta, hip) rates before impact
+        W = np.zeros((9, 9))
+        W[:7, :7] = Ae
+        W[:7, 7:] = -J2.T
+        W[7:, :7] = J2
+        rhs = np.concatenate([Ae @ u, np.zeros(2)])
+        y = np.linalg.solve(W, rhs)
+        v_plus, impulse = y[:7], y[7:]
+        # d(A_e w)/dTheta_k for w = u - v_plus
+        w = u - v_plus
+        wt = Je @ w
+        zero = np.zeros(model.nv)
+        dMw = pin.computeRNEADerivatives(model, data, x, zero, wt)[0].copy()
+        dMw -= pin.computeGeneralizedGravityDerivatives(model, data, x)
+        n = 5
+        dAw = np.empty((7, n))
+        dJ2 = np.empty((n, 2, 7))
+        dJ1 = np.empty((n, 2, 7))
+        for k in range(n):
+            dAw[:, k] = (fr.dJ[k].T @ M @ wt + Je.T @ (dMw @ Je[:, k])
+                         + Je.T @ M @ (fr.dJ[k] @ w))  # fmt: skip
+            dJ2[k] = fr.dF[self.swing_foot][k] @ Je + F2 @ fr.dJ[k]
+            dJ1[k] = fr.dF[self.stance_foot][k] @ Je + F1 @ fr.dJ[k]
+        du_theta = np.zeros((7, n))
+        du_theta[5:] = (ss.dJ[:, :2] @ dtheta).T
+        du_dtheta = np.vstack([np.eye(5), ss.J[:2]])
+        rhs_theta = np.zeros((9, n))
+        rhs_theta[:7] = dAw + np.einsum("kiv,i->vk", dJ2, impulse) + Ae @ du_theta
+        rhs_theta[7:] = -(dJ2 @ v_plus).T
+        rhs_dtheta = np.zeros((9, 5))
+        rhs_dtheta[:7] = Ae @ du_dtheta
+        dy = np.linalg.solve(W, np.hstack([rhs_theta, rhs_dtheta]))
+        rear = J1 @ v_plus
+        d_rear = J1 @ dy[:7] + np.hstack([(dJ1 @ v_plus).T, np.zeros((2, 5))])
+        return ImpactDerivatives(
+            dtheta_plus=v_plus[:5],
+            d_dtheta_plus=dy[:5],
+            impulse=impulse,
+            d_impulse=dy[7:],
+            rear_foot_velocity=rear,
+            d_rear_foot_velocity=d_rear,
+        )

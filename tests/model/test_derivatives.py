@@ -1,0 +1,122 @@
+"""Analytical derivatives of the single-support dynamics and the impact against finite differences.
+
+The reference values come from the plain model (:meth:`Biped.state`, :meth:`Biped.forward_dynamics`,
+:func:`bipedknee.model.impact.impact`), differentiated by Richardson-extrapolated central
+differences; the derivative code shares nothing with it but the position solve X(Theta).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import random_rate, random_theta, richardson_difference
+
+from bipedknee.exceptions import InvalidInput
+from bipedknee.model.impact import impact
+
+#: Relative agreement asked of every derivative (to each output's largest derivative).
+RTOL = 1e-6
+STEP = 1e-3
+
+
+def _jacobian_fd(f, z):
+    return np.column_stack([richardson_difference(f, z, e, STEP) for e in np.eye(z.size)])
+
+
+def _assert_rows_close(analytic, numeric):
+    scale = np.abs(numeric).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(analytic, numeric, rtol=0, atol=RTOL * float(scale.max()))
+    for a, n, s in zip(analytic, numeric, scale[:, 0]):
+        np.testing.assert_allclose(a, n, rtol=0, atol=RTOL * max(s, 1e-3))
+
+
+def _state_quantities(biped, z):
+    theta, dtheta, torques = z[:5], z[5:10], z[10:]
+    ddtheta = biped.forward_dynamics(theta, dtheta, torques)
+    st = biped.state(theta, dtheta, ddtheta)
+    foot = biped.description.legs["right"].foot
+    return np.concatenate(
+        [
+            ddtheta,
+            st.ground_reaction,
+            st.actuated_velocity,
+            st.point(foot),
+            st.point_jacobian(foot) @ dtheta,
+        ]
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_forward_dynamics_derivatives_match_central_differences(biped, seed):
+    rng = np.random.default_rng(seed)
+    z = np.concatenate([random_theta(rng), random_rate(rng, 1.5), rng.uniform(-40, 40, 4)])
+    d = biped.dynamics_derivatives(z[:5], z[5:10], z[10:])
+    np.testing.assert_allclose(
+        d.ddtheta, biped.forward_dynamics(z[:5], z[5:10], z[10:]), rtol=1e-10, atol=1e-9
+    )
+    analytic = np.hstack([d.d_theta, d.d_dtheta, d.d_torques])
+    numeric = _jacobian_fd(lambda y: biped.forward_dynamics(y[:5], y[5:10], y[10:]), z)
+    _assert_rows_close(analytic, numeric)
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_path_quantity_derivatives_match_central_differences(biped, seed):
+    """Ground reaction (eq. 2), actuated velocity, swing-foot position and velocity."""
+    rng = np.random.default_rng(seed)
+    z = np.concatenate([random_theta(rng), random_rate(rng, 1.5), rng.uniform(-40, 40, 4)])
+    p = biped.derivative_evaluator().path(z[:5], z[5:10], z[10:])
+    values = np.concatenate(
+        [
+            p.dynamics.ddtheta,
+            p.ground_reaction,
+            p.actuated_velocity,
+            p.swing_foot,
+            p.swing_foot_velocity,
+        ]
+    )
+    np.testing.assert_allclose(values, _state_quantities(biped, z), rtol=1e-9, atol=1e-8)
+    d = p.dynamics
+    analytic = np.vstack(
+        [
+            np.hstack([d.d_theta, d.d_dtheta, d.d_torques]),
+            p.d_ground_reaction,
+            p.d_actuated_velocity,
+            p.d_swing_foot,
+            p.d_swing_foot_velocity,
+        ]
+    )
+    _assert_rows_close(analytic, _jacobian_fd(lambda y: _state_quantities(biped, y), z))
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_impact_derivatives_match_central_differences(biped, seed):
+    rng = np.random.default_rng(seed)
+    z = np.concatenate([random_theta(rng), random_rate(rng, 1.5)])
+
+    def outputs(y):
+        r = impact(biped, y[:5], y[5:])
+        return np.concatenate([r.dtheta_plus, r.impulse, r.rear_foot_velocity])
+
+    d = biped.derivative_evaluator().impact(z[:5], z[5:])
+    values = np.concatenate([d.dtheta_plus, d.impulse, d.rear_foot_velocity])
+    np.testing.assert_allclose(values, outputs(z), rtol=1e-10, atol=1e-10)
+    analytic = np.vstack([d.d_dtheta_plus, d.d_impulse, d.d_rear_foot_velocity])
+    _assert_rows_close(analytic, _jacobian_fd(outputs, z))
+
+
+def test_impact_is_linear_in_the_pre_impact_rate(biped):
+    """The dTheta- columns are the impact matrix itself: d(dTheta+) = D dTheta- exactly."""
+    rng = np.random.default_rng(7)
+    theta, rate = random_theta(rng), random_rate(rng)
+    d = biped.derivative_evaluator().impact(theta, rate)
+    np.testing.assert_allclose(d.d_dtheta_plus[:, 5:] @ rate, d.dtheta_plus, rtol=1e-10)
+    np.testing.assert_allclose(d.d_impulse[:, 5:] @ rate, d.impulse, rtol=1e-10, atol=1e-12)
+
+
+def test_bad_inputs_are_refused(revolute):
+    with pytest.raises(InvalidInput, match="torques"):
+        revolute.dynamics_derivatives(np.zeros(5), np.zeros(5), [1.0, np.nan, 0.0, 0.0])
+    with pytest.raises(InvalidInput, match="theta"):
+        revolute.dynamics_derivatives(np.zeros(4), np.zeros(5), np.zeros(4))
+    with pytest.raises(InvalidInput, match="stance"):
+        revolute.derivative_evaluator("middle")
