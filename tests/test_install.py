@@ -41,6 +41,7 @@ OPTIONAL_IMPORTS = {
     "matplotlib": ("plots", "matplotlib"),
     "distributed": ("distributed", "dask"),
     "yourdfpy": ("test", "yourdfpy"),
+    "cyipopt": ("free", "cyipopt-wheels"),
 }
 #: Import names whose distribution ``packages_distributions`` cannot see (cmeel layout).
 DISTRIBUTION_OF = {"pinocchio": "pin"}

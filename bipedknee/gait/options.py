@@ -50,6 +50,16 @@ SEARCHES = ("local", "global")
 #: eq. (11); 4 to 6 are Bezier polynomials with 1 to 3 free interior control points per joint.
 BEZIER_DEGREES = (3, 4, 5, 6)
 
+#: Gait families (``GaitOptions.family``): ``"virtual"``, the joints follow polynomials of q1 (the
+#: seed's cubics or Bezier polynomials, :mod:`bipedknee.gait.problem`); ``"free"``, the joint
+#: trajectories and torques themselves, by direct collocation (:mod:`bipedknee.gait.collocation`).
+FAMILIES = ("virtual", "free")
+
+#: Most collocation intervals of a free gait (``free_intervals``): the NLP has 36 variables and
+#: about 90 rows an interval, and its Jacobian costs 2 ms a mesh point; 400 intervals are a few
+#: seconds an iteration.
+MAX_FREE_INTERVALS = 400
+
 #: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
 #: in step lengths d from the stance foot; it ends at the landing point, x = d.
 CLEARANCE_SPANS = {"-d..d": -1.0, "0..d": 0.0}
@@ -143,6 +153,16 @@ class GaitOptions:
             clearance, joint stops, motor template, eqs. 31-32) are checked, by the optimiser and
             on the output grid alike: 161, a point every 0.6 % of the step; 5 to
             :data:`MAX_CHECK_POINTS`.
+        family: ``"virtual"`` (default): virtual constraints of degree ``bezier_degree``, the
+            seed's family; ``"free"``: the free-trajectory gait by direct collocation
+            (:mod:`bipedknee.gait.collocation`, IPOPT), the limit every virtual-constraint family
+            approaches under the same constraints.
+        free_intervals: Hermite-Simpson intervals of a free gait's step (equal in time); 2 to
+            :data:`MAX_FREE_INTERVALS`.
+        torque_rate_weight: Weight rho of the torque-rate term ``rho / d int |dGamma/dt|^2 dt``
+            added to a free gait's objective [s/(N m)]: the cost read at the mesh points can be
+            gamed by torques that chatter between them; the term makes chattering costly (see
+            :mod:`bipedknee.gait.collocation`). 0 drops it.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
@@ -186,6 +206,9 @@ class GaitOptions:
     nodes: int = 16
     output_nodes: int = 81
     check_points: int = 161
+    family: str = "virtual"
+    free_intervals: int = 20
+    torque_rate_weight: float = 1e-6
     method: str = "SLSQP"
     max_iterations: int = 100
     tolerance: float = 1e-4
@@ -243,6 +266,12 @@ class GaitOptions:
                 if not value > 0:
                     raise InvalidInput(name, value, expected)
                 self._set(name, value)
+        if not isinstance(self.family, str) or self.family not in FAMILIES:
+            raise InvalidInput("family", self.family, f"one of {', '.join(FAMILIES)}")
+        self._set(
+            "torque_rate_weight",
+            as_positive(self.torque_rate_weight, "torque_rate_weight", allow_zero=True),
+        )
         if not isinstance(self.method, str) or self.method not in ("SLSQP", "trust-constr"):
             raise InvalidInput("method", self.method, "'SLSQP' or 'trust-constr'")
         bounds = {
@@ -253,6 +282,7 @@ class GaitOptions:
             "restarts": (0, MAX_RESTARTS, "MAX_RESTARTS"),
             "global_starts": (1, MAX_GLOBAL_STARTS, "MAX_GLOBAL_STARTS"),
             "global_seed": (0, 2**32 - 1, "a 32-bit seed"),
+            "free_intervals": (2, MAX_FREE_INTERVALS, "MAX_FREE_INTERVALS"),
         }
         for name, (low, high, constant) in bounds.items():
             self._set(name, as_count(getattr(self, name), name, low, high, constant))

@@ -201,11 +201,18 @@ def _classical_acceleration_derivatives(model, data, frame: int):
     J = pin.getFrameJacobian(model, data, frame, local)
     R = data.oMf[frame].rotation
     v, w = vel.linear, vel.angular
-    c = acc.linear + np.cross(w, v)
-    dq = a_dq[:3] + np.cross(v_dq[3:].T, v).T + np.cross(w, v_dq[:3].T).T
-    dq += np.cross(J[3:].T, c).T
-    dv = a_dv[:3] + np.cross(J[3:].T, v).T + np.cross(w, J[:3].T).T
+    c = acc.linear + _cross(w, v)
+    dq = a_dq[:3] + _cross(v_dq[3:], v) + _cross(w, v_dq[:3]) + _cross(J[3:], c)
+    dv = a_dv[:3] + _cross(J[3:], v) + _cross(w, J[:3])
     return (R @ c)[_XZ], (R @ dq)[_XZ], (R @ dv)[_XZ]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of 3-vectors or of the columns of (3, k) arrays (``np.cross`` costs ten
+    times more on these small arrays)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 class DerivativeEvaluator:
@@ -231,19 +238,20 @@ class DerivativeEvaluator:
         self.swing_foot = biped.frame_id(legs[o].foot)
         self.S = biped.actuator_rows(stance)
 
-    def path(self, theta, dtheta, torques) -> PathDerivatives:
+    def path(self, theta, dtheta, torques, guess: np.ndarray | None = None) -> PathDerivatives:
         """Forward dynamics, ground reaction, actuated velocity and swing foot with derivatives.
 
         Args:
             theta: Theta [rad], (5,).
             dtheta: dTheta [rad/s], (5,).
             torques: Gamma [N m], (4,).
+            guess: Tree coordinates near the solution of ``X(Theta)`` (Newton's first start).
         """
         theta = as_vector(theta, 5, "theta")
         dtheta = as_vector(dtheta, 5, "dtheta")
         torques = as_vector(torques, 4, "torques")
         model, data, red = self.model, self.data, self.support
-        x = red.solve(theta)
+        x = red.solve(theta, guess)
         dirs = _Directions(red, x, data, (self.swing_foot,))
         J, dJ = dirs.J, dirs.dJ
         dx = J @ dtheta

@@ -1,0 +1,558 @@
+"""The free-trajectory gait problem: direct collocation of one step of single support (issue 20).
+
+No virtual constraint: the joint trajectories and the four motor torques are the decision
+variables, the period is free, and the step closes on itself through the impact with leg exchange
+(eqs. 3-5) exactly as in the virtual-constraint problem. The problem is built here and solved by
+:mod:`bipedknee.gait.free`.
+
+**Scheme and mesh.** Hermite-Simpson collocation in its separated form on ``N`` equal intervals
+of time ``h = T / N`` (``GaitOptions.free_intervals``). The decision variables sit on the
+``2N + 1`` points ``t_i = i h / 2`` (interval ends and midpoints): the state
+``(Theta, dTheta)``, the torques Gamma and four power bounds ``p_j >= |Gamma_j omega_j|``
+(``omega`` the actuated rates); then the period T. On each interval ``(a, m, c)`` the state is the
+cubic of Hermite-Simpson and the torques the quadratic through ``(Gamma_a, Gamma_m, Gamma_c)``:
+
+    x_c - x_a = h/6 (F_a + 4 F_m + F_c),   x_m = (x_a + x_c)/2 + h/8 (F_a - F_c),
+
+with ``F = (dTheta, f(Theta, dTheta, Gamma))`` the forward dynamics of eq. (1) (the loops closed).
+Hermite-Simpson rather than trapezoidal: its error is of fourth order in h, so a coarse mesh
+gives C_W within the 0.5 % of a mesh twice as fine.
+
+**The cost.** ``C_W = (1/d) int sum_j |Gamma_j omega_j| dt`` (eq. 30) by Simpson's rule on the
+power bounds ``p`` (exact ``|.|`` at the optimum, smooth for the solver), with ``d = v T`` on
+the speed equality, so the collocated cost is linear in ``p``. A cost read at points can be gamed
+(torques that chatter between points where the joint rates vanish), so the objective adds the
+torque-rate term ``rho / d * int |dGamma/dt|^2 dt`` (``GaitOptions.torque_rate_weight`` rho,
+exact on the quadratic torques), and :func:`bipedknee.gait.free.integrate_intervals` checks every
+solution by integrating the solved torques over each interval.
+
+**Constraints** (:data:`KEPT`): those of the virtual-constraint problem, on every point of the
+mesh: friction (eq. 33), the motor template, the joint stops (as bounds of the variables), the
+clearance of eq. (35) at the inner points; at the impact the impulse's friction cone (eq. 34),
+the rear foot's lift-off, the landing speed; the step angle and the walking speed. Dropped
+(:data:`DROPPED`), because they exist only for virtual constraints: f(q1) > 0 (eq. 32), the
+q1 rate of eq. (31), the post-impact rate of q1 and the bound on delta (eq. 29, a property of the
+hybrid zero dynamics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_positive
+from ..exceptions import InvalidInput
+from ..model.biped import LEG_EXCHANGE, Biped
+from .constraints import CLEARANCE_SPANS, group
+from .options import GaitOptions
+
+#: The constraint groups of the virtual-constraint problem that the free problem keeps.
+KEPT = (
+    "step_angle",
+    "friction",
+    "impulse_friction",
+    "clearance",
+    "rear_foot_liftoff",
+    "landing_velocity",
+    "joint_limits",
+    "motor_template",
+    "speed",
+)
+
+#: Groups dropped from the free problem, and why: each exists only because of virtual
+#: constraints (q1 as the phase variable of the hybrid zero dynamics).
+DROPPED = {
+    "f_positive": "f(q1) > 0 (eq. 32) lets the zero dynamics be written in q1; no phase variable here",
+    "q1_rate": "|dq1| >= min_q1_rate (eq. 31) keeps q1 a clock of the virtual constraints",
+    "post_impact_rate": "dq1+ < 0: the next step's virtual-constraint slopes divide by dq1+",
+    "max_delta": "delta of eq. (29) belongs to the hybrid zero dynamics",
+}
+
+#: Largest |dTheta| a free gait may reach [rad/s]: twice the motor's no-load speed of the
+#: default template (15 rad/s); a bound of the variables, not active on walking steps.
+MAX_JOINT_RATE = 30.0
+
+#: Largest |q1| [rad]: the stance shin within 90 degrees of the vertical.
+MAX_Q1 = 0.5 * np.pi
+
+#: Shortest and longest step period of the free problem [s] (the longest is the gait file's
+#: bound, :data:`bipedknee.gait.result.MAX_GAIT_PERIOD`).
+MIN_PERIOD = 0.05
+MAX_PERIOD = 60.0
+
+#: Largest |Gamma| when the motor template is dropped (``motor_constraint=False``) [N m]: ten
+#: times the default stall torque, a bound of the variables only.
+MAX_TORQUE = 2500.0
+
+#: Scale of the power-bound rows ``p_j -+ Gamma_j omega_j >= 0`` [W].
+POWER_SCALE = 100.0
+
+#: Variables per mesh point: Theta (5), dTheta (5), Gamma (4), power bounds p (4).
+POINT_SIZE = 18
+_TH, _DTH, _G, _P = slice(0, 5), slice(5, 10), slice(10, 14), slice(14, 18)
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """The collocation mesh of a free-gait problem.
+
+    Attributes:
+        intervals: Number N of equal time intervals.
+        points: ``2 N + 1`` points (interval ends and midpoints).
+        fractions: Time of each point as a fraction of the period, (points,).
+        weights: Simpson weights of the points, sum 1 (``int g dt ~= T sum w_i g_i``), (points,).
+    """
+
+    intervals: int
+    points: int
+    fractions: np.ndarray
+    weights: np.ndarray
+
+
+def make_mesh(intervals: int) -> Mesh:
+    """The Hermite-Simpson mesh of ``intervals`` equal intervals."""
+    n = 2 * intervals + 1
+    w = np.zeros(n)
+    for k in range(intervals):
+        w[2 * k : 2 * k + 3] += np.array([1.0, 4.0, 1.0]) / (6.0 * intervals)
+    return Mesh(intervals, n, np.linspace(0.0, 1.0, n), w)
+
+
+class _Blocks:
+    """Dense blocks of a sparse Jacobian, gathered in a fixed order (the structure never depends
+    on the values, so it is expanded only when asked for)."""
+
+    def __init__(self):
+        self.index: list[tuple[Any, Any]] = []
+        self.values: list[np.ndarray] = []
+
+    def add(self, rows, cols, values) -> None:
+        self.index.append((rows, cols))
+        self.values.append(np.asarray(values, dtype=float).ravel())
+
+    def structure(self) -> tuple[np.ndarray, np.ndarray]:
+        rows, cols = [], []
+        for (r, c), v in zip(self.index, self.values):
+            r, c = np.atleast_1d(np.asarray(r)), np.atleast_1d(np.asarray(c))
+            if r.size * c.size != v.size:
+                raise ValueError(f"block of {r.size} x {c.size} with {v.size} values")
+            rows.append(np.repeat(r, c.size))
+            cols.append(np.tile(c, r.size))
+        return np.concatenate(rows), np.concatenate(cols)
+
+    def data(self) -> np.ndarray:
+        return np.concatenate(self.values)
+
+
+class FreeGaitProblem:
+    """The free-trajectory gait NLP of one robot at one speed (built apart from its solution).
+
+    Args:
+        biped: The robot.
+        speed: Walking speed [m/s].
+        options: Gait options (``free_intervals``, ``torque_rate_weight`` and the thresholds of
+            the kept constraints are read).
+        stance: Stance leg.
+
+    Raises:
+        InvalidInput: Not a Biped, a bad speed, or ``max_delta`` set (delta is not defined for a
+            free gait).
+    """
+
+    def __init__(
+        self,
+        biped: Biped,
+        speed: float,
+        options: GaitOptions | None = None,
+        stance: str = "left",
+    ):
+        if not isinstance(biped, Biped):
+            raise InvalidInput("robot", biped, "a Biped (see bipedknee.load_biped)")
+        self.biped = biped
+        self.speed = as_positive(speed, "speed")
+        self.options = options or GaitOptions()
+        if self.options.max_delta is not None:
+            raise InvalidInput(
+                "max_delta",
+                self.options.max_delta,
+                "None for family='free' (delta of eq. 29 belongs to the hybrid zero dynamics)",
+            )
+        self.stance = stance
+        self.derivatives = biped.derivative_evaluator(stance)
+        self.mesh = make_mesh(self.options.free_intervals)
+        limits = biped.joint_limits()
+        hip = self.options.hip_range
+        self.lower = np.array([limits.lower[0], -hip, -hip, limits.lower[3]])
+        self.upper = np.array([limits.upper[0], hip, hip, limits.upper[3]])
+        self.weight = biped.mass * biped.gravity
+        #: The objective is C_W / (0.01 m g), as in the virtual-constraint problem.
+        self.cost_scale = 0.01 * self.weight
+        self.scales = {name: group(name).scale_of(self) for name in KEPT}
+        self.n = POINT_SIZE * self.mesh.points + 1
+        self._last: tuple[bytes, dict] | None = None
+        self._structure = None
+        self._guesses: list[np.ndarray] | None = None
+        self.evaluations = 0
+        self._rows = self._row_layout()
+
+    # ------------------------------------------------------------------ layout
+    def point(self, z: np.ndarray, i: int) -> np.ndarray:
+        """The 18 variables of mesh point i."""
+        return z[POINT_SIZE * i : POINT_SIZE * (i + 1)]
+
+    def columns(self, i: int, part: slice = slice(0, POINT_SIZE)) -> np.ndarray:
+        """Column indices of a part of mesh point i's variables."""
+        return POINT_SIZE * i + np.arange(POINT_SIZE)[part]
+
+    @property
+    def period_column(self) -> int:
+        return self.n - 1
+
+    def unpack(self, z) -> dict[str, np.ndarray | float]:
+        """The variables by name: theta, dtheta, torque, power (points x n) and the period [s]."""
+        z = np.asarray(z, dtype=float)
+        pts = z[:-1].reshape(self.mesh.points, POINT_SIZE)
+        return {
+            "theta": pts[:, _TH],
+            "dtheta": pts[:, _DTH],
+            "torque": pts[:, _G],
+            "power": pts[:, _P],
+            "period": float(z[-1]),
+        }
+
+    def pack(self, theta, dtheta, torque, power, period: float) -> np.ndarray:
+        """The decision vector from its parts (the inverse of :meth:`unpack`)."""
+        pts = np.hstack([theta, dtheta, torque, power])
+        return np.concatenate([pts.ravel(), [period]])
+
+    def _row_layout(self) -> dict[str, tuple[int, int, str]]:
+        """Row ranges ``name -> (start, stop, kind)`` of the constraint vector."""
+        N, n = self.mesh.intervals, self.mesh.points
+        sizes = [
+            ("simpson", 10 * N, "eq"),
+            ("hermite", 10 * N, "eq"),
+            ("landing_height", 1, "eq"),
+            ("periodic_theta", 5, "eq"),
+            ("periodic_rate", 5, "eq"),
+            ("speed", 1, "eq"),
+        ]
+        if self.options.step_length is not None:
+            sizes.append(("step_length", 1, "eq"))
+        sizes += [("friction", 2 * n, "ineq")]
+        if self.options.motor_constraint:
+            sizes.append(("motor_template", 16 * n, "ineq"))
+        sizes += [
+            ("power", 8 * n, "ineq"),
+            ("clearance", n - 2, "ineq"),
+            ("impulse_friction", 2, "ineq"),
+            ("rear_foot_liftoff", 1, "ineq"),
+            ("landing_velocity", 1, "ineq"),
+            ("step_angle", 1, "ineq"),
+        ]
+        out, start = {}, 0
+        for name, size, kind in sizes:
+            out[name] = (start, start + size, kind)
+            start += size
+        self.m = start
+        return out
+
+    @property
+    def rows(self) -> dict[str, tuple[int, int, str]]:
+        """Row ranges of the constraint groups ``name -> (start, stop, kind)``."""
+        return dict(self._rows)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of the variables (joint stops on theta1..theta4)."""
+        opt = self.options
+        gmax = opt.motor.stall_torque if opt.motor_constraint else MAX_TORQUE
+        pmax = gmax * max(MAX_JOINT_RATE, opt.motor.no_load_speed)
+        lo = np.concatenate([self.lower, [-MAX_Q1], -MAX_JOINT_RATE * np.ones(5),
+                             -gmax * np.ones(4), np.zeros(4)])  # fmt: skip
+        hi = np.concatenate([self.upper, [MAX_Q1], MAX_JOINT_RATE * np.ones(5),
+                             gmax * np.ones(4), pmax * np.ones(4)])  # fmt: skip
+        n = self.mesh.points
+        return (
+            np.concatenate([np.tile(lo, n), [MIN_PERIOD]]),
+            np.concatenate([np.tile(hi, n), [MAX_PERIOD]]),
+        )
+
+    def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the constraint rows: 0 for equalities, [0, inf) for inequalities."""
+        lo, hi = np.zeros(self.m), np.zeros(self.m)
+        for start, stop, kind in self._rows.values():
+            if kind == "ineq":
+                hi[start:stop] = np.inf
+        return lo, hi
+
+    # ------------------------------------------------------------------ evaluation
+    def _evaluate(self, z: np.ndarray) -> dict:
+        """Values and Jacobian blocks of the objective and the constraints at z (cached)."""
+        z = np.ascontiguousarray(z, dtype=float)
+        if z.shape != (self.n,) or not np.all(np.isfinite(z)):
+            raise InvalidInput("z", z.shape, f"{self.n} finite variables")
+        key = z.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        self.evaluations += 1
+        out = self._compute(z)
+        self._last = (key, out)
+        return out
+
+    def _compute(self, z: np.ndarray) -> dict:
+        opt, mesh = self.options, self.mesh
+        N, n = mesh.intervals, mesh.points
+        T = float(z[-1])
+        h = T / N
+        ev = self.derivatives
+        guesses = self._guesses or [None] * n
+        paths = [
+            ev.path(*np.split(self.point(z, i)[:14], [5, 10]), guess=guesses[i]) for i in range(n)
+        ]
+        self._guesses = [p.x for p in paths]
+        end = n - 1
+        th_end, dth_end = self.point(z, end)[_TH], self.point(z, end)[_DTH]
+        imp = ev.impact(th_end, dth_end)
+        g = np.empty(self.m)
+        B = _Blocks()
+        tcol = self.period_column
+        eye10 = np.eye(10)
+        F = np.empty((n, 10))
+        dF = np.empty((n, 10, 14))
+        for i, p in enumerate(paths):
+            d = p.dynamics
+            F[i] = np.concatenate([self.point(z, i)[_DTH], d.ddtheta])
+            dF[i, :5] = 0.0
+            dF[i, :5, 5:10] = np.eye(5)
+            dF[i, 5:] = np.hstack([d.d_theta, d.d_dtheta, d.d_torques])
+        X = z[:-1].reshape(n, POINT_SIZE)[:, :10]
+        # Hermite-Simpson defects
+        r0 = self._rows["simpson"][0]
+        r1 = self._rows["hermite"][0]
+        zc = slice(0, 14)
+        for k in range(N):
+            a, m, c = 2 * k, 2 * k + 1, 2 * k + 2
+            rows = r0 + 10 * k + np.arange(10)
+            g[rows] = X[c] - X[a] - h / 6.0 * (F[a] + 4.0 * F[m] + F[c])
+            B.add(rows, self.columns(a, zc), np.hstack([-eye10, np.zeros((10, 4))]) - h / 6 * dF[a])
+            B.add(rows, self.columns(m, zc), -4.0 * h / 6 * dF[m])
+            B.add(rows, self.columns(c, zc), np.hstack([eye10, np.zeros((10, 4))]) - h / 6 * dF[c])
+            B.add(rows, [tcol], -(F[a] + 4.0 * F[m] + F[c]) / (6.0 * N))
+            rows = r1 + 10 * k + np.arange(10)
+            g[rows] = X[m] - 0.5 * (X[a] + X[c]) - h / 8.0 * (F[a] - F[c])
+            half = np.hstack([-0.5 * eye10, np.zeros((10, 4))])
+            B.add(rows, self.columns(a, zc), half - h / 8 * dF[a])
+            B.add(rows, self.columns(m, zc), np.hstack([eye10, np.zeros((10, 4))]))
+            B.add(rows, self.columns(c, zc), half + h / 8 * dF[c])
+            B.add(rows, [tcol], -(F[a] - F[c]) / (8.0 * N))
+        pe = paths[end]
+        cl_scale = self.scales["clearance"]
+        # landing: the swing foot on the ground at the end of the step
+        row = self._rows["landing_height"][0]
+        g[row] = pe.swing_foot[1] / cl_scale
+        B.add([row], self.columns(end, _TH), pe.d_swing_foot[1, :5] / cl_scale)
+        # periodicity through the impact and the leg exchange
+        rows = np.arange(*self._rows["periodic_theta"][:2])
+        g[rows] = self.point(z, 0)[_TH] - LEG_EXCHANGE @ th_end
+        B.add(rows, self.columns(0, _TH), np.eye(5))
+        B.add(rows, self.columns(end, _TH), -LEG_EXCHANGE)
+        rows = np.arange(*self._rows["periodic_rate"][:2])
+        g[rows] = self.point(z, 0)[_DTH] - LEG_EXCHANGE @ imp.dtheta_plus
+        B.add(rows, self.columns(0, _DTH), np.eye(5))
+        B.add(rows, self.columns(end, slice(0, 10)), -LEG_EXCHANGE @ imp.d_dtheta_plus)
+        # speed d / T = v, d the landing foot's x
+        d = float(pe.swing_foot[0])
+        row = self._rows["speed"][0]
+        sc = self.scales["speed"]
+        g[row] = (d / T - self.speed) / sc
+        B.add([row], self.columns(end, _TH), pe.d_swing_foot[0, :5] / (T * sc))
+        B.add([row], [tcol], [-d / (T * T * sc)])
+        if "step_length" in self._rows:
+            row = self._rows["step_length"][0]
+            g[row] = (d - opt.step_length) / cl_scale
+            B.add([row], self.columns(end, _TH), pe.d_swing_foot[0, :5] / cl_scale)
+        # friction cone of the stance foot, eq. (33)
+        mu, W = opt.friction_coefficient, self.scales["friction"]
+        r0 = self._rows["friction"][0]
+        for i, p in enumerate(paths):
+            R, dR = p.ground_reaction, p.d_ground_reaction
+            rows = r0 + 2 * i + np.arange(2)
+            g[rows] = np.array([mu * R[1] - R[0], mu * R[1] + R[0]]) / W
+            B.add(
+                rows, self.columns(i, zc), np.vstack([mu * dR[1] - dR[0], mu * dR[1] + dR[0]]) / W
+            )
+        # motor template |Gamma| + (stall / no_load) |omega| <= stall, as four linear rows a joint
+        if "motor_template" in self._rows:
+            stall = opt.motor.stall_torque
+            kw = stall / opt.motor.no_load_speed
+            r0 = self._rows["motor_template"][0]
+            signs = np.array([(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)])
+            for i, p in enumerate(paths):
+                gam = self.point(z, i)[_G]
+                for j in range(4):
+                    rows = r0 + 16 * i + 4 * j + np.arange(4)
+                    g[rows] = (stall - signs[:, 0] * gam[j]
+                               - signs[:, 1] * kw * p.actuated_velocity[j]) / stall  # fmt: skip
+                    e = np.zeros(14)
+                    e[10 + j] = 1.0
+                    block = -(np.outer(signs[:, 0], e)
+                              + np.outer(signs[:, 1], kw * p.d_actuated_velocity[j]))  # fmt: skip
+                    B.add(rows, self.columns(i, zc), block / stall)
+        # power bounds p_j >= |Gamma_j omega_j|
+        r0 = self._rows["power"][0]
+        for i, p in enumerate(paths):
+            v = self.point(z, i)
+            gam, pw, om = v[_G], v[_P], p.actuated_velocity
+            rows = r0 + 8 * i + np.arange(8)
+            power = gam * om
+            g[rows] = np.concatenate([pw - power, pw + power]) / POWER_SCALE
+            dpow = gam[:, None] * p.d_actuated_velocity
+            dpow[:, 10:14] += np.diag(om)
+            block = np.zeros((8, POINT_SIZE))
+            block[:4, :14], block[4:, :14] = -dpow, dpow
+            block[:4, 14:], block[4:, 14:] = np.eye(4), np.eye(4)
+            B.add(rows, self.columns(i), block / POWER_SCALE)
+        # clearance of eq. (35) at the inner points
+        start = CLEARANCE_SPANS[opt.clearance_span]
+        r0 = self._rows["clearance"][0]
+        dd = pe.d_swing_foot[0, :5]
+        for i in range(1, n - 1):
+            p = paths[i]
+            fx, fz = p.swing_foot
+            floor, dfloor_dx, dfloor_dd = _clearance_floor(fx, d, opt.clearance, start)
+            row = r0 + i - 1
+            g[row] = (fz - floor) / cl_scale
+            B.add([row], self.columns(i, _TH),
+                  (p.d_swing_foot[1, :5] - dfloor_dx * p.d_swing_foot[0, :5]) / cl_scale)  # fmt: skip
+            B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
+        # the impact: impulse friction (eq. 34), lift-off of the rear foot, landing speed
+        rows = np.arange(*self._rows["impulse_friction"][:2])
+        sc = self.scales["impulse_friction"]
+        Ix, Iz = imp.impulse
+        g[rows] = np.array([mu * Iz - Ix, mu * Iz + Ix]) / sc
+        dI = imp.d_impulse
+        B.add(rows, self.columns(end, slice(0, 10)),
+              np.vstack([mu * dI[1] - dI[0], mu * dI[1] + dI[0]]) / sc)  # fmt: skip
+        row = self._rows["rear_foot_liftoff"][0]
+        sc = self.scales["rear_foot_liftoff"]
+        g[row] = (imp.rear_foot_velocity[1] - opt.min_liftoff_speed) / sc
+        B.add([row], self.columns(end, slice(0, 10)), imp.d_rear_foot_velocity[1] / sc)
+        row = self._rows["landing_velocity"][0]
+        sc = self.scales["landing_velocity"]
+        g[row] = (-pe.swing_foot_velocity[1] - opt.min_landing_speed) / sc
+        B.add([row], self.columns(end, slice(0, 10)), -pe.d_swing_foot_velocity[1, :10] / sc)
+        row = self._rows["step_angle"][0]
+        sc = self.scales["step_angle"]
+        q1_0, q1_end = self.point(z, 0)[4], th_end[4]
+        g[row] = (q1_0 - q1_end - opt.min_step_angle) / sc
+        B.add([row], [self.columns(0)[4], self.columns(end)[4]], [1.0 / sc, -1.0 / sc])
+        # objective
+        f, grad = self._objective(z)
+        return {"g": g, "blocks": B, "f": f, "grad": grad, "paths": paths, "impact": imp}
+
+    def _objective(self, z: np.ndarray) -> tuple[float, np.ndarray]:
+        """Scaled objective (C_W + the torque-rate term) / (0.01 m g) and its gradient."""
+        mesh, N = self.mesh, self.mesh.intervals
+        v, T = self.speed, float(z[-1])
+        pts = z[:-1].reshape(mesh.points, POINT_SIZE)
+        grad = np.zeros(self.n)
+        # C_W = (1/d) int sum p dt = (T / (v T)) sum w_i p_i = sum w_i p_i / v on d = v T
+        cost = float(mesh.weights @ pts[:, _P].sum(axis=1)) / v
+        gp = np.zeros((mesh.points, POINT_SIZE))
+        gp[:, _P] = (mesh.weights / v)[:, None]
+        rho = self.options.torque_rate_weight
+        if rho > 0:
+            G = pts[:, _G]
+            # int_0^h |dGamma/dt|^2 dt of the quadratic through (a, m, c) = (a^2 + a b + b^2/3)/h
+            # with a = 4 G_m - 3 G_a - G_c, b = 4 G_a - 8 G_m + 4 G_c
+            total, dG = 0.0, np.zeros_like(G)
+            for k in range(N):
+                ga, gm, gc = G[2 * k], G[2 * k + 1], G[2 * k + 2]
+                al = 4 * gm - 3 * ga - gc
+                be = 4 * ga - 8 * gm + 4 * gc
+                total += float(np.sum(al * al + al * be + be * be / 3.0))
+                dal, dbe = 2 * al + be, al + 2 * be / 3.0
+                dG[2 * k] += -3 * dal + 4 * dbe
+                dG[2 * k + 1] += 4 * dal - 8 * dbe
+                dG[2 * k + 2] += -dal + 4 * dbe
+            # rho / d * total / h with d = v T and h = T / N
+            factor = rho * N / (v * T * T)
+            cost += factor * total
+            gp[:, _G] = factor * dG
+            grad[-1] = -2.0 * factor * total / T
+        grad[:-1] = gp.ravel()
+        return cost / self.cost_scale, grad / self.cost_scale
+
+    # ------------------------------------------------------------------ the NLP's callbacks
+    def objective(self, z) -> float:
+        """Scaled objective (C_W and the torque-rate term) / (0.01 m g)."""
+        return self._evaluate(z)["f"]
+
+    def gradient(self, z) -> np.ndarray:
+        """Gradient of :meth:`objective`."""
+        return self._evaluate(z)["grad"]
+
+    def constraints(self, z) -> np.ndarray:
+        """Constraint rows (scaled by their groups' scales)."""
+        return self._evaluate(z)["g"]
+
+    def jacobianstructure(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, columns) of the Jacobian's nonzeros (fixed by the layout)."""
+        if self._structure is None:
+            raise InvalidInput("jacobianstructure", None, "a call of jacobian() first")
+        return self._structure
+
+    def jacobian(self, z) -> np.ndarray:
+        """Values of the Jacobian's nonzeros, in the order of :meth:`jacobianstructure`."""
+        blocks = self._evaluate(z)["blocks"]
+        if self._structure is None:
+            self._structure = blocks.structure()
+        return blocks.data()
+
+    def sparse_jacobian(self, z):
+        """The Jacobian as a SciPy CSR matrix (m x n)."""
+        from scipy.sparse import coo_matrix
+
+        values = self.jacobian(z)
+        rows, cols = self._structure
+        return coo_matrix((values, (rows, cols)), shape=(self.m, self.n)).tocsr()
+
+    def collocated_cost(self, z) -> float:
+        """C_W of the collocated motion, Simpson's rule on ``|Gamma omega|`` at the points [J/m]
+        (the power bounds replaced by the powers they bound)."""
+        ev = self._evaluate(z)
+        u = self.unpack(z)
+        power = np.array([np.abs(u["torque"][i] * p.actuated_velocity).sum()
+                          for i, p in enumerate(ev["paths"])])  # fmt: skip
+        d = float(ev["paths"][-1].swing_foot[0])
+        return float(u["period"] * (self.mesh.weights @ power) / d)
+
+    def violation(self, z) -> float:
+        """Largest scaled violation of the constraints and the bounds."""
+        g = self.constraints(z)
+        lo, hi = self.constraint_bounds()
+        bl, bu = self.bounds()
+        z = np.asarray(z, dtype=float)
+        return float(
+            max(
+                np.max(np.maximum(lo - g, 0.0)),
+                np.max(np.maximum(g - hi, 0.0)),
+                np.max(np.maximum(bl - z, 0.0)),
+                np.max(np.maximum(z - bu, 0.0)),
+            )
+        )
+
+
+def _clearance_floor(x: float, d: float, h: float, start: float) -> tuple[float, float, float]:
+    """The quartic floor of eq. (35) (as :func:`bipedknee.gait.constraints.clearance_floor`) and
+    its derivatives with respect to x and d."""
+    span = (1.0 - start) * d
+    u = (x - start * d) / span
+    if not 0.0 < u < 1.0:
+        return 0.0, 0.0, 0.0
+    value = 16.0 * h * u * u * (1.0 - u) ** 2
+    dv_du = 32.0 * h * u * (1.0 - u) * (1.0 - 2.0 * u)
+    du_dx = 1.0 / span
+    du_dd = -x / (span * d)
+    return value, dv_du * du_dx, dv_du * du_dd
