@@ -86,6 +86,13 @@ MAX_PERIOD = 60.0
 #: times the default stall torque, a bound of the variables only.
 MAX_TORQUE = 2500.0
 
+#: Fractions of each interval where the clearance is also asked between the mesh points, on the
+#: Hermite cubic of Theta (the scheme's interpolant): a coarse mesh can meet the clearance at its
+#: points and dip below it between them. Quarter intervals: with the mesh's ends and midpoints
+#: the swing foot is held every h/4, and 40 intervals put a constraint at each of the 161 check
+#: points.
+CLEARANCE_FRACTIONS = (0.25, 0.75)
+
 #: Scale of the power-bound rows ``p_j -+ Gamma_j omega_j >= 0`` [W].
 POWER_SCALE = 100.0
 
@@ -194,7 +201,9 @@ class FreeGaitProblem:
         self._last: tuple[bytes, dict] | None = None
         self._structure = None
         self._guesses: list[np.ndarray] | None = None
+        self._between_guesses: list[np.ndarray] | None = None
         self.evaluations = 0
+        self.iterations = 0
         self._rows = self._row_layout()
 
     # ------------------------------------------------------------------ layout
@@ -246,6 +255,7 @@ class FreeGaitProblem:
         sizes += [
             ("power", 8 * n, "ineq"),
             ("clearance", n - 2, "ineq"),
+            ("clearance_between", len(CLEARANCE_FRACTIONS) * N, "ineq"),
             ("impulse_friction", 2, "ineq"),
             ("rear_foot_liftoff", 1, "ineq"),
             ("landing_velocity", 1, "ineq"),
@@ -426,6 +436,31 @@ class FreeGaitProblem:
             B.add([row], self.columns(i, _TH),
                   (p.d_swing_foot[1, :5] - dfloor_dx * p.d_swing_foot[0, :5]) / cl_scale)  # fmt: skip
             B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
+        # ... and between the points, on the Hermite cubic of Theta
+        r0 = self._rows["clearance_between"][0]
+        guesses = self._between_guesses or [None] * (len(CLEARANCE_FRACTIONS) * N)
+        between = []
+        for k in range(N):
+            a, c = 2 * k, 2 * k + 2
+            for j, s in enumerate(CLEARANCE_FRACTIONS):
+                row = r0 + len(CLEARANCE_FRACTIONS) * k + j
+                w = _hermite_weights(s)
+                th = (w[0] * X[a, :5] + w[1] * h * X[a, 5:] + w[2] * X[c, :5]
+                      + w[3] * h * X[c, 5:])  # fmt: skip
+                foot, jac, xs = ev.swing_foot_position(th, guesses[row - r0])
+                between.append(xs)
+                floor, dfloor_dx, dfloor_dd = _clearance_floor(foot[0], d, opt.clearance, start)
+                g[row] = (foot[1] - floor) / cl_scale
+                dg = (jac[1] - dfloor_dx * jac[0]) / cl_scale  # d g / d Theta(s)
+                B.add(
+                    [row], self.columns(a, slice(0, 10)), np.concatenate([w[0] * dg, w[1] * h * dg])
+                )
+                B.add(
+                    [row], self.columns(c, slice(0, 10)), np.concatenate([w[2] * dg, w[3] * h * dg])
+                )
+                B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
+                B.add([row], [tcol], [dg @ (w[1] * X[a, 5:] + w[3] * X[c, 5:]) / N])
+        self._between_guesses = between
         # the impact: impulse friction (eq. 34), lift-off of the rear foot, landing speed
         rows = np.arange(*self._rows["impulse_friction"][:2])
         sc = self.scales["impulse_friction"]
@@ -528,6 +563,18 @@ class FreeGaitProblem:
         d = float(ev["paths"][-1].swing_foot[0])
         return float(u["period"] * (self.mesh.weights @ power) / d)
 
+    def step_length(self, z) -> float:
+        """The landing foot's x at the end of the step, d [m]."""
+        theta_end = self.unpack(z)["theta"][-1]
+        biped = self.biped
+        swing = biped.description.legs[biped.stance_legs(self.stance)[1]].foot
+        return float(biped.state(theta_end, stance=self.stance).point(swing)[0])
+
+    def intermediate(self, alg_mod, iter_count, *args) -> bool:
+        """IPOPT's per-iteration callback: records the iteration count."""
+        self.iterations = int(iter_count)
+        return True
+
     def violation(self, z) -> float:
         """Largest scaled violation of the constraints and the bounds."""
         g = self.constraints(z)
@@ -542,6 +589,16 @@ class FreeGaitProblem:
                 np.max(np.maximum(z - bu, 0.0)),
             )
         )
+
+
+def _hermite_weights(s: float) -> tuple[float, float, float, float]:
+    """Cubic Hermite basis at s in [0, 1]: ``y(s) = w0 y_a + w1 h y'_a + w2 y_c + w3 h y'_c``."""
+    return (
+        2 * s**3 - 3 * s**2 + 1,
+        s**3 - 2 * s**2 + s,
+        -2 * s**3 + 3 * s**2,
+        s**3 - s**2,
+    )
 
 
 def _clearance_floor(x: float, d: float, h: float, start: float) -> tuple[float, float, float]:

@@ -150,9 +150,12 @@ class Gait:
         period: Step duration [s].
         cost: C_W of eq. (30), actuator energy per distance [J/m].
         delta: Impact ratio sigma+/sigma- (eq. 29); the orbit is stable when ``|delta| < 1``.
+            ``None`` for a free gait (``family == "free"``): delta belongs to the hybrid zero
+            dynamics of virtual constraints, which a free gait has not.
         friction_coefficient: Friction coefficient used by the constraints.
         virtual_constraints: The polynomials of q1 the joints follow (the seed's cubics or
-            Bezier polynomials, ``GaitOptions.bezier_degree``).
+            Bezier polynomials, ``GaitOptions.bezier_degree``); ``None`` for a free gait, whose
+            collocation mesh is ``metrics["free_trajectory"]`` (:mod:`bipedknee.gait.free`).
         samples: Time samples of the step.
         impulse: Impulsive reaction (Ix, Iz) on the landing foot [N s].
         metrics: Energies, psi (eq. 36), Delta_H (eq. 37), constraint margins, optimiser summary.
@@ -168,9 +171,9 @@ class Gait:
     step_length: float
     period: float
     cost: float
-    delta: float
+    delta: float | None
     friction_coefficient: float
-    virtual_constraints: VirtualConstraints
+    virtual_constraints: VirtualConstraints | None
     samples: GaitSamples
     impulse: np.ndarray
     metrics: Mapping[str, Any]
@@ -184,6 +187,11 @@ class Gait:
         return self.to_dict() == other.to_dict()
 
     __hash__ = None  # type: ignore[assignment]
+
+    @property
+    def family(self) -> str:
+        """``"free"`` for a free-trajectory gait, else the virtual constraints' family."""
+        return "free" if self.virtual_constraints is None else self.virtual_constraints.family
 
     # ------------------------------------------------------------------ checks
     @property
@@ -235,6 +243,10 @@ class Gait:
         Raises:
             InvalidInput: ``biped`` is not a Biped, or ``tolerance`` is not positive.
         """
+        if self.virtual_constraints is None:  # a free gait: no parameters for the oracle
+            from .free import check_free_gait
+
+            return check_free_gait(self, biped, tolerance, speed)
         from .reference import check_gait
 
         return check_gait(self, biped, tolerance, speed)
@@ -309,9 +321,11 @@ class Gait:
             "step_length": float(self.step_length),
             "period": float(self.period),
             "cost": float(self.cost),
-            "delta": float(self.delta),
+            "delta": None if self.delta is None else float(self.delta),
             "friction_coefficient": float(self.friction_coefficient),
-            "virtual_constraints": {
+            "virtual_constraints": None
+            if vc is None
+            else {
                 "family": vc.family,
                 "degree": vc.degree,
                 "q1_start": float(vc.q1_start),
@@ -398,14 +412,19 @@ class Gait:
             f"step length      {self.step_length:.4f} m",
             f"period           {self.period:.4f} s",
             f"C_W              {self.cost:.3f} J/m",
-            f"delta            {self.delta:.4f} ({'stable' if abs(self.delta) < 1 else 'unstable'})",
+            f"delta            {self.delta:.4f} ({'stable' if abs(self.delta) < 1 else 'unstable'})"
+            if self.delta is not None
+            else "delta            none (a free gait has no hybrid zero dynamics)",
             f"Delta_H          {self.delta_h * 1000:.2f} mm",
             f"impulse norm     {self.impulse_norm:.3f} N s",
             "psi              " + ", ".join(f"{k} {v:.3f}" for k, v in self.psi.items()),
             f"max violation    {self.max_violation():.2e}",
             f"feasible         {self.is_feasible()}",
             f"virtual constr.  {self.virtual_constraints.family}, degree "
-            f"{self.virtual_constraints.degree}",
+            f"{self.virtual_constraints.degree}"
+            if self.virtual_constraints is not None
+            else f"family           free ({self.metrics['free_trajectory']['scheme']}, "
+            f"{self.metrics['free_trajectory']['intervals']} intervals)",
         ]
         search = self.metrics.get("search")
         if isinstance(search, Mapping) and "distinct_optima" in search:
@@ -551,11 +570,17 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     step_length = number("step_length", data["step_length"], low=0.0)
     period = number("period", data["period"], low=0.0, high=MAX_GAIT_PERIOD)
     cost = number("cost", data["cost"])
-    delta = number("delta", data["delta"])
+    free = fmt == GAIT_FORMAT and data["virtual_constraints"] is None  # a free gait
+    delta = None if free and data["delta"] is None else number("delta", data["delta"])
     friction = number("friction_coefficient", data["friction_coefficient"], low=0.0)
 
-    # --- virtual constraints
-    vc = mapping("virtual_constraints", data["virtual_constraints"])
+    # --- virtual constraints (a free gait has none: the checks below then read a placeholder
+    # cubic, so that this reader stays one sequence, and its mesh is checked with the metrics)
+    vc = (
+        _NO_VIRTUAL_CONSTRAINTS
+        if free
+        else mapping("virtual_constraints", data["virtual_constraints"])
+    )
     for key in ("q1_start", "q1_end", "coefficients"):
         if key not in vc:
             raise fail(f"missing field virtual_constraints.{key}")
@@ -579,7 +604,9 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
     coefficients = array(
         "virtual_constraints.coefficients", vc["coefficients"], (4, int(degree) + 1)
     )
-    if family == "cubic":
+    if free:
+        constraints_ = None
+    elif family == "cubic":
         if vc.get("control_points") is not None:
             raise fail("virtual_constraints.control_points must be null for the cubic family")
         constraints_ = VirtualConstraints(q1_start, q1_end, coefficients)
@@ -646,6 +673,12 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
         number(f"metrics.constraints.{key}.margin", entry["margin"])
         number(f"metrics.constraints.{key}.scale", entry["scale"], low=0.0)
     options = mapping("options", data["options"])
+    if free:
+        if delta is not None:
+            raise fail(f"delta is {delta!r}, expected null for a free gait (no zero dynamics)")
+        from .free import free_record
+
+        free_record(metrics, fail)
     return cls(
         robot=name,
         robot_parameters=parameters,
@@ -662,6 +695,18 @@ def _read_gait(cls: type, data: Any, path: Any, robot: Any) -> Gait:
         options=options,
         robot_urdf=urdf,
     )
+
+
+#: What the reader's virtual-constraint checks read for a free gait (which has none; see
+#: :func:`_read_gait`).
+_NO_VIRTUAL_CONSTRAINTS = {
+    "family": "cubic",
+    "degree": 3,
+    "q1_start": 1.0,
+    "q1_end": 0.0,
+    "coefficients": [[0.0] * 4] * 4,
+    "control_points": None,
+}
 
 
 def _referenced_files(urdf: str) -> list[str]:

@@ -300,6 +300,20 @@ class DerivativeEvaluator:
             d_swing_foot_velocity=d_foot_v,
         )
 
+    def swing_foot_position(self, theta, guess: np.ndarray | None = None):
+        """Swing-foot position (x, z) [m] in single support, its Jacobian d/dTheta (2 x 5) and
+        the tree coordinates."""
+        theta = as_vector(theta, 5, "theta")
+        red = self.support
+        x = red.solve(theta, guess)
+        red._kinematics(x)
+        aug = np.vstack([red.constraint_jacobian(), red.rows])
+        rhs = np.zeros((self.model.nv, 5))
+        rhs[red.nc :] = np.eye(5)
+        J = np.linalg.solve(aug, rhs)
+        F = pin.getFrameJacobian(self.model, red.data, self.swing_foot, _LWA)[_XZ]
+        return red.data.oMf[self.swing_foot].translation[_XZ].copy(), F @ J, x
+
     def forward_dynamics(self, theta, dtheta, torques) -> DynamicsDerivatives:
         """ddTheta = f(Theta, dTheta, Gamma) in single support and its derivatives."""
         return self.path(theta, dtheta, torques).dynamics
