@@ -88,10 +88,10 @@ MAX_TORQUE = 2500.0
 
 #: Fractions of each interval where the clearance is also asked between the mesh points, on the
 #: Hermite cubic of Theta (the scheme's interpolant): a coarse mesh can meet the clearance at its
-#: points and dip below it between them. Quarter intervals: with the mesh's ends and midpoints
-#: the swing foot is held every h/4, and 40 intervals put a constraint at each of the 161 check
-#: points.
-CLEARANCE_FRACTIONS = (0.25, 0.75)
+#: points and dip below it between them. Eighths of an interval: with the mesh's ends and
+#: midpoints the swing foot is held every h/8, so 20 intervals (or 40) put a constraint at each
+#: of the 161 check points. A position solve each, no dynamics: cheap beside a mesh point.
+CLEARANCE_FRACTIONS = (0.125, 0.25, 0.375, 0.625, 0.75, 0.875)
 
 #: Scale of the power-bound rows ``p_j -+ Gamma_j omega_j >= 0`` [W].
 POWER_SCALE = 100.0

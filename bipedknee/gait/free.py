@@ -337,40 +337,46 @@ def path_margins(problem: FreeGaitProblem, theta, dtheta, torque, step_length: f
     return out
 
 
-def optimize_free_gait(
-    biped: Any, speed: float, options: Any, warm_start: Any
-) -> tuple[FreeGaitProblem, FreeSolution, IntervalCheck]:
-    """The free-trajectory gait from a virtual-constraint gait at the same speed.
+def optimize_free(
+    biped: Any, speed: float, options: Any, x0: Any = None, executor: Any = None
+) -> Any:
+    """The free-trajectory gait of ``optimize_gait(robot, speed, family="free")``.
 
-    Args:
-        biped: The robot.
-        speed: Walking speed [m/s].
-        options: :class:`~bipedknee.gait.options.GaitOptions` (``family`` is not read).
-        warm_start: A feasible virtual-constraint gait at ``speed``.
-
-    Returns:
-        The problem, its solution and the check between the points.
+    First the best virtual-constraint gait at the same speed and options (``bezier_degree``,
+    the seed's cubic by default; ``x0`` and ``executor`` go to its search), then the free
+    problem from it (:func:`initial_guess`), solved by IPOPT, checked between its points and
+    built into a :class:`~bipedknee.gait.result.Gait`.
 
     Raises:
-        GaitNotFound: IPOPT did not converge to a feasible point.
+        GaitNotFound: No virtual-constraint gait to start from, IPOPT did not converge, or the
+            integrated motion violates a constraint (the gait is the exception's ``best``).
     """
+    from .solve import optimize_gait
+
+    tic = time.perf_counter()
+    virtual = {**options.to_dict(), "family": "virtual"}
+    warm = optimize_gait(biped, speed, x0=x0, executor=executor, **virtual)
     problem = FreeGaitProblem(biped, speed, options)
-    z0 = initial_guess(problem, warm_start)
-    solution = solve_free_problem(problem, z0, max_iterations=MAX_SOLVER_ITERATIONS)
+    solution = solve_free_problem(problem, initial_guess(problem, warm))
     if solution.status not in (0, 1) or not solution.violation <= options.feasibility_tolerance:
         raise GaitNotFound(
             biped.name,
             speed,
-            f"IPOPT: {solution.message} (status {solution.status}, violation "
+            f"IPOPT: {solution.message} (status {solution.status}, scaled violation "
             f"{solution.violation:.3g})",
             result=solution,
         )
-    check = integrate_intervals(problem, solution.z)
-    if not math.isfinite(check.integrated_cost):
+    gait = build_free_gait(problem, solution, warm, wall_time=time.perf_counter() - tic)
+    if not gait.is_feasible(options.feasibility_tolerance):
+        worst = min(gait.constraint_margins.items(), key=lambda kv: kv[1])
         raise GaitNotFound(
-            biped.name, speed, "the integrated motion is not finite", result=solution
+            biped.name,
+            speed,
+            f"the integrated motion violates {worst[0]} (normalised margin {worst[1]:.3g})",
+            best=gait,
+            result=solution,
         )
-    return problem, solution, check
+    return gait
 
 
 #: Scheme name recorded in a free gait's ``metrics["free_trajectory"]``.

@@ -157,12 +157,16 @@ class GaitOptions:
             seed's family; ``"free"``: the free-trajectory gait by direct collocation
             (:mod:`bipedknee.gait.collocation`, IPOPT), the limit every virtual-constraint family
             approaches under the same constraints.
-        free_intervals: Hermite-Simpson intervals of a free gait's step (equal in time); 2 to
+        free_intervals: Hermite-Simpson intervals of a free gait's step (equal in time); 20: C_W
+            within 0.35 % of 40 intervals' (revolute robot at 1.0 m/s), and with the clearance
+            asked every eighth of an interval, a constraint at each of the 161 check points; 2 to
             :data:`MAX_FREE_INTERVALS`.
         torque_rate_weight: Weight rho of the torque-rate term ``rho / d int |dGamma/dt|^2 dt``
             added to a free gait's objective [s/(N m)]: the cost read at the mesh points can be
             gamed by torques that chatter between them; the term makes chattering costly (see
-            :mod:`bipedknee.gait.collocation`). 0 drops it.
+            :mod:`bipedknee.gait.collocation`). 0 drops it. 1e-5: on 20 intervals the integrated
+            C_W is then within 1 % of the collocated one (1e-6 on 10 intervals gave 11.2 J/m
+            collocated against 98 J/m integrated), at 6 % of the objective at 1.0 m/s.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
@@ -208,7 +212,7 @@ class GaitOptions:
     check_points: int = 161
     family: str = "virtual"
     free_intervals: int = 20
-    torque_rate_weight: float = 1e-6
+    torque_rate_weight: float = 1e-5
     method: str = "SLSQP"
     max_iterations: int = 100
     tolerance: float = 1e-4

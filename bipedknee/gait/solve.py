@@ -642,7 +642,9 @@ def optimize_gait(
             ``concurrent.futures.Executor`` or a ``distributed.Client`` (see
             :func:`solve_problem`); ``None``: in this process.
         options: :class:`~bipedknee.gait.options.GaitOptions` fields, e.g. ``friction_coefficient=0.6``,
-            ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``.
+            ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``;
+            ``family="free"``: the free-trajectory gait (:func:`bipedknee.gait.free.optimize_free`,
+            warm-started from this function's virtual-constraint gait, which ``x0`` then starts).
 
     Returns:
         The gait; ``gait.is_feasible()`` holds.
@@ -661,6 +663,10 @@ def optimize_gait(
     speed = as_positive(speed, "speed")
     opts = GaitOptions.from_kwargs(**options)
     biped = robot if isinstance(robot, Biped) else load_biped(robot)
+    if opts.family == "free":  # direct collocation from the virtual-constraint optimum
+        from .free import optimize_free
+
+        return optimize_free(biped, speed, opts, x0=x0, executor=executor)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
     if isinstance(x0, dict):

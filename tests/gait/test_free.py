@@ -1,0 +1,169 @@
+"""The free-trajectory gait (issue 20 item 2): the collocation problem, its exact derivatives, and
+the solved gait against the virtual-constraint bound, its integrated motion and the file format."""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+
+import numpy as np
+import pytest
+from _gaits import biped, gait
+
+import bipedknee as bk
+from bipedknee.exceptions import GaitFileError, InvalidInput
+from bipedknee.gait import collocation, free
+from bipedknee.gait.options import GaitOptions
+
+ROBOTS = ["revolute", "fourbar"]
+
+#: Largest miss of the per-interval integration at the next mesh point on the default mesh, for
+#: Theta [rad] and dTheta [rad/s] (measured 3e-5 rad and 1.3e-3 rad/s on the revolute robot at
+#: 1.0 m/s; the collocation error of Hermite-Simpson is of fourth order in h).
+STATE_MISS = (2e-4, 1e-2)
+
+#: Largest relative difference of the integrated and the collocated C_W on the default mesh.
+COST_MISS = 0.02
+
+
+def problem(robot: str, intervals: int, **options) -> collocation.FreeGaitProblem:
+    opts = GaitOptions(family="free", free_intervals=intervals, **options)
+    return collocation.FreeGaitProblem(biped(robot), 1.0, opts)
+
+
+@cache
+def free_gait(robot: str) -> bk.Gait:
+    return bk.optimize_gait(biped(robot), 1.0, family="free")
+
+
+# --------------------------------------------------------------------------- the problem
+def test_simpson_weights_integrate_cubics_exactly():
+    mesh = collocation.make_mesh(7)
+    np.testing.assert_allclose(mesh.weights.sum(), 1.0, rtol=1e-14)
+    t = mesh.fractions
+    np.testing.assert_allclose(mesh.weights @ (4 * t**3 - t**2 + 2), 1 - 1 / 3 + 2, rtol=1e-13)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_nlp_jacobian_and_gradient_match_central_differences(robot):
+    """The sparse Jacobian (analytical dynamics and impact derivatives, chain rule) against
+    central differences of the rows, column by column, at the cubic gait's motion."""
+    p = problem(robot, 4, torque_rate_weight=1e-4)
+    z = free.initial_guess(p, gait(robot))
+    J = p.sparse_jacobian(z).toarray()
+    rng = np.random.default_rng(0)
+    columns = np.concatenate([rng.choice(p.n - 1, 60, replace=False), [p.n - 1]])
+    step = 1e-6
+    for c in columns:
+        e = np.zeros(p.n)
+        e[c] = step
+        numeric = (p.constraints(z + e) - p.constraints(z - e)) / (2 * step)
+        np.testing.assert_allclose(
+            J[:, c], numeric, rtol=0, atol=1e-6 * (1 + np.abs(numeric).max())
+        )
+        grad = (p.objective(z + e) - p.objective(z - e)) / (2 * step)
+        np.testing.assert_allclose(p.gradient(z)[c], grad, rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_cubic_gait_defects_shrink_with_the_schemes_order(robot):
+    """The cubic gait is a motion of the robot: on the collocation mesh its defects are the
+    scheme's error. From 20 to 40 intervals the Simpson rows fall as h^4 (16-fold, measured 16-17;
+    asked 12) and the Hermite midpoint rows as h^3 (8-fold, measured 9-10; asked 6), while the
+    boundary rows (periodicity through the impact, landing on the ground) hold at any mesh."""
+    simpson, hermite = [], []
+    for n in (20, 40):
+        p = problem(robot, n)
+        g = p.constraints(free.initial_guess(p, gait(robot)))
+        rows = p.rows
+        simpson.append(np.abs(g[slice(*rows["simpson"][:2])]).max())
+        hermite.append(np.abs(g[slice(*rows["hermite"][:2])]).max())
+        for name in ("periodic_theta", "periodic_rate", "landing_height"):
+            np.testing.assert_allclose(g[slice(*rows[name][:2])], 0.0, atol=1e-6)
+    assert simpson[0] / simpson[1] > 12.0, simpson
+    assert hermite[0] / hermite[1] > 6.0, hermite
+
+
+def test_free_problem_refuses_max_delta_and_bad_options():
+    with pytest.raises(InvalidInput, match="max_delta"):
+        problem("revolute", 4, max_delta=0.9)
+    with pytest.raises(InvalidInput, match="family"):
+        GaitOptions(family="hzd")
+    with pytest.raises(InvalidInput, match="free_intervals"):
+        GaitOptions(free_intervals=10**6)
+    with pytest.raises(InvalidInput, match="torque_rate_weight"):
+        GaitOptions(torque_rate_weight=float("nan"))
+    p = problem("revolute", 4)
+    with pytest.raises(InvalidInput, match="finite"):
+        p.constraints(np.full(p.n, np.nan))
+
+
+def test_dropped_groups_are_exactly_the_virtual_constraint_ones():
+    from bipedknee.gait.constraints import NAMES
+
+    assert set(collocation.KEPT) | set(collocation.DROPPED) == set(NAMES)
+    assert not set(collocation.KEPT) & set(collocation.DROPPED)
+
+
+# --------------------------------------------------------------------------- the solved gait
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_free_gait_costs_no_more_than_the_cubic_and_passes_its_check(robot):
+    cubic, g = gait(robot), free_gait(robot)
+    record = g.metrics["free_trajectory"]
+    assert g.family == "free" and g.delta is None and g.virtual_constraints is None
+    assert g.cost <= cubic.cost and record["collocated_cost"] <= cubic.cost
+    np.testing.assert_allclose(g.speed, 1.0, rtol=1e-6)
+    assert g.is_feasible(g.options["feasibility_tolerance"])
+    check = g.check(biped(robot))
+    assert check.ok, check.reason
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_integrated_motion_matches_the_collocation(robot):
+    """Each interval integrated from its mesh point with the solved torques ends at the next
+    point within STATE_MISS; its C_W is the collocated one within COST_MISS; every path
+    constraint holds on the integrated motion at the 161 check points."""
+    g = free_gait(robot)
+    record = g.metrics["free_trajectory"]
+    assert record["state_miss"]["theta"] <= STATE_MISS[0]
+    assert record["state_miss"]["dtheta"] <= STATE_MISS[1]
+    assert abs(record["integrated_cost"] - record["collocated_cost"]) <= COST_MISS * g.cost
+    assert len(g.samples.t) == g.options["check_points"] == 161
+    tol = g.options["feasibility_tolerance"]
+    for name in ("friction", "clearance", "joint_limits", "motor_template"):
+        entry = g.metrics["constraints"][name]
+        assert entry["margin"] / entry["scale"] >= -tol, name
+    # the clearance recomputed here from the samples by forward kinematics
+    b = biped(robot)
+    feet = np.array([b.swing_foot(q)[0] for q in g.samples.q])
+    floor = bk.gait.constraints.clearance_floor(feet[1:-1, 0], g.step_length, 0.03)
+    assert np.min(feet[1:-1, 1] - floor) >= -tol * 0.01
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
+    g = free_gait(robot)
+    path = g.save(tmp_path / "free.json")
+    back = bk.Gait.load(path)
+    assert back == g and back.family == "free" and back.delta is None
+    assert "free" in back.summary()
+    data = json.loads(path.read_text())
+    bad = json.loads(json.dumps(data))
+    bad["delta"] = 0.5
+    with pytest.raises(GaitFileError, match="delta"):
+        bk.Gait.from_dict(bad)
+    bad = json.loads(json.dumps(data))
+    bad["metrics"]["free_trajectory"]["mesh"]["q"] = bad["metrics"]["free_trajectory"]["mesh"]["q"][
+        :-1
+    ]
+    with pytest.raises(GaitFileError, match="mesh.q"):
+        bk.Gait.from_dict(bad)
+    bad = json.loads(json.dumps(data))
+    del bad["metrics"]["free_trajectory"]
+    with pytest.raises(GaitFileError, match="free_trajectory"):
+        bk.Gait.from_dict(bad)
+    # a tampered torque sample loads (it is a valid file) but fails the check
+    bad = json.loads(json.dumps(data))
+    bad["samples"]["torque"][80][0] *= 1.01
+    check = bk.Gait.from_dict(bad).check(biped(robot))
+    assert not check.ok and "torque" in check.reason
