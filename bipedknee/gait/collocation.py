@@ -86,12 +86,17 @@ MAX_PERIOD = 60.0
 #: times the default stall torque, a bound of the variables only.
 MAX_TORQUE = 2500.0
 
-#: Fractions of each interval where the clearance is also asked between the mesh points, on the
-#: Hermite cubic of Theta (the scheme's interpolant): a coarse mesh can meet the clearance at its
-#: points and dip below it between them. Eighths of an interval: with the mesh's ends and
-#: midpoints the swing foot is held every h/8, so 20 intervals (or 40) put a constraint at each
-#: of the 161 check points. A position solve each, no dynamics: cheap beside a mesh point.
-CLEARANCE_FRACTIONS = (0.125, 0.25, 0.375, 0.625, 0.75, 0.875)
+#: Fractions of each interval between its points where the scheme's interpolants (the Hermite
+#: cubic of the state, the torques' quadratic) are also held: the clearance of eq. (35) (a coarse
+#: mesh can meet it at its points and dip below it between them) and the power bounds of the
+#: cost (a cost read only at the points is gamed by torques that chatter between them). Eighths
+#: of an interval: with the interval's ends and midpoint the swing foot and the power are held
+#: every h/8, so 20 intervals (or 40) put a constraint at each of the 161 check points, and C_W is
+#: the composite Simpson rule on h/8 of ``|Gamma omega|`` along the interpolants.
+BETWEEN_FRACTIONS = (0.125, 0.25, 0.375, 0.625, 0.75, 0.875)
+
+#: Composite Simpson weights of the nine eighths of an interval (times h).
+_EIGHTHS = np.array([1.0, 4.0, 2.0, 4.0, 2.0, 4.0, 2.0, 4.0, 1.0]) / 24.0
 
 #: Scale of the power-bound rows ``p_j -+ Gamma_j omega_j >= 0`` [W].
 POWER_SCALE = 100.0
@@ -197,7 +202,10 @@ class FreeGaitProblem:
         #: The objective is C_W / (0.01 m g), as in the virtual-constraint problem.
         self.cost_scale = 0.01 * self.weight
         self.scales = {name: group(name).scale_of(self) for name in KEPT}
-        self.n = POINT_SIZE * self.mesh.points + 1
+        #: First column of the power bounds between the points, (N, 6, 4) point-major.
+        self.between_column = POINT_SIZE * self.mesh.points
+        self.nb = len(BETWEEN_FRACTIONS) * self.mesh.intervals
+        self.n = self.between_column + 4 * self.nb + 1
         self._last: tuple[bytes, dict] | None = None
         self._structure = None
         self._guesses: list[np.ndarray] | None = None
@@ -220,21 +228,61 @@ class FreeGaitProblem:
         return self.n - 1
 
     def unpack(self, z) -> dict[str, np.ndarray | float]:
-        """The variables by name: theta, dtheta, torque, power (points x n) and the period [s]."""
+        """The variables by name: theta, dtheta, torque, power (points x n), the power bounds
+        between the points (N x 6 x 4) and the period [s]."""
         z = np.asarray(z, dtype=float)
-        pts = z[:-1].reshape(self.mesh.points, POINT_SIZE)
+        pts = z[: self.between_column].reshape(self.mesh.points, POINT_SIZE)
         return {
             "theta": pts[:, _TH],
             "dtheta": pts[:, _DTH],
             "torque": pts[:, _G],
             "power": pts[:, _P],
+            "power_between": z[self.between_column : -1].reshape(
+                self.mesh.intervals, len(BETWEEN_FRACTIONS), 4
+            ),
             "period": float(z[-1]),
         }
 
-    def pack(self, theta, dtheta, torque, power, period: float) -> np.ndarray:
-        """The decision vector from its parts (the inverse of :meth:`unpack`)."""
+    def pack(self, theta, dtheta, torque, power, period: float, power_between=None) -> np.ndarray:
+        """The decision vector from its parts (the inverse of :meth:`unpack`); the power bounds
+        between the points default to ``|Gamma omega|`` along the interpolants."""
         pts = np.hstack([theta, dtheta, torque, power])
-        return np.concatenate([pts.ravel(), [period]])
+        if power_between is None:
+            power_between = np.abs(self.between_powers(np.asarray(theta), np.asarray(dtheta),
+                                                       np.asarray(torque), period))  # fmt: skip
+        return np.concatenate([pts.ravel(), np.ravel(power_between), [period]])
+
+    def between_states(self, theta, dtheta, period: float):
+        """Theta and dTheta on the Hermite cubics at :data:`BETWEEN_FRACTIONS` of each
+        interval, (N, 6, 5) each."""
+        N = self.mesh.intervals
+        h = period / N
+        a, c = slice(0, -1, 2), slice(2, None, 2)
+        th, dth = [], []
+        for s in BETWEEN_FRACTIONS:
+            w, dw = _hermite_weights(s), _hermite_slopes(s)
+            th.append(w[0] * theta[a] + w[1] * h * dtheta[a] + w[2] * theta[c]
+                      + w[3] * h * dtheta[c])  # fmt: skip
+            dth.append((dw[0] * theta[a] + dw[2] * theta[c]) / h + dw[1] * dtheta[a]
+                       + dw[3] * dtheta[c])  # fmt: skip
+        return np.stack(th, axis=1), np.stack(dth, axis=1)
+
+    def between_torques(self, torque) -> np.ndarray:
+        """Gamma on the quadratics at :data:`BETWEEN_FRACTIONS` of each interval, (N, 6, 4)."""
+        return np.stack([_quadratic_weights(s) @ np.stack([torque[0:-1:2], torque[1::2],
+                         torque[2::2]], axis=1) for s in BETWEEN_FRACTIONS], axis=1)  # fmt: skip
+
+    def between_powers(self, theta, dtheta, torque, period: float) -> np.ndarray:
+        """Gamma_j omega_j along the interpolants at :data:`BETWEEN_FRACTIONS`, (N, 6, 4) [W]."""
+        th, dth = self.between_states(theta, dtheta, period)
+        gam = self.between_torques(torque)
+        S = self.biped.actuator_rows(self.stance)
+        out = np.empty_like(gam)
+        for k in range(th.shape[0]):
+            for j in range(th.shape[1]):
+                st = self.biped.state(th[k, j], dth[k, j], stance=self.stance)
+                out[k, j] = gam[k, j] * (S @ st.dx)
+        return out
 
     def _row_layout(self) -> dict[str, tuple[int, int, str]]:
         """Row ranges ``name -> (start, stop, kind)`` of the constraint vector."""
@@ -254,8 +302,9 @@ class FreeGaitProblem:
             sizes.append(("motor_template", 16 * n, "ineq"))
         sizes += [
             ("power", 8 * n, "ineq"),
+            ("power_between", 8 * len(BETWEEN_FRACTIONS) * N, "ineq"),
             ("clearance", n - 2, "ineq"),
-            ("clearance_between", len(CLEARANCE_FRACTIONS) * N, "ineq"),
+            ("clearance_between", len(BETWEEN_FRACTIONS) * N, "ineq"),
             ("impulse_friction", 2, "ineq"),
             ("rear_foot_liftoff", 1, "ineq"),
             ("landing_velocity", 1, "ineq"),
@@ -282,10 +331,10 @@ class FreeGaitProblem:
                              -gmax * np.ones(4), np.zeros(4)])  # fmt: skip
         hi = np.concatenate([self.upper, [MAX_Q1], MAX_JOINT_RATE * np.ones(5),
                              gmax * np.ones(4), pmax * np.ones(4)])  # fmt: skip
-        n = self.mesh.points
+        n, nb = self.mesh.points, self.nb
         return (
-            np.concatenate([np.tile(lo, n), [MIN_PERIOD]]),
-            np.concatenate([np.tile(hi, n), [MAX_PERIOD]]),
+            np.concatenate([np.tile(lo, n), np.zeros(4 * nb), [MIN_PERIOD]]),
+            np.concatenate([np.tile(hi, n), pmax * np.ones(4 * nb), [MAX_PERIOD]]),
         )
 
     def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -336,7 +385,7 @@ class FreeGaitProblem:
             dF[i, :5] = 0.0
             dF[i, :5, 5:10] = np.eye(5)
             dF[i, 5:] = np.hstack([d.d_theta, d.d_dtheta, d.d_torques])
-        X = z[:-1].reshape(n, POINT_SIZE)[:, :10]
+        X = z[: self.between_column].reshape(n, POINT_SIZE)[:, :10]
         # Hermite-Simpson defects
         r0 = self._rows["simpson"][0]
         r1 = self._rows["hermite"][0]
@@ -436,30 +485,57 @@ class FreeGaitProblem:
             B.add([row], self.columns(i, _TH),
                   (p.d_swing_foot[1, :5] - dfloor_dx * p.d_swing_foot[0, :5]) / cl_scale)  # fmt: skip
             B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
-        # ... and between the points, on the Hermite cubic of Theta
+        # ... and between the points, on the interpolants: clearance and power bounds
         r0 = self._rows["clearance_between"][0]
-        guesses = self._between_guesses or [None] * (len(CLEARANCE_FRACTIONS) * N)
-        between = []
+        r1 = self._rows["power_between"][0]
+        nf = len(BETWEEN_FRACTIONS)
+        guesses = self._between_guesses or [None] * (nf * N)
+        between, omegas = [], np.empty((N, nf, 4))
+        Zb = z[self.between_column : -1].reshape(N, nf, 4)
+        G = z[: self.between_column].reshape(n, POINT_SIZE)[:, _G]
         for k in range(N):
-            a, c = 2 * k, 2 * k + 2
-            for j, s in enumerate(CLEARANCE_FRACTIONS):
-                row = r0 + len(CLEARANCE_FRACTIONS) * k + j
-                w = _hermite_weights(s)
-                th = (w[0] * X[a, :5] + w[1] * h * X[a, 5:] + w[2] * X[c, :5]
-                      + w[3] * h * X[c, 5:])  # fmt: skip
-                foot, jac, xs = ev.swing_foot_position(th, guesses[row - r0])
+            a, m, c = 2 * k, 2 * k + 1, 2 * k + 2
+            ca, cc = self.columns(a, slice(0, 10)), self.columns(c, slice(0, 10))
+            for j, s in enumerate(BETWEEN_FRACTIONS):
+                w, dw, L = _hermite_weights(s), _hermite_slopes(s), _quadratic_weights(s)
+                th = w[0] * X[a, :5] + w[1] * h * X[a, 5:] + w[2] * X[c, :5] + w[3] * h * X[c, 5:]
+                dth = ((dw[0] * X[a, :5] + dw[2] * X[c, :5]) / h + dw[1] * X[a, 5:]
+                       + dw[3] * X[c, 5:])  # fmt: skip
+                # d(Theta(s), dTheta(s)) / d(x_a, x_c, T): (10, 10), (10, 10), (10,)
+                I5 = np.eye(5)
+                Sa = np.block([[w[0] * I5, w[1] * h * I5], [dw[0] / h * I5, dw[1] * I5]])
+                Sc = np.block([[w[2] * I5, w[3] * h * I5], [dw[2] / h * I5, dw[3] * I5]])
+                St = np.concatenate([(w[1] * X[a, 5:] + w[3] * X[c, 5:]) / N,
+                                     -(dw[0] * X[a, :5] + dw[2] * X[c, :5]) / (h * T)])  # fmt: skip
+                idx = nf * k + j
+                foot, jac, om, dom, xs = ev.kinematics(th, dth, guesses[idx])
                 between.append(xs)
+                omegas[k, j] = om
                 floor, dfloor_dx, dfloor_dd = _clearance_floor(foot[0], d, opt.clearance, start)
+                row = r0 + idx
                 g[row] = (foot[1] - floor) / cl_scale
-                dg = (jac[1] - dfloor_dx * jac[0]) / cl_scale  # d g / d Theta(s)
-                B.add(
-                    [row], self.columns(a, slice(0, 10)), np.concatenate([w[0] * dg, w[1] * h * dg])
-                )
-                B.add(
-                    [row], self.columns(c, slice(0, 10)), np.concatenate([w[2] * dg, w[3] * h * dg])
-                )
+                dg = np.concatenate([(jac[1] - dfloor_dx * jac[0]) / cl_scale, np.zeros(5)])
+                B.add([row], ca, dg @ Sa)
+                B.add([row], cc, dg @ Sc)
                 B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
-                B.add([row], [tcol], [dg @ (w[1] * X[a, 5:] + w[3] * X[c, 5:]) / N])
+                B.add([row], [tcol], [dg @ St])
+                # power bounds p -+ Gamma(s) omega(s) >= 0
+                gam = L[0] * G[a] + L[1] * G[m] + L[2] * G[c]
+                power = gam * om
+                rows = r1 + 8 * idx + np.arange(8)
+                pb = Zb[k, j]
+                g[rows] = np.concatenate([pb - power, pb + power]) / POWER_SCALE
+                dpow_state = gam[:, None] * dom  # (4, 10) w.r.t. (Theta(s), dTheta(s))
+                pcols = self.between_column + 4 * idx + np.arange(4)
+                sign = np.concatenate([-np.ones(4), np.ones(4)])[:, None]
+                B.add(rows, ca, sign * np.vstack([dpow_state @ Sa] * 2) / POWER_SCALE)
+                B.add(rows, cc, sign * np.vstack([dpow_state @ Sc] * 2) / POWER_SCALE)
+                B.add(rows, [tcol], sign[:, 0] * np.tile(dpow_state @ St, 2) / POWER_SCALE)
+                for col_point, weight in ((a, L[0]), (m, L[1]), (c, L[2])):
+                    dg_gam = np.diag(weight * om)
+                    B.add(rows, self.columns(col_point, _G),
+                          sign * np.vstack([dg_gam] * 2) / POWER_SCALE)  # fmt: skip
+                B.add(rows, pcols, np.vstack([np.eye(4)] * 2) / POWER_SCALE)
         self._between_guesses = between
         # the impact: impulse friction (eq. 34), lift-off of the rear foot, landing speed
         rows = np.arange(*self._rows["impulse_friction"][:2])
@@ -484,18 +560,23 @@ class FreeGaitProblem:
         B.add([row], [self.columns(0)[4], self.columns(end)[4]], [1.0 / sc, -1.0 / sc])
         # objective
         f, grad = self._objective(z)
-        return {"g": g, "blocks": B, "f": f, "grad": grad, "paths": paths, "impact": imp}
+        return {"g": g, "blocks": B, "f": f, "grad": grad, "paths": paths, "impact": imp,
+                "between_velocity": omegas}  # fmt: skip
 
     def _objective(self, z: np.ndarray) -> tuple[float, np.ndarray]:
         """Scaled objective (C_W + the torque-rate term) / (0.01 m g) and its gradient."""
         mesh, N = self.mesh, self.mesh.intervals
         v, T = self.speed, float(z[-1])
-        pts = z[:-1].reshape(mesh.points, POINT_SIZE)
+        pts = z[: self.between_column].reshape(mesh.points, POINT_SIZE)
         grad = np.zeros(self.n)
-        # C_W = (1/d) int sum p dt = (T / (v T)) sum w_i p_i = sum w_i p_i / v on d = v T
-        cost = float(mesh.weights @ pts[:, _P].sum(axis=1)) / v
+        # C_W = (1/d) int sum p dt = sum_k h sum_s w_s p_s / (v T) = sum w p / (N v) on d = v T,
+        # the composite Simpson rule on the eighths of each interval
+        wp, wb = self.power_weights
+        cost = float(wp @ pts[:, _P].sum(axis=1) + wb @ self.unpack(z)["power_between"].reshape(
+            -1, 4).sum(axis=1)) / v  # fmt: skip
         gp = np.zeros((mesh.points, POINT_SIZE))
-        gp[:, _P] = (mesh.weights / v)[:, None]
+        gp[:, _P] = (wp / v)[:, None]
+        grad[self.between_column : -1] = np.repeat(wb / v, 4)
         rho = self.options.torque_rate_weight
         if rho > 0:
             G = pts[:, _G]
@@ -516,7 +597,7 @@ class FreeGaitProblem:
             cost += factor * total
             gp[:, _G] = factor * dG
             grad[-1] = -2.0 * factor * total / T
-        grad[:-1] = gp.ravel()
+        grad[: self.between_column] = gp.ravel()
         return cost / self.cost_scale, grad / self.cost_scale
 
     # ------------------------------------------------------------------ the NLP's callbacks
@@ -553,15 +634,31 @@ class FreeGaitProblem:
         rows, cols = self._structure
         return coo_matrix((values, (rows, cols)), shape=(self.m, self.n)).tocsr()
 
+    @property
+    def power_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Weights of the power at the points (points,) and between them (N * 6,) in
+        ``int |P| dt = T sum w p`` (the composite Simpson rule on eighths of the intervals)."""
+        N, nf = self.mesh.intervals, len(BETWEEN_FRACTIONS)
+        wp, wb = np.zeros(self.mesh.points), np.zeros((N, nf))
+        for k in range(N):
+            wp[2 * k] += _EIGHTHS[0] / N
+            wp[2 * k + 1] += _EIGHTHS[4] / N
+            wp[2 * k + 2] += _EIGHTHS[8] / N
+            wb[k] = _EIGHTHS[[1, 2, 3, 5, 6, 7]] / N
+        return wp, wb.ravel()
+
     def collocated_cost(self, z) -> float:
-        """C_W of the collocated motion, Simpson's rule on ``|Gamma omega|`` at the points [J/m]
-        (the power bounds replaced by the powers they bound)."""
+        """C_W of the collocated motion [J/m]: the composite Simpson rule on eighths of each
+        interval of ``|Gamma omega|`` along the scheme's interpolants (the power bounds replaced
+        by the powers they bound)."""
         ev = self._evaluate(z)
         u = self.unpack(z)
         power = np.array([np.abs(u["torque"][i] * p.actuated_velocity).sum()
                           for i, p in enumerate(ev["paths"])])  # fmt: skip
+        between = np.abs(self.between_torques(u["torque"]) * ev["between_velocity"]).sum(axis=2)
+        wp, wb = self.power_weights
         d = float(ev["paths"][-1].swing_foot[0])
-        return float(u["period"] * (self.mesh.weights @ power) / d)
+        return float(u["period"] * (wp @ power + wb @ between.ravel()) / d)
 
     def step_length(self, z) -> float:
         """The landing foot's x at the end of the step, d [m]."""
@@ -599,6 +696,16 @@ def _hermite_weights(s: float) -> tuple[float, float, float, float]:
         -2 * s**3 + 3 * s**2,
         s**3 - s**2,
     )
+
+
+def _hermite_slopes(s: float) -> tuple[float, float, float, float]:
+    """Derivatives d/ds of :func:`_hermite_weights`."""
+    return (6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s)
+
+
+def _quadratic_weights(s: float) -> np.ndarray:
+    """Lagrange weights of the quadratic through s = 0, 1/2, 1 (the torques' interpolation)."""
+    return np.array([(1 - s) * (1 - 2 * s), 4 * s * (1 - s), s * (2 * s - 1)])
 
 
 def _clearance_floor(x: float, d: float, h: float, start: float) -> tuple[float, float, float]:

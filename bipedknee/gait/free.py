@@ -100,7 +100,7 @@ class IntervalCheck:
     Attributes:
         state_miss: Largest ``|x(t_k+1) - x_k+1|`` over the intervals, for Theta [rad] and
             dTheta [rad/s]: (theta_miss, rate_miss).
-        interval_misses: Per interval, the largest |miss| of Theta and dTheta, (N, 2).
+        interval_misses: Per interval, the largest miss of Theta [rad] and dTheta [rad/s], (N, 2).
         integrated_cost: C_W of the integrated motion (the torques' quadratics) [J/m].
         collocated_cost: C_W at the points (Simpson's rule) [J/m].
         t: The check times [s], (check_points,).

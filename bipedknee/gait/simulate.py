@@ -94,12 +94,20 @@ def simulate(
         The simulation result.
 
     Raises:
-        InvalidInput: A bad argument (its name and value are in the message).
+        InvalidInput: A bad argument (its name and value are in the message), or a free gait
+            (``gait.family == "free"``: it has no virtual constraints to track).
     """
     from scipy.integrate import solve_ivp  # here: it doubles the package's import time
 
     if not isinstance(gait, Gait):
         raise InvalidInput("gait", gait, "a bipedknee Gait")
+    if gait.virtual_constraints is None:
+        raise InvalidInput(
+            "gait",
+            "a free gait",
+            "a virtual-constraint gait: the controller tracks virtual constraints, and the "
+            "multiplier it measures is delta^2 of their hybrid zero dynamics",
+        )
     steps = as_count(steps, "steps", 2, MAX_SIMULATION_STEPS, "MAX_SIMULATION_STEPS")
     expected = "a finite number in (-0.9, 0.9)"
     perturbation = as_finite(perturbation, "perturbation", expected)

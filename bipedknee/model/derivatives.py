@@ -207,6 +207,17 @@ def _classical_acceleration_derivatives(model, data, frame: int):
     return (R @ c)[_XZ], (R @ dq)[_XZ], (R @ dv)[_XZ]
 
 
+def _position(reduction, theta: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
+    """X(Theta): Newton's method from ``guess`` when it converges on the reference's assembly
+    branch (a collocation point moves little between evaluations), else the reduction's full
+    solve (:meth:`~bipedknee.model.reduction.Reduction.solve`, with its continuation)."""
+    if guess is not None and reduction._branch_reference is not None:
+        x, ok = reduction._newton(np.asarray(guess, dtype=float), theta)
+        if ok and reduction.branch_signs() == reduction._branch_reference:
+            return x
+    return reduction.solve(theta, guess)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of 3-vectors or of the columns of (3, k) arrays (``np.cross`` costs ten
     times more on these small arrays)."""
@@ -251,7 +262,7 @@ class DerivativeEvaluator:
         dtheta = as_vector(dtheta, 5, "dtheta")
         torques = as_vector(torques, 4, "torques")
         model, data, red = self.model, self.data, self.support
-        x = red.solve(theta, guess)
+        x = _position(red, theta, guess)
         dirs = _Directions(red, x, data, (self.swing_foot,))
         J, dJ = dirs.J, dirs.dJ
         dx = J @ dtheta
@@ -300,19 +311,23 @@ class DerivativeEvaluator:
             d_swing_foot_velocity=d_foot_v,
         )
 
-    def swing_foot_position(self, theta, guess: np.ndarray | None = None):
-        """Swing-foot position (x, z) [m] in single support, its Jacobian d/dTheta (2 x 5) and
-        the tree coordinates."""
+    def kinematics(self, theta, dtheta, guess: np.ndarray | None = None):
+        """Swing-foot position and actuated velocity at ``(Theta, dTheta)``, with derivatives.
+
+        Returns:
+            ``(foot, d_foot, omega, d_omega, x)``: the swing foot (x, z) [m] and its derivative
+            with respect to Theta (2 x 5); the actuated rates [rad/s] and their derivative with
+            respect to ``(Theta, dTheta)`` (4 x 10); the tree coordinates.
+        """
         theta = as_vector(theta, 5, "theta")
+        dtheta = as_vector(dtheta, 5, "dtheta")
         red = self.support
-        x = red.solve(theta, guess)
-        red._kinematics(x)
-        aug = np.vstack([red.constraint_jacobian(), red.rows])
-        rhs = np.zeros((self.model.nv, 5))
-        rhs[red.nc :] = np.eye(5)
-        J = np.linalg.solve(aug, rhs)
-        F = pin.getFrameJacobian(self.model, red.data, self.swing_foot, _LWA)[_XZ]
-        return red.data.oMf[self.swing_foot].translation[_XZ].copy(), F @ J, x
+        x = _position(red, theta, guess)
+        dirs = _Directions(red, x, self.data, (self.swing_foot,))
+        F = dirs.frame_jacobians[self.swing_foot]
+        omega = self.S @ dirs.J @ dtheta
+        d_omega = np.hstack([self.S @ (dirs.dJ @ dtheta).T, self.S @ dirs.J])
+        return dirs.positions[self.swing_foot], F @ dirs.J, omega, d_omega, x
 
     def forward_dynamics(self, theta, dtheta, torques) -> DynamicsDerivatives:
         """ddTheta = f(Theta, dTheta, Gamma) in single support and its derivatives."""

@@ -1,0 +1,87 @@
+"""The free-trajectory gait (issue 20 item 2): time per gait from its warm start and the mesh
+error. Prints its figures; asserts nothing.
+
+For each robot and speed: the virtual-constraint gait (the warm start, ``optimize_gait`` with the
+defaults: the seed's cubic), then the free problem on the default mesh and on a mesh twice as
+fine, each solved by IPOPT from the warm start (:func:`~bipedknee.gait.free.solve_free_problem`)
+and checked by the per-interval integration (:func:`~bipedknee.gait.free.integrate_intervals`).
+Printed: the solve's wall time, IPOPT's iterations and evaluations of the rows, the time of one
+evaluation (rows and Jacobian), the collocated and the integrated C_W, the largest state miss
+at the next mesh point, and the relative C_W difference between the two meshes.
+
+Targets of the issue: at most 1 s a gait from its warm start, at most 0.5 % between the meshes.
+
+Usage: python benchmarks/bench_free.py [--speeds 1.0] [--intervals 20] [--robots revolute fourbar]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import bipedknee as bk
+from bipedknee.gait.collocation import FreeGaitProblem
+from bipedknee.gait.free import initial_guess, integrate_intervals, solve_free_problem
+
+
+def figures(biped: bk.Biped, speed: float, warm: bk.Gait, intervals: int) -> dict[str, float]:
+    """One free solve from the warm start on a mesh of ``intervals`` intervals."""
+    options = bk.GaitOptions(family="free", free_intervals=intervals)
+    problem = FreeGaitProblem(biped, speed, options)
+    z0 = initial_guess(problem, warm)
+    tic = time.perf_counter()
+    problem._compute(z0)
+    evaluation = time.perf_counter() - tic
+    solution = solve_free_problem(problem, z0)
+    check = integrate_intervals(problem, solution.z)
+    return {
+        "time": solution.wall_time,
+        "iterations": solution.iterations,
+        "evaluations": problem.evaluations,
+        "evaluation": evaluation,
+        "collocated": solution.cost,
+        "integrated": check.integrated_cost,
+        "miss_theta": check.state_miss[0],
+        "miss_rate": check.state_miss[1],
+        "status": solution.status,
+        "clearance": check.margins["clearance"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0])
+    parser.add_argument("--intervals", type=int, default=bk.GaitOptions().free_intervals)
+    parser.add_argument("--robots", nargs="+", default=["revolute", "fourbar"])
+    args = parser.parse_args()
+    load = os.getloadavg()[0]
+    print(f"bipedknee {bk.__version__}; load average {load:.1f} on {os.cpu_count()} cores")
+    print(
+        f"{'robot':<10}{'v [m/s]':>8}{'N':>5}{'solve [s]':>10}{'iter':>6}{'evals':>6}"
+        f"{'eval [ms]':>10}{'C_W coll.':>10}{'C_W int.':>10}{'miss rad':>10}{'miss rad/s':>11}"
+        f"{'clear.':>8}{'cubic':>8}{'mesh diff':>10}"
+    )
+    for robot in args.robots:
+        biped = bk.load_biped(robot)
+        for speed in args.speeds:
+            warm = bk.optimize_gait(biped, speed)
+            rows = [figures(biped, speed, warm, n) for n in (args.intervals, 2 * args.intervals)]
+            diff = abs(rows[0]["collocated"] - rows[1]["collocated"]) / rows[1]["collocated"]
+            for n, f in zip((args.intervals, 2 * args.intervals), rows):
+                print(
+                    f"{robot:<10}{speed:>8.2f}{n:>5}{f['time']:>10.2f}{f['iterations']:>6}"
+                    f"{f['evaluations']:>6}{f['evaluation'] * 1e3:>10.1f}{f['collocated']:>10.3f}"
+                    f"{f['integrated']:>10.3f}{f['miss_theta']:>10.1e}{f['miss_rate']:>11.1e}"
+                    f"{f['clearance']:>8.1e}{warm.cost:>8.2f}{diff * 100:>9.2f}%"
+                )
+    print(
+        "solve: IPOPT from the warm start (the cubic gait); eval: rows and Jacobian once; C_W "
+        "coll.: Simpson's rule at the points; C_W int.: the torques integrated over each "
+        "interval; miss: at the next mesh point; clear.: worst clearance on the integrated motion "
+        "at 161 points (normalised by 1 cm); mesh diff: collocated C_W, N against 2N"
+    )
+
+
+if __name__ == "__main__":
+    main()
