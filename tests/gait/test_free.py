@@ -18,12 +18,14 @@ from bipedknee.gait.options import GaitOptions
 ROBOTS = ["revolute", "fourbar"]
 
 #: Largest miss of the per-interval integration at the next mesh point on the default mesh, for
-#: Theta [rad] and dTheta [rad/s] (measured 3e-5 rad and 1.3e-3 rad/s on the revolute robot at
-#: 1.0 m/s; the collocation error of Hermite-Simpson is of fourth order in h).
+#: Theta [rad] and dTheta [rad/s] (measured at 1.0 m/s: 2.7e-5 rad and 3.9e-4 rad/s on the
+#: revolute robot, 2.4e-5 rad and 8.6e-4 rad/s on the four-bar; Hermite-Simpson's error is of
+#: fourth order in h).
 STATE_MISS = (2e-4, 1e-2)
 
-#: Largest relative difference of the integrated and the collocated C_W on the default mesh.
-COST_MISS = 0.02
+#: Largest relative difference of the integrated and the collocated C_W on the default mesh
+#: (measured 0.04 % and 0.06 %: the cost's quadrature follows the torques' interpolation).
+COST_MISS = 0.005
 
 
 def problem(robot: str, intervals: int, **options) -> collocation.FreeGaitProblem:
