@@ -493,6 +493,15 @@ class FreeGaitProblem:
         between, omegas = [], np.empty((N, nf, 4))
         Zb = z[self.between_column : -1].reshape(N, nf, 4)
         G = z[: self.between_column].reshape(n, POINT_SIZE)[:, _G]
+        # d(Theta(s), dTheta(s)) / d(x_a), / d(x_c): (10, 10) each, the same on every interval
+        I5 = np.eye(5)
+        maps = []
+        for s in BETWEEN_FRACTIONS:
+            w, dw = _hermite_weights(s), _hermite_slopes(s)
+            maps.append((
+                np.kron(np.array([[w[0], w[1] * h], [dw[0] / h, dw[1]]]), I5),
+                np.kron(np.array([[w[2], w[3] * h], [dw[2] / h, dw[3]]]), I5),
+            ))  # fmt: skip
         for k in range(N):
             a, m, c = 2 * k, 2 * k + 1, 2 * k + 2
             ca, cc = self.columns(a, slice(0, 10)), self.columns(c, slice(0, 10))
@@ -501,10 +510,7 @@ class FreeGaitProblem:
                 th = w[0] * X[a, :5] + w[1] * h * X[a, 5:] + w[2] * X[c, :5] + w[3] * h * X[c, 5:]
                 dth = ((dw[0] * X[a, :5] + dw[2] * X[c, :5]) / h + dw[1] * X[a, 5:]
                        + dw[3] * X[c, 5:])  # fmt: skip
-                # d(Theta(s), dTheta(s)) / d(x_a, x_c, T): (10, 10), (10, 10), (10,)
-                I5 = np.eye(5)
-                Sa = np.block([[w[0] * I5, w[1] * h * I5], [dw[0] / h * I5, dw[1] * I5]])
-                Sc = np.block([[w[2] * I5, w[3] * h * I5], [dw[2] / h * I5, dw[3] * I5]])
+                Sa, Sc = maps[j]
                 St = np.concatenate([(w[1] * X[a, 5:] + w[3] * X[c, 5:]) / N,
                                      -(dw[0] * X[a, :5] + dw[2] * X[c, :5]) / (h * T)])  # fmt: skip
                 idx = nf * k + j
