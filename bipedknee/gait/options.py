@@ -164,9 +164,11 @@ class GaitOptions:
         torque_rate_weight: Weight rho of the torque-rate term ``rho / d int |dGamma/dt|^2 dt``
             added to a free gait's objective [s/(N m)]: the cost read at the mesh points can be
             gamed by torques that chatter between them; the term makes chattering costly (see
-            :mod:`bipedknee.gait.collocation`). 0 drops it. 1e-5: on 20 intervals the integrated
-            C_W is then within 1 % of the collocated one (1e-6 on 10 intervals gave 11.2 J/m
-            collocated against 98 J/m integrated), at 6 % of the objective at 1.0 m/s.
+            :mod:`bipedknee.gait.collocation`). 0 drops it. 1e-5: the torques stay smooth on 20
+            intervals (their integrated C_W within 0.06 % of the collocated one at 1.0 m/s) at
+            8 % of the objective. The term shapes the optimum: with 1e-6 the revolute robot's
+            free gait at 1.0 m/s costs 27.4 J/m instead of 30.8 (three times the iterations), so
+            the default's C_W bounds the free limit from above; it is not the limit.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
