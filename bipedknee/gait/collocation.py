@@ -70,11 +70,11 @@ DROPPED = {
     "max_delta": "delta of eq. (29) belongs to the hybrid zero dynamics",
 }
 
-#: Largest |dTheta| a free gait may reach [rad/s]: twice the motor's no-load speed of the
+#: Largest ``|dTheta|`` a free gait may reach [rad/s]: twice the motor's no-load speed of the
 #: default template (15 rad/s); a bound of the variables, not active on walking steps.
 MAX_JOINT_RATE = 30.0
 
-#: Largest |q1| [rad]: the stance shin within 90 degrees of the vertical.
+#: Largest ``|q1|`` [rad]: the stance shin within 90 degrees of the vertical.
 MAX_Q1 = 0.5 * np.pi
 
 #: Shortest and longest step period of the free problem [s] (the longest is the gait file's
@@ -82,7 +82,7 @@ MAX_Q1 = 0.5 * np.pi
 MIN_PERIOD = 0.05
 MAX_PERIOD = 60.0
 
-#: Largest |Gamma| when the motor template is dropped (``motor_constraint=False``) [N m]: ten
+#: Largest ``|Gamma|`` when the motor template is dropped (``motor_constraint=False``) [N m]: ten
 #: times the default stall torque, a bound of the variables only.
 MAX_TORQUE = 2500.0
 

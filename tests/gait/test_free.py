@@ -169,3 +169,18 @@ def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
     bad["samples"]["torque"][80][0] *= 1.01
     check = bk.Gait.from_dict(bad).check(biped(robot))
     assert not check.ok and "torque" in check.reason
+
+
+def test_free_gait_replays_and_simulate_refuses_it(tmp_path):
+    from bipedknee.viz.replay import page_info, playback
+
+    b, g = biped("revolute"), free_gait("revolute")
+    loaded = bk.Gait.load(g.save(tmp_path / "g.json"))
+    track = playback(loaded, b, steps=2, fps=30.0)
+    assert track.duration == pytest.approx(2 * g.period)
+    assert np.all(np.isfinite(track.configurations))
+    assert np.all(np.diff(track.configurations[:, 0]) > 0)  # the hip advances
+    page = bk.export_html(loaded, tmp_path / "g.html", robot=b, steps=2)
+    assert page_info(page.read_text())["steps"] == 2
+    with pytest.raises(InvalidInput, match="virtual-constraint gait"):
+        bk.simulate(loaded, robot=b)
