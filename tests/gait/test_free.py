@@ -168,7 +168,7 @@ def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
     bad = json.loads(json.dumps(data))
     bad["samples"]["torque"][80][0] *= 1.01
     check = bk.Gait.from_dict(bad).check(biped(robot))
-    assert not check.ok and "torque" in check.reason
+    assert not check.ok and check.reason.startswith("samples"), check.reason
 
 
 def test_free_gait_replays_and_simulate_refuses_it(tmp_path):
