@@ -166,7 +166,7 @@ def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
         bk.Gait.from_dict(bad)
     # a tampered torque sample loads (it is a valid file) but fails the check
     bad = json.loads(json.dumps(data))
-    bad["samples"]["torque"][80][0] *= 1.01
+    bad["samples"]["torque"][80][1] += 1.0  # the stance hip, 1 N m at mid-step
     check = bk.Gait.from_dict(bad).check(biped(robot))
     assert not check.ok and check.reason.startswith("samples"), check.reason
 
