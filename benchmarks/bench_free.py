@@ -6,7 +6,7 @@ defaults: the seed's cubic), then the free problem on the default mesh and on a 
 fine, each solved by IPOPT from the warm start (:func:`~bipedknee.gait.free.solve_free_problem`)
 and checked by the per-interval integration (:func:`~bipedknee.gait.free.integrate_intervals`).
 Printed: the solve's wall time, IPOPT's iterations and evaluations of the rows, the time of one
-evaluation (rows and Jacobian), the collocated and the integrated C_W, the largest state miss
+warm evaluation (rows and Jacobian, CPU time), the collocated and the integrated C_W, the largest state miss
 at the next mesh point, and the relative C_W difference between the two meshes.
 
 Targets of the issue: at most 1 s a gait from its warm start, at most 0.5 % between the meshes.
@@ -30,9 +30,11 @@ def figures(biped: bk.Biped, speed: float, warm: bk.Gait, intervals: int) -> dic
     options = bk.GaitOptions(family="free", free_intervals=intervals)
     problem = FreeGaitProblem(biped, speed, options)
     z0 = initial_guess(problem, warm)
-    tic = time.perf_counter()
-    problem._compute(z0)
-    evaluation = time.perf_counter() - tic
+    problem.jacobian(z0)  # the first evaluation solves every position from the reference
+    tic = time.process_time()
+    problem.jacobian(z0 * (1 + 1e-9))  # a warm one, as inside the solve
+    evaluation = time.process_time() - tic
+    problem.evaluations = 0
     solution = solve_free_problem(problem, z0)
     check = integrate_intervals(problem, solution.z)
     return {
@@ -76,7 +78,7 @@ def main() -> None:
                     f"{f['clearance']:>8.1e}{warm.cost:>8.2f}{diff * 100:>9.2f}%"
                 )
     print(
-        "solve: IPOPT from the warm start (the cubic gait); eval: rows and Jacobian once; C_W "
+        "solve: IPOPT from the warm start (the cubic gait); eval: rows and Jacobian once (CPU); C_W "
         "coll.: Simpson's rule at the points; C_W int.: the torques integrated over each "
         "interval; miss: at the next mesh point; clear.: worst clearance on the integrated motion "
         "at 161 points (normalised by 1 cm); mesh diff: collocated C_W, N against 2N"
