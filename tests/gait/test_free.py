@@ -108,6 +108,7 @@ def test_dropped_groups_are_exactly_the_virtual_constraint_ones():
 
 
 # --------------------------------------------------------------------------- the solved gait
+@pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_free_gait_costs_no_more_than_the_cubic_and_passes_its_check(robot):
     cubic, g = gait(robot), free_gait(robot)
@@ -120,6 +121,7 @@ def test_free_gait_costs_no_more_than_the_cubic_and_passes_its_check(robot):
     assert check.ok, check.reason
 
 
+@pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_integrated_motion_matches_the_collocation(robot):
     """Each interval integrated from its mesh point with the solved torques ends at the next
@@ -142,6 +144,7 @@ def test_integrated_motion_matches_the_collocation(robot):
     assert np.min(feet[1:-1, 1] - floor) >= -tol * 0.01
 
 
+@pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
     g = free_gait(robot)
@@ -171,6 +174,7 @@ def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
     assert not check.ok and check.reason.startswith("samples"), check.reason
 
 
+@pytest.mark.slow
 def test_free_gait_replays_and_simulate_refuses_it(tmp_path):
     from bipedknee.viz.replay import page_info, playback
 
