@@ -153,14 +153,14 @@ class GaitOptions:
             clearance, joint stops, motor template, eqs. 31-32) are checked, by the optimiser and
             on the output grid alike: 161, a point every 0.6 % of the step; 5 to
             :data:`MAX_CHECK_POINTS`.
-        family: ``"virtual"`` (default): virtual constraints of degree ``bezier_degree``, the
-            seed's family; ``"free"``: the free-trajectory gait by direct collocation
+        family: ``"virtual"`` (default; virtual constraints of degree ``bezier_degree``, the
+            seed's family) or ``"free"`` (the free-trajectory gait by direct collocation
             (:mod:`bipedknee.gait.collocation`, IPOPT), the limit every virtual-constraint family
-            approaches under the same constraints.
+            approaches under the same constraints).
         free_intervals: Hermite-Simpson intervals of a free gait's step (equal in time); 20: C_W
-            within 0.35 % of 40 intervals' (revolute robot at 1.0 m/s), and with the clearance
-            asked every eighth of an interval, a constraint at each of the 161 check points; 2 to
-            :data:`MAX_FREE_INTERVALS`.
+            within 0.28 % and 0.09 % of 40 intervals' (revolute and four-bar at 1.0 m/s), and with
+            the clearance asked every eighth of an interval, a constraint at each of the 161 check
+            points; 2 to :data:`MAX_FREE_INTERVALS`.
         torque_rate_weight: Weight rho of the torque-rate term ``rho / d int |dGamma/dt|^2 dt``
             added to a free gait's objective [s/(N m)]: the cost read at the mesh points can be
             gamed by torques that chatter between them; the term makes chattering costly (see
