@@ -120,3 +120,20 @@ def test_bad_inputs_are_refused(revolute):
         revolute.dynamics_derivatives(np.zeros(4), np.zeros(5), np.zeros(4))
     with pytest.raises(InvalidInput, match="stance"):
         revolute.derivative_evaluator("middle")
+
+
+@pytest.mark.parametrize("seed", [8, 9])
+def test_kinematics_derivatives_match_central_differences(biped, seed):
+    """Swing foot and actuated rates at a state (the collocation's points between its nodes)."""
+    rng = np.random.default_rng(seed)
+    z = np.concatenate([random_theta(rng), random_rate(rng, 1.5)])
+    foot = biped.description.legs["right"].foot
+
+    def outputs(y):
+        st = biped.state(y[:5], y[5:])
+        return np.concatenate([st.point(foot), st.actuated_velocity])
+
+    p, d_p, omega, d_omega, _ = biped.derivative_evaluator().kinematics(z[:5], z[5:])
+    np.testing.assert_allclose(np.concatenate([p, omega]), outputs(z), rtol=1e-10, atol=1e-12)
+    analytic = np.vstack([np.hstack([d_p, np.zeros((2, 5))]), d_omega])
+    _assert_rows_close(analytic, _jacobian_fd(outputs, z))
