@@ -702,7 +702,9 @@ def optimize_gait(
             instead of running them again (:mod:`bipedknee.gait.search_record`; every end
             point is evaluated again, and a record of another problem is ignored).
         options: :class:`~bipedknee.gait.options.GaitOptions` fields, e.g. ``friction_coefficient=0.6``,
-            ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``.
+            ``clearance=0.02``, ``step_length=0.5``, ``method="trust-constr"``;
+            ``family="free"``: the free-trajectory gait (:func:`bipedknee.gait.free.optimize_free`,
+            warm-started from this function's virtual-constraint gait, which ``x0`` then starts).
 
     Returns:
         The gait; ``gait.is_feasible()`` holds.
@@ -725,6 +727,10 @@ def optimize_gait(
     elif reuse is not None and not isinstance(reuse, Mapping):
         raise InvalidInput("reuse", reuse, "None, a Gait or a global search record (a mapping)")
     biped = robot if isinstance(robot, Biped) else shared_biped(robot)
+    if opts.family == "free":  # direct collocation from the virtual-constraint optimum
+        from .free import optimize_free
+
+        return optimize_free(biped, speed, opts, x0=x0, executor=executor)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
     given = dict(x0) if isinstance(x0, dict) else None
