@@ -64,7 +64,6 @@ def check_fit(
         RobotMismatch: The description or the dynamics check failed (``check`` says which).
     """
     from ..model.biped import Biped
-    from .reference import check_gait
 
     if not isinstance(biped, Biped):
         raise InvalidInput("robot", biped, "a Biped (see bipedknee.load_biped)")
@@ -75,7 +74,7 @@ def check_fit(
         if reason:
             raise RobotMismatch("description", reason, biped.name, label)
     try:
-        check = check_gait(gait, biped, tolerance)
+        check = gait.check(biped, tolerance)  # the oracle; a free gait's own check
     except (BipedKneeError, KeyError, np.linalg.LinAlgError) as exc:
         # the step cannot be built on this robot (the legs do not reach, a parameter it does
         # not have, a singular configuration)

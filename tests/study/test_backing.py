@@ -51,6 +51,21 @@ def _tamper(folder, robot: str, scale: float = 1.01) -> None:
     row_path.write_text(json.dumps(row))
 
 
+def _tamper_margin(folder, robot: str) -> None:
+    """Raise a stored margin of a robot's gait file (its samples untouched, so the gait still
+    fits its robot when a study resumes) and record the new file's hash in its row: only the
+    oracle, which recomputes the margins from the samples, can tell."""
+    gait_path = folder / "gaits" / f"{robot}_v1.000.json"
+    data = json.loads(gait_path.read_text())
+    entry = data["metrics"]["constraints"]["clearance"]
+    entry["margin"] += 0.01 * entry["scale"]
+    gait_path.write_text(json.dumps(data))
+    row_path = folder / "rows" / f"{robot}_v1.000.json"
+    row = json.loads(row_path.read_text())
+    row["gait_sha256"] = hashlib.sha256(gait_path.read_bytes()).hexdigest()
+    row_path.write_text(json.dumps(row))
+
+
 @pytest.mark.parametrize("robot", ["revolute", "fourbar"])
 def test_backed_rows_leave_out_a_row_whose_gait_fails_the_oracle(study, tmp_path, robot):
     folder = _copy(study, tmp_path / "copy")
@@ -87,20 +102,21 @@ def test_a_row_whose_numbers_are_not_its_gait_s_is_not_reported(study, column):
 
 
 def test_the_study_report_does_not_state_a_result_of_a_gait_that_fails(study, tmp_path, capsys):
-    """The rerun of the same study over a folder whose four-bar gait was tampered (hash updated):
-    nothing is computed, the report says the point is not reported and why, and no claim rests
-    on it (the only common speed is gone: the comparisons are untested)."""
+    """The rerun of the same study over a folder whose four-bar gait file has a stored margin
+    that is not its samples' (hash updated; the samples fit the robot, so the resume keeps the
+    row): nothing is computed, the report says the point is not reported and why, and no claim
+    rests on it (the only common speed is gone: the comparisons are untested)."""
     honest = {c.key: c.verdict for c in evaluate_claims(read_table(study))}
     assert honest["cost"] != "untested"
     folder = _copy(study, tmp_path / "copy")
-    _tamper(folder, "fourbar")
+    _tamper_margin(folder, "fourbar")
     capsys.readouterr()
     result = run_study(out=folder, workers=1, **TINY)
     assert result.computed == 0
     err = capsys.readouterr().err
     assert "fourbar at 1 m/s: not reported" in err and "oracle" in err
     md = (folder / "report.md").read_text()
-    assert "Not reported as results (1" in md and "samples torque differ" in md
+    assert "Not reported as results (1" in md and "constraint clearance" in md
     claims = md.split("## Claims of the seed")[1].split("## Figures")[0]
     assert claims.count("| untested |") == 7  # every claim: cost, ..., template
     results = md.split("## Results")[1]
@@ -114,6 +130,17 @@ def test_the_study_report_does_not_state_a_result_of_a_gait_that_fails(study, tm
     assert "Not reported" not in md
 
 
+def test_a_gait_whose_samples_were_changed_is_computed_again_on_resume(study, tmp_path):
+    """Torques scaled by 1 % (hash updated): the resume's fit check (the robot's dynamics)
+    finds it and computes the point again; the report then states the new, checked gait."""
+    folder = _copy(study, tmp_path / "copy")
+    _tamper(folder, "fourbar")
+    result = run_study(out=folder, workers=1, **TINY)
+    assert result.computed == 1
+    md = (folder / "report.md").read_text()
+    assert "Not reported" not in md and "passes Gait.check (2 gait files" in md
+
+
 def test_the_robustness_matrix_does_not_rest_on_a_gait_that_fails(study, tmp_path, capsys):
     """A variant's study folder (here the defaults', resumed from a copy) with a tampered gait:
     its cells lose that point (untested at the one speed) and the report says why."""
@@ -125,7 +152,7 @@ def test_the_robustness_matrix_does_not_rest_on_a_gait_that_fails(study, tmp_pat
     cells = read_matrix(out)["cells"]
     assert cells["cost"]["defaults"]["verdict"] != "untested"
     assert "passes Gait.check (2 gait files" in (out / "report.md").read_text()
-    _tamper(variant, "revolute")
+    _tamper_margin(variant, "revolute")
     capsys.readouterr()
     again = run_robustness(out, variants=VARIANTS[:1], workers=1, **TINY)
     assert again.computed == 0
