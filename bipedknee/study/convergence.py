@@ -199,6 +199,10 @@ def run_convergence(
     """
     tic = time.perf_counter()
     robots, speeds, degrees = _check_arguments(robots, speeds, degrees, options)
+    if free:  # the free extra, before anything is computed (ImportError with the install hint)
+        from ..gait.free import _cyipopt
+
+        _cyipopt()
     check_scheduler(scheduler)
     out = Path(out)
     check_results_folder(out, ("gaits", "rows", "figures"), "convergence")
