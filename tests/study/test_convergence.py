@@ -105,3 +105,26 @@ def test_the_defaults_are_the_cli_s():
     assert tuple(args.speeds) == convergence.DEFAULT_SPEEDS == (0.6, 1.0, 1.4)
     assert tuple(args.degrees) == convergence.DEFAULT_DEGREES == (3, 4, 5, 6, 7, 8)
     assert args.out == convergence.DEFAULT_OUT and not args.no_free
+
+
+@pytest.mark.slow
+def test_the_free_limit_is_found_checked_and_compared(tmp_path):
+    """One point with the free-trajectory gait (started from the highest degree's gait): it
+    passes its own check, and the report compares every degree with it."""
+    out = tmp_path / "free"
+    result = run_convergence(out=out, **{**SMALL, "free": True})
+    families = {r.family: r for r in result.rows}
+    assert set(families) == {"bezier3", "bezier4", "free"}
+    free = families["free"]
+    assert free.ok and free.degree is None
+    gait = bk.Gait.load(out / free.gait_file)
+    assert gait.family == "free" and gait.delta is None  # eq. (29) is the zero dynamics'
+    assert gait.check(bk.load_biped("revolute")).ok
+    # the free problem holds the cubic's gait as a feasible point: far below the cubic
+    assert free.cost < 0.8 * families["bezier3"].cost
+    gap = result.gap("revolute", 1.0, "bezier4")
+    assert gap == pytest.approx(families["bezier4"].cost / free.cost - 1, rel=1e-12)
+    report = (out / "report.md").read_text()
+    assert "bezier4 - free [%]" in report and f"{100 * gap:+.2f}" in report
+    expected = 4 if gap <= convergence.CONVERGED else None
+    assert result.converged_degree == {"revolute": expected}
