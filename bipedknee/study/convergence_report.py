@@ -41,10 +41,10 @@ def convergence_figure(
             if free:
                 ax.axhline(free[0], color=f"C{i}", linestyle="--", linewidth=1.0)
         ax.set_title(robot, fontsize=9)
-        ax.set_xlabel("Bezier degree (3: the seed's cubic); dashed: free trajectory")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     axes[0].set_ylabel(r"$C_W$ [J/m]")
+    fig.supxlabel("Bezier degree (3: the seed's cubic); dashed: the free-trajectory gait")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return [_save(fig, out / f"{FIGURE}.{fmt}", fmt) for fmt in formats]
