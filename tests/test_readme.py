@@ -151,8 +151,10 @@ def test_the_readme_answer_is_the_results_page_s():
     assert len(figures) >= 4
     for figure in figures:
         assert figure in results, f"the README's {figure} is not on the results page"
-    (date,) = set(re.findall(r"\d{4}-\d{2}-\d{2}", answer))
-    assert f"({date})" in results and "(docs/results.md)" in answer
+    dates = set(re.findall(r"\d{4}-\d{2}-\d{2}", answer))
+    assert dates and "(docs/results.md)" in answer
+    for date in dates:  # every result the answer quotes carries the date of its run there
+        assert f"{date})" in results, date
 
 
 class _Visualizers:
