@@ -559,8 +559,15 @@ def test_a_tampered_reference_gait_is_computed_again(small, tmp_path, capsys):
     capsys.readouterr()
     again = design_knee(out=out, workers=1, **{**SMALL, "figures": False})
     err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "reference study's revolute row" in line]
-    assert len(lines) == 1 and "fails the oracle's check" in lines[0], err
+    # found once, before any design is scored: by the reference study's resume (its samples do
+    # not fit the robot's dynamics) or by the search's own check of the reference gaits
+    lines = [
+        line
+        for line in err.splitlines()
+        if "reference study's revolute row" in line or "rows/revolute_v1.000.json" in line
+    ]
+    assert len(lines) == 1, err
+    assert "fails the oracle's check" in lines[0] or "dynamics check" in lines[0], err
     assert again.computed == 0 and again.best["id"] == result.best["id"]
     assert again.references["1"] == pytest.approx(result.references["1"], rel=1e-9)
     gait = bk.Gait.load(reference / record["gait_file"])

@@ -48,6 +48,10 @@ def fake_solver(calls):
 def fake(monkeypatch):
     calls = []
     monkeypatch.setattr(study, "solve_point", fake_solver(calls))
+    # the fake's gaits are one gait relabelled (speed and cost edited), which the resume's fit
+    # check rightly finds not to be the robot's gaits at those speeds: these tests are about
+    # the sweeps' bookkeeping, so the check is left out
+    monkeypatch.setattr(study, "_check_fit", lambda out, row, arguments: None)
     return calls
 
 
