@@ -131,6 +131,15 @@ class DesignSpace:
         if not (isinstance(self.l_e, (int, float)) and math.isfinite(self.l_e) and self.l_e > 0):
             raise InvalidInput("l_e", self.l_e, "a finite positive length [m]")
 
+    #: The robot whose knee the space designs: its designs are arguments of its xacro file.
+    knee = "fourbar"
+
+    #: Coordinates of a design in the unit cube: P1..P4, x then z each.
+    dimension = 8
+
+    #: Columns of a row that hold integers.
+    integer_columns = ("index", "knee_assembly")
+
     @property
     def half_box(self) -> np.ndarray:
         """Half the box, (x, z) [m]."""
@@ -148,6 +157,64 @@ class DesignSpace:
         """The point of the unit cube of a knee (outside [0, 1] when outside the box)."""
         points = np.array([geometry.pivot(n) for n in PIVOT_NAMES])
         return ((points / self.half_box + 1) / 2).reshape(8)
+
+    # the design-space interface the search runs on (:class:`~.axis_design.AxisDesignSpace` is
+    # the single axis's): a design of a point of the unit cube and back, its id, its row, its
+    # robot's xacro arguments, the worker that walks it, the report of a search
+    def design(self, unit: Sequence[float]) -> KneeGeometry:
+        """The design of a point of the unit cube (:meth:`geometry`)."""
+        return self.geometry(unit)
+
+    def design_id(self, design: KneeGeometry) -> str:
+        """The id of a design (:func:`design_id`)."""
+        return design_id(design)
+
+    def columns(self, speeds: Sequence[float]) -> tuple[str, ...]:
+        """The table's columns (:func:`design_columns`)."""
+        return design_columns(speeds)
+
+    def design_row(self, design: KneeGeometry, phase: str, index: int):
+        """A design's row before any gait and whether it is admissible (status ``pending`` or
+        ``inadmissible``, its reasons, lengths, masses and angles)."""
+        return _geometry_row(self, design, phase, index)
+
+    def design_of(self, row: Mapping[str, Any]) -> KneeGeometry:
+        """The design a row describes (its pivots, l_e and branch).
+
+        Raises:
+            BipedKneeError, KeyError, TypeError, ValueError: The row holds no four-bar.
+        """
+        points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
+        return KneeGeometry(*points, l_e=self.l_e, assembly=int(row["knee_assembly"]))
+
+    def xacro_arguments(self, design: KneeGeometry) -> dict[str, Any]:
+        """The xacro arguments of a design's robot (``best_design.json``)."""
+        return {
+            k: (float(v) if k != "knee_assembly" else int(v))
+            for k, v in design.xacro_arguments(self.mass_law).items()
+        }
+
+    def evaluation(self, design: KneeGeometry) -> tuple[Any, tuple[Any, ...]]:
+        """The worker function that walks a design and its design arguments (picklable; the
+        search appends the speeds, gait options and warm starts)."""
+        pivots = [
+            design.pivot(n).tolist()
+            for n in ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")
+        ]
+        law = {
+            "bar_b_density": self.mass_law.bar_b_density,
+            "bar_d_density": self.mass_law.bar_d_density,
+            "thigh_and_bars": self.mass_law.thigh_and_bars,
+        }
+        return evaluate_design, (pivots, design.l_e, design.assembly, law)
+
+    def write_report(self, out: Path, rows, best, config, refs, families, reference_rows,
+                     best_rows, best_study=None, unbacked=None):  # fmt: skip
+        """The search's figures and report (:func:`~.design_report.write_design_report`)."""
+        from .design_report import write_design_report
+
+        return write_design_report(out, rows, best, config, self, refs, families, reference_rows,
+                                   best_rows, best_study=best_study, unbacked=unbacked)  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         c = self.criteria
@@ -209,13 +276,11 @@ def evaluate_design(
     """
     import time
 
-    from ..gait.solve import optimize_gait
     from ..model.knee_descriptors import knee_descriptors
 
     tic = time.perf_counter()
     geometry = KneeGeometry(*pivots, l_e=l_e, assembly=assembly)
     law = MassLaw(**mass_law)
-    tolerance = GaitOptions.from_kwargs(**options).feasibility_tolerance
     out: dict[str, Any] = {"descriptors": {}, "speeds": {}, "reason": ""}
     try:
         biped = geometry.load_biped(law)
@@ -224,6 +289,24 @@ def evaluate_design(
         out["reason"] = f"{type(exc).__name__}: {exc}"
         out["wall_time"] = time.perf_counter() - tic
         return out
+    solve_speeds(biped, speeds, options, starts, out)
+    out["wall_time"] = time.perf_counter() - tic
+    return out
+
+
+def solve_speeds(
+    biped: Any,
+    speeds: Sequence[float],
+    options: Mapping[str, Any],
+    starts: Sequence[Sequence[tuple[str, Sequence[float]]]],
+    out: dict[str, Any],
+) -> None:
+    """The cheapest feasible gait of a design's robot at each objective speed from its warm
+    starts, into ``out["speeds"]`` (see :func:`evaluate_design`, whose loop it is; the single
+    axis's worker runs it too). Never raises for a robot without a gait."""
+    from ..gait.solve import optimize_gait
+
+    tolerance = GaitOptions.from_kwargs(**options).feasibility_tolerance
     for speed, speed_starts in zip(speeds, starts, strict=True):
         best, reasons = None, []
         for label, x0 in speed_starts:
@@ -250,8 +333,6 @@ def evaluate_design(
             "parameters": [float(v) for v in gait.metrics["parameters"].values()],
             "gait": gait.to_dict(),
         }
-    out["wall_time"] = time.perf_counter() - tic
-    return out
 
 
 # -------------------------------------------------------------------------------- the result
@@ -457,11 +538,11 @@ def check_objective(
 def design_knee(
     out: str | os.PathLike = "design",
     speeds: Sequence[float] = DEFAULT_SPEEDS,
-    designs: int = DEFAULT_DESIGNS,
-    refine: int = DEFAULT_REFINE,
-    refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+    designs: int | None = None,
+    refine: int | None = None,
+    refine_evaluations: int | None = None,
     seed: int = 1,
-    space: DesignSpace | None = None,
+    space: Any | None = None,
     family_separation: float = DEFAULT_FAMILY_SEPARATION,
     simplex: float = DEFAULT_SIMPLEX,
     workers: int | None = None,
@@ -471,19 +552,28 @@ def design_knee(
     figures: bool = True,
     max_designs: int | None = None,
     reference_study: Mapping[str, Any] | None = None,
+    knee: str = "fourbar",
     **options: Any,
 ) -> DesignResult:
-    """Search the admissible four-bar knees for the one that walks on the least energy relative
-    to the single-axis knee (or resume a search), see :mod:`bipedknee.study.design`.
+    """Search the admissible four-bar knees (or, ``knee="revolute"``, the single-axis knees'
+    axis positions) for the one that walks on the least energy relative to the default
+    single-axis knee (or resume a search), see :mod:`bipedknee.study.design` and
+    :mod:`bipedknee.study.axis_design`.
 
     Args:
         out: The design folder (created; a rerun resumes it).
         speeds: Objective speeds [m/s] (default 0.6, 1.0, 1.4).
-        designs: Sobol points of the exploration (inadmissible ones included).
-        refine: Refinements (families), each from one of the best exploration designs.
-        refine_evaluations: Most designs of one refinement (Nelder-Mead's ``maxfev``).
+        designs: Sobol points of the exploration (inadmissible ones included; default
+            :data:`DEFAULT_DESIGNS` for the four-bar, ``axis_design.DEFAULT_AXIS_DESIGNS`` for
+            the single axis).
+        refine: Refinements (families), each from one of the best exploration designs (default
+            :data:`DEFAULT_REFINE`, ``axis_design.DEFAULT_AXIS_REFINE``).
+        refine_evaluations: Most designs of one refinement (Nelder-Mead's ``maxfev``; default
+            :data:`DEFAULT_REFINE_EVALUATIONS`, ``axis_design.DEFAULT_AXIS_REFINE_EVALUATIONS``).
         seed: Seed of the scrambled Sobol sequence.
-        space: The box, admissibility criteria, mass law and l_e (default :class:`DesignSpace`).
+        space: The box, admissibility criteria, mass law and l_e (default :class:`DesignSpace`;
+            for the single axis an :class:`~.axis_design.AxisDesignSpace`, default its
+            ``DEFAULT_AXIS_BOX`` and the ``"keep"`` mass law).
         family_separation: Least distance between refinement starts in the unit cube [-].
         simplex: Edge of a refinement's initial simplex, a fraction of the box [-].
         workers: Local worker processes (default: all cores); 1 runs in this process.
@@ -497,6 +587,8 @@ def design_knee(
         reference_study: Arguments of the reference and best-design studies
             (:func:`~bipedknee.study.runner.run_study`: ``speeds``, ``probe``, ``restarts``,
             ``sweeps``); default the study's defaults (the objective speeds added to its range).
+        knee: ``"fourbar"`` (the pivots of a four-bar) or ``"revolute"`` (the axis of a single
+            axis, :class:`~bipedknee.model.knee_axis.KneeAxis`).
         options: Gait options shared by every gait (fields of
             :class:`~bipedknee.gait.options.GaitOptions`).
 
@@ -525,6 +617,7 @@ def design_knee(
         figures=figures,
         max_designs=max_designs,
         reference_study=reference_study,
+        knee=knee,
         options=options,
     )
 
@@ -594,7 +687,7 @@ def _text_or_none(column: str) -> bool:
 
 
 def check_row(
-    path: Path, space: DesignSpace, digest: str, columns, out: Path | None = None
+    path: Path, space: Any, digest: str, columns, out: Path | None = None
 ) -> dict[str, Any]:
     """A row file of the folder, validated: a JSON object with every column of the right type,
     its id that of its own geometry (recomputed from its pivots), its status, failed checks,
@@ -606,7 +699,8 @@ def check_row(
 
     Args:
         path: The row file.
-        space: The search's design space.
+        space: The search's design space (:class:`DesignSpace`, or the single axis's
+            :class:`~.axis_design.AxisDesignSpace`).
         digest: The search's digest.
         columns: The table's columns (:func:`design_columns`).
         out: The design folder (default: the folder of ``path``'s folder).
@@ -632,20 +726,19 @@ def check_row(
                 raise _BadRow(f"column {c} holds {_short(v)}")
         elif v is not None and not is_finite_number(v):  # NaN, inf, an int no float holds
             raise _BadRow(f"column {c} holds {_short(v)}")
-        elif v is not None and c not in ("index", "knee_assembly"):
+        elif v is not None and c not in space.integer_columns:
             v = float(v)
         row[c] = math.nan if v is None and c not in _TEXT and not _text_or_none(c) else v
     if row["status"] not in ("ok", "infeasible", "inadmissible", "failed"):
         raise _BadRow(f"status {_short(row['status'])}")
     try:
-        points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
-        geometry = KneeGeometry(*points, l_e=space.l_e, assembly=int(row["knee_assembly"]))
-    except (BipedKneeError, TypeError, ValueError, OverflowError):
+        geometry = space.design_of(row)
+    except (BipedKneeError, KeyError, TypeError, ValueError, OverflowError):
         raise _BadRow("its pivots are not a knee") from None
-    if design_id(geometry) != row["id"] or path.name != f"{row['id']}.json":
+    if space.design_id(geometry) != row["id"] or path.name != f"{row['id']}.json":
         raise _BadRow("its id is not that of its geometry")
     try:  # what check_admissible finds now, and the numbers of the geometry
-        fresh, admissible = _geometry_row(space, geometry, row["phase"], 0)
+        fresh, admissible = space.design_row(geometry, row["phase"], 0)
     except (BipedKneeError, ArithmeticError, ValueError):
         raise _BadRow("its geometry cannot be checked") from None
     inadmissible = row["status"] == "inadmissible"
@@ -695,7 +788,7 @@ def check_row(
             raise _BadRow(f"its gait file {name} is not a gait ({type(exc).__name__})") from None
         if expected is None:
             try:
-                expected = geometry.xacro_arguments(space.mass_law)
+                expected = space.xacro_arguments(geometry)
             except BipedKneeError:
                 raise _BadRow("its geometry has no masses") from None
         held = dict(gait.robot_parameters)
@@ -706,7 +799,7 @@ def check_row(
             )
         except (TypeError, ValueError, OverflowError):  # an argument that is not a number
             same = False
-        if gait.robot != "fourbar" or not same:
+        if gait.robot != space.knee or not same:
             raise _BadRow(f"its gait file {name} is a gait of another robot")
         for column, value in ((f"cost_{k}", gait.cost), (f"delta_{k}", gait.delta)):
             if not math.isclose(row[column], value, rel_tol=ROW_TOLERANCE):
@@ -732,7 +825,7 @@ def _short(value: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def load_rows(out: Path, space: DesignSpace, digest: str, columns, notes: list[str]):
+def load_rows(out: Path, space: Any, digest: str, columns, notes: list[str]):
     """The trustworthy rows of the folder by id (:func:`check_row`); a bad one is left out
     (computed again), with a line in ``notes``."""
     done = {}
@@ -777,4 +870,5 @@ __all__ = [
     "evaluate_design",
     "read_best_design",
     "read_design_table",
+    "solve_speeds",
 ]

@@ -186,32 +186,42 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
     save(fig, "best_linkage")
 
     fig = figure("cw_over_speed", (6.4, 6.4))
+    plot_cw_over_speed(
+        fig,
+        reference_rows,
+        (
+            ("single axis", _good(reference_rows, "revolute"), "k-o"),
+            ("reconstruction", _good(reference_rows, "fourbar"), "r--s"),
+            (f"best design {best['id']}", _good(best_rows, "fourbar"), "m-^"),
+        ),
+        "C_W vs single axis [%]",
+    )
+    save(fig, "cw_over_speed")
+    return written
+
+
+def plot_cw_over_speed(fig, reference_rows, series, label: str) -> None:
+    """C_W over speed (top) and relative to the reference study's single axis (bottom) of each
+    (label, rows, style) of ``series``, on a figure (the design reports' ``cw_over_speed``)."""
     top, bottom = fig.subplots(2, 1, sharex=True)
     revolute = {round(float(r["speed"]), 6): r["cost"] for r in _good(reference_rows, "revolute")}
-    series = (
-        ("single axis", _good(reference_rows, "revolute"), "k-o"),
-        ("reconstruction", _good(reference_rows, "fourbar"), "r--s"),
-        (f"best design {best['id']}", _good(best_rows, "fourbar"), "m-^"),
-    )
-    for label, good, style in series:
+    for name, good, style in series:
         if not good:
             continue
         v = [float(r["speed"]) for r in good]
-        top.plot(v, [r["cost"] for r in good], style, ms=4, label=label)
+        top.plot(v, [r["cost"] for r in good], style, ms=4, label=name)
         common = [(s, r["cost"] / revolute[round(s, 6)]) for s, r in zip(v, good, strict=True)
                   if round(s, 6) in revolute]  # fmt: skip
         if common:
             s, ratio = np.array(common).T
-            bottom.plot(s, 100 * (ratio - 1), style, ms=4, label=label)
+            bottom.plot(s, 100 * (ratio - 1), style, ms=4, label=name)
     top.set_ylabel("C_W [J/m]")
     top.legend(fontsize=8)
     bottom.axhline(0.0, color="k", lw=0.6)
     bottom.set_xlabel("speed [m/s]")
-    bottom.set_ylabel("C_W vs single axis [%]")
+    bottom.set_ylabel(label)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-    save(fig, "cw_over_speed")
-    return written
 
 
 def rank_correlations(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, float]]:

@@ -25,18 +25,18 @@ from ..gait.options import GaitOptions
 from ..gait.result import Gait
 from .design import (
     BEST_FILE,
+    DEFAULT_DESIGNS,
+    DEFAULT_REFINE,
+    DEFAULT_REFINE_EVALUATIONS,
     LOCK_FILE,
     MAX_DESIGNS,
     PENALTY,
     DesignResult,
     DesignSpace,
-    _geometry_row,
     _score,
     _speed_key,
     check_design_output,
     check_objective,
-    design_columns,
-    evaluate_design,
     gait_file,
     load_rows,
     row_record,
@@ -103,6 +103,7 @@ def run_design(
     figures,
     max_designs,
     reference_study,
+    knee="fourbar",
     options,
 ) -> DesignResult:
     """:func:`~bipedknee.study.design.design_knee` (its arguments checked here, before anything
@@ -120,17 +121,33 @@ def run_design(
         or not all(math.isfinite(v) and v > 0 for v in speeds)
     ):
         raise InvalidInput("speeds", speeds, "increasing, distinct speeds > 0 [m/s]")
-    designs = _int(designs, "designs", 1)
-    refine = _int(refine, "refine", 0, 64)
-    refine_evaluations = _int(refine_evaluations, "refine_evaluations", 1)
+    from . import axis_design
+
+    if knee not in ("fourbar", "revolute"):
+        raise InvalidInput("knee", knee, "'fourbar' or 'revolute'")
+    defaults = (
+        (DEFAULT_DESIGNS, DEFAULT_REFINE, DEFAULT_REFINE_EVALUATIONS)
+        if knee == "fourbar"
+        else (
+            axis_design.DEFAULT_AXIS_DESIGNS,
+            axis_design.DEFAULT_AXIS_REFINE,
+            axis_design.DEFAULT_AXIS_REFINE_EVALUATIONS,
+        )
+    )
+    designs = _int(defaults[0] if designs is None else designs, "designs", 1)
+    refine = _int(defaults[1] if refine is None else refine, "refine", 0, 64)
+    refine_evaluations = _int(
+        defaults[2] if refine_evaluations is None else refine_evaluations, "refine_evaluations", 1
+    )
     seed = _int(seed, "seed", 0, 2**32 - 1)
     family_separation = _fraction(family_separation, "family_separation", 0.0, 3.0)
     simplex = _fraction(simplex, "simplex", 1e-6, 0.5)
     if max_designs is not None:
         max_designs = _int(max_designs, "max_designs", 0)
-    space = DesignSpace() if space is None else space
-    if not isinstance(space, DesignSpace):
-        raise InvalidInput("space", space, "a DesignSpace")
+    kind = DesignSpace if knee == "fourbar" else axis_design.AxisDesignSpace
+    space = kind() if space is None else space
+    if not isinstance(space, kind):
+        raise InvalidInput("space", space, f"a {kind.__name__} (knee={knee!r})")
     GaitOptions.from_kwargs(**options)
     check_scheduler(scheduler)
     reference = {"probe": True, "restarts": 2, "sweeps": True}
@@ -184,7 +201,7 @@ class _Run:
         self.out, self.config, self.space = out, config, space
         self.speeds = tuple(config["speeds"])
         self.keys = [_speed_key(v) for v in self.speeds]
-        self.columns = design_columns(self.speeds)
+        self.columns = space.columns(self.speeds)
         self.workers, self.scheduler = workers, scheduler
         self.progress, self.max_designs = progress, max_designs
         self.digest = hashlib.sha256(
@@ -348,31 +365,15 @@ class _Run:
         return out
 
     def submit(self, row: dict[str, Any], own=None) -> Future:
-        geometry = self.geometry_of(row)
+        function, arguments = self.space.evaluation(self.geometry_of(row))
         self.submitted += 1
         return self.executor.submit(
-            evaluate_design,
-            [
-                geometry.pivot(n).tolist()
-                for n in ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")
-            ],
-            geometry.l_e,
-            geometry.assembly,
-            {
-                "bar_b_density": self.space.mass_law.bar_b_density,
-                "bar_d_density": self.space.mass_law.bar_d_density,
-                "thigh_and_bars": self.space.mass_law.thigh_and_bars,
-            },
-            self.speeds,
-            self.config["options"],
-            self.starts(own),
+            function, *arguments, self.speeds, self.config["options"], self.starts(own)
         )
 
     def geometry_of(self, row: Mapping[str, Any]):
-        from ..model.knee_geometry import PIVOT_NAMES, KneeGeometry
-
-        points = [(row[f"{n}_x"], row[f"{n}_z"]) for n in PIVOT_NAMES]
-        return KneeGeometry(*points, l_e=self.space.l_e, assembly=int(row["knee_assembly"]))
+        """The design of a row (a four-bar's geometry, a single axis's axis)."""
+        return self.space.design_of(row)
 
     def budget_left(self) -> bool:
         return self.max_designs is None or self.submitted < self.max_designs
@@ -484,10 +485,7 @@ class _Run:
         report: tuple[Path, ...] = ()
         best_rows: list[dict[str, Any]] = []
         if best is not None and complete:
-            arguments = {
-                k: (float(v) if k != "knee_assembly" else int(v))
-                for k, v in self.geometry_of(best).xacro_arguments(self.space.mass_law).items()
-            }
+            arguments = self.space.xacro_arguments(self.geometry_of(best))
             atomic_write_text(self.out / BEST_FILE, json.dumps(arguments, indent=1))
             if study:
                 self.phase(f"full study of the best design {best['id']}")
@@ -495,13 +493,13 @@ class _Run:
                 self.bar = None
                 folder = self.out / f"best_study_{best['id']}"
                 best_rows = run_study(
-                    robots=("fourbar",),
+                    robots=(self.space.knee,),
                     out=folder,
                     workers=self.workers,
                     scheduler=self.scheduler,
                     progress=self.progress,
                     figures=False,
-                    robot_arguments={"fourbar": arguments},
+                    robot_arguments={self.space.knee: arguments},
                     **reference,
                     **options,
                 ).rows
@@ -511,15 +509,12 @@ class _Run:
             self.bar.close()
             self.bar = None
         if figures and complete and best is not None:
-            from .design_report import write_design_report
-
             self.phase("figures and report")
-            report = write_design_report(
+            report = self.space.write_report(
                 self.out,
                 rows,
                 best,
                 self.config,
-                self.space,
                 self.refs,
                 families,
                 reference_rows,
@@ -556,7 +551,7 @@ class _Run:
                 name,
                 {"cost": row[f"cost_{k}"], "delta": row[f"delta_{k}"]},
                 row.get("gait_sha256", {}).get(k),
-                "fourbar",
+                self.space.knee,
                 float(k),
             )
             if reason:
@@ -566,7 +561,7 @@ class _Run:
     def recompute(self, row: Mapping[str, Any], families) -> dict[str, Any]:
         """Compute a design again, from the warm starts it was computed from (a refinement's
         design also from its family's start)."""
-        fresh, _ = _geometry_row(self.space, self.geometry_of(row), row["phase"], row["index"])
+        fresh, _ = self.space.design_row(self.geometry_of(row), row["phase"], row["index"])
         own = None
         if row["phase"].startswith("refine"):
             family = next((f for f in families if f"refine{f['family']}" == row["phase"]), None)
@@ -646,13 +641,13 @@ class _Run:
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # a budget not a power of two
-            points = qmc.Sobol(8, scramble=True, seed=self.config["seed"]).random(
-                self.config["designs"]
-            )
+            points = qmc.Sobol(
+                self.space.dimension, scramble=True, seed=self.config["seed"]
+            ).random(self.config["designs"])
         pending: dict[Future, dict[str, Any]] = {}
         settled = 0
         for index, u in enumerate(points):
-            row, admissible = _geometry_row(self.space, self.space.geometry(u), "explore", index)
+            row, admissible = self.space.design_row(self.space.design(u), "explore", index)
             if row["id"] in self.done:
                 settled += 1
                 continue
@@ -730,8 +725,8 @@ class _Run:
             if self.stop.is_set():
                 raise _Stop
             index = next(counter)
-            row, admissible = _geometry_row(
-                self.space, self.space.geometry(np.clip(u, 0.0, 1.0)), f"refine{k}", index
+            row, admissible = self.space.design_row(
+                self.space.design(np.clip(u, 0.0, 1.0)), f"refine{k}", index
             )
             if row["id"] in self.done:
                 row = self.done[row["id"]]
@@ -746,9 +741,10 @@ class _Run:
             evaluations.append(row["id"])
             return float(row["objective"]) if row["status"] == "ok" else PENALTY
 
+        dimension = self.space.dimension
         simplex = [u0]
-        for i in range(8):
-            step = np.zeros(8)
+        for i in range(dimension):
+            step = np.zeros(dimension)
             step[i] = (
                 self.config["simplex"]
                 if u0[i] + self.config["simplex"] <= 1
@@ -760,7 +756,7 @@ class _Run:
                 objective,
                 u0,
                 method="Nelder-Mead",
-                bounds=[(0.0, 1.0)] * 8,
+                bounds=[(0.0, 1.0)] * dimension,
                 options={
                     "maxfev": budget,
                     "initial_simplex": np.array(simplex),

@@ -1,0 +1,248 @@
+"""Figures and report of a single-axis knee design search (issue 21 item 2; see
+:mod:`.axis_design`).
+
+The report (``report.md``, ``report.html``) states the best axis position and its objective, its
+C_W against the default single-axis knee at every speed of the main range (from the full study
+of the best design), its gaits through the oracle, the families of the refinement, what the
+exploration rejected and every parameter of the search. Every number comes from gaits that pass
+:meth:`Gait.check <bipedknee.gait.result.Gait.check>` (as the four-bar's report,
+:mod:`.design_report`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import inside
+from .design_report import _good, _pct, plot_cw_over_speed
+
+#: Figures of a single-axis design folder, name -> caption.
+AXIS_FIGURES = {
+    "objective_over_box": (
+        "Objective (mean C_W relative to the default single-axis knee, %) of every scored axis "
+        "position in the box (dotted), relative to the knee point K_s of the straight leg; the "
+        "best position starred, the default axis (K_s) a cross."
+    ),
+    "cw_over_speed": (
+        "C_W over the study's speed range: the best axis position, the default single axis and "
+        "the reconstructed four-bar (top), and relative to the default single axis (bottom)."
+    ),
+}
+
+
+def make_axis_figures(out: Path, rows, best, space, reference_rows, best_rows):
+    """Write the figures of :data:`AXIS_FIGURES` (PNG and SVG) into ``out/figures``.
+
+    Raises:
+        ImportError: matplotlib is not installed.
+    """
+    from .figures import DPI, _matplotlib, _save
+
+    mpl = _matplotlib()
+    folder = out / "figures"
+    folder.mkdir(exist_ok=True)
+    written: dict[str, list[Path]] = {}
+
+    def figure(size=(6.4, 4.8)):
+        fig = mpl.figure.Figure(figsize=size, dpi=DPI, layout="constrained")
+        mpl.backends.backend_agg.FigureCanvasAgg(fig)
+        return fig
+
+    def save(fig, name):
+        written[name] = [_save(fig, folder / f"{name}.{fmt}", fmt) for fmt in ("png", "svg")]
+
+    fig = figure((6.4, 6.0))
+    ax = fig.add_subplot()
+    (x0, x1), (z0, z1) = space.box.x_range, space.box.z_range
+    ax.add_patch(mpl.patches.Rectangle((1000 * x0, 1000 * z0), 1000 * (x1 - x0),
+                                       1000 * (z1 - z0), fill=False, ls=":", color="0.5"))  # fmt: skip
+    scored = [r for r in rows if r["status"] == "ok"]
+    x = np.array([1000 * r["knee_axis_x"] for r in scored])
+    z = np.array([1000 * r["knee_axis_z"] for r in scored])
+    c = np.array([100 * (r["objective"] - 1) for r in scored])
+    points = ax.scatter(x, z, c=c, cmap="viridis", s=30, edgecolors="k", linewidths=0.3)
+    fig.colorbar(points, ax=ax, label="C_W vs default single axis [%]")
+    others = [r for r in rows if r["status"] != "ok"]
+    if others:
+        ax.scatter([1000 * r["knee_axis_x"] for r in others],
+                   [1000 * r["knee_axis_z"] for r in others], marker="x", c="tab:red", s=20,
+                   label="not scored")  # fmt: skip
+    ax.scatter(1000 * best["knee_axis_x"], 1000 * best["knee_axis_z"], marker="*", s=200,
+               c="gold", edgecolors="k", zorder=5,
+               label=f"best {best['id']} ({_pct(best['objective'])})")  # fmt: skip
+    ax.plot(0, 0, "k+", ms=12, label="default axis, K_s")
+    ax.set_aspect("equal")
+    ax.set_xlabel("axis x (forward of K_s) [mm]")
+    ax.set_ylabel("axis z (above K_s) [mm]")
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    save(fig, "objective_over_box")
+
+    fig = figure((6.4, 6.4))
+    plot_cw_over_speed(
+        fig,
+        reference_rows,
+        (
+            ("default single axis", _good(reference_rows, "revolute"), "k-o"),
+            ("reconstruction", _good(reference_rows, "fourbar"), "r--s"),
+            (f"best axis {best['id']}", _good(best_rows, "revolute"), "m-^"),
+        ),
+        "C_W vs default single axis [%]",
+    )
+    save(fig, "cw_over_speed")
+    return written
+
+
+def write_axis_report(
+    out: Path,
+    rows: Sequence[Mapping[str, Any]],
+    best: Mapping[str, Any],
+    config: Mapping[str, Any],
+    space,
+    refs: Mapping[str, Mapping[str, Any]],
+    families: Sequence[Mapping[str, Any]],
+    reference_rows: Sequence[Mapping[str, Any]],
+    best_rows: Sequence[Mapping[str, Any]],
+    best_study: str | None = None,
+    unbacked: Mapping[str, str] | None = None,
+) -> tuple[Path, Path]:
+    """Write the figures (when matplotlib is installed) and ``report.md``/``report.html`` of a
+    single-axis search; the numbers are backed as in
+    :func:`~.design_report.write_design_report`."""
+    from .backing import backed_rows, checked_gait
+    from .report import (
+        PLOTS_EXTRA,
+        _Block,
+        _FigureFiles,
+        _figures_or_note,
+        _software_rows,
+        oracle_paragraph,
+        provenance,
+        write_pages,
+    )
+
+    unbacked = dict(unbacked or {})
+    notes = [f"design {i}: {reason}" for i, reason in unbacked.items()]
+    every = list(rows)
+    rows = [r for r in rows if r["id"] not in unbacked]
+    reference_rows, left_out = backed_rows(out / "reference", reference_rows)
+    notes += [f"reference study, {note}" for note in left_out]
+    if best_study:
+        best_rows, left_out = backed_rows(out / best_study, best_rows)
+        notes += [f"{best_study}, {note}" for note in left_out]
+    try:
+        figures = make_axis_figures(out, rows, best, space, reference_rows, best_rows)
+        missing = None
+    except ImportError:
+        figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
+    counts: dict[str, int] = {}
+    for r in every:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    explored = [r for r in every if r["phase"] == "explore"]
+    speeds = config["speeds"]
+    relative = best["objective"] - 1
+    b: list[Any] = [_Block("h1", "Knee design search: the best single-axis knee")]
+    b.append(_Block("p", (
+        f"Over {len(every)} axis positions ({len(explored)} Sobol points, "
+        f"{len(every) - len(explored)} refinement designs) in the box x in "
+        f"[{1000 * space.box.x_range[0]:.1f}, {1000 * space.box.x_range[1]:.1f}] mm, z in "
+        f"[{1000 * space.box.z_range[0]:.1f}, {1000 * space.box.z_range[1]:.1f}] mm of the knee "
+        f"point K_s (mass law {space.mass_law.rule!r}), the best single-axis knee ({best['id']}) "
+        f"has its axis {1000 * best['knee_axis_x']:+.1f} mm forward of and "
+        f"{1000 * best['knee_axis_z']:+.1f} mm above K_s and needs "
+        f"{abs(100 * relative):.2f} % {'less' if relative < 0 else 'more'} actuator energy per "
+        f"metre than the default single-axis knee, averaged over "
+        f"{', '.join(f'{v:g}' for v in speeds)} m/s ("
+        + ", ".join(f"{v:g} m/s: {_pct(best[f'ratio_{v:g}'])}" for v in speeds)
+        + ")."
+    )))  # fmt: skip
+    if best_rows:
+        revolute = {round(float(r["speed"]), 6): r for r in _good(reference_rows, "revolute")}
+        main = []
+        for r in _good(best_rows, "revolute"):
+            s = round(float(r["speed"]), 6)
+            if s in revolute:
+                rev = revolute[s]["cost"]
+                main.append((f"{s:g}", f"{rev:.2f}", f"{r['cost']:.2f}", _pct(r["cost"] / rev),
+                             f"{revolute[s]['delta']:.4f}", f"{r['delta']:.4f}"))  # fmt: skip
+        b.append(_Block("h2", "The answer at each speed of the main range"))
+        b.append(_Block("table", header=("speed [m/s]", "C_W default axis [J/m]",
+                                         "C_W best axis [J/m]", "best vs default",
+                                         "delta default", "delta best"),
+                        rows=tuple(main)))  # fmt: skip
+        oracle = []
+        for r in _good(best_rows, "revolute"):
+            if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
+                _, reason = checked_gait(inside(out / best_study, r["gait_file"], "gait_file"))
+                oracle.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
+                               f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
+                               reason or "ok"))  # fmt: skip
+        b.append(_Block("h2", "The best design's gaits, checked"))
+        b.append(_Block("p", (
+            "Each gait of the best design's study at an objective speed, with every margin "
+            "recomputed from its samples and parameters by the plain NumPy + Pinocchio oracle "
+            "(Gait.check; bipedknee.gait.reference)."
+        )))  # fmt: skip
+        b.append(_Block("table", header=("speed [m/s]", "C_W [J/m]", "largest violation",
+                                         "delta", "oracle"), rows=tuple(oracle)))  # fmt: skip
+    else:
+        b.append(_Block("p", "The full study of the best design was not run (study=False)."))
+    stated = {r["id"] for r in sorted((r for r in rows if r["status"] == "ok"),
+                                      key=lambda r: r["objective"])[:10]}  # fmt: skip
+    stated |= {best["id"], *(f["start"] for f in families), *(f["best"] for f in families)}
+    checked = len(stated) * len(speeds) + sum(
+        r["status"] == "ok" for r in (*reference_rows, *best_rows)
+    )
+    b.append(_Block("h2", "Gaits behind the numbers"))
+    b.append(_Block("p", oracle_paragraph(checked, notes) + (
+        " The objective figure is over every scored design's row, whose C_W and delta are "
+        "those of its gait files (hashes and values checked on every run), not each put "
+        "through the oracle."
+    )))  # fmt: skip
+    b.append(_Block("h2", "Families"))
+    by_id = {r["id"]: r for r in rows}
+    fam_rows = []
+    for f in families:
+        r = by_id.get(f["best"])
+        if r is None or f["start"] not in by_id:
+            fam_rows.append((str(f["family"]), f["start"], "not reported", f["best"],
+                             "not reported", str(f["evaluations"]), "-"))  # fmt: skip
+            continue
+        fam_rows.append((str(f["family"]), f["start"], _pct(f["start_objective"]), f["best"],
+                         _pct(f["best_objective"]), str(f["evaluations"]),
+                         f"{1000 * r['knee_axis_x']:.1f}, {1000 * r['knee_axis_z']:.1f}"))  # fmt: skip
+    b.append(_Block("table", header=("family", "start", "start objective", "refined",
+                                     "refined objective", "designs", "axis x, z [mm]"),
+                    rows=tuple(fam_rows)))  # fmt: skip
+    b.append(_Block("p", (
+        "Designs by status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        + ". An inadmissible axis never reaches a gait; an infeasible one has no feasible gait "
+        "at some objective speed and is not scored."
+    )))  # fmt: skip
+    b.append(_Block("figures"))
+    files = _FigureFiles(out)
+    for name, paths in figures.items():
+        written = [files.file(p) for p in paths]
+        png = next((f for f in written if f.suffix == ".png"), None)
+        b.append(_Block("figure", text=AXIS_FIGURES[name], image=png,
+                        others=tuple(f for f in written if f != png)))  # fmt: skip
+    b.append(_Block("h2", "The ten best designs"))
+    top = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["objective"])[:10]
+    b.append(_Block("table", header=("id", "phase", "objective", *(f"{v:g} m/s" for v in speeds),
+                                     "axis x, z [mm]"),
+                    rows=tuple((r["id"], r["phase"], _pct(r["objective"]),
+                                *(_pct(r[f"ratio_{v:g}"]) for v in speeds),
+                                f"{1000 * r['knee_axis_x']:.1f}, {1000 * r['knee_axis_z']:.1f}")
+                               for r in top)))  # fmt: skip
+    b.append(_Block("h2", "Set-up"))
+    params = [(k, str(v)) for k, v in config.items() if k not in ("space", "reference_study")]
+    params += [(f"space.{k}", str(v)) for k, v in config["space"].items()]
+    params += [(f"reference_study.{k}", str(v)) for k, v in config["reference_study"].items()]
+    b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
+    b.append(_Block("table", header=("software", "version"),
+                    rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
+    return write_pages(out, _figures_or_note(b, figures, missing))
