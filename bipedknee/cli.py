@@ -410,9 +410,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from .study.runner import run_study, speed_range
 
     speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
-    robot_arguments = None
+    robot_arguments = {}
     if args.fourbar_args:
-        robot_arguments = {"fourbar": _read_arguments(args.fourbar_args)}
+        robot_arguments["fourbar"] = _read_arguments(args.fourbar_args, "--fourbar-args")
+    if args.revolute_args:
+        robot_arguments["revolute"] = _read_arguments(args.revolute_args, "--revolute-args")
     result = run_study(
         robots=args.robots,
         speeds=speeds,
@@ -423,7 +425,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
-        robot_arguments=robot_arguments,
+        robot_arguments=robot_arguments or None,
         **_gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]
@@ -443,22 +445,36 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_design(args: argparse.Namespace) -> int:
     import math
 
+    from .exceptions import InvalidInput
     from .model.knee_admissibility import AdmissibilityCriteria
+    from .model.knee_axis import DEFAULT_AXIS_BOX, AxisMassLaw
     from .model.knee_geometry import MassLaw
+    from .study.axis_design import AxisDesignSpace, read_box
     from .study.design import DesignSpace, design_knee
 
-    criteria = AdmissibilityCriteria(
-        box_width=args.box_width,
-        box_height=args.box_height,
-        min_bar_angle=math.radians(args.min_bar_angle),
-        min_dead_point_angle=math.radians(args.min_dead_point_angle),
-        min_link_length=args.min_link_length,
-    )
-    law = MassLaw(
-        bar_b_density=None if args.seed_masses else args.bar_b_density,
-        bar_d_density=None if args.seed_masses else args.bar_d_density,
-        thigh_and_bars=None if args.seed_masses else args.thigh_and_bars,
-    )
+    if args.knee == "revolute":
+        space = AxisDesignSpace(
+            DEFAULT_AXIS_BOX if args.box is None else read_box(args.box),
+            AxisMassLaw(args.mass_law),
+        )
+    else:
+        if args.box is not None or args.mass_law != "keep":
+            raise InvalidInput(
+                "--box/--mass-law", args.box or args.mass_law, "options of --knee revolute only"
+            )
+        criteria = AdmissibilityCriteria(
+            box_width=args.box_width,
+            box_height=args.box_height,
+            min_bar_angle=math.radians(args.min_bar_angle),
+            min_dead_point_angle=math.radians(args.min_dead_point_angle),
+            min_link_length=args.min_link_length,
+        )
+        law = MassLaw(
+            bar_b_density=None if args.seed_masses else args.bar_b_density,
+            bar_d_density=None if args.seed_masses else args.bar_d_density,
+            thigh_and_bars=None if args.seed_masses else args.thigh_and_bars,
+        )
+        space = DesignSpace(criteria, law)
     result = design_knee(
         out=args.out,
         speeds=args.speeds,
@@ -466,7 +482,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         refine=args.refine,
         refine_evaluations=args.refine_evaluations,
         seed=args.seed,
-        space=DesignSpace(criteria, law),
+        space=space,
+        knee=args.knee,
         family_separation=args.family_separation,
         simplex=args.simplex,
         workers=args.workers,
@@ -485,9 +502,15 @@ def _cmd_design(args: argparse.Namespace) -> int:
         return 0
     best = result.best
     ratios = ", ".join(f"{v:g} m/s {100 * (best[f'ratio_{v:g}'] - 1):+.2f} %" for v in args.speeds)
+    where = (
+        f" (axis {1000 * best['knee_axis_x']:+.1f} mm forward, {1000 * best['knee_axis_z']:+.1f} "
+        "mm up from the knee point)"
+        if args.knee == "revolute"
+        else ""
+    )
     print(
-        f"  best design {best['id']}: C_W {100 * (best['objective'] - 1):+.2f} % against the "
-        f"single-axis knee on average ({ratios})"
+        f"  best design {best['id']}{where}: C_W {100 * (best['objective'] - 1):+.2f} % against "
+        f"the single-axis knee on average ({ratios})"
     )
     print(f"  xacro arguments: {result.out / 'best_design.json'}")
     for path in result.report:
@@ -495,7 +518,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_arguments(path: str) -> dict[str, Any]:
+def _read_arguments(path: str, option: str = "--fourbar-args") -> dict[str, Any]:
     """Xacro arguments from a JSON file (an object NAME: VALUE, e.g. a design folder's
     ``best_design.json``): data, read and never executed.
 
@@ -509,9 +532,9 @@ def _read_arguments(path: str) -> dict[str, Any]:
     try:
         data = read_json(path)
     except ValueError as exc:  # not UTF-8, not JSON, too big or too deep (OSError: one line)
-        raise InvalidInput("--fourbar-args", path, f"a JSON file ({exc})") from None
+        raise InvalidInput(option, path, f"a JSON file ({exc})") from None
     if not is_xacro_arguments(data):
-        raise InvalidInput("--fourbar-args", path, "a JSON object of xacro arguments NAME: number")
+        raise InvalidInput(option, path, "a JSON object of xacro arguments NAME: number")
     return data
 
 
@@ -744,6 +767,13 @@ def build_parser() -> argparse.ArgumentParser:
         "best_design.json (default: the reconstruction)",
     )
     p.add_argument(
+        "--revolute-args",
+        metavar="FILE",
+        default=None,
+        help="JSON object of xacro arguments of the single-axis robot, e.g. the best_design.json "
+        "of design --knee revolute (default: the axis at the knee point)",
+    )
+    p.add_argument(
         "--no-probe", action="store_true", help="do not probe beyond the range (0.2-2.0 m/s)"
     )
     p.add_argument(
@@ -753,18 +783,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
 
+    from .model.knee_axis import DEFAULT_AXIS_BOX, MASS_RULES
     from .model.knee_geometry import DEFAULT_MASS_LAW
+    from .study import axis_design as axis_module
     from .study import design as design_module
 
     p = command(
         "design",
-        "search the admissible four-bar knees for the least energy against the single axis",
-        "Search (or resume) the four-bar knee designs: a reference study of both robots, Sobol "
+        "search the admissible four-bar knees (or single-axis knees) for the least energy",
+        "Search (or resume) the four-bar knee designs (--knee revolute: where the axis of a "
+        "single-axis knee sits, in --box, the rest alike): a reference study of both robots, Sobol "
         "exploration of the pivots in a box around the knee point (inadmissible designs are "
         "rejected before any gait), Nelder-Mead refinement of the best families, every gait "
         "warm-started from the reference gaits and feasible at every objective speed; the "
         "objective is C_W averaged over the speeds relative to the single-axis robot. Writes "
-        "table.csv, best_design.json (xacro arguments: study --fourbar-args), a full study of "
+        "table.csv, best_design.json (xacro arguments: study --fourbar-args or --revolute-args), "
+        "a full study of "
         "the best design, figures and report (report.md, report.html) into the folder.",
         _options_epilog(),
     )
@@ -777,22 +811,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="objective speeds [m/s]",
     )
     p.add_argument(
+        "--knee",
+        choices=("fourbar", "revolute"),
+        default="fourbar",
+        help="the structure designed: the four-bar's pivots or the single axis's position",
+    )
+    p.add_argument(
         "--designs",
         type=int,
-        default=design_module.DEFAULT_DESIGNS,
-        help="Sobol points of the exploration (inadmissible ones included)",
+        default=None,
+        help="Sobol points of the exploration (inadmissible ones included; default "
+        f"{design_module.DEFAULT_DESIGNS} four-bars, {axis_module.DEFAULT_AXIS_DESIGNS} single "
+        "axes)",
     )
     p.add_argument(
         "--refine",
         type=int,
-        default=design_module.DEFAULT_REFINE,
-        help="families refined (Nelder-Mead), each from one of the best designs",
+        default=None,
+        help="families refined (Nelder-Mead), each from one of the best designs (default "
+        f"{design_module.DEFAULT_REFINE} four-bar, {axis_module.DEFAULT_AXIS_REFINE} single-axis)",
     )
     p.add_argument(
         "--refine-evaluations",
         type=int,
-        default=design_module.DEFAULT_REFINE_EVALUATIONS,
-        help="most designs of one refinement",
+        default=None,
+        help="most designs of one refinement (default "
+        f"{design_module.DEFAULT_REFINE_EVALUATIONS} four-bar, "
+        f"{axis_module.DEFAULT_AXIS_REFINE_EVALUATIONS} single-axis)",
     )
     p.add_argument("--seed", type=int, default=1, help="seed of the scrambled Sobol sequence")
     p.add_argument(
@@ -806,6 +851,24 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=design_module.DEFAULT_SIMPLEX,
         help="edge of a refinement's initial simplex, a fraction of the box",
+    )
+    p.add_argument(
+        "--box",
+        type=float,
+        nargs=4,
+        metavar=("X0", "X1", "Z0", "Z1"),
+        default=None,
+        help="--knee revolute: the box of the axis relative to the knee point [m] (default "
+        "the four-bars' centres of rotation at extension with a margin: "
+        + " ".join(f"{v:.4f}" for v in (*DEFAULT_AXIS_BOX.x_range, *DEFAULT_AXIS_BOX.z_range))
+        + ")",
+    )
+    p.add_argument(
+        "--mass-law",
+        choices=MASS_RULES,
+        default="keep",
+        help="--knee revolute: keep each segment's mass, centre of mass and inertia, or scale "
+        "them with the segment lengths",
     )
     p.add_argument("--box-width", type=float, default=0.08, help="pivot box width (x) [m]")
     p.add_argument("--box-height", type=float, default=0.12, help="pivot box height (z) [m]")

@@ -129,15 +129,18 @@ def test_every_command_of_the_pages_parses(page, line, capsys):
 
 def test_the_design_page_quotes_the_search_defaults():
     from bipedknee.cli import build_parser
+    from bipedknee.study import design
 
     args = build_parser().parse_args(["design"])
     text = re.sub(r"\s+", " ", (DOCS / "design_search.md").read_text())
     assert args.speeds == [0.6, 1.0, 1.4] and "default 0.6 1.0 1.4 m/s" in text
     assert args.box_width == 0.08 and args.box_height == 0.12
     assert "`--box-width 0.08 --box-height 0.12` m" in text
-    assert args.designs == 512 and "`--designs` (512)" in text
-    assert args.refine == 3 and "`--refine` (3)" in text
-    assert args.refine_evaluations == 60 and "`--refine-evaluations` (60)" in text
+    # None: the library's default of the structure (--knee), the four-bar's quoted
+    assert args.designs is None and design.DEFAULT_DESIGNS == 512 and "`--designs` (512)" in text
+    assert args.refine is None and design.DEFAULT_REFINE == 3 and "`--refine` (3)" in text
+    assert args.refine_evaluations is None and design.DEFAULT_REFINE_EVALUATIONS == 60
+    assert "`--refine-evaluations` (60)" in text
     assert args.family_separation == 0.3 and "`--family-separation` (0.3" in text
     assert args.min_bar_angle == 20.0 and args.min_dead_point_angle == 20.0
     assert args.min_link_length == 0.01 and "links under 1 cm" in text

@@ -246,7 +246,7 @@ def test_command_line(tmp_path, capsys):
 
     assert main(["design", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    for default in ("(default: 0.6 1.0 1.4)", "(default: 512)", "(default: design)"):
+    for default in ("(default: 0.6 1.0 1.4)", "default 512 four-bars", "(default: design)"):
         assert default in text
     assert main(["design", "--designs", "0", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
