@@ -518,6 +518,28 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .study.compare import compare_designs
+    from .study.runner import speed_range
+
+    result = compare_designs(
+        fourbar=args.fourbar,
+        revolute=args.revolute,
+        out=args.out,
+        speeds=speed_range(args.speed_min, args.speed_max, args.speed_step),
+        restarts=args.restarts,
+        sweeps=not args.no_sweeps,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+    print(f"{len(result.rows)} speeds compared in {result.out} ({result.computed} points now)")
+    print(f"  {result.verdict}")
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
 def _read_arguments(path: str, option: str = "--fourbar-args") -> dict[str, Any]:
     """Xacro arguments from a JSON file (an object NAME: VALUE, e.g. a design folder's
     ``best_design.json``): data, read and never executed.
@@ -919,6 +941,40 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_design)
 
     p = command(
+        "compare",
+        "the best four-bar against the best single axis, and a single axis at its ICR",
+        "Compare (or resume) the best four-bar of a design folder (bipedknee design) with the "
+        "best single-axis knee of another (bipedknee design --knee revolute) and with a single "
+        "axis placed at the best four-bar's centre of rotation at extension (the single-axis "
+        "search's mass law): a study of each robot over the speeds with the searches' gait "
+        "options, the linkage's gain C_W(four-bar) / C_W(single axis) per speed, the seed's "
+        "section V claims best against best, a figure of the four-bar's ICR path beside the "
+        "axes, and the verdict in numbers (report.md, report.html) in the output folder.",
+    )
+    p.add_argument("--fourbar", required=True, metavar="DESIGN_DIR", help="four-bar design folder")
+    p.add_argument(
+        "--revolute", required=True, metavar="DESIGN_DIR", help="single-axis design folder"
+    )
+    p.add_argument("--out", default="compare", help="comparison folder (resumable)")
+    p.add_argument("--speed-min", type=float, default=0.4, help="lowest speed of the range [m/s]")
+    p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")
+    p.add_argument("--speed-step", type=float, default=0.1, help="speed step [m/s]")
+    p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
+    p.add_argument(
+        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_compare)
+
+    p = command(
         "robustness",
         "the study under every variant of the open choices: the verdict matrix",
         "Run (or resume) the knee study under each declared variant of the choices the seed "
@@ -1123,7 +1179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
-    resumable = ("study", "robustness", "design", "convergence")
+    resumable = ("study", "robustness", "design", "compare", "convergence")
     resume = "; rerun the same command to resume" if args.command in resumable else ""
     previous = {}
     if threading.current_thread() is threading.main_thread():
