@@ -48,6 +48,7 @@ _EXPORTS = {
     "UnphysicalDescription": ".exceptions",
     "Variant": ".study.robustness",
     "VirtualConstraints": ".gait.virtual_constraints",
+    "compare_designs": ".study.compare",
     "describe": ".model.biped",
     "design_knee": ".study.design",
     "export_html": ".viz.replay",

@@ -16,7 +16,17 @@ import pytest
 import bipedknee as bk
 from bipedknee.cli import build_parser, main
 
-COMMANDS = ("study", "robustness", "design", "describe", "optimize", "replay", "urdf")
+COMMANDS = (
+    "study",
+    "robustness",
+    "design",
+    "compare",
+    "convergence",
+    "describe",
+    "optimize",
+    "replay",
+    "urdf",
+)
 
 # seed, section II: revolute robot, shins l1 = 0.501 m, thighs l2 = 0.497 m, thighs 8.1 kg each
 SEED_MASS, SEED_THIGH_MASS, SEED_THIGH = 66.51, 8.1, 0.497

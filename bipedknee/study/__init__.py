@@ -7,12 +7,15 @@ The top analysis layer: imports :mod:`bipedknee.model` and :mod:`bipedknee.gait`
 from .._lazy import lazy_exports
 
 _EXPORTS = {
+    "AxisDesignSpace": ".axis_design",
+    "Comparison": ".compare",
     "DesignResult": ".design",
     "DesignSpace": ".design",
     "RobustnessResult": ".robustness",
     "StudyResult": ".runner",
     "VARIANTS": ".robustness",
     "Variant": ".robustness",
+    "compare_designs": ".compare",
     "design_knee": ".design",
     "read_best_design": ".design",
     "read_design_table": ".design",
