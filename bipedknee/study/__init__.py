@@ -7,6 +7,7 @@ The top analysis layer: imports :mod:`bipedknee.model` and :mod:`bipedknee.gait`
 from .._lazy import lazy_exports
 
 _EXPORTS = {
+    "AllowanceCurve": ".allowance",
     "AxisDesignSpace": ".axis_design",
     "Comparison": ".compare",
     "DesignResult": ".design",
@@ -15,6 +16,7 @@ _EXPORTS = {
     "StudyResult": ".runner",
     "VARIANTS": ".robustness",
     "Variant": ".robustness",
+    "allowance_curve": ".allowance",
     "compare_designs": ".compare",
     "design_knee": ".design",
     "read_best_design": ".design",
