@@ -6,9 +6,14 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
+from helpers import restore_ctrl_c
 
 import bipedknee as bk
 from bipedknee.model.knee_axis import KneeAxis
@@ -122,6 +127,42 @@ def test_a_comparison_interrupted_resumes(small, designs, tmp_path):
     again = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=1,
                             **SMALL)  # fmt: skip
     assert again.computed == 0 and again.verdict == reference.verdict
+
+
+@pytest.mark.slow
+def test_a_comparison_ended_by_ctrl_c_leaves_no_process_and_resumes(small, designs, tmp_path):
+    psutil = pytest.importorskip("psutil")
+    _, reference = small
+    out = tmp_path / "verdict"
+    script = (
+        "import sys; from bipedknee.study.compare import compare_designs; "
+        f"compare_designs(sys.argv[1], sys.argv[2], out=sys.argv[3], workers=2, **{SMALL!r})"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, str(designs / "fourbar"), str(designs / "revolute"),
+         str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=restore_ctrl_c,
+    )  # fmt: skip
+    deadline = time.monotonic() + 180
+    rows = out / "single_axis" / "rows"
+    while not (rows.is_dir() and any(rows.glob("*.json"))) and proc.poll() is None:
+        assert time.monotonic() < deadline, "no point finished"
+        time.sleep(0.01)
+    assert proc.poll() is None, "the comparison ended before it was interrupted"
+    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert "KeyboardInterrupt" in err and not (out / "report.md").exists()
+    deadline = time.monotonic() + 10
+    while [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]:
+        assert time.monotonic() < deadline, "a worker outlived the comparison"
+        time.sleep(0.05)
+    resumed = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
+                              **SMALL)  # fmt: skip
+    assert resumed.computed <= 4  # the four-bar's two points at least were kept
+    _assert_same_rows(resumed.rows, reference.rows)
 
 
 @pytest.mark.slow
