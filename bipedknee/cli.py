@@ -410,9 +410,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from .study.runner import run_study, speed_range
 
     speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
-    robot_arguments = None
+    robot_arguments = {}
     if args.fourbar_args:
-        robot_arguments = {"fourbar": _read_arguments(args.fourbar_args)}
+        robot_arguments["fourbar"] = _read_arguments(args.fourbar_args, "--fourbar-args")
+    if args.revolute_args:
+        robot_arguments["revolute"] = _read_arguments(args.revolute_args, "--revolute-args")
     result = run_study(
         robots=args.robots,
         speeds=speeds,
@@ -423,7 +425,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
-        robot_arguments=robot_arguments,
+        robot_arguments=robot_arguments or None,
         **_gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]
@@ -443,22 +445,36 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_design(args: argparse.Namespace) -> int:
     import math
 
+    from .exceptions import InvalidInput
     from .model.knee_admissibility import AdmissibilityCriteria
+    from .model.knee_axis import DEFAULT_AXIS_BOX, AxisMassLaw
     from .model.knee_geometry import MassLaw
+    from .study.axis_design import AxisDesignSpace, read_box
     from .study.design import DesignSpace, design_knee
 
-    criteria = AdmissibilityCriteria(
-        box_width=args.box_width,
-        box_height=args.box_height,
-        min_bar_angle=math.radians(args.min_bar_angle),
-        min_dead_point_angle=math.radians(args.min_dead_point_angle),
-        min_link_length=args.min_link_length,
-    )
-    law = MassLaw(
-        bar_b_density=None if args.seed_masses else args.bar_b_density,
-        bar_d_density=None if args.seed_masses else args.bar_d_density,
-        thigh_and_bars=None if args.seed_masses else args.thigh_and_bars,
-    )
+    if args.knee == "revolute":
+        space = AxisDesignSpace(
+            DEFAULT_AXIS_BOX if args.box is None else read_box(args.box),
+            AxisMassLaw(args.mass_law),
+        )
+    else:
+        if args.box is not None or args.mass_law != "keep":
+            raise InvalidInput(
+                "--box/--mass-law", args.box or args.mass_law, "options of --knee revolute only"
+            )
+        criteria = AdmissibilityCriteria(
+            box_width=args.box_width,
+            box_height=args.box_height,
+            min_bar_angle=math.radians(args.min_bar_angle),
+            min_dead_point_angle=math.radians(args.min_dead_point_angle),
+            min_link_length=args.min_link_length,
+        )
+        law = MassLaw(
+            bar_b_density=None if args.seed_masses else args.bar_b_density,
+            bar_d_density=None if args.seed_masses else args.bar_d_density,
+            thigh_and_bars=None if args.seed_masses else args.thigh_and_bars,
+        )
+        space = DesignSpace(criteria, law)
     result = design_knee(
         out=args.out,
         speeds=args.speeds,
@@ -466,7 +482,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         refine=args.refine,
         refine_evaluations=args.refine_evaluations,
         seed=args.seed,
-        space=DesignSpace(criteria, law),
+        space=space,
+        knee=args.knee,
         family_separation=args.family_separation,
         simplex=args.simplex,
         workers=args.workers,
@@ -485,9 +502,15 @@ def _cmd_design(args: argparse.Namespace) -> int:
         return 0
     best = result.best
     ratios = ", ".join(f"{v:g} m/s {100 * (best[f'ratio_{v:g}'] - 1):+.2f} %" for v in args.speeds)
+    where = (
+        f" (axis {1000 * best['knee_axis_x']:+.1f} mm forward, {1000 * best['knee_axis_z']:+.1f} "
+        "mm up from the knee point)"
+        if args.knee == "revolute"
+        else ""
+    )
     print(
-        f"  best design {best['id']}: C_W {100 * (best['objective'] - 1):+.2f} % against the "
-        f"single-axis knee on average ({ratios})"
+        f"  best design {best['id']}{where}: C_W {100 * (best['objective'] - 1):+.2f} % against "
+        f"the single-axis knee on average ({ratios})"
     )
     print(f"  xacro arguments: {result.out / 'best_design.json'}")
     for path in result.report:
@@ -495,7 +518,29 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_arguments(path: str) -> dict[str, Any]:
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .study.compare import compare_designs
+    from .study.runner import speed_range
+
+    result = compare_designs(
+        fourbar=args.fourbar,
+        revolute=args.revolute,
+        out=args.out,
+        speeds=speed_range(args.speed_min, args.speed_max, args.speed_step),
+        restarts=args.restarts,
+        sweeps=not args.no_sweeps,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+    print(f"{len(result.rows)} speeds compared in {result.out} ({result.computed} points now)")
+    print(f"  {result.verdict}")
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
+def _read_arguments(path: str, option: str = "--fourbar-args") -> dict[str, Any]:
     """Xacro arguments from a JSON file (an object NAME: VALUE, e.g. a design folder's
     ``best_design.json``): data, read and never executed.
 
@@ -509,9 +554,9 @@ def _read_arguments(path: str) -> dict[str, Any]:
     try:
         data = read_json(path)
     except ValueError as exc:  # not UTF-8, not JSON, too big or too deep (OSError: one line)
-        raise InvalidInput("--fourbar-args", path, f"a JSON file ({exc})") from None
+        raise InvalidInput(option, path, f"a JSON file ({exc})") from None
     if not is_xacro_arguments(data):
-        raise InvalidInput("--fourbar-args", path, "a JSON object of xacro arguments NAME: number")
+        raise InvalidInput(option, path, "a JSON object of xacro arguments NAME: number")
     return data
 
 
@@ -744,6 +789,13 @@ def build_parser() -> argparse.ArgumentParser:
         "best_design.json (default: the reconstruction)",
     )
     p.add_argument(
+        "--revolute-args",
+        metavar="FILE",
+        default=None,
+        help="JSON object of xacro arguments of the single-axis robot, e.g. the best_design.json "
+        "of design --knee revolute (default: the axis at the knee point)",
+    )
+    p.add_argument(
         "--no-probe", action="store_true", help="do not probe beyond the range (0.2-2.0 m/s)"
     )
     p.add_argument(
@@ -753,18 +805,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
 
+    from .model.knee_axis import DEFAULT_AXIS_BOX, MASS_RULES
     from .model.knee_geometry import DEFAULT_MASS_LAW
+    from .study import axis_design as axis_module
     from .study import design as design_module
 
     p = command(
         "design",
-        "search the admissible four-bar knees for the least energy against the single axis",
-        "Search (or resume) the four-bar knee designs: a reference study of both robots, Sobol "
+        "search the admissible four-bar knees (or single-axis knees) for the least energy",
+        "Search (or resume) the four-bar knee designs (--knee revolute: where the axis of a "
+        "single-axis knee sits, in --box, the rest alike): a reference study of both robots, Sobol "
         "exploration of the pivots in a box around the knee point (inadmissible designs are "
         "rejected before any gait), Nelder-Mead refinement of the best families, every gait "
         "warm-started from the reference gaits and feasible at every objective speed; the "
         "objective is C_W averaged over the speeds relative to the single-axis robot. Writes "
-        "table.csv, best_design.json (xacro arguments: study --fourbar-args), a full study of "
+        "table.csv, best_design.json (xacro arguments: study --fourbar-args or --revolute-args), "
+        "a full study of "
         "the best design, figures and report (report.md, report.html) into the folder.",
         _options_epilog(),
     )
@@ -777,22 +833,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="objective speeds [m/s]",
     )
     p.add_argument(
+        "--knee",
+        choices=("fourbar", "revolute"),
+        default="fourbar",
+        help="the structure designed: the four-bar's pivots or the single axis's position",
+    )
+    p.add_argument(
         "--designs",
         type=int,
-        default=design_module.DEFAULT_DESIGNS,
-        help="Sobol points of the exploration (inadmissible ones included)",
+        default=None,
+        help="Sobol points of the exploration (inadmissible ones included; default "
+        f"{design_module.DEFAULT_DESIGNS} four-bars, {axis_module.DEFAULT_AXIS_DESIGNS} single "
+        "axes)",
     )
     p.add_argument(
         "--refine",
         type=int,
-        default=design_module.DEFAULT_REFINE,
-        help="families refined (Nelder-Mead), each from one of the best designs",
+        default=None,
+        help="families refined (Nelder-Mead), each from one of the best designs (default "
+        f"{design_module.DEFAULT_REFINE} four-bar, {axis_module.DEFAULT_AXIS_REFINE} single-axis)",
     )
     p.add_argument(
         "--refine-evaluations",
         type=int,
-        default=design_module.DEFAULT_REFINE_EVALUATIONS,
-        help="most designs of one refinement",
+        default=None,
+        help="most designs of one refinement (default "
+        f"{design_module.DEFAULT_REFINE_EVALUATIONS} four-bar, "
+        f"{axis_module.DEFAULT_AXIS_REFINE_EVALUATIONS} single-axis)",
     )
     p.add_argument("--seed", type=int, default=1, help="seed of the scrambled Sobol sequence")
     p.add_argument(
@@ -806,6 +873,24 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=design_module.DEFAULT_SIMPLEX,
         help="edge of a refinement's initial simplex, a fraction of the box",
+    )
+    p.add_argument(
+        "--box",
+        type=float,
+        nargs=4,
+        metavar=("X0", "X1", "Z0", "Z1"),
+        default=None,
+        help="--knee revolute: the box of the axis relative to the knee point [m] (default "
+        "the four-bars' centres of rotation at extension with a margin: "
+        + " ".join(f"{v:.4f}" for v in (*DEFAULT_AXIS_BOX.x_range, *DEFAULT_AXIS_BOX.z_range))
+        + ")",
+    )
+    p.add_argument(
+        "--mass-law",
+        choices=MASS_RULES,
+        default="keep",
+        help="--knee revolute: keep each segment's mass, centre of mass and inertia, or scale "
+        "them with the segment lengths",
     )
     p.add_argument("--box-width", type=float, default=0.08, help="pivot box width (x) [m]")
     p.add_argument("--box-height", type=float, default=0.12, help="pivot box height (z) [m]")
@@ -854,6 +939,40 @@ def build_parser() -> argparse.ArgumentParser:
     _add_gait_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_design)
+
+    p = command(
+        "compare",
+        "the best four-bar against the best single axis, and a single axis at its ICR",
+        "Compare (or resume) the best four-bar of a design folder (bipedknee design) with the "
+        "best single-axis knee of another (bipedknee design --knee revolute) and with a single "
+        "axis placed at the best four-bar's centre of rotation at extension (the single-axis "
+        "search's mass law): a study of each robot over the speeds with the searches' gait "
+        "options, the linkage's gain C_W(four-bar) / C_W(single axis) per speed, the seed's "
+        "section V claims best against best, a figure of the four-bar's ICR path beside the "
+        "axes, and the verdict in numbers (report.md, report.html) in the output folder.",
+    )
+    p.add_argument("--fourbar", required=True, metavar="DESIGN_DIR", help="four-bar design folder")
+    p.add_argument(
+        "--revolute", required=True, metavar="DESIGN_DIR", help="single-axis design folder"
+    )
+    p.add_argument("--out", default="compare", help="comparison folder (resumable)")
+    p.add_argument("--speed-min", type=float, default=0.4, help="lowest speed of the range [m/s]")
+    p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")
+    p.add_argument("--speed-step", type=float, default=0.1, help="speed step [m/s]")
+    p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
+    p.add_argument(
+        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_compare)
 
     p = command(
         "robustness",
@@ -1060,7 +1179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version (0) and usage errors (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
-    resumable = ("study", "robustness", "design", "convergence")
+    resumable = ("study", "robustness", "design", "compare", "convergence")
     resume = "; rerun the same command to resume" if args.command in resumable else ""
     previous = {}
     if threading.current_thread() is threading.main_thread():
