@@ -442,6 +442,21 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reference_study(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The reference and best-design studies' arguments the design command was given (None: the
+    library's defaults, the default study's)."""
+    reference: dict[str, Any] = {}
+    if args.reference_speeds is not None:
+        reference["speeds"] = tuple(args.reference_speeds)
+    if args.reference_restarts is not None:
+        reference["restarts"] = args.reference_restarts
+    if args.no_reference_probe:
+        reference["probe"] = False
+    if args.no_reference_sweeps:
+        reference["sweeps"] = False
+    return reference or None
+
+
 def _cmd_design(args: argparse.Namespace) -> int:
     import math
 
@@ -490,6 +505,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         study=not args.no_study,
         progress=not args.quiet,
+        reference_study=_reference_study(args),
         **_gait_options(args.option),
     )
     counts = ", ".join(f"{v} {k}" for k, v in sorted(result.counts.items()))
@@ -936,6 +952,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
     )
     p.add_argument("--no-study", action="store_true", help="skip the full study of the best design")
+    p.add_argument(
+        "--reference-speeds",
+        nargs="+",
+        type=float,
+        default=None,
+        metavar="V",
+        help="speeds of the reference and best-design studies [m/s] (default: the study's range)",
+    )
+    p.add_argument(
+        "--reference-restarts",
+        type=int,
+        default=None,
+        help="restarts per point of those studies (default: the study's, 2)",
+    )
+    p.add_argument(
+        "--no-reference-probe", action="store_true", help="no probes beyond their speeds"
+    )
+    p.add_argument(
+        "--no-reference-sweeps", action="store_true", help="no return sweeps in those studies"
+    )
     _add_gait_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_design)

@@ -2,9 +2,8 @@
 search and of a robustness run, and the commands killed (SIGKILL) at each of their phases; every
 run finishes with every row and the same results as an undisturbed run, and no process is left.
 
-The knee design search runs as a subprocess of :func:`~bipedknee.study.design.design_knee` with
-a small configuration (the one ``bipedknee design`` calls; the command has no option for a small
-reference study, whose default is the full study); the robustness run is the command itself.
+Both runs are the commands themselves (``bipedknee design`` on a small search with a small
+reference study, ``bipedknee robustness`` on two variants).
 """
 
 from __future__ import annotations
@@ -47,6 +46,12 @@ SEARCH = dict(
     reference_study=dict(speeds=(1.0,), probe=False, restarts=0, sweeps=False),
     progress=False,
 )
+
+#: SEARCH on the command line.
+DESIGN_CLI = ["design", "--speeds", "1.0", "--designs", "16", "--refine", "1"]
+DESIGN_CLI += ["--refine-evaluations", "4", "--seed", "1", "--workers", "2", "--quiet"]
+DESIGN_CLI += ["--reference-speeds", "1.0", "--reference-restarts", "0"]
+DESIGN_CLI += ["--no-reference-probe", "--no-reference-sweeps"]
 
 #: A tiny robustness run (as in test_robustness.py): two variants, both robots at two speeds.
 ROBUST = dict(speeds=(0.9, 1.0), restarts=0, sweeps=False, progress=False, check_points=41)
@@ -188,11 +193,7 @@ def _start(args):
 
 def test_a_design_search_killed_at_each_phase_resumes(undisturbed, tmp_path):
     out = tmp_path / "design"
-    script = (
-        "import sys; from bipedknee.study.design import design_knee; "
-        f"design_knee(out=sys.argv[1], workers=2, **{SEARCH!r})"
-    )
-    command = [sys.executable, "-c", script, str(out)]
+    command = [sys.executable, "-m", "bipedknee", *DESIGN_CLI, "--out", str(out)]
     phases = {
         "the reference study": lambda: _rows(out / "reference" / "rows"),
         "the exploration": lambda: _rows(out / "rows"),
