@@ -752,6 +752,18 @@ def _add_gait_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_executor_options(p: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler``: where a command's tasks run."""
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``bipedknee`` command."""
     parser = _Parser(
@@ -788,14 +800,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")
     p.add_argument("--speed-step", type=float, default=0.1, help="speed step [m/s]")
     p.add_argument("--out", default="results", help="output folder (resumable)")
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
-    )
+    _add_executor_options(p)
     p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
     p.add_argument(
         "--fourbar-args",
@@ -943,14 +948,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the seed's fixed masses (0.25, 0.35, 7.5 kg) whatever the lengths",
     )
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
-    )
+    _add_executor_options(p)
     p.add_argument("--no-study", action="store_true", help="skip the full study of the best design")
     p.add_argument(
         "--reference-speeds",
@@ -999,14 +997,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
     )
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
-    )
+    _add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_compare)
 
@@ -1046,14 +1037,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-min", type=float, default=0.4, help="lowest speed of the range [m/s]")
     p.add_argument("--speed-max", type=float, default=1.4, help="highest speed of the range [m/s]")
     p.add_argument("--speed-step", type=float, default=0.1, help="speed step [m/s]")
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
-    )
+    _add_executor_options(p)
     p.add_argument("--restarts", type=int, default=2, help="deterministic restarts per point")
     p.add_argument("--probe", action="store_true", help="also probe beyond the range (slower)")
     p.add_argument(
@@ -1100,14 +1084,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-free", action="store_true", help="leave out the free-trajectory gait")
     p.add_argument("--out", default=convergence.DEFAULT_OUT, help="output folder (resumable)")
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        help="address tcp://HOST:PORT of a Dask scheduler to run on instead of local processes",
-    )
+    _add_executor_options(p)
     _add_gait_options(p)
     p.set_defaults(func=_cmd_convergence)
 

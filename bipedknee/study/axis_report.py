@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._io import inside
-from .design_report import _good, _pct, plot_cw_over_speed
+from .design_report import _good, _pct, backing_blocks, plot_cw_over_speed
 
 #: Figures of a single-axis design folder, name -> caption.
 AXIS_FIGURES = {
@@ -120,7 +120,6 @@ def write_axis_report(
         _FigureFiles,
         _figures_or_note,
         _software_rows,
-        oracle_paragraph,
         provenance,
         write_pages,
     )
@@ -191,18 +190,8 @@ def write_axis_report(
                                          "delta", "oracle"), rows=tuple(oracle)))  # fmt: skip
     else:
         b.append(_Block("p", "The full study of the best design was not run (study=False)."))
-    stated = {r["id"] for r in sorted((r for r in rows if r["status"] == "ok"),
-                                      key=lambda r: r["objective"])[:10]}  # fmt: skip
-    stated |= {best["id"], *(f["start"] for f in families), *(f["best"] for f in families)}
-    checked = len(stated) * len(speeds) + sum(
-        r["status"] == "ok" for r in (*reference_rows, *best_rows)
-    )
-    b.append(_Block("h2", "Gaits behind the numbers"))
-    b.append(_Block("p", oracle_paragraph(checked, notes) + (
-        " The objective figure is over every scored design's row, whose C_W and delta are "
-        "those of its gait files (hashes and values checked on every run), not each put "
-        "through the oracle."
-    )))  # fmt: skip
+    b += backing_blocks(rows, best, families, speeds, reference_rows, best_rows, notes,
+                        "The objective figure is")  # fmt: skip
     b.append(_Block("h2", "Families"))
     by_id = {r["id"]: r for r in rows}
     fam_rows = []

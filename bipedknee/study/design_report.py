@@ -278,7 +278,6 @@ def write_design_report(
         _FigureFiles,
         _figures_or_note,
         _software_rows,
-        oracle_paragraph,
         provenance,
         write_pages,
     )
@@ -377,18 +376,8 @@ def write_design_report(
                         rows=tuple((c.statement, c.verdict, c.evidence) for c in claims)))  # fmt: skip
     else:
         b.append(_Block("p", "The full study of the best design was not run (study=False)."))
-    stated = {r["id"] for r in sorted((r for r in rows if r["status"] == "ok"),
-                                      key=lambda r: r["objective"])[:10]}  # fmt: skip
-    stated |= {best["id"], *(f["start"] for f in families), *(f["best"] for f in families)}
-    checked = len(stated) * len(speeds) + sum(
-        r["status"] == "ok" for r in (*reference_rows, *best_rows)
-    )
-    b.append(_Block("h2", "Gaits behind the numbers"))
-    b.append(_Block("p", oracle_paragraph(checked, notes) + (
-        " The rank correlations and the objective figure are over every scored design's row, "
-        "whose C_W and delta are those of its gait files (hashes and values checked on every "
-        "run), not each put through the oracle."
-    )))  # fmt: skip
+    b += backing_blocks(rows, best, families, speeds, reference_rows, best_rows, notes,
+                        "The rank correlations and the objective figure are")  # fmt: skip
     b.append(_Block("h2", "Which kinematic property predicts the energy"))
     b.append(_Block("p", (
         "Spearman's rank correlation between each descriptor and the objective over the "
@@ -453,3 +442,28 @@ def write_design_report(
     b.append(_Block("table", header=("software", "version"),
                     rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
     return write_pages(out, _figures_or_note(b, figures, missing))
+
+
+def backing_blocks(rows, best, families, speeds, reference_rows, best_rows, notes, over: str):
+    """The report's "Gaits behind the numbers" section: how many gaits the stated numbers rest
+    on (the ten best designs, the best, the families' starts and bests at every objective
+    speed, the reference and best-design studies' rows), all through the oracle, and what
+    ``over`` (the figures over every scored row) rests on instead."""
+    from .report import _Block, oracle_paragraph
+
+    ok = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["objective"])
+    stated = {r["id"] for r in ok[:10]}
+    stated |= {best["id"], *(f["start"] for f in families), *(f["best"] for f in families)}
+    checked = len(stated) * len(speeds) + sum(
+        r["status"] == "ok" for r in (*reference_rows, *best_rows)
+    )
+    return [
+        _Block("h2", "Gaits behind the numbers"),
+        _Block(
+            "p",
+            oracle_paragraph(checked, notes)
+            + f" {over} over every scored design's row, whose C_W and delta are those of its"
+            " gait files (hashes and values checked on every run), not each put through the"
+            " oracle.",
+        ),
+    ]
