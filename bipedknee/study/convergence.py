@@ -359,10 +359,25 @@ def _read_point(out: Path, point, digest: str) -> list[ConvergenceRow] | None:
                 gait_path = inside(out, record["gait_file"], "gait_file")
                 if file_sha256(gait_path) != record["gait_sha256"]:
                     return None
+                if record["checked"] and not _passes_check(gait_path, point[0], record):
+                    return None  # a record is not believed: the oracle sees the gait again
             rows.append(_row(point, record))
         return rows
     except (ValueError, KeyError, TypeError, OSError, BipedKneeError):
         return None
+
+
+def _passes_check(path: Path, robot: str, record: Mapping[str, Any]) -> bool:
+    """A resumed gait file is the gait its record says (family, degree, cost) and passes
+    ``Gait.check`` on its robot."""
+    from ..gait.result import Gait
+    from ..model.biped import shared_biped
+
+    gait = Gait.load(path)
+    degree = None if gait.virtual_constraints is None else gait.virtual_constraints.degree
+    if degree != record["degree"] or gait.cost != record["cost"]:
+        return False
+    return bool(gait.check(shared_biped(robot)).ok)
 
 
 def _row(point, record: Mapping[str, Any]) -> ConvergenceRow:

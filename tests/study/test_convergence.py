@@ -71,6 +71,30 @@ def test_a_rerun_resumes_and_a_changed_gait_is_computed_again(small_run):
     assert [r.cost for r in repaired.rows] == [r.cost for r in first.rows]
 
 
+def test_a_resumed_gait_that_fails_its_check_is_computed_again(small_run, tmp_path):
+    """A stored margin edited and the row's hash updated: only the oracle can tell, and the
+    resume puts every gait it keeps through it."""
+    import hashlib
+    import shutil
+
+    out, first = small_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    gait_path = copy / first.rows[0].gait_file
+    data = json.loads(gait_path.read_text())
+    entry = data["metrics"]["constraints"]["clearance"]
+    entry["margin"] += 0.01 * entry["scale"]
+    gait_path.write_text(json.dumps(data))
+    (row_path,) = (copy / "rows").glob("*.json")
+    record = json.loads(row_path.read_text())
+    record["gaits"][0]["gait_sha256"] = hashlib.sha256(gait_path.read_bytes()).hexdigest()
+    row_path.write_text(json.dumps(record))
+    again = run_convergence(out=copy, **SMALL)
+    assert again.computed == 1
+    assert [r.cost for r in again.rows] == [r.cost for r in first.rows]
+    assert bk.Gait.load(copy / first.rows[0].gait_file).check(bk.load_biped("revolute")).ok
+
+
 def test_a_run_with_other_options_is_refused(small_run):
     out, _ = small_run
     with pytest.raises(StudyError):
