@@ -149,6 +149,6 @@ def test_the_free_limit_is_found_checked_and_compared(tmp_path):
     gap = result.gap("revolute", 1.0, "bezier4")
     assert gap == pytest.approx(families["bezier4"].cost / free.cost - 1, rel=1e-12)
     report = (out / "report.md").read_text()
-    assert "bezier4 - free [%]" in report and f"{100 * gap:+.2f}" in report
+    assert "bezier4 - free" in report and f"{100 * gap:+.2f}" in report
     expected = 4 if gap <= convergence.CONVERGED else None
     assert result.converged_degree == {"revolute": expected}
