@@ -251,7 +251,8 @@ class KneeGeometry:
 
     @property
     def bar_cross(self) -> float:
-        """(P3 - P2) x (P4 - P1) at extension [m^2]: its sign is the branch the pivots are on."""
+        """The cross product of P3 - P2 and P4 - P1 at extension [m^2], whose sign is the branch
+        the pivots are on."""
         b = self.pivot("thigh_pivot_b") - self.pivot("shin_pivot_b")
         d = self.pivot("thigh_pivot_d") - self.pivot("shin_pivot_d")
         return float(_cross(b, d))
