@@ -24,6 +24,7 @@ import math
 import os
 import time
 from collections.abc import Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -234,8 +235,12 @@ def run_convergence(
                     executor.submit(convergence_point, r, s, degrees, free, options): (r, s)
                     for r, s in todo
                 }
-                for future, point in futures.items():
-                    done[point] = _write_point(out, point, future.result(), digest)
+                pending = set(futures)
+                while pending:  # each point written as soon as it is finished
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        point = futures[future]
+                        done[point] = _write_point(out, point, future.result(), digest)
                 interrupted = False
             finally:
                 shutdown(interrupted)
