@@ -13,7 +13,13 @@ from bipedknee.gait import solve
 
 
 def _blas_threads() -> set[int]:
-    return {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
+    """Thread counts of the BLAS libraries that can run threads (cyipopt's wheel bundles an
+    OpenBLAS built without threads, threading layer "disabled": always one)."""
+    return {
+        pool["num_threads"]
+        for pool in threadpool_info()
+        if pool["user_api"] == "blas" and pool.get("threading_layer") != "disabled"
+    }
 
 
 @pytest.fixture
