@@ -13,6 +13,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -127,8 +128,41 @@ class Violation:
     where: str | float | None = None
 
 
+class Verdict:
+    """What the admissibility results of both knee structures share: ``violations`` and the
+    ``design`` they judge (:class:`Admissibility` of a four-bar,
+    :class:`~bipedknee.model.knee_axis.AxisAdmissibility` of a single axis)."""
+
+    violations: tuple[Violation, ...]
+
+    @property
+    def admissible(self) -> bool:
+        """Whether no criterion is violated."""
+        return not self.violations
+
+    @property
+    def reasons(self) -> tuple[str, ...]:
+        """The violations' messages."""
+        return tuple(v.message for v in self.violations)
+
+    @property
+    def checks(self) -> tuple[str, ...]:
+        """The names of the violated criteria, in order, without repeats."""
+        return tuple(dict.fromkeys(v.check for v in self.violations))
+
+    def require(self) -> Any:
+        """The design if admissible.
+
+        Raises:
+            InadmissibleKnee: Otherwise, carrying the design and every violation.
+        """
+        if self.violations:
+            raise InadmissibleKnee(self.design, self.violations)
+        return self.design
+
+
 @dataclass(frozen=True)
-class Admissibility:
+class Admissibility(Verdict):
     """The result of :func:`check_admissible`: every violated criterion and the margins.
 
     Attributes:
@@ -147,28 +181,8 @@ class Admissibility:
     min_angles: Mapping[str, float] = field(default_factory=dict)
 
     @property
-    def admissible(self) -> bool:
-        """Whether no criterion is violated."""
-        return not self.violations
-
-    @property
-    def reasons(self) -> tuple[str, ...]:
-        """The violations' messages."""
-        return tuple(v.message for v in self.violations)
-
-    @property
-    def checks(self) -> tuple[str, ...]:
-        """The names of the violated criteria, in order, without repeats."""
-        return tuple(dict.fromkeys(v.check for v in self.violations))
-
-    def require(self) -> KneeGeometry:
-        """The geometry if admissible.
-
-        Raises:
-            InadmissibleKnee: Otherwise, carrying the geometry and every violation.
-        """
-        if self.violations:
-            raise InadmissibleKnee(self.geometry, self.violations)
+    def design(self) -> KneeGeometry:
+        """The geometry checked (what :meth:`require` returns)."""
         return self.geometry
 
 

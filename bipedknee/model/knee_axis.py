@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_finite
-from ..exceptions import InadmissibleKnee, InvalidInput
+from ..exceptions import InvalidInput
 from .description import check_arguments, resolve_source
-from .knee_admissibility import AdmissibilityCriteria, Violation
+from .knee_admissibility import AdmissibilityCriteria, Verdict, Violation
 from .knee_admissibility import check_admissible as check_fourbar
 from .knee_geometry import SEED_LENGTHS, KneeGeometry
 
@@ -390,7 +390,7 @@ class AxisBox:
 
 
 @dataclass(frozen=True)
-class AxisAdmissibility:
+class AxisAdmissibility(Verdict):
     """The result of :func:`check_admissible` for a single axis.
 
     Attributes:
@@ -405,28 +405,8 @@ class AxisAdmissibility:
     violations: tuple[Violation, ...]
 
     @property
-    def admissible(self) -> bool:
-        """Whether no criterion is violated."""
-        return not self.violations
-
-    @property
-    def reasons(self) -> tuple[str, ...]:
-        """The violations' messages."""
-        return tuple(v.message for v in self.violations)
-
-    @property
-    def checks(self) -> tuple[str, ...]:
-        """The names of the violated criteria, in order, without repeats."""
-        return tuple(dict.fromkeys(v.check for v in self.violations))
-
-    def require(self) -> KneeAxis:
-        """The axis if admissible.
-
-        Raises:
-            InadmissibleKnee: Otherwise, carrying the axis and every violation.
-        """
-        if self.violations:
-            raise InadmissibleKnee(self.axis, self.violations)
+    def design(self) -> KneeAxis:
+        """The axis checked (what :meth:`require` returns)."""
         return self.axis
 
 
