@@ -36,7 +36,7 @@ from ..model.knee_axis import (
     KneeAxis,
     check_admissible,
 )
-from .design import _speed_key
+from .design import score_columns
 
 #: Default exploration of the single axis: Sobol points of the box (a power of two keeps Sobol's
 #: balance; 32 points are about 6 cm apart across the default 34.6 x 32.8 cm box, every one of
@@ -162,19 +162,8 @@ def axis_id(axis: KneeAxis) -> str:
 
 def axis_columns(speeds: Sequence[float]) -> tuple[str, ...]:
     """Columns of a single-axis search's ``table.csv`` for these objective speeds."""
-    per_speed = []
-    for v in speeds:
-        k = _speed_key(v)
-        per_speed += [f"cost_{k}", f"ratio_{k}", f"delta_{k}", f"start_{k}", f"gait_{k}"]
     return (
-        "id",
-        "phase",
-        "index",
-        "status",
-        "reason",
-        "checks",
-        "objective",
-        *per_speed,
+        *score_columns(speeds),
         "knee_axis_x",
         "knee_axis_z",
         "thigh_length",

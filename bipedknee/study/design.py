@@ -376,26 +376,26 @@ class DesignResult:
         return out
 
 
-def design_columns(speeds: Sequence[float]) -> tuple[str, ...]:
-    """Columns of ``table.csv`` for these objective speeds."""
-    from ..model.knee_descriptors import SHORTENING_FLEXIONS
-
+def score_columns(speeds: Sequence[float]) -> tuple[str, ...]:
+    """The first columns of every design search's table, whatever the knee: the design's id,
+    phase and status, its objective, and its C_W, ratio, delta, winning start and gait file at
+    each objective speed."""
     per_speed = []
     for v in speeds:
         k = _speed_key(v)
         per_speed += [f"cost_{k}", f"ratio_{k}", f"delta_{k}", f"start_{k}", f"gait_{k}"]
+    return ("id", "phase", "index", "status", "reason", "checks", "objective", *per_speed)
+
+
+def design_columns(speeds: Sequence[float]) -> tuple[str, ...]:
+    """Columns of ``table.csv`` for these objective speeds."""
+    from ..model.knee_descriptors import SHORTENING_FLEXIONS
+
     descriptors = []
     for phi in SHORTENING_FLEXIONS:
         descriptors += [f"shortening_{phi:g}", f"shortening_deficit_{phi:g}"]
     return (
-        "id",
-        "phase",
-        "index",
-        "status",
-        "reason",
-        "checks",
-        "objective",
-        *per_speed,
+        *score_columns(speeds),
         *COORDINATES,
         "knee_assembly",
         "l_a",
