@@ -17,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import inside
-from .design_report import _good, _pct, backing_blocks, plot_cw_over_speed
+from .design_report import _good, _pct, backing_blocks, oracle_blocks, plot_cw_over_speed
 
 #: Figures of a single-axis design folder, name -> caption.
 AXIS_FIGURES = {
@@ -113,7 +112,7 @@ def write_axis_report(
     """Write the figures (when matplotlib is installed) and ``report.md``/``report.html`` of a
     single-axis search; the numbers are backed as in
     :func:`~.design_report.write_design_report`."""
-    from .backing import backed_rows, checked_gait
+    from .backing import backed_rows
     from .report import (
         PLOTS_EXTRA,
         _Block,
@@ -173,21 +172,7 @@ def write_axis_report(
                                          "C_W best axis [J/m]", "best vs default",
                                          "delta default", "delta best"),
                         rows=tuple(main)))  # fmt: skip
-        oracle = []
-        for r in _good(best_rows, "revolute"):
-            if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
-                _, reason = checked_gait(inside(out / best_study, r["gait_file"], "gait_file"))
-                oracle.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
-                               f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
-                               reason or "ok"))  # fmt: skip
-        b.append(_Block("h2", "The best design's gaits, checked"))
-        b.append(_Block("p", (
-            "Each gait of the best design's study at an objective speed, with every margin "
-            "recomputed from its samples and parameters by the plain NumPy + Pinocchio oracle "
-            "(Gait.check; bipedknee.gait.reference)."
-        )))  # fmt: skip
-        b.append(_Block("table", header=("speed [m/s]", "C_W [J/m]", "largest violation",
-                                         "delta", "oracle"), rows=tuple(oracle)))  # fmt: skip
+        b += oracle_blocks(out / best_study, best_rows, "revolute", speeds)
     else:
         b.append(_Block("p", "The full study of the best design was not run (study=False)."))
     b += backing_blocks(rows, best, families, speeds, reference_rows, best_rows, notes,

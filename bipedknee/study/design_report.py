@@ -353,21 +353,7 @@ def write_design_report(
             if good:
                 near = min(good, key=lambda r: abs(float(r["speed"]) - 1.0))
                 gaits[robot] = checked_gait(inside(folder, near["gait_file"], "gait_file"))[0]
-        oracle = []  # the best design's gaits at the objective speeds, through the oracle
-        for r in _good(best_rows, "fourbar"):
-            if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
-                _, reason = checked_gait(inside(out / best_study, r["gait_file"], "gait_file"))
-                oracle.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
-                               f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
-                               reason or "ok"))  # fmt: skip
-        b.append(_Block("h2", "The best design's gaits, checked"))
-        b.append(_Block("p", (
-            "Each gait of the best design's study at an objective speed, with every margin "
-            "recomputed from its samples and parameters by the plain NumPy + Pinocchio oracle "
-            "(Gait.check; bipedknee.gait.reference)."
-        )))  # fmt: skip
-        b.append(_Block("table", header=("speed [m/s]", "C_W [J/m]", "largest violation",
-                                         "delta", "oracle"), rows=tuple(oracle)))  # fmt: skip
+        b += oracle_blocks(out / best_study, best_rows, "fourbar", speeds)
         claims = evaluate_claims(
             [*[r for r in reference_rows if r["robot"] == "revolute"], *best_rows], gaits=gaits
         )
@@ -466,4 +452,30 @@ def backing_blocks(rows, best, families, speeds, reference_rows, best_rows, note
             " gait files (hashes and values checked on every run), not each put through the"
             " oracle.",
         ),
+    ]
+
+
+def oracle_blocks(folder, best_rows, robot: str, speeds) -> list:
+    """The report's "The best design's gaits, checked" section: each gait of the best design's
+    study (``folder``) at an objective speed, through the oracle (``Gait.check``)."""
+    from .backing import checked_gait
+    from .report import _Block
+
+    oracle = []
+    for r in _good(best_rows, robot):
+        if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
+            _, reason = checked_gait(inside(folder, r["gait_file"], "gait_file"))
+            oracle.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
+                           f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
+                           reason or "ok"))  # fmt: skip
+    paragraph = (
+        "Each gait of the best design's study at an objective speed, with every margin "
+        "recomputed from its samples and parameters by the plain NumPy + Pinocchio oracle "
+        "(Gait.check; bipedknee.gait.reference)."
+    )
+    header = ("speed [m/s]", "C_W [J/m]", "largest violation", "delta", "oracle")
+    return [
+        _Block("h2", "The best design's gaits, checked"),
+        _Block("p", paragraph),
+        _Block("table", header=header, rows=tuple(oracle)),
     ]
