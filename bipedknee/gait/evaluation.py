@@ -40,7 +40,6 @@ from .kernels.layout import (
     MARGIN_GROUPS,
     NODE_SCALARS,
     NODE_VECTORS,
-    SETTINGS,
     STEP_VALUES,
     End,
     Flag,
@@ -49,7 +48,6 @@ from .kernels.layout import (
     Status,
     StepValue,
 )
-from .options import CLEARANCE_SPANS
 from .profile import PathProfile
 from .virtual_constraints import (
     VirtualConstraints,
@@ -177,28 +175,13 @@ class Evaluator:
 
     def _build_constants(self, nodes: int) -> _Constants:
         problem, fast, biped = self.problem, self.fast, self.problem.biped
-        opt, motor = problem.options, problem.options.motor
-        points = opt.check_points
+        points = problem.options.check_points
         # the registry's row: inequalities first, then equalities (the optimiser's two vectors
         # are slices of one row)
-        row = constraints.layout(opt, points)
+        row = constraints.layout(problem.options, points)
         offsets = row.offsets(MARGIN_GROUPS)
         scales = row.scales(problem)
-        settings = settings_vector(
-            friction_coefficient=opt.friction_coefficient,
-            min_step_angle=opt.min_step_angle,
-            min_q1_rate=opt.min_q1_rate,
-            min_landing_speed=opt.min_landing_speed,
-            max_delta=opt.max_delta or 0.0,
-            clearance=opt.clearance,
-            speed=problem.speed,
-            min_f_q1=opt.min_f_q1,
-            min_post_impact_rate=opt.min_post_impact_rate,
-            min_liftoff_speed=opt.min_liftoff_speed,
-            stall_torque=motor.stall_torque,
-            torque_speed_slope=motor.stall_torque / motor.no_load_speed,
-            clearance_start=CLEARANCE_SPANS[opt.clearance_span],
-        )
+        settings = constraints.settings_of(problem)
         index = {n: i for i, n in enumerate(problem.parameter_names)}
         columns = [index.get("step_length", -1), index["theta1_end"], index["theta4_end"]]
         columns += [index["q5_end"]] + [index[f"slope{j}_end"] for j in range(1, 5)]
@@ -337,7 +320,9 @@ class Evaluator:
                 theta_start=theta_start.copy(),
                 post_impact_rate=end[End.W : End.W + 5].copy(),
             )
-            ev.margins["step_angle"] = np.array([q1s - q1e - problem.options.min_step_angle])
+            ev.margins["step_angle"] = constraints.step_angle_margin(
+                q1s, q1e, problem.options.min_step_angle
+            )
             return _with_scaled(problem, ev)
         return failed_evaluation(problem, p, nodes, reason or "")
 
@@ -454,16 +439,6 @@ def interior_basis(degree: int, nodes: int) -> np.ndarray:
     """
     s = 0.5 * (1.0 - chebyshev_nodes(nodes))
     return np.ascontiguousarray(bernstein(degree, s)[:, :, 2 : degree - 1])
-
-
-def settings_vector(**values: float) -> np.ndarray:
-    """The ``settings`` of :func:`~bipedknee.gait.kernels.step_margins` from their names
-    (:data:`~bipedknee.gait.kernels.layout.SETTINGS`, every one required)."""
-    missing = set(SETTINGS) - set(values)
-    unknown = set(values) - set(SETTINGS)
-    if missing or unknown:
-        raise TypeError(f"settings: missing {sorted(missing)}, unknown {sorted(unknown)}")
-    return np.array([float(values[name]) for name in SETTINGS])
 
 
 def status_of(flags, layout) -> tuple[bool, str, bool]:

@@ -61,23 +61,41 @@ BEZIER_OFFSET_PERTURBATION = 0.05
 @dataclass(frozen=True)
 class ConstraintSpec:
     """One constraint group (``g >= 0`` or ``g = 0``) of a problem: its declaration in
-    :data:`bipedknee.gait.constraints.GROUPS` with the scale resolved for the problem.
+    :data:`bipedknee.gait.constraints.GROUPS` and its scale resolved for the problem.
 
     Attributes:
-        name: Group name.
-        unit: Unit of the margins.
-        scale: Normalisation of the margins in the optimiser and in ``max_violation``.
-        kind: ``"ineq"`` or ``"eq"``.
-        doc: What the constraint expresses.
-        equation: The seed's equation number (``""``: none).
+        group: The declaration (name, unit, kind, equation, doc, thresholds, reference).
+        scale: Normalisation of the margins in the optimiser and in ``max_violation``
+            (``group.scale_of(problem)``).
     """
 
-    name: str
-    unit: str
+    group: constraints.ConstraintGroup
     scale: float
-    kind: str = "ineq"
-    doc: str = ""
-    equation: str = ""
+
+    @property
+    def name(self) -> str:
+        """Group name."""
+        return self.group.name
+
+    @property
+    def unit(self) -> str:
+        """Unit of the margins."""
+        return self.group.unit
+
+    @property
+    def kind(self) -> str:
+        """``"ineq"`` or ``"eq"``."""
+        return self.group.kind
+
+    @property
+    def doc(self) -> str:
+        """What the constraint expresses."""
+        return self.group.doc
+
+    @property
+    def equation(self) -> str:
+        """The seed's equation number (``""``: none)."""
+        return self.group.equation
 
 
 class GaitProblem:
@@ -129,10 +147,7 @@ class GaitProblem:
         #: The constraint groups of the problem (:mod:`bipedknee.gait.constraints`), by name, with
         #: their scales resolved for this problem.
         self.specs = OrderedDict(
-            (
-                g.name,
-                ConstraintSpec(g.name, g.unit, g.scale_of(self), g.kind, g.doc, g.equation),
-            )
+            (g.name, ConstraintSpec(g, g.scale_of(self)))
             for g in constraints.groups_of(self.options)
         )
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()

@@ -16,7 +16,12 @@ quantity its own way, one step at a time:
   :func:`~bipedknee.gait.zero_dynamics.zero_dynamics`), the torques by ``numpy.linalg.solve``,
   the ground reaction (eq. 2) and the actuator energies (eq. 30);
 * the margins of every constraint group by its plain NumPy reference
-  (:mod:`bipedknee.gait.constraints`), at the check points through the nodes' interpolant.
+  (:mod:`bipedknee.gait.constraints`), at the check points through the nodes' interpolant: each
+  path quantity of the registry from the node values of the same name (the path profile's
+  fields, and the torques, rates, reaction, Theta, f and sigma^2 computed here).
+
+Its numerical guards are the registry's (the stand-ins of the q1 rate where the periodic orbit
+does not exist, the smallest decrease of q1 over a step), as the production route's.
 
 It is slow (milliseconds per node) and meant for tests and for :meth:`Gait.check
 <bipedknee.gait.result.Gait.check>`.
@@ -24,7 +29,7 @@ It is slow (milliseconds per node) and meant for tests and for :meth:`Gait.check
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from math import comb
 from typing import TYPE_CHECKING
 
@@ -35,7 +40,7 @@ from ..exceptions import InvalidInput
 from ..model.biped import LEG_EXCHANGE
 from ..model.impact import impact
 from . import constraints
-from .constraints import StepQuantities
+from .constraints import MIN_Q1_SPAN, SURROGATE_F_FLOOR, SURROGATE_SIGMA2_FLOOR, StepQuantities
 from .profile import path_profile
 from .virtual_constraints import hermite_coefficients, polynomial_path
 from .zero_dynamics import (
@@ -51,15 +56,12 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..model.biped import Biped
     from .problem import GaitProblem
 
-#: Where the periodic orbit does not exist, the margins read finite stand-ins of the q1 rate:
-#: ``dq1 = -sqrt(max(sigma^2, SIGMA_SQUARED_FLOOR)) / max(f, F_FLOOR)`` (the production route's
-#: definition); where it exists with sigma^2 and f above these floors, this is eq. (24) itself.
-SIGMA_SQUARED_FLOOR = 1e-6  # [(kg m^2/s)^2]
-F_FLOOR = constraints.F_FLOOR  # [kg m^2]
 
-#: Smallest decrease of q1 over a step below which no path is built [rad] (as the production
-#: route: the nodes would collapse onto one configuration).
-MIN_SPAN = 1e-3
+def path_quantities(nodes: dict[str, np.ndarray], L: np.ndarray) -> dict[str, np.ndarray]:
+    """The registry's path quantities (:data:`~bipedknee.gait.constraints.PATH_QUANTITIES`) at
+    the check points: each node array of the same name through the interpolation matrix L
+    (those of ``nodes`` that are path quantities)."""
+    return {name: L @ nodes[name] for name in constraints.PATH_QUANTITIES if name in nodes}
 
 
 @dataclass(frozen=True)
@@ -214,7 +216,7 @@ def evaluate(problem: GaitProblem, p, nodes: int | None = None) -> ReferenceStep
     theta_start = LEG_EXCHANGE @ theta_end
     w = LEG_EXCHANGE @ hit.dtheta_plus
     q1s, q1e = theta_start[4], theta_end[4]
-    if not q1s - q1e > MIN_SPAN:
+    if not q1s - q1e > MIN_Q1_SPAN:
         raise InvalidInput("parameters", p, f"a step over which q1 decreases ({q1s} -> {q1e})")
     slope_start = w[:4] / w[4]
     coefficients = hermite_coefficients(
@@ -296,8 +298,8 @@ def _dynamics(problem, p, d, theta_start, theta_end, w, coefficients, q1, th, d1
     # eq. (29) from eq. (14): sigma+ = f_start dq1+, sigma- = f_end dq1-, dq1- = -1 rad/s
     delta = -f[0] * w[4] / f[-1]
     zd = zero_dynamics(prof, q1, delta, m, g)
-    f_safe = np.maximum(f, F_FLOOR)
-    rate = -np.sqrt(np.maximum(zd.sigma_squared, SIGMA_SQUARED_FLOOR)) / f_safe  # eq. (24)
+    f_safe = np.maximum(f, SURROGATE_F_FLOOR)
+    rate = -np.sqrt(np.maximum(zd.sigma_squared, SURROGATE_SIGMA2_FLOOR)) / f_safe  # eq. (24)
     acc = -(prof.q2_force[:, 4] * rate**2 + prof.gravity[:, 4]) / f_safe  # eq. (27)
     # torques: the four actuated rows of eq. (1), D_Gamma Gamma = A ddTheta + C dTheta + G
     forces = prof.q1_force * acc[:, None] + prof.q2_force * rate[:, None] ** 2 + prof.gravity
@@ -310,21 +312,21 @@ def _dynamics(problem, p, d, theta_start, theta_end, w, coefficients, q1, th, d1
     impulse_unit, rear_unit, landing_unit, impact_delta = hit
     scale = abs(rate[-1])  # the impact is linear in the pre-impact rate
     L = interpolation_matrix(len(q1), problem.options.check_points)
+    # the node values of the path quantities: the profile's by their names, and those computed here
+    nodes = {f.name: getattr(prof, f.name) for f in fields(prof)}
+    nodes.update(
+        torques=torques, actuated_velocity=actuated, ground_reaction=reaction, theta=th[:, :4],
+        f=f, sigma_squared=zd.sigma_squared,
+    )  # fmt: skip
     quantities = StepQuantities(
+        **path_quantities(nodes, L),
         q1_start=float(q1s),
         q1_end=float(q1e),
         post_impact_rate=float(w[4]),
-        f=L @ f,
-        sigma_squared=L @ zd.sigma_squared,
-        ground_reaction=L @ reaction,
         impulse=impulse_unit * scale,
-        swing_foot=L @ prof.swing_foot,
         step_length=float(d),
         rear_foot_velocity=rear_unit * scale,
         landing_velocity=landing_unit * scale,
-        theta=L @ th[:, :4],
-        torques=L @ torques,
-        actuated_velocity=L @ actuated,
         delta=float(delta),
         speed=d / period,
     )
@@ -450,22 +452,19 @@ def check_gait(gait, biped: Biped, tolerance: float = 1e-6, speed: float | None 
     L = interpolation_matrix(len(samples.t), options.check_points)
     swing = np.array([biped.swing_foot(q, stance=problem.stance)[0] for q in samples.q])
     sigma = oracle.f * samples.dq[:, 4]  # eq. (14)
-    base = oracle.quantities
-    quantities = StepQuantities(
+    # what the samples give; the other quantities (f, the impact's velocities) are the oracle's
+    nodes = {
+        "sigma_squared": sigma**2, "ground_reaction": samples.ground_reaction, "swing_foot": swing,
+        "theta": samples.q[:, :4], "torques": samples.torque,
+        "actuated_velocity": samples.actuated_velocity,
+    }  # fmt: skip
+    quantities = replace(
+        oracle.quantities,
+        **path_quantities(nodes, L),
         q1_start=float(samples.q[0, 4]),
         q1_end=float(samples.q[-1, 4]),
-        post_impact_rate=base.post_impact_rate,
-        f=base.f,
-        sigma_squared=L @ sigma**2,
-        ground_reaction=L @ samples.ground_reaction,
         impulse=np.asarray(gait.impulse, dtype=float),
-        swing_foot=L @ swing,
         step_length=float(gait.step_length),
-        rear_foot_velocity=base.rear_foot_velocity,
-        landing_velocity=base.landing_velocity,
-        theta=L @ samples.q[:, :4],
-        torques=L @ samples.torque,
-        actuated_velocity=L @ samples.actuated_velocity,
         delta=float(gait.delta),
         speed=float(gait.step_length / samples.t[-1]),
     )

@@ -49,14 +49,18 @@ _announced = False
 
 @lru_cache(maxsize=1)
 def source_key() -> str:
-    """Hash of the source of every kernel module, of the registry's order of the constraint
-    groups, of the highest Bezier degree (the width of ``End``) and of the Numba version (16 hex
-    digits)."""
-    from .layout import MARGIN_GROUPS, End  # the registry's order: Group's values in the kernels
+    """Hash of the source of every kernel module, of the members of the layout's enumerations
+    (the registry's groups, settings and quantities at the check points; the width of ``End``,
+    set by the highest Bezier degree), of the registry's numerical guards and of the Numba
+    version (16 hex digits)."""
+    from ..constraints import GUARDS  # compile-time constants of the kernels
+    from .layout import ENUMS
 
     digest = hashlib.sha256(f"numba {numba.__version__}\0".encode())
-    digest.update(("\0".join(MARGIN_GROUPS) + "\0").encode())
-    digest.update(f"End.WIDTH {int(End.WIDTH)}\0".encode())  # set from options.MAX_BEZIER_DEGREE
+    for enum in ENUMS:
+        members = " ".join(f"{m.name}={int(m)}" for m in enum)
+        digest.update(f"{enum.__name__}: {members}\0".encode())
+    digest.update("".join(f"{k}={v!r}\0" for k, v in GUARDS.items()).encode())
     for path in sorted(_SOURCES.glob("*.py")):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()[:16]

@@ -9,21 +9,25 @@ one place:
 * :class:`Group`: the constraint groups, in the order of the registry; ``offsets[Group.X]`` is
   where the margins of group X start in a problem's row of margins (-1: a group the problem does
   not have);
-* :class:`Setting`: the scalar options the margins read;
+* :class:`Setting`: the scalar settings the margins read, from the registry;
+* :class:`Dense`: the quantities at the check points, the registry's path quantities;
 * :class:`NodeScalar`, :class:`NodeVector`, :class:`StepValue`, :class:`End`,
-  :class:`ImpactRow`, :class:`PathColumn`, :class:`Dense`: the columns of the kernels' outputs
-  (first column of each named block, and ``WIDTH``);
+  :class:`ImpactRow`, :class:`PathColumn`: the columns of the kernels' outputs (first column of
+  each named block, and ``WIDTH``);
 * :class:`Status` and :class:`Flag`: what each step reports of its own evaluation.
 
-This module is hashed with the kernels, and the registry's group names with it
-(:func:`bipedknee.gait.kernels._jit.source_key`): a change of any index recompiles them.
+This module is hashed with the kernels, and the members of its enumerations and the registry's
+guards with it (:func:`bipedknee.gait.kernels._jit.source_key`): a change of any index or guard
+recompiles them.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
 
-from ..constraints import NAMES
+from .. import constraints
+from ..constraints import NAMES, PATH_QUANTITIES
+from ..constraints import SETTINGS as REGISTRY_SETTINGS
 from ..options import MAX_BEZIER_DEGREE
 
 #: The constraint groups written by :func:`~bipedknee.gait.kernels.step_margins`, in the order
@@ -47,22 +51,10 @@ def _blocks(name: str, widths: dict[str, int]) -> type[IntEnum]:
 
 Group = _enum("Group", MARGIN_GROUPS)
 
-#: The scalar settings of the margins (:func:`settings_vector` builds them by name).
-SETTINGS = (
-    "friction_coefficient",  # eqs. (33)-(34)
-    "min_step_angle",  # [rad]
-    "min_q1_rate",  # [rad/s], eq. (31)
-    "min_landing_speed",  # [m/s]
-    "max_delta",  # read only when the problem has the max_delta group
-    "clearance",  # h of eq. (35) [m]
-    "speed",  # walking speed [m/s]
-    "min_f_q1",  # smallest f(q1) [kg m^2], eq. (32)
-    "min_post_impact_rate",  # smallest -dq1+ per unit -dq1- [1]
-    "min_liftoff_speed",  # smallest upward speed of the rear foot after impact [m/s]
-    "stall_torque",  # motor template [N m]
-    "torque_speed_slope",  # stall torque / no-load speed [N m s]
-    "clearance_start",  # where the quartic of eq. (35) starts [step lengths from the stance foot]
-)
+#: The scalar settings of the margins, from the registry
+#: (:data:`bipedknee.gait.constraints.SETTINGS`; :func:`~bipedknee.gait.constraints.settings_of`
+#: fills them).
+SETTINGS = REGISTRY_SETTINGS
 Setting = _enum("Setting", SETTINGS)
 
 #: Per-node scalars of a step (B, n, NodeScalar.WIDTH). ``dq1_orbit``, ``ddq1_orbit`` and ``t`` are
@@ -130,19 +122,9 @@ End = _blocks(
 PathColumn = _blocks("PathColumn", {"theta": 5, "d1": 5, "d2": 5})
 
 #: Quantities of a step interpolated from its nodes to the check points, inside
-#: :func:`~bipedknee.gait.kernels.step_margins`.
-Dense = _blocks(
-    "Dense",
-    {
-        "torques": 4,
-        "actuated_velocity": 4,
-        "ground_reaction": 2,
-        "swing_foot": 2,
-        "joints": 4,
-        "f": 1,
-        "sigma_squared": 1,
-    },
-)
+#: :func:`~bipedknee.gait.kernels.step_margins`: the path quantities of the registry
+#: (:data:`bipedknee.gait.constraints.PATH_QUANTITIES`), in their order.
+Dense = _blocks("Dense", dict(PATH_QUANTITIES))
 
 
 class Status(IntEnum):
@@ -163,6 +145,10 @@ Flag = _blocks(
     "Flag", {"delta_defined": 1, "orbit_exists": 1, "torque_map_singular": 1, "bad_margin": 1}
 )
 
-#: Smallest decrease of q1 over a step for its path to be built [rad]: a numerical guard (the
-#: cubic virtual constraints divide by ``q1_end - q1_start``), far below ``min_step_angle``.
-MIN_Q1_SPAN = 1e-3
+#: Smallest decrease of q1 over a step for its path to be built [rad]
+#: (:data:`bipedknee.gait.constraints.MIN_Q1_SPAN`).
+MIN_Q1_SPAN = constraints.MIN_Q1_SPAN
+
+#: The enumerations of this module (the kernels' cache key hashes their members).
+ENUMS = (Group, Setting, NodeScalar, NodeVector, StepValue, ImpactRow, End, PathColumn, Dense,
+         Status, Flag)  # fmt: skip

@@ -4,13 +4,17 @@
 :func:`node_quantities` and :func:`energies_of_step`, then writes the margins of each constraint
 group (:func:`boundary_margins` for the groups of the boundary, :func:`path_margins` for those
 checked along the path) where the problem's ``offsets`` put them. Every column is named in
-:mod:`.layout`; a new constraint group is one declaration in the registry plus its formula here.
+:mod:`.layout`; a new constraint group is one declaration in the registry
+(:mod:`bipedknee.gait.constraints`) plus its formula in one of these two functions, and a new
+quantity at the check points its columns in :func:`node_quantities` (see the checklist in
+``docs/architecture.md``). The guards of the formulas are the registry's.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..constraints import F_FLOOR, RATE_GUARD, SURROGATE_F_FLOOR, SURROGATE_SIGMA2_FLOOR
 from ._jit import kernel, solve_in_place
 from .layout import (
     Dense,
@@ -31,16 +35,6 @@ from .layout import StepValue as SV
 F_END_GUARD = 1e-9
 ONE_MINUS_DELTA2_GUARD = 1e-12
 NO_ORBIT_SIGMA2 = -1e9
-#: Floors of the finite surrogates of dq1 where the orbit does not exist (they keep the margins
-#: finite and informative for the optimiser): f [kg m^2] and sigma^2 [(kg m^2/s)^2].
-SURROGATE_F_FLOOR = 1e-3
-SURROGATE_SIGMA2_FLOOR = 1e-6
-#: The floor of f in the q1-rate margin [kg m^2] and the smallest |dq1+| per unit |dq1-| the
-#: post-impact-rate margin reads: the guards of the registry's formulas
-#: (:data:`bipedknee.gait.constraints.F_FLOOR`, :data:`~bipedknee.gait.constraints.RATE_GUARD`,
-#: equal by test; written here so that the kernels' source key covers them).
-Q1_RATE_F_FLOOR = 1e-3
-POST_IMPACT_RATE_GUARD = 1e-6
 
 # widths as plain integers (array shapes)
 _NODE_SCALARS, _NODE_VECTORS = int(NodeScalar.WIDTH), int(NodeVector.WIDTH)
@@ -104,12 +98,13 @@ def zero_dynamics_of_step(b, o, Q1, Q2, G, com, w, theta_start, theta_end, W, ma
 
 
 @kernel(inline=True)
-def node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, mass, gravity, sc,
-                    vec, flags, V, P):  # fmt: skip
+def node_quantities(b, o, profile, th, d1, d2, mass, gravity, sc, vec, flags, V, P):
     """Torques (actuated rows of eq. 1), actuated rates, ground reaction (eq. 2), Theta's rates at
     the nodes of step b (``vec[b]``), the integrands of its actuator energies (columns
-    ``4b..4b+3`` of P) and its columns of V (``Dense.WIDTH`` per step) to interpolate to the check
-    points. Theta's rates are those of eqs. 12-13."""
+    ``4b..4b+3`` of P) and its columns of V (``Dense.WIDTH`` per step: the registry's path
+    quantities) to interpolate to the check points. Theta's rates are those of eqs. 12-13;
+    ``profile`` is that of :func:`step_margins`."""
+    Q1, Q2, G, D, slope, com, com1, com2, swing = profile
     n = th.shape[1]
     A4 = np.empty((4, 4))
     x4 = np.empty((4, 1))
@@ -137,7 +132,7 @@ def node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, ma
         for j in range(4):
             V[i, c0 + Dense.TORQUES + j] = vec[b, i, NodeVector.TORQUES + j]
             V[i, c0 + Dense.ACTUATED_VELOCITY + j] = vec[b, i, NodeVector.ACTUATED_VELOCITY + j]
-            V[i, c0 + Dense.JOINTS + j] = th[b, i, j]
+            V[i, c0 + Dense.THETA + j] = th[b, i, j]
         for k in range(2):
             V[i, c0 + Dense.GROUND_REACTION + k] = vec[b, i, NodeVector.GROUND_REACTION + k]
             V[i, c0 + Dense.SWING_FOOT + k] = swing[o + i, k]
@@ -174,7 +169,7 @@ def boundary_margins(row, st_b, q1_span, w4, settings, offsets):
         row[o] = q1_span - settings[Setting.MIN_STEP_ANGLE]
     o = offsets[Group.POST_IMPACT_RATE]
     if o >= 0:
-        rate = -w4 if abs(w4) > POST_IMPACT_RATE_GUARD else POST_IMPACT_RATE_GUARD
+        rate = -w4 if abs(w4) > RATE_GUARD else RATE_GUARD
         row[o] = rate - settings[Setting.MIN_POST_IMPACT_RATE]
     o = offsets[Group.IMPULSE_FRICTION]
     if o >= 0:
@@ -211,7 +206,7 @@ def path_margins(row, dense, c0, d, limits, settings, offsets):
     o = offsets[Group.Q1_RATE]
     if o >= 0:
         for i in range(mc):
-            floor = settings[Setting.MIN_Q1_RATE] * max(dense[i, c0 + Dense.F], Q1_RATE_F_FLOOR)
+            floor = settings[Setting.MIN_Q1_RATE] * max(dense[i, c0 + Dense.F], F_FLOOR)
             row[o + i] = dense[i, c0 + Dense.SIGMA_SQUARED] - floor * floor
     o = offsets[Group.FRICTION]
     if o >= 0:
@@ -231,7 +226,7 @@ def path_margins(row, dense, c0, d, limits, settings, offsets):
         for i in range(mc):
             for j in range(4):
                 row[o + 4 * i + j] = limits[1, j] - abs(
-                    dense[i, c0 + Dense.JOINTS + j] - limits[0, j]
+                    dense[i, c0 + Dense.THETA + j] - limits[0, j]
                 )
     o = offsets[Group.MOTOR_TEMPLATE]
     if o >= 0:
@@ -289,8 +284,7 @@ def step_margins(profile, path, ends, mass, gravity, grids, limits, settings, of
         o = b * n  # first node of the step in the profile
         zero_dynamics_of_step(b, o, Q1, Q2, G, com, w, theta_start, theta_end, W, mass, gravity,
                               sc, st, flags, integrand)  # fmt: skip
-        node_quantities(b, o, Q1, Q2, G, D, slope, com1, com2, swing, th, d1, d2, mass, gravity,
-                        sc, vec, flags, V, P)  # fmt: skip
+        node_quantities(b, o, profile, th, d1, d2, mass, gravity, sc, vec, flags, V, P)
         rate_end = abs(sc[b, n - 1, NodeScalar.DQ1])
         for k in range(2):  # impulse, rear-foot and landing-foot velocities
             impact = End.IMPACT
