@@ -5,6 +5,7 @@ import pytest
 from _gaits import biped
 from numpy.polynomial import chebyshev as cheb
 
+import bipedknee as bk
 from bipedknee.gait import constraints, kernels
 from bipedknee.gait.evaluation import ScaledStep
 from bipedknee.gait.problem import GaitProblem
@@ -264,3 +265,39 @@ def test_scaled_reads_the_cache_and_names_bad_step_lengths():
     bad = problem.scaled(q)
     assert not bad.ok and "step_length = 5.0 is not valid" in bad.reason
     assert np.all(bad.scaled_inequalities == -1.0)
+
+
+def test_the_kernels_layout_is_the_registry_s():
+    from bipedknee.gait.kernels.layout import MARGIN_GROUPS, SETTINGS, Dense, Group, Setting
+
+    assert MARGIN_GROUPS == constraints.NAMES
+    assert [g.name.lower() for g in Group] == list(constraints.NAMES)
+    assert SETTINGS == constraints.SETTINGS
+    assert [s.name.lower() for s in Setting] == list(constraints.SETTINGS)
+    start = 0
+    for name, width in constraints.PATH_QUANTITIES.items():
+        assert Dense[name.upper()] == start, name
+        start += width
+    assert Dense.WIDTH == start
+    problem = GaitProblem(biped("revolute"), 1.0, bk.GaitOptions(min_f_q1=0.2, max_delta=0.9))
+    settings = problem.evaluator.constants(problem.options.nodes).margins[1]
+    assert settings[Setting.MIN_F_Q1] == 0.2 and settings[Setting.MAX_DELTA] == 0.9
+    assert settings[Setting.SPEED] == 1.0 and settings[Setting.CLEARANCE] == 0.03
+
+
+def test_the_cache_key_covers_the_registry(monkeypatch):
+    """The kernels read the registry's guards and enumerations as compile-time constants: a
+    change of either is a new key (a new folder of compiled kernels)."""
+    from bipedknee.gait.kernels import _jit
+
+    key = _jit.source_key()
+    try:
+        _jit.source_key.cache_clear()
+        monkeypatch.setitem(constraints.GUARDS, "F_FLOOR", 2e-3)
+        assert _jit.source_key() != key
+        monkeypatch.undo()
+        _jit.source_key.cache_clear()
+        assert _jit.source_key() == key
+    finally:
+        _jit.source_key.cache_clear()
+        assert _jit.source_key() == key

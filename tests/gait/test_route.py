@@ -164,31 +164,8 @@ def test_equal_final_configurations_share_one_impact():
     assert status.tolist() == [0, 0, 0, 0] and index.tolist() == [0, 0, 1, 0] and len(X) == 2
 
 
-def test_the_kernels_guards_are_the_registry_s():
-    from bipedknee.gait import constraints
-    from bipedknee.gait.kernels import step
-
-    assert step.Q1_RATE_F_FLOOR == constraints.F_FLOOR
-    assert step.POST_IMPACT_RATE_GUARD == constraints.RATE_GUARD
-
-
-def test_the_kernels_groups_are_the_registry_s_and_every_setting_is_set():
-    from bipedknee.gait import constraints
-    from bipedknee.gait.evaluation import settings_vector
-    from bipedknee.gait.kernels.layout import MARGIN_GROUPS, SETTINGS, Group, Setting
-
-    assert MARGIN_GROUPS == constraints.NAMES
-    assert [g.name.lower() for g in Group] == list(constraints.NAMES)
-    assert [s.name.lower() for s in Setting] == list(SETTINGS)
-    problem = GaitProblem(biped("revolute"), 1.0, bk.GaitOptions(min_f_q1=0.2, max_delta=0.9))
-    settings = problem.evaluator.constants(problem.options.nodes).margins[1]
-    assert settings[Setting.MIN_F_Q1] == 0.2 and settings[Setting.MAX_DELTA] == 0.9
-    with pytest.raises(TypeError, match="missing"):
-        settings_vector(friction_coefficient=0.7)
-
-
 def test_a_threshold_option_moves_its_margin_by_its_change():
-    # the three thresholds that were literals in the kernel: each option shifts its margins
+    # each additive threshold shifts its own group's margins by its change, and no other group's
     base = GaitProblem(biped("fourbar"), 1.0)
     p = base.initial_guess()
     ev = base.evaluate(p)
