@@ -2,7 +2,7 @@
 solution, gait files and simulation.
 
 Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
-:mod:`bipedknee.viz`).
+:mod:`bipedknee.viz`). The layer holds:
 
 * :mod:`.virtual_constraints`: the virtual constraints Theta(q1) (eqs. 11-13), the seed's
   cubics or Bezier polynomials of degree 4-8;
@@ -10,11 +10,16 @@ Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
 * :mod:`.fast_profile`: the same through explicit kinematics (the optimiser's);
 * :mod:`.zero_dynamics`: the periodic zero dynamics (eqs. 14-29);
 * :mod:`.options`: the documented options of the problem;
+* :mod:`.constraints`: the registry of the constraint groups (eqs. 29, 31-35 and the project's),
+  which the kernels, the problem and the oracle read;
 * :mod:`.problem`, :mod:`.evaluation`, :mod:`.kernels`: the gait problem and its one compiled
   evaluation route; :mod:`.compilation`: the kernels' compilation ahead of their first use;
+* :mod:`.reference`: the oracle, a plain NumPy evaluation of a step, and ``Gait.check``;
 * :mod:`.solve`: :func:`solve_problem` (a :class:`Solution`: local or global multi-start SLSQP) and
-  :func:`optimize_gait`;
-* :mod:`.result`: :class:`Gait` and the gait file format;
+  :func:`optimize_gait`; :mod:`.search_record`: the global search's starts kept and reused;
+* :mod:`.result`: :class:`Gait` and the gait file format; :mod:`.fit`: a gait on the robot it
+  belongs to;
+* :mod:`.collocation` and :mod:`.free`: the free-trajectory gait (direct collocation, IPOPT);
 * :mod:`.simulate`: simulation of a gait under its own control law.
 """
 

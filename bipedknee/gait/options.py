@@ -27,7 +27,8 @@ MAX_OUTPUT_NODES = 2001
 
 #: Most check points of the path constraints (``check_points``): every point adds about 12
 #: constraint rows to SLSQP's subproblem, whose cost grows with their number; 2001 (12x the
-#: default 161, a point every 0.05 % of the step) is about 24 000 rows. 10**8 used to hang.
+#: default 161, a point every 0.05 % of the step) is about 24 000 rows; a count of 10**8
+#: would hang the solver.
 MAX_CHECK_POINTS = 2001
 
 #: Most optimiser iterations per start (``max_iterations``): runs that have not converged after
@@ -208,7 +209,7 @@ class GaitOptions:
             the whole parameter box, each after a feasibility phase, to find optima far from the
             guess (:func:`~bipedknee.gait.solve.solve_problem`).
         global_starts: Starts of a global search, a scrambled Sobol sequence over the parameter
-            box; 64 (the budget of issue 15: 8 per parameter); 1 to :data:`MAX_GLOBAL_STARTS`.
+            box; 64 (8 per parameter of the cubic problem); 1 to :data:`MAX_GLOBAL_STARTS`.
         global_seed: Seed of the global search's Sobol scrambling (same seed, same starts).
         optima_tolerance: Two feasible end points of a search are distinct optima when their C_W
             differ by more than this relative difference; 0.5 %, as ``restart_tolerance``.
