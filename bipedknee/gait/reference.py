@@ -313,7 +313,7 @@ def _dynamics(problem, p, d, theta_start, theta_end, w, coefficients, q1, th, d1
     scale = abs(rate[-1])  # the impact is linear in the pre-impact rate
     L = interpolation_matrix(len(q1), problem.options.check_points)
     # the node values of the path quantities: the profile's by their names, and those computed here
-    nodes = {f.name: getattr(prof, f.name) for f in fields(prof)}
+    nodes = {field.name: getattr(prof, field.name) for field in fields(prof)}
     nodes.update(
         torques=torques, actuated_velocity=actuated, ground_reaction=reaction, theta=th[:, :4],
         f=f, sigma_squared=zd.sigma_squared,

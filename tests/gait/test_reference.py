@@ -69,12 +69,16 @@ def test_the_production_route_agrees_with_the_oracle(robot, centre):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_agreement_with_other_thresholds(robot):
-    """Every threshold of the registry changed at once: both sides read the same options."""
-    options = GaitOptions(
+    """Every threshold of the registry changed at once: both sides read the same options (the
+    open choices, ``clearance_span`` and ``motor_constraint``, in the test below)."""
+    changes = dict(
         friction_coefficient=0.5, clearance=0.05, min_landing_speed=0.1, min_q1_rate=0.1,
         min_step_angle=0.1, hip_range=1.0, motor={"stall_torque": 200.0, "no_load_speed": 12.0},
-        max_delta=0.95, check_points=41,
+        max_delta=0.95, min_f_q1=0.2, min_post_impact_rate=0.1, min_liftoff_speed=0.01,
     )  # fmt: skip
+    thresholds = {t for g in constraints.GROUPS for t in g.thresholds}
+    assert thresholds - set(changes) == {"clearance_span", "motor_constraint"}
+    options = GaitOptions(**changes, check_points=41)
     problem = GaitProblem(biped(robot), 0.8, options)
     for p in perturbed(problem.initial_guess(), 2, seed=7, size=0.5):
         assert_agree(problem, p, problem.options.nodes)

@@ -27,7 +27,6 @@ from enum import IntEnum
 
 from .. import constraints
 from ..constraints import NAMES, PATH_QUANTITIES
-from ..constraints import SETTINGS as REGISTRY_SETTINGS
 from ..options import MAX_BEZIER_DEGREE
 
 #: The constraint groups written by :func:`~bipedknee.gait.kernels.step_margins`, in the order
@@ -54,7 +53,7 @@ Group = _enum("Group", MARGIN_GROUPS)
 #: The scalar settings of the margins, from the registry
 #: (:data:`bipedknee.gait.constraints.SETTINGS`; :func:`~bipedknee.gait.constraints.settings_of`
 #: fills them).
-SETTINGS = REGISTRY_SETTINGS
+SETTINGS = constraints.SETTINGS
 Setting = _enum("Setting", SETTINGS)
 
 #: Per-node scalars of a step (B, n, NodeScalar.WIDTH). ``dq1_orbit``, ``ddq1_orbit`` and ``t`` are
