@@ -306,3 +306,172 @@ def test_urdf(tmp_path):
         main(["urdf", "--robot", "revolute", "--arg", "shin_length=0.52", "--out", str(out)]) == 0
     )
     assert "biped_revolute" in out.read_text()
+
+
+def _parse(*words: str) -> argparse.Namespace:
+    return build_parser().parse_args(list(words))
+
+
+def test_the_defaults_are_the_library_defaults():
+    """Each default the command line shows is the value the library uses when it is not given:
+    read here independently, from the signatures and dataclasses."""
+    import inspect
+    import math
+
+    from bipedknee.model.knee_admissibility import AdmissibilityCriteria
+    from bipedknee.model.knee_axis import AxisMassLaw
+    from bipedknee.model.knee_geometry import MassLaw
+    from bipedknee.study import convergence
+    from bipedknee.study.compare import compare_designs
+    from bipedknee.study.design import design_knee
+    from bipedknee.study.robustness import run_robustness
+    from bipedknee.study.runner import run_study, speed_range
+
+    def default(function, name):
+        return inspect.signature(function).parameters[name].default
+
+    study = _parse("study")
+    assert study.robots == list(default(run_study, "robots")) == ["revolute", "fourbar"]
+    assert (study.out, study.restarts) == (
+        default(run_study, "out"),
+        default(run_study, "restarts"),
+    )
+    assert speed_range(study.speed_min, study.speed_max, study.speed_step) == speed_range()
+    assert study.no_probe is not default(run_study, "probe")
+
+    design = _parse("design")
+    criteria = AdmissibilityCriteria()
+    assert (design.out, design.seed, design.knee) == tuple(
+        default(design_knee, k) for k in ("out", "seed", "knee")
+    )
+    assert list(design.speeds) == list(default(design_knee, "speeds"))
+    assert math.radians(design.min_bar_angle) == criteria.min_bar_angle
+    assert math.radians(design.min_dead_point_angle) == criteria.min_dead_point_angle
+    assert (design.box_width, design.box_height, design.min_link_length) == (
+        criteria.box_width,
+        criteria.box_height,
+        criteria.min_link_length,
+    )
+    law = MassLaw()
+    assert (design.bar_b_density, design.bar_d_density, design.thigh_and_bars) == (
+        law.bar_b_density,
+        law.bar_d_density,
+        law.thigh_and_bars,
+    )
+    assert design.mass_law == AxisMassLaw().rule
+
+    robustness = _parse("robustness")
+    assert robustness.out == default(run_robustness, "out")
+    assert robustness.restarts == default(run_robustness, "restarts")
+    assert robustness.design == default(design_knee, "out")  # the folder `design` writes
+    assert robustness.probe is default(run_robustness, "probe")
+
+    compare = _parse("compare", "--fourbar", "a", "--revolute", "b")
+    assert (compare.out, compare.restarts) == (
+        default(compare_designs, "out"),
+        default(compare_designs, "restarts"),
+    )
+
+    conv = _parse("convergence")
+    assert conv.robots == list(default(convergence.run_convergence, "robots"))
+    assert conv.speeds == list(default(convergence.run_convergence, "speeds"))
+    assert conv.degrees == list(default(convergence.run_convergence, "degrees"))
+    assert conv.out == default(convergence.run_convergence, "out")
+
+    replay = _parse("replay", "gait.json")
+    for name in ("steps", "fps", "rate"):
+        assert getattr(replay, name) == default(bk.replay, name) == default(bk.export_html, name)
+
+
+#: Digits the help texts of the command line may hold as written: examples of an item's form and
+#: names that hold a digit, none of them a default.
+HELP_DIGITS_ALLOWED = (
+    "shin_length=0.52",  # the form of a xacro argument
+    "clearance=0.04",  # the form of a gait option
+    "127.0.0.1",  # the address the viewer is served on
+    "1 = real time",  # the unit of --rate
+    "3: the seed's cubic",  # the seed's degree, a fact of the seed
+)
+
+
+def _written_literals(path: Path) -> list[str]:
+    """The option defaults written out (a number, a text, a non-empty list; None, False and []
+    say "not given") and the help texts holding a number besides the allowed ones, in a module."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not (isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "add_argument"):
+            continue
+        for keyword in node.keywords:
+            value = keyword.value
+            if keyword.arg == "default":
+                literal = isinstance(value, ast.Constant) and value.value not in (None, False)
+                listed = isinstance(value, (ast.List, ast.Tuple)) and value.elts
+                if literal or listed:
+                    found.append(f"{path.name}:{node.lineno} default={ast.unparse(value)}")
+            if keyword.arg == "help":
+                specs = {  # the format specs of f-strings ({v:.4f}) are no numbers of the text
+                    id(c)
+                    for n in ast.walk(value)
+                    if isinstance(n, ast.FormattedValue) and n.format_spec is not None
+                    for c in ast.walk(n.format_spec)
+                }
+                for node_ in ast.walk(value):
+                    if not isinstance(node_, ast.Constant) or id(node_) in specs:
+                        continue
+                    text = node_.value
+                    if not isinstance(text, str):
+                        continue
+                    for allowed in HELP_DIGITS_ALLOWED:
+                        text = text.replace(allowed, "")
+                    if re.search(r"\d", text):
+                        found.append(f"{path.name}:{node.lineno} help {text!r}")
+    return found
+
+
+def test_no_option_default_or_help_number_is_written_as_a_literal():
+    """Every option's default is a name or an expression of the library (its constants,
+    dataclasses, signatures), never a copy."""
+    from bipedknee import cli
+
+    modules = sorted(Path(cli.__file__).parent.glob("*.py"))
+    assert len(modules) >= 5
+    assert [line for path in modules for line in _written_literals(path)] == []
+
+
+def test_the_scan_finds_a_literal_default_and_a_number_in_a_help(tmp_path):
+    module = tmp_path / "bad.py"
+    module.write_text(
+        'p.add_argument("--speed", type=float, default=1.0, help="walking speed")\n'
+        'p.add_argument("--robots", nargs="+", default=["a"], help="robots")\n'
+        'p.add_argument("--out", default=OUT, help="at most " + "40 s")\n'
+        'p.add_argument("--arg", default=[], help="e.g. shin_length=0.52")\n'
+        'p.add_argument("--box", default=None, help=f"a box {x:.4f} wide")\n'
+    )
+    assert _written_literals(module) == [
+        "bad.py:1 default=1.0",
+        "bad.py:2 default=['a']",
+        "bad.py:3 help '40 s'",
+    ]
+
+
+def test_a_subcommand_is_one_declaration_and_one_registration(monkeypatch, capsys):
+    """A Command added to COMMANDS is listed by the help, parses its options and runs."""
+    from bipedknee import cli
+    from bipedknee.cli.parsing import Command
+
+    ran = []
+
+    def arguments(p):
+        p.add_argument("--count", type=int, default=len(COMMANDS), help="how many")
+
+    def run(args):
+        ran.append(args.count)
+        return 0
+
+    toy = Command("toy", "a toy command", "A command added by the test.", arguments, run)
+    monkeypatch.setattr(cli, "COMMANDS", (*cli.COMMANDS, toy))
+    assert "a toy command" in _help(capsys)
+    assert "(default: 9)" in _help(capsys, "toy")
+    assert main(["toy", "--count", "4"]) == 0 and ran == [4]

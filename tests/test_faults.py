@@ -337,11 +337,10 @@ def test_a_read_only_destination_is_found_before_the_work(tmp_path, capsys, not_
 
 
 def test_export_html_checks_its_destination_before_the_work(reference, tmp_path, monkeypatch):
-    import importlib
+    import bipedknee.viz.page as page
 
-    replay = importlib.import_module("bipedknee.viz.replay")  # bipedknee.viz.replay is the function
     started = []
-    monkeypatch.setattr(replay, "connect", lambda *a, **k: started.append(a))
+    monkeypatch.setattr(page, "connect", lambda *a, **k: started.append(a))
     gait = reference / "gaits" / "revolute_v1.000.json"
     with pytest.raises(bk.OutputError) as info:
         bk.export_html(gait, tmp_path)

@@ -39,7 +39,7 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from bipedknee.cli import _read_arguments  # noqa: E402
+from bipedknee.cli.parsing import read_arguments  # noqa: E402
 from bipedknee.study import design as design_module  # noqa: E402
 from bipedknee.study import robustness as robustness_module  # noqa: E402
 from bipedknee.study import runner  # noqa: E402
@@ -557,7 +557,7 @@ def _best_readers(folder: Path, file: Path):
     outcomes = []
     for read in (
         lambda: design_module.read_best_design(folder),
-        lambda: _read_arguments(str(file)),
+        lambda: read_arguments(str(file)),
         lambda: dict(robustness_module.design_variant(folder).robot_arguments["fourbar"]),
         lambda: dict(robustness_module.design_variant(file).robot_arguments["fourbar"]),
     ):
@@ -656,7 +656,7 @@ def _readers(study, design, robust):
             design.out / "best_design.json",
             lambda path: bounded(design_module.read_best_design, design.out),
         ),
-        (design.out / "best_design.json", lambda path: bounded(_read_arguments, str(path))),
+        (design.out / "best_design.json", lambda path: bounded(read_arguments, str(path))),
         (
             robust / "robustness.json",
             lambda path: bounded(robustness_module._read_manifest, robust, variants, setup),
@@ -823,7 +823,7 @@ def test_best_design_found_by_fuzzing(design, tmp_path):
         assert refused in str(outcomes[0])
     # --fourbar-args of bytes that are not UTF-8: UnicodeDecodeError
     with pytest.raises(bk.InvalidInput, match="--fourbar-args"):
-        _read_arguments(str(_write(folder / "args.json", b'{"beta_c": 2.9\xff}')))
+        read_arguments(str(_write(folder / "args.json", b'{"beta_c": 2.9\xff}')))
     # a key named like load_biped's own parameter: TypeError of load_biped(robot, **arguments)
     with pytest.raises(bk.UnknownParameter, match="'robot'"):
         runner._robot_arguments({"fourbar": {**valid, "robot": 1.0}}, ("fourbar",))

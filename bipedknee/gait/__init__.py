@@ -17,8 +17,8 @@ Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
 * :mod:`.reference`: the oracle, a plain NumPy evaluation of a step, and ``Gait.check``;
 * :mod:`.solve`: :func:`solve_problem` (a :class:`Solution`: local or global multi-start SLSQP) and
   :func:`optimize_gait`; :mod:`.search_record`: the global search's starts kept and reused;
-* :mod:`.result`: :class:`Gait` and the gait file format; :mod:`.fit`: a gait on the robot it
-  belongs to;
+* :mod:`.result`: :class:`Gait`, its metrics, summary and checks; :mod:`.gait_file`: its file
+  format (``bipedknee-gait/3``), written and read; :mod:`.fit`: a gait on the robot it belongs to;
 * :mod:`.collocation` and :mod:`.free`: the free-trajectory gait (direct collocation, IPOPT);
 * :mod:`.simulate`: simulation of a gait under its own control law.
 """
@@ -27,7 +27,7 @@ from .._lazy import lazy_exports
 
 _EXPORTS = {
     "ACTUATORS": ".result",
-    "GAIT_FORMAT": ".result",
+    "GAIT_FORMAT": ".gait_file",
     "Gait": ".result",
     "GaitOptions": ".options",
     "GaitProblem": ".problem",

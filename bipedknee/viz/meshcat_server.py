@@ -35,6 +35,11 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Seconds to wait for a Meshcat server to start or answer.
 SERVER_TIMEOUT = 30.0
 
+#: The first HTTP port a server started without a port tries: meshcat's bridge takes the first
+#: free port from its ``DEFAULT_FILESERVER_PORT`` upward (``meshcat.servers.zmqserver``, not
+#: imported here: it loads tornado).
+FIRST_PORT = 7000
+
 
 def close_viewer(vis: meshcat.Visualizer) -> None:
     """Stop the Meshcat server started for a Visualizer and close its connection.

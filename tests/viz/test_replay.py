@@ -347,8 +347,8 @@ def test_port_in_use_is_reported_before_anything_starts(monkeypatch):
 
 
 def test_unreachable_server_is_an_error(monkeypatch):
-    replay_module = sys.modules["bipedknee.viz.meshcat_server"]
-    monkeypatch.setattr(replay_module, "SERVER_TIMEOUT", 0.3)
+    server_module = sys.modules["bipedknee.viz.meshcat_server"]
+    monkeypatch.setattr(server_module, "SERVER_TIMEOUT", 0.3)
     with pytest.raises(bk.ReplayError, match="no Meshcat server"):
         bk.replay(gait("revolute"), zmq_url=f"tcp://127.0.0.1:{_free_port()}")
 
