@@ -1,5 +1,5 @@
 """The package's cache folder: where it is, what uses it, and compiled kernels that are never
-stale (issue 11 item 2, issue 13 item 6)."""
+stale."""
 
 from __future__ import annotations
 

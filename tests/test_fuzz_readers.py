@@ -1,4 +1,4 @@
-"""Fuzzing the readers (issue 24 item 4): files from others are mutated and every reader either
+"""Fuzzing the readers: files from others are mutated and every reader either
 accepts them or raises one of bipedknee's exceptions, in bounded time and memory.
 
 The valid files are made by the real code once per module (a tiny knee design search, whose

@@ -1,4 +1,4 @@
-"""Files from others are data, and every bad input gets a clear error (issue 12, items 1, 5, 6).
+"""Files from others are data, and every bad input gets a clear error.
 
 * A gait file never names code to run: a crafted gait whose robot is a xacro file that runs a
   command (through an escape of xacro's expression sandbox) is refused by the API and by
@@ -59,8 +59,8 @@ EVIL_XACRO = """<?xml version="1.0"?>
 def _evil_files(folder: Path) -> tuple[Path, Path, Path]:
     """(evil xacro, marker it would create, gait file version 1 naming the xacro as its robot).
 
-    The gait file is the layout that main read before the fix (``bipedknee-gait/1``, robot by
-    path): there ``Gait.load`` accepted it and ``replay`` passed the path to ``load_biped``.
+    The gait file is of version 1 (``bipedknee-gait/1``) and names its robot by path: a reader
+    that took the path would render the xacro file, a program, and create the marker.
     """
     marker = folder / "MARKER"
     xacro_file = folder / "evil.urdf.xacro"
@@ -129,7 +129,7 @@ def test_a_version_2_gait_cannot_name_a_path_either(tmp_path):
     assert not marker.exists()
 
 
-def test_a_version_1_file_of_a_built_in_robot_is_still_read(tmp_path):
+def test_a_version_1_file_of_a_built_in_robot_is_read(tmp_path):
     g = gait("fourbar")
     data = g.to_dict()
     data["format"] = "bipedknee-gait/1"

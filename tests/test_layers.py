@@ -1,8 +1,8 @@
 """The package is in layers that import downward only, and its root imports lazily.
 
 Every import statement of every module (module level and inside functions) is read with
-:mod:`ast` and resolved to the module it names, then checked against the layer rules of the
-issue: ``model`` imports nothing from ``gait``, ``study``, ``viz`` or the command line; ``gait``
+:mod:`ast` and resolved to the module it names, then checked against the layer rules:
+``model`` imports nothing from ``gait``, ``study``, ``viz`` or the command line; ``gait``
 nothing from ``study``, ``viz`` or the command line; ``viz`` nothing from ``study``; the private
 helpers and the exceptions import no layer; no module imports the package root's namespace.
 """

@@ -4,6 +4,7 @@ The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee
 :mod:`bipedknee.viz`.
 
 * :mod:`.description`: xacro/URDF robot descriptions and their bipedknee semantics;
+* :mod:`.urdf_check`: physical descriptions only, every URDF checked before urdfdom reads it;
 * :mod:`.biped`: :class:`Biped`, the dynamics in the seed's coordinates (eqs. 1-3, 6-10);
 * :mod:`.reduction`: holonomic constraints reduced to independent coordinates (Newton);
 * :mod:`.knee_maps`: the tree joints of a knee as explicit functions of its knee angle;

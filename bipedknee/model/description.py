@@ -55,7 +55,7 @@ CHOICE_ARGUMENTS: Mapping[str, tuple[int, ...]] = MappingProxyType({"knee_assemb
 #: Pairs of xacro arguments (lower, upper) that must be ordered, lower < upper [rad].
 ORDERED_ARGUMENTS = (("knee_lower", "knee_upper"),)
 
-#: The four-bar's pivot arguments (issue 14): P1..P4 in the shin frame at full extension [m].
+#: The four-bar's pivot arguments: P1..P4 in the shin frame at full extension [m].
 PIVOT_ARGUMENTS = tuple(
     f"{pivot}_{axis}"
     for pivot in ("shin_pivot_d", "shin_pivot_b", "thigh_pivot_b", "thigh_pivot_d")

@@ -1,4 +1,4 @@
-"""Admissibility of a four-bar knee design, checked without any dynamics (issue 14).
+"""Admissibility of a four-bar knee design, checked without any dynamics.
 
 :func:`check_admissible` tells whether a :class:`~bipedknee.model.knee_geometry.KneeGeometry`
 is a knee worth walking on: it assembles at full extension on its declared branch and moves over
@@ -21,7 +21,7 @@ from .._validation import as_finite
 from ..exceptions import InadmissibleKnee, InvalidInput
 from .knee_geometry import MAX_POSE_SAMPLES, KneeGeometry
 
-#: Default least angle of the two singularity checks [rad] (20 degrees, issue 14): the motor's
+#: Default least angle of the two singularity checks [rad] (20 degrees): the motor's
 #: transmission ratio is (l_a / l_d) sin(shin_b_angle) / sin(bar_angle), so 20 degrees bounds it
 #: within a factor 1 / sin(20 deg) = 2.9 of l_a / l_d on either side, and keeps the loop-closure
 #: Jacobian well conditioned.

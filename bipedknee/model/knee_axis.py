@@ -1,4 +1,4 @@
-"""Single-axis knees moved in the sagittal plane, their mass law and their design box (issue 21).
+"""Single-axis knees moved in the sagittal plane, their mass law and their design box.
 
 A single-axis knee is one revolute axis, placed relative to the nominal knee point K_s of the
 straight leg (``shin_length`` = 0.501 m above the foot, ``thigh_length`` = 0.497 m below the hip;
@@ -123,7 +123,7 @@ class AxisMassLaw:
     * ``"keep"`` (the default): each segment keeps the seed's mass, its centre of mass in the
       standing leg (the thigh's 0.215 m below the hip, the shin's 0.215 m below K_s) and its
       inertia about it; only the joint moves. The robot weighs 66.51 kg and stands as tall as
-      today's whatever the axis: the axis sits on a bracket of the same segments.
+      the seed's whatever the axis: the axis sits on a bracket of the same segments.
     * ``"length"``: the masses and inertias follow the segment lengths along the straight leg.
       The thigh becomes ``L2 = 0.497 - z`` long (hip to axis) and the shin ``L1 = 0.501 + z``
       (axis to foot) for an axis ``z`` above K_s, and each segment is the seed's stretched

@@ -1,4 +1,4 @@
-"""Kinematic descriptors of a four-bar knee design, cheap and without gaits (issue 14).
+"""Kinematic descriptors of a four-bar knee design, cheap and without gaits.
 
 :func:`knee_descriptors` sums up a design's kinematics: leg shortening against knee flexion
 compared with the single-axis leg, the instantaneous centre of rotation at extension and the
@@ -31,7 +31,7 @@ SHIN_LENGTH, THIGH_LENGTH = 0.497, 0.497
 #: The single-axis robot's shin (foot to knee axis) [m]: 0.501, the seed's l1 + l_e.
 SINGLE_AXIS_SHIN_LENGTH = 0.501
 
-#: Knee flexions at which the leg shortening is compared [rad] (issue 14).
+#: Knee flexions at which the leg shortening is compared [rad].
 SHORTENING_FLEXIONS = (0.2, 0.6, 1.0)
 
 #: Leg shortening whose flexion is reported [m]: 3 cm, about the foot clearance of a human swing.
@@ -100,7 +100,7 @@ def single_axis_hip_inertia() -> float:
 
 @dataclass(frozen=True)
 class KneeDescriptors:
-    """Kinematic descriptors of a four-bar knee, cheap and without gaits (issue 14).
+    """Kinematic descriptors of a four-bar knee, cheap and without gaits.
 
     Attributes:
         shortening_flexions: Flexions at which the shortening is compared [rad].

@@ -1,4 +1,4 @@
-"""Four-bar knee geometry by its pivots, and its mass law (issue 14).
+"""Four-bar knee geometry by its pivots, and its mass law.
 
 A four-bar knee is four pivots in the shin frame at full extension (origin at the shin's knee
 point K_s, x forward, z along the shin towards the thigh, every link vertical): two on the shin,
@@ -90,7 +90,7 @@ def _point(value: Any, name: str) -> tuple[float, float]:
 class MassLaw:
     """Bar and thigh masses of a four-bar design.
 
-    The default is the design study's law (issue 14): each bar's mass follows its length at the
+    The default is the design study's law: each bar's mass follows its length at the
     seed's linear density (m_b / l_b, m_d / l_d, seed section II), and the thigh's mass is
     reduced so that thigh and bars stay 8.1 kg, the single-axis robot's thigh, as in the seed
     (both robots, and every design, weigh 66.51 kg). The thigh's centre of mass and inertia about
@@ -275,7 +275,7 @@ class KneeGeometry:
         beta_c: float = RECONSTRUCTION_BETA_C,
         assembly: int = 1,
     ) -> KneeGeometry:
-        """The geometry of today's xacro arguments (the reconstruction's parametrisation).
+        """The geometry of the xacro's length arguments (the reconstruction's parametrisation).
 
         As in ``fourbar.urdf.xacro``: the shin segment (l_a, at beta_a from the shin's x axis) is
         centred on K_s, and P3 is the intersection of the circles (P2, l_b) and
@@ -330,7 +330,7 @@ class KneeGeometry:
 
     @classmethod
     def reconstruction(cls) -> KneeGeometry:
-        """Today's reconstruction of the lost Fig. 3: the seed's lengths, ``beta_a = 0``,
+        """The reconstruction of the lost Fig. 3: the seed's lengths, ``beta_a = 0``,
         ``beta_c = pi`` (crossed bars), branch +1; ``load_biped("fourbar")``'s knee."""
         return cls.from_lengths(beta_c=RECONSTRUCTION_BETA_C, assembly=1)
 
@@ -371,8 +371,8 @@ class KneeGeometry:
     def from_xacro_arguments(cls, arguments: Mapping[str, Any]) -> KneeGeometry:
         """The knee that ``fourbar.urdf.xacro`` builds from these arguments.
 
-        Either the eight pivot arguments (``shin_pivot_d_x`` .. ``thigh_pivot_d_z``) or today's
-        ``l_a``, ``l_b``, ``l_c``, ``l_d``, ``beta_a``, ``beta_c`` (each defaulting as in the
+        Either the eight pivot arguments (``shin_pivot_d_x`` .. ``thigh_pivot_d_z``) or the
+        lengths ``l_a``, ``l_b``, ``l_c``, ``l_d``, ``beta_a``, ``beta_c`` (each defaulting as in the
         xacro file); ``l_e`` and ``knee_assembly`` in both cases. The other arguments of the
         file (masses, shin length, knee stops) are accepted and do not enter the geometry.
 

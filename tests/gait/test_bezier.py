@@ -1,4 +1,4 @@
-"""Bezier virtual constraints of degree 4-8 (issue 15 item 1, issue 20 item 1): the cubic as a
+"""Bezier virtual constraints of degree 4-8: the cubic as a
 special case, richer optima, the chain of exact degree elevations, and the same checks as the
 cubic gaits."""
 

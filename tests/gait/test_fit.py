@@ -1,4 +1,4 @@
-"""A gait on the robot it belongs to (issue 24 item 3): ``Gait.check_fit`` and its callers.
+"""A gait on the robot it belongs to: ``Gait.check_fit`` and its callers.
 
 The two checks of :mod:`bipedknee.gait.fit`: the recorded description (name and xacro arguments,
 or the URDF's elements and values), and the samples against the oracle's step on the robot

@@ -1,4 +1,4 @@
-"""The free-trajectory gait (issue 20 item 2): the collocation problem, its exact derivatives, and
+"""The free-trajectory gait: the collocation problem, its exact derivatives, and
 the solved gait against the virtual-constraint bound, its integrated motion and the file format."""
 
 from __future__ import annotations

@@ -1,5 +1,4 @@
-"""The solve as a result object (issue 13 item 4) and the global multi-start search (issue 15
-item 3), checked against the problem's own evaluation and hand-made cases."""
+"""The solve as a result object and the global multi-start search, checked against the problem's own evaluation and hand-made cases."""
 
 from __future__ import annotations
 
@@ -215,7 +214,7 @@ def test_the_global_search_is_never_worse_than_the_local_one(robot, speed, reque
     # the cheapest optimum is the gait (on the optimiser's nodes, before the output grid)
     assert costs[0] == pytest.approx(glob.cost, rel=1e-4)
     if (robot, speed) == ("revolute", 0.6):
-        # measured (issue 15): the local search stops at 27.27 J/m, the first Sobol start of
+        # measured: the local search stops at 27.27 J/m, the first Sobol start of
         # seed 0 reaches 26.43; two distinct optima, 3.2 % apart
         assert local.cost == pytest.approx(27.27, abs=0.01)
         assert glob.cost == pytest.approx(26.43, abs=0.01) and len(costs) >= 2

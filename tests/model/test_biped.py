@@ -511,9 +511,9 @@ def test_unknown_frame(biped):
 
 # --------------------------------------------------------------------------- solver accuracy
 def test_configuration_accuracy_after_tiny_step(biped):
-    """Regression: Newton's method of the loop closure used to stop as soon as the residual was
-    below 1e-12, so a solve warm-started about 1e-6 away stopped after one step with a ~7e-13 m
-    error; X(Theta) then depended on the call history and finite differences were off by 1e-6."""
+    """A solve warm-started about 1e-6 away is as accurate as a cold one: Newton's method of the
+    loop closure does not stop on a residual below 1e-12 after one step (that leaves a ~7e-13 m
+    error), so X(Theta) does not depend on the call history and finite differences hold."""
     rng = np.random.default_rng(0)
     theta, direction = random_theta(rng), rng.uniform(-2.0, 2.0, size=5)
     h = 1e-6

@@ -350,8 +350,8 @@ def test_four_bar_that_cannot_assemble():
 
 
 def test_four_bar_that_cannot_assemble_explains_why():
-    """Regression: the xacro file used a <xacro:error> directive that xacro does not have, so the
-    load failed with 'unknown macro name: xacro:error' instead of the geometric diagnostic."""
+    """A four-bar that cannot close gives the geometric diagnostic ("cannot assemble"), not an
+    error of xacro itself."""
     with pytest.raises(bipedknee.DescriptionError) as info:
         bipedknee.load_biped("fourbar", l_d=0.2)
     message = str(info.value)

@@ -1,4 +1,4 @@
-"""Single-axis knees moved in the sagittal plane (issue 21 item 1): xacro arguments, mass law,
+"""Single-axis knees moved in the sagittal plane: xacro arguments, mass law,
 admissibility, the default box from the four-bars' centres of rotation."""
 
 from __future__ import annotations
@@ -358,7 +358,7 @@ def test_default_box_contains_the_centre_of_every_admissible_four_bar_of_a_sampl
         for x, z in centres:
             assert x0 <= x <= x1 and z0 <= z <= z1, (designs, seed, x, z)
             assert check_admissible(KneeAxis(x, z)).admissible
-    # the box reaches past the 95 mm below K_s of the issue's degree-6 four-bar
+    # the box reaches past 95 mm below K_s
     assert z0 < -0.095
 
 

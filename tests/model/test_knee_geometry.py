@@ -1,4 +1,4 @@
-"""Four-bar knee geometry by pivots (issue 14): xacro round trip, admissibility, mass law."""
+"""Four-bar knee geometry by pivots: xacro round trip, admissibility, mass law."""
 
 from __future__ import annotations
 
@@ -193,8 +193,9 @@ def test_general_pivots_build_a_robot_that_closes():
         np.testing.assert_allclose(p["shin_pivot_d"], g.shin_pivot_d, atol=1e-12)
 
 
-def test_today_arguments_still_give_the_checked_in_urdf():
-    """The pivot arguments default to "not given" and leave today's URDF unchanged."""
+def test_the_length_arguments_give_the_checked_in_urdf():
+    """The pivot arguments default to "not given": the length arguments alone give the checked-in
+    URDF."""
     checked_in = (
         bipedknee.model.description.robots_directory() / "urdf" / "fourbar.urdf"
     ).read_text()
@@ -493,8 +494,8 @@ def test_mass_law_validation():
 
 
 # --------------------------------------------------------------------------- descriptors
-def test_reconstruction_descriptors_match_issue_14():
-    """The numbers of issue 14, to their printed precision: the centre 13 mm above and 8 mm
+def test_the_reconstruction_descriptors_to_their_measured_precision():
+    """The reconstruction's descriptors, to the precision they were measured at: the centre 13 mm above and 8 mm
     behind K_s; 1.9 / 7.4 / 14.7 mm less shortening at 0.2 / 0.6 / 1.0 rad; 0.543 rad of flexion
     for 3 cm against 0.492 rad; +5.8 % inertia about the hip."""
     d = knee_descriptors(KneeGeometry.reconstruction())

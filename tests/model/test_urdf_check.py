@@ -1,4 +1,4 @@
-"""Physical robots only (issue 24 item 2): every URDF is read and checked before urdfdom sees it.
+"""Physical robots only: every URDF is read and checked before urdfdom sees it.
 
 The routes are a URDF file (``load_biped("my.urdf")``), a gait file's recorded ``robot_urdf``
 (``Gait.load``, ``Gait.load_robot``, ``bipedknee replay``) and the xacro output. ``capfd`` reads

@@ -77,7 +77,7 @@ def test_show_returns_a_pinocchio_visualizer(viewers):
     assert viz.visual_model.ngeoms == viz.biped.visual_model.ngeoms
     assert viz.collision_model.ngeoms == viz.biped.collision_model.ngeoms
     _check_robot_at(viz, viz.biped.configuration(THETA))
-    # what callers of the meshcat.Visualizer it replaces used still works
+    # the meshcat.Visualizer's own methods work on it too
     assert viz.render_static().data.count("<iframe") == 1
     assert viz["bipedknee"].path.lower() == "/meshcat/bipedknee"
     with pytest.raises(AttributeError):
