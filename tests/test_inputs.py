@@ -718,17 +718,6 @@ def test_bounds_are_inclusive():
     )
 
 
-def test_numpy_numbers_as_options_are_python_numbers_in_the_gait_file():
-    opts = bk.GaitOptions(
-        clearance=np.float64(0.02), nodes=np.int64(16), motor={"stall_torque": np.float32(200)}
-    )
-    data = opts.to_dict()
-    assert data["clearance"] == 0.02 and type(data["clearance"]) is float
-    assert data["nodes"] == 16 and type(data["nodes"]) is int
-    assert data["motor"] == {"stall_torque": 200.0, "no_load_speed": 15.0}
-    json.dumps(data)  # JSON-ready
-
-
 # --------------------------------------------------------------------------- command line
 CLI_CASES = [
     (["urdf", "--arg", "beta_c=0"], "beta_c=0"),

@@ -40,6 +40,40 @@ MAX_ANGLE = 4.0 * np.pi
 #: independent coordinates [rad]: small enough that each Newton solve starts within its basin
 #: (the four-bar's knee map is strongly nonlinear near flexion).
 CONTINUATION_STEP = 0.05
+
+#: Largest residual [m, rad] at which Newton's method counts as converged; it then takes one more
+#: step, so that the result is at machine precision whatever the start (quadratic convergence:
+#: a residual of 1e-12 becomes about 1e-24, below rounding) and X(y) does not depend on the
+#: history of warm starts, which finite differences of the dynamics rely on.
+NEWTON_TOLERANCE = 1e-12
+
+#: Residual [m, rad] at which Newton's method stops at once: rounding of the positions of a 1.6 m
+#: robot (about 2e-16 m per operation) leaves nothing to gain below it.
+MACHINE_RESIDUAL = 1e-15
+
+#: Residual [m, rad] accepted when the iterations run out before :data:`NEWTON_TOLERANCE`: a
+#: position 1e-10 m off is far below any effect on the dynamics, while a solve that stalls above
+#: it has left the branch or the workspace.
+ACCEPTED_RESIDUAL = 1e-10
+
+#: Iterations of one Newton solve: from a start within :data:`CONTINUATION_STEP` a solve takes 3-5;
+#: 30 leaves room for the damped steps of a distant start before the continuation takes over.
+NEWTON_ITERATIONS = 30
+
+#: Largest Newton step per coordinate [rad or m]: a larger step is scaled down to it (damping far
+#: from the solution, where the linearisation of the loop closure does not hold).
+MAX_NEWTON_STEP = 1.0
+
+#: Largest distance [rad] from the last solved coordinates at which the last solution starts the
+#: next solve: within it the last solution is on the same assembly branch and closer than the
+#: reference.
+WARM_START_RADIUS = 0.5
+
+#: Largest condition number of ``[K; E]`` at a state: beyond it the independent coordinates no
+#: longer determine the motion (a singular four-bar), and the reduced dynamics would amplify
+#: rounding by more than 1e10 (keeping 6 of 16 digits).
+MAX_CONDITION = 1e10
+
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -86,14 +120,20 @@ class Reduction:
         self.names = tuple(names)
         self.n = self.rows.shape[0]
         self.nc = 2 * len(self.constraints)
+        if self.rows.ndim != 2 or self.rows.shape[1] != self.model.nq:
+            raise InvalidInput("rows", self.rows.shape, f"a matrix of {self.model.nq} columns")
         if self.n + self.nc != self.model.nq:
-            raise ValueError(
-                f"{self.n} coordinates and {self.nc} constraint rows do not match {self.model.nq} "
-                "tree coordinates"
+            raise InvalidInput(
+                "rows",
+                self.rows.shape,
+                f"{self.model.nq - self.nc} rows: with {self.nc} constraint rows, one per tree "
+                f"coordinate ({self.model.nq})",
             )
+        if len(self.names) != self.n:
+            raise InvalidInput("names", self.names, f"{self.n} names, one per row of E")
         self._last: tuple[np.ndarray, np.ndarray] | None = None
         self._branch_reference = None
-        self.tolerance = 1e-12
+        self.tolerance = NEWTON_TOLERANCE
 
     # ------------------------------------------------------------------ kinematics
     def _kinematics(self, x: np.ndarray) -> None:
@@ -166,7 +206,7 @@ class Reduction:
         starts = []
         if guess is not None:
             starts.append(np.asarray(guess, dtype=float))
-        if self._last is not None and np.max(np.abs(self._last[0] - y)) < 0.5:
+        if self._last is not None and np.max(np.abs(self._last[0] - y)) < WARM_START_RADIUS:
             starts.append(self._last[1])
         starts.append(self._from_reference(y))
         for start in starts:
@@ -188,19 +228,18 @@ class Reduction:
         x += np.linalg.lstsq(self.rows, y - self.rows @ x, rcond=None)[0]
         return x
 
-    def _newton(self, x: np.ndarray, y: np.ndarray, iterations: int = 30):
+    def _newton(self, x: np.ndarray, y: np.ndarray, iterations: int = NEWTON_ITERATIONS):
         """Newton's method on ``(c(X), E X - y) = 0``.
 
-        Once the residual is below the tolerance one more step is taken: Newton converges
-        quadratically, so the result is at machine precision whatever the starting point, and
-        X(y) does not depend on the history of warm starts (finite differences rely on that).
+        Once the residual is below the tolerance one more step is taken (see
+        :data:`NEWTON_TOLERANCE`).
         """
         x = x.copy()
         converged = False
         for _ in range(iterations):
             self._kinematics(x)
             r = np.concatenate([self.residual(x), self.rows @ x - y])
-            if converged or np.max(np.abs(r)) < 1e-15:
+            if converged or np.max(np.abs(r)) < MACHINE_RESIDUAL:
                 return x, True
             converged = np.max(np.abs(r)) < self.tolerance
             M = np.vstack([self.constraint_jacobian(), self.rows])
@@ -210,12 +249,12 @@ class Reduction:
                 return x, False
             if not np.all(np.isfinite(step)):
                 return x, False
-            if np.max(np.abs(step)) > 1.0:  # damp large steps (far from the solution)
-                step *= 1.0 / np.max(np.abs(step))
+            if np.max(np.abs(step)) > MAX_NEWTON_STEP:  # damped far from the solution
+                step *= MAX_NEWTON_STEP / np.max(np.abs(step))
             x -= step
         self._kinematics(x)
         r = np.concatenate([self.residual(x), self.rows @ x - y])
-        return x, bool(np.max(np.abs(r)) < 1e-10)
+        return x, bool(np.max(np.abs(r)) < ACCEPTED_RESIDUAL)
 
     def _continuation(self, y: np.ndarray):
         x = self.biped.x_reference.copy()
@@ -263,7 +302,7 @@ class SupportState:
         self._K = reduction.constraint_jacobian()
         self._aug = np.vstack([self._K, reduction.rows])
         cond = np.linalg.cond(self._aug)
-        if not np.isfinite(cond) or cond > 1e10:
+        if not np.isfinite(cond) or cond > MAX_CONDITION:
             raise SingularConfiguration(y, cond)
         rhs = np.zeros((model.nv, reduction.n))
         rhs[reduction.nc :] = np.eye(reduction.n)

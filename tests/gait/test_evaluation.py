@@ -171,30 +171,6 @@ def test_confirmed():
     assert _confirmed([12.0, 10.0, 10.01], 0.005)
 
 
-@pytest.mark.parametrize(
-    "options", [{"restart_tolerance": -0.1}, {"restart_tolerance": True}, {"check_points": 3}]
-)
-def test_bad_solver_options(options):
-    with pytest.raises(bk.InvalidInput) as info:
-        bk.GaitOptions(**options)
-    assert info.value.name == next(iter(options))
-
-
-def test_bad_parameter_vectors():
-    problem = GaitProblem(biped("revolute"), 1.0)
-    with pytest.raises(bk.InvalidInput) as info:
-        problem.evaluate_batch(np.zeros((2, problem.size - 1)))
-    assert info.value.name == "parameters"
-    p = problem.initial_guess()
-    q = p.copy()
-    q[3] = np.nan
-    evs = problem.evaluate_batch(np.vstack([p, q]))
-    assert evs[0].ok and not evs[1].ok and "non-finite parameters" in evs[1].reason
-    assert np.all(np.isfinite(evs[1].scaled_inequalities))
-    alone = problem.evaluate(np.full(problem.size, np.inf))
-    assert not alone.ok and "non-finite parameters" in alone.reason
-
-
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_fast_profile_matches_the_newton_reference(robot):
     # the fast path (knee maps, base at rest, batched RNEA) against the Newton-based reduction

@@ -317,7 +317,7 @@ def test_template_untested_without_a_gait():
 
 
 def test_template_utilisation_of_a_real_gait():
-    from _report_gaits import gait
+    from _gaits import gait
 
     use = template_utilisation(gait("revolute"))
     assert 0.0 < use["u"] <= 1.0 + 1e-3  # the optimiser enforces the template

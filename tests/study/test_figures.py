@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from _report_gaits import gait
+from _gaits import gait
 
 from bipedknee.exceptions import InvalidInput
 from bipedknee.study.figures import DPI, FIGSIZE, FIGURES, knee_icr, make_figures

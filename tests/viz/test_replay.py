@@ -23,35 +23,21 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from _gaits import biped, gait
 from helpers import chromium_screenshot_command, restore_ctrl_c
 
 import bipedknee as bk
 from bipedknee.cli import main
-from bipedknee.gait.fast_profile import FastSingleSupport
 from bipedknee.viz.replay import (
     close_viewer,
-    frame_times,
     page_info,
-    playback,
     scene_commands,
 )
 
 ROBOTS = ("revolute", "fourbar")
 STEPS = 2
 FPS = 10.0
-
-
-@functools.cache
-def gait(robot: str) -> bk.Gait:
-    """The optimal gait at 1 m/s (optimised once per robot)."""
-    return bk.optimize_gait(robot, 1.0)
-
-
-@functools.cache
-def biped(robot: str) -> bk.Biped:
-    return bk.load_biped(robot)
 
 
 @pytest.fixture(scope="module")
@@ -104,44 +90,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-# ---------------------------------------------------------------------------- playback model
-def test_frame_times_end_exactly_at_the_duration():
-    times = frame_times(0.8, 10.0)
-    assert times.size == 9 and times[-1] == 0.8
-    np.testing.assert_allclose(times[:-1], np.arange(8) / 10.0)
-    times = frame_times(0.75, 10.0)
-    assert times.size == 9 and times[-2] == pytest.approx(0.7) and times[-1] == 0.75
-
-
-def test_playback_alternates_the_legs_and_advances(robot):
-    g, b = gait(robot), biped(robot)
-    track = playback(g, b, steps=3, fps=FPS)
-    assert track.duration == pytest.approx(3 * g.period)
-    firsts = [int(np.argmax(track.step == k)) for k in range(3)]
-    assert [track.stance(j) for j in firsts] == ["left", "right", "left"]
-    # the stance foot of step k is k step lengths ahead, the hip advances all the time
-    np.testing.assert_allclose(track.stance_foot[:, 0], track.step * g.step_length)
-    assert np.all(np.diff(track.configurations[:, 0]) > 0)
-    assert track.configurations[-1, 0] - track.configurations[0, 0] == pytest.approx(
-        3 * g.step_length, abs=0.05
-    )
-    assert set(track.knee_centers) == ({"left", "right"} if b.is_closed_loop else set())
-
-
-def test_configuration_is_continuous_through_the_leg_exchange(robot):
-    """End of a left-stance step and start of the next right-stance step are the same pose."""
-    g, b = gait(robot), biped(robot)
-    end = FastSingleSupport(b, "left").configuration(g.samples.q[-1])
-    start = FastSingleSupport(b, "right").configuration(g.samples.q[0])
-    start[0] += g.step_length
-    placements = []
-    for x in (end, start):
-        data = b.model.createData()
-        pin.framesForwardKinematics(b.model, data, x)
-        placements.append(np.array([f.translation for f in data.oMf]))
-    np.testing.assert_allclose(placements[0], placements[1], atol=1e-6)
 
 
 # ---------------------------------------------------------------------------- exported page

@@ -6,11 +6,10 @@ Every Meshcat server these tests start listens on 127.0.0.1 and is stopped at th
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import pinocchio as pin
 import pytest
+from _gaits import gait as shared_gait
 
 import bipedknee as bk
 from bipedknee.viz.meshcat_server import import_meshcat
@@ -24,9 +23,9 @@ THETA = np.array([-0.5, 0.2, -0.1, -0.3, 0.1])
 STARTED: list = []
 
 
-@functools.cache
 def gait() -> bk.Gait:
-    return bk.optimize_gait("revolute", 1.0)
+    """The revolute robot's gait at 1 m/s (the suite's shared one)."""
+    return shared_gait("revolute")
 
 
 @pytest.fixture
