@@ -16,6 +16,11 @@ Coordinates (fixed for every API): x forward, z up; absolute link angles q1 (sta
 thigh), q3 (swing thigh), q4 (swing shin), q5 (trunk) measured from the upward vertical,
 counterclockwise positive; ``Theta = (theta1, theta2, theta3, theta4, q1)`` with
 ``theta1 = q1 - q2``, ``theta2 = q5 - q2``, ``theta3 = q5 - q3``, ``theta4 = q4 - q3``.
+
+The module is one concept, the :class:`Biped` (its phases, the dynamics of eqs. 1-3 and 6-10,
+their derivatives and the points of the legs, about 500 lines of one class), with its loading
+(:func:`load_biped`, :func:`shared_biped`) and summary (:func:`describe`); hence its length,
+above the package's 600 lines.
 """
 
 from __future__ import annotations

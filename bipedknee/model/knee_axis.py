@@ -19,6 +19,10 @@ design of the box, with reasons, like the four-bar's
 the default box, :data:`DEFAULT_AXIS_BOX`: where the instantaneous centre of rotation of the
 admissible four-bars of the four-bar search's own pivot box lies at extension, with a margin, so
 that the single axis may sit wherever the four-bar's centre does.
+
+One concept, the single-axis knee as a design (its axis, mass law, admissibility and box), in one
+module of about 650 lines: the default box is an :class:`AxisBox` that :func:`check_admissible`
+uses, so the box cannot leave without an import cycle.
 """
 
 from __future__ import annotations
