@@ -37,8 +37,8 @@ from bipedknee.exceptions import (
     RobotNotFound,
     UnknownParameter,
 )
+from bipedknee.gait import gait_file as gait_format
 from bipedknee.gait import options as gait_options
-from bipedknee.gait import result as gait_result
 from bipedknee.model import fourbar as fourbar_module
 from bipedknee.model.description import generate_urdf, robots_directory
 from bipedknee.study import runner as study_runner
@@ -340,7 +340,7 @@ def _swap_times(t):
 
 
 def _too_many_samples(data):
-    n = gait_result.MAX_GAIT_SAMPLES + 1
+    n = gait_format.MAX_GAIT_SAMPLES + 1
     s = data["samples"]
     s["t"] = np.linspace(0, data["period"], n).tolist()
     for key in ("q", "dq", "ddq", "torque", "actuated_velocity", "ground_reaction"):
@@ -677,7 +677,7 @@ def test_bad_input(tmp_path, call, error, texts):
 
 def test_a_gait_file_too_large_is_not_read(tmp_path, monkeypatch):
     path = gait("revolute").save(tmp_path / "g.json")
-    monkeypatch.setattr(gait_result, "MAX_GAIT_FILE_BYTES", path.stat().st_size - 1)
+    monkeypatch.setattr(gait_format, "MAX_GAIT_FILE_BYTES", path.stat().st_size - 1)
     with pytest.raises(GaitFileError, match="bytes"):
         bk.Gait.load(path)
 
@@ -687,7 +687,8 @@ def test_every_bound_is_a_named_constant_with_its_reason():
 
     bounds = {
         "gait.options": ["MAX_NODES", "MAX_OUTPUT_NODES", "MAX_CHECK_POINTS", "MAX_ITERATIONS"],
-        "gait.result": ["MAX_GAIT_PERIOD", "MAX_GAIT_SAMPLES", "MAX_GAIT_FILE_BYTES"],
+        "gait.gait_file": ["MAX_GAIT_PERIOD", "MAX_GAIT_SAMPLES", "MAX_GAIT_FILE_BYTES"],
+        "viz.playback": ["MAX_FPS", "MAX_STEPS", "MAX_FRAMES"],
         "model.reduction": ["MAX_ANGLE"],
         "gait.simulate": ["MAX_SIMULATION_STEPS"],
         "study.runner": ["MAX_SPEEDS"],
@@ -701,7 +702,7 @@ def test_every_bound_is_a_named_constant_with_its_reason():
             assert getattr(module, name) > 0
     # the defaults sit inside their bounds, and the output grid fits in a gait file
     assert bk.GaitOptions().nodes * 2 <= gait_options.MAX_NODES
-    assert gait_options.MAX_OUTPUT_NODES <= gait_result.MAX_GAIT_SAMPLES
+    assert gait_options.MAX_OUTPUT_NODES <= gait_format.MAX_GAIT_SAMPLES
 
 
 def test_bounds_are_inclusive():

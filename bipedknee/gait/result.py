@@ -353,6 +353,7 @@ class Gait:
                 or holds an invalid field (see :meth:`from_dict`).
             RobotMismatch: The gait does not belong to ``robot`` (with ``check_robot``).
         """
+        path = Path(path)
         return cls.from_dict(read_gait_file(path), path, robot=robot, check_robot=check_robot)
 
     def summary(self) -> str:
