@@ -3,8 +3,9 @@
 The package is in layers that import downward only: :mod:`bipedknee.model` (robot descriptions,
 dynamics, knees, impact) < :mod:`bipedknee.gait` (virtual constraints, zero dynamics, the gait
 problem, its solution and gait files) < :mod:`bipedknee.study` (speed studies, reports, figures)
-and :mod:`bipedknee.viz` (Meshcat replay). The names below are re-exported lazily: each is
-imported on first use, so reading a robot does not load the optimiser.
+and :mod:`bipedknee.viz` (Meshcat replay), with the command line (:mod:`bipedknee.cli`) on top.
+The names below are re-exported lazily: each is imported on first use, so reading a
+robot does not load the optimiser.
 """
 
 from ._lazy import lazy_exports
