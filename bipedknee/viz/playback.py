@@ -25,10 +25,12 @@ from ..gait.fast_profile import fast_profile
 from ..gait.result import Gait
 from ..model.biped import Biped, load_biped
 
-#: Largest frame rate accepted [frames/s].
+#: Largest frame rate accepted [frames/s]: four times a video's rate, past what a screen shows;
+#: the browser interpolates between keyframes, so more only enlarges an offline page.
 MAX_FPS = 240.0
 
-#: Largest number of steps accepted.
+#: Largest number of steps accepted: 1000 steps of a 0.4 s gait are about 7 minutes of walking,
+#: far past any look at a gait, and still within :data:`MAX_FRAMES` at 30 fps.
 MAX_STEPS = 1000
 
 #: Most keyframes of one replay (``steps * period * fps``): each costs about 20 us to sample and
