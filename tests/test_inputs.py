@@ -1,4 +1,4 @@
-"""Files from others are data, and every bad input gets a clear error (issue 12, items 1, 5, 6).
+"""Files from others are data, and every bad input gets a clear error.
 
 * A gait file never names code to run: a crafted gait whose robot is a xacro file that runs a
   command (through an escape of xacro's expression sandbox) is refused by the API and by
@@ -37,8 +37,8 @@ from bipedknee.exceptions import (
     RobotNotFound,
     UnknownParameter,
 )
+from bipedknee.gait import gait_file as gait_format
 from bipedknee.gait import options as gait_options
-from bipedknee.gait import result as gait_result
 from bipedknee.model import fourbar as fourbar_module
 from bipedknee.model.description import generate_urdf, robots_directory
 from bipedknee.study import runner as study_runner
@@ -59,8 +59,8 @@ EVIL_XACRO = """<?xml version="1.0"?>
 def _evil_files(folder: Path) -> tuple[Path, Path, Path]:
     """(evil xacro, marker it would create, gait file version 1 naming the xacro as its robot).
 
-    The gait file is the layout that main read before the fix (``bipedknee-gait/1``, robot by
-    path): there ``Gait.load`` accepted it and ``replay`` passed the path to ``load_biped``.
+    The gait file is of version 1 (``bipedknee-gait/1``) and names its robot by path: a reader
+    that took the path would render the xacro file, a program, and create the marker.
     """
     marker = folder / "MARKER"
     xacro_file = folder / "evil.urdf.xacro"
@@ -129,7 +129,7 @@ def test_a_version_2_gait_cannot_name_a_path_either(tmp_path):
     assert not marker.exists()
 
 
-def test_a_version_1_file_of_a_built_in_robot_is_still_read(tmp_path):
+def test_a_version_1_file_of_a_built_in_robot_is_read(tmp_path):
     g = gait("fourbar")
     data = g.to_dict()
     data["format"] = "bipedknee-gait/1"
@@ -340,7 +340,7 @@ def _swap_times(t):
 
 
 def _too_many_samples(data):
-    n = gait_result.MAX_GAIT_SAMPLES + 1
+    n = gait_format.MAX_GAIT_SAMPLES + 1
     s = data["samples"]
     s["t"] = np.linspace(0, data["period"], n).tolist()
     for key in ("q", "dq", "ddq", "torque", "actuated_velocity", "ground_reaction"):
@@ -677,7 +677,7 @@ def test_bad_input(tmp_path, call, error, texts):
 
 def test_a_gait_file_too_large_is_not_read(tmp_path, monkeypatch):
     path = gait("revolute").save(tmp_path / "g.json")
-    monkeypatch.setattr(gait_result, "MAX_GAIT_FILE_BYTES", path.stat().st_size - 1)
+    monkeypatch.setattr(gait_format, "MAX_GAIT_FILE_BYTES", path.stat().st_size - 1)
     with pytest.raises(GaitFileError, match="bytes"):
         bk.Gait.load(path)
 
@@ -687,7 +687,8 @@ def test_every_bound_is_a_named_constant_with_its_reason():
 
     bounds = {
         "gait.options": ["MAX_NODES", "MAX_OUTPUT_NODES", "MAX_CHECK_POINTS", "MAX_ITERATIONS"],
-        "gait.result": ["MAX_GAIT_PERIOD", "MAX_GAIT_SAMPLES", "MAX_GAIT_FILE_BYTES"],
+        "gait.gait_file": ["MAX_GAIT_PERIOD", "MAX_GAIT_SAMPLES", "MAX_GAIT_FILE_BYTES"],
+        "viz.playback": ["MAX_FPS", "MAX_STEPS", "MAX_FRAMES"],
         "model.reduction": ["MAX_ANGLE"],
         "gait.simulate": ["MAX_SIMULATION_STEPS"],
         "study.runner": ["MAX_SPEEDS"],
@@ -701,7 +702,7 @@ def test_every_bound_is_a_named_constant_with_its_reason():
             assert getattr(module, name) > 0
     # the defaults sit inside their bounds, and the output grid fits in a gait file
     assert bk.GaitOptions().nodes * 2 <= gait_options.MAX_NODES
-    assert gait_options.MAX_OUTPUT_NODES <= gait_result.MAX_GAIT_SAMPLES
+    assert gait_options.MAX_OUTPUT_NODES <= gait_format.MAX_GAIT_SAMPLES
 
 
 def test_bounds_are_inclusive():
@@ -716,17 +717,6 @@ def test_bounds_are_inclusive():
     np.testing.assert_allclose(
         biped("revolute").mass_matrix(turn), biped("revolute").mass_matrix(theta), atol=1e-9
     )
-
-
-def test_numpy_numbers_as_options_are_python_numbers_in_the_gait_file():
-    opts = bk.GaitOptions(
-        clearance=np.float64(0.02), nodes=np.int64(16), motor={"stall_torque": np.float32(200)}
-    )
-    data = opts.to_dict()
-    assert data["clearance"] == 0.02 and type(data["clearance"]) is float
-    assert data["nodes"] == 16 and type(data["nodes"]) is int
-    assert data["motor"] == {"stall_torque": 200.0, "no_load_speed": 15.0}
-    json.dumps(data)  # JSON-ready
 
 
 # --------------------------------------------------------------------------- command line

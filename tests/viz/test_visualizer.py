@@ -6,11 +6,10 @@ Every Meshcat server these tests start listens on 127.0.0.1 and is stopped at th
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import pinocchio as pin
 import pytest
+from _gaits import gait as shared_gait
 
 import bipedknee as bk
 from bipedknee.viz.meshcat_server import import_meshcat
@@ -24,9 +23,9 @@ THETA = np.array([-0.5, 0.2, -0.1, -0.3, 0.1])
 STARTED: list = []
 
 
-@functools.cache
 def gait() -> bk.Gait:
-    return bk.optimize_gait("revolute", 1.0)
+    """The revolute robot's gait at 1 m/s (the suite's shared one)."""
+    return shared_gait("revolute")
 
 
 @pytest.fixture
@@ -77,7 +76,7 @@ def test_show_returns_a_pinocchio_visualizer(viewers):
     assert viz.visual_model.ngeoms == viz.biped.visual_model.ngeoms
     assert viz.collision_model.ngeoms == viz.biped.collision_model.ngeoms
     _check_robot_at(viz, viz.biped.configuration(THETA))
-    # what callers of the meshcat.Visualizer it replaces used still works
+    # the meshcat.Visualizer's own methods work on it too
     assert viz.render_static().data.count("<iframe") == 1
     assert viz["bipedknee"].path.lower() == "/meshcat/bipedknee"
     with pytest.raises(AttributeError):
