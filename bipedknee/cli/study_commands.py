@@ -64,6 +64,22 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
     )
+    p.add_argument(
+        "--free-limit",
+        nargs="*",
+        type=float,
+        metavar="SPEED",
+        default=None,
+        help="also the free-trajectory gaits at these speeds (none given: 0.6 1.0 1.4 m/s), "
+        "into limit/, and the claims on them beside the study's in the report (the free extra; "
+        "minutes: a free gait takes 25-240 s)",
+    )
+    p.add_argument(
+        "--limit-design",
+        metavar="FOLDER",
+        default=None,
+        help="with --free-limit: also the limit of a design folder's best design",
+    )
     add_gait_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -88,6 +104,8 @@ def _run_study(args: argparse.Namespace) -> int:
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
         robot_arguments=robot_arguments or None,
+        limit_speeds=args.free_limit,
+        limit_design=args.limit_design,
         **gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]

@@ -345,20 +345,25 @@ def optimize_free(
     First the best virtual-constraint gait at the same speed and options (``bezier_degree``,
     the seed's cubic by default; ``x0`` and ``executor`` go to its search), then the free
     problem from it (:func:`initial_guess`), solved by IPOPT, checked between its points and
-    built into a :class:`~bipedknee.gait.result.Gait`.
+    built into a :class:`~bipedknee.gait.result.Gait`. An ``x0`` that is a neighbour's free
+    gait (:func:`bipedknee.gait.warm_start.warm_start`) starts the virtual-constraint search
+    from its parameters and IPOPT from its trajectory too; the cheaper feasible gait wins
+    (:func:`bipedknee.gait.warm_start.solve_free_starts`).
 
     Raises:
         GaitNotFound: No virtual-constraint gait to start from, IPOPT did not converge, or the
             integrated motion violates a constraint (the gait is the exception's ``best``).
     """
     from .solve import optimize_gait
+    from .warm_start import free_start, solve_free_starts, virtual_part
 
     tic = time.perf_counter()
+    given = free_start(x0)  # a neighbour's free gait (bipedknee.gait.warm_start), or None
     virtual = {**options.to_dict(), "family": "virtual"}
-    warm = optimize_gait(biped, speed, x0=x0, executor=executor, **virtual)
+    warm = optimize_gait(biped, speed, x0=virtual_part(x0), executor=executor, **virtual)
     problem = FreeGaitProblem(biped, speed, options)
-    solution = solve_free_problem(problem, initial_guess(problem, warm))
-    if solution.status not in (0, 1) or not solution.violation <= options.feasibility_tolerance:
+    gait, solution = solve_free_starts(problem, warm, given, tic)
+    if gait is None:
         raise GaitNotFound(
             biped.name,
             speed,
@@ -366,7 +371,6 @@ def optimize_free(
             f"{solution.violation:.3g})",
             result=solution,
         )
-    gait = build_free_gait(problem, solution, warm, wall_time=time.perf_counter() - tic)
     if not gait.is_feasible(options.feasibility_tolerance):
         worst = min(gait.constraint_margins.items(), key=lambda kv: kv[1])
         raise GaitNotFound(
@@ -491,6 +495,9 @@ def build_free_gait(
             "objective": solution.objective,
             "state_miss": {"theta": check.state_miss[0], "dtheta": check.state_miss[1]},
             "warm_start_cost": None if warm_start is None else float(warm_start.cost),
+            "warm_start_parameters": {}
+            if warm_start is None
+            else dict(warm_start.metrics["parameters"]),
             "mesh": {
                 "t": (problem.mesh.fractions * T).tolist(),
                 "q": u["theta"].tolist(),

@@ -49,6 +49,7 @@ from .options import MAX_NODES, GaitOptions
 from .problem import GaitProblem
 from .result import ACTUATORS, Gait, GaitSamples, robot_record
 from .virtual_constraints import elevate_parameters, interior_names
+from .warm_start import virtual_part
 
 
 @dataclass(frozen=True, eq=False)
@@ -685,7 +686,10 @@ def optimize_gait(
     Args:
         robot: A :class:`Biped` or a robot name for :func:`~bipedknee.load_biped`.
         speed: Walking speed [m/s], > 0.
-        x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``). A
+        x0: Warm start (parameters of a neighbouring gait, ``gait.metrics["parameters"]``, or
+            what :func:`bipedknee.gait.warm_start.warm_start` hands on for either family: a
+            free gait's record starts a free problem from its trajectory too, and a
+            virtual-constraint problem from the parameters it recorded). A
             dictionary is read by parameter name when it names them all; the offsets
             ``alpha{j}_{k}`` of Bezier interior control points of a gait of a lower degree are
             elevated exactly (a cubic's are 0), so its parameters start a Bezier problem
@@ -733,6 +737,7 @@ def optimize_gait(
         return optimize_free(biped, speed, opts, x0=x0, executor=executor)
     compilation.compile_in_background()  # on a cold cache: half the kernels compile aside
     problem = GaitProblem(biped, speed, opts)
+    x0 = virtual_part(x0)  # a neighbour's free gait starts from its virtual-constraint start
     given = dict(x0) if isinstance(x0, dict) else None
     if isinstance(x0, dict):
         names = problem.parameter_names

@@ -58,6 +58,9 @@ _THREAD = threading.local()  # robots by thread: a Biped's Pinocchio data is scr
 
 
 def _close(a: Any, b: Any) -> bool:
+    """Whether two numbers agree within :data:`ROW_TOLERANCE`; None and NaN are the same
+    missing number (a free gait's delta, which a table holds as an empty cell)."""
+    a, b = (math.nan if v is None else v for v in (a, b))
     try:
         a, b = float(a), float(b)
     except (TypeError, ValueError, OverflowError):

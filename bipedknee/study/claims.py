@@ -52,7 +52,9 @@ class Claim:
 
 # ----------------------------------------------------------------------------------- claims
 def evaluate_claims(
-    rows: Sequence[Mapping[str, Any]], gaits: Mapping[str, Any] | None = None
+    rows: Sequence[Mapping[str, Any]],
+    gaits: Mapping[str, Any] | None = None,
+    family: str | None = None,
 ) -> list[Claim]:
     """Check the seed's claims (section V and conclusion) on the study's rows.
 
@@ -81,11 +83,18 @@ def evaluate_claims(
         rows: Study rows (see :mod:`bipedknee.study.runner`); numbers may be NaN or None when missing.
         gaits: Robot name -> gait at (or near) 1 m/s, or gait-like objects exposing
             ``samples.torque``, ``samples.actuated_velocity`` and ``options["motor"]``.
+        family: ``"free"`` when the rows are free-trajectory gaits: the ``stability`` claim is
+            then untested, its evidence saying that delta is not defined for free gaits
+            (:data:`NOT_DEFINED`) rather than that the gaits are missing. ``None``: ``"free"``
+            when every gait given is a free gait (``gait.family``), else the virtual family.
 
     Returns:
         The seven claims, in the order above.
     """
     table = _main_points(rows)
+    if family is None:
+        families = {getattr(g, "family", None) for g in (gaits or {}).values()}
+        family = "free" if families == {"free"} else "virtual"
     claims = [
         _compare(
             table,
@@ -96,17 +105,7 @@ def evaluate_claims(
             lambda r: _number(r, "cost"),
             lower=True,
         ),
-        _compare(
-            table,
-            "stability",
-            "The four-bar knee decreases the orbital stability: its criterion delta (eq. 29) is "
-            "higher at every walking speed (Fig. 5).",
-            "delta",
-            "",
-            lambda r: _number(r, "delta"),
-            lower=False,
-            fmt=".4f",
-        ),
+        _stability(table, family),
         _stance_knee_energy(table),
         _stance_leg_share(table),
         _compare(
@@ -132,6 +131,29 @@ def evaluate_claims(
         _template(gaits or {}),
     ]
     return claims
+
+
+#: The stability claim's evidence for free-trajectory gaits.
+NOT_DEFINED = (
+    "not defined for free gaits: delta of eq. (29) is the impact's momentum ratio on the hybrid "
+    "zero dynamics of virtual constraints, which a free-trajectory gait has not, so no delta is "
+    "reported for it"
+)
+
+_STABILITY = (
+    "The four-bar knee decreases the orbital stability: its criterion delta (eq. 29) is "
+    "higher at every walking speed (Fig. 5)."
+)
+
+
+def _stability(table: Mapping[str, Mapping[float, Mapping[str, Any]]], family: str) -> Claim:
+    """Fig. 5 on delta; untested, and said so, for free-trajectory gaits."""
+    if family == "free":
+        return Claim("stability", _STABILITY, "untested", NOT_DEFINED, {"n_common": 0})
+    return _compare(
+        table, "stability", _STABILITY, "delta", "", lambda r: _number(r, "delta"),
+        lower=False, fmt=".4f",
+    )  # fmt: skip
 
 
 def _number(row: Mapping[str, Any], key: str) -> float:

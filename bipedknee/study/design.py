@@ -65,6 +65,7 @@ from .._io import atomic_write_text, inside, read_json
 from .._validation import is_finite_number
 from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, StudyError
 from ..gait.options import GaitOptions
+from ..gait.warm_start import warm_parameters
 from ..model.knee_admissibility import AdmissibilityCriteria, check_admissible
 from ..model.knee_geometry import DEFAULT_MASS_LAW, PIVOT_NAMES, SEED_LENGTHS, KneeGeometry, MassLaw
 from .folder_lock import check_results_folder
@@ -311,7 +312,8 @@ def solve_speeds(
         best, reasons = None, []
         for label, x0 in speed_starts:
             try:
-                gait = optimize_gait(biped, speed, x0=np.asarray(x0), **options)
+                start = np.asarray(x0) if len(x0) else None  # (a free gait without its start)
+                gait = optimize_gait(biped, speed, x0=start, **options)
             except GaitNotFound as exc:
                 reasons.append(f"from {label}: {exc.reason}")
                 continue
@@ -330,7 +332,7 @@ def solve_speeds(
             "step_length": gait.step_length,
             "max_violation": gait.max_violation(),
             "start": label,
-            "parameters": [float(v) for v in gait.metrics["parameters"].values()],
+            "parameters": warm_parameters(gait),
             "gait": gait.to_dict(),
         }
 

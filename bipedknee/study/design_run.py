@@ -23,6 +23,7 @@ from .._io import atomic_write_text, describe_os_error, inside, read_json, remov
 from ..exceptions import InvalidInput, StudyError
 from ..gait.options import GaitOptions
 from ..gait.result import Gait
+from ..gait.warm_start import warm_parameters
 from .design import (
     BEST_FILE,
     DEFAULT_DESIGNS,
@@ -344,9 +345,7 @@ class _Run:
                     )
                 gait = Gait.load(inside(folder, rows[0]["gait_file"], "gait_file"))
                 entry[robot] = float(rows[0]["cost"])
-                entry[f"{robot}_parameters"] = [
-                    float(x) for x in gait.metrics["parameters"].values()
-                ]
+                entry[f"{robot}_parameters"] = warm_parameters(gait)
             out[k] = entry
         return out
 

@@ -130,6 +130,7 @@ def write_report(
     runs: Sequence[Mapping[str, Any]] = (),
     missing_figures: str | None = None,
     unbacked: Sequence[str] | None = None,
+    limit: Sequence[Any] = (),
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` atomically in ``out_dir``.
 
@@ -159,6 +160,10 @@ def write_report(
             :func:`~bipedknee.study.backing.backed_rows`); given, the report says that its
             numbers come from gaits that pass :meth:`Gait.check
             <bipedknee.gait.result.Gait.check>` and lists these; None says nothing of it.
+        limit: The claims at the free-trajectory limit beside the study's family's
+            (:class:`~bipedknee.study.limit.LimitSet`, one per robot set): a section after the
+            claims shows them claim by claim, with what changes at the limit, and the C_W of
+            both families at the limit's speeds.
 
     Returns:
         ``(report.md, report.html)`` paths.
@@ -168,11 +173,81 @@ def write_report(
     run = provenance() if run is None else run
     files = _FigureFiles(out)
     blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
+    if limit:
+        at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
+        blocks[at:at] = limit_blocks(limit)
     if unbacked is not None:
         at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
         checked = sum(1 for r in rows if r.get("status") == "ok")
         blocks.insert(at, _Block("p", oracle_paragraph(checked, unbacked)))
     return write_pages(out, _figures_or_note(blocks, figures, missing_figures))
+
+
+def limit_blocks(sets: Sequence[Any]) -> list[_Block]:
+    """The report's section on the claims at the free-trajectory limit (see :func:`write_report`)."""
+    blocks = [_Block("h2", "At the free-trajectory limit")]
+    for s in sets:
+        speeds = ", ".join(f"{v:g}" for v in s.speeds) + " m/s"
+        changed = s.changed()
+        said = (
+            f"{len(changed)} of {len(s.free)} verdicts change at the limit ({', '.join(changed)})"
+            if changed
+            else f"none of the {len(s.free)} verdicts changes at the limit"
+        )
+        text = (
+            f"The {s.name}: the seed's claims on the free-trajectory gaits (direct collocation, "
+            "the joint trajectories and torques free under the same constraints; each free "
+            f"gait's C_W carries its torque-rate term, so it bounds the limit from above) at "
+            f"{speeds}, beside the same claims on the study's {s.family} gaits at those speeds: "
+            f"{said}. A claim whose verdict changes depends on the family of gaits, not only on "
+            f"the knee. Free gaits: {s.folder}/ ({s.checked} gait file"
+            f"{'s' if s.checked != 1 else ''}, each passing Gait.check)."
+        )
+        if s.unbacked:
+            text += f" Not reported ({len(s.unbacked)}): " + "; ".join(s.unbacked) + "."
+        blocks.append(_Block("p", text))
+        cubic = {c.key: c for c in s.cubic}
+        rows = []
+        for c in s.free:
+            before = cubic.get(c.key)
+            verdict = before.verdict if before is not None else "-"
+            change = "same" if verdict == c.verdict else f"changes: {verdict} to {c.verdict}"
+            rows.append((c.key, verdict, c.verdict, change, c.evidence))
+        blocks.append(
+            _Block(
+                "table",
+                header=(
+                    "Claim",
+                    f"Verdict, {s.family}",
+                    "Verdict, free",
+                    "At the limit",
+                    "Evidence, free gaits",
+                ),
+                rows=tuple(rows),
+            )  # fmt: skip
+        )
+        cost_rows = [
+            (robot, f"{v:.2f}", f"{pair[0]:.2f}", f"{pair[1]:.2f}",
+             f"{100 * (pair[0] / pair[1] - 1):+.1f} %", f"{100 * (1 - pair[1] / pair[0]):.1f} %")
+            for robot, by in sorted(s.costs.items())
+            for v, pair in sorted(by.items())
+        ]  # fmt: skip
+        if cost_rows:
+            blocks.append(
+                _Block(
+                    "table",
+                    header=(
+                        "Robot",
+                        "Speed [m/s]",
+                        f"C_W {s.family} [J/m]",
+                        "C_W free [J/m]",
+                        f"{s.family} above free",
+                        f"free saves on {s.family}",
+                    ),
+                    rows=tuple(cost_rows),
+                )  # fmt: skip
+            )
+    return blocks
 
 
 def oracle_paragraph(checked: int, unbacked: Sequence[str]) -> str:

@@ -60,6 +60,7 @@ from ..exceptions import (
 )
 from ..gait.options import GaitOptions
 from ..gait.result import ACTUATORS, Gait
+from ..gait.warm_start import warm_start
 from ..model.description import robot_names
 from .executors import InlineExecutor as _InlineExecutor  # noqa: F401 (the study's names)
 from .executors import check_scheduler as _check_scheduler
@@ -215,13 +216,15 @@ def solve_point(
         speed: Walking speed [m/s].
         options: Gait options.
         restarts: Restarts after the first start.
-        x0: Warm start (gait parameters) or None.
+        x0: Warm start (what :func:`~bipedknee.gait.warm_start.warm_start` hands on: a
+            virtual-constraint gait's parameters, a free gait's record) or None.
         arguments: Xacro arguments of the robot (None: its defaults).
         reuse: The global search record of the point's own gait (a sweep re-solving a point of
             a global search), see :func:`bipedknee.gait.solve.optimize_gait`.
 
     Returns:
-        ``{"row": ..., "gait": gait dict or None, "parameters": list or None}``.
+        ``{"row": ..., "gait": gait dict or None, "parameters": the gait's warm start or
+        None}``.
     """
     from ..gait.solve import optimize_gait
 
@@ -231,7 +234,7 @@ def solve_point(
         gait = optimize_gait(
             _biped(robot, arguments),
             speed,
-            x0=None if x0 is None else np.asarray(x0),
+            x0=None if x0 is None or isinstance(x0, Mapping) else np.asarray(x0),
             reuse=reuse,
             restarts=restarts,
             **options,
@@ -254,7 +257,7 @@ def solve_point(
     return {
         "row": row,
         "gait": gait.to_dict(),
-        "parameters": list(gait.metrics["parameters"].values()),
+        "parameters": warm_start(gait),
     }
 
 
@@ -385,6 +388,8 @@ def run_study(
     max_points: int | None = None,
     sweeps: bool = True,
     robot_arguments: Mapping[str, Mapping[str, Any]] | None = None,
+    limit_speeds: Sequence[float] | None = None,
+    limit_design: str | os.PathLike | None = None,
     **options: Any,
 ) -> StudyResult:
     """Run (or resume) the knee study.
@@ -416,6 +421,11 @@ def run_study(
         robot_arguments: Xacro arguments by robot name, e.g. ``{"fourbar": json.load(f)}`` with
             the best design of a knee design search (``best_design.json``); the robot keeps its
             name in the table and its gait files record the arguments. A folder holds one set.
+        limit_speeds: Also find the free-trajectory gaits at these speeds [m/s] (``()``: the
+            default :data:`~.limit.LIMIT_SPEEDS`; ``None``: not), into ``limit/``, and report
+            the claims on them beside the study's (:mod:`.limit`; needs the ``free`` extra).
+        limit_design: A knee design folder: the limit also for its best design's four-bar
+            beside the single axis (with ``limit_speeds``).
         options: Gait options (fields of :class:`~bipedknee.gait.options.GaitOptions`).
 
     Returns:
@@ -466,6 +476,12 @@ def run_study(
         else ()
     )
     arguments = _robot_arguments(robot_arguments, robots)
+    if limit_speeds is not None:
+        from .limit import check_limit
+
+        limit_speeds = check_limit(limit_speeds, limit_design)
+    elif limit_design is not None:
+        raise InvalidInput("limit_design", limit_design, "None without limit_speeds")
     config = StudyConfig(
         robots, speeds, low, high, dict(options), restarts, bool(sweeps), arguments
     )
@@ -476,6 +492,11 @@ def run_study(
     lock = _FolderLock(out)
     lock.acquire()
     try:
+        if limit_speeds is not None and max_points is None and options.get("family") != "free":
+            from .limit import run_limit  # studies of their own in limit/, before the report
+
+            run_limit(out, robots, limit_speeds, options, restarts, robot_arguments,
+                      limit_design, workers, scheduler, progress)  # fmt: skip
         return _run_locked(
             out, config, lock, tic, workers, scheduler, progress, figures, max_points
         )
@@ -1066,7 +1087,7 @@ def _parameters(out: Path, row: Mapping[str, Any]) -> list[float] | None:
         gait = Gait.load(inside(out, row["gait_file"], "gait_file"))
     except BipedKneeError:
         return None
-    return list(gait.metrics["parameters"].values())
+    return warm_start(gait)
 
 
 def _progress_bar(**kwargs: Any):
@@ -1335,9 +1356,12 @@ def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda na
     ).to_dict()  # the restarts the points ran with
     runs = _recorded_runs(out)
     run = runs[-1] if runs else None
+    from .limit import limit_sets
+
+    limit = limit_sets(out, rows, config.options, gaits)  # what limit/ holds, if anything
     report = write_report(
         out, rows, setup, figures, claims, ranges, run=run, runs=runs, missing_figures=missing,
-        unbacked=unbacked,
+        unbacked=unbacked, limit=limit,
     )  # fmt: skip
     return figures, tuple(report)
 
