@@ -118,6 +118,7 @@ def write_axis_report(
         _Block,
         _FigureFiles,
         _figures_or_note,
+        _fmt,
         _software_rows,
         provenance,
         write_pages,
@@ -166,7 +167,7 @@ def write_axis_report(
             if s in revolute:
                 rev = revolute[s]["cost"]
                 main.append((f"{s:g}", f"{rev:.2f}", f"{r['cost']:.2f}", _pct(r["cost"] / rev),
-                             f"{revolute[s]['delta']:.4f}", f"{r['delta']:.4f}"))  # fmt: skip
+                             _fmt(revolute[s]["delta"], ".4f"), _fmt(r["delta"], ".4f")))  # fmt: skip
         b.append(_Block("h2", "The answer at each speed of the main range"))
         b.append(_Block("table", header=("speed [m/s]", "C_W default axis [J/m]",
                                          "C_W best axis [J/m]", "best vs default",

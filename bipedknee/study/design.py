@@ -804,7 +804,7 @@ def check_row(
         if gait.robot != space.knee or not same:
             raise _BadRow(f"its gait file {name} is a gait of another robot")
         for column, value in ((f"cost_{k}", gait.cost), (f"delta_{k}", gait.delta)):
-            if not math.isclose(row[column], value, rel_tol=ROW_TOLERANCE):
+            if not _same(row[column], math.nan if value is None else value):  # (free: None)
                 raise _BadRow(f"its {column} ({row[column]!r}) is not its gait file's ({value!r})")
         row["gait_sha256"][k] = hashes[k]
     return row

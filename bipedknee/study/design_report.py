@@ -459,14 +459,14 @@ def oracle_blocks(folder, best_rows, robot: str, speeds) -> list:
     """The report's "The best design's gaits, checked" section: each gait of the best design's
     study (``folder``) at an objective speed, through the oracle (``Gait.check``)."""
     from .backing import checked_gait
-    from .report import _Block
+    from .report import _Block, _fmt
 
     oracle = []
     for r in _good(best_rows, robot):
         if any(abs(float(r["speed"]) - v) < 1e-9 for v in speeds):
             _, reason = checked_gait(inside(folder, r["gait_file"], "gait_file"))
             oracle.append((f"{float(r['speed']):g}", f"{r['cost']:.2f}",
-                           f"{r['max_violation']:.1e}", f"{r['delta']:.4f}",
+                           f"{r['max_violation']:.1e}", _fmt(r["delta"], ".4f"),
                            reason or "ok"))  # fmt: skip
     paragraph = (
         "Each gait of the best design's study at an objective speed, with every margin "

@@ -158,7 +158,8 @@ def run_limit(
             from).
         robot_arguments: The study's robot arguments (the reconstruction's set uses them).
         design: A knee design folder whose ``best_design.json`` gives the best design's set
-            (its four-bar beside the single axis), or ``None``.
+            (its four-bar beside the single axis, or its single axis beside the four-bar for a
+            single-axis search, :func:`designed_robot`), or ``None``.
         workers, scheduler, progress: As for :func:`~.runner.run_study`.
 
     Returns:
@@ -178,7 +179,8 @@ def run_limit(
     if design is not None:
         from .design import read_best_design
 
-        arguments = {**dict(robot_arguments or {}), "fourbar": read_best_design(design)}
+        knee = designed_robot(design)
+        arguments = {**dict(robot_arguments or {}), knee: read_best_design(design)}
         free_folder, cubic_folder = SETS["best design"]
         for folder, gait_options in ((cubic_folder, dict(options)),
                                      (free_folder, free_options(options))):  # fmt: skip
@@ -189,6 +191,17 @@ def run_limit(
             if folder == free_folder:
                 results["best design"] = results_set
     return results
+
+
+def designed_robot(design: str | os.PathLike) -> str:
+    """The robot whose knee a design folder designed: ``"revolute"`` for a single-axis search
+    (its ``design.json`` says so), else ``"fourbar"``."""
+    try:
+        config = read_json(inside(Path(design), "design.json", "design.json"))["config"]
+        knee = config["space"].get("knee")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, InvalidInput):
+        knee = None
+    return "revolute" if knee == "revolute" else "fourbar"
 
 
 def _speed(value: Any) -> float:

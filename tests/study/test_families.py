@@ -251,3 +251,41 @@ def test_a_study_at_bezier_degree_8_end_to_end(tmp_path):
         assert [c["degree"] for c in chain] == [3, 4, 5, 6, 7]
         costs = [c["cost"] for c in chain] + [g.cost]
         assert all(b <= a * (1 + 1e-9) for a, b in zip(costs, costs[1:]))
+
+
+@pytest.mark.slow
+def test_a_design_search_of_free_gaits_end_to_end(tmp_path):
+    """A small design search in the free family: the reference study's free gaits start each
+    design's (as the virtual-constraint gaits they started from), every scored design's gait is
+    a free gait that passes its check, and a rerun resumes every row (delta is None)."""
+    from bipedknee.study.design import design_knee, read_design_table
+
+    small = dict(speeds=(1.0,), designs=16, refine=0, seed=1, study=False, progress=False,
+                 reference_study=dict(speeds=(1.0,), probe=False, restarts=0, sweeps=False),
+                 workers=1, family="free")  # fmt: skip
+    result = design_knee(out=tmp_path, **small)
+    assert result.best is not None
+    scored = [r for r in read_design_table(tmp_path) if r["status"] == "ok"]
+    assert scored
+    for r in scored:
+        g = bk.Gait.load(tmp_path / r["gait_1"])
+        assert g.family == "free" and g.delta is None and g.check(g.load_robot()).ok
+        assert r["start_1"] in ("reconstruction", "single-axis")
+    again = design_knee(out=tmp_path, **small)
+    assert again.computed == 0
+
+
+@pytest.mark.slow
+def test_a_robustness_run_of_free_gaits_end_to_end(tmp_path):
+    """The baseline variant in the free family at one speed: the matrix holds the claims of
+    free gaits, the stability cell untested (delta is not defined), the others decided."""
+    from bipedknee.study.robustness import default_variants, run_robustness
+
+    baseline = default_variants()[0]
+    result = run_robustness(out=tmp_path, variants=(baseline,), speeds=(1.0,), workers=1,
+                            sweeps=False, progress=False, family="free")  # fmt: skip
+    cells = result.matrix.cells
+    assert cells[("stability", baseline.name)].verdict == "untested"
+    assert cells[("cost", baseline.name)].verdict in ("holds", "does not hold")
+    text = (tmp_path / "report.md").read_text()
+    assert "stability" in text
