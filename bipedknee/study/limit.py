@@ -34,7 +34,7 @@ from typing import Any
 
 from .._io import inside, read_json
 from ..exceptions import BipedKneeError, InvalidInput
-from .claims import Claim, evaluate_claims
+from .claims import NOT_DEFINED, Claim, evaluate_claims
 
 #: Speeds of the limit by default [m/s]: the low end, the middle and the high end of the main
 #: range, the convergence run's (:data:`~.convergence.DEFAULT_SPEEDS`).
@@ -83,9 +83,16 @@ class LimitSet:
     costs: Mapping[str, Mapping[float, tuple[float, float]]] = field(default_factory=dict)
 
     def changed(self) -> list[str]:
-        """The claims whose verdict differs at the limit (keys)."""
+        """The claims whose verdict differs at the limit (keys); a claim not defined for free
+        gaits (delta, :data:`~.claims.NOT_DEFINED`) has no verdict there to differ."""
         cubic = {c.key: c.verdict for c in self.cubic}
-        return [c.key for c in self.free if cubic.get(c.key) != c.verdict]
+        return [c.key for c in self.free if cubic.get(c.key) != c.verdict and defined(c)]
+
+
+def defined(claim: Claim) -> bool:
+    """Whether a claim of free gaits has a verdict (the stability claim has none: delta is not
+    defined for free gaits)."""
+    return claim.evidence != NOT_DEFINED
 
 
 def limit_speeds(speeds: Sequence[float] | None) -> tuple[float, ...]:
@@ -322,3 +329,80 @@ def limit_sets(
             )
         )
     return sets
+
+
+def limit_blocks(sets: Sequence[LimitSet]) -> list[Any]:
+    """The study report's section on the claims at the free-trajectory limit (see
+    :func:`~.report.write_report`): per set, what changes, the claims side by side and the C_W
+    of both families."""
+    from .report import _Block
+
+    blocks = [_Block("h2", "At the free-trajectory limit")]
+    for s in sets:
+        speeds = ", ".join(f"{v:g}" for v in s.speeds) + " m/s"
+        changed = s.changed()
+        decided = sum(defined(c) for c in s.free)
+        verb = "changes" if len(changed) == 1 else "change"
+        said = (
+            f"{len(changed)} of the {decided} verdicts defined for free gaits {verb} at the limit "
+            f"({', '.join(changed)})"
+            if changed
+            else f"none of the {decided} verdicts defined for free gaits changes at the limit"
+        )
+        text = (
+            f"The {s.name}: the seed's claims on the free-trajectory gaits (direct collocation, "
+            "the joint trajectories and torques free under the same constraints; each free "
+            f"gait's C_W carries its torque-rate term, so it bounds the limit from above) at "
+            f"{speeds}, beside the same claims on the study's {s.family} gaits at those speeds: "
+            f"{said}. A claim whose verdict changes depends on the family of gaits, not only on "
+            f"the knee. Free gaits: {s.folder}/ ({s.checked} gait file"
+            f"{'s' if s.checked != 1 else ''}, each passing Gait.check)."
+        )
+        if s.unbacked:
+            text += f" Not reported ({len(s.unbacked)}): " + "; ".join(s.unbacked) + "."
+        blocks.append(_Block("p", text))
+        cubic = {c.key: c for c in s.cubic}
+        rows = []
+        for c in s.free:
+            before = cubic.get(c.key)
+            verdict = before.verdict if before is not None else "-"
+            if not defined(c):
+                change = "not defined for free gaits"
+            else:
+                change = "same" if verdict == c.verdict else f"changes: {verdict} to {c.verdict}"
+            rows.append((c.key, verdict, c.verdict, change, c.evidence))
+        blocks.append(
+            _Block(
+                "table",
+                header=(
+                    "Claim",
+                    f"Verdict, {s.family}",
+                    "Verdict, free",
+                    "At the limit",
+                    "Evidence, free gaits",
+                ),
+                rows=tuple(rows),
+            )  # fmt: skip
+        )
+        cost_rows = [
+            (robot, f"{v:.2f}", f"{pair[0]:.2f}", f"{pair[1]:.2f}",
+             f"{100 * (pair[0] / pair[1] - 1):+.1f} %", f"{100 * (1 - pair[1] / pair[0]):.1f} %")
+            for robot, by in sorted(s.costs.items())
+            for v, pair in sorted(by.items())
+        ]  # fmt: skip
+        if cost_rows:
+            blocks.append(
+                _Block(
+                    "table",
+                    header=(
+                        "Robot",
+                        "Speed [m/s]",
+                        f"C_W {s.family} [J/m]",
+                        "C_W free [J/m]",
+                        f"{s.family} above free",
+                        f"free saves on {s.family}",
+                    ),
+                    rows=tuple(cost_rows),
+                )  # fmt: skip
+            )
+    return blocks

@@ -174,6 +174,8 @@ def write_report(
     files = _FigureFiles(out)
     blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
     if limit:
+        from .limit import limit_blocks
+
         at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
         blocks[at:at] = limit_blocks(limit)
     if unbacked is not None:
@@ -181,73 +183,6 @@ def write_report(
         checked = sum(1 for r in rows if r.get("status") == "ok")
         blocks.insert(at, _Block("p", oracle_paragraph(checked, unbacked)))
     return write_pages(out, _figures_or_note(blocks, figures, missing_figures))
-
-
-def limit_blocks(sets: Sequence[Any]) -> list[_Block]:
-    """The report's section on the claims at the free-trajectory limit (see :func:`write_report`)."""
-    blocks = [_Block("h2", "At the free-trajectory limit")]
-    for s in sets:
-        speeds = ", ".join(f"{v:g}" for v in s.speeds) + " m/s"
-        changed = s.changed()
-        said = (
-            f"{len(changed)} of {len(s.free)} verdicts change at the limit ({', '.join(changed)})"
-            if changed
-            else f"none of the {len(s.free)} verdicts changes at the limit"
-        )
-        text = (
-            f"The {s.name}: the seed's claims on the free-trajectory gaits (direct collocation, "
-            "the joint trajectories and torques free under the same constraints; each free "
-            f"gait's C_W carries its torque-rate term, so it bounds the limit from above) at "
-            f"{speeds}, beside the same claims on the study's {s.family} gaits at those speeds: "
-            f"{said}. A claim whose verdict changes depends on the family of gaits, not only on "
-            f"the knee. Free gaits: {s.folder}/ ({s.checked} gait file"
-            f"{'s' if s.checked != 1 else ''}, each passing Gait.check)."
-        )
-        if s.unbacked:
-            text += f" Not reported ({len(s.unbacked)}): " + "; ".join(s.unbacked) + "."
-        blocks.append(_Block("p", text))
-        cubic = {c.key: c for c in s.cubic}
-        rows = []
-        for c in s.free:
-            before = cubic.get(c.key)
-            verdict = before.verdict if before is not None else "-"
-            change = "same" if verdict == c.verdict else f"changes: {verdict} to {c.verdict}"
-            rows.append((c.key, verdict, c.verdict, change, c.evidence))
-        blocks.append(
-            _Block(
-                "table",
-                header=(
-                    "Claim",
-                    f"Verdict, {s.family}",
-                    "Verdict, free",
-                    "At the limit",
-                    "Evidence, free gaits",
-                ),
-                rows=tuple(rows),
-            )  # fmt: skip
-        )
-        cost_rows = [
-            (robot, f"{v:.2f}", f"{pair[0]:.2f}", f"{pair[1]:.2f}",
-             f"{100 * (pair[0] / pair[1] - 1):+.1f} %", f"{100 * (1 - pair[1] / pair[0]):.1f} %")
-            for robot, by in sorted(s.costs.items())
-            for v, pair in sorted(by.items())
-        ]  # fmt: skip
-        if cost_rows:
-            blocks.append(
-                _Block(
-                    "table",
-                    header=(
-                        "Robot",
-                        "Speed [m/s]",
-                        f"C_W {s.family} [J/m]",
-                        "C_W free [J/m]",
-                        f"{s.family} above free",
-                        f"free saves on {s.family}",
-                    ),
-                    rows=tuple(cost_rows),
-                )  # fmt: skip
-            )
-    return blocks
 
 
 def oracle_paragraph(checked: int, unbacked: Sequence[str]) -> str:

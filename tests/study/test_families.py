@@ -182,11 +182,11 @@ def test_the_report_shows_the_verdicts_at_the_limit_beside_the_cubic_s(tmp_path)
         "reconstruction", (0.6, 1.0), tuple(cubic), tuple(at_limit), "limit/free", (), 4,
         costs={"revolute": {0.6: (18.0, 12.0)}},
     )  # fmt: skip
-    assert s.changed() == ["cost", "stability"]
+    assert s.changed() == ["cost"]  # delta is not defined at the limit: no verdict to change
     md, _ = report.write_report(tmp_path, _rows(0.9), {}, {}, cubic, {}, limit=[s])
     text = md.read_text()
     assert "## At the free-trajectory limit" in text
-    assert "2 of 7 verdicts change at the limit (cost, stability)" in text
+    assert "1 of the 6 verdicts defined for free gaits changes at the limit (cost)" in text
     assert "changes: does not hold to holds" in text
     assert "not defined for free gaits" in text
     # C_W of both families: 18 / 12 - 1 = +50 %, 1 - 12 / 18 = 33.3 %
@@ -289,3 +289,28 @@ def test_a_robustness_run_of_free_gaits_end_to_end(tmp_path):
     assert cells[("cost", baseline.name)].verdict in ("holds", "does not hold")
     text = (tmp_path / "report.md").read_text()
     assert "stability" in text
+
+
+@pytest.mark.slow
+def test_the_default_study_s_report_with_the_limit(tmp_path):
+    """A one-speed study with the limit at that speed: the report's limit section holds each
+    claim's two verdicts and the C_W of both families, read from the limit's own study
+    (``limit/free``), whose gaits pass their check and cost less than the study's cubic."""
+    result = run_study(robots=("revolute", "fourbar"), speeds=(1.0,), out=tmp_path, workers=1,
+                       probe=False, sweeps=False, progress=False, limit_speeds=(1.0,))  # fmt: skip
+    cubic = {r["robot"]: r["cost"] for r in result.rows}
+    free_rows = read_table(tmp_path / "limit" / "free")
+    assert {r["robot"] for r in free_rows if r["status"] == "ok"} == {"revolute", "fourbar"}
+    for r in free_rows:
+        assert r["cost"] <= cubic[r["robot"]] and r["delta"] is None
+        assert (
+            bk.Gait.load(tmp_path / "limit" / "free" / r["gait_file"]).check(biped(r["robot"])).ok
+        )
+    text = (tmp_path / "report.md").read_text()
+    assert "## At the free-trajectory limit" in text and "The reconstruction:" in text
+    for r in free_rows:
+        saved = 100 * (1 - r["cost"] / cubic[r["robot"]])
+        assert f"| {r['robot']} | 1.00 | {cubic[r['robot']]:.2f} | {r['cost']:.2f} |" in text
+        assert f"{saved:.1f} % |" in text
+    [s] = limit.limit_sets(tmp_path, result.rows, {})
+    assert s.speeds == (1.0,) and s.checked == 2 and not s.unbacked
