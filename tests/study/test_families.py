@@ -314,3 +314,15 @@ def test_the_default_study_s_report_with_the_limit(tmp_path):
         assert f"{saved:.1f} % |" in text
     [s] = limit.limit_sets(tmp_path, result.rows, {})
     assert s.speeds == (1.0,) and s.checked == 2 and not s.unbacked
+
+
+def test_the_command_line_takes_the_limit(tmp_path, capsys):
+    from bipedknee.cli import build_parser, main
+
+    assert build_parser().parse_args(["study"]).free_limit is None
+    assert build_parser().parse_args(["study", "--free-limit"]).free_limit == []
+    args = build_parser().parse_args(["study", "--free-limit", "0.8", "1.2", "--limit-design", "d"])
+    assert args.free_limit == [0.8, 1.2] and args.limit_design == "d"
+    out = tmp_path / "never"
+    assert main(["study", "--limit-design", str(tmp_path), "--out", str(out), "--quiet"]) == 2
+    assert "limit_design" in capsys.readouterr().err and not out.exists()
