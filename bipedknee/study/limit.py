@@ -25,6 +25,7 @@ default study of the cubic family.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -230,7 +231,8 @@ def _study_rows(folder: Path, options: Mapping[str, Any]) -> list[dict[str, Any]
         rows = read_table(folder)
     except (OSError, ValueError, KeyError, TypeError, InvalidInput, BipedKneeError):
         return None
-    if not isinstance(held, Mapping) or dict(held) != dict(options):
+    as_held = json.loads(json.dumps(dict(options), default=str))  # (tuples become lists)
+    if not isinstance(held, Mapping) or dict(held) != as_held:
         return None
     return rows
 
