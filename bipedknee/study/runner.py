@@ -234,7 +234,7 @@ def solve_point(
         gait = optimize_gait(
             _biped(robot, arguments),
             speed,
-            x0=None if x0 is None or isinstance(x0, Mapping) else np.asarray(x0),
+            x0=x0 if x0 is None or isinstance(x0, Mapping) else np.asarray(x0),
             reuse=reuse,
             restarts=restarts,
             **options,
