@@ -22,6 +22,7 @@ from .tables import options_epilog
 
 # ---------------------------------------------------------------------------- study
 def _study_arguments(p: argparse.ArgumentParser) -> None:
+    from ..study.limit import LIMIT_SPEEDS
     from ..study.runner import run_study
 
     p.add_argument(
@@ -70,9 +71,9 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         metavar="SPEED",
         default=None,
-        help="also the free-trajectory gaits at these speeds (none given: 0.6 1.0 1.4 m/s), "
-        "into limit/, and the claims on them beside the study's in the report (the free extra; "
-        "minutes: a free gait takes 25-240 s)",
+        help="also the free-trajectory gaits at these speeds (none given: "
+        f"{' '.join(f'{v:g}' for v in LIMIT_SPEEDS)} m/s), into limit/, and the claims on them "
+        "beside the study's in the report (the free extra; minutes: a free gait is slow)",
     )
     p.add_argument(
         "--limit-design",
