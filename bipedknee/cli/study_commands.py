@@ -22,6 +22,7 @@ from .tables import options_epilog
 
 # ---------------------------------------------------------------------------- study
 def _study_arguments(p: argparse.ArgumentParser) -> None:
+    from ..study.limit import LIMIT_SPEEDS
     from ..study.runner import run_study
 
     p.add_argument(
@@ -64,6 +65,22 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
     )
+    p.add_argument(
+        "--free-limit",
+        nargs="*",
+        type=float,
+        metavar="SPEED",
+        default=None,
+        help="also the free-trajectory gaits at these speeds (none given: "
+        f"{' '.join(f'{v:g}' for v in LIMIT_SPEEDS)} m/s), into limit/, and the claims on them "
+        "beside the study's in the report (the free extra; minutes: a free gait is slow)",
+    )
+    p.add_argument(
+        "--limit-design",
+        metavar="FOLDER",
+        default=None,
+        help="with --free-limit: also the limit of a design folder's best design",
+    )
     add_gait_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -88,6 +105,8 @@ def _run_study(args: argparse.Namespace) -> int:
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
         robot_arguments=robot_arguments or None,
+        limit_speeds=args.free_limit,
+        limit_design=args.limit_design,
         **gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]

@@ -130,6 +130,7 @@ def write_report(
     runs: Sequence[Mapping[str, Any]] = (),
     missing_figures: str | None = None,
     unbacked: Sequence[str] | None = None,
+    limit: Sequence[Any] = (),
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` atomically in ``out_dir``.
 
@@ -159,6 +160,10 @@ def write_report(
             :func:`~bipedknee.study.backing.backed_rows`); given, the report says that its
             numbers come from gaits that pass :meth:`Gait.check
             <bipedknee.gait.result.Gait.check>` and lists these; None says nothing of it.
+        limit: The claims at the free-trajectory limit beside the study's family's
+            (:class:`~bipedknee.study.limit.LimitSet`, one per robot set): a section after the
+            claims shows them claim by claim, with what changes at the limit, and the C_W of
+            both families at the limit's speeds.
 
     Returns:
         ``(report.md, report.html)`` paths.
@@ -168,6 +173,11 @@ def write_report(
     run = provenance() if run is None else run
     files = _FigureFiles(out)
     blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
+    if limit:
+        from .limit import limit_blocks
+
+        at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
+        blocks[at:at] = limit_blocks(limit)
     if unbacked is not None:
         at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
         checked = sum(1 for r in rows if r.get("status") == "ok")
