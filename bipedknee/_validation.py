@@ -111,3 +111,16 @@ def as_count(value: Any, name: str, low: int, high: int, reason: str = "") -> in
         why = f" ({reason})" if reason else ""
         raise InvalidInput(name, value, f"an integer from {low} to {high}{why}")
     return int(value_)
+
+
+#: Decimals of a walking speed as a key [m/s]: 1e-9 m/s lies far below any speed step of a study
+#: (1 mm/s at the finest, :data:`bipedknee.study.config.MAX_SPEEDS`) and far above the round-off
+#: of ``start + k * step`` (about 1e-16 m/s), so the speeds of one grid computed in two ways,
+#: written to a file and read back, are one key.
+SPEED_DIGITS = 9
+
+
+def speed_key(speed: Any) -> float:
+    """A walking speed as the float that identifies it in a grid of speeds (a study's, a design
+    search's): ``round(float(speed), SPEED_DIGITS)`` [m/s]."""
+    return round(float(speed), SPEED_DIGITS)

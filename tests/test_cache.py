@@ -206,13 +206,13 @@ def test_a_study_compiles_the_kernels_before_it_starts_workers(monkeypatch, tmp_
     order = []
     monkeypatch.setattr(_jit, "cache_is_complete", lambda: False)
     monkeypatch.setattr(compilation, "compile_kernels", lambda *a: order.append("compile"))
-    executor = study_module._executor
+    executor = study_module.make_executor
 
     def recorded(*args):
         order.append("workers")
         return executor(*args)
 
-    monkeypatch.setattr(study_module, "_executor", recorded)
+    monkeypatch.setattr(study_module, "make_executor", recorded)
     bipedknee.run_study(
         robots=["revolute"], speeds=[1.0], out=tmp_path / "s", workers=1, probe=False,
         restarts=0, progress=False, figures=False, sweeps=False,

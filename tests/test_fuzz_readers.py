@@ -40,9 +40,12 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from bipedknee.cli.parsing import read_arguments  # noqa: E402
+from bipedknee.study import config as study_config  # noqa: E402
 from bipedknee.study import design as design_module  # noqa: E402
 from bipedknee.study import robustness as robustness_module  # noqa: E402
+from bipedknee.study import rows as study_rows  # noqa: E402
 from bipedknee.study import runner  # noqa: E402
+from bipedknee.study.design_folder import load_design_rows  # noqa: E402
 from bipedknee.study.design_run import _Run  # noqa: E402
 
 #: Examples of each property test: 13 tests, about 1900 examples in all (about 60 s on 2 cores;
@@ -371,7 +374,7 @@ def study(folders, tmp_path_factory):
     rows = {p.name: p.read_bytes() for p in sorted((out / "rows").glob("*.json"))}
     manifest = (out / "study.json").read_bytes()
     config = runner.StudyConfig(**_config(json.loads(manifest)["config"]))
-    assert len(runner._load_rows(out, config.digest(), [])) == 2
+    assert len(study_rows.load_study_rows(out, config.digest(), [])) == 2
     return SimpleNamespace(out=out, rows=rows, manifest=manifest, config=config)
 
 
@@ -392,7 +395,7 @@ def test_study_rows(study, name):
         _write(path, data)
         notes: list[str] = []
         try:
-            done = bounded(runner._load_rows, study.out, digest, notes)
+            done = bounded(study_rows.load_study_rows, study.out, digest, notes)
         finally:
             path.write_bytes(study.rows[name])
         assert isinstance(done, dict), done  # a bad row is left out, never an error
@@ -425,9 +428,9 @@ def test_study_manifest(study, quick_provenance):
 
     def merge_and_write(out):
         notes: list[str] = []
-        config, old = runner._merge_manifest(out, study.config, notes)
-        runner._write_manifest(out, config, old)
-        return config, old, notes, runner._recorded_runs(out)
+        config, old = study_config.merge_manifest(out, study.config, notes)
+        study_config.write_manifest(out, config, old)
+        return config, old, notes, study_config.manifest_runs(out)
 
     @FUZZ
     @given(mutated(json.loads(study.manifest)))
@@ -458,7 +461,7 @@ def design(folders, tmp_path_factory):
     space, columns = design_module.DesignSpace(), design_module.design_columns((1.0,))
     rows = {p.name: p.read_bytes() for p in sorted((out / "rows").glob("*.json"))}
     ok = [n for n, data in rows.items() if json.loads(data)["status"] == "ok"]
-    assert len(design_module.load_rows(out, space, manifest["digest"], columns, [])) == len(rows)
+    assert len(load_design_rows(out, space, manifest["digest"], columns, [])) == len(rows)
     files = {n: (out / n).read_bytes() for n in ("design.json", "table.json", "best_design.json")}
     return SimpleNamespace(
         out=out,
@@ -485,7 +488,7 @@ def test_design_rows(design, status):
         notes: list[str] = []
         try:
             done = bounded(
-                design_module.load_rows,
+                load_design_rows,
                 design.out,
                 design.space,
                 design.digest,
@@ -588,7 +591,7 @@ def test_best_design(design, tmp_path):
         assert all(o == accepted[0] for o in accepted)  # the readers agree
         if accepted and accepted[0]:  # what is accepted builds a robot or is refused clearly
             try:
-                runner._robot_arguments({"fourbar": accepted[0]}, ("fourbar",))
+                study_config.check_robot_arguments({"fourbar": accepted[0]}, ("fourbar",))
             except BipedKneeError:
                 pass
 
@@ -636,12 +639,12 @@ def _readers(study, design, robust):
 
     def study_rows():
         notes: list[str] = []
-        runner._load_rows(study.out, study.config.digest(), notes)
+        study_rows.load_study_rows(study.out, study.config.digest(), notes)
         return notes
 
     def design_rows():
         notes: list[str] = []
-        design_module.load_rows(design.out, design.space, design.digest, design.columns, notes)
+        load_design_rows(design.out, design.space, design.digest, design.columns, notes)
         return notes
 
     return [
@@ -762,7 +765,7 @@ def test_study_rows_found_by_fuzzing(study, text, key):
     path = _write(study.out / "rows" / name, _with(json.loads(study.rows[name]), text, key))
     notes: list[str] = []
     try:
-        done = bounded(runner._load_rows, study.out, study.config.digest(), notes)
+        done = bounded(study_rows.load_study_rows, study.out, study.config.digest(), notes)
     finally:
         path.write_bytes(study.rows[name])
     assert len(done) == 1 and [n for n in notes if n.startswith(f"rows/{name}: ")]
@@ -773,7 +776,7 @@ def test_study_manifest_found_by_fuzzing(study, quick_provenance):
     _write(path, _with(json.loads(study.manifest), f"[{HUGE}]", "config", "speeds"))
     notes: list[str] = []
     try:  # OverflowError of math.isfinite: now an unreadable manifest, rewritten
-        config, old = bounded(runner._merge_manifest, study.out, study.config, notes)
+        config, old = bounded(study_config.merge_manifest, study.out, study.config, notes)
     finally:
         path.write_bytes(study.manifest)
     assert old == {} and config == study.config and "study.json is unreadable" in notes[0]
@@ -789,7 +792,7 @@ def test_design_rows_found_by_fuzzing(design, text, key):
     notes: list[str] = []
     try:
         done = bounded(
-            design_module.load_rows, design.out, design.space, design.digest, design.columns, notes
+            load_design_rows, design.out, design.space, design.digest, design.columns, notes
         )
     finally:
         path.write_bytes(design.rows[name])
@@ -826,7 +829,7 @@ def test_best_design_found_by_fuzzing(design, tmp_path):
         read_arguments(str(_write(folder / "args.json", b'{"beta_c": 2.9\xff}')))
     # a key named like load_biped's own parameter: TypeError of load_biped(robot, **arguments)
     with pytest.raises(bk.UnknownParameter, match="'robot'"):
-        runner._robot_arguments({"fourbar": {**valid, "robot": 1.0}}, ("fourbar",))
+        study_config.check_robot_arguments({"fourbar": {**valid, "robot": 1.0}}, ("fourbar",))
 
 
 def test_tables_found_by_fuzzing(design, study, tmp_path):

@@ -691,7 +691,7 @@ def test_every_bound_is_a_named_constant_with_its_reason():
         "viz.playback": ["MAX_FPS", "MAX_STEPS", "MAX_FRAMES"],
         "model.reduction": ["MAX_ANGLE"],
         "gait.simulate": ["MAX_SIMULATION_STEPS"],
-        "study.runner": ["MAX_SPEEDS"],
+        "study.config": ["MAX_SPEEDS"],
     }
     for module_name, names in bounds.items():
         module = importlib.import_module(f"bipedknee.{module_name}")

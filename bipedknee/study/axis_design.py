@@ -36,7 +36,7 @@ from ..model.knee_axis import (
     KneeAxis,
     check_admissible,
 )
-from .design import score_columns
+from .design_space import score_columns
 
 #: Default exploration of the single axis: Sobol points of the box (a power of two keeps Sobol's
 #: balance; 32 points are about 6 cm apart across the default 34.6 x 32.8 cm box, every one of
@@ -199,7 +199,7 @@ def evaluate_axis(
     """
     import time
 
-    from .design import solve_speeds
+    from .design_space import solve_speeds
 
     tic = time.perf_counter()
     out: dict[str, Any] = {"descriptors": {}, "speeds": {}, "reason": ""}

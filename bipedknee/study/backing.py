@@ -281,7 +281,7 @@ def backed_rows(
     Returns:
         ``(rows, notes)``: the rows in the same order, and one line per row not reported.
     """
-    from .runner import COLUMNS
+    from .rows import COLUMNS
 
     out, notes = [], []
     for row in rows:

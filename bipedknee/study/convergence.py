@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text, file_sha256, inside, read_json
+from .._validation import speed_key
 from ..exceptions import BipedKneeError, GaitNotFound, InvalidInput, StudyError
 from ..gait.options import MAX_BEZIER_DEGREE, GaitOptions
 from .executors import check_scheduler, make_executor
@@ -289,7 +290,7 @@ def _check_arguments(robots, speeds, degrees, options):
     if not robots or len(set(robots)) != len(robots):
         raise InvalidInput("robots", robots, "one or more distinct robot names")
     try:
-        speeds = tuple(sorted({round(float(s), 9) for s in speeds}))
+        speeds = tuple(sorted({speed_key(s) for s in speeds}))
     except (TypeError, ValueError):
         raise InvalidInput("speeds", speeds, "walking speeds [m/s]") from None
     if not speeds or not all(math.isfinite(s) and 0 < s <= 5 for s in speeds):
@@ -404,21 +405,11 @@ def _row(point, record: Mapping[str, Any]) -> ConvergenceRow:
 
 
 def _write_table(out: Path, rows: Sequence[ConvergenceRow]) -> None:
-    import csv
-    import io
+    from .folder import write_table
 
     fields = ("robot", "speed", "family", "degree", "cost", "checked", "reason", "wall_time",
               "gait_file")  # fmt: skip
-    table = [{f: getattr(r, f) for f in fields} for r in rows]
-    for entry in table:
-        if not math.isfinite(entry["cost"]):
-            entry["cost"] = None
-    atomic_write_text(out / "table.json", json.dumps(table, indent=1))
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(table)
-    atomic_write_text(out / "table.csv", buffer.getvalue())
+    write_table(out, [{f: getattr(r, f) for f in fields} for r in rows], fields)
 
 
 def _write_report(out, rows, converged, setup) -> tuple[Path, ...]:

@@ -1,56 +1,43 @@
-"""The knee design search's run: reference study, exploration, refinement, best design's study
-(see :mod:`.design` for what it computes and the folder it writes)."""
+"""The knee design search's run over a locked design folder: the reference study, the
+exploration and refinement (:mod:`.design_phases`), the oracle's check of the designs the report
+states, the best design's study and the report (see :mod:`.design` for what it computes and the
+folder it writes).
+"""
 
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
-import os
 import sys
 import threading
 import time
-import warnings
 from collections.abc import Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from .._io import atomic_write_text, describe_os_error, inside, read_json, remove_temporary_files
-from ..exceptions import InvalidInput, StudyError
-from ..gait.options import GaitOptions
+from .._io import atomic_write_text, describe_os_error, inside, remove_temporary_files
+from ..exceptions import StudyError
 from ..gait.result import Gait
 from ..gait.warm_start import warm_parameters
-from .design import (
+from .design_config import DesignConfig, DesignResult
+from .design_folder import (
     BEST_FILE,
-    DEFAULT_DESIGNS,
-    DEFAULT_REFINE,
-    DEFAULT_REFINE_EVALUATIONS,
     LOCK_FILE,
-    MAX_DESIGNS,
-    PENALTY,
-    DesignResult,
-    DesignSpace,
-    _score,
-    _speed_key,
     check_design_output,
     check_objective,
+    design_row_record,
     gait_file,
-    load_rows,
-    row_record,
-    write_tables,
+    load_design_rows,
+    score,
 )
-from .executors import check_scheduler, make_executor
+from .design_phases import explore, refine
+from .design_space import speed_column
+from .executors import make_executor
+from .folder import read_manifest, recorded_runs, save_gait, with_this_run, write_table
 from .folder_lock import FolderLock
-from .runner import point_name, save_gait
-
-#: Nelder-Mead's tolerances of a refinement, in the unit cube and on the objective: 1e-3 of the
-#: box is 0.08 mm across (below any manufacturing tolerance), 1e-4 of C_W is the scatter between
-#: starts that reach the same gait optimum (docs/modelling.md, "return sweeps").
-XATOL, FATOL = 1e-3, 1e-4
+from .rows import point_name
 
 #: Least time between two writes of the tables during a search [s]: the rows are written at once
 #: (each is the record a rerun resumes from), the tables (derived from them, about 0.1-0.3 s to
@@ -65,125 +52,30 @@ STATED_DESIGNS = 10
 #: Folder of the reference study (single axis and reconstruction) inside the design folder.
 REFERENCE_FOLDER = "reference"
 
-
-class _Stop(Exception):
-    """Ends a refinement thread (the budget of this run is spent, or the run was interrupted)."""
-
-
-def _int(value: Any, name: str, low: int, high: int = MAX_DESIGNS) -> int:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, np.integer))
-        or not low <= value <= high
-    ):
-        raise InvalidInput(name, value, f"an integer in [{low}, {high}]")
-    return int(value)
+#: The manifest of a design folder: the search's configuration, digest and runs.
+MANIFEST = "design.json"
 
 
-def _fraction(value: Any, name: str, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
-        raise InvalidInput(name, value, f"a number in [{low:g}, {high:g}]")
-    return float(value)
-
-
-def run_design(
-    *,
-    out,
-    speeds,
-    designs,
-    refine,
-    refine_evaluations,
-    seed,
-    space,
-    family_separation,
-    simplex,
-    workers,
-    scheduler,
-    study,
-    progress,
-    figures,
-    max_designs,
-    reference_study,
-    knee="fourbar",
-    options,
-) -> DesignResult:
-    """:func:`~bipedknee.study.design.design_knee` (its arguments checked here, before anything
-    is written)."""
-    from .runner import speed_range
-
+def run_design(config: DesignConfig) -> DesignResult:
+    """Run (or resume) a design search in its folder (:func:`~bipedknee.study.design.design_knee`,
+    whose arguments ``config`` holds, checked)."""
     tic = time.perf_counter()
-    try:
-        speeds = tuple(float(v) for v in speeds)
-    except (TypeError, ValueError):
-        raise InvalidInput("speeds", speeds, "objective speeds [m/s]") from None
-    if (
-        not speeds
-        or list(speeds) != sorted(set(speeds))
-        or not all(math.isfinite(v) and v > 0 for v in speeds)
-    ):
-        raise InvalidInput("speeds", speeds, "increasing, distinct speeds > 0 [m/s]")
-    from . import axis_design
-
-    if knee not in ("fourbar", "revolute"):
-        raise InvalidInput("knee", knee, "'fourbar' or 'revolute'")
-    defaults = (
-        (DEFAULT_DESIGNS, DEFAULT_REFINE, DEFAULT_REFINE_EVALUATIONS)
-        if knee == "fourbar"
-        else (
-            axis_design.DEFAULT_AXIS_DESIGNS,
-            axis_design.DEFAULT_AXIS_REFINE,
-            axis_design.DEFAULT_AXIS_REFINE_EVALUATIONS,
-        )
-    )
-    designs = _int(defaults[0] if designs is None else designs, "designs", 1)
-    refine = _int(defaults[1] if refine is None else refine, "refine", 0, 64)
-    refine_evaluations = _int(
-        defaults[2] if refine_evaluations is None else refine_evaluations, "refine_evaluations", 1
-    )
-    seed = _int(seed, "seed", 0, 2**32 - 1)
-    family_separation = _fraction(family_separation, "family_separation", 0.0, 3.0)
-    simplex = _fraction(simplex, "simplex", 1e-6, 0.5)
-    if max_designs is not None:
-        max_designs = _int(max_designs, "max_designs", 0)
-    kind = DesignSpace if knee == "fourbar" else axis_design.AxisDesignSpace
-    space = kind() if space is None else space
-    if not isinstance(space, kind):
-        raise InvalidInput("space", space, f"a {kind.__name__} (knee={knee!r})")
-    GaitOptions.from_kwargs(**options)
-    check_scheduler(scheduler)
-    reference = {"probe": True, "restarts": 2, "sweeps": True}
-    if reference_study is not None:
-        if not isinstance(reference_study, Mapping) or not set(reference_study) <= {
-            *reference,
-            "speeds",
-        }:
-            raise InvalidInput(
-                "reference_study", reference_study, "a mapping of speeds, probe, restarts, sweeps"
-            )
-        reference.update(reference_study)
-    study_speeds = sorted({*(reference.pop("speeds", None) or speed_range()), *speeds})
-    reference["speeds"] = [round(v, 9) for v in study_speeds]
-    config = {
-        "speeds": list(speeds),
-        "designs": designs,
-        "refine": refine,
-        "refine_evaluations": refine_evaluations,
-        "seed": seed,
-        "space": space.to_dict(),
-        "family_separation": family_separation,
-        "simplex": simplex,
-        "options": dict(options),
-        "reference_study": reference,
-    }
-    if not isinstance(out, (str, os.PathLike)):
-        raise InvalidInput("out", out, "the path of the design folder (str or os.PathLike)")
-    out = Path(out)
+    out = config.out
     check_design_output(out)
     lock = FolderLock(out, LOCK_FILE, "design search")
     lock.acquire()
     try:
-        run = _Run(out, config, space, workers, scheduler, progress, max_designs, lock)
-        return run.execute(tic, study, figures)
+        run = _Run(
+            out,
+            config.record(),
+            config.space,
+            config.workers,
+            config.scheduler,
+            config.progress,
+            config.max_designs,
+            lock,
+        )
+        return run.execute(tic, config.study, config.figures)
     except OSError as exc:
         where = f": {exc.filename}" if exc.filename else ""
         raise StudyError(
@@ -201,7 +93,7 @@ class _Run:
     def __init__(self, out, config, space, workers, scheduler, progress, max_designs, lock):
         self.out, self.config, self.space = out, config, space
         self.speeds = tuple(config["speeds"])
-        self.keys = [_speed_key(v) for v in self.speeds]
+        self.keys = [speed_column(v) for v in self.speeds]
         self.columns = space.columns(self.speeds)
         self.workers, self.scheduler = workers, scheduler
         self.progress, self.max_designs = progress, max_designs
@@ -244,32 +136,33 @@ class _Run:
             self.bar.update(count)
 
     def manifest(self) -> None:
-        from .report import provenance
+        """Write ``design.json``: the search's configuration and digest, and the runs over the
+        folder.
 
-        path = self.out / "design.json"
-        old: dict[str, Any] = {}
-        if os.path.lexists(path):
-            try:
-                old = read_json(inside(self.out, "design.json", "design.json"))
-                if not isinstance(old, dict):
-                    raise ValueError("not an object")
-            except (OSError, ValueError, InvalidInput) as exc:
-                self.notes.append(f"design.json is unreadable ({exc}); it is rewritten")
-                old = {}
-            if old and old.get("digest") != self.digest:
-                raise StudyError(
-                    "the folder holds a design search with other parameters "
-                    f"({old.get('config')}); use another --out folder",
-                    self.out,
-                )
-        runs = old.get("runs") if isinstance(old.get("runs"), list) else []
+        Raises:
+            StudyError: The folder holds a search with other parameters.
+        """
+        old: Any = {}
+        try:
+            old = read_manifest(self.out, MANIFEST) or {}
+            if not isinstance(old, dict):
+                raise ValueError("not an object")
+        except (OSError, ValueError) as exc:
+            self.notes.append(f"{MANIFEST} is unreadable ({exc}); it is rewritten")
+            old = {}
+        if old and old.get("digest") != self.digest:
+            raise StudyError(
+                "the folder holds a design search with other parameters "
+                f"({old.get('config')}); use another --out folder",
+                self.out,
+            )
         record = {
             "format": "bipedknee-design/1",
             "digest": self.digest,
             "config": self.config,
-            "runs": [*runs, provenance()][-100:],
+            "runs": with_this_run(recorded_runs(old)),
         }
-        atomic_write_text(path, json.dumps(record, indent=1))
+        atomic_write_text(self.out / MANIFEST, json.dumps(record, indent=1))
 
     def record(self, row: dict[str, Any], tables: bool = True) -> None:
         """Write a finished design: its row, then the tables (unless ``tables`` is false: the
@@ -279,7 +172,7 @@ class _Run:
                 return
             atomic_write_text(
                 self.out / "rows" / f"{row['id']}.json",
-                json.dumps(row_record(row, self.columns, self.digest)),
+                json.dumps(design_row_record(row, self.columns, self.digest)),
             )
             self.done[row["id"]] = row
             if tables and time.monotonic() - self.tables_written >= TABLE_INTERVAL:
@@ -287,7 +180,7 @@ class _Run:
 
     def write_tables(self) -> None:
         """The tables of every row (the caller holds ``write_lock``)."""
-        write_tables(self.out, self.sorted_rows(), self.columns)
+        write_table(self.out, self.sorted_rows(), self.columns)
         self.tables_written = time.monotonic()
 
     def sorted_rows(self) -> list[dict[str, Any]]:
@@ -388,7 +281,7 @@ class _Run:
                         return row
                     entry["gait_sha256"] = save_gait(self.out, name, entry.pop("gait"))
                 entry["gait_file"] = name
-        _score(row, result, self.speeds, self.refs)
+        score(row, result, self.speeds, self.refs)
         row["wall_time"] = result.get("wall_time", math.nan)
         self.computed += 1
         self.record(row)
@@ -405,7 +298,7 @@ class _Run:
             (self.out / name).mkdir(exist_ok=True)
         for folder in (self.out, self.out / "rows", self.out / "gaits"):
             remove_temporary_files(folder)
-        self.done = load_rows(self.out, self.space, self.digest, self.columns, self.notes)
+        self.done = load_design_rows(self.out, self.space, self.digest, self.columns, self.notes)
         for note in self.notes:
             print(f"bipedknee: {note}", file=sys.stderr, flush=True)
         options = self.config["options"]
@@ -453,8 +346,8 @@ class _Run:
         self.executor, shutdown = make_executor(self.workers, self.scheduler)
         complete = False
         try:
-            self.explore()
-            families = self.refine() if self.budget_left() else []
+            explore(self)
+            families = refine(self) if self.budget_left() else []
             complete = self.budget_left()
         except BaseException:
             with self.write_lock:  # what is finished, also in the tables
@@ -634,148 +527,3 @@ class _Run:
             r for r in self.done.values() if r["status"] == "ok" and r["id"] not in self.unbacked
         ]
         return min(backed, key=lambda r: r["objective"]) if backed else None
-
-    def explore(self) -> None:
-        from scipy.stats import qmc
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # a budget not a power of two
-            points = qmc.Sobol(
-                self.space.dimension, scramble=True, seed=self.config["seed"]
-            ).random(self.config["designs"])
-        pending: dict[Future, dict[str, Any]] = {}
-        settled = 0
-        for index, u in enumerate(points):
-            row, admissible = self.space.design_row(self.space.design(u), "explore", index)
-            if row["id"] in self.done:
-                settled += 1
-                continue
-            if not admissible:  # recorded at once, the tables once after the batch
-                self.record(row, tables=False)
-                settled += 1
-                continue
-            if not self.budget_left():
-                break
-            pending[self.submit(row)] = row
-        with self.write_lock:
-            self.write_tables()
-        self.tick(settled)
-        self.phase("exploration")
-        while pending:
-            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-            for fut in finished:
-                self.finish(pending.pop(fut), fut.result())
-                self.tick()
-        with self.write_lock:
-            self.write_tables()
-
-    def family_starts(self) -> list[dict[str, Any]]:
-        """The best exploration designs, each at least ``family_separation`` from the others."""
-        ok = sorted(
-            (r for r in self.done.values() if r["phase"] == "explore" and r["status"] == "ok"),
-            key=lambda r: r["objective"],
-        )
-        chosen: list[dict[str, Any]] = []
-        for row in ok if self.config["refine"] else ():
-            u = self.space.unit(self.geometry_of(row))
-            if all(
-                np.linalg.norm(u - self.space.unit(self.geometry_of(c)))
-                >= self.config["family_separation"]
-                for c in chosen
-            ):
-                chosen.append(row)
-            if len(chosen) == self.config["refine"]:
-                break
-        return chosen
-
-    def refine(self) -> list[dict[str, Any]]:
-        starts = self.family_starts()
-        self.tick(
-            (self.config["refine"] - len(starts)) * self.config["refine_evaluations"]
-        )  # families the exploration did not find
-        if not starts:
-            return []
-        self.phase(f"refinement of {len(starts)} families (Nelder-Mead)")
-        pool = ThreadPoolExecutor(max_workers=len(starts), thread_name_prefix="refinement")
-        try:
-            futures = [pool.submit(self.family, k, row) for k, row in enumerate(starts)]
-            while True:  # a short timeout: Ctrl-C reaches this thread at once
-                finished, running = wait(futures, timeout=0.5)
-                if not running:
-                    break
-            families = [f.result() for f in futures]
-        except BaseException:
-            self.stop.set()
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown()
-        return families
-
-    def family(self, k: int, start: dict[str, Any]) -> dict[str, Any]:
-        from scipy.optimize import minimize
-
-        u0 = np.clip(self.space.unit(self.geometry_of(start)), 0.0, 1.0)
-        own = start.get("parameters") or {}
-        counter = itertools.count()
-        evaluations = []
-        budget = self.config["refine_evaluations"]
-
-        def objective(u: np.ndarray) -> float:
-            if self.stop.is_set():
-                raise _Stop
-            index = next(counter)
-            row, admissible = self.space.design_row(
-                self.space.design(np.clip(u, 0.0, 1.0)), f"refine{k}", index
-            )
-            if row["id"] in self.done:
-                row = self.done[row["id"]]
-            elif not admissible:
-                self.record(row)
-            else:
-                if not self.budget_left():
-                    raise _Stop
-                row = self.finish(row, self.submit(row, own).result())
-            if index < budget:
-                self.tick()
-            evaluations.append(row["id"])
-            return float(row["objective"]) if row["status"] == "ok" else PENALTY
-
-        dimension = self.space.dimension
-        simplex = [u0]
-        for i in range(dimension):
-            step = np.zeros(dimension)
-            step[i] = (
-                self.config["simplex"]
-                if u0[i] + self.config["simplex"] <= 1
-                else -self.config["simplex"]
-            )
-            simplex.append(u0 + step)
-        try:
-            minimize(
-                objective,
-                u0,
-                method="Nelder-Mead",
-                bounds=[(0.0, 1.0)] * dimension,
-                options={
-                    "maxfev": budget,
-                    "initial_simplex": np.array(simplex),
-                    "xatol": XATOL,
-                    "fatol": FATOL,
-                },
-            )
-        except _Stop:
-            pass
-        self.tick(max(0, budget - len(evaluations)))
-        scored = [
-            self.done[i] for i in evaluations if i in self.done and self.done[i]["status"] == "ok"
-        ]
-        best = min(scored, key=lambda r: r["objective"]) if scored else start
-        return {
-            "family": k,
-            "start": start["id"],
-            "start_objective": start["objective"],
-            "best": best["id"],
-            "best_objective": best["objective"],
-            "evaluations": len(evaluations),
-            "designs": list(dict.fromkeys([start["id"], *evaluations])),
-        }

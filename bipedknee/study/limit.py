@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import inside, read_json
+from .._validation import speed_key
 from ..exceptions import BipedKneeError, InvalidInput
 from .claims import NOT_DEFINED, Claim, evaluate_claims
 
@@ -106,7 +107,7 @@ def limit_speeds(speeds: Sequence[float] | None) -> tuple[float, ...]:
     if speeds is None or (not isinstance(speeds, str) and len(speeds) == 0):
         return LIMIT_SPEEDS
     try:
-        values = tuple(sorted({round(float(s), 9) for s in speeds}))
+        values = tuple(sorted({speed_key(s) for s in speeds}))
     except (TypeError, ValueError):
         raise InvalidInput("limit_speeds", speeds, "walking speeds [m/s]") from None
     if not all(math.isfinite(s) and s > 0 for s in values) or len(values) > MAX_LIMIT_SPEEDS:

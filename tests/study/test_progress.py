@@ -14,8 +14,10 @@ import pytest
 from _gaits import gait
 from tqdm import tqdm
 
+import bipedknee.study.progress as progress
 import bipedknee.study.runner as study
 from bipedknee.gait.result import Gait
+from bipedknee.study import rows
 from bipedknee.study.runner import run_study
 
 SPEEDS = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
@@ -57,7 +59,7 @@ def fake_solver(calls):
         calls.append((speed, restarts, time.time()))
         if speed > LAST_GAIT:
             return {
-                "row": study._failed_row(robot, speed, "no gait (fake)", 0.0),
+                "row": rows.failed_row(robot, speed, "no gait (fake)", 0.0),
                 "gait": None,
                 "parameters": None,
             }
@@ -65,7 +67,7 @@ def fake_solver(calls):
         data["speed"], data["cost"] = speed, 10.0 * speed
         g = Gait.from_dict(data)
         return {
-            "row": study.gait_row(g, robot, speed, 0.0),
+            "row": rows.gait_row(g, robot, speed, 0.0),
             "gait": g.to_dict(),
             "parameters": list(g.metrics["parameters"].values()),
         }
@@ -84,7 +86,7 @@ def bars(monkeypatch):
     monkeypatch.setattr(_jit, "cache_is_complete", lambda: True)
     RecordingBar.made = []
     monkeypatch.setattr(study, "solve_point", fake_solver(calls))
-    monkeypatch.setattr(study, "_progress_bar", RecordingBar)
+    monkeypatch.setattr(progress, "progress_bar", RecordingBar)
     return RecordingBar.made, calls
 
 

@@ -350,7 +350,7 @@ def test_one_progress_bar_across_the_variants(reference, tmp_path, monkeypatch):
 
     from tqdm import tqdm
 
-    from bipedknee.study import runner
+    from bipedknee.study import progress
 
     made = []
 
@@ -365,7 +365,7 @@ def test_one_progress_bar_across_the_variants(reference, tmp_path, monkeypatch):
             self.descriptions.append(desc)
             super().set_description(desc, refresh)
 
-    monkeypatch.setattr(runner, "_progress_bar", Bar)
+    monkeypatch.setattr(progress, "progress_bar", Bar)
     # sweeps on: each variant's total is 2 robots x 2 speeds + 2 sweeps x 1 point per robot
     options = {**TINY, "progress": True, "sweeps": True}
     run_robustness(tmp_path / "fresh", variants=TWO, workers=1, **options)

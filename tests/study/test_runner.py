@@ -164,12 +164,12 @@ def test_each_worker_thread_has_its_own_robot():
     # a Biped holds Pinocchio data: threads of one process must not share it
     import threading
 
-    from bipedknee.study.runner import _biped
+    from bipedknee.study.worker import study_biped
 
-    mine = _biped("revolute")
-    assert _biped("revolute") is mine
+    mine = study_biped("revolute")
+    assert study_biped("revolute") is mine
     other = []
-    thread = threading.Thread(target=lambda: other.append(_biped("revolute")))
+    thread = threading.Thread(target=lambda: other.append(study_biped("revolute")))
     thread.start()
     thread.join()
     assert other[0] is not mine and other[0].model is not mine.model

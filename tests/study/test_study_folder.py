@@ -91,7 +91,7 @@ def test_crafted_gait_file_paths_remove_nothing_outside_the_folder(copy, tmp_pat
 
 
 def test_a_replaced_gait_is_removed_only_inside_gaits(tmp_path):
-    from bipedknee.study.runner import _remove_gait
+    from bipedknee.study.folder import remove_gait
 
     out = tmp_path / "study"
     (out / "gaits").mkdir(parents=True)
@@ -106,9 +106,9 @@ def test_a_replaced_gait_is_removed_only_inside_gaits(tmp_path):
         "gaits/../study.json",
         "study.json",
     ):
-        _remove_gait(out, crafted)
+        remove_gait(out, crafted)
     assert all(v.read_text() == "precious" for v in victims)
-    _remove_gait(out, "gaits/revolute_v1.000.json")
+    remove_gait(out, "gaits/revolute_v1.000.json")
     assert not mine.exists()
 
 
@@ -236,8 +236,9 @@ HOLD_LOCK = textwrap.dedent(
     """
     import sys, time
     from pathlib import Path
-    from bipedknee.study.runner import _FolderLock
-    lock = _FolderLock(Path(sys.argv[1]))
+    from bipedknee.study.folder_lock import FolderLock
+    from bipedknee.study.runner import LOCK_FILE
+    lock = FolderLock(Path(sys.argv[1]), LOCK_FILE, "study")
     lock.acquire()
     print("locked", flush=True)
     time.sleep(60)

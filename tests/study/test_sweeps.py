@@ -7,6 +7,7 @@ from _gaits import gait
 
 import bipedknee.study.runner as study
 from bipedknee.gait.result import Gait
+from bipedknee.study import rows
 from bipedknee.study.runner import read_table, run_study
 
 SPEEDS = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
@@ -36,7 +37,7 @@ def fake_solver(calls):
         data["metrics"]["parameters"][names[0]] = 1.0 if family == "B" else 0.0
         g = Gait.from_dict(data)
         return {
-            "row": study.gait_row(g, robot, speed, 0.0),
+            "row": rows.gait_row(g, robot, speed, 0.0),
             "gait": g.to_dict(),
             "parameters": list(g.metrics["parameters"].values()),
         }
@@ -51,7 +52,7 @@ def fake(monkeypatch):
     # the fake's gaits are one gait relabelled (speed and cost edited), which the resume's fit
     # check rightly finds not to be the robot's gaits at those speeds: these tests are about
     # the sweeps' bookkeeping, so the check is left out
-    monkeypatch.setattr(study, "_check_fit", lambda out, row, arguments: None)
+    monkeypatch.setattr(rows, "check_fit", lambda out, row, arguments: None)
     return calls
 
 
@@ -133,14 +134,14 @@ def test_sweeps_of_a_global_search_reuse_its_starts_to_the_same_table(tmp_path, 
         check_points=41,
     )
     handed = []
-    real = study._global_record
+    real = study.global_record
     monkeypatch.setattr(
-        study, "_global_record", lambda out, row: handed.append(real(out, row)) or handed[-1]
+        study, "global_record", lambda out, row: handed.append(real(out, row)) or handed[-1]
     )
     run_study(out=tmp_path / "reused", **small)
     # every sweep re-solve (one per robot and direction here) was handed its point's starts
     assert len(handed) == 4 and all(r and len(r["starts"]) == 4 for r in handed)
-    monkeypatch.setattr(study, "_global_record", lambda out, row: None)
+    monkeypatch.setattr(study, "global_record", lambda out, row: None)
     run_study(out=tmp_path / "run", **small)
     reused, run = read_table(tmp_path / "reused"), read_table(tmp_path / "run")
     assert len(reused) == len(run) == 4
