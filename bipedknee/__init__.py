@@ -47,7 +47,7 @@ _EXPORTS = {
     "THETA_NAMES": ".model.biped",
     "UnknownParameter": ".exceptions",
     "UnphysicalDescription": ".exceptions",
-    "Variant": ".study.robustness",
+    "Variant": ".study.variants",
     "VirtualConstraints": ".gait.virtual_constraints",
     "compare_designs": ".study.compare",
     "describe": ".model.biped",

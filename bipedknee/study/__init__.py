@@ -1,7 +1,26 @@
-"""Studies over walking speed: the resumable runner, warm-start sweeps, the report of the seed's
-section V claims and its figures.
+"""Studies over walking speed and the knee designs: the top analysis layer, which imports
+:mod:`bipedknee.model` and :mod:`bipedknee.gait`.
 
-The top analysis layer: imports :mod:`bipedknee.model` and :mod:`bipedknee.gait`.
+What it holds:
+
+- **The knee study** (:func:`run_study`): :mod:`.runner` schedules the (robot, speed) points on
+  the workers; :mod:`.config` (what a study computes, its manifest), :mod:`.rows` (the table's
+  rows and the checks of a row file), :mod:`.worker` (one point), :mod:`.progress` (the bars)
+  and :mod:`.sweeps` (the return sweeps along the speed axis).
+- **Results folders**, shared by the study, the design search and the robustness run:
+  :mod:`.folder` (the manifest, rows, gait files, tables and JSON), :mod:`.folder_lock` (one
+  writer at a time) and :mod:`.executors` (local processes, this process or a Dask cluster).
+- **Reports**: :mod:`.claims` (the seed's section V claims), :mod:`.report`, :mod:`.figures` and
+  :mod:`.backing` (every number printed is backed by a gait that passes the oracle).
+- **The knee design search** (:func:`design_knee`): :mod:`.design` (its entry point),
+  :mod:`.design_config`, :mod:`.design_space`, :mod:`.design_folder`, :mod:`.design_run`,
+  :mod:`.design_phases`, :mod:`.design_report`; the single axis's search :mod:`.axis_design` and
+  :mod:`.axis_report`; the fair verdict :mod:`.compare` and the allowance curve
+  :mod:`.allowance`.
+- **The robustness run** (:func:`run_robustness`): :mod:`.variants` (the open choices, declared
+  once), :mod:`.robustness` and :mod:`.verdict_matrix`.
+- **The convergence run** over the gait family: :mod:`.convergence` and
+  :mod:`.convergence_report`.
 """
 
 from .._lazy import lazy_exports
@@ -14,8 +33,8 @@ _EXPORTS = {
     "DesignSpace": ".design",
     "RobustnessResult": ".robustness",
     "StudyResult": ".runner",
-    "VARIANTS": ".robustness",
-    "Variant": ".robustness",
+    "VARIANTS": ".variants",
+    "Variant": ".variants",
     "allowance_curve": ".allowance",
     "compare_designs": ".compare",
     "design_knee": ".design",
@@ -24,7 +43,7 @@ _EXPORTS = {
     "read_table": ".runner",
     "run_robustness": ".robustness",
     "run_study": ".runner",
-    "speed_range": ".runner",
+    "speed_range": ".config",
 }
 
 __all__ = sorted(_EXPORTS)

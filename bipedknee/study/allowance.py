@@ -1,4 +1,4 @@
-"""The allowance curve (issue 21 item 4): the best objective of each structure against the size of
+"""The allowance curve: the best objective of each structure against the size of
 its box.
 
 The answer of the design searches depends on the box: the best four-bar sits at its box's lower
@@ -29,7 +29,7 @@ from typing import Any
 from .._io import atomic_write_text
 from ..exceptions import InvalidInput
 
-#: Default pivot box heights [m] of the curve: small (the full range of the issue is 0.04, 0.08,
+#: Default pivot box heights [m] of the curve: small (a fuller range is 0.04, 0.08,
 #: 0.12, 0.16, 0.20 m; each height costs two searches).
 DEFAULT_HEIGHTS = (0.08, 0.12, 0.16)
 

@@ -1,4 +1,4 @@
-"""The single-axis knee's design search (issue 21 item 2): where the axis of a single-axis knee
+"""The single-axis knee's design search: where the axis of a single-axis knee
 walks on least energy.
 
 A design is a :class:`~bipedknee.model.knee_axis.KneeAxis`, the knee's axis relative to the knee

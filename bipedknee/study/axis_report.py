@@ -1,4 +1,4 @@
-"""Figures and report of a single-axis knee design search (issue 21 item 2; see
+"""Figures and report of a single-axis knee design search (see
 :mod:`.axis_design`).
 
 The report (``report.md``, ``report.html``) states the best axis position and its objective, its

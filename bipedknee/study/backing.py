@@ -1,4 +1,4 @@
-"""Numbers a report prints, backed by gaits that pass the oracle (issue 24 item 1).
+"""Numbers a report prints, backed by gaits that pass the oracle.
 
 A row of a study (or a design) is data that may come from elsewhere: its gait file's SHA-256
 tells that the file is the one the row was written with, not that the file is a gait. Before a

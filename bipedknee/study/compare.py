@@ -1,4 +1,4 @@
-"""The fair verdict (issue 21 item 3): the best four-bar knee against the best single-axis knee,
+"""The fair verdict: the best four-bar knee against the best single-axis knee,
 and against the single axis placed where the best four-bar's knee turns.
 
 :func:`compare_designs` reads two design folders, a four-bar search's

@@ -1,4 +1,4 @@
-"""Figures and report of a knee design search (issue 14; see :mod:`.design`).
+"""Figures and report of a knee design search (see :mod:`.design`).
 
 The report (``report.md`` with figure links, ``report.html`` with the figures embedded) states the
 answer in numbers: the best admissible four-bar's C_W against the single-axis knee at every

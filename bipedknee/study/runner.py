@@ -17,6 +17,11 @@ study, however it ends (:mod:`._lifetime`).
 
 Beyond the main range the study probes where gaits stop existing (down to 0.2 and up to 2.0 m/s by
 default), walking outwards from the range's ends until the first speed without a gait.
+
+This module schedules the points (:func:`run_study`: chains of warm starts, then the return
+sweeps, :mod:`.sweeps`); what a study computes and its manifest are in :mod:`.config`, its rows
+and their checks in :mod:`.rows`, the worker in :mod:`.worker`, the progress bars in
+:mod:`.progress`, and the folder's files in :mod:`.folder`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The allowance curve (issue 21 item 4): both searches at two box heights, each best objective
+"""The allowance curve: both searches at two box heights, each best objective
 its folder's best backed design, each single-axis box the fair one of its allowance."""
 
 from __future__ import annotations

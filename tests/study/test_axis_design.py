@@ -1,4 +1,4 @@
-"""The single-axis knee's design search (issue 21 item 2): a small run end to end, interrupted and
+"""The single-axis knee's design search: a small run end to end, interrupted and
 resumed, on local processes and on a Dask LocalCluster; its best design is a loadable robot whose
 gaits pass the same checks as the default robots' gaits; ``study --revolute-args`` takes it."""
 

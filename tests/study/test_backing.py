@@ -1,4 +1,4 @@
-"""Numbers a report prints are backed by gaits that pass the oracle (issue 24 item 1): a study
+"""Numbers a report prints are backed by gaits that pass the oracle: a study
 row whose gait file was changed with its hash updated (so only Gait.check can tell) is not
 reported by the study's report nor by the robustness matrix; a row whose numbers are not its
 gait file's is not reported either."""

@@ -1,4 +1,4 @@
-"""The fair verdict (issue 21 item 3): a small comparison of the best four-bar, the best single
+"""The fair verdict: a small comparison of the best four-bar, the best single
 axis and a single axis at the four-bar's ICR, end to end, interrupted and resumed, on local
 processes and a LocalCluster; every number its gaits'."""
 

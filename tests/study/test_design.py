@@ -1,4 +1,4 @@
-"""The knee design search (issue 14): a small run end to end, interrupted and resumed, on local
+"""The knee design search: a small run end to end, interrupted and resumed, on local
 processes and on a Dask LocalCluster; its best design is a robot whose gaits pass the gait tests."""
 
 from __future__ import annotations
@@ -322,7 +322,7 @@ def test_rank_correlations_of_constructed_rows():
     assert rho[labels["icr_x"]] == pytest.approx(1.0)  # (7k mod 6) = k: the same order
 
 
-# --------------------------------------------------------------- rows backed by gaits (issue 24)
+# --------------------------------------------------------------- rows backed by gaits
 def _copy(small, tmp_path):
     import shutil
 

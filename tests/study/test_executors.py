@@ -77,7 +77,7 @@ def test_dask_client(tmp_path, reference, no_local_pool):
         assert client.status == "running"  # not closed by run_study
         assert client.submit(pow, 3, 4).result() == 81
         # the points ran on the cluster's worker processes: they loaded the study's code
-        loaded = client.run(lambda: "bipedknee.study.runner" in __import__("sys").modules)
+        loaded = client.run(lambda: "bipedknee.study.worker" in __import__("sys").modules)
         assert len(loaded) == 2 and any(loaded.values())
     assert result.computed == 2
     _assert_same_table(read_table(tmp_path), reference)

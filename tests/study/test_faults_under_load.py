@@ -1,4 +1,4 @@
-"""Faults under load (issue 24 item 5): a Dask worker process killed in the middle of a design
+"""Faults under load: a Dask worker process killed in the middle of a design
 search and of a robustness run, and the commands killed (SIGKILL) at each of their phases; every
 run finishes with every row and the same results as an undisturbed run, and no process is left.
 

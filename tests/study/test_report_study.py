@@ -157,17 +157,17 @@ def test_absolute_out_from_another_folder(relative_study, tmp_path):
     assert not list(elsewhere.iterdir())  # nothing written in the current folder
 
 
-def test_report_without_matplotlib_on_a_folder_of_before(relative_study, tmp_path):
-    """A folder written before the runs were recorded, rerun where matplotlib cannot be imported:
+def test_report_without_matplotlib_on_a_folder_without_recorded_runs(relative_study, tmp_path):
+    """A folder whose manifest records no runs, rerun where matplotlib cannot be imported:
     the report (tables and claims) is still written and says which extra adds the figures."""
     source, _ = relative_study
-    folder = tmp_path / "old"
+    folder = tmp_path / "unrecorded"
     shutil.copytree(source, folder, ignore=shutil.ignore_patterns("figures", "report.*"))
     record = json.loads((folder / "study.json").read_text())
-    old = {k: v for k, v in record.items() if k not in ("runs", "created")}
-    (folder / "study.json").write_text(json.dumps(old, indent=1))
+    unrecorded = {k: v for k, v in record.items() if k not in ("runs", "created")}
+    (folder / "study.json").write_text(json.dumps(unrecorded, indent=1))
     done = run(
-        [sys.executable, str(RUNNER), "--block", "matplotlib", *STUDY, "--out", "old"], tmp_path
+        [sys.executable, str(RUNNER), "--block", "matplotlib", *STUDY, "--out", "unrecorded"], tmp_path
     )
     assert "(0 computed now" in done.stdout
     assert "matplotlib" in done.stderr  # the warning says what is missing
@@ -175,7 +175,7 @@ def test_report_without_matplotlib_on_a_folder_of_before(relative_study, tmp_pat
     check_report(folder, matplotlib=False)
     check_runs(folder, 1, matplotlib=False)
     record = json.loads((folder / "study.json").read_text())
-    assert record["created"] is None  # unknown for a folder of before: not invented
+    assert record["created"] is None  # unknown for a manifest without runs: not invented
     md = (folder / "report.md").read_text()
     rows = json.loads((folder / "table.json").read_text())
     for row in rows:  # the full results table is there

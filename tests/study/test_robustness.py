@@ -149,8 +149,8 @@ def test_declared_variants():
     friction = sorted(v.options["friction_coefficient"] for v in VARIANTS if v.factor == "friction")
     assert friction == [0.5, 1.0]  # and 0.7, the defaults
     # a variant whose option does not exist is skipped with a reason naming it
-    future = Variant("future", "x", {"no_such_option": 1}, requires="a later issue")
-    assert "no_such_option" in future.unavailable() and "a later issue" in future.unavailable()
+    future = Variant("future", "x", {"no_such_option": 1}, requires="a later version")
+    assert "no_such_option" in future.unavailable() and "a later version" in future.unavailable()
     assert next(v for v in VARIANTS if v.name == "bezier_5").unavailable() is None
     assert next(v for v in VARIANTS if v.name == "friction_0.5").unavailable() is None
     assert default_variants()[-1].unavailable().startswith("a knee design folder")

@@ -1,4 +1,4 @@
-"""A study's resume keeps a row only if its gait belongs to the study's robot (issue 24 item 3).
+"""A study's resume keeps a row only if its gait belongs to the study's robot.
 
 A row whose gait file is another robot's passes the SHA-256 check when its hash was updated with
 it; :meth:`Gait.check_fit` (the recorded description, and the samples against the oracle's step
