@@ -32,14 +32,14 @@ from ..exceptions import BipedKneeError, InvalidInput
 #: Largest relative difference between a number a row reports and the same number of its gait
 #: file [-]: both are written from one gait object and JSON keeps a float to the bit, so any
 #: difference beyond round-off (1e-16) is an edit; 1e-9 leaves room for a table written by another
-#: tool, far below the 1e-4 that separates two designs (``design_run.FATOL``).
+#: tool, far below the 1e-4 that separates two designs (``design_phases.FATOL``).
 ROW_TOLERANCE = 1e-9
 
 #: Gait checks remembered per process, by the file's path and SHA-256: a default robustness run
 #: reports about 350 gaits, a design report about 80.
 MAX_REMEMBERED = 4096
 
-#: Numeric columns of a study row that its gait file also holds (see :func:`runner.gait_row`).
+#: Numeric columns of a study row that its gait file also holds (see :func:`.rows.gait_row`).
 _NUMBERS = (
     "feasible",
     "cost",

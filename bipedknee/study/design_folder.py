@@ -92,7 +92,7 @@ def gait_file(design: str, key: str) -> str:
 #: Largest relative difference between a row's ratio or objective and the same number recomputed
 #: from its C_W and the reference study's [-]: recomputed the way it was computed, it is equal to
 #: the bit; 1e-9 leaves room for round-off in another order of summation and is far below the
-#: 1e-4 that separates two designs (``design_run.FATOL``).
+#: 1e-4 that separates two designs (``design_phases.FATOL``).
 OBJECTIVE_TOLERANCE = 1e-9
 
 

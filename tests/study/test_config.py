@@ -148,3 +148,44 @@ def test_a_bad_design_argument_is_named(tmp_path, changes, name):
     with pytest.raises(InvalidInput) as info:
         DesignConfig.check(**_arguments(**{"out": tmp_path, **changes}))
     assert info.value.name == name
+
+
+def _study_imports(module: str) -> set[str]:
+    """The modules of ``bipedknee.study`` a module of it imports (at the top or in a function)."""
+    import ast
+    from pathlib import Path
+
+    import bipedknee.study
+
+    path = Path(bipedknee.study.__file__).parent / f"{module}.py"
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            if node.module:
+                found.add(node.module.split(".")[0])
+            else:  # from . import axis_design
+                found.update(alias.name for alias in node.names)
+    return found
+
+
+def test_the_design_search_imports_in_one_direction():
+    """``design`` (the entry point) imports the run, and no module of the search imports it back:
+    the graph of the search's modules has no cycle."""
+    modules = ["design", "design_run", "design_phases", "design_folder", "design_space",
+               "design_config", "axis_design", "rows", "folder", "config"]  # fmt: skip
+    graph = {m: _study_imports(m) & set(modules) for m in modules}
+    assert "design_run" in graph["design"]
+    assert not any("design" in graph[m] for m in modules)
+    done, visiting = set(), set()
+
+    def visit(m):
+        assert m not in visiting, f"an import cycle through {m}"
+        if m not in done:
+            visiting.add(m)
+            for n in graph[m]:
+                visit(n)
+            visiting.discard(m)
+            done.add(m)
+
+    for m in modules:
+        visit(m)

@@ -167,7 +167,8 @@ def test_report_without_matplotlib_on_a_folder_without_recorded_runs(relative_st
     unrecorded = {k: v for k, v in record.items() if k not in ("runs", "created")}
     (folder / "study.json").write_text(json.dumps(unrecorded, indent=1))
     done = run(
-        [sys.executable, str(RUNNER), "--block", "matplotlib", *STUDY, "--out", "unrecorded"], tmp_path
+        [sys.executable, str(RUNNER), "--block", "matplotlib", *STUDY, "--out", "unrecorded"],
+        tmp_path,
     )
     assert "(0 computed now" in done.stdout
     assert "matplotlib" in done.stderr  # the warning says what is missing
