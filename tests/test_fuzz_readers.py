@@ -43,7 +43,7 @@ from bipedknee.cli.parsing import read_arguments  # noqa: E402
 from bipedknee.study import config as study_config  # noqa: E402
 from bipedknee.study import design as design_module  # noqa: E402
 from bipedknee.study import robustness as robustness_module  # noqa: E402
-from bipedknee.study import rows as study_rows  # noqa: E402
+from bipedknee.study import rows as rows_module  # noqa: E402
 from bipedknee.study import runner  # noqa: E402
 from bipedknee.study.design_folder import load_design_rows  # noqa: E402
 from bipedknee.study.design_run import _Run  # noqa: E402
@@ -374,7 +374,7 @@ def study(folders, tmp_path_factory):
     rows = {p.name: p.read_bytes() for p in sorted((out / "rows").glob("*.json"))}
     manifest = (out / "study.json").read_bytes()
     config = runner.StudyConfig(**_config(json.loads(manifest)["config"]))
-    assert len(study_rows.load_study_rows(out, config.digest(), [])) == 2
+    assert len(rows_module.load_study_rows(out, config.digest(), [])) == 2
     return SimpleNamespace(out=out, rows=rows, manifest=manifest, config=config)
 
 
@@ -395,7 +395,7 @@ def test_study_rows(study, name):
         _write(path, data)
         notes: list[str] = []
         try:
-            done = bounded(study_rows.load_study_rows, study.out, digest, notes)
+            done = bounded(rows_module.load_study_rows, study.out, digest, notes)
         finally:
             path.write_bytes(study.rows[name])
         assert isinstance(done, dict), done  # a bad row is left out, never an error
@@ -639,7 +639,7 @@ def _readers(study, design, robust):
 
     def study_rows():
         notes: list[str] = []
-        study_rows.load_study_rows(study.out, study.config.digest(), notes)
+        rows_module.load_study_rows(study.out, study.config.digest(), notes)
         return notes
 
     def design_rows():
@@ -765,7 +765,7 @@ def test_study_rows_found_by_fuzzing(study, text, key):
     path = _write(study.out / "rows" / name, _with(json.loads(study.rows[name]), text, key))
     notes: list[str] = []
     try:
-        done = bounded(study_rows.load_study_rows, study.out, study.config.digest(), notes)
+        done = bounded(rows_module.load_study_rows, study.out, study.config.digest(), notes)
     finally:
         path.write_bytes(study.rows[name])
     assert len(done) == 1 and [n for n in notes if n.startswith(f"rows/{name}: ")]
