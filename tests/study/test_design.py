@@ -198,7 +198,7 @@ def test_dask_local_cluster(small, tmp_path):
     ):
         design_knee(out=tmp_path, scheduler=client, **{**SMALL, "refine": 0})
         assert client.status == "running"  # the caller's client, not closed
-        loaded = client.run(lambda: "bipedknee.study.design" in __import__("sys").modules)
+        loaded = client.run(lambda: "bipedknee.study.design_space" in __import__("sys").modules)
         assert any(loaded.values())  # the designs ran on the cluster's workers
     explore = [r for r in reference.rows if r["phase"] == "explore"]
     got = read_design_table(tmp_path)
