@@ -10,8 +10,9 @@ What it holds:
 - **Results folders**, shared by the study, the design search and the robustness run:
   :mod:`.folder` (the manifest, rows, gait files, tables and JSON), :mod:`.folder_lock` (one
   writer at a time) and :mod:`.executors` (local processes, this process or a Dask cluster).
-- **Reports**: :mod:`.claims` (the seed's section V claims), :mod:`.report`, :mod:`.figures` and
-  :mod:`.backing` (every number printed is backed by a gait that passes the oracle).
+- **Reports**: :mod:`.claims` (the seed's section V claims), :mod:`.report`, :mod:`.figures`,
+  :mod:`.backing` (every number printed is backed by a gait that passes the oracle) and
+  :mod:`.limit` (the claims at the free-trajectory limit, in the study's report).
 - **The knee design search** (:func:`design_knee`): :mod:`.design` (its entry point),
   :mod:`.design_config`, :mod:`.design_space`, :mod:`.design_folder`, :mod:`.design_run`,
   :mod:`.design_phases`, :mod:`.design_report`; the single axis's search :mod:`.axis_design` and
