@@ -134,7 +134,11 @@ def make_mesh(intervals: int) -> Mesh:
 
 class _Blocks:
     """Dense blocks of a sparse Jacobian, gathered in a fixed order (the structure never depends
-    on the values, so it is expanded only when asked for)."""
+    on the values, so it is expanded only when asked for).
+
+    A block is ``values[..., r, c]`` at rows ``rows[..., r]`` and columns ``cols[..., c]`` with the
+    same leading dimensions (none for one block, or a stack of blocks of one shape).
+    """
 
     def __init__(self):
         self.index: list[tuple[Any, Any]] = []
@@ -142,20 +146,35 @@ class _Blocks:
 
     def add(self, rows, cols, values) -> None:
         self.index.append((rows, cols))
-        self.values.append(np.asarray(values, dtype=float).ravel())
+        self.values.append(np.asarray(values, dtype=float))
 
     def structure(self) -> tuple[np.ndarray, np.ndarray]:
         rows, cols = [], []
         for (r, c), v in zip(self.index, self.values):
             r, c = np.atleast_1d(np.asarray(r)), np.atleast_1d(np.asarray(c))
-            if r.size * c.size != v.size:
-                raise ValueError(f"block of {r.size} x {c.size} with {v.size} values")
-            rows.append(np.repeat(r, c.size))
-            cols.append(np.tile(c, r.size))
+            shape = (*r.shape, c.shape[-1])
+            if v.size != int(np.prod(shape)):
+                raise ValueError(f"block of {r.shape} x {c.shape} with {v.shape} values")
+            rows.append(np.broadcast_to(r[..., :, None], shape).ravel())
+            cols.append(np.broadcast_to(c[..., None, :], shape).ravel())
         return np.concatenate(rows), np.concatenate(cols)
 
     def data(self) -> np.ndarray:
-        return np.concatenate(self.values)
+        return np.concatenate([v.ravel() for v in self.values])
+
+
+@dataclass(frozen=True)
+class _EndPoint:
+    """The swing foot at the last mesh point (position and velocity with their derivatives)."""
+
+    swing_foot: np.ndarray
+    d_swing_foot: np.ndarray
+    swing_foot_velocity: np.ndarray
+    d_swing_foot_velocity: np.ndarray
+
+
+#: Signs of the four linear rows of the motor template of one joint, ``(Gamma, omega)``.
+_SIGNS = np.array([(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)])
 
 
 class FreeGaitProblem:
@@ -208,11 +227,14 @@ class FreeGaitProblem:
         self.n = self.between_column + 4 * self.nb + 1
         self._last: tuple[bytes, dict] | None = None
         self._structure = None
-        self._guesses: list[np.ndarray] | None = None
-        self._between_guesses: list[np.ndarray] | None = None
         self.evaluations = 0
         self.iterations = 0
         self._rows = self._row_layout()
+        self._point_columns = POINT_SIZE * np.arange(self.mesh.points)[:, None] + np.arange(
+            POINT_SIZE
+        )
+        self._between_lagrange = np.array([_quadratic_weights(s) for s in BETWEEN_FRACTIONS])
+        self._power_weights = self._make_power_weights()
 
     # ------------------------------------------------------------------ layout
     def point(self, z: np.ndarray, i: int) -> np.ndarray:
@@ -276,13 +298,8 @@ class FreeGaitProblem:
         """Gamma_j omega_j along the interpolants at :data:`BETWEEN_FRACTIONS`, (N, 6, 4) [W]."""
         th, dth = self.between_states(theta, dtheta, period)
         gam = self.between_torques(torque)
-        S = self.biped.actuator_rows(self.stance)
-        out = np.empty_like(gam)
-        for k in range(th.shape[0]):
-            for j in range(th.shape[1]):
-                st = self.biped.state(th[k, j], dth[k, j], stance=self.stance)
-                out[k, j] = gam[k, j] * (S @ st.dx)
-        return out
+        omega = self.derivatives.kinematics_batch(th.reshape(-1, 5), dth.reshape(-1, 5)).omega
+        return gam * omega.reshape(gam.shape)
 
     def _row_layout(self) -> dict[str, tuple[int, int, str]]:
         """Row ranges ``name -> (start, stop, kind)`` of the constraint vector."""
@@ -365,209 +382,197 @@ class FreeGaitProblem:
         T = float(z[-1])
         h = T / N
         ev = self.derivatives
-        guesses = self._guesses or [None] * n
-        paths = [
-            ev.path(*np.split(self.point(z, i)[:14], [5, 10]), guess=guesses[i]) for i in range(n)
-        ]
-        self._guesses = [p.x for p in paths]
+        Z = z[: self.between_column].reshape(n, POINT_SIZE)
+        paths = ev.path_batch(Z[:, _TH], Z[:, _DTH], Z[:, _G])
         end = n - 1
-        th_end, dth_end = self.point(z, end)[_TH], self.point(z, end)[_DTH]
+        th_end, dth_end = Z[end, _TH], Z[end, _DTH]
         imp = ev.impact(th_end, dth_end)
         g = np.empty(self.m)
         B = _Blocks()
         tcol = self.period_column
-        eye10 = np.eye(10)
-        F = np.empty((n, 10))
-        dF = np.empty((n, 10, 14))
-        for i, p in enumerate(paths):
-            d = p.dynamics
-            F[i] = np.concatenate([self.point(z, i)[_DTH], d.ddtheta])
-            dF[i, :5] = 0.0
-            dF[i, :5, 5:10] = np.eye(5)
-            dF[i, 5:] = np.hstack([d.d_theta, d.d_dtheta, d.d_torques])
-        X = z[: self.between_column].reshape(n, POINT_SIZE)[:, :10]
+        cols = self._point_columns  # (n, 18)
+        zc = cols[:, :14]
+        F = np.concatenate([Z[:, _DTH], paths.ddtheta], axis=1)
+        dF = np.zeros((n, 10, 14))
+        dF[:, :5, 5:10] = np.eye(5)
+        dF[:, 5:, :5] = paths.d_theta
+        dF[:, 5:, 5:10] = paths.d_dtheta
+        dF[:, 5:, 10:] = paths.d_torques
+        X = Z[:, :10]
+        a, m, c = np.arange(0, n - 1, 2), np.arange(1, n, 2), np.arange(2, n, 2)
+        eye = np.hstack([np.eye(10), np.zeros((10, 4))])
+        tc = np.full((N, 1), tcol)
         # Hermite-Simpson defects
-        r0 = self._rows["simpson"][0]
-        r1 = self._rows["hermite"][0]
-        zc = slice(0, 14)
-        for k in range(N):
-            a, m, c = 2 * k, 2 * k + 1, 2 * k + 2
-            rows = r0 + 10 * k + np.arange(10)
-            g[rows] = X[c] - X[a] - h / 6.0 * (F[a] + 4.0 * F[m] + F[c])
-            B.add(rows, self.columns(a, zc), np.hstack([-eye10, np.zeros((10, 4))]) - h / 6 * dF[a])
-            B.add(rows, self.columns(m, zc), -4.0 * h / 6 * dF[m])
-            B.add(rows, self.columns(c, zc), np.hstack([eye10, np.zeros((10, 4))]) - h / 6 * dF[c])
-            B.add(rows, [tcol], -(F[a] + 4.0 * F[m] + F[c]) / (6.0 * N))
-            rows = r1 + 10 * k + np.arange(10)
-            g[rows] = X[m] - 0.5 * (X[a] + X[c]) - h / 8.0 * (F[a] - F[c])
-            half = np.hstack([-0.5 * eye10, np.zeros((10, 4))])
-            B.add(rows, self.columns(a, zc), half - h / 8 * dF[a])
-            B.add(rows, self.columns(m, zc), np.hstack([eye10, np.zeros((10, 4))]))
-            B.add(rows, self.columns(c, zc), half + h / 8 * dF[c])
-            B.add(rows, [tcol], -(F[a] - F[c]) / (8.0 * N))
-        pe = paths[end]
+        rows = self._rows["simpson"][0] + np.arange(10 * N).reshape(N, 10)
+        g[rows] = X[c] - X[a] - h / 6.0 * (F[a] + 4.0 * F[m] + F[c])
+        B.add(rows, zc[a], -eye - h / 6 * dF[a])
+        B.add(rows, zc[m], -4.0 * h / 6 * dF[m])
+        B.add(rows, zc[c], eye - h / 6 * dF[c])
+        B.add(rows, tc, (-(F[a] + 4.0 * F[m] + F[c]) / (6.0 * N))[:, :, None])
+        rows = self._rows["hermite"][0] + np.arange(10 * N).reshape(N, 10)
+        g[rows] = X[m] - 0.5 * (X[a] + X[c]) - h / 8.0 * (F[a] - F[c])
+        B.add(rows, zc[a], -0.5 * eye - h / 8 * dF[a])
+        B.add(rows, zc[m], np.broadcast_to(eye, (N, 10, 14)))
+        B.add(rows, zc[c], -0.5 * eye + h / 8 * dF[c])
+        B.add(rows, tc, (-(F[a] - F[c]) / (8.0 * N))[:, :, None])
+        pe = _EndPoint(paths.swing_foot[end], paths.d_swing_foot[end],
+                       paths.swing_foot_velocity[end], paths.d_swing_foot_velocity[end])  # fmt: skip
         cl_scale = self.scales["clearance"]
+        end_th = cols[end, _TH]
         # landing: the swing foot on the ground at the end of the step
         row = self._rows["landing_height"][0]
         g[row] = pe.swing_foot[1] / cl_scale
-        B.add([row], self.columns(end, _TH), pe.d_swing_foot[1, :5] / cl_scale)
+        B.add([row], end_th, pe.d_swing_foot[1, :5] / cl_scale)
         # periodicity through the impact and the leg exchange
         rows = np.arange(*self._rows["periodic_theta"][:2])
-        g[rows] = self.point(z, 0)[_TH] - LEG_EXCHANGE @ th_end
-        B.add(rows, self.columns(0, _TH), np.eye(5))
-        B.add(rows, self.columns(end, _TH), -LEG_EXCHANGE)
+        g[rows] = Z[0, _TH] - LEG_EXCHANGE @ th_end
+        B.add(rows, cols[0, _TH], np.eye(5))
+        B.add(rows, end_th, -LEG_EXCHANGE)
         rows = np.arange(*self._rows["periodic_rate"][:2])
-        g[rows] = self.point(z, 0)[_DTH] - LEG_EXCHANGE @ imp.dtheta_plus
-        B.add(rows, self.columns(0, _DTH), np.eye(5))
-        B.add(rows, self.columns(end, slice(0, 10)), -LEG_EXCHANGE @ imp.d_dtheta_plus)
+        g[rows] = Z[0, _DTH] - LEG_EXCHANGE @ imp.dtheta_plus
+        B.add(rows, cols[0, _DTH], np.eye(5))
+        B.add(rows, cols[end, :10], -LEG_EXCHANGE @ imp.d_dtheta_plus)
         # speed d / T = v, d the landing foot's x
         d = float(pe.swing_foot[0])
         row = self._rows["speed"][0]
         sc = self.scales["speed"]
         g[row] = (d / T - self.speed) / sc
-        B.add([row], self.columns(end, _TH), pe.d_swing_foot[0, :5] / (T * sc))
+        B.add([row], end_th, pe.d_swing_foot[0, :5] / (T * sc))
         B.add([row], [tcol], [-d / (T * T * sc)])
         if "step_length" in self._rows:
             row = self._rows["step_length"][0]
             g[row] = (d - opt.step_length) / cl_scale
-            B.add([row], self.columns(end, _TH), pe.d_swing_foot[0, :5] / cl_scale)
+            B.add([row], end_th, pe.d_swing_foot[0, :5] / cl_scale)
         # friction cone of the stance foot, eq. (33)
         mu, W = opt.friction_coefficient, self.scales["friction"]
-        r0 = self._rows["friction"][0]
-        for i, p in enumerate(paths):
-            R, dR = p.ground_reaction, p.d_ground_reaction
-            rows = r0 + 2 * i + np.arange(2)
-            g[rows] = np.array([mu * R[1] - R[0], mu * R[1] + R[0]]) / W
-            B.add(
-                rows, self.columns(i, zc), np.vstack([mu * dR[1] - dR[0], mu * dR[1] + dR[0]]) / W
-            )
+        R, dR = paths.ground_reaction, paths.d_ground_reaction
+        rows = self._rows["friction"][0] + np.arange(2 * n).reshape(n, 2)
+        g[rows] = np.stack([mu * R[:, 1] - R[:, 0], mu * R[:, 1] + R[:, 0]], axis=1) / W
+        B.add(rows, zc, np.stack([mu * dR[:, 1] - dR[:, 0], mu * dR[:, 1] + dR[:, 0]], axis=1) / W)
+        om, dom = paths.actuated_velocity, paths.d_actuated_velocity  # (n, 4), (n, 4, 14)
+        gam = Z[:, _G]
         # motor template |Gamma| + (stall / no_load) |omega| <= stall, as four linear rows a joint
         if "motor_template" in self._rows:
             stall = opt.motor.stall_torque
             kw = stall / opt.motor.no_load_speed
-            r0 = self._rows["motor_template"][0]
-            signs = np.array([(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)])
-            for i, p in enumerate(paths):
-                gam = self.point(z, i)[_G]
-                for j in range(4):
-                    rows = r0 + 16 * i + 4 * j + np.arange(4)
-                    g[rows] = (stall - signs[:, 0] * gam[j]
-                               - signs[:, 1] * kw * p.actuated_velocity[j]) / stall  # fmt: skip
-                    e = np.zeros(14)
-                    e[10 + j] = 1.0
-                    block = -(np.outer(signs[:, 0], e)
-                              + np.outer(signs[:, 1], kw * p.d_actuated_velocity[j]))  # fmt: skip
-                    B.add(rows, self.columns(i, zc), block / stall)
+            s0, s1 = _SIGNS[:, 0], _SIGNS[:, 1]
+            rows = self._rows["motor_template"][0] + np.arange(16 * n).reshape(n, 4, 4)
+            g[rows] = (stall - s0 * gam[:, :, None] - s1 * kw * om[:, :, None]) / stall
+            e = np.zeros((4, 14))
+            e[np.arange(4), 10 + np.arange(4)] = 1.0
+            block = -(s0[None, None, :, None] * e[None, :, None, :]
+                      + s1[None, None, :, None] * kw * dom[:, :, None, :])  # fmt: skip
+            B.add(rows.reshape(n, 16), zc, block.reshape(n, 16, 14) / stall)
         # power bounds p_j >= |Gamma_j omega_j|
-        r0 = self._rows["power"][0]
-        for i, p in enumerate(paths):
-            v = self.point(z, i)
-            gam, pw, om = v[_G], v[_P], p.actuated_velocity
-            rows = r0 + 8 * i + np.arange(8)
-            power = gam * om
-            g[rows] = np.concatenate([pw - power, pw + power]) / POWER_SCALE
-            dpow = gam[:, None] * p.d_actuated_velocity
-            dpow[:, 10:14] += np.diag(om)
-            block = np.zeros((8, POINT_SIZE))
-            block[:4, :14], block[4:, :14] = -dpow, dpow
-            block[:4, 14:], block[4:, 14:] = np.eye(4), np.eye(4)
-            B.add(rows, self.columns(i), block / POWER_SCALE)
+        rows = self._rows["power"][0] + np.arange(8 * n).reshape(n, 8)
+        power = gam * om
+        pw = Z[:, _P]
+        g[rows] = np.concatenate([pw - power, pw + power], axis=1) / POWER_SCALE
+        dpow = gam[:, :, None] * dom
+        dpow[:, :, 10:14] += om[:, :, None] * np.eye(4)
+        block = np.zeros((n, 8, POINT_SIZE))
+        block[:, :4, :14], block[:, 4:, :14] = -dpow, dpow
+        block[:, :4, 14:], block[:, 4:, 14:] = np.eye(4), np.eye(4)
+        B.add(rows, cols, block / POWER_SCALE)
         # clearance of eq. (35) at the inner points
         start = CLEARANCE_SPANS[opt.clearance_span]
-        r0 = self._rows["clearance"][0]
         dd = pe.d_swing_foot[0, :5]
-        for i in range(1, n - 1):
-            p = paths[i]
-            fx, fz = p.swing_foot
-            floor, dfloor_dx, dfloor_dd = _clearance_floor(fx, d, opt.clearance, start)
-            row = r0 + i - 1
-            g[row] = (fz - floor) / cl_scale
-            B.add([row], self.columns(i, _TH),
-                  (p.d_swing_foot[1, :5] - dfloor_dx * p.d_swing_foot[0, :5]) / cl_scale)  # fmt: skip
-            B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
+        inner = np.arange(1, n - 1)
+        foot = paths.swing_foot[inner]
+        dfoot = paths.d_swing_foot[inner, :, :5]
+        floor, dfloor_dx, dfloor_dd = _clearance_floor(foot[:, 0], d, opt.clearance, start)
+        rows = self._rows["clearance"][0] + inner[:, None] - 1
+        g[rows[:, 0]] = (foot[:, 1] - floor) / cl_scale
+        B.add(rows, cols[inner, :5],
+              ((dfoot[:, 1] - dfloor_dx[:, None] * dfoot[:, 0]) / cl_scale)[:, None, :])  # fmt: skip
+        B.add(rows, np.broadcast_to(end_th, (n - 2, 5)),
+              (-dfloor_dd[:, None] * dd / cl_scale)[:, None, :])  # fmt: skip
         # ... and between the points, on the interpolants: clearance and power bounds
-        r0 = self._rows["clearance_between"][0]
-        r1 = self._rows["power_between"][0]
         nf = len(BETWEEN_FRACTIONS)
-        guesses = self._between_guesses or [None] * (nf * N)
-        between, omegas = [], np.empty((N, nf, 4))
+        Wth, Wdth, Sa, Sc = self._between_maps(h)  # (nf, 2, 5) weights; (nf, 10, 10) maps
+        th = (np.einsum("j,kv->kjv", Wth[:, 0], X[a, :5]) + np.einsum("j,kv->kjv", Wth[:, 1] * h, X[a, 5:])
+              + np.einsum("j,kv->kjv", Wth[:, 2], X[c, :5]) + np.einsum("j,kv->kjv", Wth[:, 3] * h, X[c, 5:]))  # fmt: skip
+        dth = (np.einsum("j,kv->kjv", Wdth[:, 0] / h, X[a, :5]) + np.einsum("j,kv->kjv", Wdth[:, 1], X[a, 5:])
+               + np.einsum("j,kv->kjv", Wdth[:, 2] / h, X[c, :5]) + np.einsum("j,kv->kjv", Wdth[:, 3], X[c, 5:]))  # fmt: skip
+        # d(Theta(s), dTheta(s)) / dT at fixed states
+        St = np.concatenate([
+            (np.einsum("j,kv->kjv", Wth[:, 1], X[a, 5:]) + np.einsum("j,kv->kjv", Wth[:, 3], X[c, 5:])) / N,
+            -(np.einsum("j,kv->kjv", Wdth[:, 0], X[a, :5]) + np.einsum("j,kv->kjv", Wdth[:, 2], X[c, :5])) / (h * T),
+        ], axis=2)  # fmt: skip  (N, nf, 10)
+        kin = ev.kinematics_batch(th.reshape(-1, 5), dth.reshape(-1, 5))
+        bfoot = kin.foot.reshape(N, nf, 2)
+        bjac = kin.d_foot.reshape(N, nf, 2, 5)
+        omegas = kin.omega.reshape(N, nf, 4)
+        bdom = kin.d_omega.reshape(N, nf, 4, 10)
+        floor, dfloor_dx, dfloor_dd = _clearance_floor(bfoot[..., 0], d, opt.clearance, start)
+        rows = self._rows["clearance_between"][0] + np.arange(N * nf).reshape(N, nf, 1)
+        g[rows[..., 0]] = (bfoot[..., 1] - floor) / cl_scale
+        dg = np.zeros((N, nf, 10))
+        dg[..., :5] = (bjac[..., 1, :] - dfloor_dx[..., None] * bjac[..., 0, :]) / cl_scale
+        ca = np.broadcast_to(zc[a, None, :10], (N, nf, 10))
+        cc = np.broadcast_to(zc[c, None, :10], (N, nf, 10))
+        B.add(rows, ca, np.einsum("kjv,jvw->kjw", dg, Sa)[:, :, None, :])
+        B.add(rows, cc, np.einsum("kjv,jvw->kjw", dg, Sc)[:, :, None, :])
+        B.add(rows, np.broadcast_to(end_th, (N, nf, 5)),
+              (-dfloor_dd[..., None] * dd / cl_scale)[:, :, None, :])  # fmt: skip
+        B.add(rows, np.full((N, nf, 1), tcol), np.einsum("kjv,kjv->kj", dg, St)[..., None, None])
+        # power bounds p -+ Gamma(s) omega(s) >= 0
+        L = self._between_lagrange  # (nf, 3)
+        bgam = (np.einsum("j,kv->kjv", L[:, 0], gam[a]) + np.einsum("j,kv->kjv", L[:, 1], gam[m])
+                + np.einsum("j,kv->kjv", L[:, 2], gam[c]))  # fmt: skip
+        bpower = bgam * omegas
         Zb = z[self.between_column : -1].reshape(N, nf, 4)
-        G = z[: self.between_column].reshape(n, POINT_SIZE)[:, _G]
-        # d(Theta(s), dTheta(s)) / d(x_a), / d(x_c): (10, 10) each, the same on every interval
-        I5 = np.eye(5)
-        maps = []
-        for s in BETWEEN_FRACTIONS:
-            w, dw = _hermite_weights(s), _hermite_slopes(s)
-            maps.append((
-                np.kron(np.array([[w[0], w[1] * h], [dw[0] / h, dw[1]]]), I5),
-                np.kron(np.array([[w[2], w[3] * h], [dw[2] / h, dw[3]]]), I5),
-            ))  # fmt: skip
-        for k in range(N):
-            a, m, c = 2 * k, 2 * k + 1, 2 * k + 2
-            ca, cc = self.columns(a, slice(0, 10)), self.columns(c, slice(0, 10))
-            for j, s in enumerate(BETWEEN_FRACTIONS):
-                w, dw, L = _hermite_weights(s), _hermite_slopes(s), _quadratic_weights(s)
-                th = w[0] * X[a, :5] + w[1] * h * X[a, 5:] + w[2] * X[c, :5] + w[3] * h * X[c, 5:]
-                dth = ((dw[0] * X[a, :5] + dw[2] * X[c, :5]) / h + dw[1] * X[a, 5:]
-                       + dw[3] * X[c, 5:])  # fmt: skip
-                Sa, Sc = maps[j]
-                St = np.concatenate([(w[1] * X[a, 5:] + w[3] * X[c, 5:]) / N,
-                                     -(dw[0] * X[a, :5] + dw[2] * X[c, :5]) / (h * T)])  # fmt: skip
-                idx = nf * k + j
-                foot, jac, om, dom, xs = ev.kinematics(th, dth, guesses[idx])
-                between.append(xs)
-                omegas[k, j] = om
-                floor, dfloor_dx, dfloor_dd = _clearance_floor(foot[0], d, opt.clearance, start)
-                row = r0 + idx
-                g[row] = (foot[1] - floor) / cl_scale
-                dg = np.concatenate([(jac[1] - dfloor_dx * jac[0]) / cl_scale, np.zeros(5)])
-                B.add([row], ca, dg @ Sa)
-                B.add([row], cc, dg @ Sc)
-                B.add([row], self.columns(end, _TH), -dfloor_dd * dd / cl_scale)
-                B.add([row], [tcol], [dg @ St])
-                # power bounds p -+ Gamma(s) omega(s) >= 0
-                gam = L[0] * G[a] + L[1] * G[m] + L[2] * G[c]
-                power = gam * om
-                rows = r1 + 8 * idx + np.arange(8)
-                pb = Zb[k, j]
-                g[rows] = np.concatenate([pb - power, pb + power]) / POWER_SCALE
-                dpow_state = gam[:, None] * dom  # (4, 10) w.r.t. (Theta(s), dTheta(s))
-                pcols = self.between_column + 4 * idx + np.arange(4)
-                sign = np.concatenate([-np.ones(4), np.ones(4)])[:, None]
-                B.add(rows, ca, sign * np.vstack([dpow_state @ Sa] * 2) / POWER_SCALE)
-                B.add(rows, cc, sign * np.vstack([dpow_state @ Sc] * 2) / POWER_SCALE)
-                B.add(rows, [tcol], sign[:, 0] * np.tile(dpow_state @ St, 2) / POWER_SCALE)
-                for col_point, weight in ((a, L[0]), (m, L[1]), (c, L[2])):
-                    dg_gam = np.diag(weight * om)
-                    B.add(rows, self.columns(col_point, _G),
-                          sign * np.vstack([dg_gam] * 2) / POWER_SCALE)  # fmt: skip
-                B.add(rows, pcols, np.vstack([np.eye(4)] * 2) / POWER_SCALE)
-        self._between_guesses = between
+        rows = self._rows["power_between"][0] + np.arange(8 * N * nf).reshape(N, nf, 8)
+        g[rows] = np.concatenate([Zb - bpower, Zb + bpower], axis=2) / POWER_SCALE
+        sign = np.concatenate([-np.ones(4), np.ones(4)])[:, None]
+        dps = bgam[..., None] * bdom  # (N, nf, 4, 10)
+        twice = lambda x: np.concatenate([x, x], axis=2)  # noqa: E731
+        B.add(rows, ca, sign * twice(np.einsum("kjiv,jvw->kjiw", dps, Sa)) / POWER_SCALE)
+        B.add(rows, cc, sign * twice(np.einsum("kjiv,jvw->kjiw", dps, Sc)) / POWER_SCALE)
+        B.add(rows, np.full((N, nf, 1), tcol),
+              sign * twice(np.einsum("kjiv,kjv->kji", dps, St)[..., None]) / POWER_SCALE)  # fmt: skip
+        diag = np.eye(4)
+        for col_point, weight in ((a, L[:, 0]), (m, L[:, 1]), (c, L[:, 2])):
+            dg_gam = (weight[None, :, None] * omegas)[..., None] * diag  # (N, nf, 4, 4)
+            B.add(rows, np.broadcast_to(cols[col_point, None, _G], (N, nf, 4)),
+                  sign * twice(dg_gam) / POWER_SCALE)  # fmt: skip
+        pcols = self.between_column + np.arange(4 * N * nf).reshape(N, nf, 4)
+        B.add(rows, pcols, np.broadcast_to(np.vstack([diag, diag]) / POWER_SCALE, (N, nf, 8, 4)))
         # the impact: impulse friction (eq. 34), lift-off of the rear foot, landing speed
         rows = np.arange(*self._rows["impulse_friction"][:2])
         sc = self.scales["impulse_friction"]
         Ix, Iz = imp.impulse
         g[rows] = np.array([mu * Iz - Ix, mu * Iz + Ix]) / sc
         dI = imp.d_impulse
-        B.add(rows, self.columns(end, slice(0, 10)),
-              np.vstack([mu * dI[1] - dI[0], mu * dI[1] + dI[0]]) / sc)  # fmt: skip
+        B.add(rows, cols[end, :10], np.vstack([mu * dI[1] - dI[0], mu * dI[1] + dI[0]]) / sc)
         row = self._rows["rear_foot_liftoff"][0]
         sc = self.scales["rear_foot_liftoff"]
         g[row] = (imp.rear_foot_velocity[1] - opt.min_liftoff_speed) / sc
-        B.add([row], self.columns(end, slice(0, 10)), imp.d_rear_foot_velocity[1] / sc)
+        B.add([row], cols[end, :10], imp.d_rear_foot_velocity[1] / sc)
         row = self._rows["landing_velocity"][0]
         sc = self.scales["landing_velocity"]
         g[row] = (-pe.swing_foot_velocity[1] - opt.min_landing_speed) / sc
-        B.add([row], self.columns(end, slice(0, 10)), -pe.d_swing_foot_velocity[1, :10] / sc)
+        B.add([row], cols[end, :10], -pe.d_swing_foot_velocity[1, :10] / sc)
         row = self._rows["step_angle"][0]
         sc = self.scales["step_angle"]
-        q1_0, q1_end = self.point(z, 0)[4], th_end[4]
-        g[row] = (q1_0 - q1_end - opt.min_step_angle) / sc
-        B.add([row], [self.columns(0)[4], self.columns(end)[4]], [1.0 / sc, -1.0 / sc])
+        g[row] = (Z[0, 4] - th_end[4] - opt.min_step_angle) / sc
+        B.add([row], [cols[0, 4], cols[end, 4]], [1.0 / sc, -1.0 / sc])
         # objective
         f, grad = self._objective(z)
         return {"g": g, "blocks": B, "f": f, "grad": grad, "paths": paths, "impact": imp,
                 "between_velocity": omegas}  # fmt: skip
+
+    def _between_maps(self, h: float):
+        """Hermite weights and slopes at :data:`BETWEEN_FRACTIONS` ((nf, 4) each) and the maps
+        ``d(Theta(s), dTheta(s)) / d x_a`` and ``/ d x_c`` on an interval of length h, (nf, 10, 10)."""
+        Wth = np.array([_hermite_weights(s) for s in BETWEEN_FRACTIONS])
+        Wdth = np.array([_hermite_slopes(s) for s in BETWEEN_FRACTIONS])
+        I5 = np.eye(5)
+        Sa = np.array([np.kron(np.array([[w[0], w[1] * h], [dw[0] / h, dw[1]]]), I5)
+                       for w, dw in zip(Wth, Wdth)])  # fmt: skip
+        Sc = np.array([np.kron(np.array([[w[2], w[3] * h], [dw[2] / h, dw[3]]]), I5)
+                       for w, dw in zip(Wth, Wdth)])  # fmt: skip
+        return Wth, Wdth, Sa, Sc
 
     def _objective(self, z: np.ndarray) -> tuple[float, np.ndarray]:
         """Scaled objective (C_W + the torque-rate term) / (0.01 m g) and its gradient."""
@@ -588,16 +593,15 @@ class FreeGaitProblem:
             G = pts[:, _G]
             # int_0^h |dGamma/dt|^2 dt of the quadratic through (a, m, c) = (a^2 + a b + b^2/3)/h
             # with a = 4 G_m - 3 G_a - G_c, b = 4 G_a - 8 G_m + 4 G_c
-            total, dG = 0.0, np.zeros_like(G)
-            for k in range(N):
-                ga, gm, gc = G[2 * k], G[2 * k + 1], G[2 * k + 2]
-                al = 4 * gm - 3 * ga - gc
-                be = 4 * ga - 8 * gm + 4 * gc
-                total += float(np.sum(al * al + al * be + be * be / 3.0))
-                dal, dbe = 2 * al + be, al + 2 * be / 3.0
-                dG[2 * k] += -3 * dal + 4 * dbe
-                dG[2 * k + 1] += 4 * dal - 8 * dbe
-                dG[2 * k + 2] += -dal + 4 * dbe
+            ga, gm, gc = G[0:-1:2], G[1::2], G[2::2]
+            al = 4 * gm - 3 * ga - gc
+            be = 4 * ga - 8 * gm + 4 * gc
+            total = float(np.sum(al * al + al * be + be * be / 3.0))
+            dal, dbe = 2 * al + be, al + 2 * be / 3.0
+            dG = np.zeros_like(G)
+            dG[0:-1:2] += -3 * dal + 4 * dbe
+            dG[1::2] += 4 * dal - 8 * dbe
+            dG[2::2] += -dal + 4 * dbe
             # rho / d * total / h with d = v T and h = T / N
             factor = rho * N / (v * T * T)
             cost += factor * total
@@ -644,6 +648,9 @@ class FreeGaitProblem:
     def power_weights(self) -> tuple[np.ndarray, np.ndarray]:
         """Weights of the power at the points (points,) and between them (N * 6,) in
         ``int |P| dt = T sum w p`` (the composite Simpson rule on eighths of the intervals)."""
+        return self._power_weights
+
+    def _make_power_weights(self) -> tuple[np.ndarray, np.ndarray]:
         N, nf = self.mesh.intervals, len(BETWEEN_FRACTIONS)
         wp, wb = np.zeros(self.mesh.points), np.zeros((N, nf))
         for k in range(N):
@@ -659,11 +666,10 @@ class FreeGaitProblem:
         by the powers they bound)."""
         ev = self._evaluate(z)
         u = self.unpack(z)
-        power = np.array([np.abs(u["torque"][i] * p.actuated_velocity).sum()
-                          for i, p in enumerate(ev["paths"])])  # fmt: skip
+        power = np.abs(u["torque"] * ev["paths"].actuated_velocity).sum(axis=1)
         between = np.abs(self.between_torques(u["torque"]) * ev["between_velocity"]).sum(axis=2)
         wp, wb = self.power_weights
-        d = float(ev["paths"][-1].swing_foot[0])
+        d = float(ev["paths"].swing_foot[-1, 0])
         return float(u["period"] * (wp @ power + wb @ between.ravel()) / d)
 
     def step_length(self, z) -> float:
@@ -714,15 +720,13 @@ def _quadratic_weights(s: float) -> np.ndarray:
     return np.array([(1 - s) * (1 - 2 * s), 4 * s * (1 - s), s * (2 * s - 1)])
 
 
-def _clearance_floor(x: float, d: float, h: float, start: float) -> tuple[float, float, float]:
+def _clearance_floor(x, d: float, h: float, start: float):
     """The quartic floor of eq. (35) (as :func:`bipedknee.gait.constraints.clearance_floor`) and
-    its derivatives with respect to x and d."""
+    its derivatives with respect to x and d, at the swing-foot abscissae x [m] (any shape)."""
+    x = np.asarray(x, dtype=float)
     span = (1.0 - start) * d
     u = (x - start * d) / span
-    if not 0.0 < u < 1.0:
-        return 0.0, 0.0, 0.0
-    value = 16.0 * h * u * u * (1.0 - u) ** 2
-    dv_du = 32.0 * h * u * (1.0 - u) * (1.0 - 2.0 * u)
-    du_dx = 1.0 / span
-    du_dd = -x / (span * d)
-    return value, dv_du * du_dx, dv_du * du_dd
+    inside = (u > 0.0) & (u < 1.0)
+    value = np.where(inside, 16.0 * h * u * u * (1.0 - u) ** 2, 0.0)
+    dv_du = np.where(inside, 32.0 * h * u * (1.0 - u) * (1.0 - 2.0 * u), 0.0)
+    return value, dv_du / span, dv_du * (-x / (span * d))

@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import as_vector
+from ..exceptions import InvalidInput
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _XZ = [0, 2]
@@ -102,6 +103,129 @@ class ImpactDerivatives:
     d_impulse: np.ndarray
     rear_foot_velocity: np.ndarray
     d_rear_foot_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchPath:
+    """:class:`PathDerivatives` at n states, stacked (derivatives with respect to each state's
+    ``(Theta, dTheta, Gamma)``, 14 columns).
+
+    Attributes:
+        x: Tree coordinates [m, rad], (n, nx).
+        ddtheta: ddTheta [rad/s^2], (n, 5).
+        d_theta: d ddTheta / d Theta [1/s^2], (n, 5, 5).
+        d_dtheta: d ddTheta / d dTheta [1/s], (n, 5, 5).
+        d_torques: d ddTheta / d Gamma [rad/(s^2 N m)], (n, 5, 4).
+        ground_reaction: Stance-foot reaction (Rx, Rz) of eq. (2) [N], (n, 2).
+        d_ground_reaction: Its derivative, (n, 2, 14).
+        actuated_velocity: Rates of the actuated angles [rad/s], (n, 4).
+        d_actuated_velocity: Its derivative, (n, 4, 14).
+        swing_foot: Swing-foot position (x, z) [m], (n, 2).
+        d_swing_foot: Its derivative, (n, 2, 14).
+        swing_foot_velocity: Swing-foot velocity (x, z) [m/s], (n, 2).
+        d_swing_foot_velocity: Its derivative, (n, 2, 14).
+    """
+
+    x: np.ndarray
+    ddtheta: np.ndarray
+    d_theta: np.ndarray
+    d_dtheta: np.ndarray
+    d_torques: np.ndarray
+    ground_reaction: np.ndarray
+    d_ground_reaction: np.ndarray
+    actuated_velocity: np.ndarray
+    d_actuated_velocity: np.ndarray
+    swing_foot: np.ndarray
+    d_swing_foot: np.ndarray
+    swing_foot_velocity: np.ndarray
+    d_swing_foot_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchKinematics:
+    """Swing foot and actuated rates at n states with their derivatives (for the collocation's
+    points between its nodes).
+
+    Attributes:
+        foot: Swing-foot position (x, z) relative to the stance foot [m], (n, 2).
+        d_foot: Its derivative with respect to Theta [m/rad], (n, 2, 5).
+        omega: Rates of the actuated angles [rad/s], (n, 4).
+        d_omega: Their derivative with respect to ``(Theta, dTheta)``, (n, 4, 10).
+    """
+
+    foot: np.ndarray
+    d_foot: np.ndarray
+    omega: np.ndarray
+    d_omega: np.ndarray
+
+
+class ExplicitAngles:
+    """The tree angles ``X[2:]`` as explicit functions of Theta, with no Newton iterations.
+
+    A knee is a one-degree-of-freedom mechanism, so the tree joints inside it are functions of its
+    knee angle alone (:class:`~bipedknee.model.knee_maps.KneeMap`, Chebyshev series with their
+    first two derivatives); every other tree angle is linear in Theta and the knee joints (the
+    pseudo-inverse of the Theta rows ``E`` on them). The base translation ``X[:2]`` is left at 0.
+
+    Args:
+        biped: The biped.
+        stance: Stance leg.
+    """
+
+    def __init__(self, biped, stance: str = "left"):
+        from .knee_maps import KneeMap
+
+        nx = biped.model.nq
+        s, o = biped.stance_legs(stance)
+        maps = [KneeMap(biped, s), KneeMap(biped, o)]
+        E = biped.theta_rows(stance)
+        knee_cols = list(maps[0].joints) + list(maps[1].joints)
+        others = [i for i in range(2, nx) if i not in knee_cols]
+        P = np.linalg.pinv(E[:, others])
+        A_y = np.zeros((5, nx))
+        A_y[:, others] = P.T
+        A_k = np.zeros((len(knee_cols), nx))
+        A_k[np.arange(len(knee_cols)), knee_cols] = 1.0
+        A_k[:, others] = -(P @ E[:, knee_cols]).T
+        self.knees = []  # (map, Theta column, rows of X moved by the knee's joints)
+        start = 0
+        for knee_map, col in zip(maps, (0, 3)):
+            rows = A_k[start : start + len(knee_map.joints)]
+            start += len(knee_map.joints)
+            if knee_map.linear:  # a revolute knee: its joint is sign * theta
+                A_y[col] += knee_map.sign * rows[0]
+            else:
+                self.knees.append((knee_map, col, rows))
+        self.A_y = A_y
+
+    def evaluate(self, theta: np.ndarray, dtheta: np.ndarray):
+        """X (base at 0), ``J = dX/dTheta`` and ``d(J dTheta)/dTheta`` at n states.
+
+        Args:
+            theta: Theta [rad], (n, 5).
+            dtheta: dTheta [rad/s], (n, 5).
+
+        Returns:
+            ``(X, J, dJv)``: (n, nx), (n, nx, 5), (n, nx, 5).
+        """
+        n = theta.shape[0]
+        X = theta @ self.A_y
+        J = np.broadcast_to(self.A_y.T, (n, *self.A_y.T.shape)).copy()
+        dJv = np.zeros_like(J)
+        for knee_map, col, rows in self.knees:
+            k, dk, ddk = knee_map.evaluate(theta[:, col])
+            X += k @ rows
+            J[:, :, col] += dk @ rows
+            dJv[:, :, col] = (ddk * dtheta[:, col : col + 1]) @ rows
+        return X, J, dJv
+
+
+def _states(value, name: str) -> np.ndarray:
+    """A finite (n, 5) array of states."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 5 or not np.all(np.isfinite(a)):
+        raise InvalidInput(name, getattr(a, "shape", value), "a finite (n, 5) array")
+    return a
 
 
 class _Directions:
@@ -248,6 +372,7 @@ class DerivativeEvaluator:
         self.stance_foot = biped.frame_id(legs[s].foot)
         self.swing_foot = biped.frame_id(legs[o].foot)
         self.S = biped.actuator_rows(stance)
+        self._explicit: ExplicitAngles | None = None
 
     def path(self, theta, dtheta, torques, guess: np.ndarray | None = None) -> PathDerivatives:
         """Forward dynamics, ground reaction, actuated velocity and swing foot with derivatives.
@@ -328,6 +453,201 @@ class DerivativeEvaluator:
         omega = self.S @ dirs.J @ dtheta
         d_omega = np.hstack([self.S @ (dirs.dJ @ dtheta).T, self.S @ dirs.J])
         return dirs.positions[self.swing_foot], F @ dirs.J, omega, d_omega, x
+
+    def path_batch(self, theta, dtheta, torques) -> BatchPath:
+        """:meth:`path` at n states at once: the same chain rule, the Pinocchio calls in a loop
+        over the states and every matrix product and solve stacked over them.
+
+        The tree coordinates come from the knee maps (:class:`ExplicitAngles`) and the pinned
+        stance foot, not from Newton's method.
+
+        Args:
+            theta: Theta [rad], (n, 5).
+            dtheta: dTheta [rad/s], (n, 5).
+            torques: Gamma [N m], (n, 4).
+
+        Raises:
+            InvalidInput: Not finite arrays of matching shapes.
+            AssemblyError: A knee angle outside its knee map's range.
+        """
+        theta, dtheta = _states(theta, "theta"), _states(dtheta, "dtheta")
+        torques = np.asarray(torques, dtype=float)
+        if dtheta.shape != theta.shape or torques.shape != (theta.shape[0], 4):
+            raise InvalidInput("dtheta, torques", (dtheta.shape, torques.shape),
+                               f"({theta.shape[0]}, 5) and ({theta.shape[0]}, 4) arrays")  # fmt: skip
+        if not np.all(np.isfinite(torques)):
+            raise InvalidInput("torques", torques.shape, "finite torques")
+        if self._explicit is None:
+            self._explicit = ExplicitAngles(self.biped, self.stance)
+        model, data, red = self.model, self.data, self.support
+        nv, nc, P = model.nv, red.nc, theta.shape[0]
+        constraints = red.constraints
+        X = self._explicit.evaluate(theta, dtheta)[0]
+        E = red.rows
+        # tree positions, constraint Jacobian K, the swing foot and its Jacobian
+        aug = np.empty((P, nv, nv))
+        aug[:, nc:] = E
+        Jf = np.empty((P, 2, nv))
+        foot = np.empty((P, 2))
+        for i in range(P):
+            pin.forwardKinematics(model, data, X[i])
+            X[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            pin.computeJointJacobians(model, data, X[i])
+            pin.updateFramePlacements(model, data)
+            for j, c in enumerate(constraints):
+                K = pin.getFrameJacobian(model, data, c.frame1, _LWA)[_XZ]
+                if c.frame2 is not None:
+                    K = K - pin.getFrameJacobian(model, data, c.frame2, _LWA)[_XZ]
+                aug[i, 2 * j : 2 * j + 2] = K
+            Jf[i] = pin.getFrameJacobian(model, data, self.swing_foot, _LWA)[_XZ]
+            foot[i] = data.oMf[self.swing_foot].translation[_XZ]
+        rhs = np.zeros((nv, 5))
+        rhs[nc:] = np.eye(5)
+        J = np.linalg.solve(aug, np.broadcast_to(rhs, (P, nv, 5)))
+        dx = np.einsum("pvn,pn->pv", J, dtheta)
+        # along each column J_k: the time variations dK_k, dF_k; then the drift's partial
+        # derivatives, the mass matrix and the nonlinear effects
+        dK = np.empty((P, 5, nc, nv))
+        dF = np.empty((P, 5, 2, nv))
+        a = np.zeros((P, nc))
+        da_dx = np.zeros((P, nc, nv))
+        da_dv = np.zeros((P, nc, nv))
+        M = np.empty((P, nv, nv))
+        h = np.empty((P, nv))
+        zero = np.zeros(nv)
+        for i in range(P):
+            x = X[i]
+            for k in range(5):
+                pin.computeJointJacobiansTimeVariation(model, data, x, J[i, :, k])
+                for j, c in enumerate(constraints):
+                    d = pin.getFrameJacobianTimeVariation(model, data, c.frame1, _LWA)[_XZ]
+                    if c.frame2 is not None:
+                        d = d - pin.getFrameJacobianTimeVariation(model, data, c.frame2, _LWA)[_XZ]
+                    dK[i, k, 2 * j : 2 * j + 2] = d
+                dF[i, k] = pin.getFrameJacobianTimeVariation(model, data, self.swing_foot, _LWA)[
+                    _XZ
+                ]
+            pin.computeForwardKinematicsDerivatives(model, data, x, dx[i], zero)
+            pin.forwardKinematics(model, data, x, dx[i], zero)
+            pin.updateFramePlacements(model, data)
+            for j, c in enumerate(constraints):
+                rows = slice(2 * j, 2 * j + 2)
+                pairs = [(c.frame1, 1.0)] + ([(c.frame2, -1.0)] if c.frame2 is not None else [])
+                for frame, sign in pairs:
+                    acc, dq, dv = _classical_acceleration_derivatives(model, data, frame)
+                    a[i, rows] += sign * acc
+                    da_dx[i, rows] += sign * dq
+                    da_dv[i, rows] += sign * dv
+            M[i] = pin.crba(model, data, x)
+            h[i] = pin.nonLinearEffects(model, data, x, dx[i])
+        # dJ_k = -aug^-1 [dK_k J; 0], (P, 5, nv, 5)
+        top = np.zeros((P, 5, nv, 5))
+        top[:, :, :nc] = dK @ J[:, None]
+        dJ = -np.linalg.solve(aug[:, None], top)
+        # the drift b (ddX = J ddTheta + b) and its derivatives along Theta_k and dTheta
+        rhs = np.zeros((P, nv, 1))
+        rhs[:, :nc, 0] = -a
+        b = np.linalg.solve(aug, rhs)[..., 0]
+        d_dx = np.einsum("pkvn,pn->pkv", dJ, dtheta)  # d(dX)/dTheta_k
+        rhs_k = np.zeros((P, nv, 5))
+        rhs_k[:, :nc] = -(
+            da_dx @ J
+            + np.einsum("pkv,pcv->pck", d_dx, da_dv)
+            + np.einsum("pkcv,pv->pck", dK, b)
+        )
+        db_dy = np.linalg.solve(aug, rhs_k)
+        rhs_v = np.zeros((P, nv, 5))
+        rhs_v[:, :nc] = -da_dv @ J
+        db_ddy = np.linalg.solve(aug, rhs_v)
+        # the forward dynamics of eq. (1)
+        Jt = J.transpose(0, 2, 1)
+        A = Jt @ M @ J
+        gen = torques @ self.S
+        force = gen - h - np.einsum("pvw,pw->pv", M, b)
+        ddtheta = np.linalg.solve(A, np.einsum("pnv,pv->pn", Jt, force)[..., None])[..., 0]
+        ddx = np.einsum("pvn,pn->pv", J, ddtheta) + b
+        tau = np.einsum("pvw,pw->pv", M, ddx) + h
+        t_q = np.empty((P, nv, nv))
+        t_v = np.empty((P, nv, nv))
+        for i in range(P):
+            dq_, dv_, _ = pin.computeRNEADerivatives(model, data, X[i], dx[i], ddx[i])
+            t_q[i], t_v[i] = dq_, dv_
+        # partial derivatives of the residual r = J^T (tau - S^T Gamma) at fixed ddTheta
+        d_ddx = np.einsum("pkvn,pn->pkv", dJ, ddtheta) + db_dy.transpose(0, 2, 1)
+        dtau_k = (t_q @ J + t_v @ d_dx.transpose(0, 2, 1) + M @ d_ddx.transpose(0, 2, 1))
+        r_theta = np.einsum("pkvn,pv->pnk", dJ, tau - gen) + Jt @ dtau_k
+        r_dtheta = Jt @ (t_v @ J + M @ db_ddy)
+        r_torques = -Jt @ self.S.T
+        A_inv = np.linalg.inv(A)
+        f_theta, f_dtheta, f_torques = -A_inv @ r_theta, -A_inv @ r_dtheta, -A_inv @ r_torques
+        # total derivatives of the tree accelerations, then of tau (the base rows: R)
+        ddx_z = np.concatenate(
+            [d_ddx.transpose(0, 2, 1) + J @ f_theta, db_ddy + J @ f_dtheta, J @ f_torques], axis=2
+        )
+        dx_z = np.concatenate([d_dx.transpose(0, 2, 1), J, np.zeros((P, nv, 4))], axis=2)
+        x_z = np.concatenate([J, np.zeros((P, nv, 9))], axis=2)
+        dtau_z = t_q @ x_z + t_v @ dx_z + M @ ddx_z
+        d_foot_v = np.concatenate(
+            [
+                np.einsum("pkcv,pv->pck", dF, dx) + Jf @ d_dx.transpose(0, 2, 1),
+                Jf @ J,
+                np.zeros((P, 2, 4)),
+            ],
+            axis=2,
+        )
+        return BatchPath(
+            x=X,
+            ddtheta=ddtheta,
+            d_theta=f_theta,
+            d_dtheta=f_dtheta,
+            d_torques=f_torques,
+            ground_reaction=tau[:, :2],
+            d_ground_reaction=dtau_z[:, :2],
+            actuated_velocity=dx @ self.S.T,
+            d_actuated_velocity=self.S @ dx_z,
+            swing_foot=foot,
+            d_swing_foot=Jf @ x_z,
+            swing_foot_velocity=np.einsum("pcv,pv->pc", Jf, dx),
+            d_swing_foot_velocity=d_foot_v,
+        )
+
+    def kinematics_batch(self, theta, dtheta) -> BatchKinematics:
+        """:meth:`kinematics` at many states at once, with no Newton iterations.
+
+        The tree angles are explicit functions of Theta (:class:`ExplicitAngles`, the knee maps of
+        :mod:`bipedknee.model.knee_maps`); the swing foot relative to the pinned stance foot is
+        ``p_swing(X) - p_stance(X)`` with the base at the origin (the base is a pure translation,
+        which cancels), so each state costs two Pinocchio calls.
+
+        Args:
+            theta: Theta [rad], (n, 5).
+            dtheta: dTheta [rad/s], (n, 5).
+
+        Raises:
+            InvalidInput: Not two finite (n, 5) arrays.
+            AssemblyError: A knee angle outside its knee map's range.
+        """
+        theta, dtheta = _states(theta, "theta"), _states(dtheta, "dtheta")
+        if theta.shape != dtheta.shape:
+            raise InvalidInput("dtheta", dtheta.shape, f"the shape of theta, {theta.shape}")
+        if self._explicit is None:
+            self._explicit = ExplicitAngles(self.biped, self.stance)
+        X, J, dJv = self._explicit.evaluate(theta, dtheta)
+        model, data = self.model, self.data
+        n = theta.shape[0]
+        foot = np.empty((n, 2))
+        d_foot = np.empty((n, 2, 5))
+        for i in range(n):
+            pin.computeJointJacobians(model, data, X[i])
+            pin.updateFramePlacements(model, data)
+            foot[i] = (data.oMf[self.swing_foot].translation - data.oMf[self.stance_foot].translation)[_XZ]
+            relative = (pin.getFrameJacobian(model, data, self.swing_foot, _LWA)
+                        - pin.getFrameJacobian(model, data, self.stance_foot, _LWA))[_XZ]  # fmt: skip
+            d_foot[i] = relative @ J[i]
+        SJ = self.S @ J  # (n, 4, 5)
+        omega = np.einsum("nij,nj->ni", SJ, dtheta)
+        d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)
+        return BatchKinematics(foot, d_foot, omega, d_omega)
 
     def forward_dynamics(self, theta, dtheta, torques) -> DynamicsDerivatives:
         """ddTheta = f(Theta, dTheta, Gamma) in single support and its derivatives."""
