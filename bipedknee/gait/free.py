@@ -26,14 +26,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
 from .._validation import as_count, as_positive
 from ..exceptions import GaitNotFound, InvalidInput
-from .collocation import FreeGaitProblem
+from .collocation import (
+    FreeGaitProblem,
+    _hermite_slopes,
+    _hermite_weights,
+    _quadratic_weights,
+)
 from .constraints import clearance_floor
 from .options import CLEARANCE_SPANS
 
@@ -337,6 +342,195 @@ def path_margins(problem: FreeGaitProblem, theta, dtheta, torque, step_length: f
     return out
 
 
+#: Factor by which the weight continuation divides the torque-rate weight at each solve: a
+#: decade, so that each solve starts close to its optimum (the previous one) and the default 1e-5
+#: reaches 1e-8 in three solves.
+WEIGHT_FACTOR = 10.0
+
+
+@dataclass(frozen=True)
+class FreeStage:
+    """One IPOPT solve of a free gait (the weight continuation and the mesh refinement).
+
+    Attributes:
+        intervals: Collocation intervals.
+        torque_rate_weight: Weight rho of the torque-rate term [s/(N m)].
+        collocated_cost: Collocated C_W [J/m].
+        integrated_cost: C_W of the per-interval integration [J/m].
+        objective: C_W and the torque-rate term [J/m].
+        iterations: IPOPT's iterations.
+        wall_time: Time of the solve and its check [s].
+        theta_miss: Largest state miss of the integration at the next point, Theta [rad].
+        rate_miss: The same for dTheta [rad/s].
+        kept: Whether the solution passed its check and became the free gait's current one.
+        reason: Why it was not kept ("" when kept).
+    """
+
+    intervals: int
+    torque_rate_weight: float
+    collocated_cost: float
+    integrated_cost: float
+    objective: float
+    iterations: int
+    wall_time: float
+    theta_miss: float
+    rate_miss: float
+    kept: bool
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        return {k: None if isinstance(v, float) and not math.isfinite(v) else v
+                for k, v in out.items()}  # fmt: skip
+
+
+def rejection(problem: FreeGaitProblem, solution: FreeSolution, check: IntervalCheck | None) -> str:
+    """Why a solved free problem is not a gait ("" when it is): IPOPT's status, the scaled
+    violation of the rows, the per-interval integration (state miss, C_W gap) and every path
+    constraint on the integrated motion, against the options' tolerances."""
+    opt = problem.options
+    if solution.status not in (0, 1):
+        return f"IPOPT: {solution.message} (status {solution.status})"
+    if not solution.violation <= opt.feasibility_tolerance:
+        return f"scaled violation of the rows {solution.violation:.3g}"
+    if check is None:
+        return "no integration check"
+    if not check.state_miss[0] <= opt.free_theta_tolerance:
+        return (f"integration misses the next point by {check.state_miss[0]:.3g} rad "
+                f"(free_theta_tolerance {opt.free_theta_tolerance:g})")  # fmt: skip
+    if not check.state_miss[1] <= opt.free_rate_tolerance:
+        return (f"integration misses the next point by {check.state_miss[1]:.3g} rad/s "
+                f"(free_rate_tolerance {opt.free_rate_tolerance:g})")  # fmt: skip
+    if not check.cost_difference <= opt.free_cost_tolerance:
+        return (f"integrated C_W {check.integrated_cost:.4g} J/m is {100 * check.cost_difference:.2f} "
+                f"% from the collocated {check.collocated_cost:.4g} (free_cost_tolerance "
+                f"{opt.free_cost_tolerance:g})")  # fmt: skip
+    name, worst = min(check.margins.items(), key=lambda kv: kv[1])
+    if not worst >= -opt.feasibility_tolerance:
+        return f"the integrated motion violates {name} (normalised margin {worst:.3g})"
+    return ""
+
+
+def refined_guess(coarse: FreeGaitProblem, z: np.ndarray, fine: FreeGaitProblem) -> np.ndarray:
+    """A solution of ``coarse`` on the mesh of ``fine`` (twice the intervals), by the scheme's
+    own interpolants: each coarse interval's Hermite cubic for the state and its quadratic for
+    the torques at the quarters of the interval (its midpoint is the coarse midpoint)."""
+    N = coarse.mesh.intervals
+    if fine.mesh.intervals != 2 * N:
+        raise InvalidInput("fine", fine.mesh.intervals, f"a mesh of {2 * N} intervals")
+    u = coarse.unpack(z)
+    T = u["period"]
+    h = T / N
+    th, dth, gam = u["theta"], u["dtheta"], u["torque"]
+    n = fine.mesh.points
+    theta, dtheta, torque = np.empty((n, 5)), np.empty((n, 5)), np.empty((n, 4))
+    theta[0::4], dtheta[0::4], torque[0::4] = th[0::2], dth[0::2], gam[0::2]
+    theta[2::4], dtheta[2::4], torque[2::4] = th[1::2], dth[1::2], gam[1::2]
+    a, c = slice(0, -1, 2), slice(2, None, 2)
+    for offset, s in ((1, 0.25), (3, 0.75)):
+        w, dw = _hermite_weights(s), _hermite_slopes(s)
+        theta[offset::4] = w[0] * th[a] + w[1] * h * dth[a] + w[2] * th[c] + w[3] * h * dth[c]
+        dtheta[offset::4] = ((dw[0] * th[a] + dw[2] * th[c]) / h + dw[1] * dth[a]
+                             + dw[3] * dth[c])  # fmt: skip
+        torque[offset::4] = _quadratic_weights(s) @ np.stack([gam[a], gam[1::2], gam[c]], axis=1)
+    omega = fine.derivatives.kinematics_batch(theta, dtheta).omega
+    return fine.pack(theta, dtheta, torque, np.abs(torque * omega), T)
+
+
+def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = None):
+    """The free problem solved from a virtual-constraint gait: a first solve with
+    ``torque_rate_weight``, the weight continuation, then the mesh refinement (see
+    :class:`~bipedknee.gait.options.GaitOptions`, ``free_weight_continuation`` and
+    ``free_refine``). Every solve is checked by :func:`integrate_intervals` and kept only when it
+    passes (:func:`rejection`) and, within the continuation, lowers the integrated C_W.
+
+    Args:
+        biped: The robot.
+        speed: Walking speed [m/s].
+        options: The gait options (family "free").
+        warm: The virtual-constraint gait at the same speed (the first solve's start).
+        first: ``(problem, solution)`` of a first solve already made (e.g. the best of several
+            starts, :func:`bipedknee.gait.warm_start.solve_free_starts`): it is checked and
+            continued instead of solving from ``warm``.
+
+    Returns:
+        ``(problem, solution, check, stages)``: the kept solve's problem, solution and check, and
+        every solve (:class:`FreeStage`) in order.
+
+    Raises:
+        GaitNotFound: The first solve fails its check (its solution is the exception's result).
+    """
+    opt = options
+    stages: list[FreeStage] = []
+
+    def attempt(problem, z0, ipopt_options=None, solved=None):
+        tic = time.perf_counter()
+        solution = solved or solve_free_problem(problem, z0, ipopt_options=ipopt_options)
+        check = None
+        if solution.status in (0, 1):
+            try:
+                check = integrate_intervals(problem, solution.z)
+            except GaitNotFound:
+                check = None
+        reason = rejection(problem, solution, check)
+        stage = FreeStage(
+            intervals=problem.mesh.intervals,
+            torque_rate_weight=problem.options.torque_rate_weight,
+            collocated_cost=solution.cost,
+            integrated_cost=math.nan if check is None else check.integrated_cost,
+            objective=solution.objective,
+            iterations=solution.iterations,
+            wall_time=time.perf_counter() - tic + (solved.wall_time if solved else 0.0),
+            theta_miss=math.nan if check is None else check.state_miss[0],
+            rate_miss=math.nan if check is None else check.state_miss[1],
+            kept=not reason,
+            reason=reason,
+        )
+        return solution, check, stage
+
+    if first is None:
+        problem = FreeGaitProblem(biped, speed, opt)
+        solution, check, stage = attempt(problem, initial_guess(problem, warm))
+    else:
+        problem, solution = first
+        solution, check, stage = attempt(problem, None, solved=solution)
+    stages.append(stage)
+    if not stage.kept:
+        raise GaitNotFound(biped.name, speed, stage.reason, result=solution)
+    best = (problem, solution, check)
+    rho = opt.torque_rate_weight
+    while opt.free_weight_continuation and rho / WEIGHT_FACTOR >= opt.free_min_torque_rate_weight:
+        rho /= WEIGHT_FACTOR
+        trial = FreeGaitProblem(biped, speed, opt.with_changes(torque_rate_weight=rho))
+        solution, check, stage = attempt(trial, best[1].z)
+        previous = best[2].integrated_cost
+        if stage.kept and not check.integrated_cost <= previous:
+            stage = replace(
+                stage, kept=False, reason=f"integrated C_W above the kept {previous:.6g}"
+            )
+        stages.append(stage)
+        if not stage.kept:
+            break
+        best = (trial, solution, check)
+        if abs(previous - check.integrated_cost) <= opt.free_refine_tolerance * previous:
+            break
+    N = best[0].mesh.intervals
+    while opt.free_refine and 2 * N <= opt.free_max_intervals:
+        coarse = best[0]
+        fine = FreeGaitProblem(biped, speed, coarse.options.with_changes(free_intervals=2 * N))
+        solution, check, stage = attempt(fine, refined_guess(coarse, best[1].z, fine))
+        stages.append(stage)
+        if not stage.kept:
+            break
+        previous = best[1].cost
+        best = (fine, solution, check)
+        N *= 2
+        if abs(previous - solution.cost) <= opt.free_refine_tolerance * solution.cost:
+            break
+    return (*best, stages)
+
+
 def optimize_free(
     biped: Any, speed: float, options: Any, x0: Any = None, executor: Any = None
 ) -> Any:
@@ -362,8 +556,8 @@ def optimize_free(
     virtual = {**options.to_dict(), "family": "virtual"}
     warm = optimize_gait(biped, speed, x0=virtual_part(x0), executor=executor, **virtual)
     problem = FreeGaitProblem(biped, speed, options)
-    gait, solution = solve_free_starts(problem, warm, given, tic)
-    if gait is None:
+    first, solution = solve_free_starts(problem, warm, given, tic)
+    if first is None:
         raise GaitNotFound(
             biped.name,
             speed,
@@ -371,6 +565,23 @@ def optimize_free(
             f"{solution.violation:.3g})",
             result=solution,
         )
+    if not first.is_feasible(options.feasibility_tolerance):
+        worst = min(first.constraint_margins.items(), key=lambda kv: kv[1])
+        raise GaitNotFound(
+            biped.name,
+            speed,
+            f"the integrated motion violates {worst[0]} (normalised margin {worst[1]:.3g})",
+            best=first,
+            result=solution,
+        )
+    # the first solve's winner, then the weight continuation and the mesh refinement from it
+    problem, solution, _, stages = solve_free(
+        biped, speed, options, warm, first=(problem, solution)
+    )
+    gait = build_free_gait(problem, solution, warm, wall_time=time.perf_counter() - tic,
+                           stages=stages, options=options)  # fmt: skip
+    gait.metrics["start"] = first.metrics["start"]
+    gait.metrics["free_trajectory"]["start_costs"] = first.metrics["free_trajectory"]["start_costs"]
     if not gait.is_feasible(options.feasibility_tolerance):
         worst = min(gait.constraint_margins.items(), key=lambda kv: kv[1])
         raise GaitNotFound(
@@ -429,6 +640,8 @@ def build_free_gait(
     solution: FreeSolution,
     warm_start: Any = None,
     wall_time: float = math.nan,
+    stages: list[FreeStage] | None = None,
+    options: Any = None,
 ):
     """The :class:`~bipedknee.gait.result.Gait` of a solved free problem.
 
@@ -436,6 +649,15 @@ def build_free_gait(
     equally spaced times; ``cost`` is the C_W of that motion (the collocated one is beside it in
     ``metrics["free_trajectory"]``); ``delta`` is None (:data:`NO_DELTA`); the collocation mesh
     (times, states, torques) is recorded so that :func:`check_free_gait` redoes the integration.
+
+    Args:
+        problem: The kept solve's problem (its mesh and torque-rate weight are recorded).
+        solution: Its solution.
+        warm_start: The virtual-constraint gait the solves started from.
+        wall_time: Time of the whole free gait [s] (default: the solve's).
+        stages: Every solve of :func:`solve_free`, recorded in ``metrics["free_trajectory"]``.
+        options: The options the gait was asked with, recorded in the gait (default: the
+            problem's).
     """
     from .result import ACTUATORS, Gait, GaitSamples, robot_record
 
@@ -498,6 +720,8 @@ def build_free_gait(
             "warm_start_parameters": {}
             if warm_start is None
             else dict(warm_start.metrics["parameters"]),
+            "warm_start_family": None if warm_start is None else warm_start.family,
+            "stages": [s.to_dict() for s in stages or []],
             "mesh": {
                 "t": (problem.mesh.fractions * T).tolist(),
                 "q": u["theta"].tolist(),
@@ -523,7 +747,7 @@ def build_free_gait(
         samples=samples,
         impulse=result.impulse,
         metrics=metrics,
-        options=opt.to_dict(),
+        options=(options or opt).to_dict(),
     )
 
 

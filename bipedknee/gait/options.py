@@ -183,13 +183,40 @@ class GaitOptions:
             the clearance asked every eighth of an interval, a constraint at each of the 161 check
             points; 2 to :data:`MAX_FREE_INTERVALS`.
         torque_rate_weight: Weight rho of the torque-rate term ``rho / d int |dGamma/dt|^2 dt``
-            added to a free gait's objective [s/(N m)]: the cost read at the mesh points can be
-            gamed by torques that chatter between them; the term makes chattering costly (see
+            of a free gait's first solve [s/(N m)]: from the virtual-constraint gait the first
+            solve needs smooth torques to converge (the cost read at the mesh points can be
+            gamed by torques that chatter between them; see
             :mod:`bipedknee.gait.collocation`). 0 drops it. 1e-5: the torques stay smooth on 20
-            intervals (their integrated C_W within 0.06 % of the collocated one at 1.0 m/s) at
-            8 % of the objective. The term shapes the optimum: with 1e-6 the revolute robot's
-            free gait at 1.0 m/s costs 27.4 J/m instead of 30.8 (three times the iterations), so
-            the default's C_W bounds the free limit from above; it is not the limit.
+            intervals at 8 % of the objective. The term shapes the optimum, so the continuation
+            below lowers it.
+        free_weight_continuation: Solve again with the torque-rate weight divided by 10, from the
+            previous solution, down to ``free_min_torque_rate_weight``, keeping each solution
+            whose per-interval integration passes the check (``free_cost_tolerance``,
+            ``free_theta_tolerance``, ``free_rate_tolerance``, every path constraint on the
+            integrated motion) and whose integrated C_W is lower; it stops early when C_W
+            changes by less than ``free_refine_tolerance``. False keeps the first solve.
+        free_min_torque_rate_weight: Lowest torque-rate weight of the continuation [s/(N m)];
+            1e-8: the term is then below 0.01 % of the objective (measured 1e-5 -> 8 %, and it
+            scales with the weight), far below the 0.1 % of the mesh refinement.
+        free_cost_tolerance: Largest relative difference between the C_W of the integrated
+            motion and the collocated C_W for a free solve to be kept; 0.5 %, the mesh error the
+            issue allows: a larger gap means the quadrature no longer follows the motion (the
+            torques chatter between the points it reads).
+        free_theta_tolerance: Largest miss of the per-interval integration at the next mesh
+            point for Theta [rad]; 1e-3 rad (0.4 mm at the end of a 0.4 m leg, 1.3 % of the
+            default clearance), twenty times the miss measured on 20 intervals.
+        free_rate_tolerance: The same for dTheta [rad/s]; 2e-2 rad/s, under 1 % of the joint
+            rates of a step (2-5 rad/s).
+        free_refine: Refine the mesh: double the intervals (the coarse solution interpolated by
+            the scheme's own interpolants), solve again, until the collocated C_W changes by
+            less than ``free_refine_tolerance`` or ``free_max_intervals`` is reached. False
+            keeps ``free_intervals``.
+        free_refine_tolerance: Relative change of C_W at which the mesh refinement (and the
+            weight continuation) stops; 0.1 % (issue 20).
+        free_max_intervals: Most intervals of the refinement (a doubling that would pass it is
+            not made), 2 to :data:`MAX_FREE_INTERVALS`; 80: each doubling doubles the NLP and about doubles its
+            solve, and Hermite-Simpson's fourth order puts 80 intervals' C_W within 0.01 % of
+            the limit when 20 are within 0.3 %.
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
@@ -237,6 +264,14 @@ class GaitOptions:
     family: str = "virtual"
     free_intervals: int = 20
     torque_rate_weight: float = 1e-5
+    free_weight_continuation: bool = True
+    free_min_torque_rate_weight: float = 1e-8
+    free_cost_tolerance: float = 0.005
+    free_theta_tolerance: float = 1e-3
+    free_rate_tolerance: float = 2e-2
+    free_refine: bool = True
+    free_refine_tolerance: float = 0.001
+    free_max_intervals: int = 80
     method: str = "SLSQP"
     max_iterations: int = 100
     tolerance: float = 1e-4
@@ -283,7 +318,7 @@ class GaitOptions:
                 f"4-{MAX_BEZIER_DEGREE}: Bezier polynomials)",
             )
         self._set("bezier_degree", int(degree))
-        for name in ("motor_constraint", "bezier_chain"):
+        for name in ("motor_constraint", "bezier_chain", "free_weight_continuation", "free_refine"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise InvalidInput(name, getattr(self, name), "True or False")
             self._set(name, bool(getattr(self, name)))
@@ -298,10 +333,18 @@ class GaitOptions:
                 self._set(name, value)
         if not isinstance(self.family, str) or self.family not in FAMILIES:
             raise InvalidInput("family", self.family, f"one of {', '.join(FAMILIES)}")
-        self._set(
-            "torque_rate_weight",
-            as_positive(self.torque_rate_weight, "torque_rate_weight", allow_zero=True),
-        )
+        for name in ("torque_rate_weight", "free_min_torque_rate_weight"):
+            self._set(name, as_positive(getattr(self, name), name, allow_zero=True))
+        for name in (
+            "free_cost_tolerance",
+            "free_theta_tolerance",
+            "free_rate_tolerance",
+            "free_refine_tolerance",
+        ):
+            value = as_finite(getattr(self, name), name, "a finite positive number")
+            if not value > 0:
+                raise InvalidInput(name, value, "a finite positive number")
+            self._set(name, value)
         if not isinstance(self.method, str) or self.method not in ("SLSQP", "trust-constr"):
             raise InvalidInput("method", self.method, "'SLSQP' or 'trust-constr'")
         bounds = {
@@ -313,6 +356,7 @@ class GaitOptions:
             "global_starts": (1, MAX_GLOBAL_STARTS, "MAX_GLOBAL_STARTS"),
             "global_seed": (0, 2**32 - 1, "a 32-bit seed"),
             "free_intervals": (2, MAX_FREE_INTERVALS, "MAX_FREE_INTERVALS"),
+            "free_max_intervals": (2, MAX_FREE_INTERVALS, "MAX_FREE_INTERVALS"),
         }
         for name, (low, high, constant) in bounds.items():
             self._set(name, as_count(getattr(self, name), name, low, high, constant))

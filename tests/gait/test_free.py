@@ -100,6 +100,72 @@ def test_free_problem_refuses_max_delta_and_bad_options():
         p.constraints(np.full(p.n, np.nan))
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_refined_guess_reproduces_the_schemes_interpolants(robot):
+    """Doubling the mesh interpolates each interval by the scheme's own interpolants, so a motion
+    whose state is one cubic in time and whose torques are one quadratic is carried over exactly
+    (to rounding): states, torques and the power bounds |Gamma omega| at the new points."""
+    from helpers import random_theta
+
+    rng = np.random.default_rng(3)
+    coarse, fine = problem(robot, 4), problem(robot, 8)
+    T = 0.6
+    theta0 = random_theta(rng)
+    A, B, C = (rng.uniform(-0.1, 0.1, 5) for _ in range(3))
+    G0, G1, G2 = (rng.uniform(-20, 20, 4) for _ in range(3))
+
+    def motion(t):
+        t = t[:, None]
+        theta = theta0 + A * t + B * t**2 + C * t**3
+        dtheta = A + 2 * B * t + 3 * C * t**2
+        return theta, dtheta, G0 + G1 * t + G2 * t**2
+
+    th, dth, gam = motion(coarse.mesh.fractions * T)
+    z = coarse.pack(th, dth, gam, np.zeros((coarse.mesh.points, 4)), T)
+    u = fine.unpack(free.refined_guess(coarse, z, fine))
+    th, dth, gam = motion(fine.mesh.fractions * T)
+    np.testing.assert_allclose(u["theta"], th, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(u["dtheta"], dth, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(u["torque"], gam, rtol=0, atol=1e-12)
+    omega = np.array([biped(robot).state(a, b).actuated_velocity for a, b in zip(th, dth)])
+    np.testing.assert_allclose(u["power"], np.abs(gam * omega), rtol=1e-10, atol=1e-12)
+    assert u["period"] == T
+    with pytest.raises(InvalidInput, match="8 intervals"):
+        free.refined_guess(coarse, z, problem(robot, 6))
+
+
+def test_a_solve_is_rejected_when_its_integration_misses():
+    """The check that keeps a solve: IPOPT's status, the rows, and the per-interval integration
+    against the options' tolerances (each named in the reason)."""
+    p = problem("revolute", 4)
+    solution = free.FreeSolution(np.zeros(p.n), 30.0, 30.0, 0.0, 0, "ok", 10, 1.0)
+    margins = {"friction": 0.1, "clearance": 0.1}
+
+    def check(miss=(1e-5, 1e-4), integrated=30.0, **changes):
+        return free.IntervalCheck(miss, np.zeros((4, 2)), integrated, 30.0, np.zeros(1),
+                                  np.zeros((1, 5)), np.zeros((1, 5)), np.zeros((1, 4)),
+                                  {**margins, **changes})  # fmt: skip
+
+    assert free.rejection(p, solution, check()) == ""
+    assert "free_theta_tolerance" in free.rejection(p, solution, check(miss=(2e-3, 0.0)))
+    assert "free_rate_tolerance" in free.rejection(p, solution, check(miss=(0.0, 0.05)))
+    # 1 % between the integrated and the collocated C_W: the quadrature was gamed
+    assert "free_cost_tolerance" in free.rejection(p, solution, check(integrated=30.3))
+    assert "clearance" in free.rejection(p, solution, check(clearance=-0.01))
+    failed = free.FreeSolution(np.zeros(p.n), 30.0, 30.0, 0.0, -1, "Maximum iterations", 10, 1.0)
+    assert "IPOPT" in free.rejection(p, failed, check())
+
+
+def test_free_options_are_checked():
+    for name, bad in (("free_cost_tolerance", 0.0), ("free_theta_tolerance", -1.0),
+                      ("free_rate_tolerance", float("inf")), ("free_refine_tolerance", "x"),
+                      ("free_min_torque_rate_weight", -1e-9), ("free_refine", 1),
+                      ("free_weight_continuation", "yes"),
+                      ("free_max_intervals", 10**6)):  # fmt: skip
+        with pytest.raises(InvalidInput, match=name):
+            GaitOptions(**{name: bad})
+
+
 def test_dropped_groups_are_exactly_the_virtual_constraint_ones():
     from bipedknee.gait.constraints import NAMES
 

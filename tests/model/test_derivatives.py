@@ -137,3 +137,43 @@ def test_kinematics_derivatives_match_central_differences(biped, seed):
     np.testing.assert_allclose(np.concatenate([p, omega]), outputs(z), rtol=1e-10, atol=1e-12)
     analytic = np.vstack([np.hstack([d_p, np.zeros((2, 5))]), d_omega])
     _assert_rows_close(analytic, _jacobian_fd(outputs, z))
+
+
+def test_stacked_path_and_kinematics_agree_with_the_point_by_point_ones(biped):
+    """The collocation's stacked evaluations (tree coordinates from the knee maps, no Newton)
+    against :meth:`path` and :meth:`kinematics` (Newton's X(Theta), checked above against finite
+    differences), state by state, to 1e-9 of each quantity's largest value."""
+    rng = np.random.default_rng(11)
+    n = 7
+    theta = np.array([random_theta(rng) for _ in range(n)])
+    dtheta = np.array([random_rate(rng, 1.5) for _ in range(n)])
+    torques = rng.uniform(-40, 40, (n, 4))
+    ev = biped.derivative_evaluator()
+    batch = ev.path_batch(theta, dtheta, torques)
+    kin = ev.kinematics_batch(theta, dtheta)
+    names = ("x", "ground_reaction", "d_ground_reaction", "actuated_velocity",
+             "d_actuated_velocity", "swing_foot", "d_swing_foot", "swing_foot_velocity",
+             "d_swing_foot_velocity")  # fmt: skip
+    for i in range(n):
+        p = ev.path(theta[i], dtheta[i], torques[i])
+        expected = {name: getattr(p, name) for name in names}
+        for name in ("ddtheta", "d_theta", "d_dtheta", "d_torques"):
+            expected[name] = getattr(p.dynamics, name)
+        for name, value in expected.items():
+            scale = max(float(np.abs(value).max()), 1.0)
+            np.testing.assert_allclose(getattr(batch, name)[i], value, rtol=0, atol=1e-9 * scale,
+                                       err_msg=name)  # fmt: skip
+        foot, d_foot, omega, d_omega, _ = ev.kinematics(theta[i], dtheta[i])
+        for got, value in ((kin.foot, foot), (kin.d_foot, d_foot), (kin.omega, omega),
+                           (kin.d_omega, d_omega)):  # fmt: skip
+            np.testing.assert_allclose(got[i], value, rtol=0, atol=1e-9 * max(np.abs(value).max(), 1))
+
+
+def test_stacked_evaluations_refuse_bad_shapes(revolute):
+    ev = revolute.derivative_evaluator()
+    with pytest.raises(InvalidInput, match="theta"):
+        ev.path_batch(np.zeros((3, 4)), np.zeros((3, 5)), np.zeros((3, 4)))
+    with pytest.raises(InvalidInput, match="torques"):
+        ev.path_batch(np.zeros((3, 5)), np.zeros((3, 5)), np.zeros((2, 4)))
+    with pytest.raises(InvalidInput, match="dtheta"):
+        ev.kinematics_batch(np.zeros((3, 5)), np.full((3, 5), np.nan))
