@@ -498,7 +498,7 @@ class FreeGaitProblem:
         St = np.concatenate([
             (np.einsum("j,kv->kjv", Wth[:, 1], X[a, 5:]) + np.einsum("j,kv->kjv", Wth[:, 3], X[c, 5:])) / N,
             -(np.einsum("j,kv->kjv", Wdth[:, 0], X[a, :5]) + np.einsum("j,kv->kjv", Wdth[:, 2], X[c, :5])) / (h * T),
-        ], axis=2)  # fmt: skip  (N, nf, 10)
+        ], axis=2)  # fmt: skip
         kin = ev.kinematics_batch(th.reshape(-1, 5), dth.reshape(-1, 5))
         bfoot = kin.foot.reshape(N, nf, 2)
         bjac = kin.d_foot.reshape(N, nf, 2, 5)

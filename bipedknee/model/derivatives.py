@@ -551,9 +551,7 @@ class DerivativeEvaluator:
         d_dx = np.einsum("pkvn,pn->pkv", dJ, dtheta)  # d(dX)/dTheta_k
         rhs_k = np.zeros((P, nv, 5))
         rhs_k[:, :nc] = -(
-            da_dx @ J
-            + np.einsum("pkv,pcv->pck", d_dx, da_dv)
-            + np.einsum("pkcv,pv->pck", dK, b)
+            da_dx @ J + np.einsum("pkv,pcv->pck", d_dx, da_dv) + np.einsum("pkcv,pv->pck", dK, b)
         )
         db_dy = np.linalg.solve(aug, rhs_k)
         rhs_v = np.zeros((P, nv, 5))
@@ -574,7 +572,7 @@ class DerivativeEvaluator:
             t_q[i], t_v[i] = dq_, dv_
         # partial derivatives of the residual r = J^T (tau - S^T Gamma) at fixed ddTheta
         d_ddx = np.einsum("pkvn,pn->pkv", dJ, ddtheta) + db_dy.transpose(0, 2, 1)
-        dtau_k = (t_q @ J + t_v @ d_dx.transpose(0, 2, 1) + M @ d_ddx.transpose(0, 2, 1))
+        dtau_k = t_q @ J + t_v @ d_dx.transpose(0, 2, 1) + M @ d_ddx.transpose(0, 2, 1)
         r_theta = np.einsum("pkvn,pv->pnk", dJ, tau - gen) + Jt @ dtau_k
         r_dtheta = Jt @ (t_v @ J + M @ db_ddy)
         r_torques = -Jt @ self.S.T
@@ -640,7 +638,9 @@ class DerivativeEvaluator:
         for i in range(n):
             pin.computeJointJacobians(model, data, X[i])
             pin.updateFramePlacements(model, data)
-            foot[i] = (data.oMf[self.swing_foot].translation - data.oMf[self.stance_foot].translation)[_XZ]
+            foot[i] = (
+                data.oMf[self.swing_foot].translation - data.oMf[self.stance_foot].translation
+            )[_XZ]
             relative = (pin.getFrameJacobian(model, data, self.swing_foot, _LWA)
                         - pin.getFrameJacobian(model, data, self.stance_foot, _LWA))[_XZ]  # fmt: skip
             d_foot[i] = relative @ J[i]

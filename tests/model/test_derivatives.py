@@ -166,7 +166,9 @@ def test_stacked_path_and_kinematics_agree_with_the_point_by_point_ones(biped):
         foot, d_foot, omega, d_omega, _ = ev.kinematics(theta[i], dtheta[i])
         for got, value in ((kin.foot, foot), (kin.d_foot, d_foot), (kin.omega, omega),
                            (kin.d_omega, d_omega)):  # fmt: skip
-            np.testing.assert_allclose(got[i], value, rtol=0, atol=1e-9 * max(np.abs(value).max(), 1))
+            np.testing.assert_allclose(
+                got[i], value, rtol=0, atol=1e-9 * max(np.abs(value).max(), 1)
+            )
 
 
 def test_stacked_evaluations_refuse_bad_shapes(revolute):
