@@ -9,9 +9,15 @@ Printed: the solve's wall time, IPOPT's iterations and evaluations of the rows, 
 warm evaluation (rows and Jacobian, CPU time), the collocated and the integrated C_W, the largest state miss
 at the next mesh point, and the relative C_W difference between the two meshes.
 
+Then the whole free solve of ``optimize_gait(..., family="free")`` from the same warm start
+(:func:`~bipedknee.gait.free.solve_free`: the first solve, the torque-rate weight continuation
+and the mesh refinement), stage by stage: intervals, weight, iterations, time, collocated and
+integrated C_W, and whether the stage was kept.
+
 Targets of the issue: at most 1 s a gait from its warm start, at most 0.5 % between the meshes.
 
 Usage: python benchmarks/bench_free.py [--speeds 1.0] [--intervals 20] [--robots revolute fourbar]
+[--no-pipeline]
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ import time
 
 import bipedknee as bk
 from bipedknee.gait.collocation import FreeGaitProblem
-from bipedknee.gait.free import initial_guess, integrate_intervals, solve_free_problem
+from bipedknee.gait.free import initial_guess, integrate_intervals, solve_free, solve_free_problem
 
 
 def figures(biped: bk.Biped, speed: float, warm: bk.Gait, intervals: int) -> dict[str, float]:
@@ -51,11 +57,32 @@ def figures(biped: bk.Biped, speed: float, warm: bk.Gait, intervals: int) -> dic
     }
 
 
+def pipeline(biped: bk.Biped, speed: float, warm: bk.Gait, intervals: int) -> None:
+    """The whole free solve (weight continuation and mesh refinement), stage by stage."""
+    options = bk.GaitOptions(family="free", free_intervals=intervals)
+    tic = time.perf_counter()
+    _, solution, check, stages = solve_free(biped, speed, options, warm)
+    wall = time.perf_counter() - tic
+    for s in stages:
+        print(
+            f"  stage N={s.intervals:<4d} rho={s.torque_rate_weight:<8.0e} iter {s.iterations:>5d} "
+            f"{s.wall_time:>7.1f} s  C_W coll. {s.collocated_cost:8.3f} int. "
+            f"{s.integrated_cost if s.integrated_cost is not None else float('nan'):8.3f}  "
+            f"{'kept' if s.kept else 'not kept: ' + s.reason}"
+        )
+    print(
+        f"  {biped.name} {speed:.2f} m/s whole free solve {wall:.1f} s: C_W {check.integrated_cost:.3f} "
+        f"J/m integrated, {solution.cost:.3f} collocated; warm start {warm.cost:.3f} "
+        f"({warm.family}); load average {os.getloadavg()[0]:.1f}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--speeds", type=float, nargs="+", default=[1.0])
     parser.add_argument("--intervals", type=int, default=bk.GaitOptions().free_intervals)
     parser.add_argument("--robots", nargs="+", default=["revolute", "fourbar"])
+    parser.add_argument("--no-pipeline", action="store_true", help="only the single solves")
     args = parser.parse_args()
     load = os.getloadavg()[0]
     print(f"bipedknee {bk.__version__}; load average {load:.1f} on {os.cpu_count()} cores")
@@ -77,6 +104,8 @@ def main() -> None:
                     f"{f['integrated']:>10.3f}{f['miss_theta']:>10.1e}{f['miss_rate']:>11.1e}"
                     f"{f['clearance']:>8.1e}{warm.cost:>8.2f}{diff * 100:>9.2f}%"
                 )
+            if not args.no_pipeline:
+                pipeline(biped, speed, warm, args.intervals)
     print(
         "solve: IPOPT from the warm start (the cubic gait); eval: rows and Jacobian once (CPU); C_W "
         "coll.: Simpson's rule at the points; C_W int.: the torques integrated over each "

@@ -18,6 +18,22 @@ C_W of the integrated motion and every path constraint on the integrated motion 
 ``check_points`` equally spaced times are reported beside the collocated ones. A whole-step
 open-loop integration would diverge on an unstable gait and is not the check.
 
+**The cost that cannot be gamed** (:func:`solve_free`). C_W is the composite Simpson rule on
+eighths of each interval along the scheme's interpolants, and the objective adds the torque-rate
+term ``rho / d int |dGamma/dt|^2 dt``. Without the term the optimiser games even that
+quadrature: measured on the revolute robot at 1.0 m/s, 20 intervals, from rho = 1e-5 down by
+decades, the collocated and the integrated C_W are 30.77 / 30.78, 27.40 / 27.52 (1e-6),
+25.25 / 26.59 (1e-7: 5 % apart, and the integrated motion dips 0.1 mm below the clearance) and
+23.58 / 28.84 J/m (1e-8: 22 % apart), the torques growing where the joint rates nearly vanish.
+So the first solve uses ``torque_rate_weight``, and a continuation divides it by
+:data:`WEIGHT_FACTOR` from the previous solution for as long as the per-interval integration
+passes its check (:func:`rejection`: ``free_cost_tolerance`` between the integrated and the
+collocated C_W, the state misses, every path constraint on the integrated motion) and the
+integrated C_W falls; then the mesh is doubled (:func:`refined_guess`) until the collocated C_W
+changes by less than ``free_refine_tolerance``. The reported C_W is always the integrated
+motion's, the collocated one beside it, and every solve is recorded
+(``metrics["free_trajectory"]["stages"]``).
+
 **Stability.** The criterion delta of eq. (29) is a property of the hybrid zero dynamics of
 virtual constraints; a free gait has none, so no delta is reported for it (``None``).
 """

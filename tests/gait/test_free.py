@@ -35,7 +35,9 @@ def problem(robot: str, intervals: int, **options) -> collocation.FreeGaitProble
 
 @cache
 def free_gait(robot: str) -> bk.Gait:
-    return bk.optimize_gait(biped(robot), 1.0, family="free")
+    """The free gait at 1.0 m/s started from the best virtual-constraint gait, degree 8 (the end of
+    the chain of exact degree elevations), with the default continuation and refinement."""
+    return bk.optimize_gait(biped(robot), 1.0, family="free", bezier_degree=8)
 
 
 # --------------------------------------------------------------------------- the problem
@@ -174,17 +176,59 @@ def test_dropped_groups_are_exactly_the_virtual_constraint_ones():
 
 
 # --------------------------------------------------------------------------- the solved gait
-@pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
+@pytest.mark.slow  # a free gait takes minutes a robot on 2 shared cores
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_free_gait_costs_no_more_than_the_cubic_and_passes_its_check(robot):
-    cubic, g = gait(robot), free_gait(robot)
+def test_free_gait_costs_no_more_than_the_best_bezier_gait_and_passes_its_check(robot):
+    """Every virtual-constraint gait is a feasible point of the free problem, so the free gait
+    started from the degree-8 optimum costs at most its C_W: the integrated and the collocated
+    C_W alike, against the degree-8 gait optimised here independently."""
+    g = free_gait(robot)
+    bezier = bk.optimize_gait(biped(robot), 1.0, bezier_degree=8)
     record = g.metrics["free_trajectory"]
     assert g.family == "free" and g.delta is None and g.virtual_constraints is None
-    assert g.cost <= cubic.cost and record["collocated_cost"] <= cubic.cost
+    assert record["warm_start_family"] == bezier.family
+    np.testing.assert_allclose(record["warm_start_cost"], bezier.cost, rtol=1e-9)
+    assert g.cost <= bezier.cost and record["collocated_cost"] <= bezier.cost
     np.testing.assert_allclose(g.speed, 1.0, rtol=1e-6)
     assert g.is_feasible(g.options["feasibility_tolerance"])
     check = g.check(biped(robot))
     assert check.ok, check.reason
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_free_gait_records_its_continuation_and_mesh_history(robot):
+    """The stages: the first solve at ``torque_rate_weight``, the weight divided by 10 at each
+    further kept one, the mesh doubled in the refinement, and the gait is the last kept stage;
+    every kept stage's integrated C_W within ``free_cost_tolerance`` of its collocated one and
+    non-increasing along the continuation. The refinement stops on C_W (change below
+    ``free_refine_tolerance``), on ``free_max_intervals`` or on a stage that was not kept."""
+    g = free_gait(robot)
+    opt = GaitOptions.from_kwargs(**g.options)
+    record = g.metrics["free_trajectory"]
+    stages = record["stages"]
+    assert stages[0]["kept"] and stages[0]["intervals"] == opt.free_intervals
+    assert stages[0]["torque_rate_weight"] == opt.torque_rate_weight
+    kept = [s for s in stages if s["kept"]]
+    assert (kept[-1]["intervals"], kept[-1]["torque_rate_weight"]) == (
+        record["intervals"], record["torque_rate_weight"])  # fmt: skip
+    assert kept[-1]["integrated_cost"] == pytest.approx(g.cost, rel=1e-9)
+    for s in kept:
+        gap = abs(s["integrated_cost"] - s["collocated_cost"]) / s["collocated_cost"]
+        assert gap <= opt.free_cost_tolerance
+    for before, after in zip(kept, kept[1:]):
+        if after["intervals"] == before["intervals"]:  # the continuation
+            assert after["torque_rate_weight"] == pytest.approx(before["torque_rate_weight"] / 10)
+            assert after["integrated_cost"] <= before["integrated_cost"]
+        else:  # the refinement
+            assert after["intervals"] == 2 * before["intervals"]
+    for s in stages:
+        assert s["kept"] == (s["reason"] == "")
+    refined = [s for s in kept if s["intervals"] > opt.free_intervals]
+    if refined and stages[-1]["kept"] and 2 * record["intervals"] <= opt.free_max_intervals:
+        last, previous = kept[-1], kept[-2]
+        change = abs(last["collocated_cost"] - previous["collocated_cost"])
+        assert change <= opt.free_refine_tolerance * last["collocated_cost"]
 
 
 @pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
