@@ -23,8 +23,18 @@ power bounds ``p`` (exact ``|.|`` at the optimum, smooth for the solver), with `
 the speed equality, so the collocated cost is linear in ``p``. A cost read at points can be gamed
 (torques that chatter between points where the joint rates vanish), so the objective adds the
 torque-rate term ``rho / d * int |dGamma/dt|^2 dt`` (``GaitOptions.torque_rate_weight`` rho,
-exact on the quadratic torques), and :func:`bipedknee.gait.free.integrate_intervals` checks every
-solution by integrating the solved torques over each interval.
+exact on the quadratic torques), lowered by a continuation as long as the solution's motion
+passes its check (:func:`bipedknee.gait.free.solve_free`), and
+:func:`bipedknee.gait.free.integrate_intervals` checks every solution by integrating the solved
+torques over each interval.
+
+**Evaluation.** The rows and the Jacobian are computed for all the mesh points at once: the
+dynamics and their derivatives by
+:meth:`~bipedknee.model.derivatives.DerivativeEvaluator.path_batch`, the swing foot and the
+actuated rates between the points by
+:meth:`~bipedknee.model.derivatives.DerivativeEvaluator.kinematics_batch` (tree coordinates from
+the knee maps, no Newton iterations), and the Jacobian's blocks stacked over the points and the
+intervals (its structure fixed by the layout, expanded once).
 
 **Constraints** (:data:`KEPT`): those of the virtual-constraint problem, on every point of the
 mesh: friction (eq. 33), the motor template, the joint stops (as bounds of the variables), the
