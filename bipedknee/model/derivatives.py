@@ -331,6 +331,50 @@ def _classical_acceleration_derivatives(model, data, frame: int):
     return (R @ c)[_XZ], (R @ dq)[_XZ], (R @ dv)[_XZ]
 
 
+def _acceleration_parts(model, data, frame: int) -> np.ndarray:
+    """What :func:`_classical_acceleration_derivatives` reads of a frame, packed in one (6, 4 nv + 5)
+    array: the LOCAL velocity derivative with respect to q, the acceleration derivatives with
+    respect to q and v, the LOCAL Jacobian, then the velocity, the acceleration and the rotation
+    (columns 4 nv .. 4 nv + 4)."""
+    local = pin.ReferenceFrame.LOCAL
+    nv = model.nv
+    v_dq, a_dq, a_dv, _ = pin.getFrameAccelerationDerivatives(model, data, frame, local)
+    out = np.empty((6, 4 * nv + 5))
+    out[:, :nv], out[:, nv : 2 * nv], out[:, 2 * nv : 3 * nv] = v_dq, a_dq, a_dv
+    out[:, 3 * nv : 4 * nv] = pin.getFrameJacobian(model, data, frame, local)
+    out[:, 4 * nv] = pin.getFrameVelocity(model, data, frame, local).vector
+    out[:, 4 * nv + 1] = pin.getFrameAcceleration(model, data, frame, local).vector
+    out[:3, 4 * nv + 2 :] = data.oMf[frame].rotation
+    out[3:, 4 * nv + 2 :] = 0.0
+    return out
+
+
+def _classical_acceleration_stacked(raw: np.ndarray, nv: int):
+    """:func:`_classical_acceleration_derivatives` on stacked :func:`_acceleration_parts`
+    (..., 6, 4 nv + 5): the classical accelerations (..., 2) and their derivatives with respect
+    to X and dX (..., 2, nv), in the world's (x, z)."""
+    v_dq, a_dq, a_dv = raw[..., :nv], raw[..., nv : 2 * nv], raw[..., 2 * nv : 3 * nv]
+    J = raw[..., 3 * nv : 4 * nv]
+    v, w = raw[..., :3, 4 * nv], raw[..., 3:, 4 * nv]
+    acc = raw[..., :3, 4 * nv + 1]
+    R = raw[..., :3, 4 * nv + 2 :]
+    c = acc + _cross_stacked(w, v, axis=-1)
+    vc, wc, cc = v[..., None], w[..., None], c[..., None]
+    dq = (a_dq[..., :3, :] + _cross_stacked(v_dq[..., 3:, :], vc)
+          + _cross_stacked(wc, v_dq[..., :3, :]) + _cross_stacked(J[..., 3:, :], cc))  # fmt: skip
+    dv = a_dv[..., :3, :] + _cross_stacked(J[..., 3:, :], vc) + _cross_stacked(wc, J[..., :3, :])
+    Rxz = R[..., _XZ, :]
+    return (Rxz @ cc)[..., 0], Rxz @ dq, Rxz @ dv
+
+
+def _cross_stacked(a: np.ndarray, b: np.ndarray, axis: int = -2) -> np.ndarray:
+    """Cross products along ``axis`` of stacked 3-vectors: -1 for (..., 3) vectors, -2 for the
+    columns of (..., 3, k) arrays (broadcast between a and b)."""
+    a0, a1, a2 = (np.take(a, i, axis=axis) for i in range(3))
+    b0, b1, b2 = (np.take(b, i, axis=axis) for i in range(3))
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=axis)
+
+
 def _position(reduction, theta: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
     """X(Theta): Newton's method from ``guess`` when it converges on the reference's assembly
     branch (a collocation point moves little between evaluations), else the reduction's full
@@ -515,6 +559,15 @@ class DerivativeEvaluator:
         M = np.empty((P, nv, nv))
         h = np.empty((P, nv))
         zero = np.zeros(nv)
+        # the constraint frames (a loop's two frames with signs +1 and -1) and their rows
+        pair_frames, pair_rows, pair_signs = [], [], []
+        for j, c in enumerate(constraints):
+            for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
+                if frame is not None:
+                    pair_frames.append(frame)
+                    pair_rows.append(j)
+                    pair_signs.append(sign)
+        raw = np.empty((P, len(pair_frames), 6, 4 * nv + 5), dtype=float)
         for i in range(P):
             x = X[i]
             for k in range(5):
@@ -530,16 +583,17 @@ class DerivativeEvaluator:
             pin.computeForwardKinematicsDerivatives(model, data, x, dx[i], zero)
             pin.forwardKinematics(model, data, x, dx[i], zero)
             pin.updateFramePlacements(model, data)
-            for j, c in enumerate(constraints):
-                rows = slice(2 * j, 2 * j + 2)
-                pairs = [(c.frame1, 1.0)] + ([(c.frame2, -1.0)] if c.frame2 is not None else [])
-                for frame, sign in pairs:
-                    acc, dq, dv = _classical_acceleration_derivatives(model, data, frame)
-                    a[i, rows] += sign * acc
-                    da_dx[i, rows] += sign * dq
-                    da_dv[i, rows] += sign * dv
+            for f, frame in enumerate(pair_frames):
+                raw[i, f] = _acceleration_parts(model, data, frame)
             M[i] = pin.crba(model, data, x)
             h[i] = pin.nonLinearEffects(model, data, x, dx[i])
+        acc, dq, dv = _classical_acceleration_stacked(raw, nv)  # (P, frames, 2[, nv])
+        signs = np.array(pair_signs)
+        for f, j in enumerate(pair_rows):
+            rows = slice(2 * j, 2 * j + 2)
+            a[:, rows] += signs[f] * acc[:, f]
+            da_dx[:, rows] += signs[f] * dq[:, f]
+            da_dv[:, rows] += signs[f] * dv[:, f]
         # dJ_k = -aug^-1 [dK_k J; 0], (P, 5, nv, 5)
         top = np.zeros((P, 5, nv, 5))
         top[:, :, :nc] = dK @ J[:, None]
