@@ -358,6 +358,12 @@ def path_margins(problem: FreeGaitProblem, theta, dtheta, torque, step_length: f
     return out
 
 
+#: IPOPT's options for the weight continuation's solves, which start at the previous weight's
+#: solution: a small first barrier parameter and bound push keep the interior-point method near
+#: it instead of pushing it into the interior (measured on the revolute robot at 1.0 m/s, 1e-5 to
+#: 1e-6: 154 iterations against 218 with IPOPT's defaults, and a C_W 0.7 % lower).
+CONTINUATION_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
+
 #: Factor by which the weight continuation divides the torque-rate weight at each solve: a
 #: decade, so that each solve starts close to its optimum (the previous one) and the default 1e-5
 #: reaches 1e-8 in three solves.
@@ -519,7 +525,7 @@ def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = N
     while opt.free_weight_continuation and rho / WEIGHT_FACTOR >= opt.free_min_torque_rate_weight:
         rho /= WEIGHT_FACTOR
         trial = FreeGaitProblem(biped, speed, opt.with_changes(torque_rate_weight=rho))
-        solution, check, stage = attempt(trial, best[1].z)
+        solution, check, stage = attempt(trial, best[1].z, CONTINUATION_IPOPT_OPTIONS)
         previous = best[2].integrated_cost
         if stage.kept and not check.integrated_cost <= previous:
             stage = replace(
