@@ -17,14 +17,15 @@ from bipedknee.gait.options import GaitOptions
 
 ROBOTS = ["revolute", "fourbar"]
 
-#: Largest miss of the per-interval integration at the next mesh point on the default mesh, for
-#: Theta [rad] and dTheta [rad/s] (measured at 1.0 m/s: 2.7e-5 rad and 3.9e-4 rad/s on the
-#: revolute robot, 2.4e-5 rad and 8.6e-4 rad/s on the four-bar; Hermite-Simpson's error is of
+#: Largest miss of the per-interval integration at the next mesh point of the kept solve, for
+#: Theta [rad] and dTheta [rad/s] (measured at 1.0 m/s from the degree-8 gait, refined to 80
+#: intervals: 3.7e-7 rad and 9.8e-6 rad/s on the revolute robot, 1.9e-7 rad and 4.2e-6 rad/s on the
+#: four-bar; 20 intervals miss by 2-6e-5 rad and 0.5-1.4e-3 rad/s; Hermite-Simpson's error is of
 #: fourth order in h).
 STATE_MISS = (2e-4, 1e-2)
 
-#: Largest relative difference of the integrated and the collocated C_W on the default mesh
-#: (measured 0.04 % and 0.06 %: the cost's quadrature follows the torques' interpolation).
+#: Largest relative difference of the integrated and the collocated C_W of the kept solve
+#: (``free_cost_tolerance``; measured 0.004 % and 0.007 % on 80 intervals).
 COST_MISS = 0.005
 
 
