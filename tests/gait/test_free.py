@@ -17,14 +17,15 @@ from bipedknee.gait.options import GaitOptions
 
 ROBOTS = ["revolute", "fourbar"]
 
-#: Largest miss of the per-interval integration at the next mesh point on the default mesh, for
-#: Theta [rad] and dTheta [rad/s] (measured at 1.0 m/s: 2.7e-5 rad and 3.9e-4 rad/s on the
-#: revolute robot, 2.4e-5 rad and 8.6e-4 rad/s on the four-bar; Hermite-Simpson's error is of
+#: Largest miss of the per-interval integration at the next mesh point of the kept solve, for
+#: Theta [rad] and dTheta [rad/s] (measured at 1.0 m/s from the degree-8 gait, refined to 80
+#: intervals: 3.7e-7 rad and 9.8e-6 rad/s on the revolute robot, 1.9e-7 rad and 4.2e-6 rad/s on the
+#: four-bar; 20 intervals miss by 2-6e-5 rad and 0.5-1.4e-3 rad/s; Hermite-Simpson's error is of
 #: fourth order in h).
 STATE_MISS = (2e-4, 1e-2)
 
-#: Largest relative difference of the integrated and the collocated C_W on the default mesh
-#: (measured 0.04 % and 0.06 %: the cost's quadrature follows the torques' interpolation).
+#: Largest relative difference of the integrated and the collocated C_W of the kept solve
+#: (``free_cost_tolerance``; measured 0.004 % and 0.007 % on 80 intervals).
 COST_MISS = 0.005
 
 
@@ -35,7 +36,9 @@ def problem(robot: str, intervals: int, **options) -> collocation.FreeGaitProble
 
 @cache
 def free_gait(robot: str) -> bk.Gait:
-    return bk.optimize_gait(biped(robot), 1.0, family="free")
+    """The free gait at 1.0 m/s started from the best virtual-constraint gait, degree 8 (the end of
+    the chain of exact degree elevations), with the default continuation and refinement."""
+    return bk.optimize_gait(biped(robot), 1.0, family="free", bezier_degree=8)
 
 
 # --------------------------------------------------------------------------- the problem
@@ -100,6 +103,72 @@ def test_free_problem_refuses_max_delta_and_bad_options():
         p.constraints(np.full(p.n, np.nan))
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_refined_guess_reproduces_the_schemes_interpolants(robot):
+    """Doubling the mesh interpolates each interval by the scheme's own interpolants, so a motion
+    whose state is one cubic in time and whose torques are one quadratic is carried over exactly
+    (to rounding): states, torques and the power bounds |Gamma omega| at the new points."""
+    from helpers import random_theta
+
+    rng = np.random.default_rng(3)
+    coarse, fine = problem(robot, 4), problem(robot, 8)
+    T = 0.6
+    theta0 = random_theta(rng)
+    A, B, C = (rng.uniform(-0.1, 0.1, 5) for _ in range(3))
+    G0, G1, G2 = (rng.uniform(-20, 20, 4) for _ in range(3))
+
+    def motion(t):
+        t = t[:, None]
+        theta = theta0 + A * t + B * t**2 + C * t**3
+        dtheta = A + 2 * B * t + 3 * C * t**2
+        return theta, dtheta, G0 + G1 * t + G2 * t**2
+
+    th, dth, gam = motion(coarse.mesh.fractions * T)
+    z = coarse.pack(th, dth, gam, np.zeros((coarse.mesh.points, 4)), T)
+    u = fine.unpack(free.refined_guess(coarse, z, fine))
+    th, dth, gam = motion(fine.mesh.fractions * T)
+    np.testing.assert_allclose(u["theta"], th, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(u["dtheta"], dth, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(u["torque"], gam, rtol=0, atol=1e-12)
+    omega = np.array([biped(robot).state(a, b).actuated_velocity for a, b in zip(th, dth)])
+    np.testing.assert_allclose(u["power"], np.abs(gam * omega), rtol=1e-10, atol=1e-12)
+    assert u["period"] == T
+    with pytest.raises(InvalidInput, match="8 intervals"):
+        free.refined_guess(coarse, z, problem(robot, 6))
+
+
+def test_a_solve_is_rejected_when_its_integration_misses():
+    """The check that keeps a solve: IPOPT's status, the rows, and the per-interval integration
+    against the options' tolerances (each named in the reason)."""
+    p = problem("revolute", 4)
+    solution = free.FreeSolution(np.zeros(p.n), 30.0, 30.0, 0.0, 0, "ok", 10, 1.0)
+    margins = {"friction": 0.1, "clearance": 0.1}
+
+    def check(miss=(1e-5, 1e-4), integrated=30.0, **changes):
+        return free.IntervalCheck(miss, np.zeros((4, 2)), integrated, 30.0, np.zeros(1),
+                                  np.zeros((1, 5)), np.zeros((1, 5)), np.zeros((1, 4)),
+                                  {**margins, **changes})  # fmt: skip
+
+    assert free.rejection(p, solution, check()) == ""
+    assert "free_theta_tolerance" in free.rejection(p, solution, check(miss=(2e-3, 0.0)))
+    assert "free_rate_tolerance" in free.rejection(p, solution, check(miss=(0.0, 0.05)))
+    # 1 % between the integrated and the collocated C_W: the quadrature was gamed
+    assert "free_cost_tolerance" in free.rejection(p, solution, check(integrated=30.3))
+    assert "clearance" in free.rejection(p, solution, check(clearance=-0.01))
+    failed = free.FreeSolution(np.zeros(p.n), 30.0, 30.0, 0.0, -1, "Maximum iterations", 10, 1.0)
+    assert "IPOPT" in free.rejection(p, failed, check())
+
+
+def test_free_options_are_checked():
+    for name, bad in (("free_cost_tolerance", 0.0), ("free_theta_tolerance", -1.0),
+                      ("free_rate_tolerance", float("inf")), ("free_refine_tolerance", "x"),
+                      ("free_min_torque_rate_weight", -1e-9), ("free_refine", 1),
+                      ("free_weight_continuation", "yes"),
+                      ("free_max_intervals", 10**6)):  # fmt: skip
+        with pytest.raises(InvalidInput, match=name):
+            GaitOptions(**{name: bad})
+
+
 def test_dropped_groups_are_exactly_the_virtual_constraint_ones():
     from bipedknee.gait.constraints import NAMES
 
@@ -108,17 +177,59 @@ def test_dropped_groups_are_exactly_the_virtual_constraint_ones():
 
 
 # --------------------------------------------------------------------------- the solved gait
-@pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
+@pytest.mark.slow  # a free gait takes minutes a robot on 2 shared cores
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_free_gait_costs_no_more_than_the_cubic_and_passes_its_check(robot):
-    cubic, g = gait(robot), free_gait(robot)
+def test_free_gait_costs_no_more_than_the_best_bezier_gait_and_passes_its_check(robot):
+    """Every virtual-constraint gait is a feasible point of the free problem, so the free gait
+    started from the degree-8 optimum costs at most its C_W: the integrated and the collocated
+    C_W alike, against the degree-8 gait optimised here independently."""
+    g = free_gait(robot)
+    bezier = bk.optimize_gait(biped(robot), 1.0, bezier_degree=8)
     record = g.metrics["free_trajectory"]
     assert g.family == "free" and g.delta is None and g.virtual_constraints is None
-    assert g.cost <= cubic.cost and record["collocated_cost"] <= cubic.cost
+    assert record["warm_start_family"] == bezier.family
+    np.testing.assert_allclose(record["warm_start_cost"], bezier.cost, rtol=1e-9)
+    assert g.cost <= bezier.cost and record["collocated_cost"] <= bezier.cost
     np.testing.assert_allclose(g.speed, 1.0, rtol=1e-6)
     assert g.is_feasible(g.options["feasibility_tolerance"])
     check = g.check(biped(robot))
     assert check.ok, check.reason
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_free_gait_records_its_continuation_and_mesh_history(robot):
+    """The stages: the first solve at ``torque_rate_weight``, the weight divided by 10 at each
+    further kept one, the mesh doubled in the refinement, and the gait is the last kept stage;
+    every kept stage's integrated C_W within ``free_cost_tolerance`` of its collocated one and
+    non-increasing along the continuation. The refinement stops on C_W (change below
+    ``free_refine_tolerance``), on ``free_max_intervals`` or on a stage that was not kept."""
+    g = free_gait(robot)
+    opt = GaitOptions.from_kwargs(**g.options)
+    record = g.metrics["free_trajectory"]
+    stages = record["stages"]
+    assert stages[0]["kept"] and stages[0]["intervals"] == opt.free_intervals
+    assert stages[0]["torque_rate_weight"] == opt.torque_rate_weight
+    kept = [s for s in stages if s["kept"]]
+    assert (kept[-1]["intervals"], kept[-1]["torque_rate_weight"]) == (
+        record["intervals"], record["torque_rate_weight"])  # fmt: skip
+    assert kept[-1]["integrated_cost"] == pytest.approx(g.cost, rel=1e-9)
+    for s in kept:
+        gap = abs(s["integrated_cost"] - s["collocated_cost"]) / s["collocated_cost"]
+        assert gap <= opt.free_cost_tolerance
+    for before, after in zip(kept, kept[1:]):
+        if after["intervals"] == before["intervals"]:  # the continuation
+            assert after["torque_rate_weight"] == pytest.approx(before["torque_rate_weight"] / 10)
+            assert after["integrated_cost"] <= before["integrated_cost"]
+        else:  # the refinement
+            assert after["intervals"] == 2 * before["intervals"]
+    for s in stages:
+        assert s["kept"] == (s["reason"] == "")
+    refined = [s for s in kept if s["intervals"] > opt.free_intervals]
+    if refined and stages[-1]["kept"] and 2 * record["intervals"] <= opt.free_max_intervals:
+        last, previous = kept[-1], kept[-2]
+        change = abs(last["collocated_cost"] - previous["collocated_cost"])
+        assert change <= opt.free_refine_tolerance * last["collocated_cost"]
 
 
 @pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
