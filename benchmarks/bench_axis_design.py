@@ -2,7 +2,7 @@
 at most 3 minutes on a 2-core machine). Prints its figures; asserts nothing.
 
 Usage: python benchmarks/bench_axis_design.py [--designs N] [--refine K] [--refine-evaluations E]
-       [--workers W] [--out FOLDER] [--no-study]
+       [--workers W] [--out FOLDER] [--no-study] [--dask N [N ...]]
 
 The run includes the reference study of both robots (the default ``bipedknee study``, which a
 four-bar search of the same options would compute too); its time is printed apart from the
@@ -10,12 +10,21 @@ search's (exploration and refinement). Without ``--out`` it runs in a temporary 
 run); with it, the folder is kept (a rerun resumes, which is not a measurement). The load
 average is printed before and after: the machine is shared, and a loaded machine stretches
 every figure.
+
+``--dask 1 2`` measures the target "on Dask, linear in workers": the reference study is computed
+once (local processes), then the same search runs on a ``distributed.LocalCluster`` of each size
+(one thread per worker), each from a copy of that reference into a fresh folder, and the search
+times (exploration and refinement) are printed side by side with their ratio and whether the two
+tables are the same designs with the same numbers. A refinement (Nelder-Mead) evaluates its
+designs one after the other, so only the exploration can use every worker: ``--refine 0``
+measures the part that parallelises.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -36,7 +45,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--out", default=None, help="keep the design folder here")
     parser.add_argument("--no-study", action="store_true", help="skip the best design's study")
+    parser.add_argument(
+        "--dask", type=int, nargs="+", default=None, metavar="N", help="LocalCluster sizes"
+    )
     args = parser.parse_args()
+    if args.dask:
+        dask(args)
+        return
     print(f"load average before {os.getloadavg()}")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "design"
@@ -72,6 +87,50 @@ def main() -> None:
             f"z {1000 * best['knee_axis_z']:+.1f} mm, objective "
             f"{100 * (best['objective'] - 1):+.2f} %"
         )
+    print(f"load average after {os.getloadavg()}")
+
+
+def dask(args: argparse.Namespace) -> None:
+    """The same single-axis search on LocalClusters of each size, side by side."""
+    import distributed
+
+    from bipedknee.study.design import read_design_table
+
+    budget = dict(
+        designs=args.designs, refine=args.refine, refine_evaluations=args.refine_evaluations
+    )
+    print(f"load average before {os.getloadavg()}")
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "reference"
+        tic = time.perf_counter()
+        design_knee(out=base, knee="revolute", workers=args.workers, study=False, figures=False,
+                    progress=False, max_designs=0, **budget)  # fmt: skip
+        print(f"reference study {time.perf_counter() - tic:.1f} s (local, {args.workers} workers)")
+        times, tables = {}, {}
+        for n in args.dask:
+            out = Path(tmp) / f"cluster_{n}"
+            out.mkdir()
+            shutil.copytree(base / "reference", out / "reference",
+                            ignore=shutil.ignore_patterns("*.lock"))  # fmt: skip
+            with (
+                distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                         dashboard_address=":0") as cluster,
+                distributed.Client(cluster) as client,
+            ):  # fmt: skip
+                client.wait_for_workers(n)
+                result = design_knee(out=out, knee="revolute", scheduler=client, study=False,
+                                     figures=False, progress=False, **budget)  # fmt: skip
+            times[n] = result.timings.get("search", float("nan"))
+            tables[n] = [{k: r.get(k) for k in ("id", "status", "objective")}
+                         for r in read_design_table(out)]  # fmt: skip
+            print(f"LocalCluster {n:2d} workers: search {times[n]:.1f} s, {result.computed} "
+                  f"designs with gaits, {result.computed / times[n]:.2f} per second, load "
+                  f"{os.getloadavg()[0]:.2f}")  # fmt: skip
+    first = args.dask[0]
+    for n in args.dask[1:]:
+        print(f"ratio {first} / {n} workers: {times[first] / times[n]:.2f} (linear: {n / first:g})")
+        print(f"  same designs and objectives as {first} workers: {tables[n] == tables[first]}")
+    print(f"budget          {budget}")
     print(f"load average after {os.getloadavg()}")
 
 

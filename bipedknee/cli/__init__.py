@@ -35,6 +35,7 @@ COMMANDS: tuple[Command, ...] = (
     study_commands.STUDY,
     design_commands.DESIGN,
     design_commands.COMPARE,
+    design_commands.ALLOWANCE,
     study_commands.ROBUSTNESS,
     study_commands.CONVERGENCE,
     robot_commands.DESCRIBE,

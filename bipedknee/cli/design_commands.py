@@ -1,8 +1,9 @@
-"""The commands of the knee design: ``design`` (the search) and ``compare`` (best against best).
+"""The commands of the knee design: ``design`` (the search), ``compare`` (best against best) and
+``allowance`` (both searches against the size of the box).
 
 Each command is a :class:`~bipedknee.cli.parsing.Command`: its options (defaults read from the
 library: the search's constants, :class:`~bipedknee.model.knee_admissibility.AdmissibilityCriteria`,
-the mass laws, the signatures of ``design_knee`` and ``compare_designs``) and the function that
+the mass laws, the signatures of ``design_knee``, ``compare_designs`` and ``allowance_curve``) and the function that
 runs it.
 """
 
@@ -36,7 +37,6 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     )
     from ..study import axis_design as axis_module
     from ..study import design as design_module
-    from ..study.runner import run_study
 
     design_knee = design_module.design_knee
     criteria = AdmissibilityCriteria()
@@ -162,6 +162,15 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     )
     add_executor_options(p)
     p.add_argument("--no-study", action="store_true", help="skip the full study of the best design")
+    add_reference_options(p)
+    add_gait_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_reference_options(p: argparse.ArgumentParser) -> None:
+    """The reference study's options of a design search (:func:`_reference_study` reads them)."""
+    from ..study.runner import run_study
+
     p.add_argument(
         "--reference-speeds",
         nargs="+",
@@ -183,8 +192,6 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-reference-sweeps", action="store_true", help="no return sweeps in those studies"
     )
-    add_gait_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _reference_study(args: argparse.Namespace) -> dict[str, Any] | None:
@@ -319,6 +326,14 @@ def _compare_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
     )
+    p.add_argument(
+        "--beside",
+        nargs="+",
+        default=[],
+        metavar="COMPARE_DIR",
+        help="finished comparison folders whose answers the report sets beside this one's",
+    )
+    add_gait_options(p)
     add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -337,9 +352,13 @@ def _run_compare(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=not args.quiet,
+        options=gait_options(args.option),
+        beside=args.beside,
     )
     print(f"{len(result.rows)} speeds compared in {result.out} ({result.computed} points now)")
     print(f"  {result.verdict}")
+    if result.families is not None:
+        print(f"  across gait families: {result.families.text}")
     for path in result.report:
         print(f"  report: {path}")
     return 0
@@ -354,8 +373,117 @@ COMPARE = Command(
     "search's mass law): a study of each robot over the speeds with the searches' gait "
     "options, the linkage's gain C_W(four-bar) / C_W(single axis) per speed, the seed's "
     "section V claims best against best, a figure of the four-bar's ICR path beside the "
-    "axes, and the verdict in numbers (report.md, report.html) in the output folder.",
+    "axes, and the verdict in numbers (report.md, report.html) in the output folder. "
+    "--option re-evaluates the designs in another gait family (e.g. family=free, the limit; "
+    "the report says they were searched at the searches' family); --beside sets the answer "
+    "beside other comparisons' (e.g. at other families) and says whether the four-bar's "
+    "advantage exists only inside one family.",
     _compare_arguments,
     _run_compare,
+    options_epilog,
+    resumable=True,
+)
+
+
+# ---------------------------------------------------------------------------- allowance
+def _allowance_arguments(p: argparse.ArgumentParser) -> None:
+    from ..study import allowance
+    from ..study import design as design_module
+
+    curve = allowance.allowance_curve
+    p.add_argument("--out", default=library_default(curve, "out"), help="output folder (resumable)")
+    p.add_argument(
+        "--heights",
+        type=float,
+        nargs="+",
+        default=list(library_default(curve, "heights")),
+        metavar="H",
+        help="pivot box heights [m], increasing",
+    )
+    p.add_argument(
+        "--aspect",
+        type=float,
+        default=library_default(curve, "aspect"),
+        help="pivot box width / height [-], 2/3: the four-bar search's 8 x 12 cm",
+    )
+    for knee, name in (("fourbar", "four-bar"), ("revolute", "single-axis")):
+        p.add_argument(
+            f"--{knee}-budget",
+            type=int,
+            nargs=3,
+            default=list(library_default(curve, f"{knee}_budget")),
+            metavar=("DESIGNS", "REFINE", "EVALUATIONS"),
+            help=f"Sobol points, refinements and designs per refinement of each {name} search",
+        )
+    p.add_argument(
+        "--icr-designs",
+        type=int,
+        default=library_default(curve, "icr_designs"),
+        help="Sobol points of the four-bar sample that makes each single-axis box",
+    )
+    p.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        default=list(design_module.DEFAULT_SPEEDS),
+        help="objective speeds [m/s]",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=library_default(design_module.design_knee, "seed"),
+        help="seed of the scrambled Sobol sequences",
+    )
+    add_reference_options(p)
+    add_executor_options(p)
+    add_gait_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _run_allowance(args: argparse.Namespace) -> int:
+    from ..study.allowance import allowance_curve
+
+    result = allowance_curve(
+        out=args.out,
+        heights=args.heights,
+        aspect=args.aspect,
+        fourbar_budget=args.fourbar_budget,
+        revolute_budget=args.revolute_budget,
+        icr_designs=args.icr_designs,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+        speeds=args.speeds,
+        seed=args.seed,
+        reference_study=_reference_study(args),
+        **gait_options(args.option),
+    )
+    print(f"allowance curve in {result.out} ({result.computed} designs computed now)")
+    by = {(r["knee"], r["height"]): r for r in result.rows}
+    for height in sorted({r["height"] for r in result.rows}):
+        cells = []
+        for knee, name in (("fourbar", "best four-bar"), ("revolute", "best single axis")):
+            value = by[knee, height]["objective"]
+            cells.append(f"{name} " + ("-" if value != value else f"{100 * (value - 1):+.2f} %"))
+        width = by["fourbar", height]["width"]
+        print(f"  pivot box {100 * width:.3g} x {100 * height:.3g} cm: " + ", ".join(cells))
+    for path in result.report:
+        print(f"  report: {path}")
+    return 0
+
+
+ALLOWANCE = Command(
+    "allowance",
+    "the best objective of each knee structure against the size of its box",
+    "Run (or resume) the four-bar search in a pivot box of each height (--heights, the width "
+    "in proportion, --aspect) and the single-axis search in the box of that pivot box's "
+    "four-bars' centres of rotation at extension (with a 1 cm margin), each its own design "
+    "folder (OUT/fourbar_H, OUT/revolute_H for H in mm) sharing one reference study, then the "
+    "curve (allowance.json), its figure and report (report.md, report.html): whether the box "
+    "bounds the answer and whether any allowance lets the linkage beat the best single axis. "
+    "A rerun resumes every search.",
+    _allowance_arguments,
+    _run_allowance,
+    options_epilog,
     resumable=True,
 )

@@ -22,16 +22,20 @@ import math
 import os
 import shutil
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text
 from ..exceptions import InvalidInput
 
-#: Default pivot box heights [m] of the curve: small (a fuller range is 0.04, 0.08,
-#: 0.12, 0.16, 0.20 m; each height costs two searches).
-DEFAULT_HEIGHTS = (0.08, 0.12, 0.16)
+#: The full range of pivot box heights [m]: 4 to 20 cm (the four-bar search's box is 12 cm high).
+FULL_HEIGHTS = (0.04, 0.08, 0.12, 0.16, 0.20)
+
+#: Default pivot box heights [m] of the curve: the full range (two searches per height on the
+#: default budgets; ``benchmarks/bench_allowance.py`` times it, docs/performance.md has the
+#: figures: 50 minutes at a load of 15-25, about 10 on 2 quiet cores by the three middle heights).
+DEFAULT_HEIGHTS = FULL_HEIGHTS
 
 #: Default width / height of the pivot box [-]: the four-bar search's 8 x 12 cm.
 DEFAULT_ASPECT = 0.08 / 0.12
@@ -61,11 +65,19 @@ class AllowanceCurve:
             ``folder``, ``best`` (design id or None), ``objective`` (NaN without a scored
             design), ``scored`` (designs with an objective).
         report: Paths of report.md and report.html (empty if not written).
+        computed: Designs whose gaits this run computed, over all the searches.
+        finished: False when ``max_designs`` stopped the run (the rows then are those reached,
+            the curve is not written; a rerun resumes).
+        timings: Seconds of this run by search folder (its :attr:`DesignResult.timings
+            <.design.DesignResult.timings>`: reference, search, report).
     """
 
     out: Path
     rows: list[dict[str, Any]]
     report: tuple[Path, ...]
+    computed: int = 0
+    finished: bool = True
+    timings: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
 
 def allowance_curve(
@@ -79,6 +91,7 @@ def allowance_curve(
     scheduler: Any | None = None,
     progress: bool = True,
     figures: bool = True,
+    max_designs: int | None = None,
     **search: Any,
 ) -> AllowanceCurve:
     """Run the four-bar and single-axis searches at each box height and collect their best
@@ -95,6 +108,8 @@ def allowance_curve(
         scheduler: A Dask scheduler address, ``distributed.Client`` or ``Executor``.
         progress: Show the progress on stderr.
         figures: Write the figure and the report.
+        max_designs: Stop after computing this many designs over all the searches (for tests
+            of interruption): no curve then.
         search: Other arguments of :func:`~.design.design_knee` shared by every search
             (``speeds``, ``seed``, ``reference_study``, gait options); not ``out``, ``knee``,
             ``space``, ``designs``, ``refine``, ``refine_evaluations``, ``study``.
@@ -134,7 +149,13 @@ def allowance_curve(
         raise InvalidInput(", ".join(sorted(reserved & set(search))), search, "not set here")
     if not isinstance(out, (str, os.PathLike)):
         raise InvalidInput("out", out, "the path of the folder (str or os.PathLike)")
+    if max_designs is not None and (
+        isinstance(max_designs, bool) or not isinstance(max_designs, int) or max_designs < 0
+    ):
+        raise InvalidInput("max_designs", max_designs, "an integer >= 0 or None")
     out = Path(out)
+    computed, budget = 0, max_designs
+    timings: dict[str, dict[str, float]] = {}
     shared = dict(workers=workers, scheduler=scheduler, progress=progress, study=False, **search)
     rows: list[dict[str, Any]] = []
     reference: Path | None = None
@@ -160,6 +181,8 @@ def allowance_curve(
             rows.append(row)
             if knee == "revolute" and box is None:
                 continue
+            if budget is not None and budget <= 0:
+                return AllowanceCurve(out, rows, (), computed, False, timings)
             space = DesignSpace(criteria) if knee == "fourbar" else AxisDesignSpace(box)
             if reference is not None and not (folder / "reference").exists():
                 folder.mkdir(parents=True, exist_ok=True)
@@ -172,7 +195,12 @@ def allowance_curve(
                 figures=figures,
                 **budgets[f"{knee}_budget"],
                 **shared,
+                max_designs=budget,
             )
+            computed += result.computed
+            timings[folder.name] = dict(result.timings)
+            if budget is not None:
+                budget -= result.computed
             reference = reference or folder / "reference"
             row["scored"] = result.counts.get("ok", 0)
             if result.best is not None:
@@ -185,7 +213,7 @@ def allowance_curve(
     report: tuple[Path, ...] = ()
     if figures:
         report = _write_report(out, rows, aspect)
-    return AllowanceCurve(out, rows, report)
+    return AllowanceCurve(out, rows, report, computed, True, timings)
 
 
 def _write_report(out: Path, rows: Sequence[Mapping[str, Any]], aspect: float):
@@ -251,4 +279,4 @@ def _figure(out: Path, rows):
     return [_save(fig, out / "figures" / f"allowance.{fmt}", fmt) for fmt in ("png", "svg")]
 
 
-__all__ = ["AllowanceCurve", "DEFAULT_HEIGHTS", "allowance_curve"]
+__all__ = ["AllowanceCurve", "DEFAULT_HEIGHTS", "FULL_HEIGHTS", "allowance_curve"]

@@ -21,8 +21,15 @@ At each speed where the robots have gaits that pass
 (:func:`~.claims.evaluate_claims`); a figure of the best four-bar's ICR path beside the two axis
 positions; and a paragraph that says in numbers whether the polycentric motion adds anything
 beyond where the knee sits. The three study folders resume as any study's; the folder
-(``out``) is data: ``compare.json`` records the designs compared, a rerun on other designs is
-refused.
+(``out``) is data: ``compare.json`` records the designs compared and the gait options, a rerun
+on other designs or options is refused.
+
+The designs are searched in one gait family (the searches' options, which must agree); the
+three robots' gaits may be computed in another (``options``, e.g. ``{"family": "free"}``: the
+designs found at the searches' family re-evaluated at the free-trajectory limit). The report
+says at which family the designs were searched and at which their gaits were computed, and
+(``beside``) sets the answer beside other comparisons' in other families
+(:mod:`~.family_verdict`): whether the four-bar's advantage exists only inside one family.
 """
 
 from __future__ import annotations
@@ -86,6 +93,10 @@ class Comparison:
         icr: The best four-bar's centre of rotation at extension relative to K_s (x, z) [m].
         claims: The seed's claims, best four-bar against best single axis.
         verdict: The paragraph that answers the question, in numbers.
+        searched_options: The gait options both searches were run at.
+        options: The gait options of the three robots' gaits (the searches' unless
+            re-evaluated).
+        families: The answer across gait families (None without ``beside``).
         report: Paths of report.md and report.html (empty if not written).
         computed: Points computed by this run, over the three studies.
         notes: Rows not reported (their gaits fail the oracle) and the studies' notes.
@@ -100,6 +111,9 @@ class Comparison:
     report: tuple[Path, ...]
     computed: int
     notes: tuple[str, ...] = field(default_factory=tuple)
+    searched_options: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)
+    families: Any = None
 
 
 def _design_folder(folder: Any, knee: str, option: str) -> tuple[Path, dict[str, Any], dict]:
@@ -138,6 +152,8 @@ def compare_designs(
     progress: bool = True,
     figures: bool = True,
     max_points: int | None = None,
+    options: Mapping[str, Any] | None = None,
+    beside: Sequence[str | os.PathLike] = (),
 ) -> Comparison:
     """Compare the best four-bar with the best single axis and with a single axis at the
     four-bar's ICR (or resume a comparison), see :mod:`bipedknee.study.compare`.
@@ -155,17 +171,26 @@ def compare_designs(
         figures: Write the figures and the report.
         max_points: Stop after computing this many points over the three studies (for tests of
             interruption): no report then.
+        options: Gait options that replace the searches' for the three robots' gaits (e.g.
+            ``{"family": "free"}`` or ``{"bezier_degree": 8}``): the designs found at the
+            searches' options re-evaluated in another family (default: the searches' options).
+        beside: Other comparison folders (finished, e.g. the same question in other gait
+            families) whose answers the report sets beside this one's
+            (:func:`~.family_verdict.family_verdict`).
 
     Returns:
         The comparison.
 
     Raises:
         InvalidInput, StudyError: Before anything is computed: a folder that is not a finished
-            search of its structure, searches with other gait options, a bad argument.
+            search of its structure, searches with other gait options, a bad argument, an
+            unfinished comparison ``beside``.
     """
+    from ..gait.options import GaitOptions
     from ..model.biped import load_biped
     from ..model.knee_axis import AxisMassLaw, KneeAxis, check_admissible, icr_at_extension
     from ..model.knee_geometry import KneeGeometry
+    from .family_verdict import read_comparison
     from .runner import run_study, speed_range
 
     fb_path, fb_config, fb_arguments = _design_folder(fourbar, "fourbar", "fourbar")
@@ -177,7 +202,16 @@ def compare_designs(
             f"a search with the four-bar search's gait options {fb_config['options']} (it has "
             f"{ax_config['options']}): a comparison at other options is not fair",
         )
-    options = dict(fb_config["options"])
+    searched = dict(fb_config["options"])
+    if options is None:
+        options = {}
+    if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
+        raise InvalidInput("options", options, "a mapping of gait option names to values")
+    options = {**searched, **options}
+    GaitOptions.from_kwargs(**options)  # names and checks a bad option
+    if isinstance(beside, (str, os.PathLike)) or not isinstance(beside, Sequence):
+        raise InvalidInput("beside", beside, "a sequence of comparison folders")
+    others = [read_comparison(folder) for folder in beside]
     speeds = speed_range() if speeds is None else speeds
     if max_points is not None and (
         isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 0
@@ -201,6 +235,7 @@ def compare_designs(
         "fourbar": str(fb_path),
         "revolute": str(ax_path),
         "arguments": arguments,
+        "searched_options": searched,
         "options": options,
     }
     manifest = out / MANIFEST
@@ -212,6 +247,12 @@ def compare_designs(
         if isinstance(old, dict) and old.get("arguments") not in (None, arguments):
             raise StudyError(
                 f"the folder compares other designs ({old.get('arguments')}); use another --out",
+                out,
+            )
+        if isinstance(old, dict) and old.get("options", options) != options:
+            raise StudyError(
+                f"the folder compares gaits at other options ({old.get('options')}); use "
+                "another --out",
                 out,
             )
     atomic_write_text(manifest, json.dumps(record, indent=1))
@@ -244,10 +285,11 @@ def compare_designs(
             budget -= result.computed
     if len(rows) < len(COMPARED) or (budget is not None and budget <= 0):
         # stopped by its budget (tests of interruption): no verdict, the studies resume
-        return Comparison(out, [], arguments, icr, [], "", (), computed, tuple(notes))
+        return Comparison(out, [], arguments, icr, [], "", (), computed, tuple(notes),
+                          searched, options)  # fmt: skip
     return _verdict(
         out, rows, arguments, icr, geometry, ax_config, notes, computed, figures,
-        check_admissible(rival).admissible,
+        check_admissible(rival).admissible, searched, options, others,
     )  # fmt: skip
 
 
@@ -259,9 +301,11 @@ def _by_speed(rows: Sequence[Mapping[str, Any]]) -> dict[float, Mapping[str, Any
     }
 
 
-def _verdict(out, rows, arguments, icr, geometry, ax_config, notes, computed, figures, inside_box):
+def _verdict(out, rows, arguments, icr, geometry, ax_config, notes, computed, figures, inside_box,
+             searched, options, others):  # fmt: skip
     from .backing import backed_rows, checked_gait
     from .claims import evaluate_claims
+    from .family_verdict import FamilyAnswer, family_verdict
 
     backed = {}
     for name, table in rows.items():
@@ -287,11 +331,15 @@ def _verdict(out, rows, arguments, icr, geometry, ax_config, notes, computed, fi
     claims = evaluate_claims([*backed["single_axis"], *backed["fourbar"]], gaits=gaits)
     verdict = verdict_text(table, icr, arguments["single_axis"], inside_box)
     atomic_write_text(out / "comparison.json", json.dumps(table, indent=1))
+    families = None
+    if others:
+        families = family_verdict([FamilyAnswer.of(out, searched, options, table), *others])
     report: tuple[Path, ...] = ()
     if figures:
         report = _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config,
-                               arguments, notes)  # fmt: skip
-    return Comparison(out, table, arguments, icr, claims, verdict, report, computed, tuple(notes))
+                               arguments, notes, searched, options, families)  # fmt: skip
+    return Comparison(out, table, arguments, icr, claims, verdict, report, computed, tuple(notes),
+                      searched, options, families)  # fmt: skip
 
 
 def _span(values: Sequence[float]) -> str:
@@ -366,7 +414,8 @@ def verdict_text(
     return text
 
 
-def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config, arguments, notes):
+def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config, arguments, notes,
+                  searched, options, families):  # fmt: skip
     from .report import (
         PLOTS_EXTRA,
         _Block,
@@ -383,8 +432,14 @@ def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config,
         missing = None
     except ImportError:
         figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
+    from .family_verdict import family_label, searched_and_evaluated
+
     b: list[Any] = [_Block("h1", "Best against best: what the four-bar linkage itself adds")]
+    b.append(_Block("p", searched_and_evaluated(searched, options)))
     b.append(_Block("p", verdict))
+    if families is not None:
+        b.append(_Block("h2", "Across gait families"))
+        b.extend(families.blocks())
     b.append(_Block("h2", "At each speed"))
     b.append(_Block("table", header=("speed [m/s]", "C_W best four-bar [J/m]",
                                      "C_W best single axis [J/m]",
@@ -410,7 +465,9 @@ def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config,
                         others=tuple(f for f in written if f != png)))  # fmt: skip
     b.append(_Block("h2", "Set-up"))
     params = [(f"{k} xacro arguments", json.dumps(v)) for k, v in arguments.items()]
-    params.append(("gait options", json.dumps(ax_config["options"])))
+    params.append(("gait options of the searches", json.dumps(searched)))
+    params.append(("gait options of the gaits compared", json.dumps(options)))
+    params.append(("gait family of the gaits compared", family_label(options)))
     params.append(("single-axis mass law", str(ax_config["space"].get("mass_law"))))
     b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
     b.append(_Block("table", header=("software", "version"),

@@ -79,7 +79,7 @@ def test_each_single_axis_box_covers_its_four_bars_centres(small):
 def test_a_rerun_computes_nothing(small, capsys):
     out, curve = small
     again = allowance_curve(out, workers=1, **{**SMALL, "figures": False})
-    assert again.rows == curve.rows
+    assert again.rows == curve.rows and again.computed == 0 and again.finished
     assert "computed again" not in capsys.readouterr().err
 
 
@@ -91,7 +91,60 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path):
         ({"aspect": 0}, "aspect"),
         ({"fourbar_budget": (16, 0)}, "fourbar_budget"),
         ({"knee": "revolute"}, "knee"),
+        ({"max_designs": -1}, "max_designs"),
     ):
         with pytest.raises(bk.InvalidInput, match=match):
             allowance_curve(out, **{**SMALL, **bad})
     assert not out.exists()
+
+
+def _same_rows(rows, reference) -> None:
+    """The same structures, heights, boxes and best designs; objectives to 1e-9 relative (the
+    gaits of another run of the same deterministic optimisations)."""
+    assert len(rows) == len(reference)
+    for row, ref in zip(rows, reference, strict=True):
+        assert row.keys() == ref.keys()
+        for key, value in ref.items():
+            if isinstance(value, float):
+                assert row[key] == pytest.approx(value, rel=1e-9, nan_ok=True), key
+            else:
+                assert row[key] == value, key
+
+
+def test_an_interrupted_curve_resumes_to_the_same_curve(small, tmp_path):
+    out, curve = small
+    part = tmp_path / "part"
+    total = sum(len(read_design_table(out / r["folder"])) for r in curve.rows)
+    ok_designs = curve.computed  # designs with gaits the fixture's run computed
+    assert 0 < ok_designs <= total
+    first = allowance_curve(part, workers=1, max_designs=3, **{**SMALL, "figures": False})
+    assert not first.finished and first.computed == 3 and first.report == ()
+    assert not (part / "allowance.json").exists()
+    resumed = allowance_curve(part, workers=2, **SMALL)
+    assert resumed.finished and resumed.computed == ok_designs - 3
+    _same_rows(resumed.rows, curve.rows)
+    assert json.loads((part / "allowance.json").read_text()) == resumed.rows
+    assert "allowance curve" in (part / "report.md").read_text()
+
+
+def test_command_line(small, capsys, tmp_path):
+    from bipedknee.cli import main
+
+    out, curve = small
+    argv = ["allowance", "--out", str(out), "--heights", "0.04", "0.08", "--fourbar-budget",
+            "16", "0", "1", "--revolute-budget", "4", "0", "1", "--icr-designs", "256",
+            "--speeds", "1.0", "--reference-speeds", "1.0", "--reference-restarts", "0",
+            "--no-reference-probe", "--no-reference-sweeps", "--option", "check_points=41",
+            "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "(0 designs computed now)" in printed
+    by = {(r["knee"], r["height"]): r["objective"] for r in curve.rows}
+    for height in (0.04, 0.08):
+        line = next(x for x in printed.splitlines() if f"x {100 * height:.3g} cm" in x)
+        assert f"best four-bar {100 * (by['fourbar', height] - 1):+.2f} %" in line
+        assert f"best single axis {100 * (by['revolute', height] - 1):+.2f} %" in line
+    assert main(["allowance", "--out", str(tmp_path / "x"), "--heights", "0.08", "0.04"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "heights" in err
+    assert not (tmp_path / "x").exists()

@@ -249,3 +249,117 @@ def test_command_line(small, designs, tmp_path, capsys):
     assert main([*argv[:3], "--revolute", argv[2], "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "revolute search" in err
+
+
+# ------------------------------------------------------------------ other gait families
+@pytest.fixture(scope="module")
+def degree4(tmp_path_factory):
+    """Both searches at Bezier degree 4 (tiny budgets, the same for both) and their comparison
+    at the one objective speed."""
+    root = tmp_path_factory.mktemp("compare4")
+    common = {**COMMON, "bezier_degree": 4}
+    design_knee(out=root / "fourbar", designs=16, refine=0, workers=2, **common)
+    design_knee(out=root / "revolute", knee="revolute", designs=4, refine=0, workers=2, **common)
+    out = root / "verdict"
+    result = compare_designs(root / "fourbar", root / "revolute", out=out, workers=2,
+                             **{**SMALL, "speeds": (1.0,)})  # fmt: skip
+    return root, result
+
+
+def test_a_comparison_at_another_family_end_to_end(degree4):
+    root, result = degree4
+    assert result.searched_options == result.options
+    assert result.options["bezier_degree"] == 4 and len(result.rows) == 1
+    (row,) = result.rows
+    for name, (robot, _) in COMPARED.items():
+        (point,) = read_table(root / "verdict" / name)
+        gait = bk.Gait.load(root / "verdict" / name / point["gait_file"])
+        assert gait.robot == robot and gait.options["bezier_degree"] == 4
+        assert gait.check(gait.load_robot()).ok
+        assert row[f"cost_{name}"] == pytest.approx(gait.cost, rel=1e-12)
+    md = (root / "verdict" / "report.md").read_text()
+    assert "Designs searched and gaits compared at the same gait options: Bezier degree 4" in md
+    manifest = json.loads((root / "verdict" / "compare.json").read_text())
+    assert manifest["searched_options"] == manifest["options"] == result.options
+
+
+def test_designs_re_evaluated_in_another_family_beside_the_others(small, designs, degree4,
+                                                                  tmp_path):  # fmt: skip
+    """The cubic designs' gaits computed at degree 4: a degree-4 gait of the same robot, never
+    costlier than its cubic (the cubic is a degree-4 Bezier curve, eq. 11, and the chain starts
+    from it); the report states both families and sets the three comparisons side by side."""
+    cubic_out, cubic = small
+    root, _ = degree4
+    out = tmp_path / "again"
+    result = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
+                             options={"bezier_degree": 4}, beside=[cubic_out, root / "verdict"],
+                             **{**SMALL, "speeds": (1.0,)})  # fmt: skip
+    assert result.searched_options == {"check_points": 41}  # the cubic searches' options
+    assert result.options["bezier_degree"] == 4
+    assert result.arguments == cubic.arguments  # the same three robots
+    (row,) = result.rows
+    (at_cubic,) = [r for r in cubic.rows if r["speed"] == 1.0]
+    for name in COMPARED:
+        assert row[f"cost_{name}"] <= at_cubic[f"cost_{name}"] * (1 + 1e-9)
+        (point,) = read_table(out / name)
+        assert bk.Gait.load(out / name / point["gait_file"]).options["bezier_degree"] == 4
+    md = (out / "report.md").read_text()
+    assert "Designs searched at the seed's cubic; their gaits re-evaluated at Bezier degree 4" in md
+    assert "The designs were not searched at Bezier degree 4" in md
+    assert "Across gait families" in md
+    families = result.families
+    assert [a.label for a in families.answers] == [
+        "Bezier degree 4; designs searched at the seed's cubic",
+        "the seed's cubic",
+        "Bezier degree 4",
+    ]
+    assert families.speeds == (1.0,)
+    mean = np.mean([r["gain_single_axis"] for r in cubic.rows])
+    assert f"mean {100 * (mean - 1):+.2f} %" in families.text
+    assert families.text in " ".join(md.split())
+
+
+def test_re_evaluation_options_are_checked(designs, small, tmp_path):
+    fourbar, revolute = designs / "fourbar", designs / "revolute"
+    with pytest.raises(bk.InvalidInput, match="bezier_degree"):
+        compare_designs(fourbar, revolute, out=tmp_path / "a", options={"bezier_degree": 12},
+                        **SMALL)  # fmt: skip
+    with pytest.raises(bk.UnknownParameter):
+        compare_designs(fourbar, revolute, out=tmp_path / "a", options={"degree": 4}, **SMALL)
+    with pytest.raises(bk.StudyError, match="not a finished comparison"):
+        compare_designs(fourbar, revolute, out=tmp_path / "a", beside=[tmp_path], **SMALL)
+    with pytest.raises(bk.InvalidInput, match="beside"):
+        compare_designs(fourbar, revolute, out=tmp_path / "a", beside=str(tmp_path), **SMALL)
+    assert not (tmp_path / "a").exists()
+    out, _ = small  # a folder of cubic gaits refuses gaits at another family
+    with pytest.raises(bk.StudyError, match="other options"):
+        compare_designs(fourbar, revolute, out=out, options={"bezier_degree": 4}, **SMALL)
+
+
+def test_the_family_verdict_in_words():
+    """Constructed answers: an advantage in the cubic only is called an artefact of the family;
+    one in none or in all families is said so."""
+    from bipedknee.study.family_verdict import FamilyAnswer, family_verdict
+
+    def answer(gains, **options):
+        rows = [
+            {"speed": 0.6 + 0.4 * k, "gain_single_axis": g, "gain_axis_at_icr": g + 0.01}
+            for k, g in enumerate(gains)
+        ]
+        return FamilyAnswer.of("x", {}, options, rows)
+
+    cubic, free = answer([0.97, 0.98, 0.99]), answer([1.02, 1.03, 1.01], family="free")
+    text = family_verdict([cubic, free]).text
+    assert "only inside the seed's cubic, not in the other 1 family" in text
+    assert "artefact of the family" in text and "mean -2.00 %" in text and "mean +2.00 %" in text
+    assert "free trajectory (direct collocation, 20 intervals" in text
+    text = family_verdict([free, answer([1.1, 1.2, 1.3], bezier_degree=8)]).text
+    assert "In none of the 2 families does the best four-bar need less energy" in text
+    text = family_verdict([cubic, answer([0.9, 0.9, 0.9], bezier_degree=8)]).text
+    assert (
+        "In every one of the 2 families the best four-bar needs less energy than the best" in text
+    )
+    verdict = family_verdict([cubic, free])
+    assert verdict.speeds == (0.6, 1.0, 1.4)
+    with pytest.raises(bk.InvalidInput):
+        family_verdict([])
