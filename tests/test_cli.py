@@ -21,6 +21,7 @@ COMMANDS = (
     "robustness",
     "design",
     "compare",
+    "allowance",
     "convergence",
     "describe",
     "optimize",

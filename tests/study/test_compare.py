@@ -363,3 +363,32 @@ def test_the_family_verdict_in_words():
     assert verdict.speeds == (0.6, 1.0, 1.4)
     with pytest.raises(bk.InvalidInput):
         family_verdict([])
+
+
+@pytest.mark.slow
+def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp_path):
+    """The limit: the cubic designs' free-trajectory gaits (8 collocation intervals), each a
+    free gait that passes the oracle and needs less energy than the robot's cubic gait it starts
+    from (the cubic is one trajectory of the free family); the report states both families."""
+    pytest.importorskip("cyipopt")
+    cubic_out, cubic = small
+    out = tmp_path / "free"
+    result = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
+                             options={"family": "free", "free_intervals": 8},
+                             beside=[cubic_out], **{**SMALL, "speeds": (1.0,)})  # fmt: skip
+    (row,) = result.rows
+    (at_cubic,) = [r for r in cubic.rows if r["speed"] == 1.0]
+    for name, (robot, _) in COMPARED.items():
+        (point,) = read_table(out / name)
+        gait = bk.Gait.load(out / name / point["gait_file"])
+        assert gait.robot == robot and gait.options["family"] == "free"
+        assert gait.check(gait.load_robot()).ok
+        assert row[f"cost_{name}"] == pytest.approx(gait.cost, rel=1e-12)
+        assert gait.cost < at_cubic[f"cost_{name}"]
+    md = " ".join((out / "report.md").read_text().split())
+    assert "Designs searched at the seed's cubic; their gaits re-evaluated at free trajectory" in md
+    assert "8 intervals" in md and "Across gait families" in md
+    assert [a.label.split(" (")[0] for a in result.families.answers] == [
+        "free trajectory",
+        "the seed's cubic",
+    ]
