@@ -319,7 +319,8 @@ def _verdict(out, rows, arguments, icr, geometry, ax_config, notes, computed, fi
         entry: dict[str, float] = {"speed": s}
         for name in COMPARED:
             entry[f"cost_{name}"] = float(by[name][s]["cost"])
-            entry[f"delta_{name}"] = float(by[name][s]["delta"])
+            delta = by[name][s]["delta"]  # None: a free gait's (no Poincare map)
+            entry[f"delta_{name}"] = None if delta is None else float(delta)
         entry["gain_single_axis"] = entry["cost_fourbar"] / entry["cost_single_axis"]
         entry["gain_axis_at_icr"] = entry["cost_fourbar"] / entry["cost_axis_at_icr"]
         table.append(entry)

@@ -375,16 +375,18 @@ def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp
     out = tmp_path / "free"
     result = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
                              options={"family": "free", "free_intervals": 8},
-                             beside=[cubic_out], **{**SMALL, "speeds": (1.0,)})  # fmt: skip
-    (row,) = result.rows
-    (at_cubic,) = [r for r in cubic.rows if r["speed"] == 1.0]
-    for name, (robot, _) in COMPARED.items():
-        (point,) = read_table(out / name)
-        gait = bk.Gait.load(out / name / point["gait_file"])
-        assert gait.robot == robot and gait.options["family"] == "free"
-        assert gait.check(gait.load_robot()).ok
-        assert row[f"cost_{name}"] == pytest.approx(gait.cost, rel=1e-12)
-        assert gait.cost < at_cubic[f"cost_{name}"]
+                             beside=[cubic_out], **SMALL)  # fmt: skip
+    assert [r["speed"] for r in result.rows] == [0.9, 1.0]  # the second speed's start: no x0
+    for row in result.rows:
+        (at_cubic,) = [r for r in cubic.rows if r["speed"] == row["speed"]]
+        for name, (robot, _) in COMPARED.items():
+            (point,) = [p for p in read_table(out / name) if p["speed"] == row["speed"]]
+            gait = bk.Gait.load(out / name / point["gait_file"])
+            assert gait.robot == robot and gait.options["family"] == "free"
+            assert gait.check(gait.load_robot()).ok
+            assert row[f"cost_{name}"] == pytest.approx(gait.cost, rel=1e-12)
+            assert gait.cost < at_cubic[f"cost_{name}"]
+            assert row[f"delta_{name}"] is None  # no Poincare map of a free gait
     md = " ".join((out / "report.md").read_text().split())
     assert "Designs searched at the seed's cubic; their gaits re-evaluated at free trajectory" in md
     assert "8 intervals" in md and "Across gait families" in md
