@@ -198,3 +198,13 @@ def test_checks_on_the_threads_of_an_executor_agree_with_one_thread(study, tmp_p
     alone = [checked_gait(p)[1] for p in paths]
     assert ahead == alone
     assert [bool(r) for r in alone] == [False, False, False, True, True, False, False, False]
+
+
+def test_a_delta_that_is_none_agrees_with_none_and_nan_only():
+    """A free gait has no delta (None in its file, None or NaN in its row): such a row is backed;
+    None against a number is not."""
+    from bipedknee.study.backing import _close
+
+    assert _close(None, None) and _close(None, float("nan")) and _close(float("nan"), None)
+    assert not _close(None, 0.93) and not _close(0.93, None)
+    assert _close(0.93, 0.93) and not _close(0.93, 0.94)
