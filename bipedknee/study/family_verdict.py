@@ -268,11 +268,13 @@ def family_verdict(answers: Sequence[FamilyAnswer | str | os.PathLike]) -> Famil
     parts = []
     for a in answers:
         if not a.rows:
-            parts.append(f"{a.label}: no speed where all three robots walk.")
+            parts.append(
+                f"{a.label[0].upper()}{a.label[1:]}: no speed where all three robots walk."
+            )
             continue
         wins, losses = a.counts("gain_single_axis")
         parts.append(
-            f"{a.label} ({len(a.rows)} speeds, {a.rows[0]['speed']:g}-{a.rows[-1]['speed']:g} "
+            f"{a.label[0].upper()}{a.label[1:]} ({len(a.rows)} speeds, {a.rows[0]['speed']:g}-{a.rows[-1]['speed']:g} "
             f"m/s): the best four-bar is {_span(a.gains('gain_single_axis'))} against the best "
             f"single axis (mean {_pct(a.mean('gain_single_axis'))}; it wins at {wins}, loses at "
             f"{losses}) and {_span(a.gains('gain_axis_at_icr'))} against the single axis at its "

@@ -352,7 +352,7 @@ def test_the_family_verdict_in_words():
     text = family_verdict([cubic, free]).text
     assert "only inside the seed's cubic, not in the other 1 family" in text
     assert "artefact of the family" in text and "mean -2.00 %" in text and "mean +2.00 %" in text
-    assert "free trajectory (direct collocation, 20 intervals" in text
+    assert "Free trajectory (direct collocation, 20 intervals" in text  # a sentence's start
     text = family_verdict([free, answer([1.1, 1.2, 1.3], bezier_degree=8)]).text
     assert "In none of the 2 families does the best four-bar need less energy" in text
     text = family_verdict([cubic, answer([0.9, 0.9, 0.9], bezier_degree=8)]).text
