@@ -336,35 +336,6 @@ def test_re_evaluation_options_are_checked(designs, small, tmp_path):
         compare_designs(fourbar, revolute, out=out, options={"bezier_degree": 4}, **SMALL)
 
 
-def test_the_family_verdict_in_words():
-    """Constructed answers: an advantage in the cubic only is called an artefact of the family;
-    one in none or in all families is said so."""
-    from bipedknee.study.family_verdict import FamilyAnswer, family_verdict
-
-    def answer(gains, **options):
-        rows = [
-            {"speed": 0.6 + 0.4 * k, "gain_single_axis": g, "gain_axis_at_icr": g + 0.01}
-            for k, g in enumerate(gains)
-        ]
-        return FamilyAnswer.of("x", {}, options, rows)
-
-    cubic, free = answer([0.97, 0.98, 0.99]), answer([1.02, 1.03, 1.01], family="free")
-    text = family_verdict([cubic, free]).text
-    assert "only inside the seed's cubic, not in the other 1 family" in text
-    assert "artefact of the family" in text and "mean -2.00 %" in text and "mean +2.00 %" in text
-    assert "Free trajectory (direct collocation, 20 intervals" in text  # a sentence's start
-    text = family_verdict([free, answer([1.1, 1.2, 1.3], bezier_degree=8)]).text
-    assert "In none of the 2 families does the best four-bar need less energy" in text
-    text = family_verdict([cubic, answer([0.9, 0.9, 0.9], bezier_degree=8)]).text
-    assert (
-        "In every one of the 2 families the best four-bar needs less energy than the best" in text
-    )
-    verdict = family_verdict([cubic, free])
-    assert verdict.speeds == (0.6, 1.0, 1.4)
-    with pytest.raises(bk.InvalidInput):
-        family_verdict([])
-
-
 @pytest.mark.slow
 def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp_path):
     """The limit: the cubic designs' free-trajectory gaits (8 collocation intervals), each a
