@@ -387,10 +387,12 @@ COMPARE = Command(
 
 # ---------------------------------------------------------------------------- allowance
 def _allowance_arguments(p: argparse.ArgumentParser) -> None:
+    from ..model.knee_admissibility import AdmissibilityCriteria
     from ..study import allowance
     from ..study import design as design_module
 
     curve = allowance.allowance_curve
+    criteria = AdmissibilityCriteria()
     p.add_argument("--out", default=library_default(curve, "out"), help="output folder (resumable)")
     p.add_argument(
         "--heights",
@@ -404,7 +406,8 @@ def _allowance_arguments(p: argparse.ArgumentParser) -> None:
         "--aspect",
         type=float,
         default=library_default(curve, "aspect"),
-        help="pivot box width / height [-], 2/3: the four-bar search's 8 x 12 cm",
+        help="pivot box width / height [-] (the four-bar search's box: "
+        f"{100 * criteria.box_width:g} x {100 * criteria.box_height:g} cm)",
     )
     for knee, name in (("fourbar", "four-bar"), ("revolute", "single-axis")):
         p.add_argument(

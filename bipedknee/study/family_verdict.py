@@ -215,6 +215,8 @@ class FamilyVerdict:
         from .report import _Block
 
         def summary(a: FamilyAnswer, key: str) -> str:
+            if not a.rows:
+                return "-"
             wins, losses = a.counts(key)
             return (
                 f"{_span(a.gains(key))} (mean {_pct(a.mean(key))}; wins {wins}, loses {losses} "

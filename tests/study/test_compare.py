@@ -338,16 +338,17 @@ def test_re_evaluation_options_are_checked(designs, small, tmp_path):
 
 @pytest.mark.slow
 def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp_path):
-    """The limit: the cubic designs' free-trajectory gaits (8 collocation intervals), each a
+    """The limit: the cubic designs' free-trajectory gaits (the default 20 intervals: on 8 the
+    single axes' integrated motions miss the clearance by 0.5-1.3 % of its margin), each a
     free gait that passes the oracle and needs less energy than the robot's cubic gait it starts
     from (the cubic is one trajectory of the free family); the report states both families."""
     pytest.importorskip("cyipopt")
     cubic_out, cubic = small
     out = tmp_path / "free"
     result = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
-                             options={"family": "free", "free_intervals": 8},
+                             options={"family": "free"},
                              beside=[cubic_out], **SMALL)  # fmt: skip
-    assert [r["speed"] for r in result.rows] == [0.9, 1.0]  # the second speed's start: no x0
+    assert [r["speed"] for r in result.rows] == [0.9, 1.0], result.notes  # 2nd: no x0
     for row in result.rows:
         (at_cubic,) = [r for r in cubic.rows if r["speed"] == row["speed"]]
         for name, (robot, _) in COMPARED.items():
@@ -360,7 +361,7 @@ def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp
             assert row[f"delta_{name}"] is None  # no Poincare map of a free gait
     md = " ".join((out / "report.md").read_text().split())
     assert "Designs searched at the seed's cubic; their gaits re-evaluated at free trajectory" in md
-    assert "8 intervals" in md and "Across gait families" in md
+    assert "20 intervals" in md and "Across gait families" in md
     assert [a.label.split(" (")[0] for a in result.families.answers] == [
         "free trajectory",
         "the seed's cubic",

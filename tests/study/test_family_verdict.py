@@ -90,3 +90,13 @@ def test_a_comparison_folder_is_read_as_data(tmp_path):
         read_comparison(folder)
     with pytest.raises(bk.InvalidInput, match="beside"):
         read_comparison(3)
+
+
+def test_a_family_without_a_common_speed_is_said_so():
+    walking = FamilyAnswer.of("a", {}, {}, [
+        {"speed": 1.0, "gain_single_axis": 1.1, "gain_axis_at_icr": 1.0}])  # fmt: skip
+    verdict = family_verdict([walking, FamilyAnswer.of("b", {}, {"family": "free"}, [])])
+    assert "Free trajectory (direct collocation" in verdict.text
+    assert "no speed where all three robots walk" in verdict.text
+    assert verdict.speeds == () and "In none of the 1 families" in verdict.text
+    assert len(verdict.blocks()) == 2  # the paragraph and the table of families, no speed table
