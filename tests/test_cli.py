@@ -474,5 +474,5 @@ def test_a_subcommand_is_one_declaration_and_one_registration(monkeypatch, capsy
     toy = Command("toy", "a toy command", "A command added by the test.", arguments, run)
     monkeypatch.setattr(cli, "COMMANDS", (*cli.COMMANDS, toy))
     assert "a toy command" in _help(capsys)
-    assert "(default: 9)" in _help(capsys, "toy")
+    assert f"(default: {len(COMMANDS)})" in _help(capsys, "toy")
     assert main(["toy", "--count", "4"]) == 0 and ran == [4]
