@@ -402,8 +402,8 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
                 bar.point(failures=failures)
                 was_probe = chain.probe
                 chain.position += 1
-                if row["status"] == "ok":  # (a free gait has no parameters: x0 stays)
-                    chain.x0 = result["parameters"] or chain.x0
+                if row["status"] == "ok":
+                    chain.x0 = result["parameters"]
                 elif was_probe:  # gaits stop existing here: no need to probe further out
                     bar.point(len(chain.speeds) - chain.position, skipped=True)
                     chain.position = len(chain.speeds)
