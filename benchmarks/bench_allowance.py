@@ -1,4 +1,4 @@
-"""Speed of the allowance curve (issue 21 target: the curve for both structures in at most 20
+"""Speed of the allowance curve (target: the curve for both structures in at most 20
 minutes at the cubic on a 2-core machine). Prints its figures; asserts nothing.
 
 Usage: python benchmarks/bench_allowance.py [--heights H ...] [--workers W] [--out FOLDER]

@@ -1,4 +1,4 @@
-"""The fair verdict across gait families (issue 21 item 5): is the four-bar's advantage the
+"""The fair verdict across gait families: is the four-bar's advantage the
 linkage's, or the family's?
 
 A comparison (:func:`~.compare.compare_designs`) answers best against best inside one gait

@@ -1,4 +1,4 @@
-"""The fair verdict across gait families (issue 21 item 5): the words that say whether an
+"""The fair verdict across gait families: the words that say whether an
 advantage of the four-bar exists in every family, in none or only inside one, on constructed
 answers, and the reading of a comparison folder as data."""
 
