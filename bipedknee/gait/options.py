@@ -212,7 +212,7 @@ class GaitOptions:
             less than ``free_refine_tolerance`` or ``free_max_intervals`` is reached. False
             keeps ``free_intervals``.
         free_refine_tolerance: Relative change of C_W at which the mesh refinement (and the
-            weight continuation) stops; 0.1 % (issue 20).
+            weight continuation) stops; 0.1 %, the convergence asked of a free gait.
         free_max_intervals: Most intervals of the refinement (a doubling that would pass it is
             not made), 2 to :data:`MAX_FREE_INTERVALS`; 80: each doubling doubles the NLP and about doubles its
             solve, and Hermite-Simpson's fourth order puts 80 intervals' C_W within 0.01 % of
