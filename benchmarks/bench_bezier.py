@@ -6,7 +6,7 @@ figures; asserts nothing.
 For each robot, speed and degree, two ways to the optimum:
 
 * ``default``: one optimisation from the default start (the cubic of the default guess, interior
-  offsets 0) by :func:`~bipedknee.gait.solve.solve_problem`, repeated ``--runs`` times (median
+  offsets 0) by :func:`~bipedknee.gait.search.solve_problem`, repeated ``--runs`` times (median
   wall time), with SLSQP's function evaluations, the steps evaluated in all (finite differences
   included: ``size + 1`` per gradient), the time of one evaluation alone and inside a
   finite-difference batch, and the optimum's C_W on the output grid;

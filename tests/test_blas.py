@@ -9,7 +9,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 import bipedknee as bk
 from bipedknee import _blas
-from bipedknee.gait import solve
+from bipedknee.gait import search, solve
 
 
 def _blas_threads() -> set[int]:
@@ -78,13 +78,13 @@ def test_overlapping_solves_keep_one_thread_until_the_last_ends(
 def blas_seen_by_minimize(monkeypatch):
     """The BLAS thread counts seen by every SciPy run of a solve."""
     seen = []
-    real = solve._minimize
+    real = search._minimize
 
     def recording(*args, **kwargs):
         seen.append(_blas_threads())
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(solve, "_minimize", recording)
+    monkeypatch.setattr(search, "_minimize", recording)
     return seen
 
 

@@ -36,6 +36,7 @@ TESTED_IN = {
     "gait.collocation": ("gait/test_free.py", "the free gait's problem and its solve together"),
     "gait.compilation": ("test_cache.py", "the kernels are compiled into the cache folder"),
     "gait.fast_profile": ("gait/test_evaluation.py", "against the Newton profile it replaces"),
+    "gait.search": ("gait/test_solve.py", "the search's starts and optima, through solve_problem"),
     "gait.profile": ("gait/test_evaluation.py", "the reference the fast profile is checked on"),
     "gait.kernels._jit": ("gait/test_kernels.py", "the compiled kernels, one test module"),
     "gait.kernels.boundary": ("gait/test_kernels.py", "the compiled kernels, one test module"),

@@ -43,7 +43,7 @@ MAX_RESTARTS = 100
 #: 1-5 s on one core, so 1024 (16x the default) bounds a point to about an hour.
 MAX_GLOBAL_STARTS = 1024
 
-#: The searches of :func:`~bipedknee.gait.solve.solve_problem` (``search``).
+#: The searches of :func:`~bipedknee.gait.search.solve_problem` (``search``).
 SEARCHES = ("local", "global")
 
 
@@ -234,7 +234,7 @@ class GaitOptions:
             restarts), enough within the study, whose warm starts and return sweeps carry optima
             between speeds; ``"global"``: those, then ``global_starts`` quasi-random starts over
             the whole parameter box, each after a feasibility phase, to find optima far from the
-            guess (:func:`~bipedknee.gait.solve.solve_problem`).
+            guess (:func:`~bipedknee.gait.search.solve_problem`).
         global_starts: Starts of a global search, a scrambled Sobol sequence over the parameter
             box; 64 (8 per parameter of the cubic problem); 1 to :data:`MAX_GLOBAL_STARTS`.
         global_seed: Seed of the global search's Sobol scrambling (same seed, same starts).

@@ -1,6 +1,6 @@
 """The global search's starts kept in a gait's record, and their reuse by a later solve.
 
-The global starts of a problem (:func:`bipedknee.gait.solve.global_starts`) depend only on the
+The global starts of a problem (:func:`bipedknee.gait.search.global_starts`) depend only on the
 problem: the robot, the speed, the stance leg and the gait options, the local starts' own options
 (``restarts``, ``restart_tolerance``) aside, since each global start runs on its own. A second
 solve of the same problem (a study's return sweep re-solving a point from its neighbour's gait)
@@ -82,7 +82,7 @@ def reuse(problem: GaitProblem, record: Any) -> tuple[list[Any], int] | None:
     well formed (the starts then run)."""
     from scipy.optimize import OptimizeResult
 
-    from .solve import StartOutcome, _cost
+    from .search import StartOutcome, _cost
 
     if not isinstance(record, Mapping) or record.get("version") != RECORD_VERSION:
         return None

@@ -11,6 +11,7 @@ from _gaits import biped, gait
 
 import bipedknee as bk
 from bipedknee.gait import constraints, reference
+from bipedknee.gait import search as search_module
 from bipedknee.gait import solve as solve_module
 from bipedknee.gait.options import GaitOptions
 from bipedknee.gait.problem import GaitProblem
@@ -328,7 +329,7 @@ def test_the_chain_keeps_the_elevated_gait_where_the_search_ends_costlier(monkey
     """Where SLSQP leaves every start of degree 5 for a costlier point, the gait of degree 4,
     elevated, is the gait of degree 5 ("elevated+kept"): the chain's promise holds whatever the
     optimiser does."""
-    real = solve_module._minimize
+    real = search_module._minimize
 
     def spoiled(problem, x0, method, max_iterations):
         result = real(problem, x0, method, max_iterations)
@@ -337,7 +338,7 @@ def test_the_chain_keeps_the_elevated_gait_where_the_search_ends_costlier(monkey
             result.status, result.success = 8, False
         return result
 
-    monkeypatch.setattr(solve_module, "_minimize", spoiled)
+    monkeypatch.setattr(search_module, "_minimize", spoiled)
     g = bk.optimize_gait(biped("revolute"), 1.0, bezier_degree=5)
     assert g.metrics["start"] == "elevated+kept"
     assert [c["degree"] for c in g.metrics["chain"]] == [3, 4]

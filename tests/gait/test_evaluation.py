@@ -146,16 +146,16 @@ def test_integrals_of_a_batch_equal_the_integrals_of_its_steps():
 
 
 def test_restarts_stop_once_two_starts_agree(monkeypatch):
-    import bipedknee.gait.solve as solve
+    import bipedknee.gait.search as search
 
     calls = []
-    original = solve._minimize
+    original = search._minimize
 
     def counting(problem, x0, method, iterations):
         calls.append(x0)
         return original(problem, x0, method, iterations)
 
-    monkeypatch.setattr(solve, "_minimize", counting)
+    monkeypatch.setattr(search, "_minimize", counting)
     b = biped("revolute")
     solve_problem(GaitProblem(b, 1.0, bk.GaitOptions(restarts=3, restart_tolerance=0.5)))
     assert len(calls) == 2  # default and restart1 agree within 50 %

@@ -167,11 +167,11 @@ def test_trust_constr_reaches_the_slsqp_optimum_from_a_warm_start():
 
 
 def test_a_run_cut_off_by_the_iteration_limit_is_repaired_and_continued(monkeypatch):
-    from bipedknee.gait import solve
+    from bipedknee.gait import search
 
     problem = GaitProblem(biped("revolute"), 1.0, bk.GaitOptions(max_iterations=5))
     runs, repairs = [], []
-    minimize, feasibility = solve._minimize, solve._feasibility_phase
+    minimize, feasibility = search._minimize, search._feasibility_phase
 
     def spy_minimize(pr, x0, method, max_iterations):
         result = minimize(pr, x0, method, max_iterations)
@@ -182,9 +182,9 @@ def test_a_run_cut_off_by_the_iteration_limit_is_repaired_and_continued(monkeypa
         repairs.append(x0.copy())
         return feasibility(pr, x0)
 
-    monkeypatch.setattr(solve, "_minimize", spy_minimize)
-    monkeypatch.setattr(solve, "_feasibility_phase", spy_feasibility)
-    solution = solve.solve_problem(problem)
+    monkeypatch.setattr(search, "_minimize", spy_minimize)
+    monkeypatch.setattr(search, "_feasibility_phase", spy_feasibility)
+    solution = search.solve_problem(problem)
     p, result, start = solution.parameters, solution.result, solution.start
     (_, status, nit, stopped), (x_second, _, nit_second, _) = runs[:2]
     assert status == 9 and nit == 5  # five SLSQP iterations do not reach the optimum
