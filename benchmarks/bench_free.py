@@ -4,7 +4,7 @@ error. Prints its figures; asserts nothing.
 For each robot and speed: the virtual-constraint gait (the warm start, ``optimize_gait`` with the
 defaults: the seed's cubic), then the free problem on the default mesh and on a mesh twice as
 fine, each solved by IPOPT from the warm start (:func:`~bipedknee.gait.free.solve_free_problem`)
-and checked by the per-interval integration (:func:`~bipedknee.gait.free.integrate_intervals`).
+and checked by the per-interval integration (:func:`~bipedknee.gait.free_check.integrate_intervals`).
 Printed: the solve's wall time, IPOPT's iterations and evaluations of the rows, the time of one
 warm evaluation (rows and Jacobian, CPU time), the collocated and the integrated C_W, the largest state miss
 at the next mesh point, and the relative C_W difference between the two meshes.

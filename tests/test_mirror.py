@@ -35,6 +35,7 @@ TESTED_IN = {
     # the gait layer
     "gait.collocation": ("gait/test_free.py", "the free gait's problem and its solve together"),
     "gait.compilation": ("test_cache.py", "the kernels are compiled into the cache folder"),
+    "gait.free_check": ("gait/test_free.py", "the free gait's check and build, with its solve"),
     "gait.fast_profile": ("gait/test_evaluation.py", "against the Newton profile it replaces"),
     "gait.search": ("gait/test_solve.py", "the search's starts and optima, through solve_problem"),
     "gait.profile": ("gait/test_evaluation.py", "the reference the fast profile is checked on"),

@@ -25,7 +25,7 @@ the speed equality, so the collocated cost is linear in ``p``. A cost read at po
 torque-rate term ``rho / d * int |dGamma/dt|^2 dt`` (``GaitOptions.torque_rate_weight`` rho,
 exact on the quadratic torques), lowered by a continuation as long as the solution's motion
 passes its check (:func:`bipedknee.gait.free.solve_free`), and
-:func:`bipedknee.gait.free.integrate_intervals` checks every solution by integrating the solved
+:func:`bipedknee.gait.free_check.integrate_intervals` checks every solution by integrating the solved
 torques over each interval.
 
 **Evaluation.** The rows and the Jacobian are computed for all the mesh points at once: the

@@ -471,7 +471,7 @@ def gait_fields(data: Any, path: Any = "<dict>", robot: Any = None) -> dict[str,
     if free:
         if delta is not None:
             raise fail(f"delta is {delta!r}, expected null for a free gait (no zero dynamics)")
-        from .free import free_record
+        from .free_check import free_record
 
         free_record(metrics, fail)
     return dict(

@@ -201,7 +201,7 @@ class Gait:
             InvalidInput: ``biped`` is not a Biped, or ``tolerance`` is not positive.
         """
         if self.virtual_constraints is None:  # a free gait: no parameters for the oracle
-            from .free import check_free_gait
+            from .free_check import check_free_gait
 
             return check_free_gait(self, biped, tolerance, speed)
         from .reference import check_gait

@@ -57,7 +57,7 @@ def warm_start(gait: Any) -> list[float] | dict[str, Any] | None:
     """
     if getattr(gait, "virtual_constraints", None) is not None:
         return [float(v) for v in gait.metrics["parameters"].values()]
-    from .free import free_record
+    from .free_check import free_record
 
     try:
         t, q, dq, torque, power = free_record(
@@ -208,7 +208,7 @@ def solve_free_starts(problem: Any, warm: Any, given: Mapping[str, Any] | None, 
     speed (:func:`~bipedknee.gait.free.initial_guess`), then, when ``given``,
     :data:`NEIGHBOUR_START`, the neighbour's free gait carried here (:func:`carried_mesh`). Each
     start that IPOPT solves (status 0 or 1, the scaled violation within the problem's
-    ``feasibility_tolerance``) is built into a gait (:func:`~bipedknee.gait.free.build_free_gait`,
+    ``feasibility_tolerance``) is built into a gait (:func:`~bipedknee.gait.free_check.build_free_gait`,
     the per-interval integration); the cheapest gait feasible on its integrated motion wins,
     else the least violating built one (which the caller refuses). The gait's
     ``metrics["start"]`` names its start, ``metrics["free_trajectory"]["start_costs"]`` holds
