@@ -34,6 +34,7 @@ TESTED_IN = {
     "cli.robot_commands": ("test_cli.py", "the commands, through main()"),
     # the gait layer
     "gait.collocation": ("gait/test_free.py", "the free gait's problem and its solve together"),
+    "gait.collocation_rows": ("gait/test_free.py", "the free problem's rows, with its solve"),
     "gait.compilation": ("test_cache.py", "the kernels are compiled into the cache folder"),
     "gait.free_check": ("gait/test_free.py", "the free gait's check and build, with its solve"),
     "gait.fast_profile": ("gait/test_evaluation.py", "against the Newton profile it replaces"),
