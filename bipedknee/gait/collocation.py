@@ -1,4 +1,4 @@
-"""The free-trajectory gait problem: direct collocation of one step of single support (issue 20).
+"""The free-trajectory gait problem: direct collocation of one step of single support.
 
 No virtual constraint: the joint trajectories and the four motor torques are the decision
 variables, the period is free, and the step closes on itself through the impact with leg exchange
