@@ -20,6 +20,10 @@ separate base joints (a composite root joint would give wrong RNEA derivatives i
 The ground reaction on the stance foot is ``tau[0:2]`` (the prismatic base rows: ``m (a_G + g)``
 of eq. 2), the actuated velocity ``S J dTheta``; the impact (eqs. 3-5) is differentiated through
 its linear system ``[A_e, -J_R2^T; J_R2, 0] [dX_e+; I] = [A_e dX_e-; 0]``.
+
+The module is longer than the package's other modules because it is one chain rule: the
+point-by-point derivatives and their batched forms over a collocation mesh share every
+intermediate (J, its variations, the frame accelerations) and are checked against each other.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@ A bipedknee description is a URDF whose tree is rooted at the trunk, with an ext
 
 yourdfpy drops unknown elements when it writes a URDF, so bipedknee reads this element itself from
 the URDF text and never round-trips a description through yourdfpy.
+
+One concept, a description (rendered, cached, parsed, validated), keeps this module slightly
+above the package's 600 lines; its physical checks live in :mod:`.urdf_check`.
 """
 
 from __future__ import annotations
