@@ -336,6 +336,11 @@ def test_re_evaluation_options_are_checked(designs, small, tmp_path):
         compare_designs(fourbar, revolute, out=out, options={"bezier_degree": 4}, **SMALL)
 
 
+#: The free family on one IPOPT solve of the default 20 intervals: the comparison's plumbing at
+#: another family is under test here, not the free gait's convergence (tests/gait/test_free.py).
+FREE_ONE_SOLVE = {"family": "free", "free_refine": False, "free_weight_continuation": False}
+
+
 @pytest.mark.slow
 def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp_path):
     """The limit: the cubic designs' free-trajectory gaits (the default 20 intervals: on 8 the
@@ -346,7 +351,7 @@ def test_the_designs_at_the_free_trajectory_beside_the_cubic(small, designs, tmp
     cubic_out, cubic = small
     out = tmp_path / "free"
     result = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
-                             options={"family": "free"},
+                             options=FREE_ONE_SOLVE,
                              beside=[cubic_out], **SMALL)  # fmt: skip
     assert [r["speed"] for r in result.rows] == [0.9, 1.0], result.notes  # 2nd: no x0
     for row in result.rows:

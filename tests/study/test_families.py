@@ -11,6 +11,11 @@ from bipedknee.gait import warm_start
 from bipedknee.study import limit
 from bipedknee.study.runner import read_table, run_study
 
+#: The free family on one IPOPT solve of the default 20 intervals: these tests hold the study's,
+#: the design search's and the robustness run's plumbing of a family, not the free gait's
+#: convergence (its continuation and refinement are held by tests/gait/test_free.py).
+ONE_SOLVE = {"free_refine": False, "free_weight_continuation": False}
+
 
 # ------------------------------------------------------------------------ end to end
 @pytest.mark.slow
@@ -21,7 +26,7 @@ def test_a_study_of_free_gaits_end_to_end(tmp_path):
     backed by the oracle; a rerun computes nothing."""
     out = tmp_path / "free"
     kwargs = dict(robots=("revolute",), speeds=(1.0, 1.1), out=out, workers=1, probe=False,
-                  sweeps=False, progress=False, family="free")  # fmt: skip
+                  sweeps=False, progress=False, family="free", **ONE_SOLVE)  # fmt: skip
     result = run_study(**kwargs)
     assert [r["status"] for r in result.rows] == ["ok", "ok"], [r["reason"] for r in result.rows]
     gaits = {r["speed"]: bk.Gait.load(out / r["gait_file"]) for r in result.rows}
@@ -73,7 +78,7 @@ def test_a_design_search_of_free_gaits_end_to_end(tmp_path):
 
     small = dict(speeds=(1.0,), designs=16, refine=0, seed=1, study=False, progress=False,
                  reference_study=dict(speeds=(1.0,), probe=False, restarts=0, sweeps=False),
-                 workers=1, family="free")  # fmt: skip
+                 workers=1, family="free", **ONE_SOLVE)  # fmt: skip
     result = design_knee(out=tmp_path, **small)
     assert result.best is not None
     scored = [r for r in read_design_table(tmp_path) if r["status"] == "ok"]
@@ -94,7 +99,7 @@ def test_a_robustness_run_of_free_gaits_end_to_end(tmp_path):
 
     baseline = default_variants()[0]
     result = run_robustness(out=tmp_path, variants=(baseline,), speeds=(1.0,), workers=1,
-                            sweeps=False, progress=False, family="free")  # fmt: skip
+                            sweeps=False, progress=False, family="free", **ONE_SOLVE)  # fmt: skip
     cells = result.matrix.cells
     assert cells[("stability", baseline.name)].verdict == "untested"
     assert cells[("cost", baseline.name)].verdict in ("holds", "does not hold")
