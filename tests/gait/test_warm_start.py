@@ -5,32 +5,14 @@ to another speed and mesh."""
 from __future__ import annotations
 
 import json
-from functools import cache
 
 import numpy as np
 import pytest
-from _gaits import biped, gait
+from _gaits import biped, free_problem, gait, motion_gait
 
 import bipedknee as bk
 from bipedknee.exceptions import InvalidInput
-from bipedknee.gait import collocation, free, warm_start
-from bipedknee.gait.options import GaitOptions
-
-
-@cache
-def motion_gait(robot: str = "revolute") -> bk.Gait:
-    """A gait of the free family built from the cubic gait's motion at 1.0 m/s without a solve
-    (the decision vector of its samples on the default mesh, integrated per interval): a free
-    gait's file and record, at the cost of one integration."""
-    problem = collocation.FreeGaitProblem(biped(robot), 1.0, GaitOptions(family="free"))
-    z = free.initial_guess(problem, gait(robot))
-    solution = free.FreeSolution(z, problem.collocated_cost(z), 0.0, 0.0, 0, "", 0, 0.0)
-    return free.build_free_gait(problem, solution, gait(robot))
-
-
-def free_problem(speed: float, intervals: int = 20, robot: str = "revolute"):
-    options = GaitOptions(family="free", free_intervals=intervals)
-    return collocation.FreeGaitProblem(biped(robot), speed, options)
+from bipedknee.gait import warm_start
 
 
 # ------------------------------------------------------------------------ warm starts

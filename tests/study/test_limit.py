@@ -4,34 +4,14 @@ cubic's in the study's report (:mod:`bipedknee.study.limit`)."""
 from __future__ import annotations
 
 import math
-from functools import cache
 
 import numpy as np
 import pytest
-from _gaits import biped, gait
+from _gaits import motion_gait
 
-import bipedknee as bk
 from bipedknee.exceptions import InvalidInput, StudyError
-from bipedknee.gait import collocation, free
-from bipedknee.gait.options import GaitOptions
 from bipedknee.study import backing, claims, limit, report
 from bipedknee.study.runner import run_study
-
-
-@cache
-def motion_gait(robot: str = "revolute") -> bk.Gait:
-    """A gait of the free family built from the cubic gait's motion at 1.0 m/s without a solve
-    (the decision vector of its samples on the default mesh, integrated per interval): a free
-    gait's file and record, at the cost of one integration."""
-    problem = collocation.FreeGaitProblem(biped(robot), 1.0, GaitOptions(family="free"))
-    z = free.initial_guess(problem, gait(robot))
-    solution = free.FreeSolution(z, problem.collocated_cost(z), 0.0, 0.0, 0, "", 0, 0.0)
-    return free.build_free_gait(problem, solution, gait(robot))
-
-
-def free_problem(speed: float, intervals: int = 20, robot: str = "revolute"):
-    options = GaitOptions(family="free", free_intervals=intervals)
-    return collocation.FreeGaitProblem(biped(robot), speed, options)
 
 
 # ------------------------------------------------------------------------ claims and rows
