@@ -17,7 +17,9 @@ once (local processes), then the same search runs on a ``distributed.LocalCluste
 times (exploration and refinement) are printed side by side with their ratio and whether the two
 tables are the same designs with the same numbers. A refinement (Nelder-Mead) evaluates its
 designs one after the other, so only the exploration can use every worker: ``--refine 0``
-measures the part that parallelises.
+measures the part that parallelises. Each cluster's CPU time is printed too (every worker's and
+this process's): on a shared machine the wall-time ratio says how many cores were free, the CPU
+times that the work was the same and split between the workers.
 """
 
 from __future__ import annotations
@@ -90,6 +92,11 @@ def main() -> None:
     print(f"load average after {os.getloadavg()}")
 
 
+def _cpu() -> float:
+    """CPU time of the process it runs in [s] (run on every worker by ``Client.run``)."""
+    return time.process_time()
+
+
 def dask(args: argparse.Namespace) -> None:
     """The same single-axis search on LocalClusters of each size, side by side."""
     import distributed
@@ -118,14 +125,20 @@ def dask(args: argparse.Namespace) -> None:
                 distributed.Client(cluster) as client,
             ):  # fmt: skip
                 client.wait_for_workers(n)
+                before, client_before = client.run(_cpu), time.process_time()
                 result = design_knee(out=out, knee="revolute", scheduler=client, study=False,
                                      figures=False, progress=False, **budget)  # fmt: skip
+                after, client_cpu = client.run(_cpu), time.process_time() - client_before
+            worker_cpu = sorted(after[w] - before[w] for w in after)
             times[n] = result.timings.get("search", float("nan"))
             tables[n] = [{k: r.get(k) for k in ("id", "status", "objective")}
                          for r in read_design_table(out)]  # fmt: skip
             print(f"LocalCluster {n:2d} workers: search {times[n]:.1f} s, {result.computed} "
                   f"designs with gaits, {result.computed / times[n]:.2f} per second, load "
                   f"{os.getloadavg()[0]:.2f}")  # fmt: skip
+            print(f"  CPU: workers {', '.join(f'{c:.1f}' for c in worker_cpu)} s, this process "
+                  f"{client_cpu:.1f} s (the reference's gaits checked on loading, the gait files "
+                  f"written)")  # fmt: skip
     first = args.dask[0]
     for n in args.dask[1:]:
         print(f"ratio {first} / {n} workers: {times[first] / times[n]:.2f} (linear: {n / first:g})")

@@ -17,12 +17,18 @@ For each robot, speed and degree, two ways to the optimum:
   of the chain up to it (what ``optimize_gait`` at that degree costs from scratch: the sum of
   the solves below it; at the highest degree, the whole call, measured).
 
+``--row-interval K`` hands SLSQP the minima of runs of K check points (``GaitOptions.row_interval``;
+0, the default, every margin); the ratio of each degree's default-start time to the cubic's is
+printed after the table.
+
 Usage: python benchmarks/bench_bezier.py [--runs N] [--speeds 0.6 1.0 1.4] [--degrees 3 4 5 6 7 8]
+       [--row-interval K] [--no-chain]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
@@ -34,9 +40,11 @@ from bipedknee.gait.problem import GaitProblem
 from bipedknee.gait.solve import solve_problem
 
 
-def figures(biped: bk.Biped, speed: float, degree: int, runs: int) -> dict[str, float]:
+def figures(
+    biped: bk.Biped, speed: float, degree: int, runs: int, row_interval: int = 0
+) -> dict[str, float]:
     """Median optimisation time, SLSQP evaluations, steps evaluated, evaluation times, C_W."""
-    options = bk.GaitOptions(bezier_degree=degree)
+    options = bk.GaitOptions(bezier_degree=degree, row_interval=row_interval)
     times, cpu, nfev, steps = [], [], [], []
     solution = None
     for _ in range(runs):
@@ -61,11 +69,13 @@ def figures(biped: bk.Biped, speed: float, degree: int, runs: int) -> dict[str, 
     }
 
 
-def chain_figures(biped: bk.Biped, speed: float, degree: int) -> dict[int, dict]:
+def chain_figures(
+    biped: bk.Biped, speed: float, degree: int, row_interval: int = 0
+) -> dict[int, dict]:
     """The chain of ``optimize_gait`` up to a degree: per degree, C_W, winning start, own solve
     time and cumulative time [s]; the top degree's cumulative time is the whole call's."""
     tic, tac = time.perf_counter(), time.process_time()
-    g = bk.optimize_gait(biped, speed, bezier_degree=degree)
+    g = bk.optimize_gait(biped, speed, bezier_degree=degree, row_interval=row_interval)
     total, cpu = time.perf_counter() - tic, time.process_time() - tac
     entries = [*g.metrics.get("chain", []), {"degree": degree, "cost": g.cost,
                "start": g.metrics["start"], "wall_time": g.metrics["wall_time"]}]  # fmt: skip
@@ -83,10 +93,13 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3, help="optimisations per point (default)")
     parser.add_argument("--speeds", type=float, nargs="+", default=[0.6, 1.0, 1.4])
     parser.add_argument("--degrees", type=int, nargs="+", default=[3, 4, 5, 6, 7, 8])
+    parser.add_argument("--row-interval", type=int, default=0, help="GaitOptions.row_interval")
+    parser.add_argument("--no-chain", action="store_true", help="skip optimize_gait's chain")
     args = parser.parse_args()
+    k = args.row_interval
     print(
         f"bipedknee {bk.__version__}; {args.runs} optimisations per point (median time); "
-        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+        f"row_interval {k}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     )
     print(
         f"{'':<32}{'default start':-^63}  {'chain (optimize_gait)':-^51}\n"
@@ -94,14 +107,22 @@ def main() -> None:
         f"{'nfev':>6}{'steps':>7}{'alone':>8}{'batched':>8}{'C_W [J/m]':>11}{'feas.':>6}"
         f"{'solve [s]':>11}{'total [s]':>10}{'cpu':>6}{'C_W [J/m]':>11}{'start':>15}"
     )
+    ratios = []
     for robot in ("revolute", "fourbar"):
         biped = bk.load_biped(robot)
         bk.optimize_gait(biped, 1.0)  # the kernels compiled and loaded before any timing
         for speed in args.speeds:
-            chain = chain_figures(biped, speed, max(args.degrees))
+            chain = (
+                {}
+                if args.no_chain
+                else chain_figures(biped, speed, max(args.degrees), row_interval=k)
+            )
+            times = {}
             for degree in args.degrees:
-                f = figures(biped, speed, degree, args.runs)
-                c = chain[degree]
+                f = figures(biped, speed, degree, args.runs, row_interval=k)
+                times[degree] = f["time"]
+                c = chain.get(degree, {"wall_time": math.nan, "cumulative": math.nan,
+                                       "cost": math.nan, "start": "-"})  # fmt: skip
                 cpu = f"{c['cpu']:>6.2f}" if "cpu" in c else f"{'':>6}"
                 print(
                     f"{robot:<10}{speed:>8.2f}{degree:>7}{f['size']:>7}{f['time']:>10.3f}"
@@ -110,6 +131,13 @@ def main() -> None:
                     f"{str(f['feasible']):>6}{c['wall_time']:>11.3f}{c['cumulative']:>10.3f}"
                     f"{cpu}{c['cost']:>11.3f}{c['start']:>15}"
                 )
+            if 3 in times:
+                ratios.append((robot, speed, times))
+    for robot, speed, times in ratios:
+        print(
+            f"{robot} {speed:.2f} m/s, time / cubic's: "
+            + ", ".join(f"degree {m} {t / times[3]:.2f}" for m, t in times.items() if m != 3)
+        )
     print(
         "gait, solve, total: wall time; cpu: CPU time of this process (less sensitive to the "
         "load) [s]\n"
@@ -119,6 +147,7 @@ def main() -> None:
         "own starts (elevated, default);\n  total: the chain up to that degree (optimize_gait at "
         "that degree from scratch)"
     )
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -9,13 +9,17 @@ evaluated), and one full evaluation (a ``StepEvaluation`` with all its arrays, w
 does not build). The floor is the Pinocchio calls one evaluation makes, timed alone in a loop on the
 same configurations, in the same round as the evaluations.
 
-Usage: python benchmarks/bench_gait.py [--runs N] [--rounds R] [--speed V]
+``--row-interval K`` hands SLSQP the minima of runs of K check points (``GaitOptions.row_interval``;
+0, the default, every margin).
+
+Usage: python benchmarks/bench_gait.py [--runs N] [--rounds R] [--speed V] [--row-interval K]
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import statistics
 import time
 
@@ -122,20 +126,23 @@ def paired_figures(problem: GaitProblem, p: np.ndarray, rounds: int = 10) -> dic
     return {n: statistics.median(col) for n, col in zip(names, zip(*rows))}
 
 
-def optimisation_figures(robot: str, speed: float, runs: int) -> dict[str, float]:
+def optimisation_figures(
+    robot: str, speed: float, runs: int, row_interval: int = 0
+) -> dict[str, float]:
     """Median time of one optimisation from the default guess, its range, SLSQP's function
     evaluations, the steps evaluated in all (finite differences included) and the cost."""
     times, nfev, steps = [], [], []
     gait = None
     for _ in range(runs):
         biped = bk.load_biped(robot)  # cold start: knee maps and caches rebuilt
-        problem = GaitProblem(biped, speed)
+        problem = GaitProblem(biped, speed, bk.GaitOptions(row_interval=row_interval))
         tic = time.perf_counter()
         solution = solve_problem(problem)  # on one BLAS thread, as every caller
         times.append(time.perf_counter() - tic)
         nfev.append(solution.result.nfev)
         steps.append(solution.evaluations)
-        gait = bk.optimize_gait(biped, speed) if gait is None else gait
+        if gait is None:
+            gait = bk.optimize_gait(biped, speed, row_interval=row_interval)
     return {
         "median": statistics.median(times),
         "min": min(times),
@@ -151,8 +158,12 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5, help="optimisations per robot")
     parser.add_argument("--rounds", type=int, default=10, help="paired evaluation rounds")
     parser.add_argument("--speed", type=float, default=1.0)
+    parser.add_argument("--row-interval", type=int, default=0, help="GaitOptions.row_interval")
     args = parser.parse_args()
-    print(f"bipedknee {bk.__version__}, Pinocchio {pin.__version__}, speed {args.speed} m/s")
+    print(
+        f"bipedknee {bk.__version__}, Pinocchio {pin.__version__}, speed {args.speed} m/s, "
+        f"row_interval {args.row_interval}, load average {os.getloadavg()[0]:.1f}"
+    )
     print(
         f"{'robot':<10}{'floor':>7}{'alone':>7}{'batched':>8}{'full':>7}{'ratio':>12}"
         f"{'optimise [s]':>14}{'range [s]':>13}{'nfev':>6}{'steps':>7}"
@@ -161,7 +172,7 @@ def main() -> None:
     for robot in ("revolute", "fourbar"):
         problem = GaitProblem(bk.load_biped(robot), args.speed)
         e = paired_figures(problem, problem.initial_guess(), args.rounds)
-        o = optimisation_figures(robot, args.speed, args.runs)
+        o = optimisation_figures(robot, args.speed, args.runs, args.row_interval)
         ratio = f"{e['alone_ratio']:.2f} / {e['batched_ratio']:.2f}"
         print(
             f"{robot:<10}{e['floor'] * 1e3:>7.3f}{e['alone'] * 1e3:>7.3f}"

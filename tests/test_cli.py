@@ -476,3 +476,34 @@ def test_a_subcommand_is_one_declaration_and_one_registration(monkeypatch, capsy
     assert "a toy command" in _help(capsys)
     assert f"(default: {len(COMMANDS)})" in _help(capsys, "toy")
     assert main(["toy", "--count", "4"]) == 0 and ran == [4]
+
+
+def test_design_hands_its_criteria_and_mass_law_options_to_the_space(monkeypatch, capsys):
+    """``design``'s admissibility and mass-law options reach the design space it searches:
+    each given value in the field of its name (the angles from degrees to radians), the others
+    the dataclasses' defaults; ``--seed-masses`` leaves every density out."""
+    import functools
+    import math
+
+    from bipedknee.exceptions import InvalidInput
+    from bipedknee.model.knee_admissibility import AdmissibilityCriteria
+    from bipedknee.model.knee_geometry import MassLaw
+    from bipedknee.study import design as design_module
+
+    spaces = []
+
+    @functools.wraps(design_module.design_knee)  # its signature: the command's defaults
+    def design_knee(**kwargs):
+        spaces.append(kwargs["space"])
+        raise InvalidInput("space", "recorded", "a test's stop")
+
+    monkeypatch.setattr(design_module, "design_knee", design_knee)
+    argv = ["design", "--min-bar-angle", "30", "--box-width", "0.07", "--bar-d-density", "2.5"]
+    assert main(argv) == 2
+    assert main(["design", "--seed-masses", "--min-dead-point-angle", "45"]) == 2
+    capsys.readouterr()
+    given, fixed = spaces
+    assert given.criteria == AdmissibilityCriteria(box_width=0.07, min_bar_angle=math.pi / 6)
+    assert given.mass_law == MassLaw(bar_d_density=2.5)
+    assert fixed.criteria == AdmissibilityCriteria(min_dead_point_angle=math.pi / 4)
+    assert fixed.mass_law == MassLaw(bar_b_density=None, bar_d_density=None, thigh_and_bars=None)

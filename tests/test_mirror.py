@@ -33,6 +33,7 @@ TESTED_IN = {
     "cli.design_commands": ("test_cli.py", "the commands, through main()"),
     "cli.robot_commands": ("test_cli.py", "the commands, through main()"),
     # the gait layer
+    "gait.closed_loop": ("gait/test_floquet.py", "the controllers, through their return map"),
     "gait.collocation": ("gait/test_free.py", "the free gait's problem and its solve together"),
     "gait.collocation_rows": ("gait/test_free.py", "the free problem's rows, with its solve"),
     "gait.compilation": ("test_cache.py", "the kernels are compiled into the cache folder"),

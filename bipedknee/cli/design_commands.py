@@ -17,9 +17,16 @@ from .parsing import (
     Command,
     add_executor_options,
     add_gait_options,
+    add_no_sweeps,
+    add_out,
+    add_quiet,
+    add_restarts,
     add_speed_range,
+    executor_arguments,
     gait_options,
     library_default,
+    print_reports,
+    speeds_of,
 )
 from .tables import options_epilog
 
@@ -40,16 +47,8 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
 
     design_knee = design_module.design_knee
     criteria = AdmissibilityCriteria()
-    p.add_argument(
-        "--out", default=library_default(design_knee, "out"), help="design folder (resumable)"
-    )
-    p.add_argument(
-        "--speeds",
-        type=float,
-        nargs="+",
-        default=list(design_module.DEFAULT_SPEEDS),
-        help="objective speeds [m/s]",
-    )
+    add_out(p, design_knee, "design folder")
+    _add_objective_speeds(p)
     p.add_argument(
         "--knee",
         choices=robot_names(),
@@ -79,12 +78,7 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         f"{design_module.DEFAULT_REFINE_EVALUATIONS} four-bar, "
         f"{axis_module.DEFAULT_AXIS_REFINE_EVALUATIONS} single-axis)",
     )
-    p.add_argument(
-        "--seed",
-        type=int,
-        default=library_default(design_knee, "seed"),
-        help="seed of the scrambled Sobol sequence",
-    )
+    _add_sobol_seed(p, "sequence")
     p.add_argument(
         "--family-separation",
         type=float,
@@ -115,45 +109,11 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         help="--knee revolute: keep each segment's mass, centre of mass and inertia, or scale "
         "them with the segment lengths",
     )
-    p.add_argument(
-        "--box-width", type=float, default=criteria.box_width, help="pivot box width (x) [m]"
-    )
-    p.add_argument(
-        "--box-height", type=float, default=criteria.box_height, help="pivot box height (z) [m]"
-    )
-    p.add_argument(
-        "--min-bar-angle",
-        type=float,
-        default=math.degrees(criteria.min_bar_angle),
-        help="least angle between the bars [deg]",
-    )
-    p.add_argument(
-        "--min-dead-point-angle",
-        type=float,
-        default=math.degrees(criteria.min_dead_point_angle),
-        help="least angle between bar b and the shin segment (motor dead point) [deg]",
-    )
-    p.add_argument(
-        "--min-link-length", type=float, default=criteria.min_link_length, help="shortest link [m]"
-    )
-    p.add_argument(
-        "--bar-b-density",
-        type=float,
-        default=DEFAULT_MASS_LAW.bar_b_density,
-        help="bar b mass per length [kg/m] (the seed's m_b / l_b)",
-    )
-    p.add_argument(
-        "--bar-d-density",
-        type=float,
-        default=DEFAULT_MASS_LAW.bar_d_density,
-        help="bar d mass per length [kg/m] (the seed's m_d / l_d)",
-    )
-    p.add_argument(
-        "--thigh-and-bars",
-        type=float,
-        default=DEFAULT_MASS_LAW.thigh_and_bars,
-        help="thigh plus bars of one leg [kg] (the thigh takes what the bars do not)",
-    )
+    for name, text, degrees in _CRITERIA:
+        value = getattr(criteria, name)
+        _add_field(p, name, math.degrees(value) if degrees else value, text)
+    for name, text in _MASS_LAW:
+        _add_field(p, name, getattr(DEFAULT_MASS_LAW, name), text)
     p.add_argument(
         "--seed-masses",
         action="store_true",
@@ -164,7 +124,82 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-study", action="store_true", help="skip the full study of the best design")
     add_reference_options(p)
     add_gait_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet(p)
+
+
+#: The admissibility criteria ``design`` takes as options: the field of
+#: :class:`~bipedknee.model.knee_admissibility.AdmissibilityCriteria` (the option's name, its
+#: underscores as dashes), the help, and whether the option is in degrees (the field in radians).
+_CRITERIA = (
+    ("box_width", "pivot box width (x) [m]", False),
+    ("box_height", "pivot box height (z) [m]", False),
+    ("min_bar_angle", "least angle between the bars [deg]", True),
+    (
+        "min_dead_point_angle",
+        "least angle between bar b and the shin segment (motor dead point) [deg]",
+        True,
+    ),
+    ("min_link_length", "shortest link [m]", False),
+)
+
+#: The four-bar's mass law as options of ``design``: the field of
+#: :class:`~bipedknee.model.knee_geometry.MassLaw` (the option's name) and the help.
+_MASS_LAW = (
+    ("bar_b_density", "bar b mass per length [kg/m] (the seed's m_b / l_b)"),
+    ("bar_d_density", "bar d mass per length [kg/m] (the seed's m_d / l_d)"),
+    ("thigh_and_bars", "thigh plus bars of one leg [kg] (the thigh takes what the bars do not)"),
+)
+
+
+def _add_field(p: argparse.ArgumentParser, name: str, default: float, text: str) -> None:
+    """A number option named after a dataclass field (``min_bar_angle``: ``--min-bar-angle``)."""
+    p.add_argument("--" + name.replace("_", "-"), type=float, default=default, help=text)
+
+
+def _criteria(args: argparse.Namespace) -> Any:
+    """The :class:`~bipedknee.model.knee_admissibility.AdmissibilityCriteria` of the options of
+    :data:`_CRITERIA` (degrees converted to radians)."""
+    from ..model.knee_admissibility import AdmissibilityCriteria
+
+    values = {name: getattr(args, name) for name, _, _ in _CRITERIA}
+    return AdmissibilityCriteria(
+        **{name: math.radians(values[name]) if deg else values[name] for name, _, deg in _CRITERIA}
+    )
+
+
+def _mass_law(args: argparse.Namespace) -> Any:
+    """The :class:`~bipedknee.model.knee_geometry.MassLaw` of the options of :data:`_MASS_LAW`
+    (``--seed-masses``: none of them, the seed's fixed masses)."""
+    from ..model.knee_geometry import MassLaw
+
+    return MassLaw(
+        **{name: None if args.seed_masses else getattr(args, name) for name, _ in _MASS_LAW}
+    )
+
+
+def _add_objective_speeds(p: argparse.ArgumentParser) -> None:
+    """``--speeds``: the objective speeds of a design search (its default's)."""
+    from ..study.design import DEFAULT_SPEEDS
+
+    p.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_SPEEDS),
+        help="objective speeds [m/s]",
+    )
+
+
+def _add_sobol_seed(p: argparse.ArgumentParser, sequences: str) -> None:
+    """``--seed``: the seed of a design search's Sobol ``sequences`` (the search's default)."""
+    from ..study.design import design_knee
+
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=library_default(design_knee, "seed"),
+        help=f"seed of the scrambled Sobol {sequences}",
+    )
 
 
 def add_reference_options(p: argparse.ArgumentParser) -> None:
@@ -211,9 +246,7 @@ def _reference_study(args: argparse.Namespace) -> dict[str, Any] | None:
 
 def _run_design(args: argparse.Namespace) -> int:
     from ..exceptions import InvalidInput
-    from ..model.knee_admissibility import AdmissibilityCriteria
     from ..model.knee_axis import DEFAULT_AXIS_BOX, AxisMassLaw
-    from ..model.knee_geometry import MassLaw
     from ..study.axis_design import AxisDesignSpace, read_box
     from ..study.design import DesignSpace, design_knee
 
@@ -227,19 +260,7 @@ def _run_design(args: argparse.Namespace) -> int:
             raise InvalidInput(
                 "--box/--mass-law", args.box or args.mass_law, "options of --knee revolute only"
             )
-        criteria = AdmissibilityCriteria(
-            box_width=args.box_width,
-            box_height=args.box_height,
-            min_bar_angle=math.radians(args.min_bar_angle),
-            min_dead_point_angle=math.radians(args.min_dead_point_angle),
-            min_link_length=args.min_link_length,
-        )
-        law = MassLaw(
-            bar_b_density=None if args.seed_masses else args.bar_b_density,
-            bar_d_density=None if args.seed_masses else args.bar_d_density,
-            thigh_and_bars=None if args.seed_masses else args.thigh_and_bars,
-        )
-        space = DesignSpace(criteria, law)
+        space = DesignSpace(_criteria(args), _mass_law(args))
     result = design_knee(
         out=args.out,
         speeds=args.speeds,
@@ -251,11 +272,10 @@ def _run_design(args: argparse.Namespace) -> int:
         knee=args.knee,
         family_separation=args.family_separation,
         simplex=args.simplex,
-        workers=args.workers,
-        scheduler=args.scheduler,
         study=not args.no_study,
         progress=not args.quiet,
         reference_study=_reference_study(args),
+        **executor_arguments(args),
         **gait_options(args.option),
     )
     counts = ", ".join(f"{v} {k}" for k, v in sorted(result.counts.items()))
@@ -279,8 +299,7 @@ def _run_design(args: argparse.Namespace) -> int:
         f"the single-axis knee on average ({ratios})"
     )
     print(f"  xacro arguments: {result.out / 'best_design.json'}")
-    for path in result.report:
-        print(f"  report: {path}")
+    print_reports(result)
     return 0
 
 
@@ -311,21 +330,10 @@ def _compare_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--revolute", required=True, metavar="DESIGN_DIR", help="single-axis design folder"
     )
-    p.add_argument(
-        "--out",
-        default=library_default(compare_designs, "out"),
-        help="comparison folder (resumable)",
-    )
+    add_out(p, compare_designs, "comparison folder")
     add_speed_range(p)
-    p.add_argument(
-        "--restarts",
-        type=int,
-        default=library_default(compare_designs, "restarts"),
-        help="deterministic restarts per point",
-    )
-    p.add_argument(
-        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
-    )
+    add_restarts(p, compare_designs)
+    add_no_sweeps(p)
     p.add_argument(
         "--beside",
         nargs="+",
@@ -335,32 +343,29 @@ def _compare_arguments(p: argparse.ArgumentParser) -> None:
     )
     add_gait_options(p)
     add_executor_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet(p)
 
 
 def _run_compare(args: argparse.Namespace) -> int:
     from ..study.compare import compare_designs
-    from ..study.runner import speed_range
 
     result = compare_designs(
         fourbar=args.fourbar,
         revolute=args.revolute,
         out=args.out,
-        speeds=speed_range(args.speed_min, args.speed_max, args.speed_step),
+        speeds=speeds_of(args),
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
-        workers=args.workers,
-        scheduler=args.scheduler,
         progress=not args.quiet,
         options=gait_options(args.option),
         beside=args.beside,
+        **executor_arguments(args),
     )
     print(f"{len(result.rows)} speeds compared in {result.out} ({result.computed} points now)")
     print(f"  {result.verdict}")
     if result.families is not None:
         print(f"  across gait families: {result.families.text}")
-    for path in result.report:
-        print(f"  report: {path}")
+    print_reports(result)
     return 0
 
 
@@ -389,11 +394,10 @@ COMPARE = Command(
 def _allowance_arguments(p: argparse.ArgumentParser) -> None:
     from ..model.knee_admissibility import AdmissibilityCriteria
     from ..study import allowance
-    from ..study import design as design_module
 
     curve = allowance.allowance_curve
     criteria = AdmissibilityCriteria()
-    p.add_argument("--out", default=library_default(curve, "out"), help="output folder (resumable)")
+    add_out(p, curve, "output folder")
     p.add_argument(
         "--heights",
         type=float,
@@ -424,23 +428,12 @@ def _allowance_arguments(p: argparse.ArgumentParser) -> None:
         default=library_default(curve, "icr_designs"),
         help="Sobol points of the four-bar sample that makes each single-axis box",
     )
-    p.add_argument(
-        "--speeds",
-        type=float,
-        nargs="+",
-        default=list(design_module.DEFAULT_SPEEDS),
-        help="objective speeds [m/s]",
-    )
-    p.add_argument(
-        "--seed",
-        type=int,
-        default=library_default(design_module.design_knee, "seed"),
-        help="seed of the scrambled Sobol sequences",
-    )
+    _add_objective_speeds(p)
+    _add_sobol_seed(p, "sequences")
     add_reference_options(p)
     add_executor_options(p)
     add_gait_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet(p)
 
 
 def _run_allowance(args: argparse.Namespace) -> int:
@@ -453,12 +446,11 @@ def _run_allowance(args: argparse.Namespace) -> int:
         fourbar_budget=args.fourbar_budget,
         revolute_budget=args.revolute_budget,
         icr_designs=args.icr_designs,
-        workers=args.workers,
-        scheduler=args.scheduler,
         progress=not args.quiet,
         speeds=args.speeds,
         seed=args.seed,
         reference_study=_reference_study(args),
+        **executor_arguments(args),
         **gait_options(args.option),
     )
     print(f"allowance curve in {result.out} ({result.computed} designs computed now)")
@@ -470,8 +462,7 @@ def _run_allowance(args: argparse.Namespace) -> int:
             cells.append(f"{name} " + ("-" if value != value else f"{100 * (value - 1):+.2f} %"))
         width = by["fourbar", height]["width"]
         print(f"  pivot box {100 * width:.3g} x {100 * height:.3g} cm: " + ", ".join(cells))
-    for path in result.report:
-        print(f"  report: {path}")
+    print_reports(result)
     return 0
 
 

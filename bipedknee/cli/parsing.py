@@ -261,6 +261,44 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def executor_arguments(args: argparse.Namespace) -> dict[str, Any]:
+    """The keywords ``workers`` and ``scheduler`` of :func:`add_executor_options`' options."""
+    return {"workers": args.workers, "scheduler": args.scheduler}
+
+
+def add_out(p: argparse.ArgumentParser, function: Callable[..., Any], what: str) -> None:
+    """``--out``: the folder a command writes and a rerun resumes, with ``function``'s default."""
+    p.add_argument("--out", default=library_default(function, "out"), help=f"{what} (resumable)")
+
+
+def add_restarts(p: argparse.ArgumentParser, function: Callable[..., Any]) -> None:
+    """``--restarts``: the restarts per point of a study, with ``function``'s default."""
+    p.add_argument(
+        "--restarts",
+        type=int,
+        default=library_default(function, "restarts"),
+        help="deterministic restarts per point",
+    )
+
+
+def add_no_sweeps(p: argparse.ArgumentParser) -> None:
+    """``--no-sweeps``: a study without its return sweeps (``sweeps=False``)."""
+    p.add_argument(
+        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
+    )
+
+
+def add_quiet(p: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress bar (``progress=False``)."""
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def print_reports(result: Any) -> None:
+    """One line per report file of a command's result (its ``report`` paths)."""
+    for path in result.report:
+        print(f"  report: {path}")
+
+
 def add_speed_range(p: argparse.ArgumentParser) -> None:
     """``--speed-min``, ``--speed-max``, ``--speed-step``: the study's speed range, with the
     defaults of :func:`~bipedknee.study.runner.speed_range`."""
@@ -284,6 +322,14 @@ def add_speed_range(p: argparse.ArgumentParser) -> None:
         default=library_default(speed_range, "step"),
         help="speed step [m/s]",
     )
+
+
+def speeds_of(args: argparse.Namespace) -> tuple[float, ...]:
+    """The speeds of :func:`add_speed_range`'s options
+    (:func:`~bipedknee.study.runner.speed_range`)."""
+    from ..study.runner import speed_range
+
+    return speed_range(args.speed_min, args.speed_max, args.speed_step)
 
 
 # ---------------------------------------------------------------------------- commands

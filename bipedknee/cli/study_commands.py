@@ -12,10 +12,17 @@ from .parsing import (
     Command,
     add_executor_options,
     add_gait_options,
+    add_no_sweeps,
+    add_out,
+    add_quiet,
+    add_restarts,
     add_speed_range,
+    executor_arguments,
     gait_options,
     library_default,
+    print_reports,
     read_arguments,
+    speeds_of,
 )
 from .tables import options_epilog
 
@@ -32,16 +39,9 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
         help="robot names",
     )
     add_speed_range(p)
-    p.add_argument(
-        "--out", default=library_default(run_study, "out"), help="output folder (resumable)"
-    )
+    add_out(p, run_study, "output folder")
     add_executor_options(p)
-    p.add_argument(
-        "--restarts",
-        type=int,
-        default=library_default(run_study, "restarts"),
-        help="deterministic restarts per point",
-    )
+    add_restarts(p, run_study)
     p.add_argument(
         "--fourbar-args",
         metavar="FILE",
@@ -62,9 +62,7 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help=f"do not probe beyond the range ({probes[0]:.1f}-{probes[1]:.1f} m/s)",
     )
-    p.add_argument(
-        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
-    )
+    add_no_sweeps(p)
     p.add_argument(
         "--free-limit",
         nargs="*",
@@ -82,13 +80,12 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
         help="with --free-limit: also the limit of a design folder's best design",
     )
     add_gait_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet(p)
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    from ..study.runner import run_study, speed_range
+    from ..study.runner import run_study
 
-    speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
     robot_arguments = {}
     if args.fourbar_args:
         robot_arguments["fourbar"] = read_arguments(args.fourbar_args, "--fourbar-args")
@@ -96,10 +93,8 @@ def _run_study(args: argparse.Namespace) -> int:
         robot_arguments["revolute"] = read_arguments(args.revolute_args, "--revolute-args")
     result = run_study(
         robots=args.robots,
-        speeds=speeds,
+        speeds=speeds_of(args),
         out=args.out,
-        workers=args.workers,
-        scheduler=args.scheduler,
         probe=not args.no_probe,
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
@@ -107,6 +102,7 @@ def _run_study(args: argparse.Namespace) -> int:
         robot_arguments=robot_arguments or None,
         limit_speeds=args.free_limit,
         limit_design=args.limit_design,
+        **executor_arguments(args),
         **gait_options(args.option),
     )
     failed = [r for r in result.rows if r["status"] != "ok"]
@@ -118,8 +114,7 @@ def _run_study(args: argparse.Namespace) -> int:
     for robot, span in result.feasible_range.items():
         text = "none" if span is None else f"{span[0]:.2f}-{span[1]:.2f} m/s"
         print(f"  feasible speeds of {robot}: {text}")
-    for path in result.report:
-        print(f"  report: {path}")
+    print_reports(result)
     return 0
 
 
@@ -143,9 +138,7 @@ def _robustness_arguments(p: argparse.ArgumentParser) -> None:
     from ..study.design import design_knee
     from ..study.robustness import run_robustness
 
-    p.add_argument(
-        "--out", default=library_default(run_robustness, "out"), help="output folder (resumable)"
-    )
+    add_out(p, run_robustness, "output folder")
     p.add_argument(
         "--variants",
         nargs="+",
@@ -170,29 +163,21 @@ def _robustness_arguments(p: argparse.ArgumentParser) -> None:
     )
     add_speed_range(p)
     add_executor_options(p)
-    p.add_argument(
-        "--restarts",
-        type=int,
-        default=library_default(run_robustness, "restarts"),
-        help="deterministic restarts per point",
-    )
+    add_restarts(p, run_robustness)
     p.add_argument("--probe", action="store_true", help="also probe beyond the range (slower)")
-    p.add_argument(
-        "--no-sweeps", action="store_true", help="skip the return sweeps along the speed axis"
-    )
+    add_no_sweeps(p)
     p.add_argument(
         "--variant-reports",
         action="store_true",
         help="also write each variant's figures and study report (slower)",
     )
     add_gait_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet(p)
 
 
 def _run_robustness(args: argparse.Namespace) -> int:
     from ..exceptions import InvalidInput, UnknownParameter
     from ..study.robustness import default_variants, run_robustness
-    from ..study.runner import speed_range
 
     declared = default_variants(args.design)
     if args.list:
@@ -214,18 +199,16 @@ def _run_robustness(args: argparse.Namespace) -> int:
         if declared[0].name in args.exclude:
             raise InvalidInput("--exclude", declared[0].name, "a variant other than the baseline")
         chosen = tuple(v for v in chosen if v.name not in args.exclude)
-    speeds = speed_range(args.speed_min, args.speed_max, args.speed_step)
     result = run_robustness(
         out=args.out,
         variants=chosen,
-        speeds=speeds,
-        workers=args.workers,
-        scheduler=args.scheduler,
+        speeds=speeds_of(args),
         restarts=args.restarts,
         sweeps=not args.no_sweeps,
         probe=args.probe,
         progress=not args.quiet,
         variant_reports=args.variant_reports,
+        **executor_arguments(args),
         **gait_options(args.option),
     )
     print(
@@ -236,8 +219,7 @@ def _run_robustness(args: argparse.Namespace) -> int:
         print(f"  skipped {name}: {why}")
     if result.matrix is not None:
         print(result.matrix.paragraph())
-    for path in result.report:
-        print(f"  report: {path}")
+    print_reports(result)
     return 0
 
 
@@ -296,7 +278,7 @@ def _convergence_arguments(p: argparse.ArgumentParser) -> None:
         help="Bezier degrees (3: the seed's cubic)",
     )
     p.add_argument("--no-free", action="store_true", help="leave out the free-trajectory gait")
-    p.add_argument("--out", default=convergence.DEFAULT_OUT, help="output folder (resumable)")
+    add_out(p, convergence.run_convergence, "output folder")
     add_executor_options(p)
     add_gait_options(p)
 
@@ -310,8 +292,7 @@ def _run_convergence(args: argparse.Namespace) -> int:
         degrees=args.degrees,
         free=not args.no_free,
         out=args.out,
-        workers=args.workers,
-        scheduler=args.scheduler,
+        **executor_arguments(args),
         **gait_options(args.option),
     )
     print(
@@ -327,8 +308,7 @@ def _run_convergence(args: argparse.Namespace) -> int:
             f"  {robot}: {within} within {_percent(CONVERGED)} of the free-trajectory optimum at "
             "every speed"
         )
-    for path in result.report:
-        print(f"  report: {path}")
+    print_reports(result)
     return 0
 
 

@@ -20,13 +20,17 @@ Imports :mod:`bipedknee.model` only (nothing from :mod:`bipedknee.study` or
 * :mod:`.result`: :class:`Gait`, its metrics, summary and checks; :mod:`.gait_file`: its file
   format (``bipedknee-gait/3``), written and read; :mod:`.fit`: a gait on the robot it belongs to;
 * :mod:`.collocation` and :mod:`.free`: the free-trajectory gait (direct collocation, IPOPT);
-* :mod:`.simulate`: simulation of a gait under its own control law.
+* :mod:`.closed_loop`: a gait's controllers (the virtual constraints' ``"hzd"``, the
+  ``"tracking"`` of any gait) and one step of the hybrid map; :mod:`.simulate`: simulation of a
+  gait under a controller; :mod:`.floquet`: the Floquet multipliers of its return map (a free
+  gait's stability measure).
 """
 
 from .._lazy import lazy_exports
 
 _EXPORTS = {
     "ACTUATORS": ".result",
+    "FloquetResult": ".floquet",
     "GAIT_FORMAT": ".gait_file",
     "Gait": ".result",
     "GaitOptions": ".options",
@@ -38,6 +42,7 @@ _EXPORTS = {
     "Solution": ".solve",
     "VirtualConstraints": ".virtual_constraints",
     "ZeroDynamics": ".zero_dynamics",
+    "floquet_multipliers": ".floquet",
     "optimize_gait": ".solve",
     "simulate": ".simulate",
     "solve_problem": ".solve",

@@ -191,7 +191,12 @@ class FreeGaitProblem:
         self.n = self.between_column + 4 * self.nb + 1
         self._last: tuple[bytes, dict] | None = None
         self._structure = None
+        self._hessian_structure = None
         self.evaluations = 0
+        self.hessian_evaluations = 0
+        #: The differences along Theta of the Hessian, "forward" or "central"
+        #: (:data:`bipedknee.gait.collocation_hessian.DIFFERENCES` says why forward).
+        self.hessian_differences = "forward"
         self.iterations = 0
         self._rows = self._row_layout()
         self._point_columns = POINT_SIZE * np.arange(self.mesh.points)[:, None] + np.arange(
@@ -415,6 +420,45 @@ class FreeGaitProblem:
         if self._structure is None:
             self._structure = blocks.structure()
         return blocks.data()
+
+    def hessian(self, z, lagrange, obj_factor) -> np.ndarray:
+        """Values of the Lagrangian's Hessian ``nabla^2 (obj_factor f + lagrange . g)``, lower
+        triangle in the order of :meth:`hessianstructure`
+        (:mod:`bipedknee.gait.collocation_hessian`).
+
+        Raises:
+            InvalidInput: Multipliers not m finite numbers, or a non-finite objective factor.
+        """
+        from .collocation_hessian import LowerTriangle, hessian_blocks
+
+        lagrange = np.asarray(lagrange, dtype=float)
+        if lagrange.shape != (self.m,) or not np.all(np.isfinite(lagrange)):
+            raise InvalidInput("lagrange", lagrange.shape, f"{self.m} finite multipliers")
+        if not np.isfinite(obj_factor):
+            raise InvalidInput("obj_factor", obj_factor, "a finite number")
+        blocks = hessian_blocks(self, np.asarray(z, dtype=float), lagrange, float(obj_factor),
+                                self.hessian_differences)  # fmt: skip
+        if self._hessian_structure is None:
+            self._hessian_structure = LowerTriangle(blocks)
+        self.hessian_evaluations += 1
+        return self._hessian_structure.values(blocks)
+
+    def hessianstructure(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, columns) of the Hessian's lower-triangle nonzeros (fixed by the layout)."""
+        if self._hessian_structure is None:
+            raise InvalidInput("hessianstructure", None, "a call of hessian() first")
+        return self._hessian_structure.rows, self._hessian_structure.cols
+
+    def sparse_hessian(self, z, lagrange, obj_factor: float = 1.0):
+        """The Lagrangian's Hessian as a symmetric SciPy CSR matrix (n x n)."""
+        from scipy.sparse import coo_matrix
+
+        values = self.hessian(z, lagrange, obj_factor)
+        rows, cols = self.hessianstructure()
+        lower = coo_matrix((values, (rows, cols)), shape=(self.n, self.n))
+        off = rows != cols
+        upper = coo_matrix((values[off], (cols[off], rows[off])), shape=(self.n, self.n))
+        return (lower + upper).tocsr()
 
     def sparse_jacobian(self, z):
         """The Jacobian as a SciPy CSR matrix (m x n)."""

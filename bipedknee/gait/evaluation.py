@@ -226,6 +226,8 @@ class Evaluator:
 
     def _run(self, P: np.ndarray, nodes: int, full: bool) -> list:
         P = np.ascontiguousarray(P, dtype=float)  # one compiled layout of the kernels
+        if not P.flags.writeable:  # a read-only array (a gait's parameters) is another type
+            P = P.copy()
         fast, c = self.fast, self.constants(nodes)
         status, ends, index, X_end, J_end = kernels.lane_start(P, *c.start, _NO_HIPS, *c.angles)
         codes = status.tolist()  # plain integers: a NumPy comparison with an enum costs 3 us

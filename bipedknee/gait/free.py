@@ -7,9 +7,11 @@ point of the free problem, so the free optimum costs at most its C_W.
 **Solver.** IPOPT through ``cyipopt`` (``pip install "bipedknee[free]"``, the ``cyipopt-wheels``
 manylinux wheel with IPOPT bundled): an interior-point method for large sparse NLPs that takes
 the problem's exact sparse Jacobian (analytical derivatives of the dynamics and the impact,
-:mod:`bipedknee.model.derivatives`), with a limited-memory quasi-Newton Hessian (the dynamics'
-second derivatives are not available). SciPy's SLSQP, which the virtual-constraint problem
-uses, factors dense matrices of the problem's size (about 1500 x 2500 here) at every iteration.
+:mod:`bipedknee.model.derivatives`) and the exact Hessian of its Lagrangian
+(:mod:`bipedknee.gait.collocation_hessian`), so that it takes Newton steps; IPOPT's
+limited-memory quasi-Newton Hessian is the other route (``GaitOptions.free_hessian``). SciPy's
+SLSQP, which the virtual-constraint problem uses, factors dense matrices of the problem's size
+(about 1500 x 2500 here) at every iteration.
 
 **The check between the points** (:func:`~bipedknee.gait.free_check.integrate_intervals`): the solved torques (the quadratic
 of each interval through its three points) drive the reduced dynamics from each interval's first
@@ -87,14 +89,32 @@ CONSTRAINT_TOLERANCE = 1e-7
 #: Most IPOPT iterations of one solve (a limited-memory Hessian needs more than Newton's).
 MAX_SOLVER_ITERATIONS = 3000
 
-#: IPOPT's options: a limited-memory quasi-Newton Hessian (no second derivatives of the dynamics),
-#: silent.
-IPOPT_OPTIONS = {
-    "hessian_approximation": "limited-memory",
-    "print_level": 0,
-    "sb": "yes",
-    "mu_strategy": "adaptive",
+#: IPOPT's options, silent (the Hessian is ``GaitOptions.free_hessian``'s).
+IPOPT_OPTIONS = {"print_level": 0, "sb": "yes"}
+
+#: The barrier strategy of each Hessian route. Newton steps: Fiacco-McCormick's monotone
+#: barrier from ``mu_init = 1e-3`` (the warm start is feasible to 1e-2 of the scaled rows), measured
+#: on the revolute robot at 1.0 m/s, 20 intervals, from the cubic gait: 53 iterations against 115
+#: with the adaptive barrier, 71 from IPOPT's default ``mu_init = 0.1``; 1e-4 stopped in another
+#: local optimum (C_W 30.77 against 30.68 J/m). The limited-memory route keeps the adaptive barrier
+#: (monotone measured slower there: 11-19 s against 7-9 s on a quiet machine).
+ROUTE_IPOPT_OPTIONS = {
+    "exact": {"hessian_approximation": "exact", "mu_strategy": "monotone", "mu_init": 1e-3},
+    "limited-memory": {"hessian_approximation": "limited-memory", "mu_strategy": "adaptive"},
 }
+
+
+class _FirstOrder:
+    """A problem's first-order callbacks alone: IPOPT reads a ``hessian`` attribute as the
+    exact Hessian, so the limited-memory route hands it this view."""
+
+    def __init__(self, problem: FreeGaitProblem):
+        self.objective = problem.objective
+        self.gradient = problem.gradient
+        self.constraints = problem.constraints
+        self.jacobian = problem.jacobian
+        self.jacobianstructure = problem.jacobianstructure
+        self.intermediate = problem.intermediate
 
 
 @dataclass(frozen=True)
@@ -192,10 +212,16 @@ def solve_free_problem(
     lb, ub = problem.bounds()
     z0 = np.clip(z0, lb, ub)
     problem.jacobian(z0)  # fixes the structure
+    exact = problem.options.free_hessian == "exact"
+    if exact and problem._hessian_structure is None:
+        problem.hessian(z0, np.zeros(problem.m), 1.0)  # fixes the Hessian's structure
     cl, cu = problem.constraint_bounds()
-    nlp = cyipopt.Problem(n=problem.n, m=problem.m, problem_obj=problem, lb=lb, ub=ub, cl=cl, cu=cu)
+    callbacks = problem if exact else _FirstOrder(problem)
+    nlp = cyipopt.Problem(n=problem.n, m=problem.m, problem_obj=callbacks, lb=lb, ub=ub, cl=cl,
+                          cu=cu)  # fmt: skip
     settings = {
         **IPOPT_OPTIONS,
+        **ROUTE_IPOPT_OPTIONS[problem.options.free_hessian],
         "tol": tolerance,
         "constr_viol_tol": CONSTRAINT_TOLERANCE,
         "acceptable_tol": 10 * tolerance,
@@ -222,7 +248,15 @@ def solve_free_problem(
     )
 
 
-CONTINUATION_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
+#: IPOPT's options of the weight continuation's solves, by Hessian route: each starts from the
+#: previous solution, so the barrier starts small and the variables are not pushed off their
+#: bounds. Newton steps from ``mu_init = 1e-4`` (measured at 1.0 m/s, 20 intervals, the 1e-6
+#: solve from the 1e-5 one: revolute 73 iterations against 109 from 1e-5, four-bar 52 against
+#: 75, the same optimum within 0.1 % of C_W); the limited-memory route from 1e-5.
+CONTINUATION_IPOPT_OPTIONS = {
+    "exact": {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6},
+    "limited-memory": {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6},
+}
 
 #: Factor by which the weight continuation divides the torque-rate weight at each solve: a
 #: decade, so that each solve starts close to its optimum (the previous one) and the default 1e-5
@@ -385,7 +419,9 @@ def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = N
     while opt.free_weight_continuation and rho / WEIGHT_FACTOR >= opt.free_min_torque_rate_weight:
         rho /= WEIGHT_FACTOR
         trial = FreeGaitProblem(biped, speed, opt.with_changes(torque_rate_weight=rho))
-        solution, check, stage = attempt(trial, best[1].z, CONTINUATION_IPOPT_OPTIONS)
+        solution, check, stage = attempt(
+            trial, best[1].z, CONTINUATION_IPOPT_OPTIONS[opt.free_hessian]
+        )
         previous = best[2].integrated_cost
         if stage.kept and not check.integrated_cost <= previous:
             stage = replace(
@@ -411,6 +447,20 @@ def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = N
         if abs(previous - solution.cost) <= opt.free_refine_tolerance * solution.cost:
             break
     return (*best, stages)
+
+
+def _refuse_infeasible(biped: Any, speed: float, gait: Any, solution: Any, tolerance: float):
+    """Raise :class:`GaitNotFound` (with ``gait`` as its best) when the integrated motion of a
+    free gait violates a constraint by more than ``tolerance``."""
+    if not gait.is_feasible(tolerance):
+        worst = min(gait.constraint_margins.items(), key=lambda kv: kv[1])
+        raise GaitNotFound(
+            biped.name,
+            speed,
+            f"the integrated motion violates {worst[0]} (normalised margin {worst[1]:.3g})",
+            best=gait,
+            result=solution,
+        )
 
 
 def optimize_free(
@@ -447,15 +497,7 @@ def optimize_free(
             f"{solution.violation:.3g})",
             result=solution,
         )
-    if not first.is_feasible(options.feasibility_tolerance):
-        worst = min(first.constraint_margins.items(), key=lambda kv: kv[1])
-        raise GaitNotFound(
-            biped.name,
-            speed,
-            f"the integrated motion violates {worst[0]} (normalised margin {worst[1]:.3g})",
-            best=first,
-            result=solution,
-        )
+    _refuse_infeasible(biped, speed, first, solution, options.feasibility_tolerance)
     # the first solve's winner, then the weight continuation and the mesh refinement from it
     problem, solution, _, stages = solve_free(
         biped, speed, options, warm, first=(problem, solution)
@@ -464,15 +506,8 @@ def optimize_free(
                            stages=stages, options=options)  # fmt: skip
     gait.metrics["start"] = first.metrics["start"]
     gait.metrics["free_trajectory"]["start_costs"] = first.metrics["free_trajectory"]["start_costs"]
-    if not gait.is_feasible(options.feasibility_tolerance):
-        worst = min(gait.constraint_margins.items(), key=lambda kv: kv[1])
-        raise GaitNotFound(
-            biped.name,
-            speed,
-            f"the integrated motion violates {worst[0]} (normalised margin {worst[1]:.3g})",
-            best=gait,
-            result=solution,
-        )
+    gait.metrics["free_trajectory"]["hessian"] = options.free_hessian
+    _refuse_infeasible(biped, speed, gait, solution, options.feasibility_tolerance)
     return gait
 
 

@@ -5,7 +5,8 @@ A solution of the :class:`~bipedknee.gait.collocation.FreeGaitProblem`
 (:func:`integrate_intervals`, the check the module :mod:`bipedknee.gait.free` describes): the
 state misses, the integrated C_W and the path constraints on the integrated motion
 (:func:`path_margins`) and at the impact (:func:`impact_margins`). :func:`build_free_gait`
-turns the kept solve into a gait whose samples are that integrated motion, :func:`free_record`
+turns the kept solve into a gait whose samples are that integrated motion (with its stability,
+:func:`stability_record`: no delta, the Floquet multipliers of its closed loop), :func:`free_record`
 is the record a gait file keeps of it, and :func:`check_free_gait` redoes the integration from a
 gait's recorded mesh.
 """
@@ -145,6 +146,17 @@ def torque_on_interval(torques: np.ndarray, k: int, s) -> np.ndarray:
     return ga * (1 - s) * (1 - 2 * s) + gm * 4 * s * (1 - s) + gc * s * (2 * s - 1)
 
 
+def _states_along(problem: FreeGaitProblem, theta, dtheta, torque) -> list[tuple[np.ndarray, Any]]:
+    """``(ddTheta, state)`` of the plain model (:meth:`Biped.forward_dynamics`, eq. 1, and
+    :meth:`Biped.state`) at each sample of a motion, the loops closed."""
+    biped, stance = problem.biped, problem.stance
+    out = []
+    for th, dth, gam in zip(theta, dtheta, torque):
+        dd = biped.forward_dynamics(th, dth, gam, stance=stance)
+        out.append((dd, biped.state(th, dth, dd, stance=stance)))
+    return out
+
+
 def path_margins(problem: FreeGaitProblem, theta, dtheta, torque, step_length: float) -> dict:
     """Worst normalised margin of each path constraint along a sampled motion (>= 0: holds).
 
@@ -155,9 +167,7 @@ def path_margins(problem: FreeGaitProblem, theta, dtheta, torque, step_length: f
     opt, biped = problem.options, problem.biped
     swing = biped.description.legs[biped.stance_legs(problem.stance)[1]].foot
     friction, foot, omega = [], [], []
-    for th, dth, gam in zip(theta, dtheta, torque):
-        dd = biped.forward_dynamics(th, dth, gam, stance=problem.stance)
-        st = biped.state(th, dth, dd, stance=problem.stance)
+    for _, st in _states_along(problem, theta, dtheta, torque):
         R = st.ground_reaction
         friction.append(opt.friction_coefficient * R[1] - abs(R[0]))
         foot.append(st.point(swing))
@@ -187,7 +197,8 @@ SCHEME = "hermite-simpson"
 #: Why a free gait reports no delta (``Gait.delta`` is None, ``metrics["stability"]``).
 NO_DELTA = (
     "delta of eq. (29) is the impact's momentum ratio on the hybrid zero dynamics of virtual "
-    "constraints; a free gait has no zero dynamics, so it has no delta"
+    "constraints; a free gait has no zero dynamics, so it has no delta; its stability is the "
+    "largest Floquet multiplier of its closed loop under a tracking controller (floquet)"
 )
 
 
@@ -229,6 +240,7 @@ def build_free_gait(
     wall_time: float = math.nan,
     stages: list[FreeStage] | None = None,
     options: Any = None,
+    floquet: bool | None = None,
 ):
     """The :class:`~bipedknee.gait.result.Gait` of a solved free problem.
 
@@ -245,6 +257,13 @@ def build_free_gait(
         stages: Every solve of :func:`~bipedknee.gait.free.solve_free`, recorded in ``metrics["free_trajectory"]``.
         options: The options the gait was asked with, recorded in the gait (default: the
             problem's).
+        floquet: Measure the Floquet multipliers of the gait's closed loop under the tracking
+            controller with its default gains
+            (:func:`~bipedknee.gait.floquet.floquet_multipliers`: 19 simulated steps, 10-30 s)
+            into ``metrics["stability"]["floquet"]`` (a record with ``max_modulus`` None and
+            the reason when the closed loop falls). Default: when ``stages`` is given, that is
+            for the kept gait of :func:`~bipedknee.gait.free.optimize_free`, not for the gaits
+            of the starts that compete for it.
     """
     from .result import ACTUATORS, Gait, GaitSamples, robot_record
 
@@ -252,28 +271,21 @@ def build_free_gait(
     check = integrate_intervals(problem, solution.z)
     u = problem.unpack(solution.z)
     T, d = u["period"], problem.step_length(solution.z)
-    ddq, omega, reaction, com = [], [], [], []
-    for th, dth, gam in zip(check.theta, check.dtheta, check.torque):
-        dd = biped.forward_dynamics(th, dth, gam, stance=problem.stance)
-        st = biped.state(th, dth, dd, stance=problem.stance)
-        ddq.append(dd)
-        omega.append(st.actuated_velocity)
-        reaction.append(st.ground_reaction)
-        com.append(st.com)
+    motion = _states_along(problem, check.theta, check.dtheta, check.torque)
     samples = GaitSamples(
         t=check.t.copy(),
         q=check.theta,
         dq=check.dtheta,
-        ddq=np.array(ddq),
+        ddq=np.array([dd for dd, _ in motion]),
         torque=check.torque,
-        actuated_velocity=np.array(omega),
-        ground_reaction=np.array(reaction),
+        actuated_velocity=np.array([st.actuated_velocity for _, st in motion]),
+        ground_reaction=np.array([st.ground_reaction for _, st in motion]),
     )
     impact_, result = impact_margins(problem, u["theta"][-1], u["dtheta"][-1], u["theta"][0])
     entries = _constraint_entries(problem, check.margins, impact_, d / T - problem.speed)
     energies = dict(zip(ACTUATORS, check.energies.tolist()))
     total = float(check.energies.sum())
-    com = np.array(com)
+    com = np.array([st.com for _, st in motion])
     metrics = {
         "energy": energies,
         "psi": {k: v / total if total > 0 else 0.0 for k, v in energies.items()},
@@ -320,7 +332,7 @@ def build_free_gait(
         "rear_foot_velocity": result.rear_foot_velocity.tolist(),
     }
     robot, robot_parameters, robot_urdf = robot_record(biped)
-    return Gait(
+    gait = Gait(
         robot=robot,
         robot_parameters=robot_parameters,
         robot_urdf=robot_urdf,
@@ -336,6 +348,22 @@ def build_free_gait(
         metrics=metrics,
         options=(options or opt).to_dict(),
     )
+    if floquet or (floquet is None and stages is not None):
+        metrics["stability"]["floquet"] = stability_record(gait, biped)
+    return gait
+
+
+def stability_record(gait: Any, biped: Any) -> dict[str, Any]:
+    """``metrics["stability"]["floquet"]`` of a free gait: its Floquet multipliers under the
+    tracking controller with the default gains, or the reason they could not be measured."""
+    from ..exceptions import BipedKneeError
+    from .closed_loop import DEFAULT_GAINS
+    from .floquet import floquet_failure, floquet_multipliers
+
+    try:
+        return floquet_multipliers(gait, robot=biped).to_dict()
+    except (BipedKneeError, np.linalg.LinAlgError) as exc:  # a closed loop that falls
+        return floquet_failure(exc, DEFAULT_GAINS, "tracking")
 
 
 def free_record(metrics: Any, fail: Any) -> np.ndarray:
@@ -414,15 +442,10 @@ def check_free_gait(gait: Any, biped: Any, tolerance: float = 1e-6, speed: float
     check = integrate_intervals(problem, z, times=gait.samples.t)
     samples = gait.samples
     expected = {"q": check.theta, "dq": check.dtheta, "torque": check.torque}
-    ddq, omega, reaction = [], [], []
-    for th, dth, gam in zip(samples.q, samples.dq, samples.torque):
-        dd = biped.forward_dynamics(th, dth, gam, stance=problem.stance)
-        st = biped.state(th, dth, dd, stance=problem.stance)
-        ddq.append(dd)
-        omega.append(st.actuated_velocity)
-        reaction.append(st.ground_reaction)
-    expected.update(ddq=np.array(ddq), actuated_velocity=np.array(omega),
-                    ground_reaction=np.array(reaction))  # fmt: skip
+    motion = _states_along(problem, samples.q, samples.dq, samples.torque)
+    expected.update(ddq=np.array([dd for dd, _ in motion]),
+                    actuated_velocity=np.array([st.actuated_velocity for _, st in motion]),
+                    ground_reaction=np.array([st.ground_reaction for _, st in motion]))  # fmt: skip
     differences = {
         name: float(
             np.max(np.abs(getattr(samples, name) - value)) / max(np.max(np.abs(value)), 1e-12)

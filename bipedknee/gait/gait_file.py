@@ -468,6 +468,9 @@ def gait_fields(data: Any, path: Any = "<dict>", robot: Any = None) -> dict[str,
         number(f"metrics.constraints.{key}.margin", entry["margin"])
         number(f"metrics.constraints.{key}.scale", entry["scale"], low=0.0)
     options = mapping("options", data["options"])
+    from .floquet import floquet_record
+
+    floquet_record(metrics, fail)
     if free:
         if delta is not None:
             raise fail(f"delta is {delta!r}, expected null for a free gait (no zero dynamics)")

@@ -70,6 +70,11 @@ FAMILIES = ("virtual", "free")
 #: seconds an iteration.
 MAX_FREE_INTERVALS = 400
 
+#: Hessians IPOPT may use on a free gait (``GaitOptions.free_hessian``): the exact Hessian of the
+#: Lagrangian (:mod:`bipedknee.gait.collocation_hessian`, Newton steps) or IPOPT's limited-memory
+#: quasi-Newton approximation (first derivatives only).
+FREE_HESSIANS = ("exact", "limited-memory")
+
 #: Spans of the clearance quartic of eq. (35) (``GaitOptions.clearance_span``) -> where it starts,
 #: in step lengths d from the stance foot; it ends at the landing point, x = d.
 CLEARANCE_SPANS = {"-d..d": -1.0, "0..d": 0.0}
@@ -174,6 +179,25 @@ class GaitOptions:
             clearance, joint stops, motor template, eqs. 31-32) are checked, by the optimiser and
             on the output grid alike: 161, a point every 0.6 % of the step; 5 to
             :data:`MAX_CHECK_POINTS`.
+        row_interval: What SLSQP is handed of each path constraint's margins at the check points.
+            0 (default): every margin, one row each (about 1940 rows at the default 161 points).
+            k > 0: the minimum of each run of k consecutive check points of each path curve (a
+            group's margins of one joint), re-selected at every point the optimiser evaluates,
+            with the margins of the boundary groups and the equalities as they are: about 12 x
+            161 / k rows. The minima cover every margin, so the rows handed are satisfied exactly
+            when every margin is (the start's check, the output grid's and ``Gait.check`` read
+            every margin as before), and a run that ends short of an optimum or infeasible is
+            solved again from its start with every margin. The default stays 0: the reduced rows
+            change SLSQP's path, not only its cost. Its first steps, from an identity Hessian,
+            are bounded by the linearisations of margins 1.5-7 scales from their bounds, so a
+            run stops elsewhere in the flat valley of the optimum or in another optimum. In the
+            default study (38 points with its probes, run both ways): k = 32 kept C_W within 2.1e-4 at every point but moved
+            step lengths by up to 0.46 % and delta by up to 0.036 %; k = 8 sent the revolute
+            robot at 0.4-0.7 m/s to other optima 0.5-6.8 % costlier; at degree 6 the four-bar
+            at 1.0 m/s from the default start ends 1.1 % costlier for k = 12 and 16. Nor is it
+            faster where it counts: SLSQP's own work is 40 % of a degree-6 gait, the finite
+            differences the rest (``benchmarks/bench_bezier.py --row-interval K``).
+            ``trust-constr`` is always handed every margin. 0 to :data:`MAX_CHECK_POINTS`.
         family: ``"virtual"`` (default; virtual constraints of degree ``bezier_degree``, the
             seed's family) or ``"free"`` (the free-trajectory gait by direct collocation
             (:mod:`bipedknee.gait.collocation`, IPOPT), the limit every virtual-constraint family
@@ -217,6 +241,12 @@ class GaitOptions:
             not made), 2 to :data:`MAX_FREE_INTERVALS`; 80: each doubling doubles the NLP and about doubles its
             solve, and Hermite-Simpson's fourth order puts 80 intervals' C_W within 0.01 % of
             the limit when 20 are within 0.3 %.
+        free_hessian: The Hessian IPOPT takes on a free gait (:data:`FREE_HESSIANS`):
+            ``"exact"`` (default), the Lagrangian's exact Hessian, so that IPOPT takes Newton
+            steps, whose count grows little with the mesh (measured on the revolute robot from
+            the cubic gait: 52 and 72 iterations on 20 and 40 intervals); ``"limited-memory"``,
+            IPOPT's quasi-Newton approximation from the first derivatives alone (175 and 795
+            iterations there, each cheaper; kept to compare the two on the same problem).
         method: ``"SLSQP"`` (the seed's SQP) or ``"trust-constr"``.
         max_iterations: Iteration limit of the optimiser per start; 100: runs that have not
             converged by then have reached their cost and only polish (measured at 0.4 m/s).
@@ -261,6 +291,7 @@ class GaitOptions:
     nodes: int = 16
     output_nodes: int = 81
     check_points: int = 161
+    row_interval: int = 0
     family: str = "virtual"
     free_intervals: int = 20
     torque_rate_weight: float = 1e-5
@@ -272,6 +303,7 @@ class GaitOptions:
     free_refine: bool = True
     free_refine_tolerance: float = 0.001
     free_max_intervals: int = 80
+    free_hessian: str = "exact"
     method: str = "SLSQP"
     max_iterations: int = 100
     tolerance: float = 1e-4
@@ -345,12 +377,17 @@ class GaitOptions:
             if not value > 0:
                 raise InvalidInput(name, value, "a finite positive number")
             self._set(name, value)
+        if not isinstance(self.free_hessian, str) or self.free_hessian not in FREE_HESSIANS:
+            raise InvalidInput(
+                "free_hessian", self.free_hessian, f"one of {', '.join(map(repr, FREE_HESSIANS))}"
+            )
         if not isinstance(self.method, str) or self.method not in ("SLSQP", "trust-constr"):
             raise InvalidInput("method", self.method, "'SLSQP' or 'trust-constr'")
         bounds = {
             "nodes": (5, MAX_NODES, "MAX_NODES"),
             "output_nodes": (5, MAX_OUTPUT_NODES, "MAX_OUTPUT_NODES"),
             "check_points": (5, MAX_CHECK_POINTS, "MAX_CHECK_POINTS"),
+            "row_interval": (0, MAX_CHECK_POINTS, "MAX_CHECK_POINTS"),
             "max_iterations": (5, MAX_ITERATIONS, "MAX_ITERATIONS"),
             "restarts": (0, MAX_RESTARTS, "MAX_RESTARTS"),
             "global_starts": (1, MAX_GLOBAL_STARTS, "MAX_GLOBAL_STARTS"),

@@ -153,6 +153,7 @@ class GaitProblem:
         self._cache: OrderedDict[bytes, StepEvaluation] = OrderedDict()
         self._scaled_cache: OrderedDict[bytes, ScaledStep] = OrderedDict()
         self._jac_cache: dict[bytes, tuple] = {}
+        self._rows = _row_blocks(self.options) if self.options.row_interval else None
         #: The evaluation of the problem's steps (it owns the kernels' constants).
         self.evaluator = Evaluator(self)
         self.evaluations = 0
@@ -385,6 +386,36 @@ class GaitProblem:
             )
         return self._jac_cache[key]
 
+    def optimizer_rows(self, p) -> np.ndarray:
+        """The inequality rows handed to SLSQP at p (``GaitOptions.row_interval``), (r,) int.
+
+        Every margin of a boundary group, and of each path curve (one group's margins of one
+        joint along the check points) the smallest in each run of ``row_interval`` consecutive
+        check points at p, in row order; every row when ``row_interval`` is 0. The rows' smallest
+        value is the smallest margin of the whole row.
+        """
+        if self._rows is None:
+            return np.arange(self.layout.inequalities)
+        always, blocks = self._rows
+        row = self.scaled(p).scaled_inequalities
+        padded = np.append(row, np.inf)[blocks]  # the blocks' padding points at the inf
+        chosen = blocks[np.arange(len(blocks)), np.argmin(padded, axis=1)]
+        return np.sort(np.concatenate([always, chosen]))
+
+    def optimizer_inequalities(self, p) -> np.ndarray:
+        """The scaled inequality margins of :meth:`optimizer_rows` at p."""
+        return self.inequalities(p)[self.optimizer_rows(p)]
+
+    def optimizer_inequality_jacobian(self, p) -> np.ndarray:
+        """Forward-difference Jacobian of the rows of :meth:`optimizer_rows` chosen at p (each
+        row the gradient of the margin it is at p)."""
+        return np.ascontiguousarray(self.inequality_jacobian(p)[self.optimizer_rows(p)])
+
+    @property
+    def layout(self) -> constraints.Layout:
+        """Where each group's margins sit in the row (:func:`bipedknee.gait.constraints.layout`)."""
+        return constraints.layout(self.options, self.options.check_points)
+
     def objective_gradient(self, p) -> np.ndarray:
         """Forward-difference gradient of :meth:`objective`."""
         return self._jacobians(p)[0]
@@ -409,3 +440,32 @@ class GaitProblem:
                 for n, s in self.specs.items()
             },
         }
+
+
+def _row_blocks(options: GaitOptions) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of the boundary groups' margins, and the runs of ``options.row_interval`` check
+    points of every path curve as a padded (blocks, row_interval) matrix of rows (padding: the
+    number of inequalities, one past their end) for :meth:`GaitProblem.optimizer_rows`.
+
+    A path group has ``size(m + 1) - size(m) = w`` margins more per check point (1, or 4 for
+    the joints' groups, point-major); its curve j is its margins ``j, j + w, j + 2 w, ...``.
+    """
+    layout = constraints.layout(options, options.check_points)
+    m, k = layout.points, options.row_interval
+    always: list[int] = []
+    blocks: list[np.ndarray] = []
+    for group, start, stop in layout.entries:
+        if group.kind != "ineq":
+            continue
+        width = group.size(m + 1) - group.size(m)
+        if width == 0:
+            always += range(start, stop)
+            continue
+        for j in range(width):
+            curve = np.arange(start + j, stop, width)
+            for first in range(0, curve.size, k):
+                block = np.full(k, layout.inequalities, dtype=np.int64)  # the padding
+                part = curve[first : first + k]
+                block[: part.size] = part
+                blocks.append(block)
+    return np.array(always, dtype=np.int64), np.array(blocks, dtype=np.int64).reshape(-1, k)

@@ -248,6 +248,24 @@ class Gait:
         return float(self.metrics["delta_h"])
 
     @property
+    def floquet(self) -> Mapping[str, Any] | None:
+        """The recorded Floquet measure of the gait's closed loop (``metrics["stability"]
+        ["floquet"]``, :func:`bipedknee.gait.floquet.floquet_multipliers`: its ``max_modulus``,
+        multipliers, controller and gains), or ``None`` when the gait has none (a
+        virtual-constraint gait, whose stability is :attr:`delta`, or a file written without)."""
+        stability = self.metrics.get("stability")
+        record = stability.get("floquet") if isinstance(stability, Mapping) else None
+        return record if isinstance(record, Mapping) else None
+
+    @property
+    def floquet_max(self) -> float | None:
+        """The largest modulus of the recorded Floquet multipliers (:attr:`floquet`) [1], or
+        ``None``; the orbit is stable under the recorded controller when it is below 1."""
+        record = self.floquet
+        value = None if record is None else record.get("max_modulus")
+        return None if value is None else float(value)
+
+    @property
     def impulse_norm(self) -> float:
         """Norm of the impact impulse [N s]."""
         return float(np.linalg.norm(self.impulse))
@@ -356,6 +374,21 @@ class Gait:
         path = Path(path)
         return cls.from_dict(read_gait_file(path), path, robot=robot, check_robot=check_robot)
 
+    def _floquet_lines(self) -> list[str]:
+        """The summary's line of the Floquet measure (a free gait's stability), if recorded."""
+        record = self.floquet
+        if record is None:
+            return []
+        if record.get("max_modulus") is None:
+            return [f"floquet max      not measured: {record.get('reason')}"]
+        kp, kd = record["gains"]
+        verdict = "stable" if record["max_modulus"] < 1 else "unstable"
+        return [
+            f"floquet max      {record['max_modulus']:.4f} ({verdict} under {record['controller']}"
+            f" control, Kp {kp:g} 1/s^2, Kd {kd:g} 1/s; high-gain limit "
+            f"{record['high_gain_limit']:.4f})"
+        ]
+
     def summary(self) -> str:
         """A one-screen text summary."""
         lines = [
@@ -367,6 +400,7 @@ class Gait:
             f"delta            {self.delta:.4f} ({'stable' if abs(self.delta) < 1 else 'unstable'})"
             if self.delta is not None
             else "delta            none (a free gait has no hybrid zero dynamics)",
+            *self._floquet_lines(),
             f"Delta_H          {self.delta_h * 1000:.2f} mm",
             f"impulse norm     {self.impulse_norm:.3f} N s",
             "psi              " + ", ".join(f"{k} {v:.3f}" for k, v in self.psi.items()),

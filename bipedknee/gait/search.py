@@ -175,23 +175,22 @@ REPAIR_VIOLATION = 0.5
 
 
 def _minimize(problem: GaitProblem, x0: np.ndarray, method: str, max_iterations: int):
-    bounds = problem.bounds()
+    """One run of SciPy's optimiser from x0.
+
+    SLSQP is handed the inequality rows of :meth:`GaitProblem.optimizer_rows` (every margin, or
+    with ``GaitOptions.row_interval`` the minima of runs of check points): a reduced run that
+    ends short of an optimum, or infeasible on the optimiser's nodes, is run again from x0 with
+    every margin, and that run's result is returned (its iterations and evaluations counting
+    both runs).
+    """
     if method == "SLSQP":
-        constraints = [
-            {"type": "ineq", "fun": problem.inequalities, "jac": problem.inequality_jacobian},
-            {"type": "eq", "fun": problem.equalities, "jac": problem.equality_jacobian},
-        ]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return sciopt.minimize(
-                problem.objective,
-                x0,
-                jac=problem.objective_gradient,
-                method="SLSQP",
-                bounds=bounds,
-                constraints=constraints,
-                options={"maxiter": max_iterations, "ftol": problem.options.tolerance},
-            )
+        result = _slsqp(problem, x0, max_iterations, reduced=problem.options.row_interval > 0)
+        if problem.options.row_interval > 0 and not (
+            result.success and problem.violation(result.x) <= problem.options.feasibility_tolerance
+        ):
+            result = _continued(result, _slsqp(problem, x0, max_iterations, reduced=False))
+        return result
+    bounds = problem.bounds()
     constraints = [
         sciopt.NonlinearConstraint(
             problem.inequalities, 0.0, np.inf, jac=problem.inequality_jacobian
@@ -212,6 +211,33 @@ def _minimize(problem: GaitProblem, x0: np.ndarray, method: str, max_iterations:
                 "gtol": problem.options.tolerance,
                 "xtol": 1e-10,
             },
+        )
+
+
+def _slsqp(problem: GaitProblem, x0: np.ndarray, max_iterations: int, reduced: bool):
+    """SciPy's SLSQP from x0, handed the rows of :meth:`GaitProblem.optimizer_rows` (reduced) or
+    every margin."""
+    if reduced:
+        ineq = {
+            "type": "ineq",
+            "fun": problem.optimizer_inequalities,
+            "jac": problem.optimizer_inequality_jacobian,
+        }
+    else:
+        ineq = {"type": "ineq", "fun": problem.inequalities, "jac": problem.inequality_jacobian}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return sciopt.minimize(
+            problem.objective,
+            x0,
+            jac=problem.objective_gradient,
+            method="SLSQP",
+            bounds=problem.bounds(),
+            constraints=[
+                ineq,
+                {"type": "eq", "fun": problem.equalities, "jac": problem.equality_jacobian},
+            ],
+            options={"maxiter": max_iterations, "ftol": problem.options.tolerance},
         )
 
 

@@ -1,9 +1,12 @@
-"""Full-order hybrid simulation of a gait: forward dynamics in single support, impacts, leg exchange.
+"""Full-order hybrid simulation of a gait under a controller: single support, impacts, leg exchange.
 
-An input-output linearising controller enforces the gait's virtual constraints
-``y = theta_a - h(q1) -> 0`` (``ddy = -Kp y - Kd dy``), so the closed loop converges to the gait's
-hybrid zero dynamics. The step-to-step multiplier of ``sigma-^2`` deviations then measures the
-Poincare return map of eqs. (28)-(29): on the zero dynamics it equals ``delta^2``.
+The controller (:mod:`bipedknee.gait.closed_loop`) is, by default, the input-output linearising
+controller of the gait's virtual constraints (``"hzd"``), under which the closed loop converges
+to the gait's hybrid zero dynamics and the step-to-step ratio of ``sigma-^2`` deviations measures
+the Poincare return map of eqs. (28)-(29): on the zero dynamics it equals ``delta^2``. A free
+gait, which has no virtual constraints, is simulated under the ``"tracking"`` controller (its
+torques as feed-forward and a PD on the error to its motion, indexed by q1); its return map is
+measured by :func:`bipedknee.gait.floquet.floquet_multipliers`.
 """
 
 from __future__ import annotations
@@ -12,11 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_count, as_finite, as_positive, as_vector
+from .._validation import as_count, as_finite, as_vector
 from ..exceptions import InvalidInput
 from ..model.biped import Biped
-from ..model.impact import impact
-from .fast_profile import fast_profile
+from .closed_loop import DEFAULT_GAINS, closed_loop
 from .result import Gait
 
 #: Most steps (impacts) one simulation runs: each step takes 0.1-1 s of integration (DOP853 with
@@ -39,10 +41,16 @@ class SimulationResult:
         sigma_minus_squared: sigma-^2 just before each impact [(kg m^2/s)^2], (steps,).
         sigma_star_squared: sigma-^2 of the gait's periodic orbit.
         multipliers: Ratios of successive sigma-^2 deviations from the orbit, (steps - 1,).
-        multiplier: Estimated return-map multiplier (median of the later ratios).
-        delta_squared: The gait's delta^2, which the multiplier should match.
-        max_output_error: Largest ``|theta_a - h(q1)|`` over the last step [rad].
+        multiplier: Estimated return-map multiplier (median of the later ratios): ``delta^2``
+            under the ``"hzd"`` controller; under ``"tracking"`` the ratio of one coordinate's
+            deviations, the dominant Floquet multiplier only when that is real and alone.
+        delta_squared: The gait's delta^2, which the multiplier matches under ``"hzd"``; ``None``
+            for a free gait (no zero dynamics, no delta).
+        max_output_error: Largest controller output ``|theta_a - theta_a*(q1)|`` over the last
+            step [rad].
         fell: Whether the simulation stopped early (q1 reversed or the swing foot never landed).
+        controller: The controller (``"hzd"`` or ``"tracking"``).
+        gains: Its (Kp [1/s^2], Kd [1/s]).
     """
 
     t: np.ndarray
@@ -55,9 +63,11 @@ class SimulationResult:
     sigma_star_squared: float
     multipliers: np.ndarray
     multiplier: float
-    delta_squared: float
+    delta_squared: float | None
     max_output_error: float
     fell: bool
+    controller: str = "hzd"
+    gains: tuple[float, float] = DEFAULT_GAINS
 
     @property
     def converged(self) -> bool:
@@ -72,47 +82,42 @@ def simulate(
     perturbation: float = 0.05,
     state_perturbation=None,
     robot: Biped | None = None,
-    gains=(1600.0, 80.0),
+    gains=DEFAULT_GAINS,
     rtol: float = 1e-9,
     check_robot: bool = True,
+    controller: str | None = None,
 ) -> SimulationResult:
     """Simulate a gait from a perturbed start for a number of steps.
 
-    The hybrid dynamics (eq. (1) in single support under the gait's control law, the impact of
-    eqs. (4)-(5)); the measured return-map multiplier of sigma^2 is the slope dP/dQ of eq. (28),
-    ``delta^2`` on the zero dynamics.
+    The hybrid dynamics (eq. (1) in single support under the controller, the impact of
+    eqs. (4)-(5)); under the ``"hzd"`` controller the measured return-map multiplier of sigma^2
+    is the slope dP/dQ of eq. (28), ``delta^2`` on the zero dynamics.
 
     Args:
-        gait: The gait.
+        gait: The gait (a free gait too, under the ``"tracking"`` controller).
         steps: Number of impacts to simulate, 2 to :data:`MAX_SIMULATION_STEPS`.
-        perturbation: Relative change of the initial q1 rate (sigma+ scaled by 1 + perturbation).
+        perturbation: Relative change of the initial rates (sigma+ scaled by 1 + perturbation).
         state_perturbation: Optional (10,) offset added to (Theta, dTheta) at the start.
         robot: The biped (default: rebuilt from the gait's record, :meth:`Gait.load_robot`).
-        gains: (Kp [1/s^2], Kd [1/s]) of the output controller.
+        gains: (Kp [1/s^2], Kd [1/s]) of the controller's output error
+            (:data:`~bipedknee.gait.closed_loop.DEFAULT_GAINS`).
         rtol: Relative tolerance of the integrator (absolute = rtol too).
         check_robot: Check first that the gait belongs to the robot (:meth:`Gait.check_fit`:
             its recorded description, and its samples against the robot's equations of motion);
             False simulates it on another robot on purpose.
+        controller: ``"hzd"`` or ``"tracking"`` (:mod:`bipedknee.gait.closed_loop`); default
+            ``"hzd"`` for a virtual-constraint gait and ``"tracking"`` for a free gait.
 
     Returns:
         The simulation result.
 
     Raises:
-        InvalidInput: A bad argument (its name and value are in the message), or a free gait
-            (``gait.family == "free"``: it has no virtual constraints to track).
+        InvalidInput: A bad argument (its name and value are in the message), or the ``"hzd"``
+            controller for a free gait (it has no virtual constraints to track).
         RobotMismatch: The gait does not belong to ``robot`` (with ``check_robot``).
     """
-    from scipy.integrate import solve_ivp  # here: it doubles the package's import time
-
     if not isinstance(gait, Gait):
         raise InvalidInput("gait", gait, "a bipedknee Gait")
-    if gait.virtual_constraints is None:
-        raise InvalidInput(
-            "gait",
-            "a free gait",
-            "a virtual-constraint gait: the controller tracks virtual constraints, and the "
-            "multiplier it measures is delta^2 of their hybrid zero dynamics",
-        )
     steps = as_count(steps, "steps", 2, MAX_SIMULATION_STEPS, "MAX_SIMULATION_STEPS")
     expected = "a finite number in (-0.9, 0.9)"
     perturbation = as_finite(perturbation, "perturbation", expected)
@@ -120,103 +125,33 @@ def simulate(
         raise InvalidInput("perturbation", perturbation, expected)
     if state_perturbation is not None:
         state_perturbation = as_vector(state_perturbation, 10, "state_perturbation")
-    try:
-        kp, kd = gains
-    except (TypeError, ValueError):
-        raise InvalidInput("gains", gains, "two gains (Kp [1/s^2], Kd [1/s])") from None
-    kp, kd = as_positive(kp, "gains[0] (Kp)"), as_positive(kd, "gains[1] (Kd)")
-    rtol = as_positive(rtol, "rtol")
     if robot is not None and not isinstance(robot, Biped):
         raise InvalidInput("robot", robot, "a Biped (see bipedknee.load_biped) or None")
     if not isinstance(check_robot, bool):
         raise InvalidInput("check_robot", check_robot, "True or False")
     biped = robot if robot is not None else gait.load_robot()
+    loop = closed_loop(gait, biped, controller, gains, rtol)
     if check_robot:
         gait.check_fit(biped)
-    fast = fast_profile(biped, "left")
-    vc = gait.virtual_constraints
-    q1_mid = 0.5 * (vc.q1_start + vc.q1_end)
 
-    def rhs(_t, z):
-        theta, dtheta = z[:5], z[5:]
-        A, h, D, _, _ = fast.dynamics(theta, dtheta)
-        hd, hd1, hd2 = vc.evaluate(theta[4])
-        y = theta[:4] - hd
-        dy = dtheta[:4] - hd1 * dtheta[4]
-        H = np.hstack([np.eye(4), -hd1[:, None]])
-        Ainv_D = np.linalg.solve(A, D)
-        Ainv_h = np.linalg.solve(A, h)
-        v = -kp * y - kd * dy
-        gamma = np.linalg.solve(H @ Ainv_D, v + H @ Ainv_h + hd2 * dtheta[4] ** 2)
-        return np.concatenate([dtheta, Ainv_D @ gamma - Ainv_h])
-
-    def touchdown(_t, z):
-        if z[4] > q1_mid:
-            return 1.0
-        return fast.dynamics(z[:5], z[5:])[3][1]
-
-    touchdown.terminal = True
-    touchdown.direction = -1
-
-    def reversed_(_t, z):
-        return z[9]  # dq1 crosses zero: the robot falls back
-
-    reversed_.terminal = True
-    reversed_.direction = 1
-
-    theta0 = gait.samples.q[0].copy()
-    dtheta0 = gait.samples.dq[0] * (1.0 + perturbation)
-    z = np.concatenate([theta0, dtheta0])
+    z = np.concatenate([gait.samples.q[0], gait.samples.dq[0] * (1.0 + perturbation)])
     if state_perturbation is not None:
         z = z + state_perturbation
     sigma_star_sq = float(gait.metrics["sigma_minus"]) ** 2
-    ts, zs, idx, impacts, sig = [], [], [], [], []
+    ts, zs, idx, impacts, sig, stance = [], [], [], [], [], []
     t0, fell = 0.0, False
-    stance = []
-    q1_near = vc.q1_end + 0.05 * (vc.q1_start - vc.q1_end)
-
-    def near_end(_t, z):
-        return z[4] - q1_near
-
-    near_end.terminal = True
-    near_end.direction = -1
     for k in range(steps):
         stance.append("left" if k % 2 == 0 else "right")
-        # coarse steps until q1 nears the end of the step, then short steps: the foot of an
-        # optimal gait lands with a small downward speed and would rise again if it missed the
-        # ground, so the integrator must not step over the crossing
-        pieces = []
-        landed = None
-        for events, max_step in (
-            ((near_end, reversed_), gait.period / 30),
-            ((touchdown, reversed_), gait.period / 600),
-        ):
-            sol = solve_ivp(
-                rhs,
-                (t0, t0 + 5.0 * gait.period),
-                z,
-                method="DOP853",
-                rtol=rtol,
-                atol=rtol,
-                events=events,
-                max_step=max_step,
-            )
-            pieces.append((sol.t, sol.y.T))
-            if sol.t_events[0].size == 0:
-                break
-            t0, z = float(sol.t_events[0][0]), sol.y_events[0][0]
-            landed = events[0] is touchdown
-        for tp, zp in pieces:
-            ts.append(tp)
-            zs.append(zp)
-            idx.append(np.full(tp.size, k))
-        if not landed:
+        step = loop.step(z, t0)
+        ts.append(step.t)
+        zs.append(step.z)
+        idx.append(np.full(step.t.size, k))
+        if not step.landed:
             fell = True
             break
-        res = impact(biped, z[:5], z[5:])
-        sig.append(res.sigma_minus**2)
-        impacts.append(t0)
-        z = np.concatenate([res.theta_next, res.dtheta_next])
+        sig.append(step.impact.sigma_minus**2)
+        impacts.append(step.t_end)
+        t0, z = step.t_end, step.z_next
     t = np.concatenate(ts)
     Z = np.vstack(zs)
     sig = np.array(sig)
@@ -225,19 +160,22 @@ def simulate(
     later = ratios[len(ratios) // 3 :] if ratios.size else ratios
     step_index = np.concatenate(idx)
     last = Z[step_index == step_index.max()]
-    hd = vc.evaluate(last[:, 4])[0]
     return SimulationResult(
         t=t,
         theta=Z[:, :5],
         dtheta=Z[:, 5:],
-        step=np.concatenate(idx),
+        step=step_index,
         stance=tuple(stance),
         impact_times=np.array(impacts),
         sigma_minus_squared=sig,
         sigma_star_squared=sigma_star_sq,
         multipliers=ratios,
         multiplier=float(np.median(later)) if later.size else float("nan"),
-        delta_squared=float(gait.delta**2),
-        max_output_error=float(np.max(np.abs(last[:, :4] - hd))) if last.size else float("nan"),
+        delta_squared=None if gait.delta is None else float(gait.delta**2),
+        max_output_error=float(np.max(np.abs(loop.output_error(last[:, :5]))))
+        if last.size
+        else float("nan"),
         fell=fell,
+        controller=loop.controller,
+        gains=loop.gains,
     )

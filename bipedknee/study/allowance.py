@@ -217,13 +217,10 @@ def allowance_curve(
 
 
 def _write_report(out: Path, rows: Sequence[Mapping[str, Any]], aspect: float):
-    from .report import PLOTS_EXTRA, _Block, _FigureFiles, _figures_or_note, write_pages
+    from .figures import drawn_figures
+    from .report import _Block, _figure_blocks, _FigureFiles, _figures_or_note, write_pages
 
-    try:
-        figures = {"allowance": _figure(out, rows)}
-        missing = None
-    except ImportError:
-        figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
+    figures, missing = drawn_figures(lambda: _figure(out, rows))
 
     def pct(v):
         return "-" if not math.isfinite(v) else f"{100 * (v - 1):+.2f} %"
@@ -248,22 +245,19 @@ def _write_report(out: Path, rows: Sequence[Mapping[str, Any]], aspect: float):
                                                             by["revolute", h]["z_range"])))
                                for h in heights)))  # fmt: skip
     b.append(_Block("figures"))
-    files = _FigureFiles(out)
-    for paths in figures.values():
-        written = [files.file(p) for p in paths]
-        png = next((f for f in written if f.suffix == ".png"), None)
-        b.append(_Block("figure", text="Best objective of each structure against the pivot box "
-                        "height.", image=png, others=tuple(f for f in written if f != png)))  # fmt: skip
+    b += _figure_blocks(figures, _FigureFiles(out), {"allowance": ALLOWANCE_CAPTION})
     return write_pages(out, _figures_or_note(b, figures, missing))
 
 
-def _figure(out: Path, rows):
-    from .figures import DPI, _matplotlib, _save
+#: The caption of the allowance curve's figure in its report.
+ALLOWANCE_CAPTION = "Best objective of each structure against the pivot box height."
 
-    mpl = _matplotlib()
-    (out / "figures").mkdir(parents=True, exist_ok=True)
-    fig = mpl.figure.Figure(figsize=(6.4, 4.8), dpi=DPI, layout="constrained")
-    mpl.backends.backend_agg.FigureCanvasAgg(fig)
+
+def _figure(out: Path, rows):
+    from .figures import FigureFolder
+
+    figures = FigureFolder(out / "figures")
+    fig = figures.figure()
     ax = fig.add_subplot()
     for knee, style, label in (("fourbar", "m-^", "best four-bar"),
                                ("revolute", "k-o", "best single axis")):  # fmt: skip
@@ -276,7 +270,8 @@ def _figure(out: Path, rows):
     ax.set_ylabel("best objective vs default single axis [%]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return [_save(fig, out / "figures" / f"allowance.{fmt}", fmt) for fmt in ("png", "svg")]
+    figures.save(fig, "allowance")
+    return figures.written
 
 
 __all__ = ["AllowanceCurve", "DEFAULT_HEIGHTS", "FULL_HEIGHTS", "allowance_curve"]

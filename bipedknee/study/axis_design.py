@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import BipedKneeError, InvalidInput
+from ..exceptions import InvalidInput
 from ..model.knee_axis import (
     DEFAULT_AXIS_BOX,
     KEEP_SEGMENTS,
@@ -36,7 +36,7 @@ from ..model.knee_axis import (
     KneeAxis,
     check_admissible,
 )
-from .design_space import score_columns
+from .design_space import admission_row, score_columns
 
 #: Default exploration of the single axis: Sobol points of the box (a power of two keeps Sobol's
 #: balance; 32 points are about 6 cm apart across the default 34.6 x 32.8 cm box, every one of
@@ -99,12 +99,7 @@ class AxisDesignSpace:
         """An axis's row before any gait and whether it is admissible."""
         admissibility = check_admissible(design, self.box)
         row: dict[str, Any] = {
-            "id": axis_id(design),
-            "phase": phase,
-            "index": index,
-            "status": "pending" if admissibility.admissible else "inadmissible",
-            "reason": "; ".join(admissibility.reasons),
-            "checks": " ".join(admissibility.checks),
+            **admission_row(axis_id(design), phase, index, admissibility),
             "knee_axis_x": design.x,
             "knee_axis_z": design.z,
             "thigh_length": design.thigh_length,
@@ -199,19 +194,12 @@ def evaluate_axis(
     """
     import time
 
-    from .design_space import solve_speeds
+    from .design_space import solve_design
 
     tic = time.perf_counter()
-    out: dict[str, Any] = {"descriptors": {}, "speeds": {}, "reason": ""}
-    try:
-        biped = KneeAxis(x, z).load_biped(AxisMassLaw(rule))
-    except BipedKneeError as exc:
-        out["reason"] = f"{type(exc).__name__}: {exc}"
-        out["wall_time"] = time.perf_counter() - tic
-        return out
-    solve_speeds(biped, speeds, options, starts, out)
-    out["wall_time"] = time.perf_counter() - tic
-    return out
+    return solve_design(
+        lambda: (KneeAxis(x, z).load_biped(AxisMassLaw(rule)), {}), speeds, options, starts, tic
+    )
 
 
 def read_box(values: Sequence[float]) -> AxisBox:

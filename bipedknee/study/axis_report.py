@@ -17,7 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from .design_report import _good, _pct, backing_blocks, oracle_blocks, plot_cw_over_speed
+from .design_report import (
+    _good,
+    _pct,
+    backed_inputs,
+    backing_blocks,
+    best_designs_blocks,
+    cw_over_speed,
+    families_block,
+    oracle_blocks,
+    setup_blocks,
+    status_text,
+)
 
 #: Figures of a single-axis design folder, name -> caption.
 AXIS_FIGURES = {
@@ -39,26 +50,13 @@ def make_axis_figures(out: Path, rows, best, space, reference_rows, best_rows):
     Raises:
         ImportError: matplotlib is not installed.
     """
-    from .figures import DPI, _matplotlib, _save
+    from .figures import FigureFolder
 
-    mpl = _matplotlib()
-    folder = out / "figures"
-    folder.mkdir(exist_ok=True)
-    written: dict[str, list[Path]] = {}
-
-    def figure(size=(6.4, 4.8)):
-        fig = mpl.figure.Figure(figsize=size, dpi=DPI, layout="constrained")
-        mpl.backends.backend_agg.FigureCanvasAgg(fig)
-        return fig
-
-    def save(fig, name):
-        written[name] = [_save(fig, folder / f"{name}.{fmt}", fmt) for fmt in ("png", "svg")]
-
+    figures = FigureFolder(out / "figures")
+    mpl, figure, save = figures.mpl, figures.figure, figures.save
     fig = figure((6.4, 6.0))
     ax = fig.add_subplot()
-    (x0, x1), (z0, z1) = space.box.x_range, space.box.z_range
-    ax.add_patch(mpl.patches.Rectangle((1000 * x0, 1000 * z0), 1000 * (x1 - x0),
-                                       1000 * (z1 - z0), fill=False, ls=":", color="0.5"))  # fmt: skip
+    axis_box(mpl, ax, space.box.x_range, space.box.z_range)
     scored = [r for r in rows if r["status"] == "ok"]
     x = np.array([1000 * r["knee_axis_x"] for r in scored])
     z = np.array([1000 * r["knee_axis_z"] for r in scored])
@@ -73,27 +71,31 @@ def make_axis_figures(out: Path, rows, best, space, reference_rows, best_rows):
     ax.scatter(1000 * best["knee_axis_x"], 1000 * best["knee_axis_z"], marker="*", s=200,
                c="gold", edgecolors="k", zorder=5,
                label=f"best {best['id']} ({_pct(best['objective'])})")  # fmt: skip
-    ax.plot(0, 0, "k+", ms=12, label="default axis, K_s")
-    ax.set_aspect("equal")
-    ax.set_xlabel("axis x (forward of K_s) [mm]")
-    ax.set_ylabel("axis z (above K_s) [mm]")
-    ax.legend(fontsize=7, loc="best")
-    ax.grid(alpha=0.3)
+    ks_frame(ax, "axis ")
     save(fig, "objective_over_box")
 
-    fig = figure((6.4, 6.4))
-    plot_cw_over_speed(
-        fig,
-        reference_rows,
-        (
-            ("default single axis", _good(reference_rows, "revolute"), "k-o"),
-            ("reconstruction", _good(reference_rows, "fourbar"), "r--s"),
-            (f"best axis {best['id']}", _good(best_rows, "revolute"), "m-^"),
-        ),
-        "C_W vs default single axis [%]",
-    )
-    save(fig, "cw_over_speed")
-    return written
+    cw_over_speed(figures, reference_rows, "default single axis", f"best axis {best['id']}",
+                  _good(best_rows, "revolute"))  # fmt: skip
+    return figures.written
+
+
+def axis_box(mpl, ax, x_range, z_range, **label: str) -> None:
+    """Draw the box of a single axis's positions [m] (dotted, in mm) on ``ax``."""
+    (x0, x1), (z0, z1) = x_range, z_range
+    ax.add_patch(mpl.patches.Rectangle((1000 * x0, 1000 * z0), 1000 * (x1 - x0),
+                                       1000 * (z1 - z0), fill=False, ls=":", color="0.5",
+                                       **label))  # fmt: skip
+
+
+def ks_frame(ax, what: str) -> None:
+    """Finish an axes drawn relative to the knee point K_s [mm]: K_s (the default axis) marked,
+    equal scales, ``what`` x forward and z up of K_s labelled, the legend and the grid."""
+    ax.plot(0, 0, "k+", ms=12, label="default axis, K_s")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{what}x (forward of K_s) [mm]")
+    ax.set_ylabel(f"{what}z (above K_s) [mm]")
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
 
 
 def write_axis_report(
@@ -112,35 +114,15 @@ def write_axis_report(
     """Write the figures (when matplotlib is installed) and ``report.md``/``report.html`` of a
     single-axis search; the numbers are backed as in
     :func:`~.design_report.write_design_report`."""
-    from .backing import backed_rows
-    from .report import (
-        PLOTS_EXTRA,
-        _Block,
-        _FigureFiles,
-        _figures_or_note,
-        _fmt,
-        _software_rows,
-        provenance,
-        write_pages,
-    )
+    from .figures import drawn_figures
+    from .report import _Block, _figure_blocks, _FigureFiles, _figures_or_note, _fmt, write_pages
 
-    unbacked = dict(unbacked or {})
-    notes = [f"design {i}: {reason}" for i, reason in unbacked.items()]
-    every = list(rows)
-    rows = [r for r in rows if r["id"] not in unbacked]
-    reference_rows, left_out = backed_rows(out / "reference", reference_rows)
-    notes += [f"reference study, {note}" for note in left_out]
-    if best_study:
-        best_rows, left_out = backed_rows(out / best_study, best_rows)
-        notes += [f"{best_study}, {note}" for note in left_out]
-    try:
-        figures = make_axis_figures(out, rows, best, space, reference_rows, best_rows)
-        missing = None
-    except ImportError:
-        figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
-    counts: dict[str, int] = {}
-    for r in every:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    every, rows, reference_rows, best_rows, notes = backed_inputs(
+        out, rows, unbacked, reference_rows, best_rows, best_study
+    )
+    figures, missing = drawn_figures(
+        lambda: make_axis_figures(out, rows, best, space, reference_rows, best_rows)
+    )
     explored = [r for r in every if r["phase"] == "explore"]
     speeds = config["speeds"]
     relative = best["objective"] - 1
@@ -179,45 +161,19 @@ def write_axis_report(
     b += backing_blocks(rows, best, families, speeds, reference_rows, best_rows, notes,
                         "The objective figure is")  # fmt: skip
     b.append(_Block("h2", "Families"))
-    by_id = {r["id"]: r for r in rows}
-    fam_rows = []
-    for f in families:
-        r = by_id.get(f["best"])
-        if r is None or f["start"] not in by_id:
-            fam_rows.append((str(f["family"]), f["start"], "not reported", f["best"],
-                             "not reported", str(f["evaluations"]), "-"))  # fmt: skip
-            continue
-        fam_rows.append((str(f["family"]), f["start"], _pct(f["start_objective"]), f["best"],
-                         _pct(f["best_objective"]), str(f["evaluations"]),
-                         f"{1000 * r['knee_axis_x']:.1f}, {1000 * r['knee_axis_z']:.1f}"))  # fmt: skip
-    b.append(_Block("table", header=("family", "start", "start objective", "refined",
-                                     "refined objective", "designs", "axis x, z [mm]"),
-                    rows=tuple(fam_rows)))  # fmt: skip
+    b.append(families_block(families, rows, ("axis x, z [mm]",), lambda r: (_axis(r),)))
     b.append(_Block("p", (
-        "Designs by status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        status_text(every)
         + ". An inadmissible axis never reaches a gait; an infeasible one has no feasible gait "
         "at some objective speed and is not scored."
     )))  # fmt: skip
     b.append(_Block("figures"))
-    files = _FigureFiles(out)
-    for name, paths in figures.items():
-        written = [files.file(p) for p in paths]
-        png = next((f for f in written if f.suffix == ".png"), None)
-        b.append(_Block("figure", text=AXIS_FIGURES[name], image=png,
-                        others=tuple(f for f in written if f != png)))  # fmt: skip
-    b.append(_Block("h2", "The ten best designs"))
-    top = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["objective"])[:10]
-    b.append(_Block("table", header=("id", "phase", "objective", *(f"{v:g} m/s" for v in speeds),
-                                     "axis x, z [mm]"),
-                    rows=tuple((r["id"], r["phase"], _pct(r["objective"]),
-                                *(_pct(r[f"ratio_{v:g}"]) for v in speeds),
-                                f"{1000 * r['knee_axis_x']:.1f}, {1000 * r['knee_axis_z']:.1f}")
-                               for r in top)))  # fmt: skip
-    b.append(_Block("h2", "Set-up"))
-    params = [(k, str(v)) for k, v in config.items() if k not in ("space", "reference_study")]
-    params += [(f"space.{k}", str(v)) for k, v in config["space"].items()]
-    params += [(f"reference_study.{k}", str(v)) for k, v in config["reference_study"].items()]
-    b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
-    b.append(_Block("table", header=("software", "version"),
-                    rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
+    b += _figure_blocks(figures, _FigureFiles(out), AXIS_FIGURES)
+    b += best_designs_blocks(rows, speeds, "axis x, z [mm]", _axis)
+    b += setup_blocks(config)
     return write_pages(out, _figures_or_note(b, figures, missing))
+
+
+def _axis(row: Mapping[str, Any]) -> str:
+    """A row's axis position relative to the knee point [mm], ``x, z``."""
+    return f"{1000 * row['knee_axis_x']:.1f}, {1000 * row['knee_axis_z']:.1f}"

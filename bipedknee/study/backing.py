@@ -28,6 +28,7 @@ from typing import Any
 
 from .._io import file_sha256, inside
 from ..exceptions import BipedKneeError, InvalidInput
+from .rows import GAIT_COLUMNS, gait_numbers
 
 #: Largest relative difference between a number a row reports and the same number of its gait
 #: file [-]: both are written from one gait object and JSON keeps a float to the bit, so any
@@ -38,19 +39,6 @@ ROW_TOLERANCE = 1e-9
 #: Gait checks remembered per process, by the file's path and SHA-256: a default robustness run
 #: reports about 350 gaits, a design report about 80.
 MAX_REMEMBERED = 4096
-
-#: Numeric columns of a study row that its gait file also holds (see :func:`.rows.gait_row`).
-_NUMBERS = (
-    "feasible",
-    "cost",
-    "delta",
-    "step_length",
-    "period",
-    "delta_h",
-    "impulse_norm",
-    "max_torque",
-    "max_violation",
-)
 
 _remembered: OrderedDict[tuple[str, str], str] = OrderedDict()
 _LOCK = threading.Lock()  # of _remembered
@@ -198,29 +186,6 @@ def gait_paths(folder: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> 
     return out
 
 
-def gait_numbers(gait: Any) -> dict[str, float]:
-    """The numbers of a gait that a study row reports (column -> value; ``feasible`` as 1.0 or
-    0.0)."""
-    from ..gait.result import ACTUATORS
-
-    out = {
-        "feasible": float(gait.is_feasible()),
-        "cost": gait.cost,
-        "delta": gait.delta,
-        "step_length": gait.step_length,
-        "period": gait.period,
-        "delta_h": gait.delta_h,
-        "impulse_norm": gait.impulse_norm,
-        "max_torque": max(gait.metrics["max_torque"].values()),
-        "max_violation": gait.max_violation(),
-    }
-    for a in ACTUATORS:
-        out[f"psi_{a}"] = gait.psi[a]
-        out[f"energy_{a}"] = gait.energies[a]
-        out[f"max_torque_{a}"] = gait.metrics["max_torque"][a]
-    return out
-
-
 def backing_reason(
     folder: str | os.PathLike,
     gait_file: Any,
@@ -234,8 +199,8 @@ def backing_reason(
     Args:
         folder: The folder the row was read from (its gait file must lie inside it).
         gait_file: The gait file the row names, relative to ``folder``.
-        numbers: The row's numbers that its gait also holds (columns of :func:`gait_numbers`;
-            others are ignored).
+        numbers: The row's numbers that its gait also holds (columns of
+            :func:`~.rows.gait_numbers`; others are ignored).
         sha256: The hash the row records for the file (None: not compared).
         robot: The robot the row is of (None: not compared).
         speed: The speed the row is at [m/s], that the gait was optimised for (its d / T less
@@ -289,7 +254,7 @@ def backed_rows(
         if row.get("status") != "ok":
             out.append(row)
             continue
-        numbers = {c: row.get(c) for c in COLUMNS if c in _NUMBERS or c.startswith(_PREFIXES)}
+        numbers = {c: row.get(c) for c in GAIT_COLUMNS}
         try:
             speed = float(row.get("speed"))
         except (TypeError, ValueError):
@@ -312,8 +277,6 @@ def backed_rows(
         out.append(row)
     return out, notes
 
-
-_PREFIXES = ("psi_", "energy_", "max_torque_")
 
 __all__ = [
     "MAX_REMEMBERED",

@@ -137,7 +137,10 @@ def evaluate_claims(
 NOT_DEFINED = (
     "not defined for free gaits: delta of eq. (29) is the impact's momentum ratio on the hybrid "
     "zero dynamics of virtual constraints, which a free-trajectory gait has not, so no delta is "
-    "reported for it"
+    "reported for it; its stability is the table's floquet_max instead, the largest Floquet "
+    "multiplier of its closed loop under the tracking controller with the gains its gait file "
+    "records (bipedknee.floquet_multipliers): another quantity, which depends on the "
+    "controller, so this claim on delta is not tested on it"
 )
 
 _STABILITY = (

@@ -417,22 +417,20 @@ def verdict_text(
 
 def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config, arguments, notes,
                   searched, options, families):  # fmt: skip
+    from .figures import drawn_figures
     from .report import (
-        PLOTS_EXTRA,
         _Block,
+        _figure_blocks,
         _FigureFiles,
         _figures_or_note,
-        _software_rows,
         oracle_paragraph,
-        provenance,
+        software_block,
         write_pages,
     )
 
-    try:
-        figures = _figures(out, backed, icr, geometry, ax_config, arguments)
-        missing = None
-    except ImportError:
-        figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
+    figures, missing = drawn_figures(
+        lambda: _figures(out, backed, icr, geometry, ax_config, arguments)
+    )
     from .family_verdict import family_label, searched_and_evaluated
 
     b: list[Any] = [_Block("h1", "Best against best: what the four-bar linkage itself adds")]
@@ -458,12 +456,7 @@ def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config,
     checked = sum(r["status"] == "ok" for t in backed.values() for r in t)
     b.append(_Block("p", oracle_paragraph(checked, notes)))
     b.append(_Block("figures"))
-    files = _FigureFiles(out)
-    for name, paths in figures.items():
-        written = [files.file(p) for p in paths]
-        png = next((f for f in written if f.suffix == ".png"), None)
-        b.append(_Block("figure", text=COMPARE_FIGURES[name], image=png,
-                        others=tuple(f for f in written if f != png)))  # fmt: skip
+    b += _figure_blocks(figures, _FigureFiles(out), COMPARE_FIGURES)
     b.append(_Block("h2", "Set-up"))
     params = [(f"{k} xacro arguments", json.dumps(v)) for k, v in arguments.items()]
     params.append(("gait options of the searches", json.dumps(searched)))
@@ -471,34 +464,21 @@ def _write_report(out, backed, table, claims, verdict, icr, geometry, ax_config,
     params.append(("gait family of the gaits compared", family_label(options)))
     params.append(("single-axis mass law", str(ax_config["space"].get("mass_law"))))
     b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
-    b.append(_Block("table", header=("software", "version"),
-                    rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
+    b.append(software_block())
     return write_pages(out, _figures_or_note(b, figures, missing))
 
 
 def _figures(out, backed, icr, geometry, ax_config, arguments):
+    from .axis_report import axis_box, ks_frame
     from .design_report import plot_cw_over_speed
-    from .figures import DPI, _matplotlib, _save
+    from .figures import FigureFolder
 
-    mpl = _matplotlib()
-    folder = out / "figures"
-    folder.mkdir(exist_ok=True)
-    written: dict[str, list[Path]] = {}
-
-    def figure(size):
-        fig = mpl.figure.Figure(figsize=size, dpi=DPI, layout="constrained")
-        mpl.backends.backend_agg.FigureCanvasAgg(fig)
-        return fig
-
-    def save(fig, name):
-        written[name] = [_save(fig, folder / f"{name}.{fmt}", fmt) for fmt in ("png", "svg")]
-
+    figures = FigureFolder(out / "figures")
+    mpl, figure, save = figures.mpl, figures.figure, figures.save
     fig = figure((6.4, 6.4))
     ax = fig.add_subplot()
     (x0, x1), (z0, z1) = ax_config["space"]["x_range"], ax_config["space"]["z_range"]
-    ax.add_patch(mpl.patches.Rectangle((1000 * x0, 1000 * z0), 1000 * (x1 - x0),
-                                       1000 * (z1 - z0), fill=False, ls=":", color="0.5",
-                                       label="single-axis box"))  # fmt: skip
+    axis_box(mpl, ax, (x0, x1), (z0, z1), label="single-axis box")
     pose = geometry.pose(np.linspace(0.0, 1.5, 301))
     path = 1000 * pose.icr[pose.closes]
     box = 1000 * np.array([[x0, z0], [x1, z1]])
@@ -509,12 +489,7 @@ def _figures(out, backed, icr, geometry, ax_config, arguments):
     ax.plot(1000 * single.get("knee_axis_x", 0.0), 1000 * single.get("knee_axis_z", 0.0), "*",
             ms=14, c="gold", mec="k", label="best single axis")  # fmt: skip
     ax.plot(1000 * icr[0], 1000 * icr[1], "s", ms=5, c="tab:blue", label="axis at the ICR")
-    ax.plot(0, 0, "k+", ms=12, label="default axis, K_s")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (forward of K_s) [mm]")
-    ax.set_ylabel("z (above K_s) [mm]")
-    ax.legend(fontsize=7, loc="best")
-    ax.grid(alpha=0.3)
+    ks_frame(ax, "")
     save(fig, "icr_and_axes")
 
     fig = figure((6.4, 6.4))
@@ -530,7 +505,7 @@ def _figures(out, backed, icr, geometry, ax_config, arguments):
         "C_W vs best single axis [%]",
     )
     save(fig, "gain_over_speed")
-    return written
+    return figures.written
 
 
 def _good(rows):

@@ -74,28 +74,18 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
     """
     from ..model.knee_descriptors import knee_descriptors, leg_shortening, single_axis_shortening
     from ..model.knee_geometry import KneeGeometry
-    from .figures import DPI, _matplotlib, _save
+    from .figures import FigureFolder
 
-    mpl = _matplotlib()
-    folder = out / "figures"
-    folder.mkdir(exist_ok=True)
+    figures = FigureFolder(out / "figures")
+    mpl, figure, save = figures.mpl, figures.figure, figures.save
     reconstruction = KneeGeometry.reconstruction()
     recon_row = knee_descriptors(reconstruction, space.mass_law).as_row()
     recon_objective = float(np.mean([v["fourbar"] / v["revolute"] for v in refs.values()]))
     scored = [r for r in rows if r["status"] == "ok"]
-    written: dict[str, list[Path]] = {}
-
-    def figure(name, size=(6.4, 4.8)):
-        fig = mpl.figure.Figure(figsize=size, dpi=DPI, layout="constrained")
-        mpl.backends.backend_agg.FigureCanvasAgg(fig)
-        return fig
-
-    def save(fig, name):
-        written[name] = [_save(fig, folder / f"{name}.{fmt}", fmt) for fmt in ("png", "svg")]
 
     from scipy.stats import spearmanr
 
-    fig = figure("objective_vs_descriptors", (11, 6.5))
+    fig = figure((11, 6.5))
     axes = fig.subplots(2, 3)
     y = np.array([100 * (r["objective"] - 1) for r in scored])
     phases = sorted({r["phase"] for r in scored})
@@ -126,7 +116,7 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
     save(fig, "objective_vs_descriptors")
 
     flex = np.linspace(0.0, 1.5, 301)
-    fig = figure("leg_shortening")
+    fig = figure()
     ax = fig.add_subplot()
     worst = max(scored, key=lambda r: r["objective"])
     geometry = _geometry(best, space)
@@ -144,7 +134,7 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
     ax.grid(alpha=0.3)
     save(fig, "leg_shortening")
 
-    fig = figure("best_linkage", (6.4, 6.4))
+    fig = figure((6.4, 6.4))
     ax = fig.add_subplot()
     half = space.half_box * 1000
     ax.add_patch(mpl.patches.Rectangle((-half[0], -half[1]), 2 * half[0], 2 * half[1],
@@ -185,19 +175,27 @@ def make_design_figures(out: Path, rows, best, space, refs, reference_rows, best
     ax.legend(fontsize=7, loc="best")
     save(fig, "best_linkage")
 
-    fig = figure("cw_over_speed", (6.4, 6.4))
+    cw_over_speed(figures, reference_rows, "single axis", f"best design {best['id']}",
+                  _good(best_rows, "fourbar"))  # fmt: skip
+    return figures.written
+
+
+def cw_over_speed(figures, reference_rows, single: str, label: str, best_rows) -> None:
+    """Draw and save a design search's ``cw_over_speed``: the reference study's single axis
+    (named ``single``) and reconstruction, and the best design's study (its good rows,
+    ``best_rows``, named ``label``), on a :class:`~.figures.FigureFolder`."""
+    fig = figures.figure((6.4, 6.4))
     plot_cw_over_speed(
         fig,
         reference_rows,
         (
-            ("single axis", _good(reference_rows, "revolute"), "k-o"),
+            (single, _good(reference_rows, "revolute"), "k-o"),
             ("reconstruction", _good(reference_rows, "fourbar"), "r--s"),
-            (f"best design {best['id']}", _good(best_rows, "fourbar"), "m-^"),
+            (label, best_rows, "m-^"),
         ),
-        "C_W vs single axis [%]",
+        f"C_W vs {single} [%]",
     )
-    save(fig, "cw_over_speed")
-    return written
+    figures.save(fig, "cw_over_speed")
 
 
 def plot_cw_over_speed(fig, reference_rows, series, label: str) -> None:
@@ -270,35 +268,17 @@ def write_design_report(
     every table and figure, and named), the rows of the reference and best-design studies are
     checked here (:func:`~.backing.backed_rows`: a row whose gait fails is not reported).
     """
-    from .backing import backed_rows, checked_gait
+    from .backing import checked_gait
     from .claims import evaluate_claims
-    from .report import (
-        PLOTS_EXTRA,
-        _Block,
-        _FigureFiles,
-        _figures_or_note,
-        _software_rows,
-        provenance,
-        write_pages,
-    )
+    from .figures import drawn_figures
+    from .report import _Block, _figure_blocks, _FigureFiles, _figures_or_note, write_pages
 
-    unbacked = dict(unbacked or {})
-    notes = [f"design {i}: {reason}" for i, reason in unbacked.items()]
-    every = list(rows)  # the counts are of every design; the numbers of backed ones only
-    rows = [r for r in rows if r["id"] not in unbacked]
-    reference_rows, left_out = backed_rows(out / "reference", reference_rows)
-    notes += [f"reference study, {note}" for note in left_out]
-    if best_study:
-        best_rows, left_out = backed_rows(out / best_study, best_rows)
-        notes += [f"{best_study}, {note}" for note in left_out]
-    try:
-        figures = make_design_figures(out, rows, best, space, refs, reference_rows, best_rows)
-        missing = None
-    except ImportError:
-        figures, missing = {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
-    counts: dict[str, int] = {}
-    for r in every:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    every, rows, reference_rows, best_rows, notes = backed_inputs(
+        out, rows, unbacked, reference_rows, best_rows, best_study
+    )
+    figures, missing = drawn_figures(
+        lambda: make_design_figures(out, rows, best, space, refs, reference_rows, best_rows)
+    )
     checks: dict[str, int] = {}
     for r in every:
         if r["status"] == "inadmissible":
@@ -379,55 +359,111 @@ def write_design_report(
         "Each refinement (Nelder-Mead on the pivots in the unit cube, from one of the best "
         "exploration designs, starts at least family_separation apart) is one family."
     )))  # fmt: skip
-    by_id = {r["id"]: r for r in rows}
-    fam_rows = []
-    for f in families:
-        r = by_id.get(f["best"])
-        if r is None or f["start"] not in by_id:  # its gaits fail the oracle: named above
-            fam_rows.append((str(f["family"]), f["start"], "not reported", f["best"],
-                             "not reported", str(f["evaluations"]), "-", "-", "-"))  # fmt: skip
-            continue
-        fam_rows.append((str(f["family"]), f["start"], _pct(f["start_objective"]), f["best"],
-                         _pct(f["best_objective"]), str(f["evaluations"]),
-                         f"{1000 * r['icr_x']:.1f}, {1000 * r['icr_z']:.1f}",
-                         f"{1000 * r['shortening_deficit_0.6']:+.1f}",
-                         f"{100 * r['hip_inertia_change']:+.1f} %"))  # fmt: skip
-    b.append(_Block("table", header=("family", "start", "start objective", "refined",
-                                     "refined objective", "designs", "ICR at extension [mm]",
-                                     "shortening deficit at 0.6 rad [mm]",
-                                     "hip inertia vs single axis"),
-                    rows=tuple(fam_rows)))  # fmt: skip
+    b.append(families_block(families, rows, ("ICR at extension [mm]",
+                                             "shortening deficit at 0.6 rad [mm]",
+                                             "hip inertia vs single axis"),
+                            lambda r: (f"{1000 * r['icr_x']:.1f}, {1000 * r['icr_z']:.1f}",
+                                       f"{1000 * r['shortening_deficit_0.6']:+.1f}",
+                                       f"{100 * r['hip_inertia_change']:+.1f} %")))  # fmt: skip
     b.append(_Block("h2", "What the exploration rejected"))
     b.append(_Block("p", (
-        "Designs by status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        status_text(every)
         + ". Inadmissible designs by violated criterion (a design may violate several): "
         + (", ".join(f"{k} {v}" for k, v in sorted(checks.items())) or "none")
         + ". An inadmissible design never reaches a gait; an infeasible one has no feasible "
         "gait at some objective speed and is not scored."
     )))  # fmt: skip
     b.append(_Block("figures"))
-    files = _FigureFiles(out)
-    for name, paths in figures.items():
-        written = [files.file(p) for p in paths]
-        png = next((f for f in written if f.suffix == ".png"), None)
-        others = tuple(f for f in written if f != png)
-        b.append(_Block("figure", text=DESIGN_FIGURES[name], image=png, others=others))
-    b.append(_Block("h2", "The ten best designs"))
+    b += _figure_blocks(figures, _FigureFiles(out), DESIGN_FIGURES)
+    b += best_designs_blocks(rows, speeds, "l_a, l_b, l_c, l_d [mm]",
+                             lambda r: ", ".join(f"{1000 * r[k]:.1f}"
+                                                 for k in ("l_a", "l_b", "l_c", "l_d")))  # fmt: skip
+    b += setup_blocks(config)
+    return write_pages(out, _figures_or_note(b, figures, missing))
+
+
+def backed_inputs(out: Path, rows, unbacked, reference_rows, best_rows, best_study):
+    """What a design search's report may state (see :func:`write_design_report`).
+
+    Returns:
+        ``(every, rows, reference_rows, best_rows, notes)``: every design (the counts are of
+        them), the designs not in ``unbacked`` (the numbers are of them), the reference and
+        best-design studies' rows through :func:`~.backing.backed_rows`, and one line per
+        design or study row not reported.
+    """
+    from .backing import backed_rows
+
+    unbacked = dict(unbacked or {})
+    notes = [f"design {i}: {reason}" for i, reason in unbacked.items()]
+    every = list(rows)
+    rows = [r for r in rows if r["id"] not in unbacked]
+    reference_rows, left_out = backed_rows(out / "reference", reference_rows)
+    notes += [f"reference study, {note}" for note in left_out]
+    if best_study:
+        best_rows, left_out = backed_rows(out / best_study, best_rows)
+        notes += [f"{best_study}, {note}" for note in left_out]
+    return every, rows, reference_rows, best_rows, notes
+
+
+def status_text(rows: Sequence[Mapping[str, Any]]) -> str:
+    """``Designs by status: failed 1, ok 12, ...`` of a search's rows."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    return "Designs by status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+
+
+def families_block(families, rows, header: tuple[str, ...], cells):
+    """The table of the refinement's families: each family's start and refined design with
+    their objectives and designs, then ``cells(row)`` of its refined design under ``header``
+    (a family whose start or refined design is not reported, its gaits failing the oracle,
+    says so)."""
+    from .report import _Block
+
+    by_id = {r["id"]: r for r in rows}
+    table = []
+    for f in families:
+        r = by_id.get(f["best"])
+        if r is None or f["start"] not in by_id:  # its gaits fail the oracle: named above
+            table.append((str(f["family"]), f["start"], "not reported", f["best"],
+                          "not reported", str(f["evaluations"]), *("-" for _ in header)))  # fmt: skip
+            continue
+        table.append((str(f["family"]), f["start"], _pct(f["start_objective"]), f["best"],
+                      _pct(f["best_objective"]), str(f["evaluations"]), *cells(r)))  # fmt: skip
+    return _Block("table", header=("family", "start", "start objective", "refined",
+                                   "refined objective", "designs", *header),
+                  rows=tuple(table))  # fmt: skip
+
+
+def best_designs_blocks(rows, speeds, header: str, cell) -> list:
+    """The report's "The ten best designs" section: the ten least objectives, each design's
+    ratio at every objective speed and ``cell(row)`` (its geometry) under ``header``."""
+    from .report import _Block
+
     top = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["objective"])[:10]
-    b.append(_Block("table", header=("id", "phase", "objective", *(f"{v:g} m/s" for v in speeds),
-                                     "l_a, l_b, l_c, l_d [mm]"),
-                    rows=tuple((r["id"], r["phase"], _pct(r["objective"]),
-                                *(_pct(r[f"ratio_{v:g}"]) for v in speeds),
-                                ", ".join(f"{1000 * r[k]:.1f}" for k in ("l_a", "l_b", "l_c", "l_d")))
-                               for r in top)))  # fmt: skip
-    b.append(_Block("h2", "Set-up"))
+    return [
+        _Block("h2", "The ten best designs"),
+        _Block("table", header=("id", "phase", "objective", *(f"{v:g} m/s" for v in speeds),
+                                header),
+               rows=tuple((r["id"], r["phase"], _pct(r["objective"]),
+                           *(_pct(r[f"ratio_{v:g}"]) for v in speeds), cell(r))
+                          for r in top)),
+    ]  # fmt: skip
+
+
+def setup_blocks(config: Mapping[str, Any]) -> list:
+    """The report's "Set-up" section: every parameter of the search (``config``, its space's
+    and reference study's by name) and the software."""
+    from .report import _Block, software_block
+
     params = [(k, str(v)) for k, v in config.items() if k not in ("space", "reference_study")]
     params += [(f"space.{k}", str(v)) for k, v in config["space"].items()]
     params += [(f"reference_study.{k}", str(v)) for k, v in config["reference_study"].items()]
-    b.append(_Block("table", header=("parameter", "value"), rows=tuple(params)))
-    b.append(_Block("table", header=("software", "version"),
-                    rows=tuple(_software_rows(provenance(), ()))))  # fmt: skip
-    return write_pages(out, _figures_or_note(b, figures, missing))
+    return [
+        _Block("h2", "Set-up"),
+        _Block("table", header=("parameter", "value"), rows=tuple(params)),
+        software_block(),
+    ]
 
 
 def backing_blocks(rows, best, families, speeds, reference_rows, best_rows, notes, over: str):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -204,15 +204,35 @@ def evaluate_design(
     tic = time.perf_counter()
     geometry = KneeGeometry(*pivots, l_e=l_e, assembly=assembly)
     law = MassLaw(**mass_law)
+    return solve_design(
+        lambda: (geometry.load_biped(law), knee_descriptors(geometry, law).as_row()),
+        speeds,
+        options,
+        starts,
+        tic,
+    )
+
+
+def solve_design(
+    build: Callable[[], tuple[Any, dict[str, Any]]],
+    speeds: Sequence[float],
+    options: Mapping[str, Any],
+    starts: Sequence[Sequence[tuple[str, Sequence[float]]]],
+    tic: float,
+) -> dict[str, Any]:
+    """A design worker's result (see :func:`evaluate_design`; the single axis's worker returns
+    it too): the robot and descriptors ``build()`` makes, a ``BipedKneeError`` there the
+    design's reason (no gait is sought), then :func:`solve_speeds`, and the wall time since
+    ``tic`` (:func:`time.perf_counter`) [s]."""
+    import time
+
     out: dict[str, Any] = {"descriptors": {}, "speeds": {}, "reason": ""}
     try:
-        biped = geometry.load_biped(law)
-        out["descriptors"] = knee_descriptors(geometry, law).as_row()
+        biped, out["descriptors"] = build()
     except BipedKneeError as exc:
         out["reason"] = f"{type(exc).__name__}: {exc}"
-        out["wall_time"] = time.perf_counter() - tic
-        return out
-    solve_speeds(biped, speeds, options, starts, out)
+    else:
+        solve_speeds(biped, speeds, options, starts, out)
     out["wall_time"] = time.perf_counter() - tic
     return out
 
@@ -310,15 +330,24 @@ def design_columns(speeds: Sequence[float]) -> tuple[str, ...]:
 TEXT_COLUMNS = ("id", "phase", "status", "reason", "checks")
 
 
-def geometry_row(space: DesignSpace, geometry: KneeGeometry, phase: str, index: int):
-    admissibility = check_admissible(geometry, space.criteria)
-    row: dict[str, Any] = {
-        "id": design_id(geometry),
+def admission_row(design: str, phase: str, index: int, admissibility: Any) -> dict[str, Any]:
+    """The head of a design's row before any gait: its id, phase and index, and its status
+    (pending or inadmissible), reasons and failed checks from ``admissibility`` (what
+    ``check_admissible`` found of the four-bar or the single axis)."""
+    return {
+        "id": design,
         "phase": phase,
         "index": index,
         "status": "pending" if admissibility.admissible else "inadmissible",
         "reason": "; ".join(admissibility.reasons),
         "checks": " ".join(admissibility.checks),
+    }
+
+
+def geometry_row(space: DesignSpace, geometry: KneeGeometry, phase: str, index: int):
+    admissibility = check_admissible(geometry, space.criteria)
+    row: dict[str, Any] = {
+        **admission_row(design_id(geometry), phase, index, admissibility),
         "knee_assembly": geometry.assembly,
         "min_bar_angle": admissibility.min_angles.get("bar_angle", math.nan),
         "min_dead_point_angle": admissibility.min_angles.get("shin_b_angle", math.nan),

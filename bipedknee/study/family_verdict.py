@@ -57,10 +57,13 @@ def family_label(options: Mapping[str, Any]) -> str:
         "the seed's cubic" if opts.bezier_degree == 3 else f"Bezier degree {opts.bezier_degree}"
     )
     if opts.family == "free":
-        return (
-            f"free trajectory (direct collocation, {opts.free_intervals} intervals, torque-rate "
-            f"weight {opts.torque_rate_weight:g}, from {degree} gaits)"
-        )
+        mesh = f"{opts.free_intervals} intervals"
+        if opts.free_refine:
+            mesh += f" refined up to {opts.free_max_intervals}"
+        weight = f"torque-rate weight {opts.torque_rate_weight:g}"
+        if opts.free_weight_continuation:
+            weight += f" lowered towards {opts.free_min_torque_rate_weight:g}"
+        return f"free trajectory (direct collocation, {mesh}, {weight}, from {degree} gaits)"
     return degree
 
 

@@ -155,8 +155,7 @@ def make_figures(
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, list[Path]] = {}
     for name in FIGURES:
-        fig = mpl.figure.Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
-        mpl.backends.backend_agg.FigureCanvasAgg(fig)
+        fig = agg_figure(mpl)
         if name in _SERIES:
             _draw_speed_series(fig, rows, _SERIES[name])
         elif name == "fig09_knee_torque_velocity":
@@ -177,6 +176,51 @@ def _matplotlib() -> Any:
     except ImportError as exc:
         raise ImportError(_INSTALL_HINT) from exc
     return matplotlib
+
+
+def agg_figure(mpl: Any, size: tuple[float, float] = FIGSIZE) -> Any:
+    """A figure of ``size`` [in] on the Agg canvas (no pyplot, no window), at :data:`DPI`."""
+    fig = mpl.figure.Figure(figsize=size, dpi=DPI, layout="constrained")
+    mpl.backends.backend_agg.FigureCanvasAgg(fig)
+    return fig
+
+
+class FigureFolder:
+    """The figures of a report, each written as PNG and SVG into one folder (created).
+
+    Attributes:
+        mpl: matplotlib (:func:`_matplotlib`).
+        folder: Where the files go.
+        written: Figure name -> its files, in the order they were saved.
+
+    Raises:
+        ImportError: matplotlib is not installed (raised by the constructor).
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.mpl = _matplotlib()
+        folder.mkdir(parents=True, exist_ok=True)
+        self.folder = folder
+        self.written: dict[str, list[Path]] = {}
+
+    def figure(self, size: tuple[float, float] = FIGSIZE) -> Any:
+        """A new figure of ``size`` [in] (:func:`agg_figure`)."""
+        return agg_figure(self.mpl, size)
+
+    def save(self, fig: Any, name: str) -> None:
+        """Write ``fig`` as ``folder/name.png`` and ``folder/name.svg``."""
+        self.written[name] = [_save(fig, self.folder / f"{name}.{f}", f) for f in ("png", "svg")]
+
+
+def drawn_figures(draw: Callable[[], Any]) -> tuple[Any, str | None]:
+    """``(figures, missing)``: what ``draw()`` wrote and None, or no figures and the report's
+    note that matplotlib is not installed (``draw`` raised ImportError)."""
+    from .report import PLOTS_EXTRA
+
+    try:
+        return draw(), None
+    except ImportError:
+        return {}, f"No figures: matplotlib is not installed ({PLOTS_EXTRA})."
 
 
 def _check_formats(formats: Sequence[str], mpl: Any) -> tuple[str, ...]:

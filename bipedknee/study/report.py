@@ -461,18 +461,29 @@ def _value_text(value: Any) -> str:
 
 
 def _figure_blocks(
-    figures: Mapping[str, Sequence[str | os.PathLike]], files: _FigureFiles
+    figures: Mapping[str, Sequence[str | os.PathLike]],
+    files: _FigureFiles,
+    captions: Mapping[str, str] | None = None,
 ) -> list[_Block]:
+    """One figure block per figure (name -> its files): the PNG shown, the other files linked,
+    the caption of its name in ``captions`` (default: the study's, :data:`.figures.FIGURES`)."""
     from .figures import FIGURES
 
+    captions = FIGURES if captions is None else captions
     blocks = []
     for name, paths in figures.items():
         written = [files.file(p) for p in paths]
         png = next((f for f in written if f.suffix == ".png"), None)
         others = tuple(f for f in written if f != png)
-        caption = FIGURES.get(name, name)
-        blocks.append(_Block("figure", text=caption, image=png, others=others))
+        blocks.append(_Block("figure", text=captions.get(name, name), image=png, others=others))
     return blocks
+
+
+def software_block() -> _Block:
+    """The software table of a report on this run (:func:`provenance`)."""
+    return _Block(
+        "table", header=("software", "version"), rows=tuple(_software_rows(provenance(), ()))
+    )
 
 
 # -------------------------------------------------------------------------------- rendering

@@ -30,17 +30,13 @@ from .folder import (
     row_record,
 )
 
-#: Columns of ``table.csv``, in order.
-COLUMNS = (
-    "robot",
-    "speed",
-    "status",
-    "reason",
-    "probe",
-    "start",
+#: Columns of a study row that are numbers of its gait (:func:`gait_numbers`), in table order:
+#: what a report checks against the gait file (:func:`~.backing.backing_reason`).
+GAIT_COLUMNS = (
     "feasible",
     "cost",
     "delta",
+    "floquet_max",
     "step_length",
     "period",
     *(f"psi_{a}" for a in ACTUATORS),
@@ -50,9 +46,25 @@ COLUMNS = (
     "max_torque",
     *(f"max_torque_{a}" for a in ACTUATORS),
     "max_violation",
+)
+
+#: Columns of ``table.csv``, in order.
+COLUMNS = (
+    "robot",
+    "speed",
+    "status",
+    "reason",
+    "probe",
+    "start",
+    *GAIT_COLUMNS,
     "wall_time",
     "gait_file",
 )
+
+#: Columns a row file written before them may lack (read as missing numbers): ``floquet_max``,
+#: a free gait's stability (:attr:`bipedknee.gait.result.Gait.floquet_max`; empty for a
+#: virtual-constraint gait, whose stability is ``delta``).
+OPTIONAL_COLUMNS = ("floquet_max",)
 
 #: Columns that are text in a row; the others are numbers (None when missing) or booleans.
 TEXT_COLUMNS = ("robot", "status", "reason", "start", "gait_file")
@@ -74,32 +86,40 @@ def row_key(row: Mapping[str, Any]) -> tuple[str, float]:
     return (row["robot"], float(row["speed"]))
 
 
+def gait_numbers(gait: Gait) -> dict[str, Any]:
+    """The numbers of a gait that its study row holds (the columns of :data:`GAIT_COLUMNS`;
+    ``feasible`` a bool, 1 or 0 as a number; a free gait's ``delta`` None)."""
+    torques = gait.metrics["max_torque"]
+    return {
+        "feasible": gait.is_feasible(),
+        "cost": gait.cost,
+        "delta": gait.delta,
+        "floquet_max": gait.floquet_max,
+        "step_length": gait.step_length,
+        "period": gait.period,
+        **{f"psi_{a}": gait.psi[a] for a in ACTUATORS},
+        **{f"energy_{a}": gait.energies[a] for a in ACTUATORS},
+        "delta_h": gait.delta_h,
+        "impulse_norm": gait.impulse_norm,
+        "max_torque": max(torques.values()),
+        **{f"max_torque_{a}": torques[a] for a in ACTUATORS},
+        "max_violation": gait.max_violation(),
+    }
+
+
 def gait_row(gait: Gait, robot: str, speed: float, wall_time: float) -> dict[str, Any]:
     """The table row of a gait."""
-    row: dict[str, Any] = {
+    return {
         "robot": robot,
         "speed": speed,
         "status": "ok",
         "reason": "",
         "probe": False,
         "start": gait.metrics.get("start", ""),
-        "feasible": gait.is_feasible(),
-        "cost": gait.cost,
-        "delta": gait.delta,
-        "step_length": gait.step_length,
-        "period": gait.period,
-        "delta_h": gait.delta_h,
-        "impulse_norm": gait.impulse_norm,
-        "max_torque": max(gait.metrics["max_torque"].values()),
-        "max_violation": gait.max_violation(),
+        **gait_numbers(gait),
         "wall_time": wall_time,
         "gait_file": f"gaits/{point_name(robot, speed)}.json",
     }
-    for a in ACTUATORS:
-        row[f"psi_{a}"] = gait.psi[a]
-        row[f"energy_{a}"] = gait.energies[a]
-        row[f"max_torque_{a}"] = gait.metrics["max_torque"][a]
-    return row
 
 
 def failed_row(robot: str, speed: float, reason: str, wall_time: float) -> dict[str, Any]:
@@ -163,7 +183,8 @@ def check_row(out: Path, path: Path, digest: str) -> tuple[dict[str, Any], bool]
         BadRow: With the reason.
     """
     data = read_row_file(out, path)
-    row = check_columns(data, COLUMNS, column_kind)
+    row = check_columns(data, [c for c in COLUMNS if c not in OPTIONAL_COLUMNS], column_kind)
+    row.update(check_columns(data, OPTIONAL_COLUMNS, column_kind, required=False))
     if row["robot"] not in robot_names():
         raise BadRow(f"unknown robot {row['robot']!r}")
     if not math.isfinite(row["speed"]) or row["speed"] <= 0:

@@ -189,3 +189,20 @@ def test_fast_profile_matches_the_newton_reference(robot):
     # x and com also check positions by the rotation about the stance foot (FastSingleSupport)
     for name in ("com1", "com2", "swing_foot", "x"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), atol=1e-8, err_msg=name)
+
+
+def test_a_read_only_parameter_array_compiles_no_second_kernel_version():
+    """A gait's parameters are read-only arrays; handed as they are, the kernels would compile a
+    second version of themselves for that array type (about 2 s on a first run)."""
+    from bipedknee.gait import kernels
+
+    problem = GaitProblem(biped("revolute"), 1.0)
+    P = perturbed(problem, 3, seed=2)
+    writable = problem.evaluate_batch(P)
+    before = {name: len(getattr(kernels, name).signatures) for name in ("lane_start", "lane_path")}
+    P.flags.writeable = False
+    read_only = GaitProblem(biped("revolute"), 1.0).evaluate_batch(P)  # a fresh cache
+    after = {name: len(getattr(kernels, name).signatures) for name in before}
+    assert after == before
+    for a, b in zip(writable, read_only):
+        assert a.cost == b.cost and a.ok == b.ok

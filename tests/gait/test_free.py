@@ -208,6 +208,7 @@ def test_free_gait_records_its_continuation_and_mesh_history(robot):
     opt = GaitOptions.from_kwargs(**g.options)
     record = g.metrics["free_trajectory"]
     stages = record["stages"]
+    assert record["hessian"] == opt.free_hessian == "exact"
     assert stages[0]["kept"] and stages[0]["intervals"] == opt.free_intervals
     assert stages[0]["torque_rate_weight"] == opt.torque_rate_weight
     kept = [s for s in stages if s["kept"]]
@@ -286,7 +287,7 @@ def test_free_gait_saves_loads_and_refuses_corruption(robot, tmp_path):
 
 
 @pytest.mark.slow
-def test_free_gait_replays_and_simulate_refuses_it(tmp_path):
+def test_free_gait_replays_and_simulate_refuses_its_hzd_controller(tmp_path):
     from bipedknee.viz.replay import page_info, playback
 
     b, g = biped("revolute"), free_gait("revolute")
@@ -297,5 +298,5 @@ def test_free_gait_replays_and_simulate_refuses_it(tmp_path):
     assert np.all(np.diff(track.configurations[:, 0]) > 0)  # the hip advances
     page = bk.export_html(loaded, tmp_path / "g.html", robot=b, steps=2)
     assert page_info(page.read_text())["steps"] == 2
-    with pytest.raises(InvalidInput, match="virtual-constraint gait"):
-        bk.simulate(loaded, robot=b)
+    with pytest.raises(InvalidInput, match="virtual constraints"):
+        bk.simulate(loaded, robot=b, controller="hzd")

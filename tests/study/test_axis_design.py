@@ -345,3 +345,17 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
     assert resumed.computed <= len(resumed.rows) - finished + 1  # finished ones kept
     assert_same_design_table(read_design_table(out), read_design_table(small_out))
     assert read_best_design(out) == read_best_design(small_out)
+
+
+def test_the_worker_gives_a_robot_that_cannot_be_built_its_reason_and_no_gait():
+    """An axis 0.6 m below the knee point leaves a shin of 0.501 - 0.6 = -0.099 m (the seed's
+    shin, 0.501 m): the worker's result says why, holds no gait and no descriptor, and its
+    time; an axis that builds but has no warm start at a speed holds that speed's reason."""
+    from bipedknee.study.axis_design import evaluate_axis
+
+    out = evaluate_axis(0.0, -0.6, "keep", [1.0], {}, [[("test", [0.0])]])
+    assert (out["descriptors"], out["speeds"]) == ({}, {})
+    assert out["reason"].startswith("InvalidInput: ") and "shin -0.099 m" in out["reason"]
+    assert out["wall_time"] >= 0.0
+    out = evaluate_axis(0.0, 0.0, "keep", [1.0], {}, [[]])
+    assert (out["reason"], out["speeds"]) == ("", {"1": {"reason": "no start"}})

@@ -49,9 +49,14 @@ def test_the_family_verdict_in_words():
 def test_family_labels_and_the_searched_family():
     assert family_label({}) == "the seed's cubic"
     assert family_label({"bezier_degree": 8}) == "Bezier degree 8"
-    assert family_label({"family": "free", "free_intervals": 12}).startswith(
+    assert family_label({"family": "free", "free_intervals": 12}) == (
+        "free trajectory (direct collocation, 12 intervals refined up to 80, torque-rate weight "
+        "1e-05 lowered towards 1e-08, from the seed's cubic gaits)"
+    )
+    single = {"free_refine": False, "free_weight_continuation": False}
+    assert family_label({"family": "free", "free_intervals": 12, **single}) == (
         "free trajectory (direct collocation, 12 intervals, torque-rate weight 1e-05, from the "
-        "seed's cubic gaits"
+        "seed's cubic gaits)"
     )
     same = searched_and_evaluated({"bezier_degree": 8}, {"bezier_degree": 8})
     assert same == "Designs searched and gaits compared at the same gait options: Bezier degree 8."
