@@ -239,12 +239,17 @@ def hessian_blocks(
     E5 = np.eye(5)
     offsets = [eps * E5, -eps * E5] if central else [eps * E5]
     k = 5 * len(offsets) + 5  # perturbed states a point
-    pth = np.concatenate([Z[:, None, :5] + o for o in offsets]
-                         + [np.broadcast_to(Z[:, None, :5], (n, 5, 5))], axis=1)  # fmt: skip
+    # the configurations of a point: its own (shared by its 5 rate perturbations), then the
+    # perturbed angles; the states in the order Theta perturbations, rate perturbations
+    kc = 1 + 5 * len(offsets)
+    pth = np.concatenate([Z[:, None, :5]] + [Z[:, None, :5] + o for o in offsets], axis=1)
+    own = np.concatenate([np.arange(1, kc), np.zeros(5, dtype=int)])
+    configuration = (kc * np.arange(n)[:, None] + own[None, :]).reshape(-1)
     pdth = np.concatenate([np.broadcast_to(Z[:, None, 5:10], (n, k - 5, 5)),
                            Z[:, None, 5:10] + rate * E5], axis=1)  # fmt: skip
     pgam = np.broadcast_to(gam[:, None, :], (n, k, 4))
-    pp = ev.path_batch(pth.reshape(-1, 5), pdth.reshape(-1, 5), pgam.reshape(-1, 4))
+    pp = ev.path_batch(pth.reshape(-1, 5), pdth.reshape(-1, 5), pgam.reshape(-1, 4),
+                       configuration=configuration)  # fmt: skip
 
     def weighted(q, size):  # (n * size, ...) -> (n, size, ...): the states of each point
         return q.reshape(n, size, *q.shape[1:])

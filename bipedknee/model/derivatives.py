@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from .._validation import as_vector
 from ..exceptions import InvalidInput
+from .tree_kinematics import TreeKinematics
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _XZ = [0, 2]
@@ -421,6 +422,7 @@ class DerivativeEvaluator:
         self.swing_foot = biped.frame_id(legs[o].foot)
         self.S = biped.actuator_rows(stance)
         self._explicit: ExplicitAngles | None = None
+        self._tree: TreeKinematics | None = None
 
     def path(self, theta, dtheta, torques, guess: np.ndarray | None = None) -> PathDerivatives:
         """Forward dynamics, ground reaction, actuated velocity and swing foot with derivatives.
@@ -502,106 +504,117 @@ class DerivativeEvaluator:
         d_omega = np.hstack([self.S @ (dirs.dJ @ dtheta).T, self.S @ dirs.J])
         return dirs.positions[self.swing_foot], F @ dirs.J, omega, d_omega, x
 
-    def path_batch(self, theta, dtheta, torques) -> BatchPath:
-        """:meth:`path` at n states at once: the same chain rule, the Pinocchio calls in a loop
-        over the states and every matrix product and solve stacked over them.
+    def path_batch(self, theta, dtheta, torques, configuration=None) -> BatchPath:
+        """:meth:`path` at n states at once: the same chain rule, every matrix product and solve
+        stacked over the states.
 
         The tree coordinates come from the knee maps (:class:`ExplicitAngles`) and the pinned
-        stance foot, not from Newton's method.
+        stance foot, not from Newton's method. Pinocchio is called in a loop over the distinct
+        configurations (the world Jacobian, the frame placements, the mass matrix) and over the
+        states (the nonlinear effects, the RNEA derivatives); the constraint and foot
+        Jacobians, their variations along J's columns and the classical accelerations of the
+        constraint points with their derivatives come from the world Jacobian stacked
+        (:mod:`~bipedknee.model.tree_kinematics`).
 
         Args:
-            theta: Theta [rad], (n, 5).
+            theta: Theta [rad], (n, 5); with ``configuration``, the m distinct configurations
+                of the states, (m, 5).
             dtheta: dTheta [rad/s], (n, 5).
             torques: Gamma [N m], (n, 4).
+            configuration: For each state, its row of ``theta``, (n,) integers in [0, m)
+                (states of one configuration and several rates or torques share its
+                configuration work); None: one row of ``theta`` a state.
 
         Raises:
-            InvalidInput: Not finite arrays of matching shapes.
+            InvalidInput: Not finite arrays of matching shapes, or configuration rows outside
+                ``theta``.
             AssemblyError: A knee angle outside its knee map's range.
         """
         theta, dtheta = _states(theta, "theta"), _states(dtheta, "dtheta")
         torques = np.asarray(torques, dtype=float)
-        if dtheta.shape != theta.shape or torques.shape != (theta.shape[0], 4):
+        P = dtheta.shape[0]
+        if configuration is None:
+            if theta.shape[0] != P:
+                raise InvalidInput("dtheta", dtheta.shape, f"the shape of theta, {theta.shape}")
+            index = np.arange(P)
+        else:
+            index = np.asarray(configuration)
+            if (index.shape != (P,) or not np.issubdtype(index.dtype, np.integer)
+                    or (P and (index.min() < 0 or index.max() >= theta.shape[0]))):  # fmt: skip
+                raise InvalidInput("configuration", index.shape,
+                                   f"({P},) integer rows of theta's {theta.shape[0]}")  # fmt: skip
+        if torques.shape != (P, 4):
             raise InvalidInput("dtheta, torques", (dtheta.shape, torques.shape),
-                               f"({theta.shape[0]}, 5) and ({theta.shape[0]}, 4) arrays")  # fmt: skip
+                               f"({P}, 5) and ({P}, 4) arrays")  # fmt: skip
         if not np.all(np.isfinite(torques)):
             raise InvalidInput("torques", torques.shape, "finite torques")
         if self._explicit is None:
             self._explicit = ExplicitAngles(self.biped, self.stance)
-        model, data, red = self.model, self.data, self.support
-        nv, nc, P = model.nv, red.nc, theta.shape[0]
-        constraints = red.constraints
-        X = self._explicit.evaluate(theta, dtheta)[0]
-        E = red.rows
-        # tree positions, constraint Jacobian K, the swing foot and its Jacobian
-        aug = np.empty((P, nv, nv))
-        aug[:, nc:] = E
-        Jf = np.empty((P, 2, nv))
-        foot = np.empty((P, 2))
-        for i in range(P):
-            pin.forwardKinematics(model, data, X[i])
-            X[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
-            pin.computeJointJacobians(model, data, X[i])
-            pin.updateFramePlacements(model, data)
-            for j, c in enumerate(constraints):
-                K = pin.getFrameJacobian(model, data, c.frame1, _LWA)[_XZ]
-                if c.frame2 is not None:
-                    K = K - pin.getFrameJacobian(model, data, c.frame2, _LWA)[_XZ]
-                aug[i, 2 * j : 2 * j + 2] = K
-            Jf[i] = pin.getFrameJacobian(model, data, self.swing_foot, _LWA)[_XZ]
-            foot[i] = data.oMf[self.swing_foot].translation[_XZ]
-        rhs = np.zeros((nv, 5))
-        rhs[nc:] = np.eye(5)
-        J = np.linalg.solve(aug, np.broadcast_to(rhs, (P, nv, 5)))
-        dx = np.einsum("pvn,pn->pv", J, dtheta)
-        # along each column J_k: the time variations dK_k, dF_k; then the drift's partial
-        # derivatives, the mass matrix and the nonlinear effects
-        dK = np.empty((P, 5, nc, nv))
-        dF = np.empty((P, 5, 2, nv))
-        a = np.zeros((P, nc))
-        da_dx = np.zeros((P, nc, nv))
-        da_dv = np.zeros((P, nc, nv))
-        M = np.empty((P, nv, nv))
-        h = np.empty((P, nv))
-        zero = np.zeros(nv)
-        # the constraint frames (a loop's two frames with signs +1 and -1) and their rows
-        pair_frames, pair_rows, pair_signs = [], [], []
-        for j, c in enumerate(constraints):
+        if self._tree is None:
+            self._tree = TreeKinematics(self.model)
+        model, data, red, tree = self.model, self.data, self.support, self._tree
+        nv, nc, C = model.nv, red.nc, theta.shape[0]
+        Xc = self._explicit.evaluate(theta, np.zeros_like(theta))[0]
+        # the constraint frames (a loop's two frames with signs +1 and -1) and their rows, then
+        # the swing foot
+        frames, frame_rows, signs = [], [], []
+        for j, c in enumerate(red.constraints):
             for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
                 if frame is not None:
-                    pair_frames.append(frame)
-                    pair_rows.append(j)
-                    pair_signs.append(sign)
-        raw = np.empty((P, len(pair_frames), 6, 4 * nv + 5), dtype=float)
-        for i in range(P):
-            x = X[i]
-            for k in range(5):
-                pin.computeJointJacobiansTimeVariation(model, data, x, J[i, :, k])
-                for j, c in enumerate(constraints):
-                    d = pin.getFrameJacobianTimeVariation(model, data, c.frame1, _LWA)[_XZ]
-                    if c.frame2 is not None:
-                        d = d - pin.getFrameJacobianTimeVariation(model, data, c.frame2, _LWA)[_XZ]
-                    dK[i, k, 2 * j : 2 * j + 2] = d
-                dF[i, k] = pin.getFrameJacobianTimeVariation(model, data, self.swing_foot, _LWA)[
-                    _XZ
-                ]
-            pin.computeForwardKinematicsDerivatives(model, data, x, dx[i], zero)
-            pin.forwardKinematics(model, data, x, dx[i], zero)
+                    frames.append(frame)
+                    frame_rows.append(j)
+                    signs.append(sign)
+        nf = len(frames)
+        frames.append(self.swing_foot)
+        carried = np.array([tree.carried_by(f) for f in frames])  # (F, nv)
+        # per configuration: tree positions (the stance foot pinned), world Jacobian, points,
+        # mass matrix
+        S = np.empty((C, 6, nv))
+        points = np.empty((C, len(frames), 3))
+        Mc = np.empty((C, nv, nv))
+        for i in range(C):
+            pin.forwardKinematics(model, data, Xc[i])
+            Xc[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            pin.computeJointJacobians(model, data, Xc[i])
             pin.updateFramePlacements(model, data)
-            for f, frame in enumerate(pair_frames):
-                raw[i, f] = _acceleration_parts(model, data, frame)
-            M[i] = pin.crba(model, data, x)
-            h[i] = pin.nonLinearEffects(model, data, x, dx[i])
-        acc, dq, dv = _classical_acceleration_stacked(raw, nv)  # (P, frames, 2[, nv])
-        signs = np.array(pair_signs)
-        for f, j in enumerate(pair_rows):
-            rows = slice(2 * j, 2 * j + 2)
-            a[:, rows] += signs[f] * acc[:, f]
-            da_dx[:, rows] += signs[f] * dq[:, f]
-            da_dv[:, rows] += signs[f] * dv[:, f]
-        # dJ_k = -aug^-1 [dK_k J; 0], (P, 5, nv, 5)
-        top = np.zeros((P, 5, nv, 5))
-        top[:, :, :nc] = dK @ J[:, None]
-        dJ = -np.linalg.solve(aug[:, None], top)
+            S[i] = data.J
+            for f, frame in enumerate(frames):
+                points[i, f] = data.oMf[frame].translation
+            Mc[i] = pin.crba(model, data, Xc[i])
+        # Jacobians of the points, the constraints' K (x, z rows) and J = [K; E]^-1 [0; I]
+        Jp = tree.point_jacobian(S[:, None], points, carried)[:, :, _XZ]  # (C, F, 2, nv)
+        rowsum = np.zeros((nc // 2, nf))
+        rowsum[frame_rows, np.arange(nf)] = signs
+        augc = np.empty((C, nv, nv))
+        augc[:, :nc] = np.einsum("jf,cfrv->cjrv", rowsum, Jp[:, :nf]).reshape(C, nc, nv)
+        augc[:, nc:] = red.rows
+        rhs = np.zeros((nv, 5))
+        rhs[nc:] = np.eye(5)
+        Jc = np.linalg.solve(augc, np.broadcast_to(rhs, (C, nv, 5)))
+        # the points' Jacobian variations along J's columns: dK_k, dF_k, (C, 5, ., nv)
+        Jcols = np.swapaxes(Jc, 1, 2)  # (C, 5, nv)
+        dP = tree.point_variation(S[:, None, None], points[:, None], carried,
+                                  Jcols[:, :, None])[:, :, :, _XZ]  # fmt: skip
+        dKc = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, 5, nc, nv)
+        # dJ_k = -aug^-1 [dK_k J; 0], (C, 5, nv, 5)
+        top = np.zeros((C, 5, nv, 5))
+        top[:, :, :nc] = dKc @ Jc[:, None]
+        dJc = -np.linalg.solve(augc[:, None], top)
+        # to the states
+        X, J, dJ, aug, M = Xc[index], Jc[index], dJc[index], augc[index], Mc[index]
+        dK, Jf, dF = dKc[index], Jp[index, nf], dP[index, :, nf]
+        foot = points[index, nf][:, _XZ]
+        dx = np.einsum("pvn,pn->pv", J, dtheta)
+        # the classical accelerations of the constraint points at ddX = 0 and their derivatives
+        # along the rates and along J's columns (dTheta held)
+        acc, acc_v, acc_k = tree.acceleration(S[index], points[index, :nf], carried[:nf], dx,
+                                              Jcols[index])  # fmt: skip
+        a = np.einsum("jf,pfr->pjr", rowsum, acc[..., _XZ]).reshape(P, nc)
+        da_dv = np.einsum("jf,pfrv->pjrv", rowsum, acc_v[:, :, _XZ]).reshape(P, nc, nv)
+        da_k = np.einsum("jf,pfrk->pjrk", rowsum, acc_k[:, :, _XZ]).reshape(P, nc, 5)
+        h = np.empty((P, nv))
+        for i in range(P):
+            h[i] = pin.nonLinearEffects(model, data, X[i], dx[i])
         # the drift b (ddX = J ddTheta + b) and its derivatives along Theta_k and dTheta
         rhs = np.zeros((P, nv, 1))
         rhs[:, :nc, 0] = -a
@@ -609,7 +622,7 @@ class DerivativeEvaluator:
         d_dx = np.einsum("pkvn,pn->pkv", dJ, dtheta)  # d(dX)/dTheta_k
         rhs_k = np.zeros((P, nv, 5))
         rhs_k[:, :nc] = -(
-            da_dx @ J + np.einsum("pkv,pcv->pck", d_dx, da_dv) + np.einsum("pkcv,pv->pck", dK, b)
+            da_k + np.einsum("pkv,pcv->pck", d_dx, da_dv) + np.einsum("pkcv,pv->pck", dK, b)
         )
         db_dy = np.linalg.solve(aug, rhs_k)
         rhs_v = np.zeros((P, nv, 5))

@@ -111,7 +111,7 @@ class TreeKinematics:
         """
         Sv, Sw = np.swapaxes(S[..., :3, :], -1, -2), np.swapaxes(S[..., 3:, :], -1, -2)
         c = Sv + _cross(Sw, p[..., None, :])  # (..., nv, 3)
-        return np.swapaxes(c * carried[:, None], -1, -2)
+        return np.swapaxes(c * carried[..., :, None], -1, -2)
 
     def point_variation(self, S, p, carried, u, dS=None) -> np.ndarray:
         """The time variation ``dc(u)`` of :meth:`point_jacobian` at the rates u, (..., 3, nv).
@@ -128,51 +128,57 @@ class TreeKinematics:
         pdot = np.einsum("...cj,...j->...c", c, u)
         Sw = np.swapaxes(S[..., 3:, :], -1, -2)
         d = dv + _cross(dw, p[..., None, :]) + _cross(Sw, pdot[..., None, :])
-        return np.swapaxes(d * carried[:, None], -1, -2)
+        return np.swapaxes(d * carried[..., :, None], -1, -2)
 
     def acceleration(self, S, p, carried, u, directions):
         """Classical acceleration of the point at zero joint accelerations, ``a = dc(u) u``, and
         its derivatives along the rates and along configuration directions (u held).
 
+        With ``B(u, w) = dc(u) w`` (linear in each argument), ``a = B(u, u)``,
+        ``da/du_i = B(e_i, u) + dc_i(u)`` and ``B(e_i, u) = [S_i x Y_i]_v + [S_i x Y_i]_w x p +
+        wbar x c_i`` with ``Y_i = sum_{j carried by i} a_j u_j S_j`` and ``wbar = sum_j a_j u_j
+        w_j`` (``a_j`` the point's :meth:`carried_by`); along s, the second variation of the
+        module's docstring contracted with ``a_j u_j`` before its cross products, its last
+        term ``w_j x dc(s) u`` summing to ``wbar x B(s, u)``.
+
         Args:
-            S: World Jacobians, (..., 6, nv).
-            p: The point [m], (..., 3).
-            carried: :meth:`carried_by`, (nv,).
-            u: Rates, (..., nv).
-            directions: Configuration directions s, (..., k, nv).
+            S: World Jacobians, (P, 6, nv).
+            p: The points [m], (P, F, 3).
+            carried: :meth:`carried_by` of each point, (F, nv).
+            u: Rates, (P, nv).
+            directions: Configuration directions s, (P, k, nv).
 
         Returns:
-            ``(a, da_du, da_ds)``: (..., 3), (..., 3, nv) and (..., 3, k).
+            ``(a, da_du, da_ds)``: (P, F, 3), (P, F, 3, nv) and (P, F, 3, k).
         """
-        nv, k = self.nv, directions.shape[-2]
-        dS_u = self.column_variations(S, u)
-        dc_u = self.point_variation(S, p, carried, u, dS_u)
-        a = np.einsum("...cj,...j->...c", dc_u, u)
-        # along the rates: dc is linear in its rates, dc(e_i) u in column i
-        eye = np.broadcast_to(np.eye(nv), (*u.shape[:-1], nv, nv))
-        dc_e = self.point_variation(S[..., None, :, :], p[..., None, :], carried, eye)
-        da_du = np.einsum("...icj,...j->...ci", dc_e, u) + dc_u
-        # along s: the second variation of the point's Jacobian, contracted with u
-        Sx = S[..., None, :, :]  # (..., 1, 6, nv) against the k directions
-        px = p[..., None, :]
-        dSs_v, dSs_w = self.column_variations(Sx, directions)  # (..., k, nv, 3)
-        Vu_v, Vu_w = self.twists(S, u)  # (..., nv, 3)
-        Vu_v, Vu_w = Vu_v[..., None, :, :], Vu_w[..., None, :, :]
-        # W_j = sum_{i supports j} dS_i(s) u_i
-        Wv = np.einsum("ji,...kic,...i->...kjc", self.support, dSs_v, u)
-        Ww = np.einsum("ji,...kic,...i->...kjc", self.support, dSs_w, u)
-        Sv = np.swapaxes(Sx[..., :3, :], -1, -2)
-        Sw = np.swapaxes(Sx[..., 3:, :], -1, -2)
-        t1v, t1w = _motion_cross(Wv, Ww, Sv, Sw)
-        t2v, t2w = _motion_cross(Vu_v, Vu_w, dSs_v, dSs_w)
-        c = self.point_jacobian(S, p, carried)
-        pdot_u = np.einsum("...cj,...j->...c", c, u)[..., None, None, :]  # (..., 1, 1, 3)
-        pdot_s = np.einsum("...cj,...kj->...kc", c, directions)[..., None, :]  # (..., k, 1, 3)
-        dc_s = self.point_variation(Sx, px, carried, directions, (dSs_v, dSs_w))  # (..., k, 3, nv)
-        dpdot = np.einsum("...kcj,...j->...kc", dc_s, u)[..., None, :]  # (..., k, 1, 3)
-        dw_u = dS_u[1][..., None, :, :]
-        second = (t1v + t2v + _cross(t1w + t2w, px[..., None, :]) + _cross(dw_u, pdot_s)
-                  + _cross(dSs_w, pdot_u) + _cross(Sw, dpdot))  # fmt: skip
-        second = second * carried[:, None]  # (..., k, nv, 3)
-        da_ds = np.einsum("...kjc,...j->...ck", second, u)
-        return a, da_du, da_ds
+        Sv, Sw = np.swapaxes(S[:, :3], 1, 2), np.swapaxes(S[:, 3:], 1, 2)  # (P, nv, 3)
+        dS_u = self.column_variations(S, u)  # (P, nv, 3) twice
+        c = self.point_jacobian(S[:, None], p, carried)  # (P, F, 3, nv)
+        pdot_u = np.einsum("pfcj,pj->pfc", c, u)
+        dc_u = self.point_variation(S[:, None], p, carried, u[:, None],
+                                    (dS_u[0][:, None], dS_u[1][:, None]))  # fmt: skip
+        a = np.einsum("pfcj,pj->pfc", dc_u, u)
+        wu = carried[None] * u[:, None]  # (P, F, nv): a_j u_j
+        wbar = np.einsum("pfj,pjc->pfc", wu, Sw)
+        Y = np.einsum("ji,pfj,pcj->pfic", self.support, wu, S)  # (P, F, nv, 6)
+        Yv, Yw = _motion_cross(Sv[:, None], Sw[:, None], Y[..., :3], Y[..., 3:])
+        B_e = Yv + _cross(Yw, p[:, :, None]) + _cross(wbar[:, :, None], np.swapaxes(c, 2, 3))
+        B_e = np.swapaxes(B_e, 2, 3)  # (P, F, 3, nv): column i is B(e_i, u)
+        da_du = B_e + dc_u
+        # along s
+        s = directions
+        dSs_v, dSs_w = self.column_variations(S[:, None], s)  # (P, k, nv, 3)
+        Vv, Vw = self.twists(S, u)  # (P, nv, 3)
+        Wv = np.einsum("ji,pkic,pi->pkjc", self.support, dSs_v, u)
+        Ww = np.einsum("ji,pkic,pi->pkjc", self.support, dSs_w, u)
+        t1v, t1w = _motion_cross(Wv, Ww, Sv[:, None], Sw[:, None])
+        t2v, t2w = _motion_cross(Vv[:, None], Vw[:, None], dSs_v, dSs_w)
+        Tv = np.einsum("pkjc,pfj->pfkc", t1v + t2v, wu)  # (P, F, k, 3)
+        Tw = np.einsum("pkjc,pfj->pfkc", t1w + t2w, wu)
+        Om_u = np.einsum("pfj,pjc->pfc", wu, dS_u[1])  # (P, F, 3)
+        Om_s = np.einsum("pfj,pkjc->pfkc", wu, dSs_w)  # (P, F, k, 3)
+        pdot_s = np.einsum("pfcj,pkj->pfkc", c, s)
+        b_su = np.einsum("pfcj,pkj->pfkc", B_e, s)  # B(s, u)
+        da_ds = (Tv + _cross(Tw, p[:, :, None]) + _cross(Om_u[:, :, None], pdot_s)
+                 + _cross(Om_s, pdot_u[:, :, None]) + _cross(wbar[:, :, None], b_su))  # fmt: skip
+        return a, da_du, np.swapaxes(da_ds, 2, 3)
