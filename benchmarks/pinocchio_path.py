@@ -1,11 +1,13 @@
-"""The stacked path evaluation as it was before :mod:`bipedknee.model.tree_kinematics`: the
+"""The stacked path and kinematics evaluations as they were before :mod:`bipedknee.model.tree_kinematics`: the
 Pinocchio calls of every state in a Python loop (``computeJointJacobiansTimeVariation`` and the
 frame queries along each column of J, ``computeForwardKinematicsDerivatives`` and the frame
 acceleration derivatives a state), one configuration a state.
 
 Kept verbatim as the peer of ``DerivativeEvaluator.path_batch`` for ``bench_hessian.py`` (old
 against new, side by side) and as a second reference in ``tests/model/test_derivatives.py``.
-Call it as ``path_batch_calls(evaluator, theta, dtheta, torques, configuration)``.
+Call them as ``path_batch_calls(evaluator, theta, dtheta, torques, configuration)`` and
+``kinematics_batch_calls(evaluator, theta, dtheta)`` (the foot Jacobians from
+``getFrameJacobian`` a state).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from bipedknee.exceptions import InvalidInput
 from bipedknee.model.derivatives import (
     _LWA,
     _XZ,
+    BatchKinematics,
     BatchPath,
     ExplicitAngles,
     _acceleration_parts,
@@ -106,9 +109,7 @@ def path_batch_calls(self, theta, dtheta, torques, configuration=None) -> BatchP
                 if c.frame2 is not None:
                     d = d - pin.getFrameJacobianTimeVariation(model, data, c.frame2, _LWA)[_XZ]
                 dK[i, k, 2 * j : 2 * j + 2] = d
-            dF[i, k] = pin.getFrameJacobianTimeVariation(model, data, self.swing_foot, _LWA)[
-                _XZ
-            ]
+            dF[i, k] = pin.getFrameJacobianTimeVariation(model, data, self.swing_foot, _LWA)[_XZ]
         pin.computeForwardKinematicsDerivatives(model, data, x, dx[i], zero)
         pin.forwardKinematics(model, data, x, dx[i], zero)
         pin.updateFramePlacements(model, data)
@@ -192,3 +193,43 @@ def path_batch_calls(self, theta, dtheta, torques, configuration=None) -> BatchP
         d_swing_foot_velocity=d_foot_v,
     )
 
+
+def kinematics_batch_calls(self, theta, dtheta) -> BatchKinematics:
+    """:meth:`kinematics` at many states at once, with no Newton iterations.
+
+    The tree angles are explicit functions of Theta (:class:`ExplicitAngles`, the knee maps of
+    :mod:`bipedknee.model.knee_maps`); the swing foot relative to the pinned stance foot is
+    ``p_swing(X) - p_stance(X)`` with the base at the origin (the base is a pure translation,
+    which cancels), so each state costs two Pinocchio calls.
+
+    Args:
+        theta: Theta [rad], (n, 5).
+        dtheta: dTheta [rad/s], (n, 5).
+
+    Raises:
+        InvalidInput: Not two finite (n, 5) arrays.
+        AssemblyError: A knee angle outside its knee map's range.
+    """
+    theta, dtheta = _states(theta, "theta"), _states(dtheta, "dtheta")
+    if theta.shape != dtheta.shape:
+        raise InvalidInput("dtheta", dtheta.shape, f"the shape of theta, {theta.shape}")
+    if self._explicit is None:
+        self._explicit = ExplicitAngles(self.biped, self.stance)
+    X, J, dJv = self._explicit.evaluate(theta, dtheta)
+    model, data = self.model, self.data
+    n = theta.shape[0]
+    foot = np.empty((n, 2))
+    d_foot = np.empty((n, 2, 5))
+    for i in range(n):
+        pin.computeJointJacobians(model, data, X[i])
+        pin.updateFramePlacements(model, data)
+        foot[i] = (data.oMf[self.swing_foot].translation - data.oMf[self.stance_foot].translation)[
+            _XZ
+        ]
+        relative = (pin.getFrameJacobian(model, data, self.swing_foot, _LWA)
+                    - pin.getFrameJacobian(model, data, self.stance_foot, _LWA))[_XZ]  # fmt: skip
+        d_foot[i] = relative @ J[i]
+    SJ = self.S @ J  # (n, 4, 5)
+    omega = np.einsum("nij,nj->ni", SJ, dtheta)
+    d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)
+    return BatchKinematics(foot, d_foot, omega, d_omega)

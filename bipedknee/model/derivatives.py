@@ -582,33 +582,33 @@ class DerivativeEvaluator:
                 points[i, f] = data.oMf[frame].translation
             Mc[i] = pin.crba(model, data, Xc[i])
         # Jacobians of the points, the constraints' K (x, z rows) and J = [K; E]^-1 [0; I]
-        Jp = tree.point_jacobian(S[:, None], points, carried)[:, :, _XZ]  # (C, F, 2, nv)
+        Jp3 = tree.point_jacobian(S[:, None], points, carried)  # (C, F, 3, nv)
+        Jp = Jp3[:, :, _XZ]
         rowsum = np.zeros((nc // 2, nf))
         rowsum[frame_rows, np.arange(nf)] = signs
         augc = np.empty((C, nv, nv))
         augc[:, :nc] = np.einsum("jf,cfrv->cjrv", rowsum, Jp[:, :nf]).reshape(C, nc, nv)
         augc[:, nc:] = red.rows
-        rhs = np.zeros((nv, 5))
-        rhs[nc:] = np.eye(5)
-        Jc = np.linalg.solve(augc, np.broadcast_to(rhs, (C, nv, 5)))
+        # [K; E]^-1 once a configuration: its last 5 columns are J, its first nc columns map
+        # the constraint rows (every right-hand side below is zero in the E rows)
+        inv = np.linalg.inv(augc)
+        Jc, Kc = inv[:, :, nc:].copy(), inv[:, :, :nc].copy()
         # the points' Jacobian variations along J's columns: dK_k, dF_k, (C, 5, ., nv)
         Jcols = np.swapaxes(Jc, 1, 2)  # (C, 5, nv)
-        dP = tree.point_variation(S[:, None, None], points[:, None], carried,
-                                  Jcols[:, :, None])[:, :, :, _XZ]  # fmt: skip
+        dP = tree.point_variation(S[:, None, None], points[:, None], carried, Jcols[:, :, None],
+                                  c=Jp3[:, None])[:, :, :, _XZ]  # fmt: skip
         dKc = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, 5, nc, nv)
         # dJ_k = -aug^-1 [dK_k J; 0], (C, 5, nv, 5)
-        top = np.zeros((C, 5, nv, 5))
-        top[:, :, :nc] = dKc @ Jc[:, None]
-        dJc = -np.linalg.solve(augc[:, None], top)
+        dJc = -Kc[:, None] @ (dKc @ Jc[:, None])
         # to the states
-        X, J, dJ, aug, M = Xc[index], Jc[index], dJc[index], augc[index], Mc[index]
+        X, J, dJ, Kinv, M = Xc[index], Jc[index], dJc[index], Kc[index], Mc[index]
         dK, Jf, dF = dKc[index], Jp[index, nf], dP[index, :, nf]
         foot = points[index, nf][:, _XZ]
         dx = np.einsum("pvn,pn->pv", J, dtheta)
         # the classical accelerations of the constraint points at ddX = 0 and their derivatives
         # along the rates and along J's columns (dTheta held)
         acc, acc_v, acc_k = tree.acceleration(S[index], points[index, :nf], carried[:nf], dx,
-                                              Jcols[index])  # fmt: skip
+                                              Jcols[index], Jp3[index, :nf])  # fmt: skip
         a = np.einsum("jf,pfr->pjr", rowsum, acc[..., _XZ]).reshape(P, nc)
         da_dv = np.einsum("jf,pfrv->pjrv", rowsum, acc_v[:, :, _XZ]).reshape(P, nc, nv)
         da_k = np.einsum("jf,pfrk->pjrk", rowsum, acc_k[:, :, _XZ]).reshape(P, nc, 5)
@@ -616,18 +616,11 @@ class DerivativeEvaluator:
         for i in range(P):
             h[i] = pin.nonLinearEffects(model, data, X[i], dx[i])
         # the drift b (ddX = J ddTheta + b) and its derivatives along Theta_k and dTheta
-        rhs = np.zeros((P, nv, 1))
-        rhs[:, :nc, 0] = -a
-        b = np.linalg.solve(aug, rhs)[..., 0]
+        b = -(Kinv @ a[..., None])[..., 0]
         d_dx = np.einsum("pkvn,pn->pkv", dJ, dtheta)  # d(dX)/dTheta_k
-        rhs_k = np.zeros((P, nv, 5))
-        rhs_k[:, :nc] = -(
-            da_k + np.einsum("pkv,pcv->pck", d_dx, da_dv) + np.einsum("pkcv,pv->pck", dK, b)
-        )
-        db_dy = np.linalg.solve(aug, rhs_k)
-        rhs_v = np.zeros((P, nv, 5))
-        rhs_v[:, :nc] = -da_dv @ J
-        db_ddy = np.linalg.solve(aug, rhs_v)
+        db_dy = -Kinv @ (da_k + da_dv @ np.swapaxes(d_dx, 1, 2) + (dK @ b[:, None, :, None])[
+            ..., 0].transpose(0, 2, 1))  # fmt: skip
+        db_ddy = -Kinv @ (da_dv @ J)
         # the forward dynamics of eq. (1)
         Jt = J.transpose(0, 2, 1)
         A = Jt @ M @ J
@@ -686,7 +679,9 @@ class DerivativeEvaluator:
         The tree angles are explicit functions of Theta (:class:`ExplicitAngles`, the knee maps of
         :mod:`bipedknee.model.knee_maps`); the swing foot relative to the pinned stance foot is
         ``p_swing(X) - p_stance(X)`` with the base at the origin (the base is a pure translation,
-        which cancels), so each state costs two Pinocchio calls.
+        which cancels); each state costs Pinocchio the world Jacobian and the two feet's
+        placements, the feet's Jacobians coming from the world Jacobian
+        (:mod:`~bipedknee.model.tree_kinematics`).
 
         Args:
             theta: Theta [rad], (n, 5).
@@ -702,19 +697,22 @@ class DerivativeEvaluator:
         if self._explicit is None:
             self._explicit = ExplicitAngles(self.biped, self.stance)
         X, J, dJv = self._explicit.evaluate(theta, dtheta)
-        model, data = self.model, self.data
+        if self._tree is None:
+            self._tree = TreeKinematics(self.model)
+        model, data, tree = self.model, self.data, self._tree
         n = theta.shape[0]
-        foot = np.empty((n, 2))
-        d_foot = np.empty((n, 2, 5))
+        frames = (self.swing_foot, self.stance_foot)
+        S = np.empty((n, 6, model.nv))
+        points = np.empty((n, 2, 3))
         for i in range(n):
             pin.computeJointJacobians(model, data, X[i])
-            pin.updateFramePlacements(model, data)
-            foot[i] = (
-                data.oMf[self.swing_foot].translation - data.oMf[self.stance_foot].translation
-            )[_XZ]
-            relative = (pin.getFrameJacobian(model, data, self.swing_foot, _LWA)
-                        - pin.getFrameJacobian(model, data, self.stance_foot, _LWA))[_XZ]  # fmt: skip
-            d_foot[i] = relative @ J[i]
+            S[i] = data.J
+            for f, frame in enumerate(frames):
+                points[i, f] = pin.updateFramePlacement(model, data, frame).translation
+        carried = np.array([tree.carried_by(f) for f in frames])
+        jac = tree.point_jacobian(S[:, None], points, carried)[:, :, _XZ]  # (n, 2, 2, nv)
+        foot = points[:, 0, _XZ] - points[:, 1, _XZ]
+        d_foot = (jac[:, 0] - jac[:, 1]) @ J
         SJ = self.S @ J  # (n, 4, 5)
         omega = np.einsum("nij,nj->ni", SJ, dtheta)
         d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)

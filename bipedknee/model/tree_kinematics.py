@@ -38,19 +38,27 @@ from ..exceptions import InvalidInput
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of stacked 3-vectors along the last axis (broadcast)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    """Cross products of stacked 3-vectors along the second-to-last axis, (..., 3, n) arrays
+    (broadcast): the columns of a against those of b."""
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-2)
 
 
 def _motion_cross(v1, w1, v2, w2) -> tuple[np.ndarray, np.ndarray]:
-    """``(v1, w1) x (v2, w2)`` of stacked twists (linear, angular), (..., 3) each."""
+    """``(v1, w1) x (v2, w2)`` of stacked twists (linear, angular), (..., 3, n) each."""
     return _cross(w1, v2) + _cross(v1, w2), _cross(w1, w2)
+
+
+def _right(a: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``a @ m`` of a stacked (..., n) array and an (n, k) matrix, as one matrix product."""
+    return (a.reshape(-1, a.shape[-1]) @ m).reshape(*a.shape[:-1], m.shape[1])
 
 
 class TreeKinematics:
     """The support sets of a Pinocchio model of one-dof joints and the kinematics above.
+
+    Vectors of the joints' columns are stacked as (..., 3, nv) arrays (x, y, z rows).
 
     Args:
         model: A Pinocchio model whose joints each have one velocity coordinate.
@@ -84,55 +92,53 @@ class TreeKinematics:
         return self.support[self._column[parent]].copy() if parent > 0 else np.zeros(self.nv)
 
     def twists(self, S: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``V_j(u)`` of every joint's body, linear and angular, (..., nv, 3) each.
+        """``V_j(u)`` of every joint's body, linear and angular, (..., 3, nv) each.
 
         Args:
             S: World Jacobians, (..., 6, nv).
             u: Rates, (..., nv) (broadcast against S's leading axes).
         """
-        Su = S * u[..., None, :]  # (..., 6, nv): column i times u_i
-        V = np.einsum("ji,...ci->...jc", self.support, Su)
-        return V[..., :3], V[..., 3:]
+        V = _right(S * u[..., None, :], self.support.T)
+        return V[..., :3, :], V[..., 3:, :]
 
     def column_variations(self, S: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``dS_j(u) = V_j(u) x S_j``, linear and angular, (..., nv, 3) each."""
+        """``dS_j(u) = V_j(u) x S_j``, linear and angular, (..., 3, nv) each."""
         Vv, Vw = self.twists(S, u)
-        Sv, Sw = np.swapaxes(S[..., :3, :], -1, -2), np.swapaxes(S[..., 3:, :], -1, -2)
-        return _motion_cross(Vv, Vw, Sv, Sw)
+        return _motion_cross(Vv, Vw, S[..., :3, :], S[..., 3:, :])
 
     @staticmethod
     def point_jacobian(S: np.ndarray, p: np.ndarray, carried: np.ndarray) -> np.ndarray:
-        """LOCAL_WORLD_ALIGNED linear Jacobian ``c`` of a point p [m], (..., 3, nv).
+        """LOCAL_WORLD_ALIGNED linear Jacobian ``c`` of points p [m], (..., 3, nv).
 
         Args:
             S: World Jacobians, (..., 6, nv).
-            p: The point in the world [m], (..., 3).
-            carried: :meth:`carried_by` of the point's frame, (nv,).
+            p: The points in the world [m], (..., 3).
+            carried: :meth:`carried_by` of the points' frames, (..., nv) (broadcast against
+                p's leading axes).
         """
-        Sv, Sw = np.swapaxes(S[..., :3, :], -1, -2), np.swapaxes(S[..., 3:, :], -1, -2)
-        c = Sv + _cross(Sw, p[..., None, :])  # (..., nv, 3)
-        return np.swapaxes(c * carried[..., :, None], -1, -2)
+        return (S[..., :3, :] + _cross(S[..., 3:, :], p[..., :, None])) * carried[..., None, :]
 
-    def point_variation(self, S, p, carried, u, dS=None) -> np.ndarray:
+    def point_variation(self, S, p, carried, u, dS=None, c=None) -> np.ndarray:
         """The time variation ``dc(u)`` of :meth:`point_jacobian` at the rates u, (..., 3, nv).
 
         Args:
             S: World Jacobians, (..., 6, nv).
-            p: The point [m], (..., 3).
-            carried: :meth:`carried_by`, (nv,).
+            p: The points [m], (..., 3).
+            carried: :meth:`carried_by`, (..., nv).
             u: Rates, (..., nv).
             dS: :meth:`column_variations` at u when already computed.
+            c: :meth:`point_jacobian` when already computed.
         """
         dv, dw = self.column_variations(S, u) if dS is None else dS
-        c = self.point_jacobian(S, p, carried)
-        pdot = np.einsum("...cj,...j->...c", c, u)
-        Sw = np.swapaxes(S[..., 3:, :], -1, -2)
-        d = dv + _cross(dw, p[..., None, :]) + _cross(Sw, pdot[..., None, :])
-        return np.swapaxes(d * carried[..., :, None], -1, -2)
+        if c is None:
+            c = self.point_jacobian(S, p, carried)
+        pdot = c @ u[..., :, None]  # (..., 3, 1)
+        d = dv + _cross(dw, p[..., :, None]) + _cross(S[..., 3:, :], pdot)
+        return d * carried[..., None, :]
 
-    def acceleration(self, S, p, carried, u, directions):
-        """Classical acceleration of the point at zero joint accelerations, ``a = dc(u) u``, and
-        its derivatives along the rates and along configuration directions (u held).
+    def acceleration(self, S, p, carried, u, directions, c=None):
+        """Classical acceleration of the points at zero joint accelerations, ``a = dc(u) u``,
+        and its derivatives along the rates and along configuration directions (u held).
 
         With ``B(u, w) = dc(u) w`` (linear in each argument), ``a = B(u, u)``,
         ``da/du_i = B(e_i, u) + dc_i(u)`` and ``B(e_i, u) = [S_i x Y_i]_v + [S_i x Y_i]_w x p +
@@ -147,38 +153,44 @@ class TreeKinematics:
             carried: :meth:`carried_by` of each point, (F, nv).
             u: Rates, (P, nv).
             directions: Configuration directions s, (P, k, nv).
+            c: :meth:`point_jacobian` of the points when already computed, (P, F, 3, nv).
 
         Returns:
             ``(a, da_du, da_ds)``: (P, F, 3), (P, F, 3, nv) and (P, F, 3, k).
         """
-        Sv, Sw = np.swapaxes(S[:, :3], 1, 2), np.swapaxes(S[:, 3:], 1, 2)  # (P, nv, 3)
-        dS_u = self.column_variations(S, u)  # (P, nv, 3) twice
-        c = self.point_jacobian(S[:, None], p, carried)  # (P, F, 3, nv)
-        pdot_u = np.einsum("pfcj,pj->pfc", c, u)
+        Sv, Sw = S[:, None, :3], S[:, None, 3:]  # (P, 1, 3, nv)
+        dS_u = self.column_variations(S, u)  # (P, 3, nv) twice
+        if c is None:
+            c = self.point_jacobian(S[:, None], p, carried)  # (P, F, 3, nv)
+        ux = u[:, None, :, None]
+        pdot_u = (c @ ux)[..., 0]  # (P, F, 3)
         dc_u = self.point_variation(S[:, None], p, carried, u[:, None],
-                                    (dS_u[0][:, None], dS_u[1][:, None]))  # fmt: skip
-        a = np.einsum("pfcj,pj->pfc", dc_u, u)
+                                    (dS_u[0][:, None], dS_u[1][:, None]), c)  # fmt: skip
+        a = (dc_u @ ux)[..., 0]
         wu = carried[None] * u[:, None]  # (P, F, nv): a_j u_j
-        wbar = np.einsum("pfj,pjc->pfc", wu, Sw)
-        Y = np.einsum("ji,pfj,pcj->pfic", self.support, wu, S)  # (P, F, nv, 6)
-        Yv, Yw = _motion_cross(Sv[:, None], Sw[:, None], Y[..., :3], Y[..., 3:])
-        B_e = Yv + _cross(Yw, p[:, :, None]) + _cross(wbar[:, :, None], np.swapaxes(c, 2, 3))
-        B_e = np.swapaxes(B_e, 2, 3)  # (P, F, 3, nv): column i is B(e_i, u)
+        wbar = Sw @ wu[..., None]  # (P, F, 3, 1)
+        # Y[..., c, i] = sum_j support[j, i] wu_j S[c, j]
+        Y = _right(S[:, None] * wu[:, :, None], self.support)  # (P, F, 6, nv)
+        Yv, Yw = _motion_cross(Sv, Sw, Y[..., :3, :], Y[..., 3:, :])
+        B_e = Yv + _cross(Yw, p[..., None]) + _cross(wbar, c)  # column i: B(e_i, u)
         da_du = B_e + dc_u
         # along s
-        s = directions
-        dSs_v, dSs_w = self.column_variations(S[:, None], s)  # (P, k, nv, 3)
-        Vv, Vw = self.twists(S, u)  # (P, nv, 3)
-        Wv = np.einsum("ji,pkic,pi->pkjc", self.support, dSs_v, u)
-        Ww = np.einsum("ji,pkic,pi->pkjc", self.support, dSs_w, u)
-        t1v, t1w = _motion_cross(Wv, Ww, Sv[:, None], Sw[:, None])
+        dSs_v, dSs_w = self.column_variations(S[:, None], directions)  # (P, k, 3, nv)
+        Vv, Vw = self.twists(S, u)  # (P, 3, nv)
+        uk = u[:, None, None]
+        Wv = _right(dSs_v * uk, self.support.T)  # W_j = sum_{i supports j} dS_i(s) u_i
+        Ww = _right(dSs_w * uk, self.support.T)
+        t1v, t1w = _motion_cross(Wv, Ww, S[:, None, :3], S[:, None, 3:])
         t2v, t2w = _motion_cross(Vv[:, None], Vw[:, None], dSs_v, dSs_w)
-        Tv = np.einsum("pkjc,pfj->pfkc", t1v + t2v, wu)  # (P, F, k, 3)
-        Tw = np.einsum("pkjc,pfj->pfkc", t1w + t2w, wu)
-        Om_u = np.einsum("pfj,pjc->pfc", wu, dS_u[1])  # (P, F, 3)
-        Om_s = np.einsum("pfj,pkjc->pfkc", wu, dSs_w)  # (P, F, k, 3)
-        pdot_s = np.einsum("pfcj,pkj->pfkc", c, s)
-        b_su = np.einsum("pfcj,pkj->pfkc", B_e, s)  # B(s, u)
-        da_ds = (Tv + _cross(Tw, p[:, :, None]) + _cross(Om_u[:, :, None], pdot_s)
-                 + _cross(Om_s, pdot_u[:, :, None]) + _cross(wbar[:, :, None], b_su))  # fmt: skip
-        return a, da_du, np.swapaxes(da_ds, 2, 3)
+        # contracted with a_j u_j: (P, k, 3, nv) @ (P, 1, nv, F) -> (P, k, 3, F) -> (P, F, 3, k)
+        wuT = np.swapaxes(wu, 1, 2)[:, None]
+        Tv = ((t1v + t2v) @ wuT).transpose(0, 3, 2, 1)
+        Tw = ((t1w + t2w) @ wuT).transpose(0, 3, 2, 1)
+        Om_u = dS_u[1][:, None] @ wu[..., None]  # (P, F, 3, 1)
+        Om_s = (dSs_w @ wuT).transpose(0, 3, 2, 1)  # (P, F, 3, k)
+        s = np.swapaxes(directions, 1, 2)[:, None]  # (P, 1, nv, k)
+        pdot_s = c @ s  # (P, F, 3, k)
+        b_su = B_e @ s  # B(s, u)
+        da_ds = (Tv + _cross(Tw, p[..., None]) + _cross(Om_u, pdot_s)
+                 + _cross(Om_s, pdot_u[..., None]) + _cross(wbar, b_su))  # fmt: skip
+        return a, da_du, da_ds
