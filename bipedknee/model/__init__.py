@@ -14,7 +14,8 @@ The bottom layer: it imports nothing from :mod:`bipedknee.gait`, :mod:`bipedknee
 * :mod:`.knee_descriptors`: kinematic descriptors of a design, without gaits;
 * :mod:`.fourbar`: the four-bar knee's closure and instantaneous centre of rotation;
 * :mod:`.impact`: the impulsive impact (eqs. 4-5);
-* :mod:`.derivatives`: analytical derivatives of the single-support dynamics and the impact.
+* :mod:`.derivatives`: analytical derivatives of the single-support dynamics and the impact;
+* :mod:`.tree_kinematics`: point Jacobians, their variations and accelerations, stacked.
 """
 
 from .._lazy import lazy_exports

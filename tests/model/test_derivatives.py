@@ -179,3 +179,64 @@ def test_stacked_evaluations_refuse_bad_shapes(revolute):
         ev.path_batch(np.zeros((3, 5)), np.zeros((3, 5)), np.zeros((2, 4)))
     with pytest.raises(InvalidInput, match="dtheta"):
         ev.kinematics_batch(np.zeros((3, 5)), np.full((3, 5), np.nan))
+
+
+def _previous_route():
+    """The stacked evaluations as they were before the world-Jacobian kinematics
+    (``benchmarks/pinocchio_path.py``): Pinocchio's frame queries a state."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import pinocchio_path
+
+    return pinocchio_path
+
+
+def test_stacked_evaluations_match_the_previous_route_to_round_off(biped):
+    """path_batch and kinematics_batch against the route of one Pinocchio frame query a state
+    and direction, to 1e-12 of each quantity's largest value (measured worst 1.1e-14)."""
+    old = _previous_route()
+    rng = np.random.default_rng(12)
+    n = 9
+    theta = np.array([random_theta(rng) for _ in range(n)])
+    dtheta = np.array([random_rate(rng, 1.5) for _ in range(n)])
+    torques = rng.uniform(-40, 40, (n, 4))
+    ev = biped.derivative_evaluator()
+    pairs = [(ev.path_batch(theta, dtheta, torques),
+              old.path_batch_calls(ev, theta, dtheta, torques)),
+             (ev.kinematics_batch(theta, dtheta), old.kinematics_batch_calls(ev, theta, dtheta))]  # fmt: skip
+    for new, ref in pairs:
+        for name in new.__dataclass_fields__:
+            value = getattr(ref, name)
+            scale = max(float(np.abs(value).max()), 1.0)
+            np.testing.assert_allclose(getattr(new, name), value, rtol=0, atol=1e-12 * scale,
+                                       err_msg=name)  # fmt: skip
+
+
+def test_states_sharing_a_configuration_give_the_states_alone(biped):
+    """``configuration``: several rates and torques at one configuration (in any order, one
+    configuration unused) give what one row of theta a state gives."""
+    rng = np.random.default_rng(13)
+    configs = np.array([random_theta(rng) for _ in range(4)])
+    index = np.array([2, 0, 2, 3, 0, 2, 3])
+    dtheta = np.array([random_rate(rng, 1.5) for _ in index])
+    torques = rng.uniform(-40, 40, (len(index), 4))
+    ev = biped.derivative_evaluator()
+    shared = ev.path_batch(configs, dtheta, torques, configuration=index)
+    alone = ev.path_batch(configs[index], dtheta, torques)
+    for name in alone.__dataclass_fields__:
+        value = getattr(alone, name)
+        scale = max(float(np.abs(value).max()), 1.0)
+        np.testing.assert_allclose(getattr(shared, name), value, rtol=0, atol=1e-13 * scale,
+                                   err_msg=name)  # fmt: skip
+
+
+def test_bad_configuration_rows_are_refused(revolute):
+    ev = revolute.derivative_evaluator()
+    theta, dtheta, torques = np.zeros((2, 5)), np.zeros((3, 5)), np.zeros((3, 4))
+    for bad in ([0, 1, 2], [0, 1], [0.0, 1.0, 1.0], [-1, 0, 1]):
+        with pytest.raises(InvalidInput, match="configuration"):
+            ev.path_batch(theta, dtheta, torques, configuration=np.array(bad))
+    with pytest.raises(InvalidInput, match="dtheta"):
+        ev.path_batch(theta, dtheta, torques)
