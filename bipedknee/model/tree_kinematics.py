@@ -26,6 +26,11 @@ query per direction and point, and ``computeForwardKinematicsDerivatives`` with 
 per velocity: the Python call overhead, not Pinocchio's work, was the cost
 (docs/performance.md).
 
+The products are stacked ones of small matrices (a few rows each): one product of all the rows
+would be large enough for a threaded BLAS to start its threads, and the free problem's solves run
+without a one-thread limit (measured on the shared 2 cores: twice the time of the four-bar's
+Hessian).
+
 Only trees of one-degree-of-freedom joints (every joint of the bipeds: prismatic base rows and
 revolute joints) are handled; :class:`TreeKinematics` refuses others.
 """
@@ -48,11 +53,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _motion_cross(v1, w1, v2, w2) -> tuple[np.ndarray, np.ndarray]:
     """``(v1, w1) x (v2, w2)`` of stacked twists (linear, angular), (..., 3, n) each."""
     return _cross(w1, v2) + _cross(v1, w2), _cross(w1, w2)
-
-
-def _right(a: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``a @ m`` of a stacked (..., n) array and an (n, k) matrix, as one matrix product."""
-    return (a.reshape(-1, a.shape[-1]) @ m).reshape(*a.shape[:-1], m.shape[1])
 
 
 class TreeKinematics:
@@ -98,7 +98,7 @@ class TreeKinematics:
             S: World Jacobians, (..., 6, nv).
             u: Rates, (..., nv) (broadcast against S's leading axes).
         """
-        V = _right(S * u[..., None, :], self.support.T)
+        V = (S * u[..., None, :]) @ self.support.T
         return V[..., :3, :], V[..., 3:, :]
 
     def column_variations(self, S: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -170,7 +170,7 @@ class TreeKinematics:
         wu = carried[None] * u[:, None]  # (P, F, nv): a_j u_j
         wbar = Sw @ wu[..., None]  # (P, F, 3, 1)
         # Y[..., c, i] = sum_j support[j, i] wu_j S[c, j]
-        Y = _right(S[:, None] * wu[:, :, None], self.support)  # (P, F, 6, nv)
+        Y = (S[:, None] * wu[:, :, None]) @ self.support  # (P, F, 6, nv)
         Yv, Yw = _motion_cross(Sv, Sw, Y[..., :3, :], Y[..., 3:, :])
         B_e = Yv + _cross(Yw, p[..., None]) + _cross(wbar, c)  # column i: B(e_i, u)
         da_du = B_e + dc_u
@@ -178,8 +178,8 @@ class TreeKinematics:
         dSs_v, dSs_w = self.column_variations(S[:, None], directions)  # (P, k, 3, nv)
         Vv, Vw = self.twists(S, u)  # (P, 3, nv)
         uk = u[:, None, None]
-        Wv = _right(dSs_v * uk, self.support.T)  # W_j = sum_{i supports j} dS_i(s) u_i
-        Ww = _right(dSs_w * uk, self.support.T)
+        Wv = (dSs_v * uk) @ self.support.T  # W_j = sum_{i supports j} dS_i(s) u_i
+        Ww = (dSs_w * uk) @ self.support.T
         t1v, t1w = _motion_cross(Wv, Ww, S[:, None, :3], S[:, None, 3:])
         t2v, t2w = _motion_cross(Vv[:, None], Vw[:, None], dSs_v, dSs_w)
         # contracted with a_j u_j: (P, k, 3, nv) @ (P, 1, nv, F) -> (P, k, 3, F) -> (P, F, 3, k)
