@@ -14,11 +14,12 @@ For each robot, from the cubic gait's free warm start (``bench_free.py``'s): the
 Lagrangian at that point with random multipliers (its rows and Jacobian cached, as inside IPOPT),
 the routes alternated ``--rounds`` times, medians of CPU time; the largest difference of the two
 Hessians relative to the largest entry; then ``--solves`` IPOPT solves of the default mesh by
-each route, alternated (wall and CPU time, iterations, C_W). The load average is printed beside
-every figure.
+each route, alternated (wall and CPU time, iterations, C_W); with ``--whole``, the whole free
+gait (``solve_free``: the weight continuation and the mesh refinement) by each route. The load
+average is printed beside every figure.
 
 Usage: python benchmarks/bench_hessian.py [--robots revolute fourbar] [--intervals 20]
-[--rounds 11] [--solves 1]
+[--rounds 11] [--solves 1] [--whole]
 """
 
 from __future__ import annotations
@@ -34,14 +35,15 @@ import numpy as np
 
 import bipedknee as bk
 from bipedknee.gait.collocation import FreeGaitProblem
-from bipedknee.gait.free import initial_guess, solve_free_problem
+from bipedknee.gait.free import initial_guess, solve_free, solve_free_problem
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pinocchio_path  # noqa: E402
 
 
 def use_route(problem: FreeGaitProblem, route: str) -> None:
-    """Swap the problem's stacked evaluations to ``"previous"`` or back to ``"tree"``."""
+    """Swap the problem's stacked evaluations to ``"previous"`` or back to ``"tree"`` (on its
+    biped's evaluator, which every problem of the biped shares)."""
     ev = problem.derivatives
     for name in ("path_batch", "kinematics_batch"):
         ev.__dict__.pop(name, None)
@@ -49,6 +51,21 @@ def use_route(problem: FreeGaitProblem, route: str) -> None:
         ev.path_batch = types.MethodType(pinocchio_path.path_batch_calls, ev)
         ev.kinematics_batch = types.MethodType(pinocchio_path.kinematics_batch_calls, ev)
     problem._last = None  # the cached rows were computed by the other route
+
+
+def whole(biped: bk.Biped, warm: bk.Gait, route: str) -> None:
+    """The whole free gait (:func:`solve_free`: continuation and refinement) by one route."""
+    options = bk.GaitOptions(family="free")
+    use_route(FreeGaitProblem(biped, 1.0, options), route)
+    cpu0, tic = time.process_time(), time.perf_counter()
+    _, solution, check, stages = solve_free(biped, 1.0, options, warm)
+    wall, used = time.perf_counter() - tic, time.process_time() - cpu0
+    iterations = "+".join(str(s.iterations) for s in stages)
+    print(
+        f"{biped.name:<9} whole free gait {route:<8}: {wall:6.1f} s wall, {used:6.1f} s CPU, "
+        f"iterations {iterations}, C_W {check.integrated_cost:.4f} J/m integrated; load average "
+        f"{load()}"
+    )
 
 
 def load() -> str:
@@ -61,6 +78,7 @@ def main() -> None:
     parser.add_argument("--intervals", type=int, default=bk.GaitOptions().free_intervals)
     parser.add_argument("--rounds", type=int, default=11)
     parser.add_argument("--solves", type=int, default=1)
+    parser.add_argument("--whole", action="store_true", help="also solve_free by each route")
     args = parser.parse_args()
     routes = ("previous", "tree")
     print(f"bipedknee {bk.__version__}; load average {load()} on {os.cpu_count()} cores")
@@ -105,6 +123,10 @@ def main() -> None:
                     f"{used:6.2f} s CPU, {solution.iterations:3d} iterations, status "
                     f"{solution.status}, C_W {solution.cost:.4f} J/m; load average {load()}"
                 )
+        if args.whole:
+            for route in routes:
+                whole(biped, warm, route)
+        use_route(problem, "tree")
 
 
 if __name__ == "__main__":

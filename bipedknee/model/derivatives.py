@@ -582,8 +582,8 @@ class DerivativeEvaluator:
                 points[i, f] = data.oMf[frame].translation
             Mc[i] = pin.crba(model, data, Xc[i])
         # Jacobians of the points, the constraints' K (x, z rows) and J = [K; E]^-1 [0; I]
-        Jp3 = tree.point_jacobian(S[:, None], points, carried)  # (C, F, 3, nv)
-        Jp = Jp3[:, :, _XZ]
+        points = points[:, :, _XZ]
+        Jp = tree.point_jacobian(S[:, None], points, carried)  # (C, F, 2, nv)
         rowsum = np.zeros((nc // 2, nf))
         rowsum[frame_rows, np.arange(nf)] = signs
         augc = np.empty((C, nv, nv))
@@ -596,22 +596,22 @@ class DerivativeEvaluator:
         # the points' Jacobian variations along J's columns: dK_k, dF_k, (C, 5, ., nv)
         Jcols = np.swapaxes(Jc, 1, 2)  # (C, 5, nv)
         dP = tree.point_variation(S[:, None, None], points[:, None], carried, Jcols[:, :, None],
-                                  c=Jp3[:, None])[:, :, :, _XZ]  # fmt: skip
+                                  c=Jp[:, None])  # fmt: skip
         dKc = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, 5, nc, nv)
         # dJ_k = -aug^-1 [dK_k J; 0], (C, 5, nv, 5)
         dJc = -Kc[:, None] @ (dKc @ Jc[:, None])
         # to the states
         X, J, dJ, Kinv, M = Xc[index], Jc[index], dJc[index], Kc[index], Mc[index]
         dK, Jf, dF = dKc[index], Jp[index, nf], dP[index, :, nf]
-        foot = points[index, nf][:, _XZ]
+        foot = points[index, nf]
         dx = np.einsum("pvn,pn->pv", J, dtheta)
         # the classical accelerations of the constraint points at ddX = 0 and their derivatives
         # along the rates and along J's columns (dTheta held)
         acc, acc_v, acc_k = tree.acceleration(S[index], points[index, :nf], carried[:nf], dx,
-                                              Jcols[index], Jp3[index, :nf])  # fmt: skip
-        a = np.einsum("jf,pfr->pjr", rowsum, acc[..., _XZ]).reshape(P, nc)
-        da_dv = np.einsum("jf,pfrv->pjrv", rowsum, acc_v[:, :, _XZ]).reshape(P, nc, nv)
-        da_k = np.einsum("jf,pfrk->pjrk", rowsum, acc_k[:, :, _XZ]).reshape(P, nc, 5)
+                                              Jcols[index], Jp[index, :nf])  # fmt: skip
+        a = np.einsum("jf,pfr->pjr", rowsum, acc).reshape(P, nc)
+        da_dv = np.einsum("jf,pfrv->pjrv", rowsum, acc_v).reshape(P, nc, nv)
+        da_k = np.einsum("jf,pfrk->pjrk", rowsum, acc_k).reshape(P, nc, 5)
         h = np.empty((P, nv))
         for i in range(P):
             h[i] = pin.nonLinearEffects(model, data, X[i], dx[i])
@@ -710,8 +710,9 @@ class DerivativeEvaluator:
             for f, frame in enumerate(frames):
                 points[i, f] = pin.updateFramePlacement(model, data, frame).translation
         carried = np.array([tree.carried_by(f) for f in frames])
-        jac = tree.point_jacobian(S[:, None], points, carried)[:, :, _XZ]  # (n, 2, 2, nv)
-        foot = points[:, 0, _XZ] - points[:, 1, _XZ]
+        points = points[:, :, _XZ]
+        jac = tree.point_jacobian(S[:, None], points, carried)  # (n, 2 feet, 2, nv)
+        foot = points[:, 0] - points[:, 1]
         d_foot = (jac[:, 0] - jac[:, 1]) @ J
         SJ = self.S @ J  # (n, 4, 5)
         omega = np.einsum("nij,nj->ni", SJ, dtheta)

@@ -5,7 +5,7 @@ LOCAL_WORLD_ALIGNED, its LOCAL frame acceleration derivatives (through
 :func:`~bipedknee.model.derivatives._classical_acceleration_derivatives`, itself held to central
 differences in :mod:`test_derivatives`), and Richardson differences of the module's own
 acceleration along the rates and a configuration direction. Random tree configurations (the
-kinematics needs no closed loop), every frame that a joint moves, both robots.
+kinematics needs no closed loop), every frame that a joint moves, both robots; the (x, z) rows.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from bipedknee.model.derivatives import _classical_acceleration_derivatives
 from bipedknee.model.tree_kinematics import TreeKinematics
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_XZ = [0, 2]
 
 #: Agreement with Pinocchio [m, m/s, m/s^2 for unit rates]: the same quantities by other
 #: products, so round-off (entries of order one; measured worst 7e-15).
@@ -35,12 +36,12 @@ def _states(biped, seed: int, count: int = 3):
     U = rng.standard_normal((count, model.nv))
     frames = [f for f in range(len(model.frames)) if model.frames[f].parentJoint > 0]
     S = np.empty((count, 6, model.nv))
-    points = np.empty((count, len(frames), 3))
+    points = np.empty((count, len(frames), 2))
     for i in range(count):
         pin.computeJointJacobians(model, data, X[i])
         pin.updateFramePlacements(model, data)
         S[i] = data.J
-        points[i] = [data.oMf[f].translation for f in frames]
+        points[i] = [data.oMf[f].translation[[0, 2]] for f in frames]
     return model, data, X, U, S, points, frames, rng
 
 
@@ -56,11 +57,11 @@ def test_point_jacobians_and_their_variations_are_pinocchios(biped, seed):
         pin.updateFramePlacements(model, data)
         for f, frame in enumerate(frames):
             np.testing.assert_allclose(
-                jac[i, f], pin.getFrameJacobian(model, data, frame, _LWA)[:3], rtol=0, atol=ATOL
+                jac[i, f], pin.getFrameJacobian(model, data, frame, _LWA)[_XZ], rtol=0, atol=ATOL
             )
             np.testing.assert_allclose(
                 var[i, f],
-                pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)[:3],
+                pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)[_XZ],
                 rtol=0,
                 atol=ATOL,
             )
@@ -80,12 +81,9 @@ def test_classical_accelerations_and_their_derivatives_are_pinocchios(biped, see
         pin.updateFramePlacements(model, data)
         for f, frame in enumerate(frames):
             acc, dq, dv = _classical_acceleration_derivatives(model, data, frame)
-            np.testing.assert_allclose(a[i, f, [0, 2]], acc, rtol=0, atol=ATOL)
-            np.testing.assert_allclose(da_du[i, f][[0, 2]], dv, rtol=0, atol=ATOL)
-            np.testing.assert_allclose(da_ds[i, f][[0, 2]], dq @ directions[i].T, rtol=0,
-                                       atol=ATOL)  # fmt: skip
-    # the y row of a planar robot's points stays zero
-    np.testing.assert_allclose(da_ds[:, :, 1], 0.0, atol=ATOL)
+            np.testing.assert_allclose(a[i, f], acc, rtol=0, atol=ATOL)
+            np.testing.assert_allclose(da_du[i, f], dv, rtol=0, atol=ATOL)
+            np.testing.assert_allclose(da_ds[i, f], dq @ directions[i].T, rtol=0, atol=ATOL)
 
 
 def test_acceleration_derivatives_match_differences_of_the_acceleration(biped):
@@ -101,7 +99,7 @@ def test_acceleration_derivatives_match_differences_of_the_acceleration(biped):
     def at(x, u):
         pin.computeJointJacobians(model, data, x)
         pin.updateFramePlacements(model, data)
-        p = np.array([[data.oMf[f].translation for f in frames]])
+        p = np.array([[data.oMf[f].translation[[0, 2]] for f in frames]])
         return tree.acceleration(data.J[None].copy(), p, carried, u[None], s[None, None])[0][0]
 
     along_s = richardson_difference(lambda x: at(x, U[0]), X[0], s, 1e-3)
@@ -127,6 +125,15 @@ def test_carried_by_names_the_joints_that_move_a_frame(revolute):
     assert tree.carried_by(0).sum() == 0  # the universe's frame
 
 
-def test_joints_of_several_coordinates_are_refused():
-    with pytest.raises(InvalidInput, match="model"):
+def test_joints_of_several_coordinates_and_models_out_of_the_plane_are_refused():
+    with pytest.raises(InvalidInput, match="one velocity coordinate"):
         TreeKinematics(pin.buildSampleModelHumanoid())  # a free-flyer root
+    model = pin.Model()
+    hip = model.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "hip")
+    model.addJoint(hip, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, -0.5])), "ab")
+    with pytest.raises(InvalidInput, match="plane"):
+        TreeKinematics(model)
+    planar = pin.Model()
+    hip = planar.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "hip")
+    planar.addJoint(hip, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0, 0.1, -0.5])), "knee")
+    assert TreeKinematics(planar).support.tolist() == [[1.0, 0.0], [1.0, 1.0]]
