@@ -24,6 +24,9 @@ its linear system ``[A_e, -J_R2^T; J_R2, 0] [dX_e+; I] = [A_e dX_e-; 0]``.
 The module is longer than the package's other modules because it is one chain rule: the
 point-by-point derivatives and their batched forms over a collocation mesh share every
 intermediate (J, its variations, the frame accelerations) and are checked against each other.
+The batched forms take the kinematic intermediates (the point Jacobians, their variations along
+J's columns, the constraint points' accelerations and their derivatives) from the world Jacobian
+stacked (:mod:`.tree_kinematics`), the point-by-point ones from Pinocchio's frame queries.
 """
 
 from __future__ import annotations
