@@ -30,6 +30,7 @@ from numba import njit
 from numba.core import caching
 
 from ... import _cache
+from . import _llvm
 
 #: The kernels release the GIL; division by zero gives inf/NaN as in NumPy (the callers check
 #: finiteness). Caching is attached by :func:`kernel` (a cache of its own, see the module doc).
@@ -51,12 +52,12 @@ _announced = False
 def source_key() -> str:
     """Hash of the source of every kernel module, of the members of the layout's enumerations
     (the registry's groups, settings and quantities at the check points; the width of ``End``,
-    set by the highest Bezier degree), of the registry's numerical guards and of the Numba
-    version (16 hex digits)."""
+    set by the highest Bezier degree), of the registry's numerical guards, of the Numba
+    version and of the kernels' LLVM settings (:mod:`._llvm`; 16 hex digits)."""
     from ..constraints import GUARDS  # compile-time constants of the kernels
     from .layout import ENUMS
 
-    digest = hashlib.sha256(f"numba {numba.__version__}\0".encode())
+    digest = hashlib.sha256(f"numba {numba.__version__}\0llvm {_llvm.cache_key()}\0".encode())
     for enum in ENUMS:
         members = " ".join(f"{m.name}={int(m)}" for m in enum)
         digest.update(f"{enum.__name__}: {members}\0".encode())
@@ -272,7 +273,8 @@ def is_cached(dispatcher) -> bool:
 
 
 def kernel(function=None, *, inline: bool = False):
-    """``numba.njit(**JIT)`` with the kernels' on-disk cache (compiled on first call).
+    """``numba.njit(**JIT)`` with the kernels' on-disk cache (compiled on first call) and their
+    LLVM settings (:mod:`._llvm`).
 
     ``inline=True``: a helper of other kernels, inlined into each caller (Numba's
     ``inline="always"``) rather than compiled as a function of its own, which costs a compilation
@@ -282,6 +284,7 @@ def kernel(function=None, *, inline: bool = False):
     if function is None:
         return lambda f: kernel(f, inline=inline)
     dispatcher = njit(**JIT, inline="always" if inline else "never")(function)
+    _llvm.apply_to(dispatcher)  # the kernels' LLVM settings, for these kernels only
     try:
         cache = _KernelCache(dispatcher.py_func)
     except RuntimeError:  # no writable folder: Numba found no locator (one CacheWarning issued)
