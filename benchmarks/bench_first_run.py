@@ -10,7 +10,14 @@ lists how many compiled versions each kernel got (one each: the fast lane and th
 share them).
 A second process on the same cache then times its first gait (the cache's load).
 
-Usage: python benchmarks/bench_first_run.py [--runs N] [--robot NAME]
+``--llvm A B ...`` alternates runs between LLVM settings of the kernels (``BIPEDKNEE_KERNEL_LLVM``
+values, :mod:`bipedknee.gait.kernels._llvm`: ``default``, ``numba`` for Numba's own, or fields
+such as ``opt=3,loop_vectorize=1``) and prints a table for each; ``--one-process`` pins each run
+to one processor, so that no helper process starts (as on a busy machine, where a helper would
+only wait for a processor): its CPU time is then the whole compilation's.
+
+Usage: python benchmarks/bench_first_run.py [--runs N] [--robot NAME] [--llvm S ...]
+[--one-process]
 """
 
 from __future__ import annotations
@@ -26,7 +33,9 @@ import textwrap
 
 CHILD = textwrap.dedent(
     """
-    import json, resource, sys, time
+    import json, os, resource, sys, time
+    if sys.argv[2] == "1":  # one processor: no helper process
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     wall, cpu = time.perf_counter(), time.process_time()
     import bipedknee as bk
     t_import = time.perf_counter() - wall
@@ -50,17 +59,20 @@ CHILD = textwrap.dedent(
         for name, value in vars(module).items():
             if isinstance(value, CPUDispatcher) and value.signatures:
                 versions[name] = len(value.signatures)
-    print(json.dumps(dict(import_s=t_import, load_s=t_load, first_s=first, first_cpu_s=first_cpu,
+    print(json.dumps(dict(load=os.getloadavg()[0], import_s=t_import, load_s=t_load, first_s=first, first_cpu_s=first_cpu,
                           helper_cpu_s=helper_cpu, second_s=second, versions=versions)))
     """
 )
 
 
-def run(robot: str, cache: str) -> dict:
+def run(robot: str, cache: str, llvm: str = "default", one_process: bool = False) -> dict:
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["BIPEDKNEE_CACHE_DIR"] = cache
+    env.pop("BIPEDKNEE_KERNEL_LLVM", None)
+    if llvm != "default":
+        env["BIPEDKNEE_KERNEL_LLVM"] = llvm
     done = subprocess.run(
-        [sys.executable, "-c", CHILD, robot],
+        [sys.executable, "-c", CHILD, robot, "1" if one_process else "0"],
         env=env,
         capture_output=True,
         text=True,
@@ -73,14 +85,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=3, help="fresh caches to time (default 3)")
     parser.add_argument("--robot", default="revolute", help="robot of the gaits")
+    parser.add_argument(
+        "--llvm", nargs="+", default=["default"], help="LLVM settings to alternate (default)"
+    )
+    parser.add_argument(
+        "--one-process", action="store_true", help="one processor per run: no helper process"
+    )
     args = parser.parse_args()
-    cold, warm = [], []
-    load = os.getloadavg()[0]
+    results = {llvm: ([], []) for llvm in args.llvm}
     for _ in range(args.runs):
-        with tempfile.TemporaryDirectory(prefix="bipedknee-cache-") as cache:
-            cold.append(run(args.robot, cache))
-            warm.append(run(args.robot, cache))
-    load = max(load, os.getloadavg()[0])
+        for llvm, (cold, warm) in results.items():  # alternated, run by run
+            with tempfile.TemporaryDirectory(prefix="bipedknee-cache-") as cache:
+                cold.append(run(args.robot, cache, llvm, args.one_process))
+                warm.append(run(args.robot, cache, llvm, args.one_process))
+    for llvm, (cold, warm) in results.items():
+        report(args, llvm, cold, warm)
+
+
+def report(args, llvm: str, cold: list, warm: list) -> None:
+    """Print the table of one LLVM setting."""
+    load = max(r["load"] for r in cold + warm)
 
     def med(rows, key):
         return statistics.median(r[key] for r in rows)
@@ -89,8 +113,11 @@ def main() -> None:
         values = [r[key] for r in rows]
         return f"{min(values):.2f}-{max(values):.2f}"
 
+    loads = ", ".join(f"{r['load']:.1f}" for r in cold)
     print(
-        f"bipedknee first run, robot {args.robot}, {args.runs} runs, load average up to {load:.1f}"
+        f"bipedknee first run, robot {args.robot}, LLVM settings {llvm}, {args.runs} runs"
+        f"{', one processor' if args.one_process else ''}, load average up to {load:.1f}"
+        f" (at the cold runs' ends: {loads})"
     )
     print(f"{'':28s}{'median [s]':>12s}{'range [s]':>14s}")
     rows = [
