@@ -66,8 +66,9 @@ class LLVMSettings:
 
     @property
     def key(self) -> str:
-        """Text of the settings for the cache key."""
-        return f"opt={self.opt},loop_vectorize={self.loop_vectorize:d},slp_vectorize={self.slp_vectorize:d}"
+        """Text of the settings for the cache key (a ``BIPEDKNEE_KERNEL_LLVM`` value of them)."""
+        loop, slp = int(self.loop_vectorize), int(self.slp_vectorize)
+        return f"opt={self.opt},loop_vectorize={loop},slp_vectorize={slp}"
 
 
 #: The kernels' settings unless ``BIPEDKNEE_KERNEL_LLVM`` says otherwise: the measured cheapest
