@@ -6,13 +6,14 @@ import os
 import subprocess
 import sys
 import textwrap
+import threading
 
 import numba
-import numpy as np
 import pytest
 from numba.core import codegen, config
 
 from bipedknee.exceptions import InvalidInput
+from bipedknee.gait import kernels
 from bipedknee.gait.kernels import _jit, _llvm
 from bipedknee.gait.kernels._llvm import LLVMSettings
 
@@ -94,20 +95,36 @@ def test_a_kernel_compiles_with_the_settings_and_other_code_with_numbas(monkeypa
     assert set(pass_builders) == {(int(before[0]), bool(before[1]), bool(before[2]))}
 
 
-def test_the_kernels_carry_the_settings(pass_builders):
+def test_another_thread_compiles_with_numbas_settings_meanwhile(pass_builders):
+    """A user's function compiled in another thread while a kernel's settings are applied waits
+    for the compiler lock, then compiles with Numba's settings."""
+    before = (int(config.OPT), bool(config.LOOP_VECTORIZE), bool(config.SLP_VECTORIZE))
+    user = numba.njit(_fresh(5.0))
+    results = []
+    worker = threading.Thread(target=lambda: results.append(user(1.0)))
+    with _llvm.applied(LLVMSettings(opt=2, loop_vectorize=not before[1])):
+        worker.start()
+        worker.join(0.5)
+        assert worker.is_alive()  # waiting for Numba's compiler lock, held here
+        assert (int(config.OPT), bool(config.LOOP_VECTORIZE)) == (2, not before[1])
+    worker.join(60)
+    assert results == [6.0]
+    assert pass_builders and set(pass_builders) == {before}
+
+
+def test_the_kernels_carry_the_settings(monkeypatch, pass_builders):
     # every kernel of the package compiles through the wrapper of apply_to
     assert _llvm.settings() == _llvm.parse(os.environ.get(_llvm.ENVIRONMENT))
-    assert _jit.solve_in_place.compile.__wrapped__ is not None
-    A = np.asfortranarray([[2.0, 1.0], [1.0, 3.0]])
-    B = np.asfortranarray([[1.0, 0.0], [2.0, 1.0]])
-    expected_x = np.linalg.solve(A, B)
-    _jit.solve_in_place.compile("(f8[::1, :], f8[::1, :])")  # a Fortran version, compiled here
-    assert _jit.solve_in_place(A, B)
-    np.testing.assert_allclose(B, expected_x, rtol=1e-14, atol=1e-15)
-    chosen = _llvm.settings()
-    if chosen is not None:
-        expected = (chosen.opt, chosen.loop_vectorize, chosen.slp_vectorize)
-        assert set(pass_builders) == {expected}
+    for name in ("lane_start", "lane_path", "lane_margins", "step_margins", "solve_in_place"):
+        assert getattr(kernels, name).compile.__wrapped__ is not None, name
+    # a kernel made by the decorator compiles with them (uncached here, so it compiles)
+    chosen = LLVMSettings(opt=3, slp_vectorize=True)
+    monkeypatch.setattr(_llvm, "settings", lambda: chosen)
+    monkeypatch.setattr(_jit, "_writable_cache_folder", lambda: None)
+    kernel = _jit.kernel(_fresh(0.5))
+    assert not isinstance(kernel._cache, _jit._KernelCache)
+    assert kernel(2.0) == 2.0
+    assert set(pass_builders) == {(3, False, True)}
 
 
 def test_the_settings_are_part_of_the_cache_key(monkeypatch):
