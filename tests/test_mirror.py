@@ -42,6 +42,7 @@ TESTED_IN = {
     "gait.search": ("gait/test_solve.py", "the search's starts and optima, through solve_problem"),
     "gait.profile": ("gait/test_evaluation.py", "the reference the fast profile is checked on"),
     "gait.kernels._jit": ("gait/test_kernels.py", "the compiled kernels, one test module"),
+    "gait.kernels._llvm": ("gait/test_kernel_llvm.py", "the kernels' LLVM settings, beside them"),
     "gait.kernels.boundary": ("gait/test_kernels.py", "the compiled kernels, one test module"),
     "gait.kernels.lane": ("gait/test_kernels.py", "the compiled kernels, one test module"),
     "gait.kernels.layout": ("gait/test_kernels.py", "the compiled kernels, one test module"),
