@@ -132,7 +132,9 @@ def test_the_settings_are_part_of_the_cache_key(monkeypatch):
     for chosen in (LLVMSettings(), LLVMSettings(opt=3), LLVMSettings(loop_vectorize=True), None):
         monkeypatch.setattr(_llvm, "settings", lambda chosen=chosen: chosen)
         keys.add(_jit.source_key.__wrapped__())
-    assert len(keys) == 4
+    monkeypatch.setattr(config, "OPT", config._OptLevel(2))  # NUMBA_OPT=2 with Numba's settings
+    keys.add(_jit.source_key.__wrapped__())
+    assert len(keys) == 5
 
 
 GAITS = textwrap.dedent(
@@ -171,6 +173,6 @@ def test_gaits_are_bit_identical_to_numbas_own_settings(tmp_path):
     settings and with Numba's own (level 3, loop vectorizer on): the same bits."""
     ours = _gaits(tmp_path, _llvm.DEFAULT.key)
     numbas = _gaits(tmp_path, _llvm.NUMBA)
-    assert ours["settings"] == _llvm.DEFAULT.key and numbas["settings"] == _llvm.NUMBA
+    assert ours["settings"] == _llvm.DEFAULT.key and numbas["settings"].startswith(_llvm.NUMBA)
     for robot in ("revolute", "fourbar"):
         assert ours[robot] == numbas[robot], robot

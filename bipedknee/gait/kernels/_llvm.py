@@ -113,9 +113,12 @@ def settings() -> LLVMSettings | None:
 
 
 def cache_key() -> str:
-    """Text of this process's settings for the cache key."""
+    """Text of this process's settings for the cache key (with Numba's own: its configuration's
+    values, which its ``NUMBA_*`` variables set)."""
     chosen = settings()
-    return NUMBA if chosen is None else chosen.key
+    if chosen is None:
+        return f"{NUMBA} opt={config.OPT!r},{config.LOOP_VECTORIZE},{config.SLP_VECTORIZE}"
+    return chosen.key
 
 
 @contextmanager
