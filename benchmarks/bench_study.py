@@ -30,6 +30,7 @@ def main() -> None:
             sweeps=not args.no_sweeps,
             progress=False,
             figures=False,
+            free_limit=False,  # the cubic study alone (the limit's free gaits take minutes)
         )
         wall = time.perf_counter() - tic
     points = len(result.rows)

@@ -206,6 +206,8 @@ CHILD = textwrap.dedent(
         robots = {name: bk.load_biped(name) for name in ("revolute", "fourbar")}
         custom = bk.load_biped("revolute", shin_length=0.52)  # rendered by xacro
         gait = bk.optimize_gait(robots["revolute"], speed=1.0)
+    from bipedknee.study.shipped_design import shipped_design
+    shipped = shipped_design()  # the package data of the default study's limit design
     from bipedknee import _cache
     from bipedknee.gait.kernels import _jit
     print(json.dumps({
@@ -218,6 +220,7 @@ CHILD = textwrap.dedent(
         "warnings": [f"{w.category.__name__}: {w.message}" for w in caught],
         "cache": str(_cache.cache_dir()),
         "kernels": str(_jit.cache_folder()),
+        "shipped": sorted(shipped.arguments),
     }))
     """
 )
@@ -259,6 +262,7 @@ def _check_result(result: dict, root: Path) -> None:
     # the revolute gait at 1 m/s of the table of docs/results.md (C_W = 47.0 J/m)
     assert result["feasible"]
     assert abs(result["cost"] - 46.97) < 0.05, result["cost"]
+    assert "thigh_pivot_b_x" in result["shipped"], result["shipped"]
 
 
 @pytest.mark.slow
@@ -273,6 +277,8 @@ def test_the_wheel_ships_every_subpackage_and_the_robot_files(wheel):
     data += ["urdf/revolute.urdf", "urdf/fourbar.urdf", "__init__.py"]
     for name in data:
         assert f"bipedknee/robots/{name}" in names, name
+    # the default study's limit design, package data read by bipedknee.study.shipped_design
+    assert "bipedknee/study/data/default_best_fourbar.json" in names
 
 
 @pytest.mark.slow

@@ -63,21 +63,30 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
         help=f"do not probe beyond the range ({probes[0]:.1f}-{probes[1]:.1f} m/s)",
     )
     add_no_sweeps(p)
+    speeds = " ".join(f"{v:g}" for v in LIMIT_SPEEDS)
     p.add_argument(
         "--free-limit",
         nargs="*",
         type=float,
         metavar="SPEED",
         default=None,
-        help="also the free-trajectory gaits at these speeds (none given: "
-        f"{' '.join(f'{v:g}' for v in LIMIT_SPEEDS)} m/s), into limit/, and the claims on them "
-        "beside the study's in the report (the free extra; minutes: a free gait is slow)",
+        help=f"the speeds of the free-trajectory limit (none given: {speeds} m/s): the default "
+        "study also finds the free-trajectory gaits of its robots and of the best design at "
+        f"{speeds} m/s, into limit/, and reports the claims on them beside the study's (the "
+        "free extra, cyipopt; without it the default study skips the limit and says so; minutes: "
+        "a free gait is slow); given, the limit is required",
     )
     p.add_argument(
         "--limit-design",
         metavar="FOLDER",
         default=None,
-        help="with --free-limit: also the limit of a design folder's best design",
+        help="the limit's best design: a design folder's best_design.json (default: the best "
+        "four-bar of the default design search, shipped with bipedknee)",
+    )
+    p.add_argument(
+        "--no-free-limit",
+        action="store_true",
+        help="leave the free-trajectory limit out (the seed's cubic study alone, about 12 s)",
     )
     add_gait_options(p)
     add_quiet(p)
@@ -100,6 +109,7 @@ def _run_study(args: argparse.Namespace) -> int:
         sweeps=not args.no_sweeps,
         progress=not args.quiet,
         robot_arguments=robot_arguments or None,
+        free_limit=not args.no_free_limit,
         limit_speeds=args.free_limit,
         limit_design=args.limit_design,
         **executor_arguments(args),
@@ -123,8 +133,10 @@ STUDY = Command(
     "both robots over walking speed: table, figures, report",
     "Run (or resume) the knee study: every robot at every speed of the range, each point "
     "warm-started from its neighbour, probes beyond the range for where gaits stop "
-    "existing, return sweeps along the speed axis, then the table (table.csv), figures and "
-    "report (report.md, report.html) in the output folder. A rerun resumes the folder.",
+    "existing, return sweeps along the speed axis, the free-trajectory limit at three speeds "
+    "(the robots and the best design; --no-free-limit leaves it out), then the table "
+    "(table.csv), figures and report (report.md, report.html) in the output folder. A rerun "
+    "resumes the folder.",
     _study_arguments,
     _run_study,
     options_epilog,

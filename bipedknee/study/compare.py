@@ -276,6 +276,7 @@ def compare_designs(
             max_points=budget,
             sweeps=sweeps,
             robot_arguments={robot: arguments[name]},
+            free_limit=False,
             **options,
         )
         rows[name] = result.rows

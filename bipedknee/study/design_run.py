@@ -314,6 +314,7 @@ class _Run:
                 scheduler=self.scheduler,
                 progress=self.progress,
                 figures=False,
+                free_limit=False,
                 **reference,
                 **options,
             ).rows
@@ -392,6 +393,7 @@ class _Run:
                     progress=self.progress,
                     figures=False,
                     robot_arguments={self.space.knee: arguments},
+                    free_limit=False,
                     **reference,
                     **options,
                 ).rows

@@ -131,6 +131,7 @@ def write_report(
     missing_figures: str | None = None,
     unbacked: Sequence[str] | None = None,
     limit: Sequence[Any] = (),
+    limit_skipped: str | None = None,
 ) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` atomically in ``out_dir``.
 
@@ -164,6 +165,9 @@ def write_report(
             (:class:`~bipedknee.study.limit.LimitSet`, one per robot set): a section after the
             claims shows them claim by claim, with what changes at the limit, and the C_W of
             both families at the limit's speeds.
+        limit_skipped: Why this run did not compute the limit (the ``free`` extra missing):
+            that section says so, with the command that installs it, beside what ``limit``
+            holds from earlier runs.
 
     Returns:
         ``(report.md, report.html)`` paths.
@@ -173,11 +177,11 @@ def write_report(
     run = provenance() if run is None else run
     files = _FigureFiles(out)
     blocks = _blocks(rows, config, figures, claims, feasible_range, files, run, runs)
-    if limit:
+    if limit or limit_skipped is not None:
         from .limit import limit_blocks
 
         at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
-        blocks[at:at] = limit_blocks(limit)
+        blocks[at:at] = limit_blocks(limit, limit_skipped)
     if unbacked is not None:
         at = next(i for i, b in enumerate(blocks) if b.kind == "h2" and b.text == "Figures")
         checked = sum(1 for r in rows if r.get("status") == "ok")

@@ -213,6 +213,7 @@ def _run(out, variants, skipped, robots, speeds, workers, scheduler, restarts, s
                 max_points=budget,
                 sweeps=sweeps,
                 robot_arguments=dict(v.robot_arguments) or None,
+                free_limit=False,
                 **where,
                 **{**options, **dict(v.options)},
             )

@@ -145,6 +145,7 @@ def run_study(
     max_points: int | None = None,
     sweeps: bool = True,
     robot_arguments: Mapping[str, Mapping[str, Any]] | None = None,
+    free_limit: bool = True,
     limit_speeds: Sequence[float] | None = None,
     limit_design: str | os.PathLike | None = None,
     **options: Any,
@@ -178,11 +179,18 @@ def run_study(
         robot_arguments: Xacro arguments by robot name, e.g. ``{"fourbar": json.load(f)}`` with
             the best design of a knee design search (``best_design.json``); the robot keeps its
             name in the table and its gait files record the arguments. A folder holds one set.
-        limit_speeds: Also find the free-trajectory gaits at these speeds [m/s] (``()``: the
-            default :data:`~.limit.LIMIT_SPEEDS`; ``None``: not), into ``limit/``, and report
-            the claims on them beside the study's (:mod:`.limit`; needs the ``free`` extra).
-        limit_design: A knee design folder: the limit also for its best design's four-bar
-            beside the single axis (with ``limit_speeds``).
+        free_limit: Also find the free-trajectory gaits of the robots and of the best design
+            at the limit's speeds, into ``limit/``, and report the claims on them beside the
+            study's (:mod:`.limit`; needs the ``free`` extra, cyipopt; minutes). Without
+            cyipopt a limit on its defaults is skipped (said on stderr, in the report and in
+            the result's notes); False: no limit (what ``limit/`` holds is still reported).
+            A study of the free family has no limit of its own.
+        limit_speeds: The limit's speeds [m/s] (``None`` or ``()``: the default
+            :data:`~.limit.LIMIT_SPEEDS`). Given, the limit is asked for: a missing cyipopt
+            raises ImportError before anything is computed.
+        limit_design: A knee design folder whose best design (``best_design.json``) is the
+            limit's best design (``None``: the shipped best four-bar of the default design
+            search, :mod:`.shipped_design`). Given, the limit is asked for, as above.
         options: Gait options (fields of :class:`~bipedknee.gait.options.GaitOptions`).
 
     Returns:
@@ -202,12 +210,20 @@ def run_study(
         raise InvalidInput("restarts", restarts, "an integer >= 0")
     low, high = probe_speeds(speeds, probe_min, probe_max) if probe else ((), ())
     arguments = check_robot_arguments(robot_arguments, robots)
-    if limit_speeds is not None:
+    limit = None
+    if not isinstance(free_limit, bool):
+        raise InvalidInput("free_limit", free_limit, "True or False")
+    if free_limit:
         from .limit import check_limit
 
-        limit_speeds = check_limit(limit_speeds, limit_design)
-    elif limit_design is not None:
-        raise InvalidInput("limit_design", limit_design, "None without limit_speeds")
+        asked = limit_speeds is not None or limit_design is not None
+        limit = check_limit(limit_speeds, limit_design, robots, required=asked)
+    elif limit_speeds is not None or limit_design is not None:
+        which = "limit_speeds" if limit_speeds is not None else "limit_design"
+        raise InvalidInput(which, limit_speeds if limit_speeds is not None else limit_design,
+                           "None with free_limit=False")  # fmt: skip
+    if options.get("family") == "free":
+        limit = None  # a free study is its own limit
     config = StudyConfig(
         robots, speeds, low, high, dict(options), restarts, bool(sweeps), arguments
     )
@@ -218,13 +234,19 @@ def run_study(
     lock = FolderLock(out, LOCK_FILE, "study")
     lock.acquire()
     try:
-        if limit_speeds is not None and max_points is None and options.get("family") != "free":
+        skipped = None
+        if limit is not None and limit.skipped is not None:
+            from .limit import skipped_text
+
+            skipped = limit.skipped
+            print(f"bipedknee: {skipped_text(skipped)}", file=sys.stderr, flush=True)
+        elif limit is not None and max_points is None:
             from .limit import run_limit  # studies of their own in limit/, before the report
 
-            run_limit(out, robots, limit_speeds, options, restarts, robot_arguments,
-                      limit_design, workers, scheduler, progress)  # fmt: skip
+            run_limit(out, robots, limit, options, restarts, robot_arguments, workers,
+                      scheduler, progress)  # fmt: skip
         return _run_locked(
-            out, config, lock, tic, workers, scheduler, progress, figures, max_points
+            out, config, lock, tic, workers, scheduler, progress, figures, max_points, skipped
         )
     except OSError as exc:  # a full disk, a folder made read-only meanwhile, ...
         where = f": {exc.filename}" if exc.filename else ""
@@ -237,8 +259,11 @@ def run_study(
         lock.release()
 
 
-def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, max_points):
-    """The study in a folder this process has locked (see :func:`run_study`)."""
+def _run_locked(
+    out, config, lock, tic, workers, scheduler, progress, figures, max_points, limit_skipped=None
+):
+    """The study in a folder this process has locked (see :func:`run_study`; ``limit_skipped``:
+    why the limit was not computed, for the report and the result's notes)."""
     sweeps = config.sweeps
     notes: list[str] = []
     if lock.stale is not None:
@@ -428,7 +453,9 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
         figure_files: dict[str, list[Path]] = {}
         report: tuple[Path, ...] = ()
         if figures and max_points is None:
-            figure_files, report = _write_outputs(out, rows, config, ranges, bar.phase)
+            figure_files, report = _write_outputs(
+                out, rows, config, ranges, bar.phase, limit_skipped
+            )
     finally:
         bar.close()
     wall = time.perf_counter() - tic
@@ -442,7 +469,7 @@ def _run_locked(out, config, lock, tic, workers, scheduler, progress, figures, m
         computed,
         revisited,
         optimiser_time,
-        tuple(notes),
+        (*notes, *([f"free-trajectory limit skipped: {limit_skipped}"] if limit_skipped else [])),
     )
 
 
@@ -503,9 +530,12 @@ def feasible_ranges(
     return ranges
 
 
-def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda name: None):
+def _write_outputs(
+    out: Path, rows, config: StudyConfig, ranges, phase=lambda name: None, limit_skipped=None
+):
     """Figures (when matplotlib is installed) and the report, of the rows whose gaits back them
-    (:func:`~.backing.backed_rows`: a row whose gait fails the oracle is not reported)."""
+    (:func:`~.backing.backed_rows`: a row whose gait fails the oracle is not reported;
+    ``limit_skipped``: why the limit was not computed, said in its section)."""
     from .backing import backed_rows
     from .claims import evaluate_claims
     from .figures import make_figures
@@ -549,7 +579,7 @@ def _write_outputs(out: Path, rows, config: StudyConfig, ranges, phase=lambda na
     limit = limit_sets(out, rows, config.options, gaits)  # what limit/ holds, if anything
     report = write_report(
         out, rows, setup, figures, claims, ranges, run=run, runs=runs, missing_figures=missing,
-        unbacked=unbacked, limit=limit,
+        unbacked=unbacked, limit=limit, limit_skipped=limit_skipped,
     )  # fmt: skip
     return figures, tuple(report)
 
