@@ -213,7 +213,7 @@ def test_a_study_compiles_the_kernels_before_it_starts_workers(monkeypatch, tmp_
         return executor(*args)
 
     monkeypatch.setattr(study_module, "make_executor", recorded)
-    bipedknee.run_study(
+    bipedknee.run_study(free_limit=False,
         robots=["revolute"], speeds=[1.0], out=tmp_path / "s", workers=1, probe=False,
         restarts=0, progress=False, figures=False, sweeps=False,
     )  # fmt: skip

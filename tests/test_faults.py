@@ -31,6 +31,7 @@ STUDY = [
     "--speed-max",
     "1.1",
     "--no-probe",
+    "--no-free-limit",
     "--restarts",
     "0",
     "--workers",

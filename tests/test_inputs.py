@@ -528,7 +528,9 @@ BAD_INPUTS = [
     ),
     (
         "2000 study speeds",
-        lambda tmp_path: bk.run_study(speeds=np.linspace(0.1, 2.0, 2000), out=tmp_path / "s"),
+        lambda tmp_path: bk.run_study(
+            free_limit=False, speeds=np.linspace(0.1, 2.0, 2000), out=tmp_path / "s"
+        ),
         InvalidInput,
         ["speeds", "MAX_SPEEDS"],
     ),

@@ -401,7 +401,7 @@ def test_a_thread_keeps_the_degrees_below_of_its_chains():
 def test_the_chain_runs_in_the_study_beside_the_warm_starts(tmp_path):
     from bipedknee.study.runner import read_table, run_study
 
-    run_study(out=tmp_path, robots=("revolute",), speeds=(0.9, 1.0, 1.1), workers=1,
+    run_study(free_limit=False, out=tmp_path, robots=("revolute",), speeds=(0.9, 1.0, 1.1), workers=1,
               probe=False, restarts=0, sweeps=False, progress=False, bezier_degree=5)  # fmt: skip
     rows = read_table(tmp_path)
     assert [r["status"] for r in rows] == ["ok"] * 3

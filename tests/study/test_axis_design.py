@@ -268,7 +268,8 @@ def test_command_line(small, tmp_path, capsys):
     out, result = small
     study = tmp_path / "study"
     argv = ["study", "--robots", "revolute", "--speed-min", "1.0", "--speed-max", "1.0",
-            "--no-probe", "--no-sweeps", "--restarts", "0", "--quiet", "--out", str(study),
+            "--no-probe", "--no-sweeps", "--no-free-limit", "--restarts", "0", "--quiet", "--out",
+            str(study),
             "--revolute-args", str(out / "best_design.json"), "--option", "check_points=41",
             ]  # fmt: skip
     assert main(argv) == 0

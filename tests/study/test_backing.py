@@ -26,7 +26,7 @@ TINY = dict(speeds=(1.0,), restarts=0, sweeps=False, probe=False, progress=False
 def study(tmp_path_factory):
     """A study folder without report (read only: tests work on copies)."""
     out = tmp_path_factory.mktemp("backing") / "study"
-    result = run_study(out=out, workers=1, figures=False, **TINY)
+    result = run_study(free_limit=False, out=out, workers=1, figures=False, **TINY)
     assert [r["status"] for r in result.rows] == ["ok", "ok"] and all(
         r["feasible"] for r in result.rows
     )
@@ -111,7 +111,7 @@ def test_the_study_report_does_not_state_a_result_of_a_gait_that_fails(study, tm
     folder = _copy(study, tmp_path / "copy")
     _tamper_margin(folder, "fourbar")
     capsys.readouterr()
-    result = run_study(out=folder, workers=1, **TINY)
+    result = run_study(free_limit=False, out=folder, workers=1, **TINY)
     assert result.computed == 0
     err = capsys.readouterr().err
     assert "fourbar at 1 m/s: not reported" in err and "oracle" in err
@@ -124,7 +124,7 @@ def test_the_study_report_does_not_state_a_result_of_a_gait_that_fails(study, tm
     assert "failed: not reported" in fourbar and fourbar.split(" | ").count("-") == 10
     # the same folder, honest: the report states the results, with the count of gaits checked
     clean = _copy(study, tmp_path / "clean")
-    run_study(out=clean, workers=1, **TINY)
+    run_study(free_limit=False, out=clean, workers=1, **TINY)
     md = (clean / "report.md").read_text()
     assert "comes from a gait that passes Gait.check (2 gait files" in md
     assert "Not reported" not in md
@@ -135,7 +135,7 @@ def test_a_gait_whose_samples_were_changed_is_computed_again_on_resume(study, tm
     finds it and computes the point again; the report then states the new, checked gait."""
     folder = _copy(study, tmp_path / "copy")
     _tamper(folder, "fourbar")
-    result = run_study(out=folder, workers=1, **TINY)
+    result = run_study(free_limit=False, out=folder, workers=1, **TINY)
     assert result.computed == 1
     md = (folder / "report.md").read_text()
     assert "Not reported" not in md and "passes Gait.check (2 gait files" in md

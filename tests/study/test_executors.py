@@ -29,7 +29,7 @@ TIMINGS = {"wall_time"}
 def reference(tmp_path_factory) -> list[dict]:
     """The tiny study's table on the default executor (local processes)."""
     out = tmp_path_factory.mktemp("default")
-    run_study(out=out, **TINY)
+    run_study(free_limit=False, out=out, **TINY)
     return read_table(out)
 
 
@@ -59,7 +59,7 @@ def no_local_pool(monkeypatch):
 
 def test_thread_pool_executor(tmp_path, reference, no_local_pool):
     with ThreadPoolExecutor(max_workers=2) as pool:
-        result = run_study(out=tmp_path, scheduler=pool, **TINY)
+        result = run_study(free_limit=False, out=tmp_path, scheduler=pool, **TINY)
         assert pool.submit(pow, 2, 10).result() == 1024  # still the caller's, still running
     assert result.computed == 2
     _assert_same_table(read_table(tmp_path), reference)
@@ -73,7 +73,7 @@ def test_dask_client(tmp_path, reference, no_local_pool):
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        result = run_study(out=tmp_path, scheduler=client, **TINY)
+        result = run_study(free_limit=False, out=tmp_path, scheduler=client, **TINY)
         assert client.status == "running"  # not closed by run_study
         assert client.submit(pow, 3, 4).result() == 81
         # the points ran on the cluster's worker processes: they loaded the study's code
@@ -86,6 +86,6 @@ def test_dask_client(tmp_path, reference, no_local_pool):
 def test_a_scheduler_of_another_kind_is_refused_before_anything_is_written(tmp_path):
     out = tmp_path / "never"
     with pytest.raises(bk.InvalidInput, match="concurrent.futures.Executor") as error:
-        run_study(out=out, scheduler=42, **TINY)
+        run_study(free_limit=False, out=out, scheduler=42, **TINY)
     assert error.value.name == "scheduler" and error.value.value == 42
     assert not out.exists()

@@ -27,7 +27,7 @@ def test_a_study_of_free_gaits_end_to_end(tmp_path):
     out = tmp_path / "free"
     kwargs = dict(robots=("revolute",), speeds=(1.0, 1.1), out=out, workers=1, probe=False,
                   sweeps=False, progress=False, family="free", **ONE_SOLVE)  # fmt: skip
-    result = run_study(**kwargs)
+    result = run_study(free_limit=False, **kwargs)
     assert [r["status"] for r in result.rows] == ["ok", "ok"], [r["reason"] for r in result.rows]
     gaits = {r["speed"]: bk.Gait.load(out / r["gait_file"]) for r in result.rows}
     for g in gaits.values():
@@ -45,7 +45,7 @@ def test_a_study_of_free_gaits_end_to_end(tmp_path):
     assert all(r["delta"] is None for r in table)
     text = (out / "report.md").read_text()
     assert "not defined for free gaits" in text and "Not reported" not in text
-    again = run_study(**kwargs)
+    again = run_study(free_limit=False, **kwargs)
     assert again.computed == 0
 
 
@@ -55,7 +55,7 @@ def test_a_study_at_bezier_degree_8_end_to_end(tmp_path):
     chain's costs do not rise with the degree, and the study's chain warm-starts its second
     point from the first's degree-8 gait."""
     out = tmp_path / "b8"
-    result = run_study(robots=("revolute",), speeds=(1.0, 1.1), out=out, workers=1,
+    result = run_study(free_limit=False, robots=("revolute",), speeds=(1.0, 1.1), out=out, workers=1,
                        probe=False, sweeps=False, progress=False, bezier_degree=8)  # fmt: skip
     assert [r["status"] for r in result.rows] == ["ok", "ok"], [r["reason"] for r in result.rows]
     for r in result.rows:

@@ -102,7 +102,7 @@ def run(out, **kwargs):
         progress=True,
         figures=False,
     )
-    return run_study(**{**options, **kwargs})
+    return run_study(free_limit=False, **{**options, **kwargs})
 
 
 def check_fixed(bar) -> None:

@@ -23,6 +23,7 @@ RUNNER = Path(__file__).resolve().parents[1] / "_cli_runner.py"
 
 #: A small study in the default style (both robots, sweeps on), two speeds, no probes.
 STUDY = ["study", "--speed-min", "0.9", "--speed-max", "1.0", "--no-probe", "--restarts", "0"]
+STUDY += ["--no-free-limit"]
 STUDY += ["--workers", "1", "--quiet"]
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

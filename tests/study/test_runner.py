@@ -32,7 +32,7 @@ SMALL = dict(
 @pytest.fixture(scope="module")
 def small_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
-    return out, run_study(out=out, **SMALL)
+    return out, run_study(free_limit=False, out=out, **SMALL)
 
 
 def test_small_study_end_to_end(small_study):
@@ -72,9 +72,9 @@ def test_interrupt_and_resume_gives_the_same_table(tmp_path, small_study):
     out_ref, _ = small_study
     out = tmp_path / "resumed"
     kwargs = dict(out=out, **SMALL)
-    first = run_study(max_points=2, **kwargs)
+    first = run_study(free_limit=False, max_points=2, **kwargs)
     assert first.computed == 2 and len(read_table(out)) == 2
-    second = run_study(**kwargs)
+    second = run_study(free_limit=False, **kwargs)
     assert second.computed == 4
     ref = {(r["robot"], r["speed"]): r for r in read_table(out_ref)}
     got = {(r["robot"], r["speed"]): r for r in read_table(out)}
@@ -86,7 +86,7 @@ def test_interrupt_and_resume_gives_the_same_table(tmp_path, small_study):
                 np.testing.assert_allclose(b, a, rtol=1e-9)
             else:
                 assert a == b
-    third = run_study(**kwargs)
+    third = run_study(free_limit=False, **kwargs)
     assert third.computed == 0  # everything resumed
 
 
@@ -94,18 +94,19 @@ def test_bad_input_writes_nothing_and_keeps_results(tmp_path, small_study):
     out, _ = small_study
     before = snapshot(out)
     with pytest.raises(bk.InvalidInput):
-        run_study(speeds=(), out=out, progress=False)
+        run_study(free_limit=False, speeds=(), out=out, progress=False)
     with pytest.raises(bk.InvalidInput):
-        run_study(speeds=(1.0, 0.8), out=out, progress=False)
+        run_study(free_limit=False, speeds=(1.0, 0.8), out=out, progress=False)
     with pytest.raises(bk.InvalidInput):
-        run_study(speeds=(-0.5, 1.0), out=out, progress=False)
+        run_study(free_limit=False, speeds=(-0.5, 1.0), out=out, progress=False)
     with pytest.raises(bk.RobotNotFound) as info:
-        run_study(robots=("kangaroo",), out=out, progress=False)
+        run_study(free_limit=False, robots=("kangaroo",), out=out, progress=False)
     assert "fourbar" in info.value.valid
     with pytest.raises(bk.UnknownParameter):
-        run_study(speeds=(1.0,), out=out, progress=False, frictoin=0.5)
+        run_study(free_limit=False, speeds=(1.0,), out=out, progress=False, frictoin=0.5)
     with pytest.raises(bk.StudyError):  # the folder holds a study with other options
         run_study(
+            free_limit=False,
             robots=("revolute",),
             speeds=(1.0,),
             out=out,
@@ -118,9 +119,9 @@ def test_bad_input_writes_nothing_and_keeps_results(tmp_path, small_study):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     with pytest.raises(bk.StudyError):
-        run_study(speeds=(1.0,), out=blocker / "results", progress=False)
+        run_study(free_limit=False, speeds=(1.0,), out=blocker / "results", progress=False)
     with pytest.raises(bk.StudyError):
-        run_study(speeds=(1.0,), out=blocker, progress=False)
+        run_study(free_limit=False, speeds=(1.0,), out=blocker, progress=False)
     assert blocker.read_text() == "not a folder"
 
 
@@ -143,6 +144,7 @@ def test_study_on_a_dask_cluster(tmp_path):
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
         result = run_study(
+            free_limit=False,
             robots=("revolute",),
             speeds=(0.9, 1.0),
             out=tmp_path,
@@ -184,7 +186,12 @@ def test_robot_arguments_build_the_robot_of_every_point(tmp_path):
     arguments = KneeGeometry.open_variant().xacro_arguments()
     tiny = dict(robots=("fourbar",), speeds=(1.0,), probe=False, restarts=0, sweeps=False)
     run_study(
-        out=tmp_path, workers=1, progress=False, robot_arguments={"fourbar": arguments}, **tiny
+        free_limit=False,
+        out=tmp_path,
+        workers=1,
+        progress=False,
+        robot_arguments={"fourbar": arguments},
+        **tiny,
     )
     (row,) = read_table(tmp_path)
     gait = bk.Gait.load(tmp_path / row["gait_file"])
@@ -195,9 +202,9 @@ def test_robot_arguments_build_the_robot_of_every_point(tmp_path):
     default = bk.optimize_gait(bk.load_biped("fourbar"), 1.0)
     assert abs(row["cost"] / default.cost - 1) > 1e-3  # another knee, another gait
     with pytest.raises(bk.StudyError, match="robot arguments"):
-        run_study(out=tmp_path, workers=1, progress=False, **tiny)
+        run_study(free_limit=False, out=tmp_path, workers=1, progress=False, **tiny)
     with pytest.raises(bk.InvalidInput, match="a robot of the study"):
-        run_study(out=tmp_path / "x", robot_arguments={"revolute": {}}, **tiny)
+        run_study(free_limit=False, out=tmp_path / "x", robot_arguments={"revolute": {}}, **tiny)
     assert not (tmp_path / "x").exists()
     # the command line reads the arguments from a JSON file (a design's best_design.json)
     path = tmp_path / "best.json"
@@ -205,7 +212,8 @@ def test_robot_arguments_build_the_robot_of_every_point(tmp_path):
     out = tmp_path / "cli"
     code = main(
         ["study", "--robots", "fourbar", "--speed-min", "1.0", "--speed-max", "1.0",
-         "--restarts", "0", "--no-probe", "--no-sweeps", "--workers", "1", "--quiet",
+         "--restarts", "0", "--no-probe", "--no-sweeps", "--no-free-limit", "--workers", "1",
+         "--quiet",
          "--fourbar-args", str(path), "--out", str(out)]
     )  # fmt: skip
     assert code == 0

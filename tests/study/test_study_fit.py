@@ -33,7 +33,7 @@ COMPARED = ("status", "cost", "delta", "step_length", "impulse_norm", "max_viola
 def reference(tmp_path_factory):
     """An uninterrupted study (read only: tests work on copies)."""
     out = tmp_path_factory.mktemp("reference") / "study"
-    result = run_study(out=out, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=out, figures=False, **SMALL)
     assert all(r["status"] == "ok" for r in result.rows), result.rows
     return out
 
@@ -66,7 +66,7 @@ def test_a_row_whose_gait_is_the_other_robots_is_recomputed(
     copy, reference, capsys, record_as_revolute, check
 ):
     gait_file = _swap_in_the_four_bar_gait(copy, record_as_revolute)
-    result = run_study(out=copy, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     err = capsys.readouterr().err
     assert (
         f"rows/revolute_v1.000.json: gait file {gait_file} does not fit the study's revolute "
@@ -80,5 +80,5 @@ def test_a_row_whose_gait_is_the_other_robots_is_recomputed(
 
 
 def test_an_undisturbed_folder_resumes_without_recomputing(copy, capsys):
-    result = run_study(out=copy, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert result.computed == 0 and "computed again" not in capsys.readouterr().err

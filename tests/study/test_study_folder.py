@@ -41,7 +41,7 @@ def snapshot(folder):
 def reference(tmp_path_factory):
     """An uninterrupted study (read only: tests work on copies)."""
     out = tmp_path_factory.mktemp("reference") / "study"
-    result = run_study(out=out, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=out, figures=False, **SMALL)
     assert all(r["status"] == "ok" for r in result.rows), result.rows
     return out
 
@@ -79,7 +79,7 @@ def test_crafted_gait_file_paths_remove_nothing_outside_the_folder(copy, tmp_pat
         row["gait_file"] = target
         row.pop("gait_sha256")
         path.write_text(json.dumps(row))
-    result = run_study(out=copy, figures=False, **{**SMALL, "sweeps": True})
+    result = run_study(free_limit=False, out=copy, figures=False, **{**SMALL, "sweeps": True})
     for victim in victims:
         assert victim.read_text() == "precious"
     err = capsys.readouterr().err
@@ -134,7 +134,10 @@ def test_corrupt_files_inside_and_outside_a_narrower_rerun_are_recomputed(copy, 
     gait = copy / "gaits/fourbar_v0.900.json"
     gait.write_bytes(gait.read_bytes()[:1000])
     result = run_study(
-        out=copy, figures=True, **{**SMALL, "robots": ("revolute",), "speeds": (1.0,)}
+        free_limit=False,
+        out=copy,
+        figures=True,
+        **{**SMALL, "robots": ("revolute",), "speeds": (1.0,)},
     )
     err = capsys.readouterr().err.splitlines()
     repairs = [line for line in err if line.startswith("bipedknee: rows/")]
@@ -150,7 +153,7 @@ def test_corrupt_files_inside_and_outside_a_narrower_rerun_are_recomputed(copy, 
     assert result.feasible_range == {"revolute": (0.9, 1.1), "fourbar": (0.9, 1.1)}
     report = (copy / "report.md").read_text()
     assert "no feasible gait" not in report and "fourbar" in report
-    again = run_study(out=copy, figures=False, **SMALL)
+    again = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert again.computed == 0 and again.notes == ()
 
 
@@ -158,7 +161,10 @@ def test_narrower_rerun_leaves_a_complete_folder_as_it_was(copy, reference):
     before = snapshot(copy)
     held = json.loads((copy / "study.json").read_text())
     result = run_study(
-        out=copy, figures=False, **{**SMALL, "robots": ("revolute",), "speeds": (1.0, 1.1)}
+        free_limit=False,
+        out=copy,
+        figures=False,
+        **{**SMALL, "robots": ("revolute",), "speeds": (1.0, 1.1)},
     )
     assert result.computed == 0 and len(result.rows) == 6
     after = snapshot(copy)
@@ -171,7 +177,10 @@ def test_narrower_rerun_leaves_a_complete_folder_as_it_was(copy, reference):
 
 def test_wider_rerun_extends_the_folder(copy, reference):
     result = run_study(
-        out=copy, figures=False, **{**SMALL, "robots": ("revolute",), "speeds": (1.1, 1.2)}
+        free_limit=False,
+        out=copy,
+        figures=False,
+        **{**SMALL, "robots": ("revolute",), "speeds": (1.1, 1.2)},
     )
     # the folder holds every robot at every speed: 1.2 m/s is new for both
     assert result.computed == 2
@@ -193,7 +202,7 @@ def test_a_foreign_row_is_recomputed(copy, reference, capsys):
     row = json.loads(path.read_text())
     row["digest"] = "0" * 16
     path.write_text(json.dumps(row))
-    result = run_study(out=copy, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     err = capsys.readouterr().err
     assert "revolute_v1.000.json: holds another point (fourbar at 1 m/s)" in err
     assert "fourbar_v0.900.json: belongs to a study with other gait options" in err
@@ -204,7 +213,10 @@ def test_a_foreign_row_is_recomputed(copy, reference, capsys):
 def test_a_damaged_manifest_is_rewritten_from_the_rows(copy, reference, capsys):
     (copy / "study.json").write_text("[1, 2")
     result = run_study(
-        out=copy, figures=False, **{**SMALL, "robots": ("fourbar",), "speeds": (1.0,)}
+        free_limit=False,
+        out=copy,
+        figures=False,
+        **{**SMALL, "robots": ("fourbar",), "speeds": (1.0,)},
     )
     assert "study.json is unreadable" in capsys.readouterr().err
     assert result.computed == 0 and len(result.rows) == 6
@@ -215,7 +227,7 @@ def test_a_damaged_manifest_is_rewritten_from_the_rows(copy, reference, capsys):
 
 def test_a_damaged_sweep_state_starts_the_sweeps_over(copy):
     (copy / "sweeps.json").write_text(json.dumps({"revolute:up": {"speeds": "x"}, "a": 1}))
-    result = run_study(out=copy, figures=False, **{**SMALL, "sweeps": True})
+    result = run_study(free_limit=False, out=copy, figures=False, **{**SMALL, "sweeps": True})
     assert result.computed == 0 and result.revisited == 8  # 2 robots, 2 directions, 2 points
     state = json.loads((copy / "sweeps.json").read_text())
     assert state["revolute:up"] == {"speeds": [], "source": 1.1, "finished": True}
@@ -227,7 +239,7 @@ def test_a_symlinked_subfolder_is_refused(copy, tmp_path):
     (copy / "gaits").symlink_to(elsewhere)
     before = snapshot(elsewhere)
     with pytest.raises(bk.StudyError) as info:
-        run_study(out=copy, figures=False, **SMALL)
+        run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert "gaits is not a folder of its own" in str(info.value)
     assert snapshot(elsewhere) == before
 
@@ -254,7 +266,7 @@ def test_two_studies_in_one_folder_are_refused_and_a_stale_lock_is_taken_over(co
         assert holder.stdout.readline().strip() == "locked"
         before = snapshot(copy)
         with pytest.raises(bk.StudyError) as info:
-            run_study(out=copy, figures=False, **SMALL)
+            run_study(free_limit=False, out=copy, figures=False, **SMALL)
         assert f"another study (process {holder.pid}) is writing into this folder" in str(
             info.value
         )
@@ -263,7 +275,7 @@ def test_two_studies_in_one_folder_are_refused_and_a_stale_lock_is_taken_over(co
         holder.kill()  # SIGKILL: the lock file stays behind with its pid
         holder.wait()
     assert (copy / LOCK_FILE).read_text().strip() == str(holder.pid)
-    result = run_study(out=copy, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert result.computed == 0
     assert result.notes == (
         f"{LOCK_FILE}: left by process {holder.pid}, which has ended; taken over",
@@ -278,7 +290,7 @@ def test_older_rows_without_a_hash_are_checked_and_upgraded(copy, capsys):
         path.write_text(json.dumps(row))
     gait = copy / "gaits/revolute_v1.100.json"
     gait.write_text(gait.read_text().replace('"cost"', '"kost"', 1))  # corrupt, no hash to tell
-    result = run_study(out=copy, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert "rows/revolute_v1.100.json: gait file gaits/revolute_v1.100.json is corrupt" in (
         capsys.readouterr().err
     )
@@ -293,7 +305,7 @@ def test_stale_temporary_files_of_a_killed_run_are_removed(copy):
         path.write_text("half")
     keep = copy / "notes.txt"
     keep.write_text("mine")
-    run_study(out=copy, figures=False, **SMALL)
+    run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert not any(p.exists() for p in leftovers)
     assert keep.read_text() == "mine"
     assert os.path.isdir(copy / "rows")
@@ -310,7 +322,7 @@ def test_links_out_of_the_folder_are_not_followed(copy, reference, tmp_path, cap
     shutil.move(copy / "study.json", outside / "study.json")
     (copy / "study.json").symlink_to(outside / "study.json")
     before = snapshot(outside)
-    result = run_study(out=copy, figures=False, **SMALL)
+    result = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     err = capsys.readouterr().err
     assert "rows/revolute_v1.000.json: a link that leads out of the folder" in err
     assert "study.json is unreadable" in err
@@ -323,13 +335,13 @@ def test_links_out_of_the_folder_are_not_followed(copy, reference, tmp_path, cap
 @pytest.mark.parametrize("out", [None, 3, ["results"]])
 def test_an_output_that_is_not_a_path_is_refused(out):
     with pytest.raises(bk.InvalidInput) as info:
-        run_study(out=out, **SMALL)
+        run_study(free_limit=False, out=out, **SMALL)
     assert info.value.name == "out" and info.value.value == out
 
 
 def test_probes_join_the_folder_and_a_corrupt_probe_is_recomputed(copy, capsys):
     probes = dict(probe=True, probe_min=0.8, probe_max=1.2)
-    first = run_study(out=copy, figures=False, **{**SMALL, **probes})
+    first = run_study(free_limit=False, out=copy, figures=False, **{**SMALL, **probes})
     assert first.computed == 4  # 0.8 and 1.2 m/s for both robots
     config = json.loads((copy / "study.json").read_text())["config"]
     assert config["probe_low"] == [0.8] and config["probe_high"] == [1.2]
@@ -338,7 +350,7 @@ def test_probes_join_the_folder_and_a_corrupt_probe_is_recomputed(copy, capsys):
     # the probe's gait file cut short; a rerun without probes still repairs it
     gait = copy / table[("fourbar", 1.2)]["gait_file"]
     gait.write_bytes(gait.read_bytes()[:-100])
-    again = run_study(out=copy, figures=False, **SMALL)
+    again = run_study(free_limit=False, out=copy, figures=False, **SMALL)
     assert "rows/fourbar_v1.200.json: gait file" in capsys.readouterr().err
     assert again.computed == 1 and len(again.rows) == 10
     repaired = {(r["robot"], r["speed"]): r for r in read_table(copy)}

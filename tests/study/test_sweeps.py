@@ -58,6 +58,7 @@ def fake(monkeypatch):
 
 def run(out, **kwargs):
     return run_study(
+        free_limit=False,
         robots=("revolute",),
         speeds=SPEEDS,
         out=out,
@@ -138,11 +139,11 @@ def test_sweeps_of_a_global_search_reuse_its_starts_to_the_same_table(tmp_path, 
     monkeypatch.setattr(
         study, "global_record", lambda out, row: handed.append(real(out, row)) or handed[-1]
     )
-    run_study(out=tmp_path / "reused", **small)
+    run_study(free_limit=False, out=tmp_path / "reused", **small)
     # every sweep re-solve (one per robot and direction here) was handed its point's starts
     assert len(handed) == 4 and all(r and len(r["starts"]) == 4 for r in handed)
     monkeypatch.setattr(study, "global_record", lambda out, row: None)
-    run_study(out=tmp_path / "run", **small)
+    run_study(free_limit=False, out=tmp_path / "run", **small)
     reused, run = read_table(tmp_path / "reused"), read_table(tmp_path / "run")
     assert len(reused) == len(run) == 4
     for a, b in zip(reused, run):
