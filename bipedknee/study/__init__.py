@@ -12,7 +12,8 @@ What it holds:
   writer at a time) and :mod:`.executors` (local processes, this process or a Dask cluster).
 - **Reports**: :mod:`.claims` (the seed's section V claims), :mod:`.report`, :mod:`.figures`,
   :mod:`.backing` (every number printed is backed by a gait that passes the oracle) and
-  :mod:`.limit` (the claims at the free-trajectory limit, in the study's report).
+  :mod:`.limit` (the claims at the free-trajectory limit, in the study's report) with
+  :mod:`.shipped_design` (its default best design, package data).
 - **The knee design search** (:func:`design_knee`): :mod:`.design` (its entry point),
   :mod:`.design_config`, :mod:`.design_space`, :mod:`.design_folder`, :mod:`.design_run`,
   :mod:`.design_phases`, :mod:`.design_report`; the single axis's search :mod:`.axis_design` and
