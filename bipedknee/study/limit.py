@@ -544,8 +544,9 @@ def limit_blocks(sets: Sequence[LimitSet], skipped: str | None = None) -> list[A
             if changed
             else f"none of the {tested} verdicts tested on free gaits changes at the limit"
         )
-        who = f"The {s.name}"
+        who, others = f"The {s.name}", ""
         if s.design is not None:
+            others = f" (its {s.design.knee}) and {LIMIT_FOLDER}/{FREE_FOLDER}/ (the others)"
             who += (
                 f" ({s.design.source}; its {s.design.knee} beside the study's other robots, whose "
                 f"gaits are those of the reconstruction's set)"
@@ -556,7 +557,7 @@ def limit_blocks(sets: Sequence[LimitSet], skipped: str | None = None) -> list[A
             f"gait's C_W carries its torque-rate term, so it bounds the limit from above) at "
             f"{speeds}, beside the same claims on the study's {s.family} gaits at those speeds: "
             f"{said}. A claim whose verdict changes depends on the family of gaits, not only on "
-            f"the knee. Free gaits: {s.folder}/ ({s.checked} gait file"
+            f"the knee. Free gaits: {s.folder}/{others} ({s.checked} gait file"
             f"{'s' if s.checked != 1 else ''}, each passing Gait.check)."
         )
         if s.unbacked:

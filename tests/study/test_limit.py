@@ -102,7 +102,8 @@ def test_the_report_shows_the_verdicts_at_the_limit_beside_the_cubic_s(tmp_path)
     md, _ = report.write_report(tmp_path, _rows(0.9), {}, {}, cubic, {}, limit=[s])
     text = md.read_text()
     assert "## At the free-trajectory limit" in text
-    assert "1 of the 6 verdicts tested on free gaits changes at the limit (cost)" in text
+    # (the template claim is untested: no gaits given; no verdict to compare)
+    assert "1 of the 5 verdicts tested on free gaits changes at the limit (cost)" in text
     assert "changes: does not hold to holds" in text
     assert "not defined for free gaits" in text
     # C_W of both families: 18 / 12 - 1 = +50 %, 1 - 12 / 18 = 33.3 %
@@ -208,9 +209,9 @@ CHEAP_FREE = [
     "free_intervals=12",
 ]
 
-#: Both robots at 1.0 m/s, cubic, one worker.
+#: Both robots at 1.0 m/s, no restarts, on two workers (the two robots' free gaits at once).
 BOTH_AT_ONE = ["--speed-min", "1.0", "--speed-max", "1.0", "--no-probe", "--no-sweeps",
-               "--workers", "1", "--quiet", *CHEAP_FREE]  # fmt: skip
+               "--restarts", "0", "--workers", "2", "--quiet", *CHEAP_FREE]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -291,9 +292,11 @@ def test_the_default_study_reports_the_limit_of_the_robots_and_of_the_shipped_de
 @pytest.mark.slow
 def test_a_design_folder_replaces_the_shipped_design(default_study, tmp_path):
     """``--limit-design FOLDER`` end to end over the default study's folder: a tiny design
-    folder whose best design is the reconstruction's own four-bar (no arguments). Its set is
-    then the reconstruction again, computed in its own folder: the same C_W, cubic and free;
-    the shipped design's gaits stay in their folder, and the report shows the folder's."""
+    folder of a single-axis search (its design.json says so) whose best design is the
+    reconstruction's own single axis (no arguments). Its set is then the reconstruction again,
+    its single axis computed in its own folder: the same C_W, cubic and free, and the
+    reconstruction's four-bar beside it; the shipped design's gaits stay in their folder, and the
+    report shows the folder's design."""
     import shutil
 
     from bipedknee.cli import main
@@ -304,18 +307,25 @@ def test_a_design_folder_replaces_the_shipped_design(default_study, tmp_path):
     folder = tmp_path / "design"
     folder.mkdir()
     (folder / "best_design.json").write_text("{}")
+    (folder / "design.json").write_text('{"config": {"space": {"knee": "revolute"}}}')
     shipped = limit.read_limit_design(out)
     argv = ["study", *BOTH_AT_ONE, "--free-limit", "1.0", "--limit-design", str(folder)]
     assert main([*argv, "--out", str(out)]) == 0
     record = limit.read_limit_design(out)
-    assert record.arguments == {} and str(folder) in record.source
+    assert (record.knee, record.arguments) == ("revolute", {}) and str(folder) in record.source
     assert record.key != shipped.key and (out / "limit" / shipped.key / "free").is_dir()
     mine = out / "limit" / record.key
     own = _free_costs(out / "limit" / "free")
-    np.testing.assert_allclose(_free_costs(mine / "free")["fourbar"], own["fourbar"], rtol=1e-9)
+    assert set(_free_costs(mine / "free")) == {"revolute"}  # the four-bar: the reconstruction's
+    # the same robot under the same options in another folder: the same optimum (to IPOPT's
+    # arithmetic, not bit for bit)
+    np.testing.assert_allclose(_free_costs(mine / "free")["revolute"], own["revolute"], rtol=1e-6)
     [cubic] = read_table(mine / "cubic")
     main_cubic = {r["robot"]: r["cost"] for r in read_table(out)}
-    np.testing.assert_allclose(cubic["cost"], main_cubic["fourbar"], rtol=1e-9)
-    text = (out / "report.md").read_text()
-    assert f"The best design (the best design of {folder}" in text.replace("\\_", "_")
+    np.testing.assert_allclose(cubic["cost"], main_cubic["revolute"], rtol=1e-6)
+    options = {"free_refine": False, "free_weight_continuation": False, "free_intervals": 12}
+    sets = {s.name: s for s in limit.limit_sets(out, read_table(out), options)}
+    assert sets["best design"].costs["fourbar"] == sets["reconstruction"].costs["fourbar"]
+    text = (out / "report.md").read_text().replace("\\_", "_")
+    assert f"The best design (the best design of {folder}" in text
     assert "shipped as" not in text
