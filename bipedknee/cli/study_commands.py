@@ -86,7 +86,7 @@ def _study_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-free-limit",
         action="store_true",
-        help="leave the free-trajectory limit out (the seed's cubic study alone, about 12 s)",
+        help="leave the free-trajectory limit out (the seed's cubic study alone: seconds, not minutes)",
     )
     add_gait_options(p)
     add_quiet(p)
