@@ -111,9 +111,11 @@ def test_a_robustness_run_of_free_gaits_end_to_end(tmp_path):
 def test_the_default_study_s_report_with_the_limit(tmp_path):
     """A one-speed study with the limit at that speed: the report's limit section holds each
     claim's two verdicts and the C_W of both families, read from the limit's own study
-    (``limit/free``), whose gaits pass their check and cost less than the study's cubic."""
+    (``limit/free``), whose gaits pass their check and cost less than the study's cubic; the
+    shipped best design's set beside it (tests/study/test_limit.py holds that set)."""
     result = run_study(robots=("revolute", "fourbar"), speeds=(1.0,), out=tmp_path, workers=1,
-                       probe=False, sweeps=False, progress=False, limit_speeds=(1.0,))  # fmt: skip
+                       probe=False, sweeps=False, progress=False, limit_speeds=(1.0,),
+                       **ONE_SOLVE)  # fmt: skip
     cubic = {r["robot"]: r["cost"] for r in result.rows}
     free_rows = read_table(tmp_path / "limit" / "free")
     assert {r["robot"] for r in free_rows if r["status"] == "ok"} == {"revolute", "fourbar"}
@@ -128,5 +130,6 @@ def test_the_default_study_s_report_with_the_limit(tmp_path):
         saved = 100 * (1 - r["cost"] / cubic[r["robot"]])
         assert f"| {r['robot']} | 1.00 | {cubic[r['robot']]:.2f} | {r['cost']:.2f} |" in text
         assert f"{saved:.1f} % |" in text
-    [s] = limit.limit_sets(tmp_path, result.rows, {})
+    s, best = limit.limit_sets(tmp_path, result.rows, ONE_SOLVE)
     assert s.speeds == (1.0,) and s.checked == 2 and not s.unbacked
+    assert best.name == "best design" and best.costs["revolute"] == s.costs["revolute"]
