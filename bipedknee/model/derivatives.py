@@ -402,6 +402,13 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
+#: The routes of the batched forms' placements (``DerivativeEvaluator.placements``): the
+#: planar forward kinematics stacked with NumPy (measured: one free-problem Hessian 20-25 % less
+#: CPU, ``benchmarks/bench_hessian.py``) or Pinocchio's ``computeJointJacobians`` and frame
+#: placements a configuration (the same figures to round-off).
+PLACEMENTS = ("stacked", "pinocchio")
+
+
 class DerivativeEvaluator:
     """Derivatives of the single-support dynamics and of the impact of one biped and stance leg.
 
@@ -426,6 +433,11 @@ class DerivativeEvaluator:
         self.S = biped.actuator_rows(stance)
         self._explicit: ExplicitAngles | None = None
         self._tree: TreeKinematics | None = None
+        #: The batched forms' world Jacobians and frame positions (:data:`PLACEMENTS`):
+        #: ``"stacked"`` (the planar forward kinematics of :meth:`TreeKinematics.placements`,
+        #: Pinocchio's route on a model it refuses) or ``"pinocchio"`` (a Python call per
+        #: configuration, the reference).
+        self.placements = "stacked"
 
     def path(self, theta, dtheta, torques, guess: np.ndarray | None = None) -> PathDerivatives:
         """Forward dynamics, ground reaction, actuated velocity and swing foot with derivatives.
@@ -572,20 +584,11 @@ class DerivativeEvaluator:
         carried = np.array([tree.carried_by(f) for f in frames])  # (F, nv)
         # per configuration: tree positions (the stance foot pinned), world Jacobian, points,
         # mass matrix
-        S = np.empty((C, 6, nv))
-        points = np.empty((C, len(frames), 3))
+        S, points = self._placements(Xc, frames, pinned=True)
         Mc = np.empty((C, nv, nv))
         for i in range(C):
-            pin.forwardKinematics(model, data, Xc[i])
-            Xc[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
-            pin.computeJointJacobians(model, data, Xc[i])
-            pin.updateFramePlacements(model, data)
-            S[i] = data.J
-            for f, frame in enumerate(frames):
-                points[i, f] = data.oMf[frame].translation
             Mc[i] = pin.crba(model, data, Xc[i])
         # Jacobians of the points, the constraints' K (x, z rows) and J = [K; E]^-1 [0; I]
-        points = points[:, :, _XZ]
         Jp = tree.point_jacobian(S[:, None], points, carried)  # (C, F, 2, nv)
         rowsum = np.zeros((nc // 2, nf))
         rowsum[frame_rows, np.arange(nf)] = signs
@@ -702,18 +705,10 @@ class DerivativeEvaluator:
         X, J, dJv = self._explicit.evaluate(theta, dtheta)
         if self._tree is None:
             self._tree = TreeKinematics(self.model)
-        model, data, tree = self.model, self.data, self._tree
-        n = theta.shape[0]
+        tree = self._tree
         frames = (self.swing_foot, self.stance_foot)
-        S = np.empty((n, 6, model.nv))
-        points = np.empty((n, 2, 3))
-        for i in range(n):
-            pin.computeJointJacobians(model, data, X[i])
-            S[i] = data.J
-            for f, frame in enumerate(frames):
-                points[i, f] = pin.updateFramePlacement(model, data, frame).translation
+        S, points = self._placements(X, frames)
         carried = np.array([tree.carried_by(f) for f in frames])
-        points = points[:, :, _XZ]
         jac = tree.point_jacobian(S[:, None], points, carried)  # (n, 2 feet, 2, nv)
         foot = points[:, 0] - points[:, 1]
         d_foot = (jac[:, 0] - jac[:, 1]) @ J
@@ -721,6 +716,35 @@ class DerivativeEvaluator:
         omega = np.einsum("nij,nj->ni", SJ, dtheta)
         d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)
         return BatchKinematics(foot, d_foot, omega, d_omega)
+
+    def _placements(self, X: np.ndarray, frames, pinned: bool = False):
+        """The world Jacobians and the frames' (x, z) positions at n configurations, (n, 6, nv)
+        and (n, F, 2), by :attr:`placements`'s route.
+
+        Args:
+            X: Tree coordinates, (n, nx); with ``pinned``, their base rows are overwritten
+                (in place) to put the stance foot at the origin first.
+            frames: Frame ids.
+            pinned: Pin the stance foot at the origin (``X[:, :2]`` the base translation).
+        """
+        tree = self._tree
+        if self.placements == "stacked" and tree.planar_placements:
+            if pinned:  # the base is a pure translation (x, z): the stance foot moves with it
+                X[:, :2] = -tree.placements(X, (self.stance_foot,))[1][:, 0]
+            return tree.placements(X, frames)
+        model, data = self.model, self.data
+        n = X.shape[0]
+        S = np.empty((n, 6, model.nv))
+        points = np.empty((n, len(frames), 3))
+        for i in range(n):
+            if pinned:
+                pin.forwardKinematics(model, data, X[i])
+                X[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            pin.computeJointJacobians(model, data, X[i])
+            S[i] = data.J
+            for f, frame in enumerate(frames):
+                points[i, f] = pin.updateFramePlacement(model, data, frame).translation
+        return S, points[:, :, _XZ]
 
     def forward_dynamics(self, theta, dtheta, torques) -> DynamicsDerivatives:
         """ddTheta = f(Theta, dTheta, Gamma) in single support and its derivatives."""

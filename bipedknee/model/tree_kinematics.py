@@ -35,6 +35,17 @@ Hessian).
 
 Only planar trees of one-degree-of-freedom joints (the bipeds': prismatic x and z base rows,
 revolute joints about y) are handled; :class:`TreeKinematics` refuses others.
+
+**The world Jacobian and the points without Pinocchio** (:meth:`TreeKinematics.placements`).
+On such a tree the placements are planar too: a body's pose is an angle phi about y and an
+origin o in (x, z), ``o_i = o_parent + R(phi_parent) t_i`` with the joint placement's translation
+t_i and angle beta_i (``phi_i = phi_parent + beta_i``, then ``+ sigma q_i`` for a revolute joint
+about ``sigma e_y``, ``o_i += R(phi_i) a q_i`` for a prismatic one along a), a frame's position
+``o_parent + R(phi_parent) t_f``, and the world Jacobian's columns ``(v, omega) = (-sigma P o_i,
+sigma)`` (revolute) or ``(R(phi_i) a, 0)`` (prismatic), ``R(phi) r = (c r_x + s r_z, -s r_x + c
+r_z)``. Stacked over the configurations these are a few NumPy operations a joint, where
+Pinocchio's ``computeJointJacobians`` and the frame placements cost a Python call each per
+configuration (held to Pinocchio's to round-off, ``tests/model/test_tree_kinematics.py``).
 """
 
 from __future__ import annotations
@@ -97,6 +108,65 @@ class TreeKinematics:
         self.support = support
         self._column = column
         self._model = model
+        self._planar = _planar_tree(model)
+
+    @property
+    def planar_placements(self) -> bool:
+        """Whether :meth:`placements` can compute the model's placements (its joints are
+        prismatic in (x, z) or revolute about y, every placement a rotation about y)."""
+        return self._planar is not None
+
+    def placements(self, X: np.ndarray, frames) -> tuple[np.ndarray, np.ndarray]:
+        """The world Jacobian and the frames' positions at n configurations, stacked (the
+        planar forward kinematics of the module's docstring; Pinocchio's ``data.J`` after
+        ``computeJointJacobians`` and ``data.oMf[f].translation`` to round-off).
+
+        Args:
+            X: Configurations, (n, nq) (nq = nv on these trees).
+            frames: Frame ids, (F,).
+
+        Returns:
+            ``(S, points)``: the world Jacobians (n, 6, nv) (rows 1, 3 and 5 zero) and the
+            frames' (x, z) positions [m], (n, F, 2).
+
+        Raises:
+            InvalidInput: A model :meth:`planar_placements` refuses.
+        """
+        if self._planar is None:
+            raise InvalidInput(
+                "model", "joints", "prismatic joints in (x, z) and revolute ones about y"
+            )
+        joints, frame_data = self._planar
+        X = np.asarray(X, dtype=float)
+        n = X.shape[0]
+        njoints = len(joints) + 1
+        phi = np.zeros((njoints, n))
+        ox = np.zeros((njoints, n))
+        oz = np.zeros((njoints, n))
+        S = np.zeros((n, 6, self.nv))
+        for j, (parent, beta, tx, tz, iq, iv, sigma, ax, az) in enumerate(joints, start=1):
+            c, s = np.cos(phi[parent]), np.sin(phi[parent])
+            x = ox[parent] + c * tx + s * tz
+            z = oz[parent] - s * tx + c * tz
+            angle = phi[parent] + beta
+            q = X[:, iq]
+            if sigma:  # revolute about sigma e_y: v = -sigma P o, P o = (o_z, -o_x)
+                S[:, 0, iv], S[:, 2, iv], S[:, 4, iv] = -sigma * z, sigma * x, sigma
+                phi[j] = angle + sigma * q
+            else:  # prismatic along (ax, az) in the joint's frame
+                ca, sa = np.cos(angle), np.sin(angle)
+                vx, vz = ca * ax + sa * az, -sa * ax + ca * az
+                S[:, 0, iv], S[:, 2, iv] = vx, vz
+                x, z = x + vx * q, z + vz * q
+                phi[j] = angle
+            ox[j], oz[j] = x, z
+        points = np.empty((n, len(frames), 2))
+        for f, frame in enumerate(frames):
+            parent, tx, tz = frame_data[frame]
+            c, s = np.cos(phi[parent]), np.sin(phi[parent])
+            points[:, f, 0] = ox[parent] + c * tx + s * tz
+            points[:, f, 1] = oz[parent] - s * tx + c * tz
+        return S, points
 
     def carried_by(self, frame: int) -> np.ndarray:
         """The columns that move a frame's origin, (nv,) of 0 and 1."""
@@ -191,3 +261,55 @@ class TreeKinematics:
         T = (t @ np.swapaxes(wu, 1, 2)[:, None]).transpose(0, 3, 2, 1)
         b_su = B_e @ np.swapaxes(directions, 1, 2)[:, None]  # B(s, u), (P, F, 2, k)
         return a, da_du, T + wbar * _perp(b_su)
+
+
+def _about_y(rotation) -> float | None:
+    """The angle beta of a rotation about y (``R = [[c, 0, s], [0, 1, 0], [-s, 0, c]]``), or None
+    for another rotation."""
+    R = np.asarray(rotation, dtype=float)
+    beta = float(np.arctan2(R[0, 2], R[0, 0]))
+    c, s = np.cos(beta), np.sin(beta)
+    expected = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return beta if np.abs(R - expected).max() <= PLANAR_TOLERANCE else None
+
+
+#: Pinocchio's joints of the planar placements: ``name -> (sigma, axis)``, sigma the revolute
+#: joint's sign about y (0 for a prismatic joint) and axis the prismatic one's (x, z) direction.
+_PLANAR_JOINTS = {
+    "JointModelPX": (0.0, (1.0, 0.0)),
+    "JointModelPZ": (0.0, (0.0, 1.0)),
+    "JointModelRY": (1.0, (0.0, 0.0)),
+}
+
+
+def _planar_tree(model):
+    """Each joint's ``(parent, beta, t_x, t_z, idx_q, idx_v, sigma, a_x, a_z)`` and each
+    frame's ``(parent joint, t_x, t_z)``, or None when a joint or a placement is not planar."""
+    joints = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        name = joint.shortname()
+        if name in _PLANAR_JOINTS:
+            sigma, (ax, az) = _PLANAR_JOINTS[name]
+        else:
+            axis = np.asarray(getattr(joint.extract(), "axis", np.full(3, np.nan)), dtype=float)
+            if name == "JointModelRevoluteUnaligned" and np.allclose(
+                np.abs(axis), (0.0, 1.0, 0.0), rtol=0.0, atol=PLANAR_TOLERANCE
+            ):
+                sigma, ax, az = float(np.sign(axis[1])), 0.0, 0.0
+            elif name == "JointModelPrismaticUnaligned" and abs(axis[1]) <= PLANAR_TOLERANCE:
+                sigma, ax, az = 0.0, float(axis[0]), float(axis[2])
+            else:
+                return None
+        placement = model.jointPlacements[j]
+        beta = _about_y(placement.rotation)
+        t = placement.translation
+        if beta is None or abs(t[1]) > PLANAR_TOLERANCE:
+            return None
+        joints.append((int(model.parents[j]), beta, float(t[0]), float(t[2]), joint.idx_q,
+                       joint.idx_v, sigma, ax, az))  # fmt: skip
+    frames = {}
+    for f, frame in enumerate(model.frames):
+        t = frame.placement.translation
+        frames[f] = (int(frame.parentJoint), float(t[0]), float(t[2]))
+    return joints, frames
