@@ -383,8 +383,10 @@ def impact_hessian(
     """``sum_r lambda_r nabla^2 g_r`` of the impact's rows (the periodicity of the rates, the
     impulse's friction cone, the rear foot's lift-off) in the end point's ``(Theta, dTheta-)``,
     (10, 10): central differences along Theta of the weighted analytic Jacobian, or forward ones
-    from the impact ``base`` at the point when it is given; the impact is linear in the
-    pre-impact rates, so the rate-rate block is zero."""
+    from the impact ``base`` at the point when it is given (the rows' impact, by the same batched
+    route); the perturbed impacts in one
+    :meth:`~bipedknee.model.derivatives.DerivativeEvaluator.impact_batch`. The impact is linear
+    in the pre-impact rates, so the rate-rate block is zero."""
     rows, opt = problem._rows, problem.options
     mu = opt.friction_coefficient
 
@@ -398,21 +400,23 @@ def impact_hessian(
     w_rear = part("rear_foot_liftoff")[0] / problem.scales["rear_foot_liftoff"]
     ev = problem.derivatives
 
-    def weighted(imp):
-        return (w_plus @ imp.d_dtheta_plus + w_impulse @ imp.d_impulse
-                + w_rear * imp.d_rear_foot_velocity[1])  # fmt: skip
+    def weighted(imp):  # (..., 10) of stacked or single impacts
+        return (np.einsum("r,...rk->...k", w_plus, imp.d_dtheta_plus)
+                + np.einsum("r,...rk->...k", w_impulse, imp.d_impulse)
+                + w_rear * imp.d_rear_foot_velocity[..., 1, :])  # fmt: skip
 
-    cols = np.empty((10, 5))
-    for k in range(5):
-        if base is None:
-            step = np.zeros(5)
-            step[k] = ANGLE_STEP
-            plus, minus = (weighted(ev.impact(theta + sign * step, dtheta)) for sign in (1, -1))
-            cols[:, k] = (plus - minus) / (2.0 * ANGLE_STEP)
-        else:
-            step = np.zeros(5)
-            step[k] = FORWARD_ANGLE_STEP
-            cols[:, k] = (weighted(ev.impact(theta + step, dtheta)) - weighted(base)) / step[k]
+    # the perturbed impacts in one batch (the rows' impact comes from the same batched route)
+    E5 = np.eye(5)
+    theta, dtheta = np.asarray(theta, dtype=float), np.asarray(dtheta, dtype=float)
+    if base is None:
+        offsets = np.concatenate([ANGLE_STEP * E5, -ANGLE_STEP * E5])
+    else:
+        offsets = FORWARD_ANGLE_STEP * E5
+    G = weighted(ev.impact_batch(theta + offsets, np.broadcast_to(dtheta, offsets.shape)))
+    if base is None:
+        cols = ((G[:5] - G[5:]) / (2.0 * ANGLE_STEP)).T
+    else:
+        cols = ((G - weighted(base)) / FORWARD_ANGLE_STEP).T
     H = np.zeros((10, 10))
     H[:5, :5] = _sym(cols[:5])
     H[5:, :5] = cols[5:]

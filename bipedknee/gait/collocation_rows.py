@@ -89,7 +89,7 @@ def compute_rows(problem: FreeGaitProblem, z: np.ndarray) -> dict:
     paths = ev.path_batch(Z[:, _TH], Z[:, _DTH], Z[:, _G])
     end = n - 1
     th_end, dth_end = Z[end, _TH], Z[end, _DTH]
-    imp = ev.impact(th_end, dth_end)
+    imp = ev.impact_batch(th_end[None], dth_end[None]).state(0)
     g = np.empty(problem.m)
     B = _Blocks()
     tcol = problem.period_column

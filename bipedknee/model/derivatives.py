@@ -167,6 +167,82 @@ class BatchKinematics:
     d_omega: np.ndarray
 
 
+@dataclass(frozen=True)
+class BatchImpact:
+    """:class:`ImpactDerivatives` at n states, stacked (derivatives with respect to each state's
+    ``(Theta, dTheta-)``, 10 columns).
+
+    Attributes:
+        dtheta_plus: Theta rates just after the impacts [rad/s], (n, 5).
+        d_dtheta_plus: Their derivatives, (n, 5, 10).
+        impulse: Impulses (Ix, Iz) on the landing foot [N s], (n, 2).
+        d_impulse: Their derivatives, (n, 2, 10).
+        rear_foot_velocity: Velocities of the old stance foot after the impacts [m/s], (n, 2).
+        d_rear_foot_velocity: Their derivatives, (n, 2, 10).
+    """
+
+    dtheta_plus: np.ndarray
+    d_dtheta_plus: np.ndarray
+    impulse: np.ndarray
+    d_impulse: np.ndarray
+    rear_foot_velocity: np.ndarray
+    d_rear_foot_velocity: np.ndarray
+
+    def state(self, i: int) -> ImpactDerivatives:
+        """The impact of state i."""
+        return ImpactDerivatives(
+            self.dtheta_plus[i], self.d_dtheta_plus[i], self.impulse[i], self.d_impulse[i],
+            self.rear_foot_velocity[i], self.d_rear_foot_velocity[i],
+        )  # fmt: skip
+
+
+def _stacked_directions(tree, red, S, points, carried, frames, extra):
+    """A reduction's J = [K; E]^-1 [0; I] and its variations along J's columns, stacked over
+    C configurations from their world Jacobians (:mod:`.tree_kinematics`).
+
+    Args:
+        tree: The model's :class:`~bipedknee.model.tree_kinematics.TreeKinematics`.
+        red: The reduction (its constraints' frames, signs +1 and -1, and its rows E).
+        S: World Jacobians, (C, 6, nv).
+        points: (x, z) of every frame asked [m], (C, F, 2).
+        carried: :meth:`~bipedknee.model.tree_kinematics.TreeKinematics.carried_by` of each, (F, nv).
+        frames: Column of ``points`` of each frame id.
+        extra: Frame ids whose Jacobians and variations are returned besides the constraints'.
+
+    Returns:
+        ``(J, dJ, Jx, dx)``: J (C, nv, n), ``dJ[:, k] = dJ/dy_k`` (C, n, nv, n), the extra
+        frames' Jacobians (C, E, 2, nv) and their variations along J's columns (C, n, E, 2, nv).
+    """
+    C, nv, nc, n = S.shape[0], S.shape[2], red.nc, red.n
+    ids, rows, signs = [], [], []
+    for j, c in enumerate(red.constraints):
+        for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
+            if frame is not None:
+                ids.append(frame)
+                rows.append(j)
+                signs.append(sign)
+    nf = len(ids)
+    cols = [frames[f] for f in ids + list(extra)]
+    p, car = points[:, cols], carried[cols]
+    Jp = tree.point_jacobian(S[:, None], p, car)  # (C, nf + E, 2, nv)
+    rowsum = np.zeros((nc // 2, nf))
+    rowsum[rows, np.arange(nf)] = signs
+    aug = np.empty((C, nv, nv))
+    aug[:, :nc] = np.einsum("jf,cfrv->cjrv", rowsum, Jp[:, :nf]).reshape(C, nc, nv)
+    aug[:, nc:] = red.rows
+    inv = np.linalg.inv(aug)
+    J, K = inv[:, :, nc:].copy(), inv[:, :, :nc].copy()
+    Jcols = np.swapaxes(J, 1, 2)  # (C, n, nv)
+    dP = tree.point_variation(S[:, None, None], p[:, None], car, Jcols[:, :, None],
+                              c=Jp[:, None])  # fmt: skip
+    if nc:
+        dK = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, n, nc, nv)
+        dJ = -K[:, None] @ (dK @ J[:, None])
+    else:
+        dJ = np.zeros((C, n, nv, n))
+    return J, dJ, Jp[:, nf:], dP[:, :, nf:]
+
+
 class ExplicitAngles:
     """The tree angles ``X[2:]`` as explicit functions of Theta, with no Newton iterations.
 
@@ -716,6 +792,97 @@ class DerivativeEvaluator:
         omega = np.einsum("nij,nj->ni", SJ, dtheta)
         d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)
         return BatchKinematics(foot, d_foot, omega, d_omega)
+
+    def impact_batch(self, theta, dtheta_minus) -> BatchImpact:
+        """:meth:`impact` at n states at once: the same linear system and its derivatives,
+        stacked over the states.
+
+        The tree coordinates come from the knee maps and the pinned stance foot (as in
+        :meth:`path_batch`), the reductions' Jacobians, the feet's and their variations from the
+        world Jacobian (:mod:`~bipedknee.model.tree_kinematics`); Pinocchio is called a state
+        for the mass matrix and ``d(M(X) w)/dX`` (the RNEA derivatives at zero rates less the
+        gravity's).
+
+        Args:
+            theta: Configurations at impact [rad], (n, 5).
+            dtheta_minus: Theta rates just before the impacts [rad/s], (n, 5).
+
+        Raises:
+            InvalidInput: Not two finite (n, 5) arrays.
+            AssemblyError: A knee angle outside its knee map's range.
+        """
+        theta, dtheta = _states(theta, "theta"), _states(dtheta_minus, "dtheta_minus")
+        if theta.shape != dtheta.shape:
+            raise InvalidInput("dtheta_minus", dtheta.shape, f"the shape of theta, {theta.shape}")
+        if self._explicit is None:
+            self._explicit = ExplicitAngles(self.biped, self.stance)
+        if self._tree is None:
+            self._tree = TreeKinematics(self.model)
+        model, data, tree = self.model, self.data, self._tree
+        P, nv = theta.shape[0], model.nv
+        X = self._explicit.evaluate(theta, np.zeros_like(theta))[0]
+        ids = []
+        for red in (self.support, self.free):
+            for c in red.constraints:
+                ids += [f for f in (c.frame1, c.frame2) if f is not None]
+        ids = list(dict.fromkeys(ids + [self.stance_foot, self.swing_foot]))
+        frames = {f: i for i, f in enumerate(ids)}
+        S, points = self._placements(X, ids, pinned=True)
+        carried = np.array([tree.carried_by(f) for f in ids])
+        sJ, sdJ, _, _ = _stacked_directions(tree, self.support, S, points, carried, frames, ())
+        feet = (self.stance_foot, self.swing_foot)
+        Je, fdJ, Jf, dF = _stacked_directions(tree, self.free, S, points, carried, frames, feet)
+        M = np.empty((P, nv, nv))
+        for i in range(P):
+            M[i] = pin.crba(model, data, X[i])
+        JeT = np.swapaxes(Je, 1, 2)
+        Ae = JeT @ M @ Je  # (P, 7, 7)
+        F1, F2 = Jf[:, 0], Jf[:, 1]
+        J1, J2 = F1 @ Je, F2 @ Je  # (P, 2, 7)
+        u = np.concatenate([dtheta, np.einsum("pvn,pn->pv", sJ[:, :2], dtheta)], axis=1)
+        W = np.zeros((P, 9, 9))
+        W[:, :7, :7] = Ae
+        W[:, :7, 7:] = -np.swapaxes(J2, 1, 2)
+        W[:, 7:, :7] = J2
+        rhs = np.zeros((P, 9))
+        rhs[:, :7] = np.einsum("pij,pj->pi", Ae, u)
+        y = np.linalg.solve(W, rhs[..., None])[..., 0]
+        v_plus, impulse = y[:, :7], y[:, 7:]
+        # d(A_e w)/dTheta_k for w = u - v_plus
+        w = u - v_plus
+        wt = np.einsum("pvi,pi->pv", Je, w)
+        zero = np.zeros(nv)
+        dMw = np.empty((P, nv, nv))
+        for i in range(P):
+            dMw[i] = pin.computeRNEADerivatives(model, data, X[i], zero, wt[i])[0]
+            dMw[i] -= pin.computeGeneralizedGravityDerivatives(model, data, X[i])
+        n = 5
+        dJk = fdJ[:, :n]  # (P, 5, nv, 7): along the Theta columns
+        Mwt = np.einsum("pvw,pw->pv", M, wt)
+        dJw = np.einsum("pkvi,pi->pvk", dJk, w)  # (P, nv, 5)
+        dAw = (np.einsum("pkvi,pv->pik", dJk, Mwt) + JeT @ (dMw @ Je[:, :, :n])
+               + JeT @ (M @ dJw))  # fmt: skip
+        dJ2 = dF[:, :n, 1] @ Je[:, None] + F2[:, None] @ dJk  # (P, 5, 2, 7)
+        dJ1 = dF[:, :n, 0] @ Je[:, None] + F1[:, None] @ dJk
+        du_theta = np.zeros((P, 7, n))
+        du_theta[:, 5:] = np.einsum("pkvn,pn->pvk", sdJ[:, :, :2], dtheta)
+        du_dtheta = np.concatenate([np.broadcast_to(np.eye(5), (P, 5, 5)), sJ[:, :2]], axis=1)
+        rhs_z = np.zeros((P, 9, 10))
+        rhs_z[:, :7, :n] = dAw + np.einsum("pkiv,pi->pvk", dJ2, impulse) + Ae @ du_theta
+        rhs_z[:, 7:, :n] = -np.einsum("pkiv,pv->pik", dJ2, v_plus)
+        rhs_z[:, :7, n:] = Ae @ du_dtheta
+        dy = np.linalg.solve(W, rhs_z)
+        rear = np.einsum("piv,pv->pi", J1, v_plus)
+        d_rear = J1 @ dy[:, :7]
+        d_rear[:, :, :n] += np.einsum("pkiv,pv->pik", dJ1, v_plus)
+        return BatchImpact(
+            dtheta_plus=v_plus[:, :5],
+            d_dtheta_plus=dy[:, :5],
+            impulse=impulse,
+            d_impulse=dy[:, 7:],
+            rear_foot_velocity=rear,
+            d_rear_foot_velocity=d_rear,
+        )
 
     def _placements(self, X: np.ndarray, frames, pinned: bool = False):
         """The world Jacobians and the frames' (x, z) positions at n configurations, (n, 6, nv)
