@@ -135,3 +135,37 @@ def test_exact_and_limited_memory_hessians_reach_the_same_optimum(robot):
     g = build_free_gait(problem, solution, gait(robot), stages=stages, options=problem.options)
     result = g.check(biped(robot))
     assert result.ok, result.reason
+
+
+def _impacts_one_by_one(ev):
+    """``impact_batch`` by the point-by-point impact (Newton's positions, Pinocchio's frame
+    queries), stacked: the route before the batched impacts."""
+    from bipedknee.model.derivatives import BatchImpact
+
+    def batch(theta, dtheta):
+        states = [ev.impact(t, d) for t, d in zip(theta, dtheta)]
+        return BatchImpact(*(np.array([getattr(s, f) for s in states])
+                             for f in BatchImpact.__dataclass_fields__))  # fmt: skip
+
+    return batch
+
+
+@pytest.mark.parametrize("differences", DIFFERENCES)
+@pytest.mark.parametrize("robot", ["revolute", "fourbar"])
+def test_hessian_by_the_stacked_routes_is_the_per_configuration_routes(
+    robot, differences, monkeypatch
+):
+    """The Hessian (and the rows it caches) with the placements stacked and the impacts batched
+    against Pinocchio's placements a configuration and one impact a state: the same to 1e-6 of
+    the largest entry (forward differences of 1e-7 amplify the routes' 1e-14 round-off; measured
+    worst 1.4e-10 central, 9.5e-9 forward)."""
+    p, z, lam, sigma = _point(robot)
+    p.hessian_differences = differences
+    new = p.sparse_hessian(z, lam, sigma).toarray()
+    ev = p.derivatives
+    monkeypatch.setattr(ev, "placements", "pinocchio")
+    monkeypatch.setattr(ev, "impact_batch", _impacts_one_by_one(ev))
+    p._last = None
+    old = p.sparse_hessian(z, lam, sigma).toarray()
+    np.testing.assert_allclose(new, old, rtol=0, atol=1e-6 * np.abs(old).max())
+    assert np.abs(new - old).max() > 0  # two routes, not one twice

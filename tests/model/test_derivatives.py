@@ -240,3 +240,71 @@ def test_bad_configuration_rows_are_refused(revolute):
             ev.path_batch(theta, dtheta, torques, configuration=np.array(bad))
     with pytest.raises(InvalidInput, match="dtheta"):
         ev.path_batch(theta, dtheta, torques)
+
+
+@pytest.mark.parametrize("seed", [14, 15])
+def test_stacked_placements_match_pinocchios_route_to_round_off(biped, seed):
+    """path_batch and kinematics_batch with the planar forward kinematics stacked
+    (``placements="stacked"``) against Pinocchio's calls a configuration, to 1e-12 of each
+    quantity's largest value (measured worst 6e-14)."""
+    rng = np.random.default_rng(seed)
+    n = 7
+    theta = np.array([random_theta(rng) for _ in range(n)])
+    dtheta = np.array([random_rate(rng, 1.5) for _ in range(n)])
+    torques = rng.uniform(-40, 40, (n, 4))
+    ev = biped.derivative_evaluator()
+    out = {}
+    for route in ("pinocchio", "stacked"):
+        ev.placements = route
+        out[route] = (ev.path_batch(theta, dtheta, torques), ev.kinematics_batch(theta, dtheta),
+                      ev.impact_batch(theta, dtheta))  # fmt: skip
+    ev.placements = "stacked"
+    for new, ref in zip(out["stacked"], out["pinocchio"]):
+        for name in new.__dataclass_fields__:
+            value = getattr(ref, name)
+            scale = max(float(np.abs(value).max()), 1.0)
+            np.testing.assert_allclose(getattr(new, name), value, rtol=0, atol=1e-12 * scale,
+                                       err_msg=name)  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", [16, 17])
+def test_stacked_impacts_are_the_point_by_point_ones(biped, seed):
+    """impact_batch against impact (Newton's positions, Pinocchio's frame queries) state by
+    state, to 1e-11 of each quantity's largest value (measured worst 1.1e-13: the knee maps'
+    positions are Newton's to 2e-14 rad)."""
+    rng = np.random.default_rng(seed)
+    n = 5
+    theta = np.array([random_theta(rng) for _ in range(n)])
+    dtheta = np.array([random_rate(rng, 1.5) for _ in range(n)])
+    ev = biped.derivative_evaluator()
+    batch = ev.impact_batch(theta, dtheta)
+    for i in range(n):
+        ref, got = ev.impact(theta[i], dtheta[i]), batch.state(i)
+        for name in ref.__dataclass_fields__:
+            value = getattr(ref, name)
+            scale = max(float(np.abs(value).max()), 1.0)
+            np.testing.assert_allclose(getattr(got, name), value, rtol=0, atol=1e-11 * scale,
+                                       err_msg=f"{name} of state {i}")  # fmt: skip
+
+
+def test_stacked_impact_derivatives_match_central_differences(biped):
+    """The stacked impact's derivatives against central differences of its own values."""
+    rng = np.random.default_rng(18)
+    z = np.concatenate([random_theta(rng), random_rate(rng, 1.5)])
+    ev = biped.derivative_evaluator()
+
+    def outputs(y):
+        r = ev.impact_batch(y[None, :5], y[None, 5:]).state(0)
+        return np.concatenate([r.dtheta_plus, r.impulse, r.rear_foot_velocity])
+
+    d = ev.impact_batch(z[None, :5], z[None, 5:]).state(0)
+    analytic = np.vstack([d.d_dtheta_plus, d.d_impulse, d.d_rear_foot_velocity])
+    _assert_rows_close(analytic, _jacobian_fd(outputs, z))
+
+
+def test_stacked_impacts_refuse_bad_shapes(revolute):
+    ev = revolute.derivative_evaluator()
+    with pytest.raises(InvalidInput, match="dtheta_minus"):
+        ev.impact_batch(np.zeros((2, 5)), np.zeros((3, 5)))
+    with pytest.raises(InvalidInput, match="theta"):
+        ev.impact_batch(np.full((2, 5), np.nan), np.zeros((2, 5)))

@@ -137,3 +137,51 @@ def test_joints_of_several_coordinates_and_models_out_of_the_plane_are_refused()
     hip = planar.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "hip")
     planar.addJoint(hip, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0, 0.1, -0.5])), "knee")
     assert TreeKinematics(planar).support.tolist() == [[1.0, 0.0], [1.0, 1.0]]
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_planar_placements_are_pinocchios(biped, seed):
+    """The stacked planar forward kinematics: the world Jacobian and every frame's position
+    against Pinocchio's ``computeJointJacobians`` and frame placements at random
+    configurations (measured worst 7e-16)."""
+    model, data, X, _, S, points, frames, _ = _states(biped, seed, count=4)
+    tree = TreeKinematics(model)
+    assert tree.planar_placements
+    S_new, points_new = tree.placements(X, frames)
+    np.testing.assert_allclose(S_new, S, rtol=0, atol=ATOL)
+    np.testing.assert_allclose(points_new, points, rtol=0, atol=ATOL)
+
+
+def test_planar_placements_follow_rotated_placements_and_unaligned_axes():
+    """A tree with a placement rotated about y, a revolute joint about -y and a prismatic joint
+    along an axis in the plane: the placements are Pinocchio's; a placement rotated out of the
+    plane leaves the stacked placements refused (Pinocchio's route is then taken)."""
+    model = pin.Model()
+    rot = pin.utils.rotate("y", 0.4)
+    base = model.addJoint(0, pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])),
+                          pin.SE3.Identity(), "slide")  # fmt: skip
+    hip = model.addJoint(base, pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0])),
+                         pin.SE3(rot, np.array([0.1, 0.0, 0.2])), "hip")  # fmt: skip
+    knee = model.addJoint(hip, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0, 0, -0.5])),
+                          "knee")  # fmt: skip
+    foot = model.addFrame(pin.Frame("foot", knee, pin.SE3(rot.T, np.array([0.05, 0.0, -0.4])),
+                                    pin.FrameType.OP_FRAME))  # fmt: skip
+    data = model.createData()
+    tree = TreeKinematics(model)
+    X = np.random.default_rng(4).uniform(-1.0, 1.0, (3, model.nq))
+    S, points = tree.placements(X, [foot])
+    for i in range(3):
+        pin.computeJointJacobians(model, data, X[i])
+        pin.updateFramePlacements(model, data)
+        np.testing.assert_allclose(S[i], data.J, rtol=0, atol=ATOL)
+        np.testing.assert_allclose(points[i, 0], data.oMf[foot].translation[_XZ], rtol=0,
+                                   atol=ATOL)  # fmt: skip
+    # a placement turned upside down about x: the motion stays in the plane (the knee turns
+    # about -y), but the placement is no rotation about y, so the stacked route is refused
+    odd = pin.Model()
+    hip = odd.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "hip")
+    odd.addJoint(hip, pin.JointModelRY(), pin.SE3(pin.utils.rotate("x", np.pi), np.zeros(3)),
+                 "knee")  # fmt: skip
+    assert not TreeKinematics(odd).planar_placements
+    with pytest.raises(InvalidInput, match="revolute"):
+        TreeKinematics(odd).placements(np.zeros((1, 2)), [])
