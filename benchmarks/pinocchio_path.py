@@ -7,7 +7,8 @@ Kept verbatim as the peer of ``DerivativeEvaluator.path_batch`` for ``bench_hess
 against new, side by side) and as a second reference in ``tests/model/test_derivatives.py``.
 Call them as ``path_batch_calls(evaluator, theta, dtheta, torques, configuration)`` and
 ``kinematics_batch_calls(evaluator, theta, dtheta)`` (the foot Jacobians from
-``getFrameJacobian`` a state).
+``getFrameJacobian`` a state); ``impact_batch_calls(evaluator, theta, dtheta_minus)`` is the
+impacts before ``DerivativeEvaluator.impact_batch`` (one point-by-point impact a state).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from bipedknee.exceptions import InvalidInput
 from bipedknee.model.derivatives import (
     _LWA,
     _XZ,
+    BatchImpact,
     BatchKinematics,
     BatchPath,
     ExplicitAngles,
@@ -233,3 +235,11 @@ def kinematics_batch_calls(self, theta, dtheta) -> BatchKinematics:
     omega = np.einsum("nij,nj->ni", SJ, dtheta)
     d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)
     return BatchKinematics(foot, d_foot, omega, d_omega)
+
+
+def impact_batch_calls(self, theta, dtheta_minus) -> BatchImpact:
+    """``DerivativeEvaluator.impact_batch`` as it was before the batched impacts: one
+    point-by-point ``impact`` a state (Newton's position, Pinocchio's frame queries), stacked."""
+    states = [self.impact(t, d) for t, d in zip(theta, dtheta_minus)]
+    return BatchImpact(*(np.array([getattr(s, f) for s in states])
+                         for f in BatchImpact.__dataclass_fields__))  # fmt: skip
