@@ -479,9 +479,10 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 #: The routes of the batched forms' placements (``DerivativeEvaluator.placements``): the
-#: planar forward kinematics stacked with NumPy (measured: one free-problem Hessian 20-25 % less
-#: CPU, ``benchmarks/bench_hessian.py``) or Pinocchio's ``computeJointJacobians`` and frame
-#: placements a configuration (the same figures to round-off).
+#: planar forward kinematics stacked with NumPy (with :meth:`DerivativeEvaluator.impact_batch`,
+#: one free-problem Hessian of 20 intervals 1.30-1.34x less CPU, ``benchmarks/bench_hessian.py``,
+#: ``docs/performance.md``) or Pinocchio's ``computeJointJacobians`` and frame placements a
+#: configuration (the same figures to 1e-13, ``tests/model/test_derivatives.py``).
 PLACEMENTS = ("stacked", "pinocchio")
 
 
@@ -893,8 +894,13 @@ class DerivativeEvaluator:
                 (in place) to put the stance foot at the origin first.
             frames: Frame ids.
             pinned: Pin the stance foot at the origin (``X[:, :2]`` the base translation).
+
+        Raises:
+            InvalidInput: :attr:`placements` not one of :data:`PLACEMENTS`.
         """
         tree = self._tree
+        if self.placements not in PLACEMENTS:
+            raise InvalidInput("placements", self.placements, f"one of {', '.join(PLACEMENTS)}")
         if self.placements == "stacked" and tree.planar_placements:
             if pinned:  # the base is a pure translation (x, z): the stance foot moves with it
                 X[:, :2] = -tree.placements(X, (self.stance_foot,))[1][:, 0]

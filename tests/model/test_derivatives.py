@@ -302,8 +302,12 @@ def test_stacked_impact_derivatives_match_central_differences(biped):
     _assert_rows_close(analytic, _jacobian_fd(outputs, z))
 
 
-def test_stacked_impacts_refuse_bad_shapes(revolute):
+def test_stacked_impacts_refuse_bad_shapes_and_an_unknown_placements_route(revolute, monkeypatch):
     ev = revolute.derivative_evaluator()
+    monkeypatch.setattr(ev, "placements", "pinochio")
+    with pytest.raises(InvalidInput, match="placements"):
+        ev.kinematics_batch(np.zeros((2, 5)), np.zeros((2, 5)))
+    monkeypatch.undo()
     with pytest.raises(InvalidInput, match="dtheta_minus"):
         ev.impact_batch(np.zeros((2, 5)), np.zeros((3, 5)))
     with pytest.raises(InvalidInput, match="theta"):
