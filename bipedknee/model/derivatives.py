@@ -678,11 +678,17 @@ class DerivativeEvaluator:
         Jc, Kc = inv[:, :, nc:].copy(), inv[:, :, :nc].copy()
         # the points' Jacobian variations along J's columns: dK_k, dF_k, (C, 5, ., nv)
         Jcols = np.swapaxes(Jc, 1, 2)  # (C, 5, nv)
+        dvc = tree.column_variations(S[:, None], Jcols)  # (C, 5, 2, nv): dS_j(J_k)
         dP = tree.point_variation(S[:, None, None], points[:, None], carried, Jcols[:, :, None],
-                                  c=Jp[:, None])  # fmt: skip
+                                  dS=dvc[:, :, None], c=Jp[:, None])  # fmt: skip
         dKc = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, 5, nc, nv)
         # dJ_k = -aug^-1 [dK_k J; 0], (C, 5, nv, 5)
         dJc = -Kc[:, None] @ (dKc @ Jc[:, None])
+        # A = J^T M J, its inverse and d ddTheta / d Gamma depend on the configuration only
+        JtC = Jc.transpose(0, 2, 1)
+        Ac = JtC @ Mc @ Jc
+        Ainv_c = np.linalg.inv(Ac)
+        f_torques_c = -Ainv_c @ (-JtC @ self.S.T)
         # to the states
         X, J, dJ, Kinv, M = Xc[index], Jc[index], dJc[index], Kc[index], Mc[index]
         dK, Jf, dF = dKc[index], Jp[index, nf], dP[index, :, nf]
@@ -691,7 +697,7 @@ class DerivativeEvaluator:
         # the classical accelerations of the constraint points at ddX = 0 and their derivatives
         # along the rates and along J's columns (dTheta held)
         acc, acc_v, acc_k = tree.acceleration(S[index], points[index, :nf], carried[:nf], dx,
-                                              Jcols[index], Jp[index, :nf])  # fmt: skip
+                                              Jcols[index], Jp[index, :nf], dv_s=dvc[index])  # fmt: skip
         a = np.einsum("jf,pfr->pjr", rowsum, acc).reshape(P, nc)
         da_dv = np.einsum("jf,pfrv->pjrv", rowsum, acc_v).reshape(P, nc, nv)
         da_k = np.einsum("jf,pfrk->pjrk", rowsum, acc_k).reshape(P, nc, 5)
@@ -706,7 +712,7 @@ class DerivativeEvaluator:
         db_ddy = -Kinv @ (da_dv @ J)
         # the forward dynamics of eq. (1)
         Jt = J.transpose(0, 2, 1)
-        A = Jt @ M @ J
+        A = Ac[index]
         gen = torques @ self.S
         force = gen - h - np.einsum("pvw,pw->pv", M, b)
         ddtheta = np.linalg.solve(A, np.einsum("pnv,pv->pn", Jt, force)[..., None])[..., 0]
@@ -719,19 +725,24 @@ class DerivativeEvaluator:
             t_q[i], t_v[i] = dq_, dv_
         # partial derivatives of the residual r = J^T (tau - S^T Gamma) at fixed ddTheta
         d_ddx = np.einsum("pkvn,pn->pkv", dJ, ddtheta) + db_dy.transpose(0, 2, 1)
-        dtau_k = t_q @ J + t_v @ d_dx.transpose(0, 2, 1) + M @ d_ddx.transpose(0, 2, 1)
+        tq_J, tv_J = t_q @ J, t_v @ J
+        tv_dx = t_v @ d_dx.transpose(0, 2, 1)
+        dtau_k = tq_J + tv_dx + M @ d_ddx.transpose(0, 2, 1)
         r_theta = np.einsum("pkvn,pv->pnk", dJ, tau - gen) + Jt @ dtau_k
-        r_dtheta = Jt @ (t_v @ J + M @ db_ddy)
-        r_torques = -Jt @ self.S.T
-        A_inv = np.linalg.inv(A)
-        f_theta, f_dtheta, f_torques = -A_inv @ r_theta, -A_inv @ r_dtheta, -A_inv @ r_torques
-        # total derivatives of the tree accelerations, then of tau (the base rows: R)
+        r_dtheta = Jt @ (tv_J + M @ db_ddy)
+        A_inv = Ainv_c[index]
+        f_theta, f_dtheta, f_torques = -A_inv @ r_theta, -A_inv @ r_dtheta, f_torques_c[index]
+        # total derivatives of the tree accelerations, then of tau's base rows (R): the
+        # products with X's and dX's derivatives are those above
         ddx_z = np.concatenate(
-            [d_ddx.transpose(0, 2, 1) + J @ f_theta, db_ddy + J @ f_dtheta, J @ f_torques], axis=2
-        )
+            [d_ddx.transpose(0, 2, 1) + J @ f_theta, db_ddy + J @ f_dtheta,
+             (Jc @ f_torques_c)[index]], axis=2
+        )  # fmt: skip
         dx_z = np.concatenate([d_dx.transpose(0, 2, 1), J, np.zeros((P, nv, 4))], axis=2)
         x_z = np.concatenate([J, np.zeros((P, nv, 9))], axis=2)
-        dtau_z = t_q @ x_z + t_v @ dx_z + M @ ddx_z
+        dtau_z = M[:, :2] @ ddx_z
+        dtau_z[..., :5] += tq_J[:, :2] + tv_dx[:, :2]
+        dtau_z[..., 5:10] += tv_J[:, :2]
         d_foot_v = np.concatenate(
             [
                 np.einsum("pkcv,pv->pck", dF, dx) + Jf @ d_dx.transpose(0, 2, 1),

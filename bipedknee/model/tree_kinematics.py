@@ -219,7 +219,7 @@ class TreeKinematics:
         pdot = c @ u[..., :, None]  # (..., 2, 1)
         return (dv + S[..., None, 4, :] * _perp(pdot)) * carried[..., None, :]
 
-    def acceleration(self, S, p, carried, u, directions, c=None):
+    def acceleration(self, S, p, carried, u, directions, c=None, dv_s=None):
         """Classical acceleration of the points at zero joint accelerations, ``a = dc(u) u``,
         and its derivatives along the rates and along configuration directions (u held).
 
@@ -235,6 +235,9 @@ class TreeKinematics:
             u: Rates, (P, nv).
             directions: Configuration directions s, (P, k, nv).
             c: :meth:`point_jacobian` of the points when already computed, (P, F, 2, nv).
+            dv_s: :meth:`column_variations` along the directions when already computed,
+                (P, k, 2, nv) (they depend on the configuration only, so states sharing one
+                share them).
 
         Returns:
             ``(a, da_du, da_ds)``: (P, F, 2), (P, F, 2, nv) and (P, F, 2, k).
@@ -253,7 +256,8 @@ class TreeKinematics:
         B_e = Sw * _perp(Y[..., :2, :]) - Y[..., None, 2, :] * _perp(Sv) + wbar * _perp(c)
         da_du = B_e + dc_u
         # along s
-        dv_s = self.column_variations(S[:, None], directions)  # (P, k, 2, nv)
+        if dv_s is None:
+            dv_s = self.column_variations(S[:, None], directions)  # (P, k, 2, nv)
         _, Vw = self.twists(S, u)  # (P, nv)
         Wv = (dv_s * u[:, None, None]) @ self.support.T
         t = Vw[:, None, None] * _perp(dv_s) - S[:, None, None, 4] * _perp(Wv)  # (P, k, 2, nv)
