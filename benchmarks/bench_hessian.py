@@ -3,10 +3,11 @@ against earlier ones, side by side in one process. Prints its figures; asserts n
 
 The routes (:data:`ROUTES`, ``--routes``, the first the reference and the last the new one):
 ``previous`` (``benchmarks/pinocchio_path.py``: ``path_batch`` and ``kinematics_batch`` with
-Pinocchio's frame queries a state and direction, one configuration a state); ``calls`` (the
-world Jacobian a configuration by Pinocchio's ``computeJointJacobians`` and frame placements,
-everything else stacked, :mod:`bipedknee.model.tree_kinematics`, and one point-by-point impact
-a state, Newton's position and frame queries); ``stacked`` (the library's: the world Jacobian
+Pinocchio's frame queries a state and direction, one configuration a state); ``calls``
+(``benchmarks/world_jacobian_path.py``: the world Jacobian a configuration by Pinocchio's
+``computeJointJacobians`` and frame placements, everything else stacked,
+:mod:`bipedknee.model.tree_kinematics`, the products per state, and one point-by-point impact a
+state, Newton's position and frame queries); ``stacked`` (the library's: the world Jacobian
 and the points by the planar forward kinematics stacked,
 ``TreeKinematics.placements``, and the impacts batched, ``DerivativeEvaluator.impact_batch``).
 The routes are swapped into the same problem's evaluator, so the rows and the Jacobian change
@@ -42,11 +43,12 @@ from bipedknee.gait.free import initial_guess, solve_free, solve_free_problem
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pinocchio_path  # noqa: E402
+import world_jacobian_path  # noqa: E402
 
 #: The routes: ``previous`` (Pinocchio's frame queries a state and direction,
-#: ``pinocchio_path``), ``calls`` (the world Jacobian stacked, but Pinocchio's
-#: ``computeJointJacobians`` and frame placements a configuration and one point-by-point impact
-#: a state), ``stacked`` (the planar forward kinematics stacked and the impacts batched: the
+#: ``pinocchio_path``), ``calls`` (``world_jacobian_path``: the world Jacobian stacked, but
+#: Pinocchio's ``computeJointJacobians`` and frame placements a configuration, the products per
+#: state, and one point-by-point impact a state), ``stacked`` (the planar forward kinematics stacked and the impacts batched: the
 #: library's).
 ROUTES = ("previous", "calls", "stacked")
 
@@ -61,6 +63,9 @@ def use_route(problem: FreeGaitProblem, route: str) -> None:
     if route == "previous":
         ev.path_batch = types.MethodType(pinocchio_path.path_batch_calls, ev)
         ev.kinematics_batch = types.MethodType(pinocchio_path.kinematics_batch_calls, ev)
+    if route == "calls":
+        ev.path_batch = types.MethodType(world_jacobian_path.path_batch_world, ev)
+        ev.kinematics_batch = types.MethodType(world_jacobian_path.kinematics_batch_world, ev)
     if route in ("previous", "calls"):
         ev.impact_batch = types.MethodType(pinocchio_path.impact_batch_calls, ev)
     problem._last = None  # the cached rows were computed by the other route

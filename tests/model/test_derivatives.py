@@ -181,16 +181,17 @@ def test_stacked_evaluations_refuse_bad_shapes(revolute):
         ev.kinematics_batch(np.zeros((3, 5)), np.full((3, 5), np.nan))
 
 
-def _previous_route():
+def _previous_route(module: str = "pinocchio_path"):
     """The stacked evaluations as they were before the world-Jacobian kinematics
-    (``benchmarks/pinocchio_path.py``): Pinocchio's frame queries a state."""
+    (``benchmarks/pinocchio_path.py``: Pinocchio's frame queries a state) or before the
+    placements were stacked (``benchmarks/world_jacobian_path.py``: Pinocchio's world Jacobian
+    and frame placements a configuration, the products per state)."""
+    import importlib
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-    import pinocchio_path
-
-    return pinocchio_path
+    return importlib.import_module(module)
 
 
 def test_stacked_evaluations_match_the_previous_route_to_round_off(biped):
@@ -244,9 +245,10 @@ def test_bad_configuration_rows_are_refused(revolute):
 
 @pytest.mark.parametrize("seed", [14, 15])
 def test_stacked_placements_match_pinocchios_route_to_round_off(biped, seed):
-    """path_batch and kinematics_batch with the planar forward kinematics stacked
-    (``placements="stacked"``) against Pinocchio's calls a configuration, to 1e-12 of each
-    quantity's largest value (measured worst 6e-14)."""
+    """path_batch, kinematics_batch and impact_batch with the planar forward kinematics stacked
+    (``placements="stacked"``) against Pinocchio's calls a configuration, and path_batch and
+    kinematics_batch against the route before the placements were stacked (its products per
+    state), to 1e-12 of each quantity's largest value (measured worst 6e-14)."""
     rng = np.random.default_rng(seed)
     n = 7
     theta = np.array([random_theta(rng) for _ in range(n)])
@@ -259,7 +261,10 @@ def test_stacked_placements_match_pinocchios_route_to_round_off(biped, seed):
         out[route] = (ev.path_batch(theta, dtheta, torques), ev.kinematics_batch(theta, dtheta),
                       ev.impact_batch(theta, dtheta))  # fmt: skip
     ev.placements = "stacked"
-    for new, ref in zip(out["stacked"], out["pinocchio"]):
+    world = _previous_route(module="world_jacobian_path")
+    out["world"] = (world.path_batch_world(ev, theta, dtheta, torques),
+                    world.kinematics_batch_world(ev, theta, dtheta), out["pinocchio"][2])  # fmt: skip
+    for new, ref in [*zip(out["stacked"], out["pinocchio"]), *zip(out["stacked"], out["world"])]:
         for name in new.__dataclass_fields__:
             value = getattr(ref, name)
             scale = max(float(np.abs(value).max()), 1.0)
