@@ -24,9 +24,11 @@ its linear system ``[A_e, -J_R2^T; J_R2, 0] [dX_e+; I] = [A_e dX_e-; 0]``.
 The module is longer than the package's other modules because it is one chain rule: the
 point-by-point derivatives and their batched forms over a collocation mesh share every
 intermediate (J, its variations, the frame accelerations) and are checked against each other.
-The batched forms take the kinematic intermediates (the point Jacobians, their variations along
-J's columns, the constraint points' accelerations and their derivatives) from the world Jacobian
-stacked (:mod:`.tree_kinematics`), the point-by-point ones from Pinocchio's frame queries.
+The batched forms (``path_batch``, ``kinematics_batch``, ``impact_batch``) take the kinematic
+intermediates (the point Jacobians, their variations along J's columns, the constraint points'
+accelerations and their derivatives) from the world Jacobian stacked (:mod:`.tree_kinematics`),
+the world Jacobian itself and the frames' positions from the planar forward kinematics stacked
+(:data:`PLACEMENTS`); the point-by-point ones from Pinocchio's frame queries.
 """
 
 from __future__ import annotations
@@ -602,11 +604,13 @@ class DerivativeEvaluator:
 
         The tree coordinates come from the knee maps (:class:`ExplicitAngles`) and the pinned
         stance foot, not from Newton's method. Pinocchio is called in a loop over the distinct
-        configurations (the world Jacobian, the frame placements, the mass matrix) and over the
-        states (the nonlinear effects, the RNEA derivatives); the constraint and foot
-        Jacobians, their variations along J's columns and the classical accelerations of the
-        constraint points with their derivatives come from the world Jacobian stacked
-        (:mod:`~bipedknee.model.tree_kinematics`).
+        configurations (the mass matrix; the world Jacobian and the frame placements too on the
+        ``"pinocchio"`` route of :attr:`placements`) and over the states (the nonlinear
+        effects, the RNEA derivatives); the constraint and foot Jacobians, their variations
+        along J's columns and the classical accelerations of the constraint points with their
+        derivatives come from the world Jacobian stacked
+        (:mod:`~bipedknee.model.tree_kinematics`), and what depends on the configuration alone
+        (J, its variations, ``A = J^T M J`` and its inverse) is formed once a configuration.
 
         Args:
             theta: Theta [rad], (n, 5); with ``configuration``, the m distinct configurations
@@ -773,9 +777,9 @@ class DerivativeEvaluator:
         The tree angles are explicit functions of Theta (:class:`ExplicitAngles`, the knee maps of
         :mod:`bipedknee.model.knee_maps`); the swing foot relative to the pinned stance foot is
         ``p_swing(X) - p_stance(X)`` with the base at the origin (the base is a pure translation,
-        which cancels); each state costs Pinocchio the world Jacobian and the two feet's
-        placements, the feet's Jacobians coming from the world Jacobian
-        (:mod:`~bipedknee.model.tree_kinematics`).
+        which cancels); the world Jacobian and the feet's positions come from the planar
+        forward kinematics stacked (:attr:`placements`), the feet's Jacobians from the world
+        Jacobian (:mod:`~bipedknee.model.tree_kinematics`): no Pinocchio call a state.
 
         Args:
             theta: Theta [rad], (n, 5).
