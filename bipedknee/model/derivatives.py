@@ -24,9 +24,11 @@ its linear system ``[A_e, -J_R2^T; J_R2, 0] [dX_e+; I] = [A_e dX_e-; 0]``.
 The module is longer than the package's other modules because it is one chain rule: the
 point-by-point derivatives and their batched forms over a collocation mesh share every
 intermediate (J, its variations, the frame accelerations) and are checked against each other.
-The batched forms take the kinematic intermediates (the point Jacobians, their variations along
-J's columns, the constraint points' accelerations and their derivatives) from the world Jacobian
-stacked (:mod:`.tree_kinematics`), the point-by-point ones from Pinocchio's frame queries.
+The batched forms (``path_batch``, ``kinematics_batch``, ``impact_batch``) take the kinematic
+intermediates (the point Jacobians, their variations along J's columns, the constraint points'
+accelerations and their derivatives) from the world Jacobian stacked (:mod:`.tree_kinematics`),
+the world Jacobian itself and the frames' positions from the planar forward kinematics stacked
+(:data:`PLACEMENTS`); the point-by-point ones from Pinocchio's frame queries.
 """
 
 from __future__ import annotations
@@ -165,6 +167,82 @@ class BatchKinematics:
     d_foot: np.ndarray
     omega: np.ndarray
     d_omega: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchImpact:
+    """:class:`ImpactDerivatives` at n states, stacked (derivatives with respect to each state's
+    ``(Theta, dTheta-)``, 10 columns).
+
+    Attributes:
+        dtheta_plus: Theta rates just after the impacts [rad/s], (n, 5).
+        d_dtheta_plus: Their derivatives, (n, 5, 10).
+        impulse: Impulses (Ix, Iz) on the landing foot [N s], (n, 2).
+        d_impulse: Their derivatives, (n, 2, 10).
+        rear_foot_velocity: Velocities of the old stance foot after the impacts [m/s], (n, 2).
+        d_rear_foot_velocity: Their derivatives, (n, 2, 10).
+    """
+
+    dtheta_plus: np.ndarray
+    d_dtheta_plus: np.ndarray
+    impulse: np.ndarray
+    d_impulse: np.ndarray
+    rear_foot_velocity: np.ndarray
+    d_rear_foot_velocity: np.ndarray
+
+    def state(self, i: int) -> ImpactDerivatives:
+        """The impact of state i."""
+        return ImpactDerivatives(
+            self.dtheta_plus[i], self.d_dtheta_plus[i], self.impulse[i], self.d_impulse[i],
+            self.rear_foot_velocity[i], self.d_rear_foot_velocity[i],
+        )  # fmt: skip
+
+
+def _stacked_directions(tree, red, S, points, carried, frames, extra):
+    """A reduction's J = [K; E]^-1 [0; I] and its variations along J's columns, stacked over
+    C configurations from their world Jacobians (:mod:`.tree_kinematics`).
+
+    Args:
+        tree: The model's :class:`~bipedknee.model.tree_kinematics.TreeKinematics`.
+        red: The reduction (its constraints' frames, signs +1 and -1, and its rows E).
+        S: World Jacobians, (C, 6, nv).
+        points: (x, z) of every frame asked [m], (C, F, 2).
+        carried: :meth:`~bipedknee.model.tree_kinematics.TreeKinematics.carried_by` of each, (F, nv).
+        frames: Column of ``points`` of each frame id.
+        extra: Frame ids whose Jacobians and variations are returned besides the constraints'.
+
+    Returns:
+        ``(J, dJ, Jx, dx)``: J (C, nv, n), ``dJ[:, k] = dJ/dy_k`` (C, n, nv, n), the extra
+        frames' Jacobians (C, E, 2, nv) and their variations along J's columns (C, n, E, 2, nv).
+    """
+    C, nv, nc, n = S.shape[0], S.shape[2], red.nc, red.n
+    ids, rows, signs = [], [], []
+    for j, c in enumerate(red.constraints):
+        for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
+            if frame is not None:
+                ids.append(frame)
+                rows.append(j)
+                signs.append(sign)
+    nf = len(ids)
+    cols = [frames[f] for f in ids + list(extra)]
+    p, car = points[:, cols], carried[cols]
+    Jp = tree.point_jacobian(S[:, None], p, car)  # (C, nf + E, 2, nv)
+    rowsum = np.zeros((nc // 2, nf))
+    rowsum[rows, np.arange(nf)] = signs
+    aug = np.empty((C, nv, nv))
+    aug[:, :nc] = np.einsum("jf,cfrv->cjrv", rowsum, Jp[:, :nf]).reshape(C, nc, nv)
+    aug[:, nc:] = red.rows
+    inv = np.linalg.inv(aug)
+    J, K = inv[:, :, nc:].copy(), inv[:, :, :nc].copy()
+    Jcols = np.swapaxes(J, 1, 2)  # (C, n, nv)
+    dP = tree.point_variation(S[:, None, None], p[:, None], car, Jcols[:, :, None],
+                              c=Jp[:, None])  # fmt: skip
+    if nc:
+        dK = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, n, nc, nv)
+        dJ = -K[:, None] @ (dK @ J[:, None])
+    else:
+        dJ = np.zeros((C, n, nv, n))
+    return J, dJ, Jp[:, nf:], dP[:, :, nf:]
 
 
 class ExplicitAngles:
@@ -402,6 +480,14 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
+#: The routes of the batched forms' placements (``DerivativeEvaluator.placements``): the
+#: planar forward kinematics stacked with NumPy (with :meth:`DerivativeEvaluator.impact_batch`,
+#: one free-problem Hessian of 20 intervals 1.30-1.34x less CPU, ``benchmarks/bench_hessian.py``,
+#: ``docs/performance.md``) or Pinocchio's ``computeJointJacobians`` and frame placements a
+#: configuration (the same figures to 1e-13, ``tests/model/test_derivatives.py``).
+PLACEMENTS = ("stacked", "pinocchio")
+
+
 class DerivativeEvaluator:
     """Derivatives of the single-support dynamics and of the impact of one biped and stance leg.
 
@@ -426,6 +512,11 @@ class DerivativeEvaluator:
         self.S = biped.actuator_rows(stance)
         self._explicit: ExplicitAngles | None = None
         self._tree: TreeKinematics | None = None
+        #: The batched forms' world Jacobians and frame positions (:data:`PLACEMENTS`):
+        #: ``"stacked"`` (the planar forward kinematics of :meth:`TreeKinematics.placements`,
+        #: Pinocchio's route on a model it refuses) or ``"pinocchio"`` (a Python call per
+        #: configuration, the reference).
+        self.placements = "stacked"
 
     def path(self, theta, dtheta, torques, guess: np.ndarray | None = None) -> PathDerivatives:
         """Forward dynamics, ground reaction, actuated velocity and swing foot with derivatives.
@@ -513,11 +604,13 @@ class DerivativeEvaluator:
 
         The tree coordinates come from the knee maps (:class:`ExplicitAngles`) and the pinned
         stance foot, not from Newton's method. Pinocchio is called in a loop over the distinct
-        configurations (the world Jacobian, the frame placements, the mass matrix) and over the
-        states (the nonlinear effects, the RNEA derivatives); the constraint and foot
-        Jacobians, their variations along J's columns and the classical accelerations of the
-        constraint points with their derivatives come from the world Jacobian stacked
-        (:mod:`~bipedknee.model.tree_kinematics`).
+        configurations (the mass matrix; the world Jacobian and the frame placements too on the
+        ``"pinocchio"`` route of :attr:`placements`) and over the states (the nonlinear
+        effects, the RNEA derivatives); the constraint and foot Jacobians, their variations
+        along J's columns and the classical accelerations of the constraint points with their
+        derivatives come from the world Jacobian stacked
+        (:mod:`~bipedknee.model.tree_kinematics`), and what depends on the configuration alone
+        (J, its variations, ``A = J^T M J`` and its inverse) is formed once a configuration.
 
         Args:
             theta: Theta [rad], (n, 5); with ``configuration``, the m distinct configurations
@@ -572,20 +665,11 @@ class DerivativeEvaluator:
         carried = np.array([tree.carried_by(f) for f in frames])  # (F, nv)
         # per configuration: tree positions (the stance foot pinned), world Jacobian, points,
         # mass matrix
-        S = np.empty((C, 6, nv))
-        points = np.empty((C, len(frames), 3))
+        S, points = self._placements(Xc, frames, pinned=True)
         Mc = np.empty((C, nv, nv))
         for i in range(C):
-            pin.forwardKinematics(model, data, Xc[i])
-            Xc[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
-            pin.computeJointJacobians(model, data, Xc[i])
-            pin.updateFramePlacements(model, data)
-            S[i] = data.J
-            for f, frame in enumerate(frames):
-                points[i, f] = data.oMf[frame].translation
             Mc[i] = pin.crba(model, data, Xc[i])
         # Jacobians of the points, the constraints' K (x, z rows) and J = [K; E]^-1 [0; I]
-        points = points[:, :, _XZ]
         Jp = tree.point_jacobian(S[:, None], points, carried)  # (C, F, 2, nv)
         rowsum = np.zeros((nc // 2, nf))
         rowsum[frame_rows, np.arange(nf)] = signs
@@ -598,11 +682,17 @@ class DerivativeEvaluator:
         Jc, Kc = inv[:, :, nc:].copy(), inv[:, :, :nc].copy()
         # the points' Jacobian variations along J's columns: dK_k, dF_k, (C, 5, ., nv)
         Jcols = np.swapaxes(Jc, 1, 2)  # (C, 5, nv)
+        dvc = tree.column_variations(S[:, None], Jcols)  # (C, 5, 2, nv): dS_j(J_k)
         dP = tree.point_variation(S[:, None, None], points[:, None], carried, Jcols[:, :, None],
-                                  c=Jp[:, None])  # fmt: skip
+                                  dS=dvc[:, :, None], c=Jp[:, None])  # fmt: skip
         dKc = np.einsum("jf,ckfrv->ckjrv", rowsum, dP[:, :, :nf]).reshape(C, 5, nc, nv)
         # dJ_k = -aug^-1 [dK_k J; 0], (C, 5, nv, 5)
         dJc = -Kc[:, None] @ (dKc @ Jc[:, None])
+        # A = J^T M J, its inverse and d ddTheta / d Gamma depend on the configuration only
+        JtC = Jc.transpose(0, 2, 1)
+        Ac = JtC @ Mc @ Jc
+        Ainv_c = np.linalg.inv(Ac)
+        f_torques_c = -Ainv_c @ (-JtC @ self.S.T)
         # to the states
         X, J, dJ, Kinv, M = Xc[index], Jc[index], dJc[index], Kc[index], Mc[index]
         dK, Jf, dF = dKc[index], Jp[index, nf], dP[index, :, nf]
@@ -611,7 +701,7 @@ class DerivativeEvaluator:
         # the classical accelerations of the constraint points at ddX = 0 and their derivatives
         # along the rates and along J's columns (dTheta held)
         acc, acc_v, acc_k = tree.acceleration(S[index], points[index, :nf], carried[:nf], dx,
-                                              Jcols[index], Jp[index, :nf])  # fmt: skip
+                                              Jcols[index], Jp[index, :nf], dv_s=dvc[index])  # fmt: skip
         a = np.einsum("jf,pfr->pjr", rowsum, acc).reshape(P, nc)
         da_dv = np.einsum("jf,pfrv->pjrv", rowsum, acc_v).reshape(P, nc, nv)
         da_k = np.einsum("jf,pfrk->pjrk", rowsum, acc_k).reshape(P, nc, 5)
@@ -626,7 +716,7 @@ class DerivativeEvaluator:
         db_ddy = -Kinv @ (da_dv @ J)
         # the forward dynamics of eq. (1)
         Jt = J.transpose(0, 2, 1)
-        A = Jt @ M @ J
+        A = Ac[index]
         gen = torques @ self.S
         force = gen - h - np.einsum("pvw,pw->pv", M, b)
         ddtheta = np.linalg.solve(A, np.einsum("pnv,pv->pn", Jt, force)[..., None])[..., 0]
@@ -639,19 +729,24 @@ class DerivativeEvaluator:
             t_q[i], t_v[i] = dq_, dv_
         # partial derivatives of the residual r = J^T (tau - S^T Gamma) at fixed ddTheta
         d_ddx = np.einsum("pkvn,pn->pkv", dJ, ddtheta) + db_dy.transpose(0, 2, 1)
-        dtau_k = t_q @ J + t_v @ d_dx.transpose(0, 2, 1) + M @ d_ddx.transpose(0, 2, 1)
+        tq_J, tv_J = t_q @ J, t_v @ J
+        tv_dx = t_v @ d_dx.transpose(0, 2, 1)
+        dtau_k = tq_J + tv_dx + M @ d_ddx.transpose(0, 2, 1)
         r_theta = np.einsum("pkvn,pv->pnk", dJ, tau - gen) + Jt @ dtau_k
-        r_dtheta = Jt @ (t_v @ J + M @ db_ddy)
-        r_torques = -Jt @ self.S.T
-        A_inv = np.linalg.inv(A)
-        f_theta, f_dtheta, f_torques = -A_inv @ r_theta, -A_inv @ r_dtheta, -A_inv @ r_torques
-        # total derivatives of the tree accelerations, then of tau (the base rows: R)
+        r_dtheta = Jt @ (tv_J + M @ db_ddy)
+        A_inv = Ainv_c[index]
+        f_theta, f_dtheta, f_torques = -A_inv @ r_theta, -A_inv @ r_dtheta, f_torques_c[index]
+        # total derivatives of the tree accelerations, then of tau's base rows (R): the
+        # products with X's and dX's derivatives are those above
         ddx_z = np.concatenate(
-            [d_ddx.transpose(0, 2, 1) + J @ f_theta, db_ddy + J @ f_dtheta, J @ f_torques], axis=2
-        )
+            [d_ddx.transpose(0, 2, 1) + J @ f_theta, db_ddy + J @ f_dtheta,
+             (Jc @ f_torques_c)[index]], axis=2
+        )  # fmt: skip
         dx_z = np.concatenate([d_dx.transpose(0, 2, 1), J, np.zeros((P, nv, 4))], axis=2)
         x_z = np.concatenate([J, np.zeros((P, nv, 9))], axis=2)
-        dtau_z = t_q @ x_z + t_v @ dx_z + M @ ddx_z
+        dtau_z = M[:, :2] @ ddx_z
+        dtau_z[..., :5] += tq_J[:, :2] + tv_dx[:, :2]
+        dtau_z[..., 5:10] += tv_J[:, :2]
         d_foot_v = np.concatenate(
             [
                 np.einsum("pkcv,pv->pck", dF, dx) + Jf @ d_dx.transpose(0, 2, 1),
@@ -682,9 +777,9 @@ class DerivativeEvaluator:
         The tree angles are explicit functions of Theta (:class:`ExplicitAngles`, the knee maps of
         :mod:`bipedknee.model.knee_maps`); the swing foot relative to the pinned stance foot is
         ``p_swing(X) - p_stance(X)`` with the base at the origin (the base is a pure translation,
-        which cancels); each state costs Pinocchio the world Jacobian and the two feet's
-        placements, the feet's Jacobians coming from the world Jacobian
-        (:mod:`~bipedknee.model.tree_kinematics`).
+        which cancels); the world Jacobian and the feet's positions come from the planar
+        forward kinematics stacked (:attr:`placements`), the feet's Jacobians from the world
+        Jacobian (:mod:`~bipedknee.model.tree_kinematics`): no Pinocchio call a state.
 
         Args:
             theta: Theta [rad], (n, 5).
@@ -702,18 +797,10 @@ class DerivativeEvaluator:
         X, J, dJv = self._explicit.evaluate(theta, dtheta)
         if self._tree is None:
             self._tree = TreeKinematics(self.model)
-        model, data, tree = self.model, self.data, self._tree
-        n = theta.shape[0]
+        tree = self._tree
         frames = (self.swing_foot, self.stance_foot)
-        S = np.empty((n, 6, model.nv))
-        points = np.empty((n, 2, 3))
-        for i in range(n):
-            pin.computeJointJacobians(model, data, X[i])
-            S[i] = data.J
-            for f, frame in enumerate(frames):
-                points[i, f] = pin.updateFramePlacement(model, data, frame).translation
+        S, points = self._placements(X, frames)
         carried = np.array([tree.carried_by(f) for f in frames])
-        points = points[:, :, _XZ]
         jac = tree.point_jacobian(S[:, None], points, carried)  # (n, 2 feet, 2, nv)
         foot = points[:, 0] - points[:, 1]
         d_foot = (jac[:, 0] - jac[:, 1]) @ J
@@ -721,6 +808,131 @@ class DerivativeEvaluator:
         omega = np.einsum("nij,nj->ni", SJ, dtheta)
         d_omega = np.concatenate([self.S @ dJv, SJ], axis=2)
         return BatchKinematics(foot, d_foot, omega, d_omega)
+
+    def impact_batch(self, theta, dtheta_minus) -> BatchImpact:
+        """:meth:`impact` at n states at once: the same linear system and its derivatives,
+        stacked over the states.
+
+        The tree coordinates come from the knee maps and the pinned stance foot (as in
+        :meth:`path_batch`), the reductions' Jacobians, the feet's and their variations from the
+        world Jacobian (:mod:`~bipedknee.model.tree_kinematics`); Pinocchio is called a state
+        for the mass matrix and ``d(M(X) w)/dX`` (the RNEA derivatives at zero rates less the
+        gravity's).
+
+        Args:
+            theta: Configurations at impact [rad], (n, 5).
+            dtheta_minus: Theta rates just before the impacts [rad/s], (n, 5).
+
+        Raises:
+            InvalidInput: Not two finite (n, 5) arrays.
+            AssemblyError: A knee angle outside its knee map's range.
+        """
+        theta, dtheta = _states(theta, "theta"), _states(dtheta_minus, "dtheta_minus")
+        if theta.shape != dtheta.shape:
+            raise InvalidInput("dtheta_minus", dtheta.shape, f"the shape of theta, {theta.shape}")
+        if self._explicit is None:
+            self._explicit = ExplicitAngles(self.biped, self.stance)
+        if self._tree is None:
+            self._tree = TreeKinematics(self.model)
+        model, data, tree = self.model, self.data, self._tree
+        P, nv = theta.shape[0], model.nv
+        X = self._explicit.evaluate(theta, np.zeros_like(theta))[0]
+        ids = []
+        for red in (self.support, self.free):
+            for c in red.constraints:
+                ids += [f for f in (c.frame1, c.frame2) if f is not None]
+        ids = list(dict.fromkeys(ids + [self.stance_foot, self.swing_foot]))
+        frames = {f: i for i, f in enumerate(ids)}
+        S, points = self._placements(X, ids, pinned=True)
+        carried = np.array([tree.carried_by(f) for f in ids])
+        sJ, sdJ, _, _ = _stacked_directions(tree, self.support, S, points, carried, frames, ())
+        feet = (self.stance_foot, self.swing_foot)
+        Je, fdJ, Jf, dF = _stacked_directions(tree, self.free, S, points, carried, frames, feet)
+        M = np.empty((P, nv, nv))
+        for i in range(P):
+            M[i] = pin.crba(model, data, X[i])
+        JeT = np.swapaxes(Je, 1, 2)
+        Ae = JeT @ M @ Je  # (P, 7, 7)
+        F1, F2 = Jf[:, 0], Jf[:, 1]
+        J1, J2 = F1 @ Je, F2 @ Je  # (P, 2, 7)
+        u = np.concatenate([dtheta, np.einsum("pvn,pn->pv", sJ[:, :2], dtheta)], axis=1)
+        W = np.zeros((P, 9, 9))
+        W[:, :7, :7] = Ae
+        W[:, :7, 7:] = -np.swapaxes(J2, 1, 2)
+        W[:, 7:, :7] = J2
+        rhs = np.zeros((P, 9))
+        rhs[:, :7] = np.einsum("pij,pj->pi", Ae, u)
+        y = np.linalg.solve(W, rhs[..., None])[..., 0]
+        v_plus, impulse = y[:, :7], y[:, 7:]
+        # d(A_e w)/dTheta_k for w = u - v_plus
+        w = u - v_plus
+        wt = np.einsum("pvi,pi->pv", Je, w)
+        zero = np.zeros(nv)
+        dMw = np.empty((P, nv, nv))
+        for i in range(P):
+            dMw[i] = pin.computeRNEADerivatives(model, data, X[i], zero, wt[i])[0]
+            dMw[i] -= pin.computeGeneralizedGravityDerivatives(model, data, X[i])
+        n = 5
+        dJk = fdJ[:, :n]  # (P, 5, nv, 7): along the Theta columns
+        Mwt = np.einsum("pvw,pw->pv", M, wt)
+        dJw = np.einsum("pkvi,pi->pvk", dJk, w)  # (P, nv, 5)
+        dAw = (np.einsum("pkvi,pv->pik", dJk, Mwt) + JeT @ (dMw @ Je[:, :, :n])
+               + JeT @ (M @ dJw))  # fmt: skip
+        dJ2 = dF[:, :n, 1] @ Je[:, None] + F2[:, None] @ dJk  # (P, 5, 2, 7)
+        dJ1 = dF[:, :n, 0] @ Je[:, None] + F1[:, None] @ dJk
+        du_theta = np.zeros((P, 7, n))
+        du_theta[:, 5:] = np.einsum("pkvn,pn->pvk", sdJ[:, :, :2], dtheta)
+        du_dtheta = np.concatenate([np.broadcast_to(np.eye(5), (P, 5, 5)), sJ[:, :2]], axis=1)
+        rhs_z = np.zeros((P, 9, 10))
+        rhs_z[:, :7, :n] = dAw + np.einsum("pkiv,pi->pvk", dJ2, impulse) + Ae @ du_theta
+        rhs_z[:, 7:, :n] = -np.einsum("pkiv,pv->pik", dJ2, v_plus)
+        rhs_z[:, :7, n:] = Ae @ du_dtheta
+        dy = np.linalg.solve(W, rhs_z)
+        rear = np.einsum("piv,pv->pi", J1, v_plus)
+        d_rear = J1 @ dy[:, :7]
+        d_rear[:, :, :n] += np.einsum("pkiv,pv->pik", dJ1, v_plus)
+        return BatchImpact(
+            dtheta_plus=v_plus[:, :5],
+            d_dtheta_plus=dy[:, :5],
+            impulse=impulse,
+            d_impulse=dy[:, 7:],
+            rear_foot_velocity=rear,
+            d_rear_foot_velocity=d_rear,
+        )
+
+    def _placements(self, X: np.ndarray, frames, pinned: bool = False):
+        """The world Jacobians and the frames' (x, z) positions at n configurations, (n, 6, nv)
+        and (n, F, 2), by :attr:`placements`'s route.
+
+        Args:
+            X: Tree coordinates, (n, nx); with ``pinned``, their base rows are overwritten
+                (in place) to put the stance foot at the origin first.
+            frames: Frame ids.
+            pinned: Pin the stance foot at the origin (``X[:, :2]`` the base translation).
+
+        Raises:
+            InvalidInput: :attr:`placements` not one of :data:`PLACEMENTS`.
+        """
+        tree = self._tree
+        if self.placements not in PLACEMENTS:
+            raise InvalidInput("placements", self.placements, f"one of {', '.join(PLACEMENTS)}")
+        if self.placements == "stacked" and tree.planar_placements:
+            if pinned:  # the base is a pure translation (x, z): the stance foot moves with it
+                X[:, :2] = -tree.placements(X, (self.stance_foot,))[1][:, 0]
+            return tree.placements(X, frames)
+        model, data = self.model, self.data
+        n = X.shape[0]
+        S = np.empty((n, 6, model.nv))
+        points = np.empty((n, len(frames), 3))
+        for i in range(n):
+            if pinned:
+                pin.forwardKinematics(model, data, X[i])
+                X[i, :2] = -pin.updateFramePlacement(model, data, self.stance_foot).translation[_XZ]
+            pin.computeJointJacobians(model, data, X[i])
+            S[i] = data.J
+            for f, frame in enumerate(frames):
+                points[i, f] = pin.updateFramePlacement(model, data, frame).translation
+        return S, points[:, :, _XZ]
 
     def forward_dynamics(self, theta, dtheta, torques) -> DynamicsDerivatives:
         """ddTheta = f(Theta, dTheta, Gamma) in single support and its derivatives."""
