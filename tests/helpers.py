@@ -83,15 +83,20 @@ def restore_ctrl_c() -> None:
 
 # ---------------------------------------------------------------------- processes (fault tests)
 def family(pid: int) -> list:
-    """The process ``pid`` and every process under it (psutil.Process objects)."""
+    """The process ``pid`` and every process under it (psutil.Process objects); empty once
+    ``pid`` has ended and been reaped."""
     import psutil
 
-    parent = psutil.Process(pid)
-    return [parent, *parent.children(recursive=True)]
+    try:
+        parent = psutil.Process(pid)
+        return [parent, *parent.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
 
 
 def alive(processes) -> list:
-    """Processes still running (a zombie has ended: only its exit status is left)."""
+    """Processes still running (a zombie has ended: only its exit status is left; a process
+    that ends between two looks at it counts as ended)."""
     import psutil
 
     out = []
@@ -104,7 +109,7 @@ def alive(processes) -> list:
     return out
 
 
-def wait_gone(processes, timeout: float = 5.0) -> list:
+def wait_gone(processes, timeout: float = 10.0) -> list:
     """Wait up to ``timeout`` [s] for the processes to end; those still running."""
     deadline = time.monotonic() + timeout
     while alive(processes) and time.monotonic() < deadline:
@@ -121,28 +126,83 @@ def wait_for(predicate, timeout: float = 120.0, what: str = "condition") -> None
         time.sleep(0.02)
 
 
-def kill_when(proc, predicate, what: str, workers: int = 2, timeout: float = 180.0) -> list:
-    """SIGKILL the subprocess ``proc`` (a ``subprocess.Popen``) once ``predicate()`` holds, and
-    check that it and every process under it end (its workers end with it).
+#: Longest wait for the phase at which a test signals a command [s]: a bound for a machine
+#: shared with other jobs (the phases take seconds to tens of seconds when it is idle), not a
+#: timing expectation.
+PHASE_TIMEOUT = 600.0
+
+#: Longest wait for a signalled command to exit [s] (its workers are ended within 2 s each).
+EXIT_TIMEOUT = 120.0
+
+
+def signal_when(
+    proc,
+    predicate,
+    what: str,
+    signum: int,
+    workers: int = 2,
+    timeout: float = PHASE_TIMEOUT,
+) -> tuple[str, list]:
+    """Send ``signum`` to the subprocess ``proc`` (a ``subprocess.Popen``) once ``predicate()``
+    holds *and* its worker pool is up, wait for it to exit, and check that every process seen
+    under it while waiting has ended (its workers end with it).
+
+    The phase is an observed event (a file written, the pool's processes running), never a
+    sleep; every process that appeared under the command while waiting is checked, not only
+    those present at the signal (a later phase's pool included).
 
     Args:
         proc: The running command.
-        predicate: When to kill it (e.g. "a row of the exploration exists").
+        predicate: When to signal it (e.g. "a row of the exploration exists").
         what: The phase, for the messages.
+        signum: The signal (SIGINT, SIGTERM, SIGKILL).
         workers: Processes expected under it (the worker pool), at least.
         timeout: Longest wait for the phase [s].
 
     Returns:
+        The command's stderr (``""`` if it was not piped) and the processes checked.
+    """
+    import psutil
+
+    seen: dict = {}
+
+    def look() -> int:
+        processes = alive(family(proc.pid))
+        for p in processes:
+            seen.setdefault((p.pid, p.create_time()), p)
+        return len(processes)
+
+    def ready() -> bool:
+        if proc.poll() is not None:
+            return True
+        try:
+            return look() >= 1 + workers and bool(predicate())
+        except psutil.Error:  # a process gone while looked at: look again
+            return False
+
+    wait_for(ready, timeout, what)
+    assert proc.poll() is None, f"the command ended before {what}"
+    look()
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=EXIT_TIMEOUT)
+    err = err or ""
+    if isinstance(err, bytes):
+        err = err.decode(errors="replace")
+    left = wait_gone(list(seen.values()), 10.0)
+    name = signal.Signals(signum).name
+    assert left == [], f"processes outlived a {name} at {what}: {left}; stderr: {err[-2000:]}"
+    return err, list(seen.values())
+
+
+def kill_when(proc, predicate, what: str, workers: int = 2, timeout: float = PHASE_TIMEOUT) -> list:
+    """SIGKILL the subprocess ``proc`` once ``predicate()`` holds and its workers are up, and
+    check that it and every process seen under it end (:func:`signal_when`).
+
+    Returns:
         The processes that were killed or ended with it.
     """
-    wait_for(lambda: predicate() or proc.poll() is not None, timeout, what)
-    assert proc.poll() is None, f"the command ended before {what}"
-    processes = family(proc.pid)
-    assert len(processes) >= 1 + workers, f"the workers had not started at {what}"
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate(timeout=60)
+    _, processes = signal_when(proc, predicate, what, signal.SIGKILL, workers, timeout)
     assert proc.returncode == -signal.SIGKILL
-    assert wait_gone(processes, 10.0) == [], f"processes outlived a SIGKILL at {what}"
     return processes
 
 

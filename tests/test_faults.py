@@ -13,7 +13,7 @@ import time
 import uuid
 
 import pytest
-from helpers import assert_same_table, restore_ctrl_c, wait_for, wait_gone
+from helpers import assert_same_table, restore_ctrl_c, signal_when, wait_for, wait_gone
 
 import bipedknee as bk
 from bipedknee.cli import main
@@ -76,13 +76,8 @@ def reference(tmp_path_factory):
 def test_a_study_ended_part_way_leaves_no_process_and_resumes(reference, tmp_path, signum):
     out = tmp_path / "study"
     proc = start(*STUDY, "--out", str(out))
-    wait_for(lambda: rows_in(out) >= 1 or proc.poll() is not None, what="the first point")
-    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
-    proc.send_signal(signum)
-    _, err = proc.communicate(timeout=60)
-    assert len(family) >= 3, "the workers had not started"
+    _, err = signal_when(proc, lambda: rows_in(out) >= 1, "the first point", signum)
     assert rows_in(out) < 3 or not (out / "report.md").exists(), "the study ended before"
-    assert wait_gone(family) == []
     if signum == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
     else:  # one line, and 128 + the signal number

@@ -14,7 +14,8 @@ from bipedknee import _lifetime
 psutil = pytest.importorskip("psutil")
 
 #: A parent that starts a child watching it (no death signal: the portable watchdog alone), prints
-#: the child's pid and sleeps until it is killed.
+#: the child's pid and sleeps until it is killed; the child prints "watching" (to the same pipe)
+#: once its watchdog runs.
 PARENT = textwrap.dedent(
     """
     import subprocess, sys, time
@@ -30,6 +31,7 @@ CHILD = textwrap.dedent(
     lifetime = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(lifetime)
     lifetime.end_with_parent(os.getppid(), death_signal=False)
+    print("watching", flush=True)
     time.sleep(600)
     """
 )
@@ -42,8 +44,11 @@ def test_the_watchdog_ends_a_child_whose_parent_is_killed(signum):
         stdout=subprocess.PIPE,
         text=True,
     )
-    child = psutil.Process(int(parent.stdout.readline()))
-    time.sleep(0.5)  # the child is up and watching
+    # the parent's line (the child's pid) and the child's ("watching"), in either order: the
+    # parent is signalled once the child watches it, not after a guess of its start-up time
+    lines = sorted(parent.stdout.readline().strip() for _ in range(2))
+    assert lines[1] == "watching", lines
+    child = psutil.Process(int(lines[0]))
     assert child.is_running() and child.ppid() == parent.pid
     parent.send_signal(signum)
     parent.wait()

@@ -9,12 +9,11 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_same_design_table, restore_ctrl_c
+from helpers import assert_same_design_table, restore_ctrl_c, signal_when
 
 import bipedknee as bk
 from bipedknee.model.knee_axis import (
@@ -311,7 +310,7 @@ def test_dask_local_cluster(small, tmp_path):
 def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, signum):
     """A signal during the search: the workers end with it, and a rerun completes the same
     table without computing the finished designs again."""
-    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("psutil")
     small_out, _ = small
     out = tmp_path / "design"
     script = (
@@ -324,21 +323,12 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
         text=True,
         preexec_fn=restore_ctrl_c,
     )
-    deadline = time.monotonic() + 180
     rows = out / "rows"
-    while not (rows.is_dir() and len(list(rows.glob("*.json"))) >= 3) and proc.poll() is None:
-        assert time.monotonic() < deadline, "no design finished"
-        time.sleep(0.01)
-    assert proc.poll() is None, "the search ended before it was interrupted"
-    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
-    proc.send_signal(signum)
-    _, err = proc.communicate(timeout=60)
-    deadline = time.monotonic() + 10
-    while [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]:
-        assert time.monotonic() < deadline, "a worker outlived the search"
-        time.sleep(0.05)
+    err, _ = signal_when(
+        proc, lambda: rows.is_dir() and len(list(rows.glob("*.json"))) >= 3, "3 designs", signum
+    )
     if signum == signal.SIGINT:
-        assert "KeyboardInterrupt" in err and not (out / "design.lock").exists()
+        assert "KeyboardInterrupt" in err and not (out / "design.lock").exists(), err[-2000:]
     assert not (out / "report.md").exists() and not (out / "best_design.json").exists()
     finished = len(list(rows.glob("*.json")))
     resumed = design_knee(out=out, workers=2, **SMALL)

@@ -9,11 +9,10 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
-from helpers import restore_ctrl_c
+from helpers import restore_ctrl_c, signal_when
 
 import bipedknee as bk
 from bipedknee.model.knee_axis import KneeAxis
@@ -131,7 +130,7 @@ def test_a_comparison_interrupted_resumes(small, designs, tmp_path):
 
 @pytest.mark.slow
 def test_a_comparison_ended_by_ctrl_c_leaves_no_process_and_resumes(small, designs, tmp_path):
-    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("psutil")
     _, reference = small
     out = tmp_path / "verdict"
     script = (
@@ -145,23 +144,18 @@ def test_a_comparison_ended_by_ctrl_c_leaves_no_process_and_resumes(small, desig
         text=True,
         preexec_fn=restore_ctrl_c,
     )  # fmt: skip
-    deadline = time.monotonic() + 180
     rows = out / "single_axis" / "rows"
-    while not (rows.is_dir() and any(rows.glob("*.json"))) and proc.poll() is None:
-        assert time.monotonic() < deadline, "no point finished"
-        time.sleep(0.01)
-    assert proc.poll() is None, "the comparison ended before it was interrupted"
-    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert "KeyboardInterrupt" in err and not (out / "report.md").exists()
-    deadline = time.monotonic() + 10
-    while [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]:
-        assert time.monotonic() < deadline, "a worker outlived the comparison"
-        time.sleep(0.05)
+    # Ctrl-C once the second study has a point and a pool (its own, or the third study's) runs
+    err, _ = signal_when(
+        proc, lambda: rows.is_dir() and any(rows.glob("*.json")), "a point of the second study",
+        signal.SIGINT,
+    )  # fmt: skip
+    assert "KeyboardInterrupt" in err, err[-2000:]
+    assert not (out / "report.md").exists()
+    assert not list(out.glob("*/study.lock"))  # each study released its lock
     resumed = compare_designs(designs / "fourbar", designs / "revolute", out=out, workers=2,
                               **SMALL)  # fmt: skip
-    assert resumed.computed <= 4  # the four-bar's two points at least were kept
+    assert resumed.computed <= 3  # the four-bar's two points and one single-axis point were kept
     _assert_same_rows(resumed.rows, reference.rows)
 
 

@@ -8,12 +8,11 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_same_design_table, restore_ctrl_c
+from helpers import assert_same_design_table, restore_ctrl_c, signal_when
 
 import bipedknee as bk
 from bipedknee.model.knee_admissibility import check_admissible
@@ -259,7 +258,7 @@ def test_command_line(tmp_path, capsys):
 def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, signum):
     """Ctrl-C (or SIGKILL) during the search: the workers end with it, the lock is released (or
     taken over), and a rerun completes the same table."""
-    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("psutil")
     small_out, _ = small
     out = tmp_path / "design"
     script = (
@@ -272,22 +271,12 @@ def test_a_search_ended_part_way_leaves_no_process_and_resumes(small, tmp_path, 
         text=True,
         preexec_fn=restore_ctrl_c,
     )
-    deadline = time.monotonic() + 180
     rows = out / "rows"
-    while not (rows.is_dir() and len(list(rows.glob("*.json"))) >= 15) and proc.poll() is None:
-        assert time.monotonic() < deadline, "no design finished"
-        time.sleep(0.02)
-    assert proc.poll() is None, "the search ended before it was interrupted"
-    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
-    assert len(family) >= 3, "the workers had not started"
-    proc.send_signal(signum)
-    _, err = proc.communicate(timeout=60)
-    deadline = time.monotonic() + 10
-    while [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]:
-        assert time.monotonic() < deadline, "a worker outlived the search"
-        time.sleep(0.05)
+    err, _ = signal_when(
+        proc, lambda: rows.is_dir() and len(list(rows.glob("*.json"))) >= 15, "15 designs", signum
+    )
     if signum == signal.SIGINT:
-        assert "KeyboardInterrupt" in err and not (out / "design.lock").exists()
+        assert "KeyboardInterrupt" in err and not (out / "design.lock").exists(), err[-2000:]
     assert not (out / "report.md").exists()
     # a row truncated by a crash and a foreign one are computed again, with a line each
     statuses = {p: json.loads(p.read_text())["status"] for p in rows.glob("*.json")}

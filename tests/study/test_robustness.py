@@ -7,11 +7,10 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from helpers import restore_ctrl_c
+from helpers import restore_ctrl_c, signal_when
 
 from bipedknee.cli import main
 from bipedknee.exceptions import InvalidInput, StudyError
@@ -269,7 +268,7 @@ def test_command_line_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_ends_every_process_and_the_run_resumes(reference, tmp_path, signum):
-    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("psutil")
     out = tmp_path / "robust"
     command = [sys.executable, "-m", "bipedknee", *TINY_CLI, "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(
@@ -280,28 +279,12 @@ def test_a_signal_ends_every_process_and_the_run_resumes(reference, tmp_path, si
         preexec_fn=restore_ctrl_c,
     )
     rows = out / "variants" / "defaults" / "rows"
-    deadline = time.monotonic() + 120
-    while not (rows.is_dir() and any(rows.glob("*.json"))) and proc.poll() is None:
-        assert time.monotonic() < deadline, "no point was written"
-        time.sleep(0.02)
-    family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
-    proc.send_signal(signum)
-    _, err = proc.communicate(timeout=60)
-    assert len(family) >= 3, "the workers had not started"
+    err, _ = signal_when(
+        proc, lambda: rows.is_dir() and any(rows.glob("*.json")), "a point", signum
+    )
     word = "interrupted" if signum == signal.SIGINT else "terminated"
-    assert err.splitlines()[-1] == f"bipedknee: {word}; rerun the same command to resume"
+    assert err.splitlines()[-1] == f"bipedknee: {word}; rerun the same command to resume", err
     assert proc.returncode == 128 + signum
-
-    def running(p):
-        try:
-            return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
-        except psutil.NoSuchProcess:
-            return False
-
-    deadline = time.monotonic() + 5
-    while any(running(p) for p in family[1:]):
-        assert time.monotonic() < deadline, "a worker outlived the run"
-        time.sleep(0.05)
     assert not (out / "robustness.lock").exists() and not (out / "matrix.json").exists()
     assert main([*TINY_CLI, "--out", str(out), "--workers", "2"]) == 0
     assert read_matrix(out) == read_matrix(reference.out)
