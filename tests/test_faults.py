@@ -76,7 +76,7 @@ def reference(tmp_path_factory):
 def test_a_study_ended_part_way_leaves_no_process_and_resumes(reference, tmp_path, signum):
     out = tmp_path / "study"
     proc = start(*STUDY, "--out", str(out))
-    _, err = signal_when(proc, lambda: rows_in(out) >= 1, "the first point", signum)
+    err, _ = signal_when(proc, lambda: rows_in(out) >= 1, "the first point", signum)
     assert rows_in(out) < 3 or not (out / "report.md").exists(), "the study ended before"
     if signum == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
