@@ -31,9 +31,13 @@ So the first solve uses ``torque_rate_weight``, and a continuation divides it by
 :data:`WEIGHT_FACTOR` from the previous solution for as long as the per-interval integration
 passes its check (:func:`rejection`: ``free_cost_tolerance`` between the integrated and the
 collocated C_W, the state misses, every path constraint on the integrated motion) and the
-integrated C_W falls; then the mesh is doubled (:func:`refined_guess`) until the collocated C_W
-changes by less than ``free_refine_tolerance``. The reported C_W is always the integrated
-motion's, the collocated one beside it, and every solve is recorded
+integrated C_W falls; then the mesh is doubled at the kept weight (:func:`refined_guess`), and on
+the finer mesh the continuation is tried again from that weight: the gaming is a property of the
+mesh (on 40 intervals a weight refused on 20 may pass), so weight and mesh are converged together
+(:func:`run_free`, ``free_alternate``). It ends when neither the last doubling nor the lower
+weights after it change the integrated C_W by more than ``free_refine_tolerance``, or on a limit,
+and records which (:class:`FreeStop`, ``metrics["free_trajectory"]["stop"]``). The reported C_W
+is always the integrated motion's, the collocated one beside it, and every solve is recorded
 (``metrics["free_trajectory"]["stages"]``).
 
 **Stability.** The criterion delta of eq. (29) is a property of the hybrid zero dynamics of
@@ -280,6 +284,10 @@ class FreeStage:
         rate_miss: The same for dTheta [rad/s].
         kept: Whether the solution passed its check and became the free gait's current one.
         reason: Why it was not kept ("" when kept).
+        phase: :data:`PHASES`: ``"first"`` (the first solve), ``"weight"`` (a lower weight on
+            the same mesh) or ``"mesh"`` (the doubled mesh at the same weight).
+        cpu_time: CPU time of this process for the solve and its check [s] (NaN when the
+            solve was made elsewhere, e.g. the first solve of several starts).
     """
 
     intervals: int
@@ -293,12 +301,81 @@ class FreeStage:
     rate_miss: float
     kept: bool
     reason: str
+    phase: str = "first"
+    cpu_time: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         return {k: None if isinstance(v, float) and not math.isfinite(v) else v
                 for k, v in out.items()}  # fmt: skip
+
+
+#: Phases of a :class:`FreeStage`.
+PHASES = ("first", "weight", "mesh")
+
+#: What ended a free solve's continuation (:attr:`FreeStop.criterion`): ``"converged"``, the
+#: last doubling of the mesh and the lower weights tried on the new mesh changed the integrated
+#: C_W by at most ``free_refine_tolerance``; ``"max_intervals"``, the next doubling would pass
+#: ``free_max_intervals`` while the last one (or the weights after it) still changed C_W by more;
+#: ``"mesh_refused"``, the solve on the doubled mesh failed its check; ``"no_refinement"``,
+#: ``free_refine`` is False (the mesh is not checked).
+STOP_CRITERIA = ("converged", "max_intervals", "mesh_refused", "no_refinement")
+
+#: Why the weight continuation ended on the last mesh it ran on (:attr:`FreeStop.weight`; the
+#: first mesh when ``free_alternate`` is False): ``"refused"``,
+#: the next lower weight failed its check (or raised C_W); ``"converged"``, the last lower weight
+#: changed C_W by at most ``free_refine_tolerance``; ``"min_weight"``, the next one would pass
+#: ``free_min_torque_rate_weight``; ``"off"``, ``free_weight_continuation`` is False.
+WEIGHT_ENDS = ("refused", "converged", "min_weight", "off")
+
+
+@dataclass(frozen=True)
+class FreeStop:
+    """What ended a free gait's weight continuation and mesh refinement: how converged it is.
+
+    Attributes:
+        criterion: :data:`STOP_CRITERIA`, the criterion or limit that ended the whole solve.
+        weight: :data:`WEIGHT_ENDS`, why the weight continuation ended on the last mesh it ran
+            on.
+        mesh_change: Relative change of the integrated C_W at the last doubling of the mesh
+            [1] (NaN without one).
+        weight_change: Relative change of the integrated C_W made by the lower weights of the
+            last mesh, from the weight it was reached at [1] (0 when none was kept there, or
+            with ``free_alternate`` False after a doubling).
+        detail: The same in words, with the refusal's reason if any.
+    """
+
+    criterion: str
+    weight: str
+    mesh_change: float
+    weight_change: float
+    detail: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        return {k: None if isinstance(v, float) and not math.isfinite(v) else v
+                for k, v in out.items()}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FreeRun:
+    """The outcome of :func:`run_free`.
+
+    Attributes:
+        problem: The kept solve's problem (its mesh and weight are the free gait's).
+        solution: Its solution.
+        check: Its per-interval integration.
+        stages: Every solve, in order (:class:`FreeStage`).
+        stop: What ended the solve (:class:`FreeStop`).
+    """
+
+    problem: FreeGaitProblem
+    solution: FreeSolution
+    check: IntervalCheck
+    stages: tuple[FreeStage, ...]
+    stop: FreeStop
 
 
 def rejection(problem: FreeGaitProblem, solution: FreeSolution, check: IntervalCheck | None) -> str:
@@ -354,12 +431,22 @@ def refined_guess(coarse: FreeGaitProblem, z: np.ndarray, fine: FreeGaitProblem)
     return fine.pack(theta, dtheta, torque, np.abs(torque * omega), T)
 
 
-def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = None):
-    """The free problem solved from a virtual-constraint gait: a first solve with
-    ``torque_rate_weight``, the weight continuation, then the mesh refinement (see
-    :class:`~bipedknee.gait.options.GaitOptions`, ``free_weight_continuation`` and
-    ``free_refine``). Every solve is checked by :func:`~bipedknee.gait.free_check.integrate_intervals` and kept only when it
-    passes (:func:`rejection`) and, within the continuation, lowers the integrated C_W.
+def run_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = None) -> FreeRun:
+    """The free problem solved from a virtual-constraint gait, weight and mesh converged
+    together (see :class:`~bipedknee.gait.options.GaitOptions`, ``free_weight_continuation``,
+    ``free_refine`` and ``free_alternate``).
+
+    A first solve with ``torque_rate_weight`` on ``free_intervals`` intervals; then, on each
+    mesh, the weight continuation (the weight divided by :data:`WEIGHT_FACTOR` from the kept
+    solution until a solve is refused, C_W changes by at most ``free_refine_tolerance`` or the
+    next weight would pass ``free_min_torque_rate_weight``), and the mesh doubled at the kept
+    weight (:func:`refined_guess`); on the doubled mesh the continuation again from the kept
+    weight (with ``free_alternate``), since a weight refused on a coarse mesh for gaming its
+    quadrature may pass on a finer one. It ends when neither the last doubling nor a lower weight
+    on the new mesh changed the integrated C_W by more than ``free_refine_tolerance``, or on a
+    limit (:data:`STOP_CRITERIA`). Every solve is checked by
+    :func:`~bipedknee.gait.free_check.integrate_intervals` and kept only when it passes
+    (:func:`rejection`) and, within the continuation, lowers the integrated C_W.
 
     Args:
         biped: The robot.
@@ -370,18 +457,15 @@ def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = N
             starts, :func:`bipedknee.gait.warm_start.solve_free_starts`): it is checked and
             continued instead of solving from ``warm``.
 
-    Returns:
-        ``(problem, solution, check, stages)``: the kept solve's problem, solution and check, and
-        every solve (:class:`FreeStage`) in order.
-
     Raises:
         GaitNotFound: The first solve fails its check (its solution is the exception's result).
     """
     opt = options
+    tol = opt.free_refine_tolerance
     stages: list[FreeStage] = []
 
-    def attempt(problem, z0, ipopt_options=None, solved=None):
-        tic = time.perf_counter()
+    def attempt(problem, z0, phase, ipopt_options=None, solved=None):
+        tic, cpu = time.perf_counter(), time.process_time()
         solution = solved or solve_free_problem(problem, z0, ipopt_options=ipopt_options)
         check = None
         if solution.status in (0, 1):
@@ -402,51 +486,103 @@ def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = N
             rate_miss=math.nan if check is None else check.state_miss[1],
             kept=not reason,
             reason=reason,
+            phase=phase,
+            cpu_time=math.nan if solved else time.process_time() - cpu,
         )
         return solution, check, stage
 
     if first is None:
         problem = FreeGaitProblem(biped, speed, opt)
-        solution, check, stage = attempt(problem, initial_guess(problem, warm))
+        solution, check, stage = attempt(problem, initial_guess(problem, warm), "first")
     else:
         problem, solution = first
-        solution, check, stage = attempt(problem, None, solved=solution)
+        solution, check, stage = attempt(problem, None, "first", solved=solution)
     stages.append(stage)
     if not stage.kept:
         raise GaitNotFound(biped.name, speed, stage.reason, result=solution)
     best = (problem, solution, check)
-    rho = opt.torque_rate_weight
-    while opt.free_weight_continuation and rho / WEIGHT_FACTOR >= opt.free_min_torque_rate_weight:
-        rho /= WEIGHT_FACTOR
-        trial = FreeGaitProblem(biped, speed, opt.with_changes(torque_rate_weight=rho))
-        solution, check, stage = attempt(
-            trial, best[1].z, CONTINUATION_IPOPT_OPTIONS[opt.free_hessian]
-        )
-        previous = best[2].integrated_cost
-        if stage.kept and not check.integrated_cost <= previous:
-            stage = replace(
-                stage, kept=False, reason=f"integrated C_W above the kept {previous:.6g}"
+
+    def lower_weight() -> tuple[str, float, str]:
+        """The weight continuation on the kept solve's mesh: why it ended, the relative change
+        of the integrated C_W it made, and the refusal's reason ("" if none)."""
+        nonlocal best
+        start = best[2].integrated_cost
+        while True:
+            rho = best[0].options.torque_rate_weight
+            if not (rho > 0 and rho / WEIGHT_FACTOR >= opt.free_min_torque_rate_weight):
+                return "min_weight", abs(start - best[2].integrated_cost) / start, ""
+            trial = FreeGaitProblem(
+                biped, speed, best[0].options.with_changes(torque_rate_weight=rho / WEIGHT_FACTOR)
             )
-        stages.append(stage)
-        if not stage.kept:
+            solution, check, stage = attempt(
+                trial, best[1].z, "weight", CONTINUATION_IPOPT_OPTIONS[opt.free_hessian]
+            )
+            previous = best[2].integrated_cost
+            if stage.kept and not check.integrated_cost <= previous:
+                stage = replace(
+                    stage, kept=False, reason=f"integrated C_W above the kept {previous:.6g}"
+                )
+            stages.append(stage)
+            if not stage.kept:
+                return "refused", abs(start - previous) / start, stage.reason
+            best = (trial, solution, check)
+            if abs(previous - check.integrated_cost) <= tol * previous:
+                return "converged", abs(start - check.integrated_cost) / start, ""
+
+    weight, weight_change, refusal = "off", 0.0, ""
+    if opt.free_weight_continuation:
+        weight, weight_change, refusal = lower_weight()
+    mesh_change = math.nan
+    while True:
+        N = best[0].mesh.intervals
+        if not opt.free_refine:
+            criterion, detail = "no_refinement", "free_refine is False: the mesh is not checked"
             break
-        best = (trial, solution, check)
-        if abs(previous - check.integrated_cost) <= opt.free_refine_tolerance * previous:
+        if 2 * N > opt.free_max_intervals:
+            criterion = "max_intervals"
+            detail = (f"a doubling to {2 * N} intervals would pass free_max_intervals "
+                      f"{opt.free_max_intervals}")  # fmt: skip
             break
-    N = best[0].mesh.intervals
-    while opt.free_refine and 2 * N <= opt.free_max_intervals:
         coarse = best[0]
         fine = FreeGaitProblem(biped, speed, coarse.options.with_changes(free_intervals=2 * N))
-        solution, check, stage = attempt(fine, refined_guess(coarse, best[1].z, fine))
+        solution, check, stage = attempt(fine, refined_guess(coarse, best[1].z, fine), "mesh")
         stages.append(stage)
         if not stage.kept:
+            criterion = "mesh_refused"
+            detail = f"the solve on {2 * N} intervals was refused: {stage.reason}"
             break
-        previous = best[1].cost
+        previous = best[2].integrated_cost
         best = (fine, solution, check)
-        N *= 2
-        if abs(previous - solution.cost) <= opt.free_refine_tolerance * solution.cost:
+        mesh_change = abs(previous - check.integrated_cost) / previous
+        weight_change = 0.0
+        if opt.free_weight_continuation and opt.free_alternate:
+            weight, weight_change, refusal = lower_weight()
+        if mesh_change <= tol and weight_change <= tol:
+            criterion = "converged"
+            detail = (f"the doubling to {2 * N} intervals changed C_W by {100 * mesh_change:.3g} %"
+                      f" and the lower weights after it by {100 * weight_change:.3g} % "
+                      f"(free_refine_tolerance {100 * tol:g} %)")  # fmt: skip
             break
-    return (*best, stages)
+    kept = best[0].options.torque_rate_weight
+    detail += f"; weight {kept:g} on {best[0].mesh.intervals} intervals, continuation {weight}"
+    if refusal:
+        detail += f" ({kept / WEIGHT_FACTOR:g} refused: {refusal})"
+    stop = FreeStop(criterion, weight, mesh_change, weight_change, detail)
+    return FreeRun(*best, stages=tuple(stages), stop=stop)
+
+
+def solve_free(biped: Any, speed: float, options: Any, warm: Any, first: Any = None):
+    """:func:`run_free` as a tuple.
+
+    Returns:
+        ``(problem, solution, check, stages)``: the kept solve's problem, solution and check, and
+        every solve (:class:`FreeStage`) in order (a list).
+
+    Raises:
+        GaitNotFound: The first solve fails its check (its solution is the exception's result).
+    """
+    run = run_free(biped, speed, options, warm, first=first)
+    return run.problem, run.solution, run.check, list(run.stages)
 
 
 def _refuse_infeasible(biped: Any, speed: float, gait: Any, solution: Any, tolerance: float):
@@ -499,11 +635,11 @@ def optimize_free(
         )
     _refuse_infeasible(biped, speed, first, solution, options.feasibility_tolerance)
     # the first solve's winner, then the weight continuation and the mesh refinement from it
-    problem, solution, _, stages = solve_free(
-        biped, speed, options, warm, first=(problem, solution)
-    )
+    run = run_free(biped, speed, options, warm, first=(problem, solution))
+    problem, solution = run.problem, run.solution
     gait = build_free_gait(problem, solution, warm, wall_time=time.perf_counter() - tic,
-                           stages=stages, options=options)  # fmt: skip
+                           stages=run.stages, options=options)  # fmt: skip
+    gait.metrics["free_trajectory"]["stop"] = run.stop.to_dict()
     gait.metrics["start"] = first.metrics["start"]
     gait.metrics["free_trajectory"]["start_costs"] = first.metrics["free_trajectory"]["start_costs"]
     gait.metrics["free_trajectory"]["hessian"] = options.free_hessian

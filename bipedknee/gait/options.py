@@ -217,8 +217,9 @@ class GaitOptions:
             previous solution, down to ``free_min_torque_rate_weight``, keeping each solution
             whose per-interval integration passes the check (``free_cost_tolerance``,
             ``free_theta_tolerance``, ``free_rate_tolerance``, every path constraint on the
-            integrated motion) and whose integrated C_W is lower; it stops early when C_W
-            changes by less than ``free_refine_tolerance``. False keeps the first solve.
+            integrated motion) and whose integrated C_W is lower; on each mesh it stops at the
+            first solve refused, or when C_W changes by less than ``free_refine_tolerance``.
+            False keeps the first solve's weight.
         free_min_torque_rate_weight: Lowest torque-rate weight of the continuation [s/(N m)];
             1e-8: the term is then below 0.01 % of the objective (measured 1e-5 -> 8 %, and it
             scales with the weight), far below the 0.1 % of the mesh refinement.
@@ -232,11 +233,21 @@ class GaitOptions:
         free_rate_tolerance: The same for dTheta [rad/s]; 2e-2 rad/s, under 1 % of the joint
             rates of a step (2-5 rad/s).
         free_refine: Refine the mesh: double the intervals (the coarse solution interpolated by
-            the scheme's own interpolants), solve again, until the collocated C_W changes by
-            less than ``free_refine_tolerance`` or ``free_max_intervals`` is reached. False
-            keeps ``free_intervals``.
-        free_refine_tolerance: Relative change of C_W at which the mesh refinement (and the
-            weight continuation) stops; 0.1 %, the convergence asked of a free gait.
+            the scheme's own interpolants) and solve again at the kept weight, until neither the
+            doubling nor a lower weight on the new mesh (``free_alternate``) changes the
+            integrated C_W by more than ``free_refine_tolerance``, or ``free_max_intervals`` is
+            reached, or a refined solve is refused. False keeps ``free_intervals``.
+        free_alternate: After each doubling of the mesh, lower the weight again on the finer mesh
+            (the continuation from the kept weight), so that weight and mesh are converged
+            together: a lower weight refused on a coarse mesh, because its torques game the
+            coarse quadrature (measured on the revolute robot at 1.0 m/s, 20 intervals,
+            1e-7: integrated and collocated C_W 5 % apart), may pass on a finer one, and without
+            this the two robots end at different weights for a reason of the mesh, not of the
+            robot. False: the continuation on the first mesh only, then the refinement at its
+            kept weight (the order before; kept to measure the two side by side).
+        free_refine_tolerance: Relative change of the integrated C_W below which a finer mesh or a
+            lower weight counts as no change: the refinement and the weight continuation stop on
+            it; 0.1 %, the convergence asked of a free gait.
         free_max_intervals: Most intervals of the refinement (a doubling that would pass it is
             not made), 2 to :data:`MAX_FREE_INTERVALS`; 80: each doubling doubles the NLP and about doubles its
             solve, and Hermite-Simpson's fourth order puts 80 intervals' C_W within 0.01 % of
@@ -301,6 +312,7 @@ class GaitOptions:
     free_theta_tolerance: float = 1e-3
     free_rate_tolerance: float = 2e-2
     free_refine: bool = True
+    free_alternate: bool = True
     free_refine_tolerance: float = 0.001
     free_max_intervals: int = 80
     free_hessian: str = "exact"
@@ -350,7 +362,8 @@ class GaitOptions:
                 f"4-{MAX_BEZIER_DEGREE}: Bezier polynomials)",
             )
         self._set("bezier_degree", int(degree))
-        for name in ("motor_constraint", "bezier_chain", "free_weight_continuation", "free_refine"):
+        for name in ("motor_constraint", "bezier_chain", "free_weight_continuation", "free_refine",
+                     "free_alternate"):  # fmt: skip
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise InvalidInput(name, getattr(self, name), "True or False")
             self._set(name, bool(getattr(self, name)))

@@ -159,11 +159,136 @@ def test_a_solve_is_rejected_when_its_integration_misses():
     assert "IPOPT" in free.rejection(p, failed, check())
 
 
+class _StubProblem:
+    """The part of a FreeGaitProblem that ``run_free`` reads: its options and its mesh."""
+
+    def __init__(self, biped, speed, options):
+        self.options = options
+        self.mesh = type("Mesh", (), {"intervals": options.free_intervals})()
+
+
+#: The stub's integrated C_W [J/m] of a weight before its mesh error: the weight lowers it by
+#: 8 %, 4 % and then 0.08 % (below free_refine_tolerance) a decade.
+_BASE = {1e-5: 30.0, 1e-6: 27.5, 1e-7: 26.5, 1e-8: 26.48}
+
+
+def _stub_costs(intervals: int, rho: float) -> tuple[float, float]:
+    """(integrated, collocated) C_W of the stub: a mesh error 2 % (20 / N)^4 of the base, and
+    below 1e-6 on 20 intervals the quadrature gamed (collocated 5 % below the integrated)."""
+    integrated = _BASE[rho] * (1 + 0.02 * (20 / intervals) ** 4)
+    gamed = intervals == 20 and rho < 1e-6
+    return integrated, integrated * (0.95 if gamed else 1.0)
+
+
+@pytest.fixture
+def stub_solves(monkeypatch):
+    """``run_free`` on a stub of the solver and of the check: each solve's C_W is a function
+    of its mesh and weight (:func:`_stub_costs`), so the order of the stages is the only thing
+    under test (and it takes no IPOPT solve)."""
+    rho_of = {}
+
+    def solve(problem, z0, ipopt_options=None, **_):
+        o = problem.options
+        rho = min(_BASE, key=lambda r: abs(np.log(r / o.torque_rate_weight)))
+        rho_of[id(problem)] = rho
+        integrated, collocated = _stub_costs(o.free_intervals, rho)
+        z = np.array([o.free_intervals, rho, integrated])
+        return free.FreeSolution(z, collocated, collocated, 0.0, 0, "ok", 1, 0.0)
+
+    def integrate(problem, z):
+        integrated, collocated = _stub_costs(int(z[0]), float(z[1]))
+        return free.IntervalCheck((1e-6, 1e-5), np.zeros((int(z[0]), 2)), integrated, collocated,
+                                  np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5)),
+                                  np.zeros((1, 4)), {"clearance": 0.1})  # fmt: skip
+
+    monkeypatch.setattr(free, "FreeGaitProblem", _StubProblem)
+    monkeypatch.setattr(free, "initial_guess", lambda problem, warm: None)
+    monkeypatch.setattr(free, "refined_guess", lambda coarse, z, fine: z)
+    monkeypatch.setattr(free, "solve_free_problem", solve)
+    monkeypatch.setattr(free, "integrate_intervals", integrate)
+
+
+def _sequence(run):
+    """(phase, intervals, weight to 3 digits, kept) of each stage (the weights are divided by
+    ten, not exact decades)."""
+    return [(s.phase, s.intervals, float(f"{s.torque_rate_weight:.3g}"), s.kept)
+            for s in run.stages]  # fmt: skip
+
+
+def test_weight_is_lowered_again_after_each_refinement(stub_solves):
+    """The weight refused on 20 intervals (the stub's quadrature gamed there: 5 % between the
+    integrated and the collocated C_W) is tried again on 40 and kept; the refinement to 80
+    changes C_W by 0.12 %, more than free_refine_tolerance, and the next doubling would pass
+    free_max_intervals: the stop says so. The order before (free_alternate=False) stays at 1e-6
+    for a reason of the mesh."""
+    opts = GaitOptions(family="free")
+    run = free.run_free(None, 1.0, opts, warm=None)
+    assert _sequence(run) == [
+        ("first", 20, 1e-5, True),
+        ("weight", 20, 1e-6, True),
+        ("weight", 20, 1e-7, False),  # gamed on 20 intervals
+        ("mesh", 40, 1e-6, True),
+        ("weight", 40, 1e-7, True),  # the same weight passes on 40
+        ("weight", 40, 1e-8, True),  # 0.08 % lower: converged in the weight
+        ("mesh", 80, 1e-8, True),
+    ]
+    assert "free_cost_tolerance" in run.stages[2].reason
+    assert run.problem.mesh.intervals == 80
+    np.testing.assert_allclose(run.problem.options.torque_rate_weight, 1e-8, rtol=1e-12)
+    expected = _stub_costs(80, 1e-8)[0]
+    np.testing.assert_allclose(run.check.integrated_cost, expected, rtol=1e-12)
+    stop = run.stop
+    assert (stop.criterion, stop.weight) == ("max_intervals", "min_weight")
+    np.testing.assert_allclose(stop.mesh_change, 1 - _stub_costs(80, 1e-8)[0]
+                               / _stub_costs(40, 1e-8)[0], rtol=1e-12)  # fmt: skip
+    assert stop.mesh_change > opts.free_refine_tolerance and stop.weight_change == 0.0
+    assert "free_max_intervals" in stop.detail and "80 intervals" in stop.detail
+
+    before = free.run_free(None, 1.0, opts.with_changes(free_alternate=False), warm=None)
+    assert _sequence(before) == [
+        ("first", 20, 1e-5, True),
+        ("weight", 20, 1e-6, True),
+        ("weight", 20, 1e-7, False),
+        ("mesh", 40, 1e-6, True),
+        ("mesh", 80, 1e-6, True),
+    ]
+    assert (before.stop.criterion, before.stop.weight) == ("max_intervals", "refused")
+    assert "1e-07 refused" in before.stop.detail
+    assert before.check.integrated_cost > run.check.integrated_cost * 1.03
+
+
+def test_continuation_stops_when_neither_weight_nor_mesh_changes_cost(stub_solves):
+    """With room for 160 intervals, the doubling from 80 changes C_W by 0.007 % and no lower
+    weight is left: converged, and the stop record carries both changes. A refused doubling,
+    and no refinement at all, are recorded as such."""
+    opts = GaitOptions(family="free", free_max_intervals=160)
+    run = free.run_free(None, 1.0, opts, warm=None)
+    assert _sequence(run)[-2:] == [("mesh", 80, 1e-8, True), ("mesh", 160, 1e-8, True)]
+    stop = run.stop
+    assert (stop.criterion, stop.weight, stop.weight_change) == ("converged", "min_weight", 0.0)
+    np.testing.assert_allclose(stop.mesh_change, 1 - _stub_costs(160, 1e-8)[0]
+                               / _stub_costs(80, 1e-8)[0], rtol=1e-12)  # fmt: skip
+    assert stop.mesh_change <= opts.free_refine_tolerance
+    json.dumps(stop.to_dict())
+    json.dumps([s.to_dict() for s in run.stages])
+
+    # the torque-rate weights stop at 1e-6 and the mesh is left as it is
+    fixed = free.run_free(None, 1.0, opts.with_changes(free_refine=False), warm=None)
+    assert [s.intervals for s in fixed.stages] == [20, 20, 20]
+    assert (fixed.stop.criterion, fixed.stop.weight) == ("no_refinement", "refused")
+    assert np.isnan(fixed.stop.mesh_change)
+
+    plain = free.run_free(None, 1.0, opts.with_changes(free_weight_continuation=False), warm=None)
+    assert {s.torque_rate_weight for s in plain.stages} == {1e-5}
+    assert plain.stop.weight == "off" and plain.stop.criterion == "converged"
+    assert [s.intervals for s in plain.stages] == [20, 40, 80, 160]
+
+
 def test_free_options_are_checked():
     for name, bad in (("free_cost_tolerance", 0.0), ("free_theta_tolerance", -1.0),
                       ("free_rate_tolerance", float("inf")), ("free_refine_tolerance", "x"),
                       ("free_min_torque_rate_weight", -1e-9), ("free_refine", 1),
-                      ("free_weight_continuation", "yes"),
+                      ("free_weight_continuation", "yes"), ("free_alternate", 0),
                       ("free_max_intervals", 10**6)):  # fmt: skip
         with pytest.raises(InvalidInput, match=name):
             GaitOptions(**{name: bad})
@@ -200,16 +325,18 @@ def test_free_gait_costs_no_more_than_the_best_bezier_gait_and_passes_its_check(
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_free_gait_records_its_continuation_and_mesh_history(robot):
     """The stages: the first solve at ``torque_rate_weight``, the weight divided by 10 at each
-    further kept one, the mesh doubled in the refinement, and the gait is the last kept stage;
-    every kept stage's integrated C_W within ``free_cost_tolerance`` of its collocated one and
-    non-increasing along the continuation. The refinement stops on C_W (change below
-    ``free_refine_tolerance``), on ``free_max_intervals`` or on a stage that was not kept."""
+    further kept one on the same mesh, the mesh doubled at the kept weight, a lower weight tried
+    again on each refined mesh, and the gait is the last kept stage; every kept stage's
+    integrated C_W within ``free_cost_tolerance`` of its collocated one and non-increasing along
+    each mesh's continuation. The stop record agrees with the stages: converged means the last
+    doubling changed the integrated C_W by at most ``free_refine_tolerance``."""
     g = free_gait(robot)
     opt = GaitOptions.from_kwargs(**g.options)
     record = g.metrics["free_trajectory"]
-    stages = record["stages"]
+    stages, stop = record["stages"], record["stop"]
     assert record["hessian"] == opt.free_hessian == "exact"
     assert stages[0]["kept"] and stages[0]["intervals"] == opt.free_intervals
+    assert stages[0]["phase"] == "first"
     assert stages[0]["torque_rate_weight"] == opt.torque_rate_weight
     kept = [s for s in stages if s["kept"]]
     assert (kept[-1]["intervals"], kept[-1]["torque_rate_weight"]) == (
@@ -219,18 +346,32 @@ def test_free_gait_records_its_continuation_and_mesh_history(robot):
         gap = abs(s["integrated_cost"] - s["collocated_cost"]) / s["collocated_cost"]
         assert gap <= opt.free_cost_tolerance
     for before, after in zip(kept, kept[1:]):
-        if after["intervals"] == before["intervals"]:  # the continuation
+        if after["phase"] == "weight":  # the continuation, on the same mesh
+            assert after["intervals"] == before["intervals"]
             assert after["torque_rate_weight"] == pytest.approx(before["torque_rate_weight"] / 10)
             assert after["integrated_cost"] <= before["integrated_cost"]
-        else:  # the refinement
+        else:  # the refinement, at the same weight
+            assert after["phase"] == "mesh"
             assert after["intervals"] == 2 * before["intervals"]
-    for s in stages:
+            assert after["torque_rate_weight"] == before["torque_rate_weight"]
+    for s, following in zip(stages, stages[1:]):
         assert s["kept"] == (s["reason"] == "")
-    refined = [s for s in kept if s["intervals"] > opt.free_intervals]
-    if refined and stages[-1]["kept"] and 2 * record["intervals"] <= opt.free_max_intervals:
-        last, previous = kept[-1], kept[-2]
-        change = abs(last["collocated_cost"] - previous["collocated_cost"])
-        assert change <= opt.free_refine_tolerance * last["collocated_cost"]
+        low = s["torque_rate_weight"] / 10 < opt.free_min_torque_rate_weight
+        if s["phase"] == "mesh" and s["kept"] and not low:  # the weight tried again
+            assert following["phase"] == "weight" and following["intervals"] == s["intervals"]
+    assert stop["criterion"] in free.STOP_CRITERIA and stop["weight"] in free.WEIGHT_ENDS
+    meshes = [s for s in kept if s["phase"] == "mesh"]
+    if stop["criterion"] == "converged":
+        last = meshes[-1]
+        before = kept[kept.index(last) - 1]
+        change = abs(last["integrated_cost"] - before["integrated_cost"])
+        assert change <= opt.free_refine_tolerance * before["integrated_cost"]
+        np.testing.assert_allclose(stop["mesh_change"], change / before["integrated_cost"],
+                                   rtol=1e-9)  # fmt: skip
+    elif stop["criterion"] == "max_intervals":
+        assert 2 * record["intervals"] > opt.free_max_intervals
+    else:
+        assert stop["criterion"] == "mesh_refused" and not stages[-1]["kept"]
 
 
 @pytest.mark.slow  # a free gait takes 1-4 minutes a robot on 2 shared cores
