@@ -129,6 +129,35 @@ def write_convergence_report(
         blocks.append(_Block("figure", text="C_W against the family", image=png, others=others))
     else:
         blocks.append(_Block("p", missing or "No figure was written."))
+    free_rows = _free_convergence(out, rows)
+    if free_rows:
+        blocks += [
+            _Block("h2", "How converged each free-trajectory gait is"),
+            _Block(
+                "p",
+                "The torque-rate weight and the mesh each free gait ended at, what ended its "
+                "continuation (converged: neither the last doubling of the mesh nor a lower weight "
+                "on it changed the integrated C_W by more than free_refine_tolerance; "
+                "max_intervals: the next doubling would pass free_max_intervals; mesh_refused: "
+                "the doubled mesh's solve failed its check), why the weight stopped on the last "
+                "mesh (refused: the next lower weight failed its check; converged; min_weight), "
+                "and the change of C_W at the last doubling.",
+            ),
+            _Block(
+                "table",
+                header=(
+                    "Robot",
+                    "Speed [m/s]",
+                    "Weight [s/(N m)]",
+                    "Intervals",
+                    "Stop",
+                    "Weight's end",
+                    "Last doubling [%]",
+                    "Solves",
+                ),  # fmt: skip
+                rows=tuple(free_rows),
+            ),
+        ]
     if missing_rows:
         blocks += [
             _Block("h2", "Gaits without a number"),
@@ -141,6 +170,37 @@ def write_convergence_report(
         _Block("table", header=("Item", "Version"), rows=tuple(_software_rows(provenance(), ()))),
     ]
     return write_pages(out, blocks)
+
+
+def _free_convergence(out: Path, rows: Sequence[Any]) -> list[tuple[str, ...]]:
+    """One row per checked free gait: its final weight and mesh and its stop record (read from
+    its gait file; a gait file without a stop record, written before it was kept, shows "-")."""
+    from .._io import read_json
+    from .convergence import FREE
+
+    table = []
+    for r in rows:
+        if r.family != FREE or not r.ok or not r.gait_file:
+            continue
+        try:
+            record = read_json(out / r.gait_file)["metrics"]["free_trajectory"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        stop = record.get("stop") or {}
+        change = stop.get("mesh_change")
+        table.append(
+            (
+                r.robot,
+                f"{r.speed:g}",
+                f"{record['torque_rate_weight']:g}",
+                str(record["intervals"]),
+                str(stop.get("criterion", "-")),
+                str(stop.get("weight", "-")),
+                _number(100 * change, ".3f") if isinstance(change, (int, float)) else "-",
+                str(len(record.get("stages", []))),
+            )
+        )
+    return table
 
 
 def _number(value: float, spec: str) -> str:

@@ -34,6 +34,28 @@ def test_the_converged_degree_is_the_lowest_within_one_percent_at_every_speed():
     assert converged_degree(rows, "r", (0.6, 1.0), (3, 4, 5)) is None
 
 
+def test_the_report_says_how_converged_each_free_gait_is(tmp_path):
+    """The report's table of the free gaits reads each one's weight, mesh and stop record from
+    its gait file; a failed gait, a virtual one and a file without a stop record are handled."""
+    from bipedknee.study.convergence_report import _free_convergence
+
+    stop = {"criterion": "max_intervals", "weight": "refused", "mesh_change": 0.00117}
+    record = {"torque_rate_weight": 1e-7, "intervals": 80, "stages": [{}] * 7, "stop": stop}
+    (tmp_path / "a.json").write_text(json.dumps({"metrics": {"free_trajectory": record}}))
+    old = {k: v for k, v in record.items() if k != "stop"}
+    (tmp_path / "b.json").write_text(json.dumps({"metrics": {"free_trajectory": old}}))
+    rows = [
+        ConvergenceRow("r", 1.0, "free", None, 27.0, True, "", 0.0, "a.json"),
+        ConvergenceRow("r", 1.4, "free", None, 48.0, True, "", 0.0, "b.json"),
+        ConvergenceRow("r", 0.6, "free", None, math.nan, False, "no gait", 0.0, ""),
+        ConvergenceRow("r", 1.0, "bezier3", 3, 47.0, True, "", 0.0, "a.json"),
+    ]
+    assert _free_convergence(tmp_path, rows) == [
+        ("r", "1", "1e-07", "80", "max_intervals", "refused", "0.117", "7"),
+        ("r", "1.4", "1e-07", "80", "-", "-", "-", "7"),
+    ]
+
+
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("convergence") / "run"
@@ -150,5 +172,7 @@ def test_the_free_limit_is_found_checked_and_compared(tmp_path):
     assert gap == pytest.approx(families["bezier4"].cost / free.cost - 1, rel=1e-12)
     report = (out / "report.md").read_text()
     assert "bezier4 - free" in report and f"{100 * gap:+.2f}" in report
+    stop = gait.metrics["free_trajectory"]["stop"]
+    assert "How converged each free-trajectory gait is" in report and stop["criterion"] in report
     expected = 4 if gap <= convergence.CONVERGED else None
     assert result.converged_degree == {"revolute": expected}
