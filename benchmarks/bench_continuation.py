@@ -13,7 +13,7 @@ stop criterion, the stages, wall and CPU time of this process, and the load aver
 ratio of the two orders' times, measured in the same run.
 
 Usage: python benchmarks/bench_continuation.py [--gaits FOLDER] [--robots revolute fourbar]
-[--speeds 0.6 1.0 1.4] [--degree 8]
+[--speeds 0.6 1.0 1.4] [--degree 8] [--orders alternate first-mesh]
 """
 
 from __future__ import annotations
@@ -63,6 +63,7 @@ def main() -> None:
     parser.add_argument("--robots", nargs="+", default=["revolute", "fourbar"])
     parser.add_argument("--speeds", type=float, nargs="+", default=[0.6, 1.0, 1.4])
     parser.add_argument("--degree", type=int, default=8)
+    parser.add_argument("--orders", nargs="+", default=list(ORDERS), choices=list(ORDERS))
     args = parser.parse_args()
     print(f"bipedknee {bk.__version__}; load average {os.getloadavg()[0]:.1f} on "
           f"{os.cpu_count()} cores")  # fmt: skip
@@ -79,7 +80,8 @@ def main() -> None:
             print(f"{robot} {speed:.2f} m/s: warm start C_W {warm.cost:.3f} J/m ({source}); "
                   f"first solve {first_wall:.1f} s, {first_cpu:.1f} s CPU")  # fmt: skip
             times = {}
-            for order, alternate in ORDERS.items():
+            for order in args.orders:
+                alternate = ORDERS[order]
                 opts = options.with_changes(free_alternate=alternate)
                 tic, cpu = time.perf_counter(), time.process_time()
                 try:
