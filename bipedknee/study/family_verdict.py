@@ -63,6 +63,8 @@ def family_label(options: Mapping[str, Any]) -> str:
         weight = f"torque-rate weight {opts.torque_rate_weight:g}"
         if opts.free_weight_continuation:
             weight += f" lowered towards {opts.free_min_torque_rate_weight:g}"
+            if opts.free_refine:
+                weight += " on each mesh" if opts.free_alternate else " on the first mesh"
         return f"free trajectory (direct collocation, {mesh}, {weight}, from {degree} gaits)"
     return degree
 

@@ -51,8 +51,10 @@ def test_family_labels_and_the_searched_family():
     assert family_label({"bezier_degree": 8}) == "Bezier degree 8"
     assert family_label({"family": "free", "free_intervals": 12}) == (
         "free trajectory (direct collocation, 12 intervals refined up to 80, torque-rate weight "
-        "1e-05 lowered towards 1e-08, from the seed's cubic gaits)"
+        "1e-05 lowered towards 1e-08 on each mesh, from the seed's cubic gaits)"
     )
+    before = {"family": "free", "free_intervals": 12, "free_alternate": False}
+    assert "lowered towards 1e-08 on the first mesh," in family_label(before)
     single = {"free_refine": False, "free_weight_continuation": False}
     assert family_label({"family": "free", "free_intervals": 12, **single}) == (
         "free trajectory (direct collocation, 12 intervals, torque-rate weight 1e-05, from the "
