@@ -341,7 +341,9 @@ def test_free_gait_records_its_continuation_and_mesh_history(robot):
     kept = [s for s in stages if s["kept"]]
     assert (kept[-1]["intervals"], kept[-1]["torque_rate_weight"]) == (
         record["intervals"], record["torque_rate_weight"])  # fmt: skip
-    assert kept[-1]["integrated_cost"] == pytest.approx(g.cost, rel=1e-9)
+    # the gait's C_W is the kept stage's integration redone: the same to the four-bar's loop
+    # closure, solved iteratively from the last evaluated state (1.5e-9 apart measured)
+    assert kept[-1]["integrated_cost"] == pytest.approx(g.cost, rel=1e-8)
     for s in kept:
         gap = abs(s["integrated_cost"] - s["collocated_cost"]) / s["collocated_cost"]
         assert gap <= opt.free_cost_tolerance
