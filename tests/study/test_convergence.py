@@ -173,6 +173,7 @@ def test_the_free_limit_is_found_checked_and_compared(tmp_path):
     report = (out / "report.md").read_text()
     assert "bezier4 - free" in report and f"{100 * gap:+.2f}" in report
     stop = gait.metrics["free_trajectory"]["stop"]
-    assert "How converged each free-trajectory gait is" in report and stop["criterion"] in report
+    assert "How converged each free-trajectory gait is" in report
+    assert stop["criterion"].replace("_", "\\_") in report  # Markdown escapes the underscore
     expected = 4 if gap <= convergence.CONVERGED else None
     assert result.converged_degree == {"revolute": expected}
