@@ -314,6 +314,14 @@ def _states(value, name: str) -> np.ndarray:
     return a
 
 
+def _paired_states(theta, rates, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Theta and rates ``name`` as two finite (n, 5) arrays of the same shape."""
+    theta, rates = _states(theta, "theta"), _states(rates, name)
+    if theta.shape != rates.shape:
+        raise InvalidInput(name, rates.shape, f"the shape of theta, {theta.shape}")
+    return theta, rates
+
+
 class _Directions:
     """A reduction's Jacobian J at X and its derivatives along its own columns."""
 
@@ -598,6 +606,15 @@ class DerivativeEvaluator:
         d_omega = np.hstack([self.S @ (dirs.dJ @ dtheta).T, self.S @ dirs.J])
         return dirs.positions[self.swing_foot], F @ dirs.J, omega, d_omega, x
 
+    def _batch_maps(self) -> tuple[ExplicitAngles, TreeKinematics]:
+        """The knee maps' explicit tree angles and the planar tree kinematics of the batched
+        forms, made on first use."""
+        if self._explicit is None:
+            self._explicit = ExplicitAngles(self.biped, self.stance)
+        if self._tree is None:
+            self._tree = TreeKinematics(self.model)
+        return self._explicit, self._tree
+
     def path_batch(self, theta, dtheta, torques, configuration=None) -> BatchPath:
         """:meth:`path` at n states at once: the same chain rule, every matrix product and solve
         stacked over the states.
@@ -644,10 +661,7 @@ class DerivativeEvaluator:
                                f"({P}, 5) and ({P}, 4) arrays")  # fmt: skip
         if not np.all(np.isfinite(torques)):
             raise InvalidInput("torques", torques.shape, "finite torques")
-        if self._explicit is None:
-            self._explicit = ExplicitAngles(self.biped, self.stance)
-        if self._tree is None:
-            self._tree = TreeKinematics(self.model)
+        self._batch_maps()
         model, data, red, tree = self.model, self.data, self.support, self._tree
         nv, nc, C = model.nv, red.nc, theta.shape[0]
         Xc = self._explicit.evaluate(theta, np.zeros_like(theta))[0]
@@ -789,15 +803,9 @@ class DerivativeEvaluator:
             InvalidInput: Not two finite (n, 5) arrays.
             AssemblyError: A knee angle outside its knee map's range.
         """
-        theta, dtheta = _states(theta, "theta"), _states(dtheta, "dtheta")
-        if theta.shape != dtheta.shape:
-            raise InvalidInput("dtheta", dtheta.shape, f"the shape of theta, {theta.shape}")
-        if self._explicit is None:
-            self._explicit = ExplicitAngles(self.biped, self.stance)
-        X, J, dJv = self._explicit.evaluate(theta, dtheta)
-        if self._tree is None:
-            self._tree = TreeKinematics(self.model)
-        tree = self._tree
+        theta, dtheta = _paired_states(theta, dtheta, "dtheta")
+        explicit, tree = self._batch_maps()
+        X, J, dJv = explicit.evaluate(theta, dtheta)
         frames = (self.swing_foot, self.stance_foot)
         S, points = self._placements(X, frames)
         carried = np.array([tree.carried_by(f) for f in frames])
@@ -827,13 +835,8 @@ class DerivativeEvaluator:
             InvalidInput: Not two finite (n, 5) arrays.
             AssemblyError: A knee angle outside its knee map's range.
         """
-        theta, dtheta = _states(theta, "theta"), _states(dtheta_minus, "dtheta_minus")
-        if theta.shape != dtheta.shape:
-            raise InvalidInput("dtheta_minus", dtheta.shape, f"the shape of theta, {theta.shape}")
-        if self._explicit is None:
-            self._explicit = ExplicitAngles(self.biped, self.stance)
-        if self._tree is None:
-            self._tree = TreeKinematics(self.model)
+        theta, dtheta = _paired_states(theta, dtheta_minus, "dtheta_minus")
+        self._batch_maps()
         model, data, tree = self.model, self.data, self._tree
         P, nv = theta.shape[0], model.nv
         X = self._explicit.evaluate(theta, np.zeros_like(theta))[0]
