@@ -216,13 +216,7 @@ def _stacked_directions(tree, red, S, points, carried, frames, extra):
         frames' Jacobians (C, E, 2, nv) and their variations along J's columns (C, n, E, 2, nv).
     """
     C, nv, nc, n = S.shape[0], S.shape[2], red.nc, red.n
-    ids, rows, signs = [], [], []
-    for j, c in enumerate(red.constraints):
-        for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
-            if frame is not None:
-                ids.append(frame)
-                rows.append(j)
-                signs.append(sign)
+    ids, rows, signs = _constraint_frames(red)
     nf = len(ids)
     cols = [frames[f] for f in ids + list(extra)]
     p, car = points[:, cols], carried[cols]
@@ -312,6 +306,19 @@ def _states(value, name: str) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != 5 or not np.all(np.isfinite(a)):
         raise InvalidInput(name, getattr(a, "shape", value), "a finite (n, 5) array")
     return a
+
+
+def _constraint_frames(red) -> tuple[list[int], list[int], list[float]]:
+    """The frames of a reduction's constraints (a loop's two frames with signs +1 and -1, a
+    pinned foot's one with +1), each with its constraint's row and its sign."""
+    ids, rows, signs = [], [], []
+    for j, c in enumerate(red.constraints):
+        for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
+            if frame is not None:
+                ids.append(frame)
+                rows.append(j)
+                signs.append(sign)
+    return ids, rows, signs
 
 
 def _paired_states(theta, rates, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -667,13 +674,7 @@ class DerivativeEvaluator:
         Xc = self._explicit.evaluate(theta, np.zeros_like(theta))[0]
         # the constraint frames (a loop's two frames with signs +1 and -1) and their rows, then
         # the swing foot
-        frames, frame_rows, signs = [], [], []
-        for j, c in enumerate(red.constraints):
-            for frame, sign in ((c.frame1, 1.0), (c.frame2, -1.0)):
-                if frame is not None:
-                    frames.append(frame)
-                    frame_rows.append(j)
-                    signs.append(sign)
+        frames, frame_rows, signs = _constraint_frames(red)
         nf = len(frames)
         frames.append(self.swing_foot)
         carried = np.array([tree.carried_by(f) for f in frames])  # (F, nv)
